@@ -1,0 +1,197 @@
+"""The scene model: every object attribute is a numpy array so relations vectorise.
+
+Frame: metres, right-handed, z up. Each object has
+- an axis-aligned box (``aabb_min`` / ``aabb_max``) — always present;
+- an oriented box (``obb_center``, ``obb_size`` = local (l, w, h), ``obb_heading`` = yaw of local +x
+  about +z). When the source has no oriented box it equals the axis-aligned box with heading 0;
+  ``has_obb`` says which;
+- a colour (mean RGB 0-255, NaN when unknown), optional caption, optional front direction (unit xy
+  vector, NaN when unknown), optional NYU label and dominant colour names (IRef-VLA).
+Scene-level: free-space points (M x 3) and regions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Region:
+    id: int
+    label: str
+    center: np.ndarray  # (3,)
+    size: np.ndarray  # (3,)
+    heading: float = 0.0
+
+
+@dataclass
+class Scene:
+    scene_id: str
+    ids: np.ndarray  # (N,) int64, unique
+    labels: list[str]
+    aabb_min: np.ndarray  # (N, 3)
+    aabb_max: np.ndarray  # (N, 3)
+    obb_center: np.ndarray  # (N, 3)
+    obb_size: np.ndarray  # (N, 3)  local extents (l, w, h)
+    obb_heading: np.ndarray  # (N,)  yaw of local +x
+    has_obb: np.ndarray  # (N,) bool
+    colors: np.ndarray  # (N, 3) float RGB 0-255, NaN if unknown
+    fronts: np.ndarray  # (N, 2) unit xy front direction, NaN if unknown
+    captions: list[str | None] = field(default_factory=list)
+    nyu_labels: list[str | None] = field(default_factory=list)
+    color_names: list[list[str]] = field(default_factory=list)  # dominant colour names per object
+    region_ids: np.ndarray | None = None  # (N,) int, -1 unassigned
+    regions: list[Region] = field(default_factory=list)
+    free_space: np.ndarray | None = None  # (M, 3) traversable points
+    free_space_source: str = "none"  # "file" | "estimated" | "none"
+    dataset: str = "native"
+    source_path: str | None = None
+
+    # ------------------------------------------------------------------ basics
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        if not self.captions:
+            self.captions = [None] * n
+        if not self.nyu_labels:
+            self.nyu_labels = [None] * n
+        if not self.color_names:
+            self.color_names = [[] for _ in range(n)]
+        self._index = {int(i): k for k, i in enumerate(self.ids)}
+        self._cache: dict = {}
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    def index_of(self, obj_id: int) -> int:
+        """Row index of an object id; KeyError with a clear message when absent."""
+        try:
+            return self._index[int(obj_id)]
+        except KeyError:
+            raise KeyError(f"object id {obj_id} is not in scene {self.scene_id}") from None
+
+    def has_id(self, obj_id: int) -> bool:
+        return int(obj_id) in self._index
+
+    def indices(self, obj_ids) -> np.ndarray:
+        return np.array([self.index_of(i) for i in obj_ids], dtype=np.int64)
+
+    def label_of(self, obj_id: int) -> str:
+        return self.labels[self.index_of(obj_id)]
+
+    # --------------------------------------------------------- derived arrays
+    @property
+    def aabb_center(self) -> np.ndarray:
+        c = self._cache.get("aabb_center")
+        if c is None:
+            c = self._cache["aabb_center"] = (self.aabb_min + self.aabb_max) / 2.0
+        return c
+
+    @property
+    def aabb_size(self) -> np.ndarray:
+        c = self._cache.get("aabb_size")
+        if c is None:
+            c = self._cache["aabb_size"] = self.aabb_max - self.aabb_min
+        return c
+
+    @property
+    def centers(self) -> np.ndarray:
+        """Canonical object centre: the oriented box centre (equals the AABB centre without an OBB)."""
+        return self.obb_center
+
+    def cached(self, key: str, fn):
+        """Memoise a derived quantity (corners, polygons, ...) on this scene."""
+        v = self._cache.get(key)
+        if v is None:
+            v = self._cache[key] = fn()
+        return v
+
+    def subset_ids(self, mask: np.ndarray) -> list[int]:
+        return [int(i) for i in self.ids[mask]]
+
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Scene bounds (min, max) over all object boxes (and free space when present)."""
+        if self.n == 0 and (self.free_space is None or len(self.free_space) == 0):
+            return np.zeros(3), np.zeros(3)
+        parts_min, parts_max = [], []
+        if self.n:
+            parts_min.append(self.aabb_min.min(axis=0))
+            parts_max.append(self.aabb_max.max(axis=0))
+        if self.free_space is not None and len(self.free_space):
+            parts_min.append(self.free_space.min(axis=0))
+            parts_max.append(self.free_space.max(axis=0))
+        return np.min(parts_min, axis=0), np.max(parts_max, axis=0)
+
+    def object_dict(self, obj_id: int) -> dict:
+        """A JSON-ready description of one object."""
+        k = self.index_of(obj_id)
+        d = {
+            "id": int(self.ids[k]),
+            "label": self.labels[k],
+            "center": [round(float(v), 4) for v in self.obb_center[k]],
+            "size": [round(float(v), 4) for v in self.obb_size[k]],
+            "heading": round(float(self.obb_heading[k]), 4),
+        }
+        if not np.isnan(self.colors[k]).any():
+            d["color_rgb"] = [int(round(v)) for v in self.colors[k]]
+        if self.captions[k]:
+            d["caption"] = self.captions[k]
+        return d
+
+
+def make_scene(
+    scene_id: str,
+    objects: list[dict],
+    free_space: np.ndarray | None = None,
+    **kwargs,
+) -> Scene:
+    """Build a Scene from simple dicts (for tests and programmatic use).
+
+    Each dict: ``id``, ``label``, ``center`` (3), ``size`` (3), optional ``heading`` (rad, makes it an
+    oriented box), ``color`` (RGB 0-255), ``caption``, ``front`` (xy direction), ``nyu_label``.
+    The AABB is derived from the (possibly rotated) box.
+    """
+    n = len(objects)
+    ids = np.array([int(o["id"]) for o in objects], dtype=np.int64)
+    centers = np.array([o["center"] for o in objects], dtype=float).reshape(n, 3)
+    sizes = np.array([o["size"] for o in objects], dtype=float).reshape(n, 3)
+    headings = np.array([float(o.get("heading", 0.0)) for o in objects], dtype=float)
+    has_obb = np.array(["heading" in o for o in objects], dtype=bool)
+    c, s = np.abs(np.cos(headings)), np.abs(np.sin(headings))
+    half = np.stack(
+        [c * sizes[:, 0] / 2 + s * sizes[:, 1] / 2, s * sizes[:, 0] / 2 + c * sizes[:, 1] / 2, sizes[:, 2] / 2],
+        axis=1,
+    ) if n else np.zeros((0, 3))
+    colors = np.array(
+        [o.get("color", [np.nan] * 3) for o in objects], dtype=float
+    ).reshape(n, 3)
+    fronts = np.full((n, 2), np.nan)
+    for k, o in enumerate(objects):
+        if o.get("front") is not None:
+            f = np.asarray(o["front"], dtype=float)[:2]
+            nf = np.linalg.norm(f)
+            if nf > 0:
+                fronts[k] = f / nf
+    return Scene(
+        scene_id=scene_id,
+        ids=ids,
+        labels=[str(o["label"]) for o in objects],
+        aabb_min=centers - half,
+        aabb_max=centers + half,
+        obb_center=centers.copy(),
+        obb_size=sizes.copy(),
+        obb_heading=headings,
+        has_obb=has_obb,
+        colors=colors,
+        fronts=fronts,
+        captions=[o.get("caption") for o in objects],
+        nyu_labels=[o.get("nyu_label") for o in objects],
+        free_space=None if free_space is None else np.asarray(free_space, dtype=float).reshape(-1, 3),
+        free_space_source="file" if free_space is not None else "none",
+        **kwargs,
+    )
