@@ -166,3 +166,408 @@ def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, head
     local_xy = p[:, :2] @ R.T
     half = np.asarray(size, float) / 2.0
     return (np.abs(local_xy[:, 0]) <= half[0]) & (np.abs(local_xy[:, 1]) <= half[1]) & (np.abs(p[:, 2]) <= half[2])
+
+
+# =====================================================================================================
+# Relation geometry (toolbox): box kinds, surface distances, vertical gaps, overlaps, hulls, corners,
+# size metrics. All functions take row indices into the scene arrays and are vectorised.
+# =====================================================================================================
+
+_IREF_NAMES = ("iref", "vla")
+
+
+def is_irefvla(scene: Scene) -> bool:
+    """True when the scene comes from IRef-VLA / VLA-3D (its single yaw box is the measured box)."""
+    return any(k in (scene.dataset or "").lower() for k in _IREF_NAMES)
+
+
+def measured_box(scene: Scene) -> str:
+    """The box that tightly bounds the object's points: the yaw box for IRef-VLA scenes (a minimum-area
+    rectangle of the points, never looser than the AABB), the axis-aligned box otherwise (ScanNet /
+    Sr3D: the AABB comes from the points while the Scan2CAD OBB is a fitted CAD model)."""
+    return "obb" if is_irefvla(scene) else "aabb"
+
+
+def z_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """(zmin, zmax) per object. For yaw-only boxes the AABB and OBB share their z extent."""
+    return scene.aabb_min[:, 2], scene.aabb_max[:, 2]
+
+
+def _rows(r) -> np.ndarray:
+    return np.asarray(r, dtype=np.int64).reshape(-1)
+
+
+def z_gap(scene: Scene, lower_rows, upper_rows) -> np.ndarray:
+    """(len(lower), len(upper)) vertical gap: zmin(upper) - zmax(lower); negative = interpenetration."""
+    lo, hi = z_bounds(scene)
+    a, b = _rows(lower_rows), _rows(upper_rows)
+    return lo[b][None, :] - hi[a][:, None]
+
+
+def pairwise_intersection_areas(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+    """(len(a), len(b)) footprint intersection areas."""
+    a, b = _rows(rows_a), _rows(rows_b)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros((len(a), len(b)))
+    if box == "aabb":
+        lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
+        w = interval_overlap(lo[a, None, 0], hi[a, None, 0], lo[None, b, 0], hi[None, b, 0])
+        h = interval_overlap(lo[a, None, 1], hi[a, None, 1], lo[None, b, 1], hi[None, b, 1])
+        return w * h
+    polys = footprint_polygons(scene, box)
+    out = np.asarray(shapely.area(shapely.intersection(polys[a][:, None], polys[b][None, :])), dtype=float)
+    return np.nan_to_num(out, nan=0.0)
+
+
+def pairwise_footprint_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+    """(len(a), len(b)) 2-D gap between footprints (0 when they overlap)."""
+    a, b = _rows(rows_a), _rows(rows_b)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros((len(a), len(b)))
+    if box == "aabb":
+        return pairwise_aabb_distance(scene, a, b, dims=slice(0, 2))
+    polys = footprint_polygons(scene, box)
+    out = np.asarray(shapely.distance(polys[a][:, None], polys[b][None, :]), dtype=float)
+    return np.nan_to_num(out, nan=0.0)
+
+
+def pairwise_box_distance(scene: Scene, rows_a, rows_b, box: str = "tight") -> np.ndarray:
+    """(len(a), len(b)) 3-D distance between box surfaces (0 when the boxes touch or overlap).
+
+    Boxes are yaw-only prisms, so the distance splits exactly into the footprint gap and the z gap:
+    ``sqrt(d_xy^2 + d_z^2)``. ``box``: 'aabb', 'obb', or 'tight' = the larger of the two (the object's
+    points lie in both boxes, so both are lower bounds of the point-to-point distance).
+    """
+    a, b = _rows(rows_a), _rows(rows_b)
+    if box == "tight":
+        d = pairwise_box_distance(scene, a, b, "aabb")
+        if len(a) and len(b) and (scene.has_obb[a].any() or scene.has_obb[b].any()):
+            d = np.maximum(d, pairwise_box_distance(scene, a, b, "obb"))
+        return d
+    if box == "aabb":
+        return pairwise_aabb_distance(scene, a, b)
+    dxy = pairwise_footprint_distance(scene, a, b, box)
+    lo, hi = z_bounds(scene)
+    dz = np.maximum(0.0, np.maximum(lo[b][None, :] - hi[a][:, None], lo[a][:, None] - hi[b][None, :]))
+    return np.sqrt(dxy**2 + dz**2)
+
+
+def pairwise_center_distance(scene: Scene, rows_a, rows_b, dims: int = 3) -> np.ndarray:
+    """(len(a), len(b)) distance between box centres over the first ``dims`` axes (3 = xyz, 2 = xy)."""
+    a, b = _rows(rows_a), _rows(rows_b)
+    c = scene.centers[:, :dims]
+    return np.sqrt(((c[a][:, None, :] - c[b][None, :, :]) ** 2).sum(-1))
+
+
+def nearest_anchor(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Given (n_anchors, n_targets) distances: per target the minimum and the index of the anchor."""
+    k = np.argmin(dist, axis=0)
+    return dist[k, np.arange(dist.shape[1])], k
+
+
+def footprint_area_of(scene: Scene, rows, box: str) -> np.ndarray:
+    return footprint_areas(scene, box)[_rows(rows)]
+
+
+def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str, np.ndarray]:
+    """Footprint overlap of targets with anchors, each (len(a), len(t)).
+
+    ``inter`` (m^2), ``r_t`` = inter / area(target), ``r_a`` = inter / area(anchor), ``iom`` = inter /
+    min(areas). A zero-area footprint counts as covered when it lies inside the other footprint.
+    """
+    t, a = _rows(rows_t), _rows(rows_a)
+    inter = pairwise_intersection_areas(scene, a, t, box)
+    at = footprint_area_of(scene, t, box)[None, :]
+    aa = footprint_area_of(scene, a, box)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_t = np.where(at > 1e-12, inter / np.where(at > 1e-12, at, 1.0), 0.0)
+        r_a = np.where(aa > 1e-12, inter / np.where(aa > 1e-12, aa, 1.0), 0.0)
+    # degenerate footprints: covered when the centre lies inside the other footprint
+    if (at <= 1e-12).any() or (aa <= 1e-12).any():
+        inside_ta = center_in_footprints(scene, t, a, box)  # (a, t): target centre in anchor footprint
+        inside_at = center_in_footprints(scene, a, t, box).T  # (a, t): anchor centre in target footprint
+        r_t = np.where(np.broadcast_to(at <= 1e-12, r_t.shape), inside_ta.astype(float), r_t)
+        r_a = np.where(np.broadcast_to(aa <= 1e-12, r_a.shape), inside_at.astype(float), r_a)
+    iom_ = np.maximum(r_t, r_a)
+    return {"inter": inter, "r_t": r_t, "r_a": r_a, "iom": iom_}
+
+
+def center_in_footprints(scene: Scene, rows_p, rows_box, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
+    """(len(box), len(p)) whether each object p's xy centre lies in each box footprint (closed)."""
+    p, bx = _rows(rows_p), _rows(rows_box)
+    if box == "aabb":
+        c = scene.aabb_center[p, :2]
+        lo, hi = scene.aabb_min[bx, :2], scene.aabb_max[bx, :2]
+        return ((c[None] >= lo[:, None] - tol) & (c[None] <= hi[:, None] + tol)).all(-1)
+    c = scene.centers[p, :2]
+    d = c[None, :, :] - scene.obb_center[bx, None, :2]
+    h = -scene.obb_heading[bx]
+    cs, sn = np.cos(h)[:, None], np.sin(h)[:, None]
+    lx = cs * d[..., 0] - sn * d[..., 1]
+    ly = sn * d[..., 0] + cs * d[..., 1]
+    half = scene.obb_size[bx, :2] / 2.0
+    return (np.abs(lx) <= half[:, None, 0] + tol) & (np.abs(ly) <= half[:, None, 1] + tol)
+
+
+def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
+    """(len(a), len(t)) length of the z overlap divided by the target's height (1 for flat targets inside)."""
+    lo, hi = z_bounds(scene)
+    t, a = _rows(rows_t), _rows(rows_a)
+    ov = interval_overlap(lo[t][None], hi[t][None], lo[a][:, None], hi[a][:, None])
+    h = (hi - lo)[t][None]
+    inside = (lo[t][None] >= lo[a][:, None]) & (hi[t][None] <= hi[a][:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(h > 1e-9, ov / np.where(h > 1e-9, h, 1.0), inside.astype(float))
+
+
+# ------------------------------------------------------------------------------ betweenness
+def hull_of_footprints(scene: Scene, rows, box: str = "obb"):
+    """Convex hull (shapely geometry) of the footprints of ``rows``."""
+    fp = footprints(scene, box)[_rows(rows)].reshape(-1, 2)
+    return shapely.convex_hull(shapely.multipoints(fp))
+
+
+def hull_occupancy(scene: Scene, hull, rows_t, box: str = "obb") -> np.ndarray:
+    """Fraction of each target footprint inside ``hull`` (centre-in-hull for zero-area footprints)."""
+    t = _rows(rows_t)
+    if len(t) == 0:
+        return np.zeros(0)
+    polys = footprint_polygons(scene, box)[t]
+    area = footprint_areas(scene, box)[t]
+    inter = np.nan_to_num(np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        occ = np.where(area > 1e-12, inter / np.where(area > 1e-12, area, 1.0), 0.0)
+    small = area <= 1e-12
+    if small.any():
+        pts = shapely.points(scene.centers[t[small], :2])
+        occ[small] = shapely.covers(hull, pts).astype(float)
+    return np.clip(occ, 0.0, 1.0)
+
+
+def segment_distance(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of xy points (N,2) to the segment p-q and the projection parameter t in [0, 1] (unclipped)."""
+    points = np.asarray(points, float)[:, :2]
+    p, q = np.asarray(p, float)[:2], np.asarray(q, float)[:2]
+    d = q - p
+    L2 = float(d @ d)
+    if L2 < 1e-18:
+        return np.linalg.norm(points - p, axis=1), np.full(len(points), 0.5)
+    t = (points - p) @ d / L2
+    tc = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(points - (p + tc[:, None] * d), axis=1), t
+
+
+# ------------------------------------------------------------------------------ room corners
+def _turn_angles(ring: np.ndarray) -> np.ndarray:
+    """Interior angle (rad) at each vertex of a closed convex ring given without the repeated point."""
+    prev = np.roll(ring, 1, axis=0) - ring
+    nxt = np.roll(ring, -1, axis=0) - ring
+    cosang = (prev * nxt).sum(1) / np.maximum(np.linalg.norm(prev, axis=1) * np.linalg.norm(nxt, axis=1), 1e-12)
+    return np.arccos(np.clip(cosang, -1.0, 1.0))
+
+
+def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
+    """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
+    after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
+    if poly is None or poly.is_empty or poly.geom_type != "Polygon":
+        return np.zeros((0, 2))
+    ring = np.asarray(poly.exterior.coords)[:-1, :2]
+    if len(ring) < 3:
+        return np.zeros((0, 2))
+    # simplify away short edges and almost-straight vertices (keeps the shape's real corners)
+    simp = shapely.simplify(poly, min_edge * 0.5)
+    if simp.geom_type == "Polygon" and not simp.is_empty and len(simp.exterior.coords) >= 4:
+        ring = np.asarray(simp.exterior.coords)[:-1, :2]
+    ang = _turn_angles(ring)
+    keep = ang < np.deg2rad(max_angle_deg)
+    return ring[keep] if keep.any() else ring
+
+
+def region_polygon(region) -> object:
+    """Footprint polygon of a region box (its centre, size, heading)."""
+    c = np.asarray(region.center, float)
+    s = np.asarray(region.size, float)
+    fp = obb_corners(c[None], s[None], np.array([float(region.heading)]))[0][[3, 2, 1, 0], :2]
+    return shapely.Polygon(fp)
+
+
+_STRUCTURE_WORDS = ("wall", "floor")
+
+
+def room_polygon(scene: Scene, region_id: int | None = None):
+    """The room outline as a convex polygon and the source it came from.
+
+    In order of preference: the convex hull of wall and floor footprints (of the region when
+    ``region_id`` is given and objects carry region ids), the region box, the free-space cloud, all
+    object footprints. Returns (polygon or None, source name).
+    """
+    key = f"room_polygon_{region_id}"
+
+    def mk():
+        rows = np.arange(scene.n)
+        if region_id is not None and scene.region_ids is not None:
+            rows = rows[np.asarray(scene.region_ids)[rows] == region_id]
+        struct = [
+            r for r in rows if any(w in scene.labels[r].lower().replace("_", " ").split() for w in _STRUCTURE_WORDS)
+        ]
+        if struct:
+            hull = hull_of_footprints(scene, struct, "obb")
+            if hull.geom_type == "Polygon" and hull.area > 0.25:
+                return hull, "walls/floor"
+        if region_id is not None:
+            for reg in scene.regions:
+                if int(reg.id) == int(region_id):
+                    poly = region_polygon(reg)
+                    if poly.area > 0:
+                        return poly, "region box"
+        if scene.free_space is not None and len(scene.free_space) >= 3:
+            fs = scene.free_space
+            if region_id is not None and fs.shape[1] > 3:
+                fs = fs[fs[:, 3] == region_id]
+            hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
+            if hull.geom_type == "Polygon" and hull.area > 0:
+                return hull, "free space"
+        if len(rows):
+            hull = hull_of_footprints(scene, rows, "obb")
+            if hull.geom_type == "Polygon" and hull.area > 0:
+                return hull, "object extent"
+        return None, "none"
+
+    return scene.cached(key, mk)
+
+
+def room_corners(scene: Scene, region_id: int | None = None) -> tuple[np.ndarray, str]:
+    poly, src = room_polygon(scene, region_id)
+    return polygon_corners(poly), src
+
+
+def footprint_point_distance(scene: Scene, rows, points: np.ndarray, box: str = "obb") -> np.ndarray:
+    """(len(rows), K) 2-D distance from each footprint to each point (0 when the point is inside)."""
+    r = _rows(rows)
+    pts = shapely.points(np.asarray(points, float).reshape(-1, 2))
+    if len(r) == 0 or len(pts) == 0:
+        return np.zeros((len(r), len(pts)))
+    polys = footprint_polygons(scene, box)[r]
+    return np.nan_to_num(np.asarray(shapely.distance(polys[:, None], pts[None, :]), dtype=float))
+
+
+# ------------------------------------------------------------------------------ size metrics
+SIZE_METRICS = ("volume", "footprint", "largest_face", "height", "length")
+
+
+def size_metric(scene: Scene, rows, metric: str) -> np.ndarray:
+    """Per-object size by ``metric`` (oriented box extents): volume m^3, footprint m^2, largest_face m^2
+    (max of the three face areas, SORT3D / IRef-VLA's measure), height m, length m (longest side)."""
+    s = scene.obb_size[_rows(rows)]
+    if metric == "volume":
+        return s.prod(axis=1)
+    if metric == "footprint":
+        return s[:, 0] * s[:, 1]
+    if metric == "largest_face":
+        return np.max(np.stack([s[:, 0] * s[:, 1], s[:, 0] * s[:, 2], s[:, 1] * s[:, 2]], 1), axis=1)
+    if metric == "height":
+        return s[:, 2]
+    if metric == "length":
+        return s.max(axis=1)
+    raise ValueError(f"unknown size metric {metric!r}; use one of {', '.join(SIZE_METRICS)}")
+
+
+def region_volume(scene: Scene, region_id: int) -> float | None:
+    """Volume (m^3) of the axis-aligned extent of a region box, or None when the region is unknown."""
+    for reg in scene.regions:
+        if int(reg.id) == int(region_id):
+            c = obb_corners(np.asarray(reg.center, float)[None], np.asarray(reg.size, float)[None],
+                            np.array([float(reg.heading)]))[0]
+            ext = c.max(0) - c.min(0)
+            return float(np.prod(ext))
+    return None
+
+
+def pairwise_penetration(scene: Scene, rows_a, rows_b) -> np.ndarray:
+    """(len(a), len(b)) interpenetration depth of AABBs: the smallest per-axis overlap length when the
+    boxes overlap on every axis, else 0."""
+    a, b = _rows(rows_a), _rows(rows_b)
+    ov = np.minimum(scene.aabb_max[a][:, None], scene.aabb_max[b][None]) - np.maximum(
+        scene.aabb_min[a][:, None], scene.aabb_min[b][None]
+    )
+    return np.clip(ov.min(axis=-1), 0.0, None)
+
+
+def pairwise_signed_box_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+    """Box-surface distance, negative inside: the gap when apart, minus the interpenetration depth
+    (smallest per-axis AABB overlap) when the boxes overlap. Orders overlapping objects by how deep
+    they sit in each other (a sink embedded in a counter is closer than one touching its edge)."""
+    d = pairwise_box_distance(scene, rows_a, rows_b, box)
+    return np.where(d > 0, d, -pairwise_penetration(scene, rows_a, rows_b))
+
+
+def _rect_iom(u0, u1, z0, z1, v0, v1, w0, w1) -> np.ndarray:
+    """IoM of axis-aligned rectangles [u0,u1]x[z0,z1] and [v0,v1]x[w0,w1] (broadcasting)."""
+    inter = interval_overlap(u0, u1, v0, v1) * interval_overlap(z0, z1, w0, w1)
+    return iom(inter, (u1 - u0) * (z1 - z0), (v1 - v0) * (w1 - w0))
+
+
+def axis_betweenness(
+    scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3, symmetry_max: float = 0.5,
+    gap_max: float = 1.0, section_iom: float = 0.5,
+) -> dict[str, np.ndarray]:
+    """Betweenness along the axis joining two anchors (the IRef-VLA / VLA-3D horizontal test).
+
+    With u the xy unit vector from anchor a's centre to b's and v perpendicular to it: the target's
+    centre projects between the anchors' on u; along u the target overlaps each anchor by less than
+    ``overlap_max`` of the smaller length and the gaps are at most ``gap_max`` smaller lengths and
+    roughly symmetric; in the (v, z) cross-section the target overlaps both anchors (IoM >
+    ``section_iom``). Returns per-target arrays ``holds``, ``g_a``, ``g_b``, ``iom_a``, ``iom_b``.
+    """
+    t = _rows(rows_t)
+    c = scene.centers
+    d = c[ib, :2] - c[ia, :2]
+    nd = float(np.linalg.norm(d))
+    n = len(t)
+    if nd < 1e-9 or n == 0:
+        z = np.zeros(n)
+        return {"holds": np.zeros(n, bool), "g_a": z, "g_b": z, "iom_a": z, "iom_b": z}
+    u = d / nd
+    v = np.array([-u[1], u[0]])
+    corners = scene_corners(scene)
+    rows = np.concatenate([t, [ia, ib]])
+    pu = corners[rows][..., :2] @ u  # (n+2, 8)
+    pv = corners[rows][..., :2] @ v
+    u0, u1 = pu.min(1), pu.max(1)
+    v0, v1 = pv.min(1), pv.max(1)
+    zlo, zhi = z_bounds(scene)
+    z0, z1 = zlo[rows], zhi[rows]
+    cu = c[rows, :2] @ u
+    T, A, B = slice(0, n), n, n + 1
+    L = u1 - u0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g_b = (u1[T] - u0[B]) / np.minimum(L[T], L[B])
+        g_a = (u1[A] - u0[T]) / np.minimum(L[T], L[A])
+    g_a, g_b = np.nan_to_num(g_a, nan=np.inf), np.nan_to_num(g_b, nan=np.inf)
+    iom_a = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[A], v1[A], z0[A], z1[A])
+    iom_b = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[B], v1[B], z0[B], z1[B])
+    holds = (
+        (cu[T] > cu[A]) & (cu[T] < cu[B])
+        & (g_a < overlap_max) & (g_b < overlap_max)
+        & (np.abs(g_a - g_b) < symmetry_max)
+        & (g_a > -gap_max) & (g_b > -gap_max)
+        & (iom_a > section_iom) & (iom_b > section_iom)
+    )
+    return {"holds": holds, "g_a": g_a, "g_b": g_b, "iom_a": iom_a, "iom_b": iom_b}
+
+
+def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3,
+                        footprint_iom: float = 0.5) -> np.ndarray:
+    """Per target: stacked between a lower and an upper anchor (centre height strictly between theirs,
+    little vertical overlap with either, footprint overlap with both)."""
+    t = _rows(rows_t)
+    zlo, zhi = z_bounds(scene)
+    cz = (zlo + zhi) / 2
+    lo, hi = (ia, ib) if cz[ia] <= cz[ib] else (ib, ia)
+    h = zhi - zlo
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_up = (zhi[t] - zlo[hi]) / np.minimum(h[t], h[hi])
+        r_dn = (zhi[lo] - zlo[t]) / np.minimum(h[t], h[lo])
+    r_up, r_dn = np.nan_to_num(r_up, nan=np.inf), np.nan_to_num(r_dn, nan=np.inf)
+    ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
+    return (cz[t] > cz[lo]) & (cz[t] < cz[hi]) & (r_up < overlap_max) & (r_dn < overlap_max) & (ov > footprint_iom)

@@ -1,0 +1,316 @@
+"""The ``sort3d`` command line: ground, demo, bench, tools, scene."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(
+    name="sort3d",
+    help="Zero-shot 3D referential grounding for robots: find the object a sentence refers to, "
+    "explain why, and produce navigation waypoints. Offline by default (no model, no GPU).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+bench_app = typer.Typer(help="Benchmarks: grounding accuracy, toolbox oracle accuracy, tool speed.",
+                        no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _fail(msg: str, code: int = 2) -> None:
+    err_console.print(f"[bold red]error:[/] {msg}")
+    raise typer.Exit(code)
+
+
+def _load_scene(path: Path):
+    from .scene.io import SceneFormatError, load_scene
+
+    if not path.exists():
+        _fail(f"scene path {str(path)!r} does not exist")
+    try:
+        return load_scene(path)
+    except SceneFormatError as e:
+        _fail(str(e))
+    except (OSError, ValueError) as e:
+        _fail(f"cannot read scene {str(path)!r}: {e}")
+
+
+def _llm_config(engine: str, llm_config: Path | None, base_url: str | None, model: str | None,
+                api_key_env: str | None, tool_mode: str | None, cache: Path | None,
+                max_steps: int | None, timeout: float | None, concurrency: int | None = None):
+    if engine != "llm":
+        return None
+    try:
+        from .llm.config import LLMConfig
+    except ImportError as e:  # pragma: no cover - depends on the extra
+        _fail(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})")
+    overrides = {
+        "base_url": base_url,
+        "model": model,
+        "api_key_env": api_key_env,
+        "tool_mode": tool_mode,
+        "cache_path": str(cache) if cache else None,
+        "max_agent_steps": max_steps,
+        "timeout": timeout,
+        "concurrency": concurrency,
+    }
+    try:
+        return LLMConfig.load(path=llm_config, overrides={k: v for k, v in overrides.items() if v is not None})
+    except (ValueError, OSError) as e:
+        _fail(f"bad LLM configuration: {e}")
+
+
+EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
+LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
+BaseUrlOpt = Annotated[str | None, typer.Option("--base-url", help="OpenAI-compatible server URL, e.g. http://127.0.0.1:8080/v1.")]
+ModelOpt = Annotated[str | None, typer.Option("--model", help="Model name on the server, e.g. gpt-4o.")]
+KeyEnvOpt = Annotated[str | None, typer.Option("--api-key-env", help="Name of the environment variable holding the API key.")]
+ToolModeOpt = Annotated[str | None, typer.Option("--tool-mode", help="native | json_schema | json_object | auto.")]
+CacheOpt = Annotated[Path | None, typer.Option("--cache", help="sqlite request cache file.")]
+StepsOpt = Annotated[int | None, typer.Option("--max-steps", help="Maximum agent steps.")]
+TimeoutOpt = Annotated[float | None, typer.Option("--timeout", help="Request timeout in seconds.")]
+
+
+@app.command()
+def ground(
+    utterance: Annotated[str, typer.Argument(help="The sentence, e.g. \"the chair closest to the closet door\".")],
+    scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
+    explain: Annotated[bool, typer.Option("--explain", help="Print a readable reasoning trace instead of JSON.")] = False,
+    engine: EngineOpt = "offline",
+    llm_config: LLMConfigOpt = None,
+    base_url: BaseUrlOpt = None,
+    model: ModelOpt = None,
+    api_key_env: KeyEnvOpt = None,
+    tool_mode: ToolModeOpt = None,
+    cache: CacheOpt = None,
+    max_steps: StepsOpt = None,
+    timeout: TimeoutOpt = None,
+    robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' for reachability of waypoints.")] = None,
+) -> None:
+    """Ground one sentence in a scene: prints one JSON object (target_id, label, candidates, program,
+    trace, and for navigation `steps` with waypoints)."""
+    from .engine import GroundingError
+    from .engine import explain as explain_fn
+    from .engine import ground as ground_fn
+
+    if engine not in ("offline", "llm"):
+        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    sc = _load_scene(scene)
+    cfg = _llm_config(engine, llm_config, base_url, model, api_key_env, tool_mode, cache, max_steps, timeout)
+    robot_pos = None
+    if robot:
+        try:
+            robot_pos = [float(v) for v in robot.split(",")]
+            if len(robot_pos) != 2:
+                raise ValueError
+        except ValueError:
+            _fail(f"--robot must be 'x,y', got {robot!r}")
+    try:
+        result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)
+    except GroundingError as e:
+        _fail(str(e))
+    if explain:
+        console.print(explain_fn(result), highlight=False, markup=False)
+    else:
+        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+
+
+@app.command()
+def demo(
+    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON lines.")] = False,
+) -> None:
+    """Ground several referring and navigation sentences on the bundled demo scene, with traces."""
+    from .engine import explain as explain_fn
+    from .engine import ground as ground_fn
+    from .scene.io import load_demo_scene
+
+    scene = load_demo_scene()
+    sentences = [
+        "the chair closest to the closet door",
+        "facing the bed, the lamp on the left",
+        "the pillow on the couch next to the window",
+        "the largest plant",
+        "the second chair from the left, facing the desk",
+        "the trash can that is not near the desk",
+        "go to the table next to the bookshelf, then to the chair next to the plant",
+        "go between the sofa and the tv",
+    ]
+    if not json_out:
+        console.print(f"[bold]sort3d demo[/] — scene {scene.scene_id!r}: {scene.n} objects, "
+                      f"{0 if scene.free_space is None else len(scene.free_space)} free-space points "
+                      f"({scene.free_space_source}); engine: offline\n")
+    for s in sentences:
+        res = ground_fn(scene, s, engine="offline")
+        if json_out:
+            sys.stdout.write(json.dumps(res) + "\n")
+            continue
+        console.rule(f"[bold cyan]{s}")
+        console.print(explain_fn(res), highlight=False, markup=False)
+        console.print()
+
+
+@bench_app.command("ground")
+def bench_ground(
+    statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D) or IRef-VLA *_referential_statements.json.")],
+    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json), or the IRef-VLA scene folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md.")],
+    engine: EngineOpt = "offline",
+    sample: Annotated[int | None, typer.Option("--sample", help="Stratified sample of N statements (easy/hard x view-dep/indep mix kept).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Sampling seed (trial k uses seed+k).")] = 0,
+    trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
+    resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
+    limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
+    concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+    llm_config: LLMConfigOpt = None,
+    base_url: BaseUrlOpt = None,
+    model: ModelOpt = None,
+    api_key_env: KeyEnvOpt = None,
+    tool_mode: ToolModeOpt = None,
+    cache: CacheOpt = None,
+    max_steps: StepsOpt = None,
+    timeout: TimeoutOpt = None,
+) -> None:
+    """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
+    view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
+    from .bench.runner import BenchInputError, default_grounder, run_ground_bench
+
+    if engine not in ("offline", "llm"):
+        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
+        if not p.exists():
+            _fail(f"{what} {str(p)!r} does not exist")
+    cfg = _llm_config(engine, llm_config, base_url, model, api_key_env, tool_mode, cache, max_steps, timeout,
+                      concurrency)
+    if concurrency is None:
+        concurrency = getattr(cfg, "concurrency", 1) if cfg is not None else 1
+    try:
+        summary = run_ground_bench(
+            statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
+            seed=seed, trials=trials, resume=resume, limit=limit, progress=not no_progress,
+            concurrency=concurrency or 1,
+        )
+    except BenchInputError as e:
+        _fail(str(e))
+    _print_summary(summary, out)
+
+
+@bench_app.command("toolbox")
+def bench_toolbox(
+    statements: Annotated[Path, typer.Option("--statements", help="Sr3D csv or IRef-VLA *_referential_statements.json.")],
+    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs, or the IRef-VLA scene folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder: summary.json, results.jsonl.")],
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+) -> None:
+    """Toolbox oracle: apply the tool matching each statement's relation to the gold target class and
+    gold anchors; correct when the gold target ranks first. Writes OUT/summary.json."""
+    from .bench.toolbox_oracle import run_toolbox_bench
+
+    for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
+        if not p.exists():
+            _fail(f"{what} {str(p)!r} does not exist")
+    try:
+        summary = run_toolbox_bench(statements, scenes, out, progress=not no_progress)
+    except ValueError as e:
+        _fail(str(e))
+    _print_summary(summary, out)
+
+
+@bench_app.command("speed")
+def bench_speed(
+    n_objects: Annotated[int, typer.Option("--objects", help="Objects in the synthetic scene.")] = 1000,
+    repeats: Annotated[int, typer.Option("--repeats", help="Calls per tool.")] = 20,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the table as JSON here.")] = None,
+) -> None:
+    """Time every toolbox tool on a synthetic scene (median / p95 ms per call)."""
+    from .bench.speed import run_speed_bench
+
+    res = run_speed_bench(n_objects=n_objects, repeats=repeats)
+    t = Table(title=f"toolbox speed, {n_objects} objects, {repeats} calls per tool")
+    t.add_column("tool")
+    t.add_column("median ms", justify="right")
+    t.add_column("p95 ms", justify="right")
+    for name, row in res.items():
+        t.add_row(name, f"{row['median_ms']:.2f}", f"{row['p95_ms']:.2f}")
+    console.print(t)
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=2))
+
+
+def _print_summary(summary: dict, out: Path) -> None:
+    t = Table(title=f"{summary.get('dataset', '')} — n={summary['n']}")
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+
+    def fmt(v):
+        return "—" if v is None else (f"{v:.2f}" if isinstance(v, float) else str(v))
+
+    acc = fmt(summary["accuracy"])
+    if summary.get("accuracy_std") is not None:
+        acc += f" ± {summary['accuracy_std']:.2f}"
+    t.add_row("accuracy %", acc)
+    for k, v in (summary.get("categories") or {}).items():
+        t.add_row(f"  {k} %", fmt(v))
+    for k, v in sorted((summary.get("by_reference_type") or {}).items()):
+        t.add_row(f"  {k} (n={v['n']}) %", fmt(v["accuracy"]))
+    lat = summary.get("latency_ms")
+    if lat:
+        t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
+    console.print(t)
+    console.print(f"wrote {out / 'summary.json'}")
+
+
+@app.command()
+def tools(
+    schema: Annotated[bool, typer.Option("--schema", help="Print the JSON tool schemas offered to an LLM.")] = False,
+) -> None:
+    """List the spatial reasoning tools (name, description); --schema prints their JSON schemas."""
+    from .toolbox.registry import all_tools
+
+    specs = all_tools()
+    if schema:
+        sys.stdout.write(json.dumps([s.openai_tool() for s in specs.values()], indent=2) + "\n")
+        return
+    t = Table(title="sort3d toolbox")
+    t.add_column("tool")
+    t.add_column("args")
+    t.add_column("description")
+    for name, s in specs.items():
+        t.add_row(name, ", ".join(s.json_schema().get("properties", {})), s.description.split("\n")[0])
+    console.print(t)
+
+
+@app.command("scene")
+def scene_info(
+    path: Annotated[Path, typer.Argument(help="A native scene JSON file or an IRef-VLA scene folder.")],
+) -> None:
+    """Validate a scene and print a summary (objects per label, free space, regions)."""
+    sc = _load_scene(path)
+    from collections import Counter
+
+    counts = Counter(sc.labels)
+    console.print(f"scene [bold]{sc.scene_id}[/] ({sc.dataset}): {sc.n} objects, "
+                  f"{len(counts)} labels, {sum(sc.has_obb)} oriented boxes, "
+                  f"{int((~__import__('numpy').isnan(sc.fronts[:, 0])).sum())} known fronts")
+    fs = 0 if sc.free_space is None else len(sc.free_space)
+    console.print(f"free space: {fs} points ({sc.free_space_source}); regions: {len(sc.regions)}")
+    console.print(", ".join(f"{k} x{v}" for k, v in counts.most_common()))
+
+
+def main() -> None:  # console-script entry point
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,302 @@
+"""The grounding API: utterance + scene -> program -> execution -> answer (+ waypoints).
+
+``ground(scene, utterance, engine="offline")`` compiles the utterance into a ``Program`` (offline:
+``sort3d.language.compiler.compile_utterance``; LLM: ``sort3d.llm.agent.ground_llm``), runs it with the
+shared executor, computes waypoints for navigation commands, and returns a ``GroundResult`` whose
+``to_dict()`` is the JSON printed by ``sort3d ground``. ``explain(result)`` renders the trace.
+
+User-facing problems (empty utterance, unknown engine, missing optional dependency) raise
+``GroundingError``; problems of the sentence against the scene ("no chair in this scene") are
+answers with ``target_id: null`` and a message in ``errors``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from .program.executor import ExecutionResult, execute
+from .program.ir import Program
+from .program.trace import format_trace, json_safe
+from .scene.model import Scene
+
+MAX_UTTERANCE_CHARS = 2000
+ENGINES = ("offline", "llm")
+
+
+class GroundingError(ValueError):
+    """A grounding request cannot be served (bad input, unknown engine, missing optional dependency)."""
+
+
+@dataclass
+class _Acc:
+    """The pieces of a result while it is being built."""
+
+    utterance: str
+    scene_id: str
+    engine: str
+    target_id: int | None = None
+    label: str | None = None
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+    program: dict[str, Any] | None = None
+    trace: list[dict[str, Any]] = field(default_factory=list)
+    ignored_words: list[str] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    latency_ms: float = 0.0
+    timing_ms: dict[str, float] = field(default_factory=dict)
+    llm: dict[str, Any] | None = None
+    labels: dict[int, str] = field(default_factory=dict)
+
+    def finish(self) -> GroundResult:
+        d: dict[str, Any] = {
+            "utterance": self.utterance,
+            "scene_id": self.scene_id,
+            "engine": self.engine,
+            "target_id": self.target_id,
+            "label": self.label,
+            "candidates": json_safe(self.candidates),
+            "program": json_safe(self.program),
+            "trace": json_safe(self.trace),
+            "ignored_words": list(self.ignored_words),
+            "errors": list(self.errors),
+            "notes": list(self.notes),
+            "latency_ms": round(float(self.latency_ms), 3),
+            "timing_ms": {k: round(float(v), 3) for k, v in self.timing_ms.items()},
+        }
+        if self.steps:
+            d["steps"] = json_safe(self.steps)
+        if self.llm is not None:
+            d["llm"] = json_safe(self.llm)
+            # the figures the benchmark reads, at the top level
+            for key in ("usage", "cost_usd", "fallback", "filtered_ids"):
+                if key in self.llm:
+                    d[key] = json_safe(self.llm[key])
+        return GroundResult(d, labels=self.labels)
+
+
+class GroundResult(dict):
+    """The JSON object of ``sort3d ground`` (a plain dict: ``json.dumps(result)`` works).
+
+    Keys: utterance, scene_id, engine, target_id, label, candidates, program, trace, ignored_words,
+    errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage, cost, fallback)
+    for the LLM engine. The keys are also readable as attributes (``result.target_id``).
+    """
+
+    def __init__(self, data: dict[str, Any], labels: dict[int, str] | None = None) -> None:
+        super().__init__(data)
+        self.labels = dict(labels or {})  # id -> label, for explain()
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self[name]
+        except KeyError:
+            if name == "steps":
+                return []
+            raise AttributeError(name) from None
+
+    @property
+    def is_navigation(self) -> bool:
+        return bool(self.get("steps"))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self)
+
+
+def _check_utterance(utterance: Any) -> tuple[str, list[str]]:
+    if not isinstance(utterance, str):
+        raise GroundingError(f"the utterance must be text, got {type(utterance).__name__}")
+    text = " ".join(utterance.split())
+    if not text:
+        raise GroundingError("the utterance is empty")
+    notes = []
+    if len(text) > MAX_UTTERANCE_CHARS:
+        cut = text[:MAX_UTTERANCE_CHARS]
+        if " " in cut:
+            cut = cut[: cut.rfind(" ")]
+        notes.append(f"the utterance was {len(text)} characters; only the first {len(cut)} were used")
+        text = cut
+    return text, notes
+
+
+def _compile_offline(scene: Scene, utterance: str) -> Program:
+    try:
+        from .language.compiler import compile_utterance
+    except ImportError as e:
+        raise GroundingError(f"the offline compiler is not available ({e})") from None
+    return compile_utterance(utterance, scene)
+
+
+def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
+    try:
+        from .llm.agent import ground_llm
+    except ImportError as e:
+        raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
+    return ground_llm(scene, utterance, llm_config)
+
+
+def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
+    """Execute ``program`` on ``scene`` and compute waypoints, as ``ground`` does after compiling."""
+    if not isinstance(scene, Scene):
+        raise GroundingError(f"run_program() needs a Scene, got {type(scene).__name__}")
+    if not isinstance(program, Program):
+        raise GroundingError(f"run_program() needs a Program, got {type(program).__name__}")
+    t0 = time.perf_counter()
+    acc = _Acc(utterance=program.utterance, scene_id=scene.scene_id, engine=program.engine or "program")
+    _run(scene, program, robot_position, acc)
+    acc.latency_ms = (time.perf_counter() - t0) * 1000.0
+    return acc.finish()
+
+
+def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> None:
+    t0 = time.perf_counter()
+    ex: ExecutionResult = execute(program, scene)
+    result.timing_ms["execute"] = (time.perf_counter() - t0) * 1000.0
+    result.program = ex.program
+    result.target_id = ex.target_id
+    result.label = ex.label
+    result.candidates = ex.candidates
+    result.trace = [t.to_dict() for t in ex.trace]
+    result.errors.extend(ex.errors)
+    result.notes.extend(ex.notes)
+    result.ignored_words = list(program.ignored_words)
+    if ex.steps:
+        t1 = time.perf_counter()
+        from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
+
+        try:
+            wps = waypoints_for(scene, ex.steps, robot_position)
+        except NavigationError as e:
+            result.errors.append(f"navigation: {e}")
+            wps = [None] * len(ex.steps)
+        steps = []
+        for cmd, wp in zip(ex.steps, wps, strict=True):
+            status = wp["status"] if wp else "error"
+            steps.append({**cmd, "waypoint": wp, "status": status})
+            if wp and status in ("unreachable", "no_free_space"):
+                result.errors.append(f"{cmd['command']} {cmd['ids']}: {status}: {wp.get('reason', '')}")
+        result.steps = steps
+        result.timing_ms["navigation"] = (time.perf_counter() - t1) * 1000.0
+    ids = set()
+    for t in result.trace:
+        ids.update(int(i) for i in t.get("ids") or [])
+    ids.update(int(c["id"]) for c in result.candidates[:20])
+    result.labels = {i: scene.label_of(i) for i in ids if scene.has_id(i)}
+    if not program.steps:
+        what = f" (words not understood: {', '.join(program.ignored_words[:8])})" if program.ignored_words else ""
+        result.errors.append(f"nothing in the sentence could be matched to objects in scene {scene.scene_id}{what}")
+
+
+def ground(
+    scene: Scene,
+    utterance: str,
+    engine: str = "offline",
+    *,
+    llm_config: Any = None,
+    robot_position: Any = None,
+) -> GroundResult:
+    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm")."""
+    t0 = time.perf_counter()
+    if not isinstance(scene, Scene):
+        raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
+    if engine not in ENGINES:
+        raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    text, notes = _check_utterance(utterance)
+    if robot_position is not None:
+        from .navigation.waypoints import NavigationError, _parse_position
+
+        try:
+            _parse_position(robot_position)
+        except NavigationError as e:
+            raise GroundingError(str(e)) from None
+    result = _Acc(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)
+    if scene.n == 0:
+        result.errors.append(f"scene {scene.scene_id} has no objects")
+        result.latency_ms = (time.perf_counter() - t0) * 1000.0
+        return result.finish()
+    tc = time.perf_counter()
+    program: Any = None
+    try:
+        program = _compile_offline(scene, text) if engine == "offline" else _compile_llm(scene, text, llm_config)
+    except GroundingError:
+        raise
+    except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
+        result.errors.append(f"could not build a program: {e}")
+    except Exception as e:
+        if engine == "offline":
+            raise
+        # the LLM path talks to a server: connection / auth / rate-limit errors are answers, not crashes
+        result.errors.append(f"the LLM engine failed: {type(e).__name__}: {e}")
+    result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
+    if program is not None and not isinstance(program, Program) and isinstance(getattr(program, "program", None), Program):
+        # the LLM agent returns the program with its metadata (usage, cost, fallback, transcript)
+        meta = getattr(program, "meta", None)
+        result.llm = dict(meta) if isinstance(meta, dict) else None
+        program = program.program
+    if program is not None:
+        if not isinstance(program, Program):
+            raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
+        if not program.utterance:
+            program = program.model_copy(update={"utterance": text})
+        if not program.engine:
+            program = program.model_copy(update={"engine": engine})
+        _run(scene, program, robot_position, result)
+    result.latency_ms = (time.perf_counter() - t0) * 1000.0
+    return result.finish()
+
+
+def explain(result: GroundResult | dict[str, Any]) -> str:
+    """A readable multi-line account of how the answer was reached (``sort3d ground --explain``)."""
+    if isinstance(result, GroundResult):
+        labels = dict(result.labels)
+        d: dict[str, Any] = result
+    elif isinstance(result, dict):
+        d = result
+        labels = {int(c["id"]): c.get("label") for c in d.get("candidates") or [] if "id" in c}
+        for s in d.get("steps") or []:
+            labels.update({int(i): lab for i, lab in zip(s.get("ids") or [], s.get("labels") or [], strict=False)})
+    else:
+        raise GroundingError(f"explain() needs a GroundResult or its dict, got {type(result).__name__}")
+    lines = [f"utterance: {d.get('utterance')!r}", f"scene: {d.get('scene_id')}   engine: {d.get('engine')}"]
+    if d.get("ignored_words"):
+        lines.append("ignored words: " + ", ".join(d["ignored_words"]))
+    for n in d.get("notes") or []:
+        lines.append(f"note: {n}")
+    trace = d.get("trace") or []
+    if trace:
+        lines.append("program:")
+        lines.extend("  " + ln for ln in format_trace(trace, labels).splitlines())
+    elif d.get("program") is None:
+        lines.append("program: (none)")
+    if d.get("target_id") is not None:
+        cands = d.get("candidates") or []
+        lines.append(f"answer: {d.get('label')} {d['target_id']}")
+        others = [c for c in cands if c.get("id") != d["target_id"]][:4]
+        if others:
+            def fmt(c):
+                s = c.get("score")
+                return f"{c.get('label')} {c['id']}" + (f" ({s:.3f})" if isinstance(s, int | float) else "")
+
+            lines.append(f"  out of {len(cands)} candidate(s); runners-up: " + ", ".join(fmt(c) for c in others))
+    elif not d.get("steps"):
+        lines.append("answer: none")
+    for k, s in enumerate(d.get("steps") or []):
+        wp = s.get("waypoint") or {}
+        who = " and ".join(f"{lab} {i}" for lab, i in zip(s.get("labels") or [""] * len(s["ids"]), s["ids"], strict=False))
+        if wp.get("x") is not None:
+            where = (
+                f"({wp['x']:.2f}, {wp['y']:.2f}) facing {wp['yaw']:.2f} rad, "
+                f"{wp.get('distance_to_target', 0):.2f} m from the target"
+            )
+        else:
+            where = "no waypoint"
+        lines.append(f"route {k + 1}: {s['command']} {who}: {where} [{s.get('status')}]")
+        if wp.get("reason"):
+            lines.append(f"  {wp['reason']}")
+    for e in d.get("errors") or []:
+        lines.append(f"error: {e}")
+    if d.get("latency_ms") is not None:
+        lines.append(f"latency: {d['latency_ms']:.1f} ms")
+    return "\n".join(lines)

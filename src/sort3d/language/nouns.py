@@ -1,0 +1,161 @@
+"""Noun phrases against a scene: which token spans name objects, and which scene objects they name.
+
+``NounIndex`` (built once per scene, cached on it) knows every normalised n-gram that names a scene
+label or a lexicon noun. ``resolve_noun`` turns a phrase into an explicit reference for the tools, in
+order of preference: the phrase itself when ``match_label`` finds it (exact / plural / synonym /
+broader word), a lexicon synonym present in the scene, then the scene label with the best token
+overlap (noted as a fallback). Optionally a sentence-embedding model picks the most similar label.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scene import labels as L
+from . import lexicon as lx
+
+MAX_NOUN_LEN = 4
+STRUCTURES = {"wall", "floor", "ceiling"}
+
+
+@dataclass
+class NounRef:
+    ref: str | list[int]  # label phrase for the tools, or explicit ids
+    rows: np.ndarray  # row indices it names (compile-time)
+    how: str  # exact | synonym | overlap | embedding
+    phrase: str  # the normalised phrase as written
+
+    @property
+    def n(self) -> int:
+        return len(self.rows)
+
+
+def _lexicon_keys() -> set[str]:
+    keys: set[str] = set()
+    for k, alts in lx.NOUN_SYNONYMS.items():
+        keys.add(L.normalize(k))
+        for a in alts:
+            keys.add(L.normalize(a))
+    for k, alts in L.BROADER.items():
+        keys.add(L.normalize(k))
+        for a in alts:
+            keys.add(L.normalize(a))
+    for k, v in L._CANONICAL.items():
+        keys.add(L.normalize(k))
+        keys.add(L.normalize(v))
+    for w in lx.ROOM_WORDS:
+        keys.add(L.normalize(w))
+    keys.discard("")
+    return keys
+
+
+_LEX_KEYS: set[str] | None = None
+_NOT_NOUNS = {"back", "front", "top", "bottom", "side", "end", "middle", "center", "left", "right", "one",
+              "corner", "set", "stand", "can", "closet", "way", "area", "space", "part"}
+
+
+class NounIndex:
+    """Normalised noun n-grams known for one scene (scene labels + lexicon nouns)."""
+
+    def __init__(self, scene):
+        global _LEX_KEYS
+        if _LEX_KEYS is None:
+            _LEX_KEYS = _lexicon_keys()
+        self.scene = scene
+        self.norm_labels = [L.normalize(x) for x in scene.labels]
+        self.scene_keys = set(self.norm_labels)
+        for n in scene.nyu_labels:
+            if n:
+                self.scene_keys.add(L.normalize(n))
+        self.keys = self.scene_keys | _LEX_KEYS
+        # token -> scene labels containing it (for the overlap fallback)
+        self.token_labels: dict[str, set[str]] = {}
+        for lab in self.scene_keys:
+            for t in lab.split():
+                self.token_labels.setdefault(t, set()).add(lab)
+        self.counts: dict[str, int] = {}
+        for lab in self.norm_labels:
+            self.counts[lab] = self.counts.get(lab, 0) + 1
+        self._resolved: dict[str, NounRef | None] = {}
+
+    def is_noun(self, toks: tuple[str, ...]) -> str | None:
+        """The normalised phrase if this token span names a known noun, else None."""
+        if len(toks) == 1 and toks[0] in _NOT_NOUNS and L.normalize(toks[0]) not in self.scene_keys:
+            return None
+        p = L.normalize(" ".join(toks))
+        return p if p in self.keys else None
+
+    def resolve(self, phrase: str, embedder=None) -> NounRef | None:
+        if phrase in self._resolved:
+            return self._resolved[phrase]
+        r = self._resolve(phrase, embedder)
+        self._resolved[phrase] = r
+        return r
+
+    def _rows(self, phrase: str) -> np.ndarray:
+        return np.flatnonzero(L.match_label(phrase, self.scene))
+
+    def _resolve(self, phrase: str, embedder) -> NounRef | None:
+        if not phrase:
+            return None
+        rows = self._rows(phrase)
+        if len(rows):
+            return NounRef(phrase, rows, "exact", phrase)
+        # lexicon synonyms, in order
+        for key in (phrase, phrase.split()[-1]):
+            for alt in _synonyms_of(key):
+                rows = self._rows(alt)
+                if len(rows):
+                    return NounRef(alt, rows, "synonym", phrase)
+        if phrase.split()[-1] in lx.ROOM_WORDS or phrase in lx.ROOM_WORDS:
+            return None
+        if embedder is not None:
+            r = self._embed(phrase, embedder)
+            if r is not None:
+                return r
+        # token overlap with scene labels: the head word first, then any word
+        toks = phrase.split()
+        for cand_toks in ([toks[-1]], toks[:-1]):
+            labs: set[str] = set()
+            for t in cand_toks:
+                if t in self.token_labels and t not in {"of", "the", "a"}:
+                    labs |= self.token_labels[t]
+            labs -= STRUCTURES if phrase not in STRUCTURES else set()
+            if labs:
+                best = sorted(labs, key=lambda lab: (-len(set(lab.split()) & set(toks)), len(lab), lab))[0]
+                rows = self._rows(best)
+                if len(rows):
+                    return NounRef(best, rows, "overlap", phrase)
+        return None
+
+    def _embed(self, phrase: str, embedder) -> NounRef | None:
+        labs = sorted(self.scene_keys - STRUCTURES)
+        if not labs:
+            return None
+        vecs = np.asarray(embedder([phrase] + labs), dtype=float)
+        vecs /= np.maximum(np.linalg.norm(vecs, axis=1, keepdims=True), 1e-9)
+        sims = vecs[1:] @ vecs[0]
+        k = int(np.argmax(sims))
+        if sims[k] < 0.5:
+            return None
+        rows = self._rows(labs[k])
+        return NounRef(labs[k], rows, "embedding", phrase) if len(rows) else None
+
+
+_SYN_NORM: dict[str, tuple[str, ...]] | None = None
+
+
+def _synonyms_of(phrase: str) -> tuple[str, ...]:
+    global _SYN_NORM
+    if _SYN_NORM is None:
+        _SYN_NORM = {}
+        for k, alts in lx.NOUN_SYNONYMS.items():
+            nk = L.normalize(k)
+            _SYN_NORM[nk] = tuple(dict.fromkeys(_SYN_NORM.get(nk, ()) + alts))
+    return _SYN_NORM.get(phrase, ())
+
+
+def noun_index(scene) -> NounIndex:
+    return scene.cached("language_noun_index", lambda: NounIndex(scene))

@@ -1,0 +1,150 @@
+"""Relation phrases of English spatial language and how each relation kind becomes a toolbox call.
+
+A relation phrase ("to the left of", "on top of", "closest to", "in the middle of") is matched by
+longest match on tokens and yields a relation *kind*. ``RELATION_KINDS`` says how a kind is compiled:
+which tool, how many anchors, whether it is a superlative (the order is the answer: "closest") and
+which ordering stands in when the phrase has no anchor ("the chair on the left").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class KindSpec:
+    tool: str | None  # tool for the anchored form (None: no anchored form)
+    n_anchors: int = 1  # 1, or 2 for between
+    superlative: bool = False  # the tool's order IS the answer (closest/farthest)
+    order: str | None = None  # for closest/farthest: "closest" | "farthest"
+    # anchorless form: (ordering tool, index into its order) e.g. left -> (order_left_to_right, 0)
+    bare: tuple[str, int | str] | None = None
+    viewpoint: bool = False  # takes facing / standing_at / frame
+
+
+RELATION_KINDS: dict[str, KindSpec] = {
+    "near": KindSpec("find_near"),
+    "closest": KindSpec("order_by_distance", superlative=True, order="closest", bare=("order_front_to_back", 0)),
+    "farthest": KindSpec("order_by_distance", superlative=True, order="farthest", bare=("order_front_to_back", -1)),
+    "between": KindSpec("find_between", n_anchors=2, bare=("order_left_to_right", "middle")),
+    "on": KindSpec("find_on", bare=("order_bottom_to_top", -1)),
+    "supporting": KindSpec("find_supporting"),
+    "above": KindSpec("find_above", bare=("order_bottom_to_top", -1)),
+    "below": KindSpec("find_below", bare=("order_bottom_to_top", 0)),
+    "inside": KindSpec("find_inside"),
+    "left": KindSpec("find_left", bare=("order_left_to_right", 0), viewpoint=True),
+    "right": KindSpec("find_right", bare=("order_left_to_right", -1), viewpoint=True),
+    "front": KindSpec("find_in_front_of", bare=("order_front_to_back", 0), viewpoint=True),
+    "behind": KindSpec("find_behind", bare=("order_front_to_back", -1), viewpoint=True),
+    "corner": KindSpec("find_objects_near_room_corner", n_anchors=0, bare=("find_objects_near_room_corner", 0)),
+    "middle": KindSpec("find_between", n_anchors=2, bare=("order_left_to_right", "middle")),
+    "top": KindSpec("find_on", bare=("order_bottom_to_top", -1)),
+    "bottom": KindSpec("find_below", bare=("order_bottom_to_top", 0)),
+    "across": KindSpec("find_in_front_of", viewpoint=True, bare=("order_front_to_back", -1)),
+    "facing": KindSpec("find_in_front_of", viewpoint=True),
+    "with": KindSpec("find_near"),  # "the shelf with a picture frame": near / supporting, soft
+    "has_on": KindSpec("find_supporting"),  # "with X on top", "has X on it"
+    "contains": KindSpec("find_supporting"),  # "containing X": X on or in it
+    "far": KindSpec("order_by_distance", superlative=True, order="farthest"),
+}
+
+
+def _p(text: str) -> tuple[str, ...]:
+    return tuple(text.split())
+
+
+_RAW: dict[str, list[str]] = {
+    "near": ["near", "near to", "nearby", "next to", "right next to", "directly next to", "beside", "besides",
+             "by", "right by", "close to", "very close to", "adjacent to", "adjacent", "alongside",
+             "along", "against", "up against", "pushed against", "leaning against", "touching", "in contact with",
+             "at the end of", "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
+             "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
+             "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
+             "towards", "toward", "up to", "next", "on the edge of", "at the foot of", "at the head of",
+             "in the vicinity of", "within reach of", "flush with", "nestled by", "hugging", "the nearest to",
+             "that is near", "is near", "not far from"],
+    "closest": ["closest to", "closest", "nearest to", "nearest", "the closest to", "closer to", "closer",
+                "nearer to", "nearer", "most near", "the nearest", "closes to", "clostest to", "closet to",
+                "closests to", "closest from", "nearest from", "closer from", "closest by", "closest with"],
+    "farthest": ["farthest from", "furthest from", "farthest", "furthest", "farther from", "further from",
+                 "farther", "further", "far from", "far away from", "far away", "away from", "most distant from",
+                 "most distant", "distant from", "furthest away from", "farthest away from", "furthest to",
+                 "farthest to", "far", "furthest away", "farthest away", "the farthest from",
+                 "on the far side of", "at the far end of", "on the opposite side of", "opposite side of",
+                 "at the opposite end of", "on the other side of", "other side of", "opposite end of"],
+    "between": ["between", "in between", "inbetween", "betwixt", "sandwiched between", "in the middle of",
+                "in the center of", "in the centre of", "middle of", "center of", "centre of", "amongst",
+                "among"],
+    "on": ["on", "on top of", "atop", "upon", "onto", "lying on", "laying on", "sitting on", "resting on",
+           "placed on", "set on", "sitting atop", "sits on", "rests on", "lies on", "lays on", "on the top of",
+           "on top", "supported by", "sitting on top of", "resting on top of", "standing on", "stands on",
+           "on the surface of", "is on", "that is on", "kept on", "stored on", "stacked on", "over top of"],
+    "supporting": ["supporting", "supports", "holding", "holds", "holding up", "underneath of", "carrying",
+                   "supporting the weight of"],
+    "above": ["above", "over", "hanging above", "hanging over", "mounted above", "higher than", "up above",
+              "on the wall above", "just above", "directly above", "right above", "overlooking"],
+    "below": ["below", "under", "beneath", "underneath", "under neath", "lower than", "down below",
+              "just below", "directly below", "right below", "directly under", "right under", "beneath of",
+              "under the"],
+    "inside": ["in", "inside", "inside of", "within", "into", "in the inside of", "contained in",
+               "stored in", "placed in", "sitting in", "hanging in", "kept in", "enclosed in", "in the back of"],
+    "left": ["left of", "to the left of", "on the left of", "on the left side of", "left side of",
+             "to the left side of", "on the left hand side of", "to the left hand side of", "left hand side of",
+             "at the left of", "at the left side of", "on left of", "on left side of", "to left of",
+             "on the left", "to the left", "on the left side", "the left", "left", "left side", "on left",
+             "at the left", "left hand side", "on your left", "to your left", "on the left hand side",
+             "left of the", "lefthand", "left hand"],
+    "right": ["right of", "to the right of", "on the right of", "on the right side of", "right side of",
+              "to the right side of", "on the right hand side of", "to the right hand side of",
+              "right hand side of", "at the right of", "at the right side of", "on right of", "on right side of",
+              "to right of", "on the right", "to the right", "on the right side", "the right", "right",
+              "right side", "on right", "at the right", "right hand side", "on your right", "to your right",
+              "on the right hand side", "righthand", "right hand"],
+    "front": ["in front of", "front of", "in the front of", "at the front of", "before", "in front",
+              "in the front", "front", "at the front", "on the front of", "on the front side of",
+              "directly in front of", "right in front of", "just in front of", "front side of"],
+    "behind": ["behind", "in back of", "on the back of", "at the back of", "back of", "in the back",
+               "at the back", "back", "on the back side of", "behind of", "at the rear of", "rear of",
+               "in the rear", "to the back of", "directly behind", "right behind", "just behind",
+               "back side of", "the back of"],
+    "corner": ["in the corner", "in a corner", "in the corner of", "corner of", "in corner", "corner",
+               "at the corner", "at the corner of", "into the corner", "cornered", "in the far corner",
+               "in the back corner"],
+    "middle": ["in the middle", "in the center", "in the centre", "middle", "center", "centre",
+               "the middle one", "in the middle one"],
+    "top": ["at the top", "on the top", "top", "at the top of", "top of", "on the top shelf", "the top"],
+    "bottom": ["at the bottom", "on the bottom", "bottom", "at the bottom of", "bottom of", "the bottom",
+               "on the floor", "on the ground"],
+    "across": ["across from", "across", "opposite", "opposite of", "opposite to", "opposite from",
+               "across the room from", "diagonal from", "diagonally across from", "across of"],
+    "facing": ["facing", "faces", "that faces", "pointed at", "pointing at", "pointing towards",
+               "turned towards", "oriented towards", "looking at", "facing towards", "facing toward",
+               "aimed at"],
+    "with": ["with", "that has", "which has", "has", "have", "having", "that have", "featuring", "showing",
+             "displaying", "with a"],
+    "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
+}
+
+RELATION_PHRASES: dict[tuple[str, ...], str] = {}
+for _kind, _phrases in _RAW.items():
+    for _ph in _phrases:
+        if _ph.split()[0] in {"that", "which", "is", "the"}:
+            continue  # phrases must start with their own word: "that is on the left" = that is + on the left
+        RELATION_PHRASES.setdefault(_p(_ph), _kind)
+# "under the" above is a convenience for "under the X" (kept below with the determiner stripped)
+RELATION_PHRASES.pop(("under", "the"), None)
+RELATION_PHRASES.pop(("left", "of", "the"), None)
+RELATION_PHRASES.pop(("with", "a"), None)
+
+MAX_RELATION_LEN = max(len(k) for k in RELATION_PHRASES)
+
+# tails after "with X" / "has X" that turn it into "X is on the target"
+SUPPORT_TAILS: list[tuple[str, ...]] = [
+    _p(t) for t in ["on top of it", "on top of them", "on its top", "on their top", "on top", "on it",
+                    "on them", "on top of that", "sitting on it", "on it's top", "on the top", "resting on it",
+                    "in it", "inside it", "inside", "in them", "on", "over it"]
+]
+SUPPORT_TAILS.sort(key=len, reverse=True)
+
+# relation kinds whose anchor is a room structure that may be absent from the scene: near the wall
+STRUCTURE_FALLBACK = {"wall": "near", "floor": "bottom", "ceiling": "top"}

@@ -1,0 +1,550 @@
+"""The LLM grounding agent (the SORT3D method): filter the scene, then let the model call our toolbox.
+
+``ground_llm(scene, utterance, config) -> LLMGrounding`` with ``.program`` (our Program IR, replayed
+by ``sort3d.program.executor``) and ``.meta`` (usage, cost, fallback, filtered ids, transcript...).
+
+Protocol per statement:
+
+1. filter (``sort3d.llm.filter``): two model queries + label recall net -> the objects shown;
+2. one chat: system prompt, one in-context example whose tool replies are produced by running our
+   real tools on a small built-in scene, then the filtered object list (metric, right-handed, JSON)
+   and the instruction; tools = the registry's tools + ``notepad`` + the final tool
+   (``pick_object`` for referring expressions, ``command_robot`` for navigation);
+3. loop, at most ``max_agent_steps`` model turns: every tool call is validated (known tool, JSON
+   arguments matching the schema, ids from the object list or earlier tool results); errors go back
+   to the model as the tool reply so it can retry; the run ends only on a successful final call;
+4. the successful toolbox calls become ``CallStep`` s1, s2, ...; the final call becomes a ``PickStep``
+   with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s;
+5. no final call within the bound, or the server unreachable after retries -> the offline compiler's
+   program, ``meta["fallback"] = True``.
+
+Tool protocols: "native" (OpenAI tool calls), "json_schema" / "json_object" (the model answers each
+turn with ``{"tool": name, "arguments": {...}}``, constrained by ``response_format``). "auto" starts
+native and steps down when the server rejects a feature. Model output is parsed as JSON only; it is
+never evaluated.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
+from ..scene.model import Scene, make_scene
+from ..toolbox.registry import ToolError, ToolResult, all_tools, call_tool
+from .config import LLMConfig, load_config
+from .filter import FilterResult, filter_objects, load_prompt, recall_net
+from .jsonparse import JSONReplyError, parse_json_reply
+from .provider import Provider, ProviderError, ToolCall, UnsupportedFeature, Usage, make_provider
+
+MAX_RESULT_IDS = 10
+MAX_CAPTION_CHARS = 120
+
+
+# ------------------------------------------------------------------------------------ meta tools
+class NotepadArgs(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    thoughts: str = Field(..., description="Your reasoning for the next step, in a few words.")
+
+
+class PickArgs(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    object_id: int = Field(..., description="The id of the object the instruction refers to.")
+
+
+class RobotCommand(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    action: Literal["go_near", "go_between"] = Field(..., description="go_near one object or go_between two")
+    ids: list[int] = Field(..., min_length=1, max_length=2,
+                           description="[id] for go_near, [id_a, id_b] for go_between")
+
+
+class CommandArgs(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    commands: list[RobotCommand] = Field(..., min_length=1, description="The stops, in order.")
+
+
+META_TOOLS: dict[str, tuple[type[BaseModel], str]] = {
+    "notepad": (NotepadArgs, "Write down a short reasoning step (no effect on the scene)."),
+    "pick_object": (PickArgs, "Give the final answer: the id of the one object the instruction refers to. "
+                              "Ends the task."),
+    "command_robot": (CommandArgs, "Send the robot its route: a list of go_near / go_between commands on "
+                                   "object ids, in order. Ends the task."),
+}
+
+
+def _strip_titles(schema: Any) -> Any:
+    if isinstance(schema, dict):
+        return {k: _strip_titles(v) for k, v in schema.items() if k != "title"}
+    if isinstance(schema, list):
+        return [_strip_titles(v) for v in schema]
+    return schema
+
+
+def _meta_tool(name: str) -> dict:
+    model, desc = META_TOOLS[name]
+    return {"type": "function", "function": {"name": name, "description": desc,
+                                             "parameters": _strip_titles(model.model_json_schema())}}
+
+
+def _first_sentence(text: str) -> str:
+    m = re.search(r"[.;:](\s|$)", text)
+    return text[: m.start() + 1] if m else text
+
+
+def tool_definitions(final_tool: str, style: str = "full") -> list[dict]:
+    """OpenAI tool schemas: the registry's tools, ``notepad`` and the final tool.
+
+    Argument descriptions repeated in three or more tools (the object-reference docs, which the system
+    prompt explains once) are dropped. ``style="compact"`` also cuts each tool description to its first
+    sentence (for small local models with short contexts).
+    """
+    tools = []
+    for _name, spec in sorted(all_tools().items()):
+        t = spec.openai_tool()
+        t["function"]["parameters"] = _strip_titles(t["function"]["parameters"])
+        tools.append(t)
+    counts: dict[str, int] = {}
+    for t in tools:
+        for v in t["function"]["parameters"].get("properties", {}).values():
+            if isinstance(v, dict) and "description" in v:
+                counts[v["description"]] = counts.get(v["description"], 0) + 1
+    for t in tools:
+        for v in t["function"]["parameters"].get("properties", {}).values():
+            if isinstance(v, dict) and counts.get(v.get("description", ""), 0) >= 3:
+                v.pop("description")
+        if style == "compact":
+            t["function"]["description"] = _first_sentence(t["function"]["description"])
+    return tools + [_meta_tool("notepad"), _meta_tool(final_tool)]
+
+
+# ------------------------------------------------------------------------------------ task
+_NAV_RE = re.compile(
+    r"^\s*(please\s+|robot,?\s+|can you\s+|could you\s+)?(go|navigate|move|drive|head|walk|take me|bring|fetch|"
+    r"visit|travel|proceed|return|come|stop|park|guide me)\b",
+    re.I,
+)
+
+
+def detect_task(utterance: str) -> str:
+    """'navigate' when the instruction starts with a motion verb, else 'refer'."""
+    return "navigate" if _NAV_RE.search(utterance) else "refer"
+
+
+# ------------------------------------------------------------------------------------ object list
+def object_rows(scene: Scene, ids: list[int]) -> list[dict[str, Any]]:
+    """Compact rows: id, label, center, size (m, 2 decimals, right-handed z-up), front, caption."""
+    rows = []
+    for i in ids:
+        k = scene.index_of(i)
+        row: dict[str, Any] = {
+            "id": int(i),
+            "label": scene.labels[k],
+            "center": [round(float(v), 2) for v in scene.aabb_center[k]],
+            "size": [round(float(v), 2) for v in scene.aabb_size[k]],
+        }
+        f = scene.fronts[k]
+        if not np.isnan(f).any():
+            row["front"] = [round(float(f[0]), 2), round(float(f[1]), 2)]
+        cap = scene.captions[k]
+        if cap:
+            row["caption"] = " ".join(str(cap).split())[:MAX_CAPTION_CHARS]
+        rows.append(row)
+    return rows
+
+
+def render_objects(scene: Scene, ids: list[int]) -> str:
+    return json.dumps(object_rows(scene, ids), separators=(",", ":"), ensure_ascii=False)
+
+
+def render_result(res: ToolResult) -> str:
+    """What the model sees from a toolbox call: ranked ids, the ids that hold, and the tool's message."""
+    ids = [int(i) for i in res.ids]
+    holds = [int(i) for i, ev in zip(res.ids, res.evidence, strict=False) if isinstance(ev, dict) and ev.get("holds")]
+    out: dict[str, Any] = {"ids": ids[:MAX_RESULT_IDS]}
+    if len(ids) > MAX_RESULT_IDS:
+        out["more"] = len(ids) - MAX_RESULT_IDS
+    if res.evidence:
+        out["holds"] = holds[:MAX_RESULT_IDS]
+    out["message"] = res.message
+    return json.dumps(out, separators=(",", ":"), ensure_ascii=False)
+
+
+# ------------------------------------------------------------------------------------ example
+EXAMPLE_OBJECTS = [
+    {"id": 1, "label": "desk", "center": [2.0, 1.0, 0.38], "size": [1.4, 0.7, 0.76]},
+    {"id": 2, "label": "office chair", "center": [2.0, 1.7, 0.45], "size": [0.6, 0.6, 0.9]},
+    {"id": 3, "label": "office chair", "center": [4.3, 3.2, 0.45], "size": [0.6, 0.6, 0.9]},
+    {"id": 4, "label": "door", "center": [4.6, 4.0, 1.0], "size": [0.9, 0.08, 2.0]},
+    {"id": 5, "label": "window", "center": [0.05, 2.0, 1.5], "size": [0.1, 1.2, 1.2]},
+    {"id": 6, "label": "trash can", "center": [0.4, 0.4, 0.2], "size": [0.3, 0.3, 0.4]},
+]
+EXAMPLE_REFER = "the office chair closest to the door"
+EXAMPLE_NAVIGATE = "go to the office chair closest to the door, then to the window"
+
+
+def example_scene() -> Scene:
+    return make_scene("example_office", [dict(o) for o in EXAMPLE_OBJECTS])
+
+
+@dataclass
+class ExampleTurn:
+    name: str
+    arguments: dict[str, Any]
+    reply: str
+
+
+@lru_cache(maxsize=4)
+def _example_trace_cached(task: str) -> tuple[tuple[str, str, str], ...]:
+    turns = example_trace(task)
+    return tuple((t.name, json.dumps(t.arguments), t.reply) for t in turns)
+
+
+def example_trace(task: str) -> list[ExampleTurn]:
+    """The in-context example, with tool replies produced by running our tools on ``example_scene``.
+
+    The final answer is taken from the tool's own ranking, so the example is consistent by construction.
+    """
+    scene = example_scene()
+    turns = [ExampleTurn("notepad", {"thoughts": "Target: office chair. Relation: closest to the door. "
+                                                 "order_by_distance ranks the chairs by distance to it."},
+                         _notepad_reply())]
+    args = {"target": "office chair", "anchor": "door", "order": "closest"}
+    tool = "order_by_distance" if "order_by_distance" in all_tools() else "find_near"
+    if tool == "find_near":
+        args = {"target": "office chair", "anchor": "door"}
+    res = call_tool(scene, tool, args)
+    turns.append(ExampleTurn(tool, args, render_result(res)))
+    best = res.ids[0]
+    if task == "navigate":
+        win = int(scene.ids[scene.labels.index("window")])
+        turns.append(ExampleTurn("notepad", {"thoughts": f"Chair {best} is closest to the door; then the window "
+                                                         f"is object {win}."}, _notepad_reply()))
+        cmd = {"commands": [{"action": "go_near", "ids": [best]}, {"action": "go_near", "ids": [win]}]}
+        turns.append(ExampleTurn("command_robot", cmd, _final_reply("command_robot", cmd)))
+    else:
+        turns.append(ExampleTurn("notepad", {"thoughts": f"Chair {best} is ranked first, so it is the answer."},
+                                 _notepad_reply()))
+        turns.append(ExampleTurn("pick_object", {"object_id": best}, _final_reply("pick_object", {"object_id": best})))
+    return turns
+
+
+def _notepad_reply() -> str:
+    return "noted"
+
+
+def _final_reply(name: str, args: dict) -> str:
+    if name == "pick_object":
+        return f"picked object {args['object_id']}; task complete"
+    return f"route accepted ({len(args['commands'])} command(s)); task complete"
+
+
+# ------------------------------------------------------------------------------------ messages
+def _user_task(scene: Scene, ids: list[int], utterance: str) -> str:
+    return f"Objects: {render_objects(scene, ids)}\nInstruction: {utterance}"
+
+
+def _json_tool_list(tools: list[dict]) -> str:
+    lines = []
+    for t in tools:
+        fn = t["function"]
+        lines.append(json.dumps({"tool": fn["name"], "description": fn["description"],
+                                 "arguments": fn["parameters"]}, separators=(",", ":")))
+    return "\n".join(lines)
+
+
+def build_messages(scene: Scene, ids: list[int], utterance: str, task: str, mode: str,
+                   tools: list[dict]) -> list[dict[str, Any]]:
+    """System prompt, the in-context example (as real turns of the chosen protocol), the task."""
+    system = load_prompt("agent_navigate.md" if task == "navigate" else "agent_refer.md")
+    if mode != "native":
+        system += "\n\n" + load_prompt("json_protocol.md") + "\n" + _json_tool_list(tools)
+    msgs: list[dict[str, Any]] = [{"role": "system", "content": system}]
+    ex = example_scene()
+    ex_utt = EXAMPLE_NAVIGATE if task == "navigate" else EXAMPLE_REFER
+    msgs.append({"role": "user", "content": "Worked example.\n" + _user_task(ex, [int(i) for i in ex.ids], ex_utt)})
+    for k, (name, args_json, reply) in enumerate(_example_trace_cached(task)):
+        _append_call(msgs, mode, f"example_{k + 1}", name, args_json, reply)
+    msgs.append({"role": "user", "content": "End of the example; a new scene follows.\n" + _user_task(scene, ids, utterance)})
+    return msgs
+
+
+def _append_call(msgs: list[dict], mode: str, call_id: str, name: str, args_json: str, reply: str) -> None:
+    if mode == "native":
+        msgs.append({"role": "assistant", "content": "", "tool_calls": [
+            {"id": call_id, "type": "function", "function": {"name": name, "arguments": args_json}}]})
+        msgs.append({"role": "tool", "tool_call_id": call_id, "content": reply})
+    else:
+        msgs.append({"role": "assistant", "content": json.dumps({"tool": name, "arguments": json.loads(args_json)})})
+        msgs.append({"role": "user", "content": f"Result of {name}: {reply}"})
+
+
+def _response_format(mode: str, names: list[str]) -> dict | None:
+    schema = {"type": "object", "properties": {"tool": {"type": "string", "enum": names},
+                                               "arguments": {"type": "object"}},
+              "required": ["tool", "arguments"]}
+    if mode == "json_schema":
+        return {"type": "json_schema", "json_schema": {"name": "tool_call", "schema": schema}}
+    if mode == "json_object":
+        return {"type": "json_object", "schema": schema}
+    return None
+
+
+# ------------------------------------------------------------------------------------ result
+@dataclass
+class LLMGrounding:
+    program: Program
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+class _Finished(Exception):
+    pass
+
+
+@dataclass
+class _Run:
+    scene: Scene
+    task: str
+    allowed: set[int]
+    steps: list[Any] = field(default_factory=list)
+    note: str = ""
+    finals: list[dict] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    done: bool = False
+
+    def handle(self, name: str, raw_args: str | dict) -> str:
+        """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
+        final = "command_robot" if self.task == "navigate" else "pick_object"
+        if isinstance(raw_args, dict):
+            args = raw_args
+        else:
+            text = (raw_args or "").strip() or "{}"
+            try:
+                args = json.loads(text)
+            except json.JSONDecodeError as e:
+                return self._err(f"error: the arguments of {name} are not valid JSON ({e.msg} at char {e.pos}); "
+                                 "send a JSON object")
+        if not isinstance(args, dict):
+            return self._err(f"error: the arguments of {name} must be a JSON object")
+        if name in ("notepad", final):
+            model = META_TOOLS[name][0]
+            try:
+                parsed = model.model_validate(args)
+            except ValidationError as e:
+                return self._err(f"error: invalid arguments for {name}: {_problems(e)}")
+            if name == "notepad":
+                self.note = parsed.thoughts.strip()[:300]
+                return _notepad_reply()
+            return self._final(name, parsed)
+        if name in META_TOOLS:
+            return self._err(f"error: {name} is not available in this task; finish with {final}")
+        tools = all_tools()
+        if name not in tools:
+            return self._err(f"error: unknown tool {name!r}; available: {', '.join(sorted(tools))}, notepad, {final}")
+        bad = sorted({i for i in _ids_in(args) if i not in self.allowed})
+        if bad:
+            return self._err(f"error: object id(s) {bad} are not in the object list; use listed ids or labels")
+        try:
+            res = call_tool(self.scene, name, args)
+        except ToolError as e:
+            return self._err(f"error: {e}")
+        out = f"s{sum(isinstance(s, CallStep) for s in self.steps) + 1}"
+        self.steps.append(CallStep(tool=name, args=args, out=out, why=self.note))
+        self.allowed.update(int(i) for i in res.ids)
+        return render_result(res)
+
+    def _err(self, msg: str) -> str:
+        self.errors.append(msg)
+        return msg
+
+    def _final(self, name: str, parsed: BaseModel) -> str:
+        if isinstance(parsed, PickArgs):
+            oid = parsed.object_id
+            if oid not in self.allowed:
+                return self._err(f"error: object {oid} is not in the object list; pick one of the listed ids")
+            self.steps.append(PickStep(source=[oid], index=0, why=self.note))
+            self.finals.append({"tool": name, "object_id": oid})
+        else:
+            new = []
+            for c in parsed.commands:
+                need = 1 if c.action == "go_near" else 2
+                if len(c.ids) != need:
+                    return self._err(f"error: {c.action} takes exactly {need} id(s), got {c.ids}")
+                bad = [i for i in c.ids if i not in self.allowed]
+                if bad:
+                    return self._err(f"error: object id(s) {bad} are not in the object list")
+                new.append(GoNearStep(target=[c.ids[0]], why=self.note) if need == 1
+                           else GoBetweenStep(a=[c.ids[0]], b=[c.ids[1]], why=self.note))
+            self.steps.extend(new)
+            self.finals.append({"tool": name, "commands": [c.model_dump() for c in parsed.commands]})
+        self.done = True
+        return _final_reply(name, parsed.model_dump())
+
+
+def _problems(e: ValidationError) -> str:
+    return "; ".join(f"{'.'.join(str(p) for p in err['loc']) or '(arguments)'}: {err['msg']}" for err in e.errors())
+
+
+def _ids_in(args: dict) -> list[int]:
+    out = []
+    for v in args.values():
+        if isinstance(v, list):
+            out.extend(int(x) for x in v if isinstance(x, int) and not isinstance(x, bool))
+    return out
+
+
+def _calls_from_text(content: str | None) -> list[ToolCall]:
+    """JSON protocol (and native-mode models that print a call as text): {"tool": .., "arguments": ..}."""
+    obj = parse_json_reply(content, dict)
+    name = obj.get("tool", obj.get("name"))
+    if not isinstance(name, str) or not name:
+        raise JSONReplyError('the JSON reply has no "tool" name')
+    args = obj.get("arguments", obj.get("args", obj.get("parameters", {})))
+    raw = args if isinstance(args, str) else json.dumps(args)
+    return [ToolCall(id="text_call", name=name, arguments=raw)]
+
+
+_NEXT_MODE = {"native": "json_schema", "json_schema": "json_object", "json_object": None}
+
+
+def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], task: str,
+              usage: Usage) -> tuple[_Run, list[dict], int, str]:
+    """The tool loop. Returns (run state, transcript, model turns used, tool mode used)."""
+    final = "command_robot" if task == "navigate" else "pick_object"
+    tools = tool_definitions(final, provider.config.tool_schema)
+    names = [t["function"]["name"] for t in tools]
+    max_steps = provider.config.max_agent_steps
+    mode_notes: list[str] = []
+    while True:
+        mode = provider.tool_mode
+        run = _Run(scene=scene, task=task, allowed=set(ids), errors=list(mode_notes))
+        msgs = build_messages(scene, ids, utterance, task, mode, tools)
+        turns = 0
+        try:
+            while turns < max_steps and not run.done:
+                turns += 1
+                if mode == "native":
+                    resp = provider.chat(msgs, tools=tools, tool_choice="auto", usage=usage)
+                else:
+                    resp = provider.chat(msgs, response_format=_response_format(mode, names), usage=usage)
+                calls = list(resp.tool_calls)
+                if mode == "native" and calls:
+                    # content "" rather than null: some servers' templates need the field, some reject null
+                    msgs.append({"role": "assistant", "content": resp.content or "", "tool_calls": [
+                        {"id": c.id, "type": "function", "function": {"name": c.name, "arguments": c.arguments}}
+                        for c in calls]})
+                    for c in calls:
+                        reply = run.handle(c.name, c.arguments) if not run.done else "ignored: the task is complete"
+                        msgs.append({"role": "tool", "tool_call_id": c.id, "content": reply})
+                    continue
+                msgs.append({"role": "assistant", "content": resp.content or ""})
+                try:
+                    calls = _calls_from_text(resp.content)
+                except JSONReplyError as e:
+                    hint = (f"error: no tool call found ({e}). Call a tool; finish with {final}." if mode == "native"
+                            else f'error: {e}. Reply with one JSON object {{"tool": ..., "arguments": {{...}}}}; '
+                                 f"finish with {final}.")
+                    run.errors.append(hint)
+                    msgs.append({"role": "user", "content": hint})
+                    continue
+                c = calls[0]
+                reply = run.handle(c.name, c.arguments)
+                msgs.append({"role": "user", "content": f"Result of {c.name}: {reply}"})
+        except UnsupportedFeature as e:
+            nxt = _NEXT_MODE.get(mode)
+            if provider.config.tool_mode != "auto" or nxt is None:
+                raise ProviderError(f"the server does not support tool mode {mode!r}: {e}") from None
+            provider.tool_mode = nxt
+            mode_notes.append(f"tool mode {mode} unsupported ({e.feature}); switched to {nxt}")
+            continue
+        return run, msgs, turns, mode
+
+
+# ------------------------------------------------------------------------------------ fallback
+def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str]) -> tuple[Program, str]:
+    """The offline compiler's program; if it is unavailable or fails, the first object the phrases name."""
+    try:
+        from ..language.compiler import compile_utterance
+    except ImportError as e:
+        note = f"offline compiler unavailable ({e})"
+    else:
+        try:
+            out = compile_utterance(utterance, scene)
+            prog = getattr(out, "program", out)
+            if isinstance(prog, Program):
+                return prog, "offline compiler"
+            note = f"offline compiler returned {type(prog).__name__}"
+        except Exception as e:  # the compiler's own error: fall through to the label fallback
+            note = f"offline compiler failed: {e}"
+    rows = np.flatnonzero(recall_net(scene, phrases, utterance)) if scene.n else np.array([], int)
+    if scene.n == 0:
+        return Program(steps=[], utterance=utterance, engine="offline"), note + "; empty scene"
+    oid = int(scene.ids[rows[0]] if len(rows) else scene.ids[0])
+    step = GoNearStep(target=[oid], why="label fallback") if task == "navigate" else PickStep(
+        source=[oid], why="label fallback")
+    return Program(steps=[step], utterance=utterance, engine="offline"), note + "; first object matching a phrase"
+
+
+# ------------------------------------------------------------------------------------ entry point
+_PROVIDERS: dict[str, Provider] = {}
+_PLOCK = threading.Lock()
+
+
+def get_provider(config: LLMConfig) -> Provider:
+    """One shared (thread-safe) provider per distinct configuration."""
+    key = config.model_dump_json()
+    with _PLOCK:
+        p = _PROVIDERS.get(key)
+        if p is None:
+            p = _PROVIDERS[key] = make_provider(config)
+        return p
+
+
+def ground_llm(scene: Scene, utterance: str, config: LLMConfig | None = None, *,
+               provider: Provider | None = None, task: str | None = None) -> LLMGrounding:
+    """Ground one utterance with the LLM agent. Never raises for model/server problems: falls back.
+
+    Raises ValueError for invalid inputs (empty utterance, bad task name).
+    """
+    if not isinstance(utterance, str) or not utterance.strip():
+        raise ValueError("utterance is empty")
+    if provider is None:
+        provider = get_provider(config or load_config())
+    cfg = provider.config
+    task = task or cfg.task
+    if task == "auto":
+        task = detect_task(utterance)
+    if task not in ("refer", "navigate"):
+        raise ValueError(f"unknown task {task!r}; use refer, navigate or auto")
+    usage = Usage()
+    meta: dict[str, Any] = {"model": provider.model, "task": task, "fallback": False, "fallback_reason": None,
+                            "steps_used": 0, "transcript": [], "tool_errors": []}
+    flt = FilterResult(ids=[])
+    program: Program | None = None
+    try:
+        flt = filter_objects(provider, scene, utterance, cfg.filter, usage)
+        run, transcript, turns, mode = run_agent(provider, scene, utterance, flt.ids, task, usage)
+        meta.update(steps_used=turns, transcript=transcript, tool_errors=run.errors, tool_mode=mode,
+                    finals=run.finals)
+        if run.done:
+            program = Program(steps=run.steps, utterance=utterance, engine="llm")
+        else:
+            meta["fallback_reason"] = f"no {('command_robot' if task == 'navigate' else 'pick_object')} call " \
+                                      f"within {cfg.max_agent_steps} steps"
+    except ProviderError as e:
+        meta["fallback_reason"] = f"model unavailable: {e}"
+    meta.update(flt.to_meta())
+    if program is None:
+        program, how = _fallback_program(scene, utterance, task, flt.phrases)
+        meta["fallback"] = True
+        meta["fallback_engine"] = how
+    meta["usage"] = usage.to_dict()
+    meta["cost_usd"] = provider.cost_usd(usage)
+    return LLMGrounding(program=program, meta=meta)

@@ -1,0 +1,164 @@
+"""LLM settings: defaults < config file (TOML) < environment < explicit overrides (CLI flags).
+
+Config file (``--llm-config path.toml``), all keys optional, either at top level or under ``[llm]``::
+
+    base_url = "http://127.0.0.1:8080/v1"
+    model = "gpt-4o"
+    api_key_env = "OPENAI_API_KEY"    # NAME of the environment variable holding the key
+    temperature = 0.0
+    seed = 0
+    max_agent_steps = 12
+    timeout = 60.0
+    max_retries = 4
+    concurrency = 4
+    tool_mode = "auto"                # native | json_schema | json_object | auto
+    cache_path = "~/.cache/sort3d/llm.sqlite"   # "" disables the cache
+    filter = "llm"                    # llm | labels | none
+    task = "auto"                     # auto | refer | navigate
+    max_tokens = 512
+    tool_schema = "full"              # full | compact (one-sentence tool descriptions, small models)
+    [llm.prices]                      # USD per 1M tokens: [prompt, completion]
+    "my-model" = [0.5, 1.5]
+
+Environment: SORT3D_LLM_BASE_URL, SORT3D_LLM_MODEL, SORT3D_LLM_API_KEY_ENV, SORT3D_LLM_TEMPERATURE,
+SORT3D_LLM_SEED, SORT3D_LLM_MAX_STEPS, SORT3D_LLM_TIMEOUT, SORT3D_LLM_MAX_RETRIES,
+SORT3D_LLM_CONCURRENCY, SORT3D_LLM_TOOL_MODE, SORT3D_LLM_CACHE, SORT3D_LLM_FILTER, SORT3D_LLM_TASK,
+SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_CONFIG (path of the TOML file).
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+ToolMode = Literal["native", "json_schema", "json_object", "auto"]
+
+
+class LLMConfigError(ValueError):
+    """A setting is missing or invalid; the message names it."""
+
+
+class LLMConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    base_url: str | None = None  # None = the OpenAI default endpoint
+    model: str = "gpt-4o"
+    api_key_env: str = "OPENAI_API_KEY"
+    temperature: float = Field(default=0.0, ge=0.0, le=2.0)
+    seed: int | None = 0
+    max_agent_steps: int = Field(default=12, ge=1, le=100)
+    timeout: float = Field(default=60.0, gt=0)
+    max_retries: int = Field(default=4, ge=0, le=20)
+    backoff_base: float = Field(default=1.0, ge=0.0)  # seconds; delay = base * 2**attempt
+    concurrency: int = Field(default=4, ge=1, le=256)
+    tool_mode: ToolMode = "auto"
+    cache_path: str | None = None  # None / "" = no cache
+    filter: Literal["llm", "labels", "none"] = "llm"
+    task: Literal["auto", "refer", "navigate"] = "auto"
+    max_tokens: int = Field(default=512, ge=16, le=32768)
+    tool_schema: Literal["full", "compact"] = "full"  # compact: one-sentence tool descriptions
+    prices: dict[str, tuple[float, float]] = Field(default_factory=dict)  # USD / 1M tokens (prompt, completion)
+
+    @field_validator("base_url", "cache_path")
+    @classmethod
+    def _empty_is_none(cls, v: str | None) -> str | None:
+        if v is None or not str(v).strip():
+            return None
+        return str(v).strip()
+
+    def api_key(self) -> str:
+        """The key from the environment variable named by ``api_key_env``.
+
+        Local servers need none: a placeholder is returned when a base_url is set and the variable is
+        unset. For the OpenAI default endpoint a missing key is an error naming the variable.
+        """
+        key = os.environ.get(self.api_key_env, "")
+        if key:
+            return key
+        if self.base_url:
+            return "not-needed"
+        raise LLMConfigError(
+            f"no API key: set the environment variable {self.api_key_env} (or choose another variable "
+            "with --llm-api-key-env / SORT3D_LLM_API_KEY_ENV, or set --llm-base-url for a local server)"
+        )
+
+    def sampling(self) -> dict[str, Any]:
+        return {"temperature": self.temperature, "seed": self.seed, "max_tokens": self.max_tokens}
+
+
+_ENV = {
+    "SORT3D_LLM_BASE_URL": "base_url",
+    "SORT3D_LLM_MODEL": "model",
+    "SORT3D_LLM_API_KEY_ENV": "api_key_env",
+    "SORT3D_LLM_TEMPERATURE": "temperature",
+    "SORT3D_LLM_SEED": "seed",
+    "SORT3D_LLM_MAX_STEPS": "max_agent_steps",
+    "SORT3D_LLM_TIMEOUT": "timeout",
+    "SORT3D_LLM_MAX_RETRIES": "max_retries",
+    "SORT3D_LLM_CONCURRENCY": "concurrency",
+    "SORT3D_LLM_TOOL_MODE": "tool_mode",
+    "SORT3D_LLM_CACHE": "cache_path",
+    "SORT3D_LLM_FILTER": "filter",
+    "SORT3D_LLM_TASK": "task",
+    "SORT3D_LLM_MAX_TOKENS": "max_tokens",
+    "SORT3D_LLM_TOOL_SCHEMA": "tool_schema",
+}
+
+
+def _read_file(path: str | os.PathLike) -> dict[str, Any]:
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise LLMConfigError(f"LLM config file not found: {p}")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise LLMConfigError(f"LLM config file {p} is not valid TOML: {e}") from None
+    if "llm" in data:
+        if not isinstance(data["llm"], dict):
+            raise LLMConfigError(f"LLM config file {p}: [llm] must be a table")
+        data = data["llm"]
+    return data
+
+
+def load_config(
+    config_path: str | os.PathLike | None = None,
+    overrides: dict[str, Any] | None = None,
+    environ: dict[str, str] | None = None,
+) -> LLMConfig:
+    """Merge defaults, the TOML file, ``SORT3D_LLM_*`` environment variables and ``overrides``.
+
+    ``overrides`` values that are None are ignored (so CLI flags left unset do not clobber anything).
+    Raises LLMConfigError naming the bad setting.
+    """
+    env = os.environ if environ is None else environ
+    merged: dict[str, Any] = {}
+    src: dict[str, str] = {}
+    if config_path is None and env.get("SORT3D_LLM_CONFIG"):
+        config_path = env["SORT3D_LLM_CONFIG"]
+    if config_path is not None:
+        for k, v in _read_file(config_path).items():
+            merged[k] = v
+            src[k] = f"config file {config_path}"
+    for var, key in _ENV.items():
+        if var in env:
+            merged[key] = env[var]
+            src[key] = f"environment variable {var}"
+    for k, v in (overrides or {}).items():
+        if v is not None:
+            merged[k] = v
+            src[k] = "command-line option"
+    if merged.get("seed") in ("", "none", "None", "null"):
+        merged["seed"] = None
+    try:
+        return LLMConfig.model_validate(merged)
+    except ValidationError as e:
+        problems = []
+        for err in e.errors():
+            key = str(err["loc"][0]) if err["loc"] else "(config)"
+            where = src.get(key, "")
+            problems.append(f"{key}: {err['msg']}" + (f" (from {where})" if where else ""))
+        raise LLMConfigError("invalid LLM settings: " + "; ".join(problems)) from None

@@ -1,0 +1,444 @@
+"""Waypoints for navigation commands: where the robot should stand, and which way it should face.
+
+The reference implementation sends the object's centroid (snapped to the nearest free-space point),
+with heading 0. Here a waypoint is a reachable free-space point:
+
+- ``go_near(scene, id)``: a free point at a comfortable standoff (0.4–0.8 m, ideally ~0.6 m) from the
+  target's footprint, facing the target's centre. Among equally good points the approach side is
+  the target's front (when known) and the side closest to the robot (when its position is given).
+- ``go_between(scene, a, b)``: the free point closest to the midpoint of the two objects that lies
+  between them (its projection on the segment joining the centres falls inside it) and keeps
+  clear of both footprints; the robot faces along the perpendicular of that segment, in the
+  direction of travel when the robot's position is known, otherwise toward the more open side.
+
+Every candidate also pays for low *openness* (the fraction of free space within 0.3 m), so the robot
+keeps clear of walls and other objects.
+
+Reachability: free-space points are linked when closer than ~1.6 grid spacings in xy (and within a
+step height in z), and gaps narrower than 0.45 m on one level (doorways pinched off by the erosion
+of the free space) are bridged; connected components come from ``scipy.sparse.csgraph``. With a robot start
+position the reachable set is the start's component; without one it is every *major* component
+(at least a quarter of the largest — the other floors of a building — so isolated islands of
+free space under tables do not count). A target with no reachable free point within
+``max_distance`` (2.5 m) gets ``status="unreachable"`` and a reason, never an exception.
+When the scene has no free space the estimate of ``sort3d.scene.freespace`` is used if present.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ..scene.model import Scene
+
+STANDOFF_MIN = 0.4
+STANDOFF_MAX = 0.8
+STANDOFF_BEST = 0.6
+MAX_DISTANCE = 2.5  # no reachable free point closer than this to the target -> unreachable
+MAX_STEP_Z = 0.35  # free points further apart in z than this are not linked (different floors)
+BELOW_LIMIT = 2.6  # free points more than this below an object's bottom are on another floor
+MAJOR_FRACTION = 0.25  # components at least this fraction of the largest count as reachable ...
+MAJOR_AREA = 2.0  # ... and so do components of at least this area (m^2): rooms, not islands
+BRIDGE_GAP = 0.45  # free-space gaps narrower than this (doorways) are crossed
+START_SNAP = 1.5  # a robot start further than this from free space is reported
+OPEN_RADIUS = 0.3  # clearance radius (a robot's half width): points with free space all around win
+ROBOT_WEIGHT = 0.05  # cost per metre of distance from the robot (prefers the near side)
+OPEN_WEIGHT = 1.5  # cost (m) of a point with no free space around it vs a fully open one
+
+
+class NavigationError(ValueError):
+    """A navigation request is malformed (unknown id, bad position)."""
+
+
+@dataclass
+class FreeSpaceGraph:
+    points: np.ndarray  # (M, 3)
+    spacing: float
+    labels: np.ndarray  # (M,) component id
+    sizes: np.ndarray  # (C,) points per component
+    tree: cKDTree  # xy tree
+    source: str  # "file" | "estimated"
+    open_radius: float  # radius of the openness test
+    open_count: float  # neighbour count of a point in fully open free space
+
+    def openness(self, xy: np.ndarray) -> np.ndarray:
+        """How open the free space around each point is, in [0, 1] (low next to walls / obstacles)."""
+        if len(xy) == 0:
+            return np.zeros(0)
+        counts = np.asarray(self.tree.query_ball_point(xy, self.open_radius, return_length=True), dtype=float)
+        # 90 % of a fully open neighbourhood counts as open (absorbs grid quantisation)
+        return np.clip(counts / max(0.9 * self.open_count, 1.0), 0.0, 1.0)
+
+
+def _estimate_spacing(xy: np.ndarray, tree: cKDTree) -> float:
+    m = len(xy)
+    if m < 2:
+        return 0.1
+    step = max(1, m // 2000)
+    d, _ = tree.query(xy[::step], k=2)
+    nn = d[:, 1]
+    nn = nn[nn > 1e-9]
+    return float(np.median(nn)) if len(nn) else 0.1
+
+
+def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
+    fs = scene.free_space
+    if fs is not None and len(fs):
+        pts = np.asarray(fs, dtype=float).reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if len(pts):
+            return pts, scene.free_space_source if scene.free_space_source != "none" else "file"
+    try:
+        from ..scene import freespace  # the scene-io helper's estimator (optional)
+    except ImportError:
+        return None, "none"
+    est = getattr(freespace, "estimate_free_space", None)
+    if est is None:
+        return None, "none"
+    try:
+        pts = est(scene)
+    except ValueError:
+        return None, "none"
+    if pts is None:
+        return None, "none"
+    pts = np.asarray(pts, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
+        return None, "none"
+    if pts.shape[1] == 2:
+        z0 = float(scene.aabb_min[:, 2].min()) if scene.n else 0.0
+        pts = np.column_stack([pts, np.full(len(pts), z0)])
+    pts = pts[:, :3]
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    return (pts, "estimated") if len(pts) else (None, "none")
+
+
+def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
+    """The free-space points of ``scene`` with their connected components (cached on the scene)."""
+
+    def build():
+        pts, source = _free_points(scene)
+        if pts is None:
+            return False
+        xy = pts[:, :2]
+        tree = cKDTree(xy)
+        spacing = _estimate_spacing(xy, tree)
+        radius = 1.6 * spacing
+        pairs = tree.query_pairs(radius, output_type="ndarray")
+        if len(pairs):
+            pairs = pairs[np.abs(pts[pairs[:, 0], 2] - pts[pairs[:, 1], 2]) <= MAX_STEP_Z]
+        m = len(pts)
+        rows, cols = [pairs[:, 0]] if len(pairs) else [], [pairs[:, 1]] if len(pairs) else []
+        if BRIDGE_GAP > radius:
+            # bridge narrow gaps (doorways pinched off by the free-space erosion): one representative
+            # point per coarse cell, representatives closer than BRIDGE_GAP on the same level linked
+            cell = np.floor(xy / (BRIDGE_GAP / 3.0)).astype(np.int64)
+            zbin = np.floor(pts[:, 2] / MAX_STEP_Z).astype(np.int64)
+            _, first, inv = np.unique(np.column_stack([cell, zbin]), axis=0, return_index=True, return_inverse=True)
+            inv = inv.reshape(-1)
+            rows.append(np.arange(m))
+            cols.append(first[inv])
+            rep = pts[first]
+            rpairs = cKDTree(rep[:, :2]).query_pairs(BRIDGE_GAP, output_type="ndarray")
+            if len(rpairs):
+                rpairs = rpairs[np.abs(rep[rpairs[:, 0], 2] - rep[rpairs[:, 1], 2]) <= MAX_STEP_Z]
+                rows.append(first[rpairs[:, 0]])
+                cols.append(first[rpairs[:, 1]])
+        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+        adj = coo_matrix((np.ones(len(r)), (r, c)), shape=(m, m))
+        _, labels = connected_components(adj, directed=False)
+        sizes = np.bincount(labels)
+        open_radius = max(OPEN_RADIUS, 2.5 * spacing)
+        sample = xy[:: max(1, m // 2000)]
+        counts = np.asarray(tree.query_ball_point(sample, open_radius, return_length=True), dtype=float)
+        open_count = float(np.percentile(counts, 95)) if len(counts) else 1.0
+        return FreeSpaceGraph(pts, spacing, labels, sizes, tree, source, open_radius, open_count)
+
+    g = scene.cached("nav_free_space_graph", build)
+    return g or None
+
+
+def _parse_position(robot_position: Any) -> np.ndarray | None:
+    if robot_position is None:
+        return None
+    try:
+        p = np.asarray(robot_position, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise NavigationError(f"robot_position must be 2 or 3 numbers, got {robot_position!r}") from None
+    if p.size not in (2, 3) or not np.isfinite(p).all():
+        raise NavigationError(f"robot_position must be 2 or 3 finite numbers, got {robot_position!r}")
+    return p
+
+
+def _reachable_mask(g: FreeSpaceGraph, start: np.ndarray | None) -> tuple[np.ndarray, str, float | None]:
+    """Mask of reachable free points, a description, and the start's snap distance."""
+    if start is None:
+        area = g.sizes * g.spacing**2
+        major = np.flatnonzero((g.sizes >= MAJOR_FRACTION * g.sizes.max()) | (area >= MAJOR_AREA))
+        return np.isin(g.labels, major), f"{len(major)} major free-space component(s)", None
+    if start.size == 3:
+        # the nearest free point in xy among those on the start's level
+        d_xy = np.linalg.norm(g.points[:, :2] - start[:2], axis=1)
+        d = d_xy + np.where(np.abs(g.points[:, 2] - start[2]) > 1.5, 1e3, 0.0)
+        k = int(np.argmin(d))
+        snap = float(d_xy[k])
+    else:
+        snap, k = g.tree.query(start[:2])
+        k, snap = int(k), float(snap)
+    comp = g.labels[k]
+    return g.labels == comp, f"the robot's component ({int(g.sizes[comp])} points)", snap
+
+
+def _box(scene: Scene, obj_id: int) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+    try:
+        k = scene.index_of(int(obj_id))
+    except (KeyError, TypeError, ValueError):
+        raise NavigationError(f"object id {obj_id!r} is not in scene {scene.scene_id}") from None
+    return (
+        scene.obb_center[k],
+        scene.obb_size[k],
+        float(scene.obb_heading[k]),
+        float(scene.aabb_min[k, 2]),
+        float(scene.aabb_max[k, 2]),
+    )
+
+
+def footprint_distance_to_points(center, size, heading, xy: np.ndarray) -> np.ndarray:
+    """Distance (m) from each xy point to an oriented box footprint (0 inside)."""
+    c, s = math.cos(heading), math.sin(heading)
+    d = xy - np.asarray(center, float)[:2]
+    local = np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
+    excess = np.maximum(np.abs(local) - np.asarray(size, float)[:2] / 2.0, 0.0)
+    return np.sqrt((excess**2).sum(axis=1))
+
+
+def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
+    """Free points on the object's floor: not above its top, not a whole storey below its bottom."""
+    return (points_z <= zmax + 0.5) & (points_z >= zmin - BELOW_LIMIT)
+
+
+def _waypoint(status: str, reason: str = "", **kw) -> dict[str, Any]:
+    wp: dict[str, Any] = {"x": None, "y": None, "z": None, "yaw": None, "distance_to_target": None, "status": status}
+    if reason:
+        wp["reason"] = reason
+    for k, v in kw.items():
+        if isinstance(v, float | np.floating):
+            v = round(float(v), 4)
+        wp[k] = v
+    return wp
+
+
+def _no_free_space(scene: Scene, what: str) -> dict[str, Any]:
+    return _waypoint(
+        "no_free_space",
+        f"scene {scene.scene_id} has no free-space points and none could be estimated, so no safe "
+        f"waypoint can be chosen for {what}",
+        free_space_source="none",
+    )
+
+
+def go_near(
+    scene: Scene,
+    obj_id: int,
+    robot_position: Any = None,
+    *,
+    standoff: tuple[float, float] = (STANDOFF_MIN, STANDOFF_MAX),
+    max_distance: float = MAX_DISTANCE,
+) -> dict[str, Any]:
+    """A reachable free-space point near object ``obj_id``, facing it.
+
+    Returns ``{"x", "y", "z", "yaw", "distance_to_target", "status", ...}``; status is "ok",
+    "too_close" / "far" (reachable but outside the standoff band), "unreachable" or "no_free_space".
+    """
+    lo, hi = float(standoff[0]), float(standoff[1])
+    if not (0 <= lo <= hi):
+        raise NavigationError(f"standoff must be (min, max) with 0 <= min <= max, got {standoff!r}")
+    center, size, heading, zmin, zmax = _box(scene, obj_id)
+    start = _parse_position(robot_position)
+    label = scene.label_of(int(obj_id))
+    what = f"{label} {int(obj_id)}"
+    g = free_space_graph(scene)
+    if g is None:
+        return _no_free_space(scene, what)
+    reach, reach_desc, snap = _reachable_mask(g, start)
+    dist = footprint_distance_to_points(center, size, heading, g.points[:, :2])
+    level = _level_ok(g.points[:, 2], zmin, zmax)
+    cand = reach & level & (dist <= max_distance)
+    extra: dict[str, Any] = {"free_space_source": g.source}
+    if snap is not None and snap > START_SNAP:
+        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    if not cand.any():
+        other = (~reach) & level & (dist <= max_distance)
+        if other.any():
+            reason = (
+                f"{what} is only next to free space that is not connected to {reach_desc} "
+                f"(nearest such point {float(dist[other].min()):.2f} m away)"
+            )
+        else:
+            near = reach & level
+            nearest = f"{float(dist[near].min()):.2f} m" if near.any() else "none on its level"
+            reason = f"no reachable free space within {max_distance:.1f} m of {what} (nearest: {nearest})"
+        return _waypoint("unreachable", reason, **extra)
+    idx = np.flatnonzero(cand)
+    d = dist[idx]
+    p = g.points[idx]
+    # standoff cost: ideal at the band's middle, steep penalty when closer than the band
+    best = min(max(STANDOFF_BEST, lo), hi)
+    cost = np.abs(d - best) + 2.0 * np.maximum(lo - d, 0.0) + np.maximum(d - hi, 0.0)
+    cost = cost + OPEN_WEIGHT * (1.0 - g.openness(p[:, :2]))
+    to_pt = p[:, :2] - center[:2]
+    k_obj = scene.index_of(int(obj_id))
+    front = scene.fronts[k_obj]
+    if np.isfinite(front).all():
+        n = np.linalg.norm(to_pt, axis=1)
+        cosang = np.where(n > 1e-9, (to_pt @ front) / np.where(n > 1e-9, n, 1.0), 0.0)
+        cost = cost + 0.3 * (1.0 - cosang) / 2.0  # approach from the front when it is known
+    if start is not None:
+        cost = cost + ROBOT_WEIGHT * np.linalg.norm(p[:, :2] - start[:2], axis=1)
+    order = np.lexsort((idx, d, np.round(cost, 9)))
+    j = order[0]
+    px, py, pz = (float(v) for v in p[j])
+    dx, dy = float(center[0] - px), float(center[1] - py)
+    if math.hypot(dx, dy) > 1e-6:
+        yaw = math.atan2(dy, dx)
+    elif np.isfinite(front).all():
+        yaw = math.atan2(-front[1], -front[0])
+    else:
+        yaw = 0.0
+    dj = float(d[j])
+    status = "ok" if lo <= dj <= hi else ("too_close" if dj < lo else "far")
+    wp = _waypoint(
+        status,
+        "" if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
+        **extra,
+    )
+    wp.update(x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4))
+    wp["target_id"] = int(obj_id)
+    return wp
+
+
+def go_between(
+    scene: Scene,
+    a: int,
+    b: int,
+    robot_position: Any = None,
+    *,
+    clearance: float = 0.3,
+    max_distance: float = MAX_DISTANCE,
+) -> dict[str, Any]:
+    """A reachable free-space point between objects ``a`` and ``b`` (near their midpoint).
+
+    ``distance_to_target`` is the distance to the midpoint of the two centres; ``distance_to_a`` /
+    ``distance_to_b`` are footprint distances. Status "ok" when the point lies between the objects
+    and clear of both, "approximate" when only a nearby point exists, "unreachable" /
+    "no_free_space" otherwise.
+    """
+    if int(a) == int(b):
+        raise NavigationError(f"go_between needs two different objects, got {a} twice")
+    ca, sa, ha, za0, za1 = _box(scene, a)
+    cb, sb, hb, zb0, zb1 = _box(scene, b)
+    start = _parse_position(robot_position)
+    what = f"{scene.label_of(int(a))} {int(a)} and {scene.label_of(int(b))} {int(b)}"
+    g = free_space_graph(scene)
+    if g is None:
+        return _no_free_space(scene, what)
+    reach, reach_desc, snap = _reachable_mask(g, start)
+    mid = (ca[:2] + cb[:2]) / 2.0
+    axis = cb[:2] - ca[:2]
+    length = float(np.linalg.norm(axis))
+    u = axis / length if length > 1e-9 else np.array([1.0, 0.0])
+    perp = np.array([-u[1], u[0]])
+    xy = g.points[:, :2]
+    d_mid = np.linalg.norm(xy - mid, axis=1)
+    level = _level_ok(g.points[:, 2], min(za0, zb0), max(za1, zb1))
+    cand = reach & level & (d_mid <= max_distance + length / 2.0)
+    extra: dict[str, Any] = {"free_space_source": g.source}
+    if snap is not None and snap > START_SNAP:
+        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    if not cand.any():
+        other = (~reach) & level & (d_mid <= max_distance + length / 2.0)
+        reason = (
+            f"the space between {what} is not connected to {reach_desc}"
+            if other.any()
+            else f"no reachable free space within {max_distance:.1f} m of the midpoint of {what}"
+        )
+        return _waypoint("unreachable", reason, **extra)
+    idx = np.flatnonzero(cand)
+    p = xy[idx]
+    da = footprint_distance_to_points(ca, sa, ha, p)
+    db = footprint_distance_to_points(cb, sb, hb, p)
+    t = ((p - ca[:2]) @ u) / length if length > 1e-9 else np.zeros(len(p))
+    between = (t >= 0.0) & (t <= 1.0)
+    clear = (da >= clearance) & (db >= clearance)
+    # distance to the midpoint, plus penalties for leaving the segment's span or touching a box
+    cost = (
+        d_mid[idx]
+        + 2.0 * np.maximum(np.maximum(-t, t - 1.0), 0.0) * max(length, 1.0)
+        + 3.0 * (np.maximum(clearance - da, 0.0) + np.maximum(clearance - db, 0.0))
+        + OPEN_WEIGHT * (1.0 - g.openness(p))
+    )
+    order = np.lexsort((idx, np.round(cost, 9)))
+    j = order[0]
+    px, py = float(p[j, 0]), float(p[j, 1])
+    pz = float(g.points[idx[j], 2])
+    # heading: along the perpendicular, in the direction of travel or toward the more open side
+    if start is not None and np.linalg.norm(np.array([px, py]) - start[:2]) > 1e-6:
+        sign = 1.0 if (np.array([px, py]) - start[:2]) @ perp >= 0 else -1.0
+    else:
+        near = reach & (np.linalg.norm(xy - [px, py], axis=1) <= 1.5)
+        side = (xy[near] - [px, py]) @ perp
+        sign = 1.0 if (side > 0).sum() >= (side < 0).sum() else -1.0
+    yaw = math.atan2(sign * perp[1], sign * perp[0])
+    if d_mid[idx[j]] > max_distance:
+        status = "unreachable"
+    elif between[j] and clear[j]:
+        status = "ok"
+    else:
+        status = "approximate"
+    reason = ""
+    if status == "approximate":
+        reason = "no free point lies strictly between the two objects and clear of both; this is the closest"
+    elif status == "unreachable":
+        reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
+    wp = _waypoint(status, reason, **extra)
+    if status == "unreachable":
+        return wp
+    wp.update(
+        x=round(px, 4),
+        y=round(py, 4),
+        z=round(pz, 4),
+        yaw=round(yaw, 4),
+        distance_to_target=round(float(d_mid[idx[j]]), 4),
+        distance_to_a=round(float(da[j]), 4),
+        distance_to_b=round(float(db[j]), 4),
+    )
+    wp["target_ids"] = [int(a), int(b)]
+    return wp
+
+
+def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: Any = None) -> list[dict[str, Any]]:
+    """Waypoints for a sequence of navigation commands ``{"command", "ids"}``.
+
+    Each leg starts where the previous one ended (the first from ``robot_position`` when given), so
+    reachability is chained along the route.
+    """
+    pos = _parse_position(robot_position)
+    out = []
+    for cmd in commands:
+        name, ids = cmd.get("command"), list(cmd.get("ids") or [])
+        if name == "go_near" and len(ids) >= 1:
+            wp = go_near(scene, ids[0], pos)
+        elif name == "go_between" and len(ids) >= 2:
+            wp = go_between(scene, ids[0], ids[1], pos)
+        else:
+            raise NavigationError(f"unknown navigation command {cmd!r}")
+        out.append(wp)
+        if wp.get("x") is not None:
+            pos = np.array([wp["x"], wp["y"], wp["z"]], dtype=float)
+    return out

@@ -1,0 +1,550 @@
+"""Object attributes without a vision model: colour names, relative size / height, shape hints, caption words.
+
+- **Colour**: the object's RGB goes to CIE Lab (D65); the name is the nearest prototype of a small palette
+  (white, black, gray, brown, beige, red, orange, yellow, green, blue, purple, pink, plus light / dark
+  variants and the IRef-VLA buckets maroon, olive, aqua, navy) under the CIE76 Lab distance. A colour
+  word's score is ``exp(-(d_word - d_best) / 6)`` (1 for the best name).
+  IRef-VLA dominant colour names (``scene.color_names``) take precedence: a named bucket scores 1 (0.9
+  for the 2nd / 3rd name), other colours at most 0.35. A caption that names the colour scores 1; a
+  caption naming only other colours caps the RGB score at 0.5.
+- **Size / height**: relative to objects of the same class (``nyu_label`` when present, otherwise the
+  normalised label; within the object's region for IRef-VLA scenes): 0.6 x rank percentile + 0.4 x a
+  sigmoid of the log ratio to the class median. An object alone in its class gets an absolute prior
+  (volume vs 0.1 m^3, height vs 0.8 m). Size metric: volume, or the largest face area for IRef-VLA
+  scenes (what the IRef-VLA generator ranks by).
+- **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
+  (round-ish: a square footprint, capped at 0.8 unless a caption / label says round).
+- **Caption / label words**: colour, material and shape words in a caption count as attributes (score
+  1); material words (wooden, metal, glass, ...) can only come from captions or labels (0.1 when a
+  caption exists without the word, 0.3 when the object has no caption).
+
+``attribute_score(scene, rows, word)`` returns scores in [0, 1]; a word "holds" at ``>= MATCH``.
+Multi-word phrases combine their words by product ("big brown"); "light"/"dark" + colour uses the
+variant prototype when the palette has it, else colour x lightness.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .labels import normalize
+from .model import Scene
+
+MATCH = 0.6  # a word "holds" for an object when its score reaches this
+UNKNOWN = 0.3  # score when the evidence is missing (no colour, no caption)
+
+
+class UnknownAttributeError(ValueError):
+    """An attribute word that this module does not understand."""
+
+
+# ----------------------------------------------------------------------------------------- palette
+_PALETTE: list[tuple[str, str, tuple[int, int, int]]] = [
+    # (name, base, sRGB)
+    ("white", "white", (245, 245, 242)),
+    ("white", "white", (225, 228, 230)),
+    ("light gray", "gray", (190, 190, 190)),
+    ("gray", "gray", (128, 128, 128)),
+    ("gray", "gray", (150, 152, 155)),
+    ("dark gray", "gray", (72, 72, 74)),
+    ("black", "black", (22, 22, 24)),
+    ("black", "black", (40, 38, 40)),
+    ("brown", "brown", (130, 85, 50)),
+    ("brown", "brown", (112, 94, 76)),
+    ("brown", "brown", (150, 75, 30)),
+    ("light brown", "brown", (178, 134, 92)),
+    ("dark brown", "brown", (78, 50, 30)),
+    ("dark brown", "brown", (62, 48, 40)),
+    ("beige", "beige", (222, 204, 172)),
+    ("beige", "beige", (200, 180, 145)),
+    ("red", "red", (200, 35, 35)),
+    ("red", "red", (175, 60, 55)),
+    ("dark red", "red", (115, 25, 30)),
+    ("maroon", "maroon", (128, 20, 30)),
+    ("orange", "orange", (235, 130, 40)),
+    ("orange", "orange", (225, 125, 50)),
+    ("yellow", "yellow", (235, 215, 50)),
+    ("light yellow", "yellow", (245, 235, 160)),
+    ("olive", "olive", (128, 128, 30)),
+    ("green", "green", (60, 150, 60)),
+    ("green", "green", (95, 130, 80)),
+    ("light green", "green", (150, 210, 140)),
+    ("dark green", "green", (30, 85, 40)),
+    ("aqua", "aqua", (60, 190, 200)),
+    ("blue", "blue", (45, 90, 200)),
+    ("blue", "blue", (80, 110, 160)),
+    ("light blue", "blue", (150, 190, 230)),
+    ("dark blue", "blue", (25, 35, 110)),
+    ("navy", "navy", (20, 30, 90)),
+    ("purple", "purple", (125, 55, 150)),
+    ("light purple", "purple", (185, 150, 215)),
+    ("pink", "pink", (240, 150, 185)),
+    ("light pink", "pink", (250, 205, 218)),
+]
+_L_WEIGHT = 1.0
+_COLOR_TAU = 6.0
+
+# the IRef-VLA buckets a colour word accepts
+_BUCKETS = {
+    "red": {"red", "maroon"},
+    "dark red": {"maroon", "red"},
+    "maroon": {"maroon"},
+    "orange": {"orange"},
+    "yellow": {"yellow"},
+    "light yellow": {"yellow"},
+    "olive": {"olive"},
+    "green": {"green", "olive"},
+    "light green": {"green"},
+    "dark green": {"green", "olive"},
+    "aqua": {"aqua"},
+    "blue": {"blue", "navy", "aqua"},
+    "light blue": {"blue", "aqua"},
+    "dark blue": {"navy", "blue"},
+    "navy": {"navy"},
+    "purple": {"purple"},
+    "light purple": {"purple"},
+    "pink": {"pink"},
+    "light pink": {"pink"},
+    "white": {"white"},
+    "gray": {"gray"},
+    "light gray": {"gray", "white"},
+    "dark gray": {"gray", "black"},
+    "black": {"black"},
+    "brown": {"brown"},
+    "light brown": {"brown"},
+    "dark brown": {"brown"},
+}
+
+COLOR_WORDS = frozenset(n for n, _, _ in _PALETTE)
+COLOR_BASES = frozenset(b for _, b, _ in _PALETTE)
+LIGHTNESS_WORDS = frozenset({"light", "dark"})
+SIZE_WORDS = frozenset({"big", "small", "medium", "tall", "short"})
+SHAPE_WORDS = frozenset({"long", "wide", "narrow", "thin", "flat", "square", "rectangular", "cube", "round"})
+MATERIAL_WORDS = frozenset(
+    {
+        "wooden", "metal", "plastic", "glass", "leather", "fabric", "marble", "stone", "ceramic", "paper",
+        "cardboard", "wicker", "velvet", "upholstered", "striped", "patterned", "floral", "checkered",
+        "shiny", "soft", "modern", "old", "vintage", "transparent", "padded", "rolling", "folding",
+    }
+)
+
+SYNONYMS = {
+    "grey": "gray", "silver": "light gray", "charcoal": "dark gray", "tan": "beige", "cream": "beige",
+    "khaki": "beige", "ivory": "white", "offwhite": "white", "navy blue": "navy", "cyan": "aqua",
+    "teal": "aqua", "turquoise": "aqua", "violet": "purple", "lavender": "light purple", "lilac": "light purple",
+    "magenta": "pink", "rose": "pink", "gold": "yellow", "golden": "yellow", "crimson": "red",
+    "burgundy": "maroon", "wine": "maroon", "ebony": "black", "chocolate": "dark brown", "walnut": "brown",
+    "large": "big", "huge": "big", "giant": "big", "enormous": "big", "massive": "big", "oversized": "big",
+    "little": "small", "tiny": "small", "mini": "small", "miniature": "small", "compact": "small",
+    "high": "tall", "low": "short", "mid": "medium", "average": "medium", "moderate": "medium",
+    "skinny": "thin", "slim": "thin", "slender": "thin", "broad": "wide", "elongated": "long",
+    "lengthy": "long", "circular": "round", "rounded": "round", "cylindrical": "round", "oval": "round",
+    "cubic": "cube", "cuboid": "cube", "boxy": "cube", "squared": "square", "oblong": "rectangular",
+    "bright": "light", "pale": "light", "deep": "dark", "wood": "wooden", "metallic": "metal",
+    "steel": "metal", "iron": "metal", "aluminum": "metal", "cloth": "fabric", "clear": "transparent",
+}
+_COMPARATIVES = {
+    "bigger": "big", "biggest": "big", "larger": "big", "largest": "big", "smaller": "small",
+    "smallest": "small", "littlest": "small", "taller": "tall", "tallest": "tall", "higher": "tall",
+    "highest": "tall", "shorter": "short", "shortest": "short", "lower": "short", "lowest": "short",
+    "longer": "long", "longest": "long", "wider": "wide", "widest": "wide", "thinner": "thin",
+    "thinnest": "thin", "narrower": "narrow", "narrowest": "narrow", "darker": "dark", "darkest": "dark",
+    "lighter": "light", "lightest": "light", "brighter": "light", "brightest": "light", "flatter": "flat",
+    "flattest": "flat", "huger": "big", "hugest": "big", "tinier": "small", "tiniest": "small",
+}
+_ISH = {
+    "reddish": "red", "brownish": "brown", "grayish": "gray", "greyish": "gray", "bluish": "blue",
+    "blueish": "blue", "greenish": "green", "yellowish": "yellow", "pinkish": "pink", "purplish": "purple",
+    "whitish": "white", "blackish": "black", "orangish": "orange", "orangey": "orange", "beigeish": "beige",
+}
+_FILLER = {"very", "really", "quite", "slightly", "rather", "somewhat", "the", "a", "an", "and", "colored",
+           "coloured", "color", "colour", "shaped", "sized", "size", "looking", "ish", "kind", "of", "sort",
+           "in", "most", "more", "extra", "super", "fairly", "pretty"}
+_ATOMS = COLOR_WORDS | COLOR_BASES | LIGHTNESS_WORDS | SIZE_WORDS | SHAPE_WORDS | MATERIAL_WORDS
+
+
+def _canon_token(t: str) -> str | None:
+    t = t.lower()
+    for table in (_COMPARATIVES, _ISH):
+        if t in table:
+            return table[t]
+    t = SYNONYMS.get(t, t)
+    return t if t in _ATOMS else None
+
+
+def parse_attribute(word: str) -> list[str] | None:
+    """Canonical atoms of an attribute phrase ("Light-Grey" -> ["light gray"], "big brown" -> ["big",
+    "brown"], "dark pink" -> ["pink", "dark"]); None when some word is not understood."""
+    if not isinstance(word, str):
+        return None
+    text = word.strip().lower().replace("_", " ").replace("-", " ")
+    if not text:
+        return None
+    if text in SYNONYMS and SYNONYMS[text] in _ATOMS:
+        return [SYNONYMS[text]]
+    toks = [t for t in re.findall(r"[a-z]+", text) if t not in _FILLER]
+    if not toks:
+        return None
+    atoms: list[str] = []
+    i = 0
+    while i < len(toks):
+        if i + 1 < len(toks) and f"{toks[i]} {toks[i + 1]}" in SYNONYMS:
+            atoms.append(SYNONYMS[f"{toks[i]} {toks[i + 1]}"])
+            i += 2
+            continue
+        c = _canon_token(toks[i])
+        if c is None:
+            return None
+        if c in LIGHTNESS_WORDS and i + 1 < len(toks):
+            nxt = _canon_token(toks[i + 1])
+            if nxt in COLOR_BASES or nxt in COLOR_WORDS:
+                combo = f"{c} {nxt}"
+                if combo in COLOR_WORDS:
+                    atoms.append(combo)
+                elif nxt is not None and " " not in nxt:
+                    atoms.extend([nxt, c])
+                else:
+                    return None
+                i += 2
+                continue
+        atoms.append(c)
+        i += 1
+    # dedupe, keep order
+    return list(dict.fromkeys(atoms))
+
+
+def is_attribute_word(word: str) -> bool:
+    """Does ``attribute_score`` understand this word / phrase?"""
+    return parse_attribute(word) is not None
+
+
+def attribute_vocabulary() -> dict[str, list[str]]:
+    """The accepted attribute words by category (canonical words, then synonyms / inflections)."""
+    return {
+        "color": sorted(COLOR_WORDS | COLOR_BASES),
+        "lightness": sorted(LIGHTNESS_WORDS),
+        "size": sorted(SIZE_WORDS),
+        "shape": sorted(SHAPE_WORDS),
+        "material (captions/labels only)": sorted(MATERIAL_WORDS),
+        "synonyms": sorted(set(SYNONYMS) | set(_COMPARATIVES) | set(_ISH)),
+    }
+
+
+def vocabulary_summary() -> str:
+    v = attribute_vocabulary()
+    return (
+        f"colours: {', '.join(v['color'])}; light/dark; sizes: {', '.join(v['size'])}; "
+        f"shapes: {', '.join(v['shape'])}; materials (from captions): {', '.join(sorted(MATERIAL_WORDS)[:10])}...; "
+        "synonyms such as grey, tan, large, little, tiny, huge, high, low, and -er/-est forms"
+    )
+
+
+# ------------------------------------------------------------------------------------ colour space
+def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
+    """sRGB 0-255 (..., 3) to CIE Lab (D65). NaN in, NaN out."""
+    c = np.asarray(rgb, dtype=float) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    m = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750],
+                  [0.0193339, 0.1191920, 0.9503041]])
+    xyz = lin @ m.T / np.array([0.95047, 1.0, 1.08883])
+    eps = 216 / 24389
+    f = np.where(xyz > eps, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
+    L = 116 * f[..., 1] - 16
+    a = 500 * (f[..., 0] - f[..., 1])
+    b = 200 * (f[..., 1] - f[..., 2])
+    return np.stack([L, a, b], axis=-1)
+
+
+def lab_to_lch(lab: np.ndarray) -> np.ndarray:
+    lab = np.asarray(lab, float)
+    C = np.hypot(lab[..., 1], lab[..., 2])
+    h = np.degrees(np.arctan2(lab[..., 2], lab[..., 1])) % 360
+    return np.stack([lab[..., 0], C, h], axis=-1)
+
+
+_PAL_NAMES = [n for n, _, _ in _PALETTE]
+_PAL_LAB = srgb_to_lab(np.array([p for _, _, p in _PALETTE], dtype=float))
+_NAME_LIST = sorted(set(_PAL_NAMES))
+_NAME_IDX = {n: k for k, n in enumerate(_NAME_LIST)}
+_PROTO_NAME = np.array([_NAME_IDX[n] for n in _PAL_NAMES])
+
+
+def _name_distances(lab: np.ndarray) -> np.ndarray:
+    """(N, len(_NAME_LIST)) distance to each colour name (min over its prototypes)."""
+    w = np.array([_L_WEIGHT, 1.0, 1.0])
+    d = np.sqrt((((lab[:, None, :] - _PAL_LAB[None, :, :]) * w) ** 2).sum(-1))  # (N, P)
+    out = np.full((len(lab), len(_NAME_LIST)), np.inf)
+    for k in range(len(_NAME_LIST)):
+        out[:, k] = d[:, _PROTO_NAME == k].min(axis=1)
+    return out
+
+
+def _family(word: str) -> list[int]:
+    """Name columns a colour word accepts: a base word takes its variants ("gray" -> light/dark gray)."""
+    if word in COLOR_BASES:
+        return sorted({_NAME_IDX[n] for n, b, _ in _PALETTE if b == word})
+    return [_NAME_IDX[word]]
+
+
+def color_name(rgb) -> str | None:
+    """The palette name of one RGB colour (0-255), None when unknown (NaN)."""
+    rgb = np.asarray(rgb, dtype=float).reshape(1, 3)
+    if np.isnan(rgb).any():
+        return None
+    return _NAME_LIST[int(np.argmin(_name_distances(srgb_to_lab(rgb))[0]))]
+
+
+# -------------------------------------------------------------------------------- feature bundle
+def _sig(x):
+    return 1.0 / (1.0 + np.exp(-np.asarray(x, float)))
+
+
+def _group_keys(scene: Scene) -> list[tuple]:
+    norm = scene.cached("norm_labels", lambda: [normalize(lab) for lab in scene.labels])
+    nyu = scene.nyu_labels or [None] * scene.n
+    reg = scene.region_ids if (scene.region_ids is not None and scene.dataset == "irefvla") else None
+    return [
+        (int(reg[k]) if reg is not None else 0, normalize(nyu[k]) if nyu[k] else norm[k]) for k in range(scene.n)
+    ]
+
+
+def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: float) -> np.ndarray:
+    """Per-object 'large' score of a positive metric relative to its group (see module doc)."""
+    v = np.maximum(np.asarray(values, float), 1e-9)
+    out = np.empty(len(v))
+    by: dict[tuple, list[int]] = {}
+    for k, g in enumerate(groups):
+        by.setdefault(g, []).append(k)
+    for rows in by.values():
+        r = np.array(rows)
+        if len(r) == 1:
+            out[r] = _sig(np.log(v[r] / ref) / tau_abs)
+            continue
+        vals = v[r]
+        order = np.argsort(vals, kind="stable")
+        ranks = np.empty(len(r))
+        ranks[order] = np.arange(len(r))
+        # ties share the mean rank
+        for val in np.unique(vals):
+            m = vals == val
+            if m.sum() > 1:
+                ranks[m] = ranks[m].mean()
+        pct = ranks / (len(r) - 1)
+        out[r] = 0.6 * pct + 0.4 * _sig(np.log(vals / np.median(vals)) / 0.2)
+    return out
+
+
+def _clip01(x):
+    return np.clip(x, 0.0, 1.0)
+
+
+def _features(scene: Scene) -> dict:
+    def mk():
+        n = scene.n
+        colors = np.asarray(scene.colors, float).reshape(n, 3)
+        known = ~np.isnan(colors).any(axis=1)
+        lab = np.full((n, 3), np.nan)
+        if known.any():
+            lab[known] = srgb_to_lab(np.clip(colors[known], 0, 255))
+        dist = np.full((n, len(_NAME_LIST)), np.nan)
+        if known.any():
+            dist[known] = _name_distances(lab[known])
+        size = np.maximum(scene.obb_size, 0.0)
+        height = scene.aabb_max[:, 2] - scene.aabb_min[:, 2]
+        xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
+        a, b = xy[:, 1], xy[:, 0]
+        dims = np.sort(size, axis=1)
+        if scene.dataset == "irefvla":
+            metric = np.max(np.stack([size[:, 0] * size[:, 1], size[:, 0] * size[:, 2], size[:, 1] * size[:, 2]]), 0)
+            metric_ref = 0.25
+        else:
+            metric = size.prod(axis=1)
+            metric_ref = 0.1
+        groups = _group_keys(scene)
+        counts: dict[tuple, int] = {}
+        for g in groups:
+            counts[g] = counts.get(g, 0) + 1
+        eps = 1e-6
+        big = _relative(metric, groups, metric_ref, 0.9)
+        tall = _relative(height, groups, 0.8, 0.5)
+        rel_len = _relative(a, groups, 1.0, 0.5)
+        multi = np.array([counts[g] > 1 for g in groups])
+        aspect = _clip01((a / np.maximum(b, eps) - 1.3) / 1.2)
+        long_s = np.where(multi, 0.5 * aspect + 0.5 * rel_len, aspect)
+        wide_aspect = _clip01((a / np.maximum(height, eps) - 1.0) / 1.5)
+        wide = np.where(multi, 0.5 * wide_aspect + 0.5 * rel_len, wide_aspect)
+        square = _clip01((b / np.maximum(a, eps) - 0.7) / 0.25)
+        shape = {
+            "long": long_s,
+            "wide": wide,
+            "narrow": 1.0 - wide,
+            "thin": _clip01((0.35 - dims[:, 0] / np.maximum(dims[:, 2], eps)) / 0.25),
+            "flat": _clip01((0.6 - height / np.maximum(a, eps)) / 0.45),
+            "square": square,
+            "rectangular": _clip01((0.85 - b / np.maximum(a, eps)) / 0.25),
+            "cube": _clip01((dims[:, 0] / np.maximum(dims[:, 2], eps) - 0.6) / 0.3),
+            "round": 0.8 * square,
+        }
+        sizes = {"big": big, "small": 1.0 - big, "medium": 1.0 - np.abs(2 * big - 1.0), "tall": tall,
+                 "short": 1.0 - tall}
+        # caption and label words
+        cap_atoms: list[set[str] | None] = []
+        label_atoms: list[set[str]] = []
+        for k in range(n):
+            cap = scene.captions[k] if scene.captions else None
+            cap_atoms.append(_text_atoms(cap) if cap else None)
+            label_atoms.append({x for x in _text_atoms(scene.labels[k]) if x in MATERIAL_WORDS or x in SHAPE_WORDS})
+        names = [list(x) for x in scene.color_names] if scene.color_names else [[] for _ in range(n)]
+        return {"lab": lab, "known": known, "dist": dist, "sizes": sizes, "shape": shape, "cap": cap_atoms,
+                "label_atoms": label_atoms, "names": names, "metric": metric, "height": height,
+                "class_count": np.array([counts[g] for g in groups])}
+
+    return scene.cached("attr_features", mk)
+
+
+def _text_atoms(text: str) -> set[str]:
+    """Attribute atoms mentioned in a free text (caption / label)."""
+    toks = re.findall(r"[a-z]+", text.lower().replace("-", " "))
+    out: set[str] = set()
+    i = 0
+    while i < len(toks):
+        if i + 1 < len(toks):
+            pair = f"{toks[i]} {toks[i + 1]}"
+            if pair in SYNONYMS:
+                out.add(SYNONYMS[pair])
+                i += 2
+                continue
+            c0 = _canon_token(toks[i])
+            c1 = _canon_token(toks[i + 1])
+            if c0 in LIGHTNESS_WORDS and c1 is not None and f"{c0} {c1}" in COLOR_WORDS:
+                combo = f"{c0} {c1}"
+                out.update({combo, c1})
+                base = next(b for nm, b, _ in _PALETTE if nm == combo)
+                out.add(base)
+                i += 2
+                continue
+        c = _canon_token(toks[i])
+        if c is not None and c not in LIGHTNESS_WORDS:  # "light" alone in text is usually a lamp
+            out.add(c)
+            if c in COLOR_WORDS:
+                out.add(next(b for nm, b, _ in _PALETTE if nm == c))
+        i += 1
+    return out
+
+
+# ------------------------------------------------------------------------------------- scoring
+def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
+    f = _features(scene)
+    rows = np.asarray(rows, dtype=np.int64)
+    if atom in COLOR_WORDS or atom in COLOR_BASES:
+        out = np.full(len(rows), UNKNOWN)
+        dist = f["dist"][rows]
+        known = f["known"][rows]
+        if known.any():
+            d_word = dist[known][:, _family(atom)].min(axis=1)
+            d_best = dist[known].min(axis=1)
+            out[known] = np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU)
+        buckets = _BUCKETS.get(atom)
+        for j, k in enumerate(rows):
+            names = f["names"][k]
+            if names and buckets:
+                hit = [p for p, nm in enumerate(names) if nm in buckets]
+                out[j] = (1.0 if hit[0] == 0 else 0.9) if hit else min(out[j], 0.35)
+            cap = f["cap"][k]
+            if cap is not None:
+                if atom in cap:
+                    out[j] = 1.0
+                elif cap & (COLOR_WORDS | COLOR_BASES):
+                    out[j] = min(out[j], 0.5)
+        return out
+    if atom in LIGHTNESS_WORDS:
+        L = f["lab"][rows, 0]
+        s = _sig((L - 62) / 7) if atom == "light" else _sig((38 - L) / 7)
+        return np.where(np.isnan(L), UNKNOWN, s)
+    if atom in SIZE_WORDS:
+        base = f["sizes"][atom][rows].copy()
+    elif atom in SHAPE_WORDS:
+        base = f["shape"][atom][rows].copy()
+    elif atom in MATERIAL_WORDS:
+        base = np.array([UNKNOWN if f["cap"][k] is None else 0.1 for k in rows])
+    else:
+        raise UnknownAttributeError(atom)
+    for j, k in enumerate(rows):
+        cap = f["cap"][k]
+        if (cap is not None and atom in cap) or atom in f["label_atoms"][k]:
+            base[j] = max(base[j], 1.0 if atom in MATERIAL_WORDS or atom == "round" else 0.95)
+    return np.clip(base, 0.0, 1.0)
+
+
+def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
+    """Scores in [0, 1] of how well each row's object matches an attribute word / phrase.
+
+    Raises UnknownAttributeError (a ValueError) naming the word and the accepted vocabulary.
+    """
+    atoms = parse_attribute(word)
+    if atoms is None:
+        raise UnknownAttributeError(f"unknown attribute {word!r}; accepted: {vocabulary_summary()}")
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    out = np.ones(len(rows))
+    for a in atoms:
+        out *= _atom_scores(scene, rows, a)
+    return out
+
+
+def object_attributes(scene: Scene) -> list[dict]:
+    """Per-object attribute summary (cached per scene): colour name(s), size / height words, shape hints."""
+
+    def mk():
+        f = _features(scene)
+        rows = np.arange(scene.n)
+        color_scores = {w: _atom_scores(scene, rows, w) for w in _NAME_LIST}
+        shape_scores = {w: _atom_scores(scene, rows, w) for w in sorted(SHAPE_WORDS)}
+        big = f["sizes"]["big"]
+        tall = f["sizes"]["tall"]
+        out = []
+        for k in range(scene.n):
+            names = f["names"][k]
+            if f["known"][k]:
+                primary = _NAME_LIST[int(np.nanargmin(f["dist"][k]))]
+            else:
+                primary = None
+            colours = list(dict.fromkeys(
+                [nm for nm in names]
+                + ([primary] if primary else [])
+                + [w for w in _NAME_LIST if color_scores[w][k] >= MATCH]
+            ))
+            cap = f["cap"][k]
+            out.append({
+                "id": int(scene.ids[k]),
+                "label": scene.labels[k],
+                "color": names[0] if names else primary,
+                "colors": colours,
+                "rgb": None if not f["known"][k] else [int(round(x)) for x in scene.colors[k]],
+                "size": "big" if big[k] >= MATCH else ("small" if big[k] <= 1 - MATCH else "medium"),
+                "height": "tall" if tall[k] >= MATCH else ("short" if tall[k] <= 1 - MATCH else "medium"),
+                "shape": [w for w in sorted(SHAPE_WORDS) if shape_scores[w][k] >= MATCH],
+                "materials": sorted((cap or set()) & MATERIAL_WORDS | (f["label_atoms"][k] & MATERIAL_WORDS)),
+                "caption_words": sorted(cap) if cap else [],
+                "size_metric": round(float(f["metric"][k]), 4),
+                "height_m": round(float(f["height"][k]), 3),
+                "same_class_count": int(f["class_count"][k]),
+            })
+        return out
+
+    return scene.cached("object_attributes", mk)
+
+
+__all__ = [
+    "MATCH",
+    "UnknownAttributeError",
+    "attribute_score",
+    "attribute_vocabulary",
+    "color_name",
+    "is_attribute_word",
+    "object_attributes",
+    "parse_attribute",
+    "srgb_to_lab",
+]
+

@@ -1,0 +1,439 @@
+"""Viewer frames: where an observer stands and which way they look, and the default-viewpoint rule.
+
+A :class:`ViewerFrame` is an observer position (xy, metres) with a unit forward vector (the viewing
+direction, xy) and the right vector derived from it (forward rotated 90 deg clockwise about +z).
+"Left of X" for this observer means a negative projection of (target - X) on ``right``; "in front of
+X" means closer to the observer than X along ``forward``.
+
+Frames are built from
+- an explicit observer (``facing`` / ``standing_at`` objects, see :func:`viewer_from_refs`), or
+- the default rule (:func:`default_viewer`): the free-space point that sees the anchor and the
+  candidates best. Every rule is documented in ``docs/viewpoint.md``.
+
+Anchor-side geometry shared by the intrinsic and the viewer frames (sector membership of sample
+points, box extents projected on an axis) also lives here; general box geometry comes from
+:mod:`sort3d.scene.geometry`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from .geometry import footprint_polygons, scene_corners, unit
+from .model import Scene
+
+# Default-viewpoint parameters (see docs/viewpoint.md)
+VIEW_HALF_ANGLE_DEG = 60.0  # half field of view used to judge whether objects are "seen"
+PREFERRED_DISTANCE = (1.5, 4.0)  # metres from the focus centroid where the distance factor is 1
+MIN_CLEARANCE = 0.3  # metres an observer keeps from the focus objects' footprints
+MAX_CANDIDATE_POINTS = 3000  # free-space points scored (deterministic stride subsample)
+_EPS = 1e-9
+
+# Sr3D allocentric sector parameters (relations_reference §2.7)
+SECTOR_WIDEN_TAN = float(np.tan(np.deg2rad(10.0)))
+SECTOR_MAX_NEAR_DEPTH = 1.0  # min(2 * extent, 1.0)
+SECTOR_STRIP_DEPTH = 4.0  # straight strip after the widening part
+SECTOR_MIN_NEAR_DEPTH = 0.1  # floor for degenerate (zero-size) anchors
+
+
+@dataclass(frozen=True)
+class ViewerFrame:
+    """An observer: ``position`` (2,) xy, unit ``forward`` (2,), ``source`` = how it was chosen."""
+
+    position: np.ndarray
+    forward: np.ndarray
+    source: str
+    description: str = ""
+
+    @property
+    def right(self) -> np.ndarray:
+        return np.array([self.forward[1], -self.forward[0]])
+
+    @property
+    def left(self) -> np.ndarray:
+        return -self.right
+
+    def lateral(self, points: np.ndarray) -> np.ndarray:
+        """Projection of xy points on the right vector, relative to the observer (m)."""
+        return (np.asarray(points, float)[..., :2] - self.position) @ self.right
+
+    def depth(self, points: np.ndarray) -> np.ndarray:
+        """Projection of xy points on the forward vector, relative to the observer (m)."""
+        return (np.asarray(points, float)[..., :2] - self.position) @ self.forward
+
+    def bearing_deg(self, points: np.ndarray) -> np.ndarray:
+        """Signed bearing of points from the forward vector, degrees in (-180, 180], positive = left."""
+        d = np.asarray(points, float)[..., :2] - self.position
+        return np.degrees(np.arctan2(d @ self.left, d @ self.forward))
+
+    def to_dict(self) -> dict:
+        return {
+            "position": [round(float(v), 3) for v in self.position],
+            "forward": [round(float(v), 3) for v in self.forward],
+            "source": self.source,
+            "description": self.description,
+        }
+
+
+def make_frame(position, look_at, source: str, description: str = "") -> ViewerFrame | None:
+    """Frame at ``position`` looking at ``look_at`` (xy); None when the two coincide."""
+    p = np.asarray(position, float)[:2]
+    d = np.asarray(look_at, float)[:2] - p
+    n = float(np.hypot(*d))
+    if not np.isfinite(n) or n < 1e-6:
+        return None
+    return ViewerFrame(p, d / n, source, description)
+
+
+# ------------------------------------------------------------------ scene helpers
+def focus_point(scene: Scene, rows) -> np.ndarray:
+    """xy centroid of the centres of ``rows``."""
+    rows = np.asarray(rows, dtype=np.int64)
+    return scene.centers[rows, :2].mean(axis=0)
+
+
+def room_centre(scene: Scene) -> np.ndarray:
+    """xy centre of the room: the free-space centroid when known, else the centre of the scene extent."""
+    fs = scene.free_space
+    if fs is not None and len(fs):
+        return np.asarray(fs, float)[:, :2].mean(axis=0)
+    lo, hi = scene.extent()
+    return ((lo + hi) / 2.0)[:2]
+
+
+def known_front(scene: Scene, row: int) -> np.ndarray | None:
+    f = scene.fronts[int(row)]
+    if not np.all(np.isfinite(f)) or np.hypot(*f) < 1e-6:
+        return None
+    return f / np.hypot(*f)
+
+
+def _object_name(scene: Scene, rows) -> str:
+    rows = list(np.asarray(rows, dtype=np.int64))
+    names = [f"{scene.labels[r]} {int(scene.ids[r])}" for r in rows[:3]]
+    return ", ".join(names) + ("..." if len(rows) > 3 else "")
+
+
+# ------------------------------------------------------------------ explicit observers
+def viewer_facing(scene: Scene, facing_rows) -> ViewerFrame:
+    """Observer looking toward the ``facing`` object(s).
+
+    - one facing object with a known front: stand in front of it and look at it (forward = -front);
+    - otherwise look from the room centre (free-space centroid / scene centre) toward the object(s),
+      standing on that (free-space) side, 2 m from the focus at most;
+    - when the object sits at the room centre: look along the first facing object's front if known,
+      else along world +y (documented fallback).
+    """
+    facing_rows = np.asarray(facing_rows, dtype=np.int64)
+    x = focus_point(scene, facing_rows)
+    name = _object_name(scene, facing_rows)
+    if len(facing_rows) == 1:
+        f = known_front(scene, facing_rows[0])
+        if f is not None:
+            half = _half_extent_along(scene, int(facing_rows[0]), f)
+            pos = x + f * (half + 1.5)
+            return ViewerFrame(pos, -f, "facing-front", f"standing in front of {name}, facing it")
+    c = room_centre(scene)
+    d = x - c
+    dist = float(np.hypot(*d))
+    if dist > 0.3:
+        fwd = d / dist
+        pos = x - fwd * min(dist, 2.0)
+        return ViewerFrame(pos, fwd, "facing-from-room-centre", f"looking toward {name} from the room centre")
+    f = known_front(scene, facing_rows[0])
+    fwd = -f if f is not None else np.array([0.0, 1.0])
+    return ViewerFrame(x - fwd * 1.5, fwd, "facing-fallback", f"looking toward {name} (it is at the room centre)")
+
+
+def viewer_standing_at(scene: Scene, standing_rows, look_rows) -> ViewerFrame:
+    """Observer at the ``standing_at`` object(s) looking toward ``look_rows`` (anchor or targets).
+
+    When the two coincide: look along the standing object's front if known (sitting on a chair looks
+    where the chair faces), else toward the room centre, else along world +y.
+    """
+    standing_rows = np.asarray(standing_rows, dtype=np.int64)
+    y = focus_point(scene, standing_rows)
+    name = _object_name(scene, standing_rows)
+    fr = make_frame(y, focus_point(scene, look_rows), "standing-at", f"standing at {name}")
+    if fr is not None:
+        fr = ViewerFrame(fr.position, fr.forward, fr.source,
+                         f"standing at {name}, looking toward {_object_name(scene, look_rows)}")
+        return fr
+    f = known_front(scene, standing_rows[0])
+    if f is not None:
+        return ViewerFrame(y, f, "standing-at-front", f"standing at {name}, looking where it faces")
+    fr = make_frame(y, room_centre(scene), "standing-at-room-centre", f"standing at {name}, looking at the room centre")
+    if fr is not None:
+        return fr
+    return ViewerFrame(y, np.array([0.0, 1.0]), "standing-at-fallback", f"standing at {name}, looking along +y")
+
+
+def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> ViewerFrame | None:
+    """Explicit observer from ``facing`` and/or ``standing_at`` (None when neither is given).
+
+    Several ``facing`` objects are looked at as a group (their centroid); of several ``standing_at``
+    objects the observer stands at the one nearest the point looked at (ties: lowest id).
+    """
+    has_f = facing_rows is not None and len(facing_rows) > 0
+    has_s = standing_rows is not None and len(standing_rows) > 0
+    if has_s and len(standing_rows) > 1:
+        # one observer: of several matching objects stand at the one nearest what is looked at (then lowest id)
+        standing_rows = np.asarray(standing_rows, dtype=np.int64)
+        goal = focus_point(scene, facing_rows if has_f else look_rows)
+        d = np.round(np.hypot(*(scene.centers[standing_rows, :2] - goal).T), 9)
+        standing_rows = standing_rows[np.lexsort((scene.ids[standing_rows], d))[:1]]
+    if has_f and has_s:
+        fr = make_frame(
+            focus_point(scene, standing_rows),
+            focus_point(scene, facing_rows),
+            "standing-at+facing",
+            f"standing at {_object_name(scene, standing_rows)}, facing {_object_name(scene, facing_rows)}",
+        )
+        if fr is not None:
+            return fr
+        return viewer_standing_at(scene, standing_rows, look_rows)
+    if has_f:
+        return viewer_facing(scene, facing_rows)
+    if has_s:
+        return viewer_standing_at(scene, standing_rows, look_rows)
+    return None
+
+
+# ------------------------------------------------------------------ default viewpoint
+def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
+    """Observer candidates: free-space points, else a ring of points around the focus in open floor."""
+    fs = scene.free_space
+    if fs is not None and len(fs):
+        pts = np.asarray(fs, float)[:, :2]
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if len(pts) > MAX_CANDIDATE_POINTS:
+            stride = int(np.ceil(len(pts) / MAX_CANDIDATE_POINTS))
+            pts = pts[::stride]
+        if len(pts):
+            return pts, "free-space"
+    # no free space: rings around the focus, inside the scene extent and outside furniture footprints
+    c = focus_point(scene, focus_rows)
+    ang = np.deg2rad(np.arange(0, 360, 15.0))
+    radii = np.array([1.5, 2.5, 3.5])
+    ring = (c[None, None, :] + radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], -1)[None]).reshape(-1, 2)
+    lo, hi = scene.extent()
+    inside = np.all((ring >= lo[:2]) & (ring <= hi[:2]), axis=1)
+    ring = ring[inside]
+    if len(ring) and scene.n:
+        area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
+        fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
+        # floor, ceiling, rugs and walls spanning the room do not block standing
+        blockers = np.flatnonzero((fp_area < 0.25 * area_scene) & (scene.aabb_size[:, 2] > 0.05))
+        if len(blockers):
+            polys = footprint_polygons(scene, "obb")[blockers]
+            tree = shapely.STRtree(polys)
+            hit = tree.query(shapely.points(ring), predicate="within")
+            blocked = np.zeros(len(ring), bool)
+            blocked[np.unique(hit[0])] = True
+            ring = ring[~blocked]
+    return ring, "estimated-ring"
+
+
+def footprint_clearance(scene: Scene, pts: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(M,) distance from each xy point to the nearest oriented footprint of ``rows`` (0 inside)."""
+    d = pts[:, None, :] - scene.obb_center[None, rows, :2]  # (M,K,2)
+    h = scene.obb_heading[rows]
+    cos, sin = np.cos(h), np.sin(h)
+    lx = np.abs(d[..., 0] * cos + d[..., 1] * sin) - scene.obb_size[rows, 0] / 2
+    ly = np.abs(-d[..., 0] * sin + d[..., 1] * cos) - scene.obb_size[rows, 1] / 2
+    return np.hypot(np.clip(lx, 0, None), np.clip(ly, 0, None)).min(axis=1)
+
+
+MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
+
+
+def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows: np.ndarray,
+                     score: np.ndarray, top: int = 200) -> np.ndarray:
+    """Down-weight the best ``top`` candidates by the share of focus objects hidden behind tall objects.
+
+    A sight line runs from the candidate to a focus centre (stopping 0.3 m short of it); it is blocked when
+    it crosses the footprint of a tall non-focus object (top above 1.3 m over the scene bottom, at least
+    1 m high, footprint under a quarter of the scene: walls, doors, wardrobes, shelves; not floors/ceilings).
+    Score factor: 0.2 + 0.8 * visible share. Candidates outside the top keep their score (they cannot win).
+    """
+    if scene.n == 0 or not np.any(score > 0):
+        return score
+    lo, hi = scene.extent()
+    area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
+    fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
+    tall = (scene.aabb_max[:, 2] > lo[2] + 1.3) & (scene.aabb_size[:, 2] >= 1.0) & (fp_area < 0.25 * area_scene)
+    tall[focus_rows] = False
+    blockers = np.flatnonzero(tall)
+    if len(blockers) == 0:
+        return score
+    cand = np.argsort(-score, kind="stable")[:top]
+    cand = cand[score[cand] > 0]
+    p = pts[cand]  # (T,2)
+    d = objs[None, :, :] - p[:, None, :]  # (T,K,2)
+    ln = np.hypot(d[..., 0], d[..., 1])
+    shrink = np.clip(ln - np.minimum(0.3, 0.9 * ln), 0.0, None) / np.maximum(ln, _EPS)
+    ends = p[:, None, :] + d * shrink[..., None]
+    starts = np.broadcast_to(p[:, None, :], ends.shape)
+    lines = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(-1, 2, 2))
+    tree = shapely.STRtree(footprint_polygons(scene, "obb")[blockers])
+    hit = tree.query(lines, predicate="intersects")
+    blocked = np.zeros(len(lines), bool)
+    blocked[np.unique(hit[0])] = True
+    visible = 1.0 - blocked.reshape(len(cand), -1).mean(axis=1)
+    out = score.copy()
+    out[cand] = score[cand] * (0.2 + 0.8 * visible)
+    return out
+
+
+def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+    """The default observer for these focus objects (memoised on the scene); see :func:`_default_viewer`."""
+    f = tuple(int(x) for x in np.asarray(focus_rows, dtype=np.int64))
+    a = None if anchor_rows is None else tuple(int(x) for x in np.asarray(anchor_rows, dtype=np.int64))
+    return scene.cached(f"default_viewer:{f}:{a}", lambda: _default_viewer(scene, focus_rows, anchor_rows))
+
+
+def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+    """The observer that sees the focus objects (anchor + candidates) best.
+
+    Each candidate position P (free-space points, or rings of open floor around the focus) is scored
+    ``seen^2 * spread * distance_factor`` where ``seen`` is the fraction of focus objects within
+    +-60 deg of the direction from P to the focus centroid, ``spread`` the angular range (rad) of the
+    seen objects' bearings, and ``distance_factor`` 1 between 1.5 and 4 m from the centroid, falling
+    linearly to 0 at 0.5 m and at 8 m. Candidates within 0.3 m of a focus footprint are dropped. When the
+    (first) anchor has a known front the score is multiplied by ``0.6 + 0.4 * max(0, cos)`` of the angle
+    between the anchor's front and the direction anchor -> P (people view such objects from the front),
+    and the best 200 candidates are multiplied by ``0.2 + 0.8 * visible`` (sight lines not crossing tall
+    objects, see :func:`_apply_occlusion`).
+    Ties go to the lowest candidate index (deterministic). With no usable candidate: the room centre
+    looking at the focus; if that coincides with the focus, a point 1.5 m in front of the anchor (or
+    south of the focus, looking +y).
+    """
+    focus_rows = np.asarray(focus_rows, dtype=np.int64)
+    anchor_rows = None if anchor_rows is None else np.asarray(anchor_rows, dtype=np.int64)
+    c = focus_point(scene, focus_rows)
+    pts, kind = _candidate_points(scene, focus_rows)
+    if len(pts):
+        objs = scene.centers[focus_rows, :2]  # (K,2)
+        to_c = c[None, :] - pts  # (M,2)
+        dist_c = np.hypot(to_c[:, 0], to_c[:, 1])
+        fwd = to_c / np.maximum(dist_c, _EPS)[:, None]
+        rel = objs[None, :, :] - pts[:, None, :]  # (M,K,2)
+        along = np.einsum("mkd,md->mk", rel, fwd)
+        across = rel[..., 0] * fwd[:, None, 1] - rel[..., 1] * fwd[:, None, 0]  # positive = right
+        bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
+        seen = np.abs(bearing) <= np.deg2rad(VIEW_HALF_ANGLE_DEG)
+        frac = seen.mean(axis=1)
+        bmax = np.where(seen, bearing, -np.inf).max(axis=1)
+        bmin = np.where(seen, bearing, np.inf).min(axis=1)
+        spread = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+        if len(focus_rows) == 1:
+            spread = np.ones_like(spread)
+        lo_d, hi_d = PREFERRED_DISTANCE
+        dfac = np.clip(np.minimum((dist_c - 0.5) / (lo_d - 0.5), (8.0 - dist_c) / (8.0 - hi_d)), 0.0, 1.0)
+        ok = footprint_clearance(scene, pts, focus_rows) >= MIN_CLEARANCE
+        score = np.where(ok, frac**2 * (spread + 0.05) * dfac, -1.0)
+        # people look at an object with a known front from its front side
+        if anchor_rows is not None and len(anchor_rows):
+            f = known_front(scene, anchor_rows[0])
+            if f is not None:
+                to_p = unit(pts - scene.centers[anchor_rows[0], :2])
+                score = np.where(score > 0, score * (0.6 + 0.4 * np.clip(to_p @ f, 0.0, 1.0)), score)
+        sight = objs if len(objs) <= MAX_SIGHT_OBJECTS else objs[:MAX_SIGHT_OBJECTS]
+        score = _apply_occlusion(scene, pts, sight, focus_rows, score)
+        best = int(np.argmax(score))
+        if score[best] > 0:
+            p = pts[best]
+            fr = make_frame(p, c, f"default-{kind}", "")
+            if fr is not None:
+                return ViewerFrame(
+                    fr.position,
+                    fr.forward,
+                    fr.source,
+                    f"default viewpoint: {kind} point {dist_c[best]:.1f} m from the objects, "
+                    f"seeing {int(round(frac[best] * len(focus_rows)))}/{len(focus_rows)} of them",
+                )
+    # fallbacks
+    fr = make_frame(room_centre(scene), c, "default-room-centre", "default viewpoint: the room centre")
+    if fr is not None and np.hypot(*(room_centre(scene) - c)) >= 0.5:
+        return fr
+    if anchor_rows is not None and len(anchor_rows):
+        f = known_front(scene, anchor_rows[0])
+        if f is not None:
+            a = scene.centers[anchor_rows[0], :2]
+            return ViewerFrame(a + 1.5 * f, -f, "default-anchor-front", "default viewpoint: in front of the anchor")
+    return ViewerFrame(c - np.array([0.0, 1.5]), np.array([0.0, 1.0]), "default-fallback",
+                       "default viewpoint: 1.5 m south of the objects, looking +y")
+
+
+# ------------------------------------------------------------------ anchor-side geometry
+def _half_extent_along(scene: Scene, row: int, axis: np.ndarray) -> float:
+    corners = scene_corners(scene)[row, :4, :2]
+    p = corners @ np.asarray(axis, float)
+    return float((p.max() - p.min()) / 2.0)
+
+
+def anchor_axes_extents(scene: Scene, row: int, toward: np.ndarray) -> tuple[np.ndarray, float, float, float, float]:
+    """Anchor box in a frame whose +front axis is ``toward`` (unit xy).
+
+    Returns (centre xy, centre offset along front, centre offset along obs-left, half extent along front,
+    half extent along obs-left) where obs-left = the left of an observer standing in front (on the
+    ``toward`` side) and facing the anchor: (toward_y, -toward_x).
+    """
+    f = unit(np.asarray(toward, float)[:2])
+    left = np.array([f[1], -f[0]])
+    corners = scene_corners(scene)[row, :4, :2]
+    pf, pl = corners @ f, corners @ left
+    return scene.centers[row, :2], float(pf.mean()), float(pl.mean()), float((pf.max() - pf.min()) / 2), float(
+        (pl.max() - pl.min()) / 2
+    )
+
+
+def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.ndarray:
+    """(K, n*n, 2) grid sample points over each object's footprint (``box`` 'aabb' or 'obb')."""
+    rows = np.asarray(rows, dtype=np.int64)
+    g = (np.arange(n) + 0.5) / n - 0.5  # cell centres in (-0.5, 0.5)
+    gx, gy = np.meshgrid(g, g, indexing="ij")
+    grid = np.stack([gx.ravel(), gy.ravel()], -1)  # (n*n, 2)
+    if box == "aabb":
+        c = scene.aabb_center[rows, :2]
+        s = scene.aabb_size[rows, :2]
+        return c[:, None, :] + grid[None] * s[:, None, :]
+    if box == "obb":
+        size = scene.obb_size[rows].copy()
+        size[:, 2] = 0.0
+        local = np.concatenate([grid[None] * size[:, None, :2], np.zeros((len(rows), n * n, 1))], -1)
+        # rotate local offsets by the heading
+        h = scene.obb_heading[rows]
+        cos, sin = np.cos(h)[:, None], np.sin(h)[:, None]
+        x = cos * local[..., 0] - sin * local[..., 1]
+        y = sin * local[..., 0] + cos * local[..., 1]
+        return scene.obb_center[rows, None, :2] + np.stack([x, y], -1)
+    raise ValueError(f"unknown box kind {box!r}")
+
+
+SIDES = ("front", "back", "left", "right")
+
+
+def side_axis_coords(side: str, pf: np.ndarray, pl: np.ndarray, hf: float, hl: float):
+    """For a side: (u = distance beyond that face, v = lateral offset, face half-width, extent along the side axis)."""
+    if side == "front":
+        return pf - hf, pl, hl, 2 * hf
+    if side == "back":
+        return -pf - hf, pl, hl, 2 * hf
+    if side == "left":
+        return pl - hl, pf, hf, 2 * hl
+    if side == "right":
+        return -pl - hl, pf, hf, 2 * hl
+    raise ValueError(f"unknown side {side!r}; expected one of {SIDES}")
+
+
+def in_sector(u: np.ndarray, v: np.ndarray, half_width: float, extent: float, max_depth: float | None = None) -> np.ndarray:
+    """Sr3D sector membership: beyond the face, widening by tan(10 deg) up to min(2*extent, 1) m, then a 4 m strip."""
+    near = max(min(2.0 * extent, SECTOR_MAX_NEAR_DEPTH), SECTOR_MIN_NEAR_DEPTH)
+    depth = near + SECTOR_STRIP_DEPTH if max_depth is None else max(min(near + SECTOR_STRIP_DEPTH, max_depth), 0.0)
+    width = half_width + SECTOR_WIDEN_TAN * np.clip(u, 0.0, near)
+    return (u > 1e-9) & (u <= depth) & (np.abs(v) <= width)
+

@@ -1,0 +1,133 @@
+"""Betweenness: ``find_between`` (anchors unordered, given as ids or label phrases).
+
+A target is between two anchors when most of its footprint lies inside the convex hull of the two
+anchor footprints (the "corridor" joining them), it shares their height band, and it is not mostly
+inside one of the anchors. A stacked target (e.g. a shelf between a cabinet below and one above) is
+also between. Boxes: the oriented box when present (Sr3D uses the Scan2CAD OBB for this test).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from ...scene import geometry as geo
+from ...scene.model import Scene
+from ..registry import ObjRef, register
+from ._common import STRICT, name, ranked, resolve_targets_anchors, target_field
+
+OCCUPANCY = 0.5  # share of the target footprint inside the anchors' hull (Sr3D: 0.51)
+ANCHOR_OVERLAP_MAX = 0.1  # share of the target footprint inside an anchor footprint (Sr3D: 0.1)
+Z_OVERLAP_MIN = 0.2  # z overlap with each anchor as a share of the target height (Sr3D: 0.2)
+STACK_IOM = 0.5  # stacked case: footprint overlap with both anchors (IRef-VLA: 0.5)
+MAX_PAIRS = 64  # anchor pairs examined when the anchors are label sets (closest pairs first)
+
+_A_DOC = (
+    "One of the two reference objects (a label phrase or object ids). The order of anchor_a and anchor_b "
+    "does not matter; for 'between the two tables' give 'table' for both."
+)
+
+
+class BetweenArgs(BaseModel):
+    model_config = STRICT
+    target: ObjRef = target_field()
+    anchor_a: ObjRef = Field(..., description=_A_DOC)
+    anchor_b: ObjRef = Field(..., description=_A_DOC)
+
+
+def _pairs(scene: Scene, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Unordered anchor pairs (P, 2) of distinct objects, closest pairs first, at most MAX_PAIRS."""
+    pa, pb = np.meshgrid(A, B, indexing="ij")
+    pa, pb = pa.ravel(), pb.ravel()
+    keep = pa != pb
+    lo, hi = np.minimum(pa[keep], pb[keep]), np.maximum(pa[keep], pb[keep])
+    if len(lo) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = np.unique(np.stack([lo, hi], 1), axis=0)
+    if len(pairs) > MAX_PAIRS:
+        c = scene.centers[:, :2]
+        sep = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0], sep))[:MAX_PAIRS]]
+    return pairs
+
+
+def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, np.ndarray]:
+    """(P, T) betweenness score and evidence for targets ``t`` and anchor pairs."""
+    P, T = len(pairs), len(t)
+    out = {k: np.zeros((P, T)) for k in ("score", "occupancy", "anchor_overlap", "z_overlap", "line_m")}
+    out["holds"] = np.zeros((P, T), dtype=bool)
+    out["stacked"] = np.zeros((P, T), dtype=bool)
+    out["axis"] = np.zeros((P, T), dtype=bool)
+    for p, (ia, ib) in enumerate(pairs):
+        hull = geo.hull_of_footprints(scene, [ia, ib], "obb")
+        occ = geo.hull_occupancy(scene, hull, t, "obb")
+        ov = geo.overlap_ratios(scene, t, [ia, ib], "obb")
+        a_ov = ov["r_t"].max(axis=0)
+        zf = geo.z_overlap_fraction(scene, t, [ia, ib]).min(axis=0)
+        ca, cb = scene.centers[ia, :2], scene.centers[ib, :2]
+        sep = max(float(np.linalg.norm(cb - ca)), 1e-6)
+        dline, _ = geo.segment_distance(scene.centers[t, :2], ca, cb)
+        horiz = (occ >= OCCUPANCY) & (a_ov <= 0.5) & (zf >= Z_OVERLAP_MIN)
+        h_score = (
+            occ
+            - 0.5 * np.maximum(a_ov - ANCHOR_OVERLAP_MAX, 0.0)
+            - 0.3 * (zf < Z_OVERLAP_MIN)
+            - 0.05 * np.minimum(dline / sep, 2.0)
+        )
+        axis = geo.axis_betweenness(scene, t, ia, ib)["holds"]
+        stacked = geo.stacked_betweenness(scene, t, ia, ib)
+        base = np.where(stacked, np.maximum(h_score, 1.0), h_score)
+        out["score"][p] = base + horiz + axis + stacked
+        out["holds"][p] = horiz | stacked | axis
+        out["stacked"][p] = stacked
+        out["axis"][p] = axis
+        out["occupancy"][p] = occ
+        out["anchor_overlap"][p] = a_ov
+        out["z_overlap"][p] = zf
+        out["line_m"][p] = dline
+    return out
+
+
+@register(
+    "find_between",
+    BetweenArgs,
+    "Targets between two anchors (also 'in the middle of'): the share of the target's footprint inside "
+    "the region spanned by the two anchors (convex hull of their footprints), at a similar height, not "
+    "inside an anchor; stacked targets between a lower and an upper anchor also count. Anchors are "
+    "unordered. All candidates best first; evidence occupancy, anchor ids.",
+)
+def find_between(scene: Scene, target: ObjRef, anchor_a: ObjRef, anchor_b: ObjRef):
+    t, (A, B) = resolve_targets_anchors(scene, target, [("anchor_a", anchor_a), ("anchor_b", anchor_b)])
+    pairs = _pairs(scene, A, B)
+    if len(pairs) == 0:
+        from ..registry import ToolError
+
+        raise ToolError("find_between needs two different anchor objects; anchor_a and anchor_b are the same object")
+    s = between_scores(scene, t, pairs)
+    k = np.argmax(s["score"], axis=0)
+    cols = np.arange(len(t))
+    pick = {key: v[k, cols] for key, v in s.items()}
+    pa, pb = scene.ids[pairs[k, 0]], scene.ids[pairs[k, 1]]
+    occ = pick["occupancy"]
+    if len(pairs) == 1:
+        head = f"between {name(scene, pairs[0, 0])} and {name(scene, pairs[0, 1])}"
+    else:
+        head = f"between any of {len(pairs)} anchor pairs"
+    return ranked(
+        "find_between",
+        scene,
+        t,
+        scores=pick["score"],
+        holds=pick["holds"],
+        evidence={
+            "occupancy": occ,
+            "anchor_overlap": pick["anchor_overlap"],
+            "z_overlap": pick["z_overlap"],
+            "distance_to_line_m": pick["line_m"],
+            "stacked": pick["stacked"],
+            "aligned": pick["axis"],
+            "anchor_ids": [[int(x), int(y)] for x, y in zip(pa, pb, strict=True)],
+        },
+        describe=lambda j: f"{occ[j]:.0%} inside the corridor" + (", stacked" if pick["stacked"][j] else ""),
+        headline=head,
+    )

@@ -1,0 +1,177 @@
+"""Proximity: ``find_near`` and ``order_by_distance``.
+
+Distances are measured between box surfaces (0 when the boxes touch), not between centroids, so a
+chair touching a long table is near it. IRef-VLA scenes follow that dataset's own definition (3-D
+box-centre distance; "near" below 1 % of the region volume) — see docs/toolbox.md.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from ...scene import geometry as geo
+from ...scene.model import Scene
+from ..registry import ObjRef, ToolError, register
+from ._common import STRICT, anchor_field, anchor_phrase, ranked, resolve_targets_anchors, target_field
+
+# Sr3D's closest/farthest runner-up gap: a candidate within this margin of the best is also "closest"
+ORDER_MARGIN_M = 0.2
+NEAR_MIN_M, NEAR_MAX_M = 0.5, 1.0
+IREF_NEAR_FRACTION = 0.01  # IRef-VLA: centre distance < 0.01 x region volume (m^3), in metres
+
+
+def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Per target: surface distance and centre distance to its nearest anchor (by the ranking metric)."""
+    surf = geo.pairwise_box_distance(scene, a_rows, t_rows, geo.measured_box(scene))  # (A, T)
+    cen = geo.pairwise_center_distance(scene, a_rows, t_rows)
+    if geo.is_irefvla(scene):
+        primary, secondary = cen, surf
+        metric = "centre"
+    else:
+        primary, secondary = surf, cen
+        metric = "surface"
+    # nearest anchor by (primary, secondary)
+    key = primary + 1e-6 * secondary / (1.0 + secondary.max(initial=0.0))
+    _, k = geo.nearest_anchor(key)
+    cols = np.arange(len(t_rows))
+    return {
+        "primary": primary[k, cols],
+        "secondary": secondary[k, cols],
+        "surface": surf[k, cols],
+        "penetration": geo.pairwise_penetration(scene, a_rows, t_rows)[k, cols],
+        "centre": cen[k, cols],
+        "k": k,
+        "metric": metric,
+    }
+
+
+def _fmt(v: float, unit: str) -> str:
+    if v < 0:
+        return f"overlapping by {-v:.2f} m"
+    return f"{v:.2f} m {unit}"
+
+
+def default_near_threshold(scene: Scene, t_rows: np.ndarray, a_rows_k: np.ndarray) -> np.ndarray:
+    """Adaptive nearness threshold (m): a quarter of the summed horizontal sizes, clipped to 0.5-1 m."""
+    ext = scene.aabb_size[:, :2].max(axis=1)
+    return np.clip(0.25 * (ext[t_rows] + ext[a_rows_k]), NEAR_MIN_M, NEAR_MAX_M)
+
+
+class NearArgs(BaseModel):
+    model_config = STRICT
+    target: ObjRef = target_field()
+    anchor: ObjRef = anchor_field()
+    max_distance: float | None = Field(
+        None,
+        ge=0.0,
+        le=100.0,
+        description="Largest box-surface gap in metres that still counts as 'near'. Leave empty for the "
+        "adaptive default (0.5-1 m, larger for bigger objects).",
+    )
+
+
+@register(
+    "find_near",
+    NearArgs,
+    "Targets near the anchor ('next to', 'beside', 'close to'), ordered by the gap between their boxes "
+    "and the nearest anchor box (metres, 0 = touching). All candidates are returned best first; "
+    "evidence gives distance_m and whether it is within max_distance (holds).",
+    category="relation",
+)
+def find_near(scene: Scene, target: ObjRef, anchor: ObjRef, max_distance: float | None = None):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    d = distances(scene, t, a)
+    a_k = a[d["k"]]
+    if max_distance is not None:
+        thr = np.full(len(t), float(max_distance))
+        holds = d["surface"] <= thr
+        rule = f"within {max_distance:.2f} m"
+    elif geo.is_irefvla(scene) and scene.region_ids is not None:
+        thr = np.full(len(t), np.nan)
+        for j, r in enumerate(a_k):
+            vol = geo.region_volume(scene, int(scene.region_ids[r]))
+            if vol is not None:
+                thr[j] = IREF_NEAR_FRACTION * vol
+        fallback = default_near_threshold(scene, t, a_k)
+        holds = np.where(np.isfinite(thr), d["centre"] < np.nan_to_num(thr), d["surface"] <= fallback)
+        thr = np.where(np.isfinite(thr), thr, fallback)
+        rule = "near by the region-scaled centre-distance rule"
+    else:
+        thr = default_near_threshold(scene, t, a_k)
+        holds = d["surface"] <= thr
+        rule = "within the adaptive 0.5-1 m gap"
+    unit = "centre" if d["metric"] == "centre" else "gap"
+    return ranked(
+        "find_near",
+        scene,
+        t,
+        scores=-d["primary"],
+        holds=holds,
+        evidence={
+            "distance_m": d["surface"],
+            "overlap_depth_m": d["penetration"],
+            "center_distance_m": d["centre"],
+            "threshold_m": thr,
+            "anchor_id": scene.ids[a_k],
+        },
+        describe=lambda k: _fmt(d["primary"][k], unit),
+        headline=f"near {anchor_phrase(scene, a)} ({rule})",
+        secondary=d["secondary"],
+        notes={"metric": d["metric"]},
+    )
+
+
+class OrderDistanceArgs(BaseModel):
+    model_config = STRICT
+    target: ObjRef = target_field()
+    anchor: ObjRef = anchor_field()
+    order: Literal["closest", "farthest"] = Field(
+        "closest",
+        description="'closest' ranks the nearest target first (closest / nearest / second closest...); "
+        "'farthest' ranks the most distant first (farthest / furthest / most distant...).",
+    )
+
+
+@register(
+    "order_by_distance",
+    OrderDistanceArgs,
+    "All targets ordered by distance to the anchor (box-surface gap in metres), closest or farthest "
+    "first. Use for 'closest', 'farthest', 'second closest', ... (take the n-th id). Evidence: "
+    "distance_m per target; holds marks targets within 0.2 m of the best distance (ties).",
+    category="order",
+)
+def order_by_distance(scene: Scene, target: ObjRef, anchor: ObjRef, order: str = "closest"):
+    if order not in ("closest", "farthest"):
+        raise ToolError(f"order must be 'closest' or 'farthest', got {order!r}")
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    d = distances(scene, t, a)
+    prim = d["primary"]
+    if order == "closest":
+        scores = -prim
+        holds = prim <= prim.min() + ORDER_MARGIN_M
+        secondary = d["secondary"]
+    else:
+        scores = prim
+        holds = prim >= prim.max() - ORDER_MARGIN_M
+        secondary = -d["secondary"]
+    unit = "centre distance" if d["metric"] == "centre" else "gap"
+    return ranked(
+        "order_by_distance",
+        scene,
+        t,
+        scores=scores,
+        holds=holds,
+        evidence={
+            "distance_m": d["surface"],
+            "overlap_depth_m": d["penetration"],
+            "center_distance_m": d["centre"],
+            "anchor_id": scene.ids[a[d["k"]]],
+        },
+        describe=lambda k: _fmt(prim[k], unit),
+        headline=f"{order} to {anchor_phrase(scene, a)}",
+        secondary=secondary,
+        notes={"metric": d["metric"], "order": order},
+    )

@@ -1,0 +1,263 @@
+"""Vertical and support relations: above, below, on (supported by), supporting, inside, bottom-to-top.
+
+Every relation needs a real vertical relationship (a gap or a contact), not just "bottoms compare":
+two chairs on the same floor are never above each other. Footprint overlap is measured on the
+object's measured box (AABB for ScanNet/Sr3D, the yaw box for IRef-VLA; see ``geometry.measured_box``).
+Thresholds are module constants and documented in docs/toolbox.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel
+
+from ...scene import geometry as geo
+from ...scene.model import Scene
+from ..registry import ObjRef, register, resolve_ref
+from ._common import STRICT, anchor_field, anchor_phrase, name, ranked, resolve_targets_anchors, target_field
+
+# above / below
+VERTICAL_GAP_M = 0.01  # target bottom at least this far above the anchor top (IRef-VLA on_thres)
+VERTICAL_OVERLAP = 0.2  # footprint intersection over the smaller footprint (Sr3D: 0.2)
+# on / supporting (contact)
+CONTACT_M = 0.15  # |bottom of the supported - top of the supporter| (Sr3D: 0.15)
+SUPPORT_COVER = 0.3  # fraction of the supported object's footprint over the supporter (Sr3D: 0.3)
+SUPPORT_AREA_RATIO = 1.5  # supported footprint < 1.5 x supporter footprint (Sr3D)
+INSIDE_Z_EPS = 0.01  # resting inside the supporter's box: bottom >= supporter bottom + 1 cm (IRef-VLA)
+# inside
+INSIDE_FRACTION = 0.5
+# bottom-to-top
+LEVEL_TOL_M = 0.05
+
+
+def _sig(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.clip(x, -50, 50)))
+
+
+def _best_anchor(score: np.ndarray) -> np.ndarray:
+    """Index of the best anchor per target for an (A, T) score matrix (first on ties)."""
+    return np.argmax(score, axis=0)
+
+
+def _pick(mat: np.ndarray, k: np.ndarray) -> np.ndarray:
+    return mat[k, np.arange(mat.shape[1])]
+
+
+class TargetAnchorArgs(BaseModel):
+    model_config = STRICT
+    target: ObjRef = target_field()
+    anchor: ObjRef = anchor_field()
+
+
+def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str):
+    """(len(lower), len(upper)) score that `upper` is above `lower` + components."""
+    ov = geo.overlap_ratios(scene, upper, lower, box)  # (L, U)
+    gap = geo.z_gap(scene, lower, upper)  # (L, U): zmin(upper) - zmax(lower)
+    iom = ov["iom"]
+    holds = (gap >= VERTICAL_GAP_M) & (iom > VERTICAL_OVERLAP)
+    score = holds + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
+    return score, holds, gap, iom
+
+
+@register(
+    "find_above",
+    TargetAnchorArgs,
+    "Targets above the anchor ('above', 'over'): the target's bottom is above the anchor's top and their "
+    "footprints overlap (seen from above). All candidates best first; evidence gap_m (vertical gap, "
+    "negative = not above) and overlap (footprint intersection over the smaller footprint).",
+)
+def find_above(scene: Scene, target: ObjRef, anchor: ObjRef):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    score, holds, gap, iom = _above_scores(scene, a, t, geo.measured_box(scene))
+    k = _best_anchor(score)
+    return _vertical_result("find_above", scene, t, a, k, score, holds, gap, iom, "above")
+
+
+@register(
+    "find_below",
+    TargetAnchorArgs,
+    "Targets below / under / beneath the anchor: the target's top is below the anchor's bottom with "
+    "overlapping footprints, or the target stands under the anchor's top within its footprint (a chair "
+    "under a table). All candidates best first; evidence gap_m and overlap.",
+)
+def find_below(scene: Scene, target: ObjRef, anchor: ObjRef):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    box = geo.measured_box(scene)
+    s_up, strict, gap_t, iom_t = _above_scores(scene, t, a, box)  # (T, A): anchor above target
+    strict, gap, iom = strict.T, gap_t.T, iom_t.T  # (A, T)
+    zlo, zhi = geo.z_bounds(scene)
+    ov = geo.overlap_ratios(scene, t, a, box)
+    # "under": standing beneath the anchor's top, mostly inside its footprint, from about its bottom
+    under = (
+        (ov["r_t"] > 0.5)
+        & (zlo[t][None, :] <= zlo[a][:, None] + VERTICAL_GAP_M)
+        & (zhi[t][None, :] <= zhi[a][:, None])
+        & (iom > 0.5)
+    )
+    holds = strict | under
+    score = strict + 0.5 * under + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
+    k = _best_anchor(score)
+    return _vertical_result("find_below", scene, t, a, k, score, holds, gap, iom, "below")
+
+
+def _vertical_result(tool, scene, t, a, k, score, holds, gap, iom, word, extra=None):
+    ev = {
+        "gap_m": _pick(gap, k),
+        "overlap": _pick(iom, k),
+        "anchor_id": scene.ids[a[k]],
+    }
+    if extra:
+        ev.update({key: _pick(v, k) for key, v in extra.items()})
+    g = ev["gap_m"]
+    o = ev["overlap"]
+    return ranked(
+        tool,
+        scene,
+        t,
+        scores=_pick(score, k),
+        holds=_pick(holds, k),
+        evidence=ev,
+        describe=lambda j: f"gap {g[j]:.2f} m, overlap {o[j]:.2f}",
+        headline=f"{word} {anchor_phrase(scene, a)}",
+    )
+
+
+def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, box: str):
+    """(len(supporter), len(supported)): contact-support score of `supported` resting on `supporter`."""
+    ov = geo.overlap_ratios(scene, supported, supporter, box)
+    gap = geo.z_gap(scene, supporter, supported)  # zmin(supported) - zmax(supporter)
+    zlo, _ = geo.z_bounds(scene)
+    area = geo.footprint_areas(scene, box)
+    cover = ov["r_t"]  # fraction of the supported footprint over the supporter
+    small_enough = area[supported][None, :] < SUPPORT_AREA_RATIO * area[supporter][:, None]
+    small_enough |= area[supported][None, :] <= 1e-12
+    contact = (np.abs(gap) <= CONTACT_M) & (cover > SUPPORT_COVER) & small_enough
+    # resting inside the supporter's box (a book on a bookshelf's middle shelf)
+    within = (
+        (zlo[supported][None, :] >= zlo[supporter][:, None] + INSIDE_Z_EPS)
+        & (gap <= VERTICAL_GAP_M)
+        & (ov["iom"] > 0.5)
+        & (area[supported][None, :] < area[supporter][:, None])
+    )
+    holds = contact | within
+    score = contact + 0.6 * within + 0.25 * np.minimum(cover, 1.0) + 0.15 * np.exp(-np.abs(gap) / 0.1)
+    return score, holds, gap, cover
+
+
+@register(
+    "find_on",
+    TargetAnchorArgs,
+    "Targets on / on top of / lying on / supported by the anchor: the target's bottom touches the "
+    "anchor's top (within 0.15 m) with at least 30% of its footprint over the anchor, or it rests inside "
+    "the anchor's box (e.g. on a shelf). All candidates best first; evidence gap_m and cover.",
+)
+def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    score, holds, gap, cover = _support_scores(scene, a, t, geo.measured_box(scene))
+    k = _best_anchor(score)
+    ev_gap, ev_cov = _pick(gap, k), _pick(cover, k)
+    return ranked(
+        "find_on",
+        scene,
+        t,
+        scores=_pick(score, k),
+        holds=_pick(holds, k),
+        evidence={"gap_m": ev_gap, "cover": ev_cov, "anchor_id": scene.ids[a[k]]},
+        describe=lambda j: f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor",
+        headline=f"on {anchor_phrase(scene, a)}",
+    )
+
+
+@register(
+    "find_supporting",
+    TargetAnchorArgs,
+    "Targets that support the anchor ('the table with a lamp on top', 'supporting the monitor'): the "
+    "anchor rests on the target. All candidates best first; evidence gap_m and cover (fraction of the "
+    "anchor's footprint over the target).",
+)
+def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    score_t, holds_t, gap_t, cover_t = _support_scores(scene, t, a, geo.measured_box(scene))  # (T, A)
+    score, holds, gap, cover = score_t.T, holds_t.T, gap_t.T, cover_t.T
+    k = _best_anchor(score)
+    ev_gap, ev_cov = _pick(gap, k), _pick(cover, k)
+    return ranked(
+        "find_supporting",
+        scene,
+        t,
+        scores=_pick(score, k),
+        holds=_pick(holds, k),
+        evidence={"gap_m": ev_gap, "cover": ev_cov, "anchor_id": scene.ids[a[k]]},
+        describe=lambda j: f"anchor gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of the anchor over it",
+        headline=f"supporting {anchor_phrase(scene, a)}",
+    )
+
+
+@register(
+    "find_inside",
+    TargetAnchorArgs,
+    "Targets inside / in / within the anchor (a box, drawer, cabinet, sink, fridge...): the share of the "
+    "target's box volume inside the anchor's box, its centre inside the anchor and a smaller volume. All "
+    "candidates best first; evidence inside_fraction.",
+)
+def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef):
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    box = geo.measured_box(scene)
+    ov = geo.overlap_ratios(scene, t, a, box)
+    zf = geo.z_overlap_fraction(scene, t, a)
+    frac = np.minimum(ov["r_t"], 1.0) * zf
+    centre_in = geo.center_in_footprints(scene, t, a, box)
+    zlo, zhi = geo.z_bounds(scene)
+    cz = (zlo + zhi) / 2
+    centre_in &= (cz[t][None, :] >= zlo[a][:, None]) & (cz[t][None, :] <= zhi[a][:, None])
+    vol = geo.size_metric(scene, np.arange(scene.n), "volume")
+    smaller = vol[t][None, :] < vol[a][:, None]
+    holds = (frac >= INSIDE_FRACTION) & centre_in & smaller
+    score = holds + frac + 0.1 * centre_in
+    k = _best_anchor(score)
+    f = _pick(frac, k)
+    return ranked(
+        "find_inside",
+        scene,
+        t,
+        scores=_pick(score, k),
+        holds=_pick(holds, k),
+        evidence={"inside_fraction": f, "center_inside": _pick(centre_in, k), "anchor_id": scene.ids[a[k]]},
+        describe=lambda j: f"{f[j]:.0%} inside",
+        headline=f"inside {anchor_phrase(scene, a)}",
+    )
+
+
+class TargetArgs(BaseModel):
+    model_config = STRICT
+    target: ObjRef = target_field()
+
+
+@register(
+    "order_bottom_to_top",
+    TargetArgs,
+    "Targets ordered from lowest to highest by the height of their bottom (then of their centre). Take "
+    "the first id for 'lowest / bottom', the last for 'highest / top'. Evidence bottom_z_m, top_z_m.",
+    category="order",
+)
+def order_bottom_to_top(scene: Scene, target: ObjRef):
+    t = resolve_ref(scene, target, "target")
+    zlo, zhi = geo.z_bounds(scene)
+    bottom = zlo[t]
+    centre = (zlo[t] + zhi[t]) / 2
+    holds = bottom <= bottom.min() + LEVEL_TOL_M
+    res = ranked(
+        "order_bottom_to_top",
+        scene,
+        t,
+        scores=-bottom,
+        holds=holds,
+        evidence={"bottom_z_m": bottom, "top_z_m": zhi[t]},
+        describe=lambda j: f"bottom at {bottom[j]:.2f} m",
+        headline="lowest first (holds = at the lowest level)",
+        secondary=centre,
+    )
+    if res.ids:
+        top = scene.index_of(res.ids[-1])
+        res.message += f" Highest: {name(scene, top)}."
+    return res

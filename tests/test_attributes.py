@@ -1,0 +1,221 @@
+"""Attributes without a VLM: colour naming, synonyms, relative size, shapes, captions, filter_attributes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sort3d.scene.attributes import (
+    MATCH,
+    UnknownAttributeError,
+    attribute_score,
+    attribute_vocabulary,
+    color_name,
+    is_attribute_word,
+    object_attributes,
+    parse_attribute,
+    srgb_to_lab,
+)
+from sort3d.scene.io import load_demo_scene, load_scene
+from sort3d.scene.model import make_scene
+from sort3d.toolbox.registry import ToolError, call_tool
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.mark.parametrize(
+    "rgb,name",
+    [
+        ((255, 0, 0), "red"), ((0, 160, 0), "green"), ((0, 0, 255), "blue"), ((255, 255, 0), "yellow"),
+        ((255, 140, 0), "orange"), ((128, 0, 128), "purple"), ((255, 150, 190), "pink"),
+        ((255, 255, 255), "white"), ((0, 0, 0), "black"), ((128, 128, 128), "gray"),
+        ((200, 200, 200), "light gray"), ((60, 60, 60), "dark gray"), ((145, 146, 139), "gray"),
+        ((139, 69, 19), "brown"), ((160, 82, 45), "brown"), ((128, 112, 94), "brown"),
+        ((70, 40, 20), "dark brown"), ((210, 180, 140), "beige"), ((222, 205, 170), "beige"),
+        ((150, 190, 230), "light blue"), ((20, 30, 100), "dark blue"),
+    ],
+)
+def test_color_names(rgb, name):
+    assert color_name(rgb) == name
+
+
+def test_color_name_unknown_and_lab():
+    assert color_name([np.nan, np.nan, np.nan]) is None
+    lab = srgb_to_lab(np.array([[255, 255, 255], [0, 0, 0]]))
+    assert np.allclose(lab[0], [100, 0, 0], atol=0.05) and np.allclose(lab[1], [0, 0, 0], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "word,atoms",
+    [
+        ("grey", ["gray"]), ("Light-Grey", ["light gray"]), ("tan", ["beige"]), ("large", ["big"]),
+        ("little", ["small"]), ("tiny", ["small"]), ("huge", ["big"]), ("high", ["tall"]), ("low", ["short"]),
+        ("biggest", ["big"]), ("reddish", ["red"]), ("very large", ["big"]), ("big brown", ["big", "brown"]),
+        ("dark pink", ["pink", "dark"]), ("navy blue", ["navy"]), ("gray-colored", ["gray"]),
+        ("wood", ["wooden"]), ("circular", ["round"]),
+    ],
+)
+def test_parse_attribute_synonyms(word, atoms):
+    assert parse_attribute(word) == atoms
+    assert is_attribute_word(word)
+
+
+@pytest.mark.parametrize("word", ["sparkly", "", "  ", "chair", "big sparkly"])
+def test_unknown_words(word):
+    assert not is_attribute_word(word)
+    s = make_scene("s", [{"id": 1, "label": "chair", "center": [0, 0, 0], "size": [1, 1, 1]}])
+    with pytest.raises(UnknownAttributeError, match="unknown attribute"):
+        attribute_score(s, [0], word)
+
+
+def test_vocabulary_lists_categories():
+    v = attribute_vocabulary()
+    assert "brown" in v["color"] and "light gray" in v["color"] and "big" in v["size"] and "long" in v["shape"]
+    assert "grey" in v["synonyms"] and "tallest" in v["synonyms"]
+
+
+def chairs():
+    return make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.4, 0.4, 0.8], "color": [120, 80, 40]},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.5], "size": [0.7, 0.7, 1.0], "color": [30, 30, 30]},
+        {"id": 3, "label": "chair", "center": [4, 0, 0.45], "size": [0.5, 0.5, 0.9], "color": [200, 30, 30]},
+        {"id": 4, "label": "table", "center": [6, 0, 0.4], "size": [2.0, 0.5, 0.8], "color": [240, 240, 240]},
+        {"id": 5, "label": "cup", "center": [6, 0, 0.85], "size": [0.08, 0.08, 0.1], "color": [0, 0, 255]},
+    ])
+
+
+def test_relative_size_within_class():
+    s = chairs()
+    rows = np.array([0, 1, 2])
+    big = attribute_score(s, rows, "big")
+    assert np.argmax(big) == 1 and np.argmin(big) == 0
+    assert big[1] >= MATCH and big[0] < 1 - MATCH
+    small = attribute_score(s, rows, "small")
+    assert np.allclose(small, 1 - big)
+    tall = attribute_score(s, rows, "tallest")
+    assert list(np.argsort(-tall)) == [1, 2, 0]
+    assert np.allclose(attribute_score(s, rows, "large"), big)
+
+
+def test_absolute_fallback_when_alone():
+    s = chairs()
+    big = attribute_score(s, [3, 4], "big")  # the table and the cup are alone in their class
+    assert big[0] > 0.7 and big[1] < 0.3
+
+
+def test_shapes():
+    s = make_scene("s", [
+        {"id": 1, "label": "bench", "center": [0, 0, 0.2], "size": [2.0, 0.4, 0.45]},
+        {"id": 2, "label": "board", "center": [2, 0, 0.01], "size": [1.0, 0.9, 0.02]},
+        {"id": 3, "label": "box", "center": [4, 0, 0.25], "size": [0.5, 0.5, 0.5]},
+        {"id": 4, "label": "pole", "center": [6, 0, 1.0], "size": [0.05, 0.05, 2.0]},
+    ])
+    rows = np.arange(4)
+    assert np.argmax(attribute_score(s, rows, "long")) == 0
+    assert np.argmax(attribute_score(s, rows, "flat")) == 1
+    assert attribute_score(s, rows, "cube")[2] == 1.0 and attribute_score(s, rows, "cube")[0] == 0.0
+    assert attribute_score(s, rows, "thin")[3] == 1.0
+    assert attribute_score(s, rows, "square")[2] == 1.0 and attribute_score(s, rows, "square")[0] == 0.0
+
+
+def test_colour_scores_and_light_dark():
+    s = chairs()
+    rows = np.arange(5)
+    assert np.argmax(attribute_score(s, rows, "brown")) == 0
+    assert np.argmax(attribute_score(s, rows, "black")) == 1
+    assert np.argmax(attribute_score(s, rows, "red")) == 2
+    assert np.argmax(attribute_score(s, rows, "white")) == 3
+    assert attribute_score(s, rows, "blue")[4] == 1.0
+    assert attribute_score(s, [3], "light")[0] > 0.9 and attribute_score(s, [1], "dark")[0] > 0.9
+    # base words accept their variants: light gray counts as gray
+    g = make_scene("g", [{"id": 1, "label": "x", "center": [0, 0, 0], "size": [1, 1, 1], "color": [195, 195, 195]}])
+    assert attribute_score(g, [0], "gray")[0] == 1.0 and attribute_score(g, [0], "light gray")[0] == 1.0
+    assert attribute_score(g, [0], "dark gray")[0] < MATCH
+
+
+def test_unknown_colour_is_uncertain():
+    s = make_scene("s", [{"id": 1, "label": "x", "center": [0, 0, 0], "size": [1, 1, 1]}])
+    assert attribute_score(s, [0], "red")[0] == pytest.approx(0.3)
+
+
+def test_captions_count():
+    s = make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [40, 60, 200],
+         "caption": "A red wooden chair with a round seat."},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [40, 60, 200],
+         "caption": "a blue plastic chair"},
+        {"id": 3, "label": "chair", "center": [4, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [40, 60, 200]},
+    ])
+    rows = np.arange(3)
+    assert attribute_score(s, rows, "red").tolist()[0] == 1.0  # caption wins over the blue RGB
+    assert attribute_score(s, rows, "blue")[0] <= 0.5 and attribute_score(s, rows, "blue")[1] == 1.0
+    wood = attribute_score(s, rows, "wood")
+    assert wood.tolist() == pytest.approx([1.0, 0.1, 0.3])
+    assert attribute_score(s, rows, "round")[0] == 1.0
+    attrs = object_attributes(s)
+    assert attrs[0]["materials"] == ["wooden"] and "red" in attrs[0]["caption_words"]
+    assert object_attributes(s) is attrs  # cached per scene
+
+
+def test_irefvla_colour_names_are_honoured():
+    s = make_scene("s", [
+        {"id": 1, "label": "sofa", "center": [0, 0, 0.4], "size": [2, 1, 0.8], "color": [105, 105, 105]},
+        {"id": 2, "label": "sofa", "center": [3, 0, 0.4], "size": [2, 1, 0.8], "color": [105, 105, 105]},
+    ])
+    s.color_names[0] = ["maroon", "gray"]
+    rows = np.arange(2)
+    assert attribute_score(s, rows, "maroon")[0] == 1.0 and attribute_score(s, rows, "maroon")[1] < MATCH
+    assert attribute_score(s, rows, "gray")[0] == pytest.approx(0.9)
+    assert attribute_score(s, rows, "red")[0] >= MATCH  # maroon is a red
+    assert attribute_score(s, rows, "brown")[0] <= 0.35
+    assert object_attributes(s)[0]["color"] == "maroon"
+
+
+def test_irefvla_scene_attributes():
+    folder = SHARED / "irefvla" / "ARKitScenes" / "47204840"
+    if not folder.exists():
+        pytest.skip(f"shared data not available: {folder}")
+    s = load_scene(folder)
+    rows = np.flatnonzero([lab == "table" for lab in s.labels])
+    small = attribute_score(s, rows, "small")
+    # IRef-VLA ranks size by the largest face area
+    face = np.max(np.stack([s.obb_size[rows, 0] * s.obb_size[rows, 1], s.obb_size[rows, 0] * s.obb_size[rows, 2],
+                            s.obb_size[rows, 1] * s.obb_size[rows, 2]]), axis=0)
+    assert np.argmax(small) == np.argmin(face)
+
+
+# --------------------------------------------------------------------------------------- the tool
+def test_filter_attributes_tool_orders_and_explains():
+    s = chairs()
+    r = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["big", "black"]})
+    assert r.ids[0] == 2 and sorted(r.ids) == [1, 2, 3]
+    assert r.evidence[0]["holds"] is True and r.evidence[1]["holds"] is False
+    assert set(r.evidence[0]) >= {"score_big", "score_black", "combined", "color", "holds"}
+    assert r.scores == sorted(r.scores, reverse=True)
+    assert "chair 2" in r.message
+    r2 = call_tool(s, "filter_attributes", {"target": [1, 3], "attributes": ["red"]})
+    assert r2.ids == [3, 1]
+
+
+def test_filter_attributes_errors():
+    s = chairs()
+    with pytest.raises(ToolError, match=r"unknown attribute word\(s\) \['sparkly'\]; accepted: colours"):
+        call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["sparkly"]})
+    with pytest.raises(ToolError, match="at least one attribute word"):
+        call_tool(s, "filter_attributes", {"target": "chair", "attributes": []})
+    with pytest.raises(ToolError, match="invalid arguments for filter_attributes"):
+        call_tool(s, "filter_attributes", {"target": "chair", "attributes": "red"})
+    with pytest.raises(ToolError, match="no object labelled 'lamp'"):
+        call_tool(s, "filter_attributes", {"target": "lamp", "attributes": ["red"]})
+
+
+def test_demo_scene_attribute_cases():
+    s = load_demo_scene()
+    r = call_tool(s, "filter_attributes", {"target": "pillow", "attributes": ["yellow"]})
+    assert s.label_of(r.ids[0]) == "pillow" and r.evidence[0]["holds"] and not r.evidence[1]["holds"]
+    r = call_tool(s, "filter_attributes", {"target": "table", "attributes": ["white"]})
+    assert r.evidence[0]["holds"] and r.evidence[0]["color"] == "white"
+    r = call_tool(s, "filter_attributes", {"target": "lamp", "attributes": ["tall"]})
+    assert s.captions[s.index_of(r.ids[0])] == "a tall black floor lamp"

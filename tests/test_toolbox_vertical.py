@@ -1,0 +1,119 @@
+"""Vertical and support relations on hand-built scenes."""
+
+from __future__ import annotations
+
+import pytest
+
+from sort3d.scene.model import make_scene
+from sort3d.toolbox.registry import ToolError, call_tool
+
+
+def box(i, label, c, s, **kw):
+    return {"id": i, "label": label, "center": list(c), "size": list(s), **kw}
+
+
+@pytest.fixture
+def scene():
+    return make_scene("v", [
+        box(1, "table", (0, 0, 0.375), (1.2, 0.8, 0.75)),
+        box(2, "lamp", (0, 0, 0.95), (0.3, 0.3, 0.4)),  # on the table (bottom 0.75)
+        box(3, "lamp", (0, 0, 2.3), (0.3, 0.3, 0.2)),  # hanging well above it
+        box(4, "lamp", (1.2, 0, 0.4), (0.3, 0.3, 0.8)),  # on the floor next to it
+        box(5, "shelf", (3, 0, 1.8), (1.0, 0.4, 0.05)),  # wall shelf
+        box(6, "box", (3, 0, 0.2), (0.5, 0.35, 0.4)),  # under the shelf, on the floor
+        box(7, "chair", (0.1, 0, 0.3), (0.4, 0.4, 0.6)),  # tucked under the table
+        box(8, "chair", (1.3, 1.2, 0.45), (0.5, 0.5, 0.9)),  # beside, same floor
+        box(9, "cup", (3, 0, 0.45), (0.08, 0.08, 0.1)),  # on the box
+        box(10, "drawer", (5, 0, 0.5), (0.6, 0.6, 1.0)),
+        box(11, "sock", (5, 0, 0.4), (0.2, 0.2, 0.1)),  # inside the drawer
+        box(12, "sock", (5.9, 0, 0.05), (0.2, 0.2, 0.1)),
+    ])
+
+
+def test_above_requires_gap_and_overlap_not_same_floor(scene):
+    r = call_tool(scene, "find_above", {"target": "lamp", "anchor": "table"})
+    holds = {i: e["holds"] for i, e in zip(r.ids, r.evidence, strict=True)}
+    assert holds == {2: False, 3: True, 4: False}
+    assert r.ids == [3, 2, 4]
+    assert r.evidence[0]["gap_m"] == pytest.approx(1.45)
+    # two floor objects side by side are never above each other
+    r2 = call_tool(scene, "find_above", {"target": "chair", "anchor": [4]})
+    assert not any(e["holds"] for e in r2.evidence)
+
+
+def test_resting_on_top_is_on_not_above(scene):
+    r = call_tool(scene, "find_above", {"target": [2], "anchor": [1]})
+    ev = r.evidence[0]
+    assert ev["gap_m"] == pytest.approx(0.0)
+    assert not ev["holds"]  # touching is "on", above needs a 1 cm gap
+
+
+def test_below_gap_and_under_table(scene):
+    r = call_tool(scene, "find_below", {"target": "box", "anchor": "shelf"})
+    assert r.ids == [6] and r.evidence[0]["holds"]
+    r2 = call_tool(scene, "find_below", {"target": "chair", "anchor": "table"})
+    assert r2.ids[0] == 7 and r2.evidence[0]["holds"]
+    assert not r2.evidence[1]["holds"]
+
+
+def test_on_is_contact_with_cover(scene):
+    r = call_tool(scene, "find_on", {"target": "lamp", "anchor": "table"})
+    assert r.ids[0] == 2 and r.evidence[0]["holds"]
+    assert r.evidence[0]["gap_m"] == pytest.approx(0.0)
+    assert not any(e["holds"] for e in r.evidence[1:])
+    r2 = call_tool(scene, "find_on", {"target": "cup", "anchor": [6]})
+    assert r2.ids == [9] and r2.evidence[0]["holds"]
+
+
+def test_supporting_is_the_inverse_of_on(scene):
+    r = call_tool(scene, "find_supporting", {"target": [1, 8], "anchor": [2]})
+    assert r.ids[0] == 1 and r.evidence[0]["holds"] and not r.evidence[1]["holds"]
+    r2 = call_tool(scene, "find_supporting", {"target": "box", "anchor": "cup"})
+    assert r2.ids == [6] and r2.evidence[0]["holds"]
+
+
+def test_inside(scene):
+    r = call_tool(scene, "find_inside", {"target": "sock", "anchor": "drawer"})
+    assert r.ids == [11, 12]
+    assert r.evidence[0]["holds"] and r.evidence[0]["inside_fraction"] == pytest.approx(1.0)
+    assert not r.evidence[1]["holds"]
+
+
+def test_rotated_boxes_use_oriented_footprints_for_irefvla():
+    # a long thin shelf rotated 45 degrees; the book lies on it, the other book is off its footprint
+    # but inside its (much larger) axis-aligned box
+    s = make_scene("rot", [
+        box(1, "shelf", (0, 0, 0.5), (2.0, 0.3, 1.0), heading=0.785398),
+        box(2, "book", (0.3, 0.3, 1.05), (0.15, 0.15, 0.1), heading=0.0),
+        box(3, "book", (0.5, -0.5, 1.05), (0.15, 0.15, 0.1), heading=0.0),
+    ], dataset="irefvla")
+    r = call_tool(s, "find_on", {"target": "book", "anchor": "shelf"})
+    assert r.ids == [2, 3] and r.evidence[0]["holds"] and not r.evidence[1]["holds"]
+
+
+def test_order_bottom_to_top(scene):
+    r = call_tool(scene, "order_bottom_to_top", {"target": "lamp"})
+    assert r.ids == [4, 2, 3]
+    assert r.evidence[0]["bottom_z_m"] == pytest.approx(0.0)
+    assert "Highest: lamp 3" in r.message
+
+
+def test_vertical_errors(scene):
+    with pytest.raises(ToolError, match="no target candidates left"):
+        call_tool(scene, "find_on", {"target": [1], "anchor": [1]})
+    with pytest.raises(ToolError, match="no object labelled"):
+        call_tool(scene, "find_above", {"target": "piano", "anchor": [1]})
+    with pytest.raises(ToolError, match="invalid arguments"):
+        call_tool(scene, "find_below", {"target": "lamp"})
+    with pytest.raises(ToolError):
+        call_tool(make_scene("e", []), "order_bottom_to_top", {"target": "lamp"})
+
+
+def test_zero_size_boxes_do_not_crash():
+    s = make_scene("z", [box(1, "table", (0, 0, 0.4), (1, 1, 0.8)), box(2, "dot", (0, 0, 0.8), (0, 0, 0)),
+                         box(3, "dot", (5, 5, 0), (0, 0, 0))])
+    for tool in ("find_on", "find_above", "find_below", "find_inside", "find_supporting"):
+        r = call_tool(s, tool, {"target": "dot", "anchor": [1]})
+        assert sorted(r.ids) == [2, 3]
+    r = call_tool(s, "find_on", {"target": "dot", "anchor": [1]})
+    assert r.ids[0] == 2 and r.evidence[0]["holds"]
