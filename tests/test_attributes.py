@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sort3d.scene.attributes import (
     MATCH,
@@ -51,7 +53,7 @@ def test_color_name_unknown_and_lab():
     "word,atoms",
     [
         ("grey", ["gray"]), ("Light-Grey", ["light gray"]), ("tan", ["beige"]), ("large", ["big"]),
-        ("little", ["small"]), ("tiny", ["small"]), ("huge", ["big"]), ("high", ["tall"]), ("low", ["short"]),
+        ("little", ["small"]), ("tiny", ["small"]), ("huge", ["big"]), ("high", ["high"]), ("low", ["low"]), ("higher", ["high"]),
         ("biggest", ["big"]), ("reddish", ["red"]), ("very large", ["big"]), ("big brown", ["big", "brown"]),
         ("dark pink", ["pink", "dark"]), ("navy blue", ["navy"]), ("gray-colored", ["gray"]),
         ("wood", ["wooden"]), ("circular", ["round"]),
@@ -99,6 +101,18 @@ def test_relative_size_within_class():
     assert np.allclose(attribute_score(s, rows, "large"), big)
 
 
+def test_high_low_use_the_top_height():
+    s = make_scene("s", [
+        {"id": 1, "label": "shelf", "center": [0, 0, 0.3], "size": [1.0, 0.3, 0.3]},
+        {"id": 2, "label": "shelf", "center": [0, 0, 1.8], "size": [1.0, 0.3, 0.3]},
+        {"id": 3, "label": "floor", "center": [0, 0, -0.01], "size": [4, 4, 0.02]},
+    ])
+    high = attribute_score(s, [0, 1], "higher")
+    assert high[1] > MATCH > high[0]
+    assert np.allclose(attribute_score(s, [0, 1], "lowest"), 1 - high)
+    assert np.allclose(attribute_score(s, [0, 1], "tall"), [0.5, 0.5])  # same box height
+
+
 def test_absolute_fallback_when_alone():
     s = chairs()
     big = attribute_score(s, [3, 4], "big")  # the table and the cup are alone in their class
@@ -127,11 +141,11 @@ def test_colour_scores_and_light_dark():
     assert np.argmax(attribute_score(s, rows, "black")) == 1
     assert np.argmax(attribute_score(s, rows, "red")) == 2
     assert np.argmax(attribute_score(s, rows, "white")) == 3
-    assert attribute_score(s, rows, "blue")[4] == 1.0
+    assert attribute_score(s, rows, "blue")[4] > 0.85
     assert attribute_score(s, [3], "light")[0] > 0.9 and attribute_score(s, [1], "dark")[0] > 0.9
     # base words accept their variants: light gray counts as gray
     g = make_scene("g", [{"id": 1, "label": "x", "center": [0, 0, 0], "size": [1, 1, 1], "color": [195, 195, 195]}])
-    assert attribute_score(g, [0], "gray")[0] == 1.0 and attribute_score(g, [0], "light gray")[0] == 1.0
+    assert attribute_score(g, [0], "gray")[0] > 0.85 and attribute_score(g, [0], "light gray")[0] > 0.85
     assert attribute_score(g, [0], "dark gray")[0] < MATCH
 
 
@@ -219,3 +233,28 @@ def test_demo_scene_attribute_cases():
     assert r.evidence[0]["holds"] and r.evidence[0]["color"] == "white"
     r = call_tool(s, "filter_attributes", {"target": "lamp", "attributes": ["tall"]})
     assert s.captions[s.index_of(r.ids[0])] == "a tall black floor lamp"
+
+
+def _naive_relative(values, groups, ref, tau):
+    v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)
+    out = np.empty(len(v))
+    for g in set(groups):
+        r = np.array([k for k, x in enumerate(groups) if x == g])
+        if len(r) == 1:
+            out[r] = 1 / (1 + np.exp(-np.log(v[r] / ref) / tau))
+            continue
+        vals = v[r]
+        ranks = np.array([(vals < x).sum() + ((vals == x).sum() - 1) / 2 for x in vals])
+        pct = ranks / (len(r) - 1)
+        out[r] = 0.6 * pct + 0.4 / (1 + np.exp(-np.log(vals / np.median(vals)) / 0.2))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([0.1, 0.5, 1.0, 2.0, 3.3]), st.integers(0, 3)), min_size=1, max_size=12))
+def test_relative_scores_match_naive_definition(items):
+    from sort3d.scene.attributes import _relative
+
+    values = [v for v, _ in items]
+    groups = [(0, f"c{g}") for _, g in items]
+    assert np.allclose(_relative(values, groups, 0.5, 0.7), _naive_relative(values, groups, 0.5, 0.7))

@@ -16,7 +16,15 @@ from pathlib import Path
 import pytest
 
 from sort3d.bench import report
-from sort3d.bench.runner import BenchError, default_grounder, read_results, run_ground_bench, summarize
+from sort3d.bench.datasets import Statement
+from sort3d.bench.runner import (
+    BenchError,
+    default_grounder,
+    read_results,
+    resolve_scene_path,
+    run_ground_bench,
+    summarize,
+)
 from sort3d.scene.model import make_scene
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -347,6 +355,33 @@ def test_resume_without_retry_keeps_failed_records(bench):
     assert seen == [] and s["errors"] == 6
 
 
+@pytest.mark.parametrize("interval,expected", [(0.0, 24), (3600.0, 2)])
+def test_fsync_policy(bench, monkeypatch, interval, expected):
+    import sort3d.bench.runner as runner_mod
+
+    calls = []
+    real = os.fsync
+    monkeypatch.setattr(runner_mod.os, "fsync", lambda fd: (calls.append(fd), real(fd))[1])
+    _run(bench, fsync_interval_s=interval)
+    # strict: one fsync per line; bounded: the first line, then once at close
+    assert len(calls) == expected
+    with pytest.raises(BenchError, match="fsync_interval_s"):
+        _run(bench, fsync_interval_s=-1)
+
+
+def test_concurrent_run_on_same_folder_refused(bench):
+    from sort3d.bench.runner import _lock_output
+
+    bench[2].mkdir(parents=True)
+    held = _lock_output(bench[2])
+    try:
+        with pytest.raises(BenchError, match="another benchmark run"):
+            _run(bench)
+    finally:
+        held.close()
+    assert _run(bench)["n"] == 24  # released: runs again
+
+
 def test_resume_refuses_changed_configuration(bench):
     _run(bench, sample=8, seed=1)
     with pytest.raises(BenchError, match="configuration changed.*seed"):
@@ -380,6 +415,28 @@ def test_argument_and_input_errors(bench, tmp_path):
         run_ground_bench(bad, scenes, out, oracle_on_even, engine_name="x", progress=False)
 
 
+def test_resolve_scene_path(tmp_path):
+    native = tmp_path / "scenes"
+    native.mkdir()
+    (native / "scene0001_00.json").write_text("{}")
+    st = Statement(id="sr3d:2", dataset="sr3d", scan_id="scene0001_00", utterance="u", target_id=1,
+                   target_label="chair")
+    assert resolve_scene_path(st, native) == native / "scene0001_00.json"
+    assert resolve_scene_path(st, native / "scene0001_00.json") == native / "scene0001_00.json"
+    st.scan_id = "scene0009_00"
+    with pytest.raises(FileNotFoundError, match="scene0009_00.json"):
+        resolve_scene_path(st, native)
+    root = tmp_path / "irefvla"
+    folder = root / "ARKitScenes" / "4720"
+    folder.mkdir(parents=True)
+    iref = Statement(id="irefvla:4720:0:0", dataset="irefvla", scan_id="4720", utterance="u", target_id=1,
+                     target_label="chair", scene_path=str(tmp_path / "elsewhere"))
+    assert resolve_scene_path(iref, root) == folder  # <root>/<Source>/<scene>
+    assert resolve_scene_path(iref, folder) == folder  # the scene folder itself
+    iref.scene_path = str(folder)
+    assert resolve_scene_path(iref, None) == folder  # next to the statements file
+
+
 def test_default_grounder_adapts_engine(monkeypatch):
     import types
 
@@ -393,8 +450,6 @@ def test_default_grounder_adapts_engine(monkeypatch):
     fake.ground = ground
     monkeypatch.setitem(sys.modules, "sort3d.engine", fake)
     g = default_grounder("llm", llm_config={"model": "m"})
-    from sort3d.bench.datasets import Statement
-
     st = Statement(id="x:1", dataset="nr3d", scan_id="s", utterance="the chair", target_id=1, target_label="chair")
     assert g(make_scene("s", [{"id": 1, "label": "chair", "center": [0, 0, 0], "size": [1, 1, 1]}]), st) == {
         "target_id": 1}

@@ -188,6 +188,8 @@ def test_large_scannet_scene_is_fast():
     estimate_free_space(s)  # warm caches of this scene object
     best = min(_timed(lambda: estimate_free_space(load_scene(p, estimate_free=False))) for _ in range(3))
     assert best < 0.25, f"free space took {best * 1000:.1f} ms"  # measured ~5 ms; generous for slow CI
+    load = min(_timed(lambda: load_scene(p, estimate_free=False)) for _ in range(3))
+    assert load < 0.1, f"loading took {load * 1000:.1f} ms"  # measured ~2 ms
 
 
 def _timed(fn) -> float:

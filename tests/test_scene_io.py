@@ -94,9 +94,28 @@ def test_native_free_space_and_regions_from_file():
     assert s.color_names[1] == ["brown", "black"] and s.color_names[0] == []
 
 
+def test_load_scene_accepts_dict_and_rejects_other_types():
+    assert load_scene(tiny()).ids.tolist() == [0, 3, 7]
+    with pytest.raises(SceneFormatError, match="needs a file / folder path or a dict, got int"):
+        load_scene(5)
+
+
 def test_no_estimate_option():
     s = scene_from_dict(tiny(), estimate_free=False)
     assert s.free_space is None and s.free_space_source == "none"
+
+
+def test_heading_shorthand_makes_an_oriented_box():
+    d = tiny()
+    d["objects"].append({"id": 9, "label": "bed", "center": [2, 2, 0.3], "size": [2.0, 1.0, 0.6], "heading": 0.5})
+    s = scene_from_dict(d)
+    k = s.index_of(9)
+    assert s.has_obb[k] and np.isclose(s.obb_heading[k], 0.5) and np.allclose(s.obb_size[k], [2.0, 1.0, 0.6])
+    corners = obb_corners(s.obb_center[k : k + 1], s.obb_size[k : k + 1], s.obb_heading[k : k + 1])[0]
+    assert np.allclose(s.aabb_min[k], corners.min(0)) and np.allclose(s.aabb_max[k], corners.max(0))
+    d["objects"][-1]["heading"] = "north"
+    with pytest.raises(SceneFormatError, match=r"objects\[3\] \(id 9\): heading must be a number"):
+        scene_from_dict(d, source="x.json")
 
 
 def test_explicit_front_and_front_heading():
@@ -296,6 +315,14 @@ def test_irefvla_arkit_scene():
     assert s2.ids.tolist() == s.ids.tolist()
 
 
+def test_irefvla_round_trip_to_native():
+    folder = need(IREF / "Unity" / "loft")
+    s = load_scene(folder)
+    back = scene_from_dict(json.loads(json.dumps(scene_to_dict(s))))
+    _assert_same(s, back)
+    assert [r.heading for r in back.regions] == pytest.approx([r.heading for r in s.regions])
+
+
 def test_irefvla_3rscan_scene():
     folder = need(IREF / "3RScan" / "02b33e01-be2b-2d54-93fb-4145a709cec5")
     s = load_scene(folder)
@@ -437,3 +464,23 @@ def test_demo_file_matches_generator():
 
     stored = json.loads(resources.files("sort3d").joinpath("data/demo/demo_scene.json").read_text())
     assert mod.build_dict() == stored  # deterministic and up to date
+
+
+def test_zero_depth_front_point_falls_back_to_heading(tmp_path):
+    """A front point on the obb centre (zero-depth box) gives front = heading + pi, not unknown."""
+    import json
+    import math
+
+    import numpy as np
+
+    from sort3d.scene.io import load_scene
+
+    obj = {
+        "id": 0, "label": "tv", "center": [1.0, 1.0, 1.0], "size": [0.0, 1.0, 0.6],
+        "obb": {"center": [1.0, 1.0, 1.0], "size": [0.0, 1.0, 0.6], "heading": 0.5},
+        "front_point": [1.0, 1.0, 1.0],
+    }
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"scene_id": "s", "objects": [obj]}))
+    sc = load_scene(p)
+    np.testing.assert_allclose(sc.fronts[0], [-math.cos(0.5), -math.sin(0.5)], atol=1e-9)

@@ -106,7 +106,7 @@ def test_sets():
     s = make_scene("s", [box(5, "chair", (0, 0, 0), (1, 1, 1)), box(2, "chair", (1, 0, 0), (1, 1, 1)),
                          box(9, "table", (2, 0, 0), (1, 1, 1)), box(3, "chair", (3, 0, 0), (1, 1, 1))])
     assert call_tool(s, "select", {"target": "chair"}).ids == [2, 3, 5]
-    assert call_tool(s, "select", {"target": [9, 5]}).ids == [9, 5]
+    assert call_tool(s, "select", {"target": [9, 5]}).ids == [5, 9]
     assert call_tool(s, "exclude", {"target": [5, 3, 2], "remove": [3]}).ids == [5, 2]
     assert call_tool(s, "exclude", {"target": "chair", "remove": "sofa"}).ids == [5, 2, 3]
     assert call_tool(s, "intersect", {"target": [3, 9, 5], "other": "chair"}).ids == [3, 5]

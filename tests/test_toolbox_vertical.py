@@ -117,3 +117,17 @@ def test_zero_size_boxes_do_not_crash():
         assert sorted(r.ids) == [2, 3]
     r = call_tool(s, "find_on", {"target": "dot", "anchor": [1]})
     assert r.ids[0] == 2 and r.evidence[0]["holds"]
+
+
+def test_on_the_wall_is_hanging():
+    s = make_scene("w", [
+        box(1, "wall", (0, 0, 1.5), (4.0, 0.1, 3.0)),
+        box(2, "picture", (0.5, 0.08, 1.6), (0.6, 0.05, 0.5)),  # flat against the wall
+        box(3, "picture", (1.0, 1.5, 1.6), (0.6, 0.05, 0.5)),  # on a stand in the room
+        box(4, "picture", (-1.0, 0.08, 0.2), (0.6, 0.05, 0.4)),  # leaning on the floor against the wall
+    ])
+    r = call_tool(s, "find_on", {"target": "picture", "anchor": "wall"})
+    assert r.ids[0] == 2 and r.evidence[0]["holds"] and r.evidence[0]["mode"] == "hanging"
+    assert {e["holds"] for e in r.evidence[1:]} == {False}
+    w = call_tool(s, "find_supporting", {"target": "wall", "anchor": [2]})
+    assert w.ids == [1] and w.evidence[0]["mode"] == "hanging"

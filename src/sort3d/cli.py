@@ -24,7 +24,7 @@ bench_app = typer.Typer(help="Benchmarks: grounding accuracy, toolbox oracle acc
 app.add_typer(bench_app, name="bench")
 
 console = Console()
-err_console = Console(stderr=True)
+err_console = Console(stderr=True, soft_wrap=True)
 
 
 def _fail(msg: str, code: int = 2) -> None:
@@ -162,8 +162,8 @@ def demo(
 @bench_app.command("ground")
 def bench_ground(
     statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D) or IRef-VLA *_referential_statements.json.")],
-    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json), or the IRef-VLA scene folder.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md.")],
+    scenes: Annotated[Path | None, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json), or the IRef-VLA scene folder (default: the statements file's folder).")] = None,
     engine: EngineOpt = "offline",
     sample: Annotated[int | None, typer.Option("--sample", help="Stratified sample of N statements (easy/hard x view-dep/indep mix kept).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Sampling seed (trial k uses seed+k).")] = 0,
@@ -187,6 +187,8 @@ def bench_ground(
 
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    if scenes is None:
+        scenes = statements.parent
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
         if not p.exists():
             _fail(f"{what} {str(p)!r} does not exist")
@@ -208,14 +210,16 @@ def bench_ground(
 @bench_app.command("toolbox")
 def bench_toolbox(
     statements: Annotated[Path, typer.Option("--statements", help="Sr3D csv or IRef-VLA *_referential_statements.json.")],
-    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs, or the IRef-VLA scene folder.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder: summary.json, results.jsonl.")],
+    scenes: Annotated[Path | None, typer.Option("--scenes", help="Folder of native scene JSONs, or the IRef-VLA scene folder (default: the statements file's folder).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
 ) -> None:
     """Toolbox oracle: apply the tool matching each statement's relation to the gold target class and
     gold anchors; correct when the gold target ranks first. Writes OUT/summary.json."""
     from .bench.toolbox_oracle import run_toolbox_bench
 
+    if scenes is None:
+        scenes = statements.parent
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
         if not p.exists():
             _fail(f"{what} {str(p)!r} does not exist")

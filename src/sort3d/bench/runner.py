@@ -67,8 +67,8 @@ def resolve_scene_path(st: Statement, scenes: Path | None) -> Path:
 
     - ``scenes`` is a file: that file for every statement (a single-scene benchmark);
     - ReferIt3D: ``<scenes>/<scan_id>.json`` (else a folder ``<scenes>/<scan_id>``);
-    - IRef-VLA: ``<scenes>/<scan_id>`` or ``<scenes>/<Source>/<scan_id>``, else the folder that holds the
-      statements file.
+    - IRef-VLA: ``<scenes>`` itself when it is named ``<scan_id>``, ``<scenes>/<scan_id>`` or
+      ``<scenes>/<Source>/<scan_id>``, else the folder that holds the statements file.
     Raises FileNotFoundError naming the paths tried.
     """
     tried: list[Path] = []
@@ -76,6 +76,8 @@ def resolve_scene_path(st: Statement, scenes: Path | None) -> Path:
         scenes = Path(scenes)
         if scenes.is_file():
             return scenes
+        if scenes.name == st.scan_id:  # the scene folder itself
+            tried.append(scenes)
         tried += [scenes / f"{st.scan_id}.json", scenes / st.scan_id]
         if st.dataset == "irefvla":
             tried += sorted(p for p in scenes.glob(f"*/{st.scan_id}") if p.is_dir())
@@ -330,19 +332,36 @@ def read_results(path: Path, repair: bool = False) -> list[dict]:
 
 
 class _Writer:
-    def __init__(self, path: Path, append: bool):
+    """Append-only JSONL writer. Every line is flushed to the OS before ``write`` returns, so a killed
+    process loses nothing already written; ``fsync`` (durability against an OS crash / power loss) runs
+    after a line when the last one is older than ``fsync_interval_s`` (0 = after every line) and on
+    close, which bounds its cost on a slow or busy disk."""
+
+    def __init__(self, path: Path, append: bool, fsync_interval_s: float = 0.05):
         self._fh = path.open("a" if append else "w", encoding="utf-8")
         self._lock = threading.Lock()
+        self._interval = max(0.0, float(fsync_interval_s))
+        self._last_sync = float("-inf")
+        self._dirty = False
 
     def write(self, rec: dict) -> None:
         line = json.dumps(rec, ensure_ascii=False, separators=(",", ":")) + "\n"
         with self._lock:
             self._fh.write(line)
             self._fh.flush()
-            os.fsync(self._fh.fileno())
+            self._dirty = True
+            now = time.monotonic()
+            if now - self._last_sync >= self._interval:
+                os.fsync(self._fh.fileno())
+                self._last_sync = now
+                self._dirty = False
 
     def close(self) -> None:
-        self._fh.close()
+        with self._lock:
+            if self._dirty:
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+            self._fh.close()
 
 
 # ---------------------------------------------------------------------------------- summary
@@ -514,6 +533,7 @@ def run_ground_bench(
     scene_cache_size: int = 64,
     retry_errors: bool = False,
     abort_after_errors: int | None = 10,
+    fsync_interval_s: float = 0.05,
 ) -> dict:
     """Run the grounding benchmark and return the summary dict (also written to ``out``).
 
@@ -523,10 +543,16 @@ def run_ground_bench(
     ``retry_errors`` a resume also re-runs the statements whose record has an ``error`` (their old
     lines are removed first). ``abort_after_errors=N`` stops the run with a BenchError when the first
     N statements of this invocation all fail (a missing engine, a wrong scenes folder), so a whole
-    benchmark is not burnt on one setup problem; ``None`` disables the check.
+    benchmark is not burnt on one setup problem; ``None`` disables the check. Each result line is
+    flushed before the next statement starts; ``fsync_interval_s`` bounds how often it is also fsynced
+    (0 = after every line).
     """
     t_start = time.perf_counter()
     _validate_args(sample, seed, trials, limit, concurrency, abort_after_errors)
+    if isinstance(fsync_interval_s, bool) or not isinstance(fsync_interval_s, (int, float)) or not (
+        fsync_interval_s >= 0
+    ):
+        raise BenchError(f"fsync_interval_s must be a number >= 0, got {fsync_interval_s!r}")
     if not isinstance(engine_name, str) or not engine_name.strip():
         raise BenchError(f"engine_name must be a non-empty string, got {engine_name!r}")
     if not callable(grounder):
@@ -568,6 +594,38 @@ def run_ground_bench(
         "trials": trials,
         "limit": limit,
     }
+    lock = _lock_output(out)
+    try:
+        return _run_locked(
+            out, config, resume, retry_errors, tasks, loader, scene_cache_size, scenes, grounder, engine_name,
+            progress, concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample,
+            seed, trials, limit, t_start,
+        )
+    finally:
+        lock.close()
+
+
+def _lock_output(out: Path):
+    """An exclusive lock on ``out/.lock`` for the run's lifetime (released by the OS if the process dies),
+    so two runs never append to the same results file."""
+    fh = (out / ".lock").open("a+")
+    try:
+        import fcntl
+
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except ImportError:  # not POSIX: no locking available
+        pass
+    except OSError:
+        fh.close()
+        raise BenchError(f"{out}: another benchmark run is writing to this folder; wait for it or use another --out") from None
+    return fh
+
+
+def _run_locked(
+    out, config, resume, retry_errors, tasks, loader, scene_cache_size, scenes, grounder, engine_name, progress,
+    concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample, seed, trials, limit,
+    t_start,
+) -> dict:
     _check_config(out, config, resume)
     results_path = out / RESULTS
     existing: list[dict] = []
@@ -594,7 +652,7 @@ def run_ground_bench(
     todo.sort(key=lambda t: (first_seen[t[3].scan_id], t[0], t[2]))
 
     cache = SceneCache(loader, scene_cache_size)
-    writer = _Writer(results_path, append=resume)
+    writer = _Writer(results_path, append=resume, fsync_interval_s=fsync_interval_s)
     new_records: list[dict] = []
 
     def record(rec: dict) -> None:
@@ -679,6 +737,7 @@ def run_ground_bench(
             "complete": complete and planned <= scored,
             "resumed": len(existing),
             "scene_loads": cache.loads,
+            "scene_load_s": round(cache.load_ms / 1000.0, 3),
             "wall_time_s": round(time.perf_counter() - t_start, 3),
         }
         summary = summarize(all_records, meta)

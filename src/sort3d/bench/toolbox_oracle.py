@@ -9,7 +9,9 @@ Inputs
 - Sr3D / ReferIt3D csv (columns reference_type, instance_type, anchor_ids, target_id, scan_id) with a
   folder of native scene JSON files ``<scan_id>.json``;
 - IRef-VLA ``*_referential_statements.json`` with its scene folder (the folder holding the statement
-  file and ``<scene>_object_result.csv``), or a folder that contains that scene folder.
+  file and ``<scene>_object_result.csv``), or a folder that contains that scene folder;
+- an IRef-VLA ``*_scene_graph.json`` (scenes whose statement file is not shipped): statements are
+  derived from its stored relations (see ``read_scene_graph``).
 
 Outputs: ``out/summary.json`` and ``out/results.jsonl`` (one row per statement).
 """
@@ -74,60 +76,8 @@ def _load_scene(path: Path) -> Scene:
 
     try:
         return load_scene(path, estimate_free=False)
-    except ImportError:
-        if path.is_dir():
-            return _load_irefvla_folder(path)
-        raise
-    except ValueError as e:
+    except ValueError as e:  # SceneFormatError names the file and the field
         raise ToolboxBenchError(f"cannot load scene {path}: {e}") from None
-
-
-def _load_irefvla_folder(folder: Path) -> Scene:
-    """Minimal IRef-VLA reader (objects + regions), used only until ``scene.io_irefvla`` exists."""
-    from ..scene.model import Region, make_scene
-
-    objs_csv = next(iter(folder.glob("*_object_result.csv")), None)
-    if objs_csv is None:
-        raise ToolboxBenchError(f"{folder}: no *_object_result.csv file")
-    objects, region_ids = [], []
-    with objs_csv.open(newline="") as f:
-        for k, row in enumerate(csv.DictReader(f)):
-            try:
-                objects.append(
-                    {
-                        "id": int(row["object_id"]),
-                        "label": row["nyu_label"] or row["raw_label"],
-                        "nyu_label": row["nyu_label"],
-                        "center": [float(row[f"object_bbox_c{a}"]) for a in "xyz"],
-                        "size": [float(row[f"object_bbox_{a}length"]) for a in "xyz"],
-                        "heading": float(row["object_bbox_heading"]),
-                    }
-                )
-                region_ids.append(int(row["region_id"]))
-            except (KeyError, ValueError) as e:
-                raise ToolboxBenchError(f"{objs_csv}: row {k + 2}: bad or missing field ({e})") from None
-    regions = []
-    reg_csv = next(iter(folder.glob("*_region_result.csv")), None)
-    if reg_csv is not None:
-        with reg_csv.open(newline="") as f:
-            for row in csv.DictReader(f):
-                regions.append(
-                    Region(
-                        id=int(row["region_id"]),
-                        label=row["region_label"],
-                        center=np.array([float(row[f"region_bbox_c{a}"]) for a in "xyz"]),
-                        size=np.array([float(row[f"region_bbox_{a}length"]) for a in "xyz"]),
-                        heading=float(row.get("region_bbox_heading") or 0.0),
-                    )
-                )
-    return make_scene(
-        folder.name,
-        objects,
-        region_ids=np.array(region_ids, dtype=np.int64),
-        regions=regions,
-        dataset="irefvla",
-        source_path=str(folder),
-    )
 
 
 # ------------------------------------------------------------------------------------ statements
@@ -207,6 +157,70 @@ def read_irefvla(path: Path) -> tuple[str, list[dict[str, Any]]]:
                 )
             except (KeyError, TypeError, ValueError) as err:
                 raise ToolboxBenchError(f"{where}: bad or missing field ({err})") from None
+    return scene_name, rows
+
+
+_STRUCTURES = {"wall", "floor", "ceiling"}
+_UNIQUE_BINARY = {"above", "below", "on", "in", "near"}
+
+
+def read_scene_graph(path: Path) -> tuple[str, list[dict[str, Any]]]:
+    """Statements derived from an IRef-VLA ``*_scene_graph.json`` (for scenes without a statement file).
+
+    Every stored (relation, anchor, target) becomes a statement, as IRef-VLA's generator would phrase
+    it without attributes: wall / floor / ceiling never take part; a binary relation (above, below,
+    on, in, near) is kept only when the target is the only object of its class in that relation
+    with that anchor; a between triple only when no other object of the target's class is between
+    objects of the same two classes. Ordinal relations are kept as stored.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ToolboxBenchError(f"cannot read scene graph {path}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise ToolboxBenchError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
+        raise ToolboxBenchError(f"{path}: expected an object with a 'regions' mapping")
+    scene_name = str(data.get("scene_name") or path.name.replace("_scene_graph.json", ""))
+    rows: list[dict[str, Any]] = []
+
+    def add(rid, rel, target, cls, anchors):
+        rows.append({"row": len(rows), "scan_id": scene_name, "region_id": int(rid), "reference_type": rel,
+                     "instance_type": cls, "anchor_ids": anchors, "target_id": target})
+
+    for rid, reg in data["regions"].items():
+        try:
+            cls = {int(o["object_id"]): str(o["nyu_label"]) for o in reg.get("objects", [])}
+            rels = reg.get("relationships", {})
+            for rel in IREF_TOOLS:
+                table = rels.get(rel) or {}
+                if rel == "between":
+                    for t, pairs in sorted(table.items(), key=lambda kv: int(kv[0])):
+                        t = int(t)
+                        for a, b in pairs:
+                            a, b = int(a), int(b)
+                            if _STRUCTURES & {cls[t], cls[a], cls[b]}:
+                                continue
+                            key = {cls[a], cls[b]}
+                            rival = any(
+                                int(o) != t and cls[int(o)] == cls[t]
+                                and any({cls[int(p)], cls[int(q)]} == key for p, q in ps)
+                                for o, ps in table.items()
+                            )
+                            if not rival:
+                                add(rid, rel, t, cls[t], [a, b])
+                    continue
+                for a, ts in sorted(table.items(), key=lambda kv: int(kv[0])):
+                    a = int(a)
+                    ts = [int(x) for x in ts]
+                    for t in ts:
+                        if cls[t] in _STRUCTURES or cls[a] in _STRUCTURES:
+                            continue
+                        if rel in _UNIQUE_BINARY and sum(cls[x] == cls[t] for x in ts) > 1:
+                            continue
+                        add(rid, rel, t, cls[t], [a])
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise ToolboxBenchError(f"{path}: region {rid}: bad or missing field ({err})") from None
     return scene_name, rows
 
 
@@ -329,15 +343,19 @@ def run_toolbox_bench(statements: Path, scenes: Path, out: Path, progress: bool 
             print(file=sys.stderr)
         results.sort(key=lambda r: r["row"])
     elif statements.name.endswith(".json"):
-        dataset = "irefvla"
-        scene_name, rows = read_irefvla(statements)
+        if statements.name.endswith("_scene_graph.json"):
+            dataset = "irefvla-scene-graph"
+            scene_name, rows = read_scene_graph(statements)
+        else:
+            dataset = "irefvla"
+            scene_name, rows = read_irefvla(statements)
         scene = _load_scene(_iref_scene_folder(scenes, statements, scene_name))
         for r in rows:
             results.append(_evaluate(scene, r, dataset))
     else:
         raise ToolboxBenchError(
-            f"{statements}: unknown statements format (expected an Sr3D .csv or an IRef-VLA "
-            f"*_referential_statements.json)"
+            f"{statements}: unknown statements format (expected an Sr3D .csv, an IRef-VLA "
+            f"*_referential_statements.json or an IRef-VLA *_scene_graph.json)"
         )
     summary = _summary(results, dataset, statements, scenes, time.perf_counter() - t0)
     try:
@@ -354,4 +372,4 @@ def run_toolbox_bench(statements: Path, scenes: Path, out: Path, progress: bool 
     return summary
 
 
-__all__ = ["ToolboxBenchError", "run_toolbox_bench", "read_sr3d", "read_irefvla"]
+__all__ = ["ToolboxBenchError", "run_toolbox_bench", "read_sr3d", "read_irefvla", "read_scene_graph"]

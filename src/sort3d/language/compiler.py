@@ -7,8 +7,8 @@ turns the parse into toolbox calls:
   (``nouns.py``: exact / plural / synonym / broader word, then token overlap, noted);
 - constraints on the target run in this order: exclusions (negated relations -> ``exclude``), soft
   filters (attributes and all relations but one: each keeps only the candidates for which it holds,
-  and is skipped when it would keep none), then the *primary* constraint — the first superlative /
-  ordinal / anchorless ordering in the sentence, else the first relation, else the attributes — whose
+  and is skipped when it would keep none), then the *primary* constraint — the last superlative /
+  ordinal / anchorless ordering in the sentence, else the last relation, else the attributes — whose
   full ranking the final ``pick`` indexes. So the program always ends with a best guess;
 - anchors are compiled the same way (an anchor with its own relation is a nested sub-program whose
   best id is taken), pronoun anchors ("it", "them", "this couch") refer to the last object mentioned;
@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from .lexicon import attribute_accepted
 from .nouns import STRUCTURES, NounIndex, noun_index
 from .parser import Mention, Mod, Parse, View, chunk, parse_chunks, tokenize
 from .relations import RELATION_KINDS
@@ -34,7 +35,8 @@ from .viewpoint import ENTRANCE_LABELS
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_MODS = 6
-SURFACE_PREF = True  # constraints compiled per noun phrase
+SURFACE_PREF = True
+  # constraints compiled per noun phrase
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -104,6 +106,16 @@ class _Ctx:
                 try:
                     res = self.registry.call_tool(self.scene, tool, concrete)
                 except ValueError as e:  # ToolError: this step would fail at run time too
+                    view_keys = [k for k in ("facing", "standing_at") if k in args]
+                    if view_keys and any(k in str(e) for k in view_keys):
+                        # the viewpoint object is one of the candidates ("facing the chairs, the chair on
+                        # the left"): run without it
+                        self.nvar -= 1
+                        self.notes.append(f"{tool}: viewpoint dropped ({e})")
+                        rest = {k: v for k, v in args.items() if k not in view_keys}
+                        if rest.get("frame") == "viewer":
+                            rest.pop("frame")
+                        return self.call(tool, rest, why)
                     self.notes.append(f"dropped {tool} ({why}): {e}")
                     self.nvar -= 1
                     return None
@@ -135,6 +147,12 @@ def compile_utterance(utterance: str, scene, embedder: Callable[[list[str]], Any
         raise ValueError(f"scene must be a sort3d Scene, got {type(scene).__name__}")
     if embedder is not None and not callable(embedder):
         raise ValueError("embedder must be callable (list[str] -> array) or None")
+    return compile_debug(utterance, scene, embedder)[0]
+
+
+def compile_debug(utterance: str, scene, embedder=None) -> tuple[Program, Parse | None, list[str]]:
+    """``compile_utterance`` plus the intermediate parse and the compiler's notes (fallbacks, dropped
+    relations). Arguments are not re-validated here."""
     toks = tokenize(utterance)
     extra: list[str] = []
     if len(toks) > MAX_TOKENS:
@@ -143,7 +161,7 @@ def compile_utterance(utterance: str, scene, embedder: Callable[[list[str]], Any
     index = noun_index(scene)
     if not toks or scene.n == 0:
         return Program(steps=[], utterance=utterance, engine="offline",
-                       ignored_words=[t for t in toks if t.isalnum()] + extra)
+                       ignored_words=[t for t in toks if t.isalnum()] + extra), None, []
     chunks = chunk(toks, index)
     parse = parse_chunks(chunks, index)
     ctx = _Ctx(scene, index, parse, embedder)
@@ -152,7 +170,8 @@ def compile_utterance(utterance: str, scene, embedder: Callable[[list[str]], Any
     else:
         _compile_reference(ctx, parse)
     ignored = [w for w in parse.ignored + ctx.ignored if w.isalnum()] + extra
-    return Program(steps=ctx.steps, utterance=utterance, engine="offline", ignored_words=ignored)
+    prog = Program(steps=ctx.steps, utterance=utterance, engine="offline", ignored_words=ignored)
+    return prog, parse, parse.notes + ctx.notes
 
 
 def explain_parse(utterance: str, scene) -> Parse:
@@ -397,6 +416,7 @@ def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | N
         if out is not None and (ctx.count(VarRef(var=out)) or 1) > 0:
             cur = VarRef(var=out)
 
+    m.neg_attrs = [a for a in m.neg_attrs if attribute_accepted(a)]
     if m.neg_attrs:
         out = ctx.call("filter_attributes", {"target": cur, "attributes": list(m.neg_attrs)},
                        "not " + " ".join(m.neg_attrs))
@@ -409,16 +429,19 @@ def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | N
             if out2 is not None:
                 cur = VarRef(var=out2)
 
+    # the primary constraint: the last superlative / ordinal / anchorless ordering mentioned, else the last
+    # relation ("the chair next to the desk, closest to the window": closest ranks those next to the desk)
     primary = None
-    for it in items:
+    for it in reversed(items):
         if _is_superlative(it):
             primary = it
             break
     if primary is None and items:
-        primary = items[0]
+        primary = items[-1]
 
     # 2. attributes (soft unless they are the only constraint)
-    attrs = [a for a in m.attrs if a]
+    attrs = [a for a in m.attrs if a and attribute_accepted(a)]
+    ctx.ignored.extend(a for a in m.attrs if a and not attribute_accepted(a))
     if attrs:
         out = ctx.call("filter_attributes", {"target": cur, "attributes": attrs}, " ".join(attrs))
         if out is not None:
@@ -441,6 +464,8 @@ def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | N
         var, idx = got
         n_now = ctx.count(cur)
         h = ctx.holds.get(var)
+        if h == 0:
+            continue  # the relation holds for no candidate: ignore it (soft)
         if not h:
             h = max(1, math.ceil(n_now / 2)) if n_now else None
         if idx not in (0, None):
@@ -469,7 +494,8 @@ def _item_step(ctx: _Ctx, it: tuple, target: Any, m: Mention) -> tuple[str, int 
     if kind == "sup":
         key, idx = obj
         k = m.ordinal or 1
-        idx = (k - 1) if idx == 0 else -k
+        if idx != "middle":
+            idx = (k - 1) if idx == 0 else -k
         return _order_step(ctx, key, idx, target, m.sup and " ".join(m.words))
     if kind == "ord":
         k = int(obj)
@@ -565,33 +591,19 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
             return (out, _ord_index(ordinal, 0)) if out else None
         if len(refs) > 1:
             # "near the desk and the window": every anchor counts; soft on all but the last
-            var_idx = None
             cur = target
             for ref in refs[:-1]:
-                got = _simple(ctx, spec.tool, cur, ref, why, None)
+                got = _anchored(ctx, kind, spec, cur, ref, None, why, None)
                 if got is None:
                     continue
                 h = ctx.holds.get(got[0])
                 n_now = ctx.count(cur)
+                if not h and n_now:
+                    h = max(1, math.ceil(n_now / 2))
                 if h and n_now and h < n_now:
                     cur = VarRef(var=got[0], take=h)
-            var_idx = _simple(ctx, spec.tool, cur, refs[-1], why, ordinal)
-            return var_idx
-        ref = refs[0]
-        if spec.tool == "order_by_distance":
-            out = ctx.call("order_by_distance", {"target": target, "anchor": ref, "order": spec.order}, why)
-            return (out, _ord_index(ordinal, 0)) if out else None
-        if spec.viewpoint:
-            kw = _view_kwargs(ctx, ref, anchors[0] if anchors else None)
-            if kind == "facing":
-                kw = {}
-            out = ctx.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
-            return (out, _ord_index(ordinal, 0)) if out else None
-        if kind == "top":
-            return _simple(ctx, "find_on", target, ref, why, ordinal)
-        if kind == "bottom":
-            return _simple(ctx, "find_near", target, ref, why, ordinal)
-        return _simple(ctx, spec.tool, target, ref, why, ordinal)
+            return _anchored(ctx, kind, spec, cur, refs[-1], None, why, ordinal)
+        return _anchored(ctx, kind, spec, target, refs[0], anchors[0] if anchors else None, why, ordinal)
     # anchorless
     if spec.bare is None:
         return None
@@ -599,7 +611,7 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
     if tool == "find_objects_near_room_corner":
         out = ctx.call(tool, {"target": target}, why)
         return (out, 0) if out else None
-    if ordinal and idx != "middle":
+    if ordinal and ordinal != -1 and idx != "middle":
         idx = (ordinal - 1) if idx == 0 else -ordinal
     kw: dict[str, Any] = {}
     if tool in {"order_left_to_right", "order_front_to_back"}:
@@ -617,6 +629,23 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
     "left": ("order_left_to_right", 0), "right": ("order_left_to_right", -1),
     "front": ("order_front_to_back", 0), "behind": ("order_front_to_back", -1),
 }
+
+
+def _anchored(ctx: _Ctx, kind: str, spec, target: Any, ref: Any, anchor_m: Mention | None, why: str,
+              ordinal: int | None) -> tuple[str, int | str] | None:
+    """One single-anchor relation call."""
+    if spec.tool == "order_by_distance":
+        out = ctx.call("order_by_distance", {"target": target, "anchor": ref, "order": spec.order}, why)
+        return (out, _ord_index(ordinal, 0)) if out else None
+    if spec.viewpoint:
+        kw = {} if kind == "facing" else _view_kwargs(ctx, ref, anchor_m)
+        out = ctx.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
+        return (out, _ord_index(ordinal, 0)) if out else None
+    if kind == "top":
+        return _simple(ctx, "find_on", target, ref, why, ordinal)
+    if kind == "bottom":
+        return _simple(ctx, "find_near", target, ref, why, ordinal)
+    return _simple(ctx, spec.tool, target, ref, why, ordinal)
 
 
 def _ord_index(ordinal: int | None, base: int) -> int:

@@ -38,11 +38,11 @@ FILLER = {
     "of", "as", "than", "to", "at", "in", "on", "with", "by", "from", "and", "or", "but", "then", "if",
     "when", "while", "where", "whereas", "what", "how", "yes", "ok", "okay", "like", "has", "have", "having",
     "got", "own", "itself", "themselves", "yourself", "an", "up", "out", "over", "into", "onto", "off",
-    "about", "around", "just", "actually", "basically", "obviously", "clearly", "definitely", "im", "let",
+    "about", "around", "actually", "basically", "obviously", "clearly", "definitely", "im", "let",
     "say", "said", "called", "named", "known", "type", "kind", "sort", "style", "shape", "shaped", "colored",
     "coloured", "color", "colour", "looks", "look", "seems", "appears", "appear", "option", "choice",
-    "instance", "piece", "part", "portion", "unit", "section", "area", "space", "spot", "place", "side",
-    "room", "way", "group", "set", "pair", "row", "bunch", "lot", "lots", "many", "few", "several",
+    "instance", "piece", "part", "portion", "unit", "section", "area", "space", "place", "side",
+    "room", "way", "group", "pair", "row", "bunch", "lot", "lots", "many", "few", "several",
     "number", "amount", "total", "both", "either", "neither", "whole", "entire", "full", "fully", "partially",
     "mostly", "almost", "nearly", "kind of", "sort of", "currently", "now", "still", "already",
 }
@@ -94,7 +94,7 @@ SUPERLATIVE_PHRASES: dict[tuple[str, ...], tuple[str, int]] = {
     ("on", "the", "very", "right"): ("left", -1), ("very", "top"): ("bottom", -1), ("very", "bottom"): ("bottom", 0),
     ("on", "the", "very", "top"): ("bottom", -1), ("on", "the", "very", "bottom"): ("bottom", 0),
     ("at", "the", "very", "top"): ("bottom", -1), ("at", "the", "very", "bottom"): ("bottom", 0),
-    ("up", "high"): ("bottom", -1), ("down", "low"): ("bottom", 0), ("top", "most"): ("bottom", -1),
+    ("up", "high"): ("bottom", -1), ("down", "low"): ("bottom", 0),
 }
 MAX_SUP_LEN = max(len(k) for k in SUPERLATIVE_PHRASES)
 
@@ -133,6 +133,15 @@ def is_attribute_word(word: str) -> bool:
             _ATTR_FN = fallback_is_attribute_word
     try:
         return bool(_ATTR_FN(word)) or fallback_is_attribute_word(word)
+    except Exception:
+        return fallback_is_attribute_word(word)
+
+
+def attribute_accepted(word: str) -> bool:
+    """Does the attribute tool accept this word? (``scene.attributes`` when present, else our list.)"""
+    is_attribute_word(word)  # loads _ATTR_FN
+    try:
+        return bool(_ATTR_FN(word))  # type: ignore[misc]
     except Exception:
         return fallback_is_attribute_word(word)
 

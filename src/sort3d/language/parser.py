@@ -20,6 +20,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from ..scene import labels as L
 from . import lexicon as lx
 from .nouns import MAX_NOUN_LEN, NounIndex
 from .relations import MAX_RELATION_LEN, RELATION_PHRASES, SUPPORT_TAILS
@@ -104,7 +105,9 @@ def tokenize(text: str) -> list[str]:
         w = w.strip("'")
         if not w:
             continue
-        if w in lx.CONTRACTIONS:
+        if w == "its" and (not out or out[-1] in _PUNCT or out[-1] in {"and", "but", "so", "then"}):
+            out.extend(["it", "is"])  # "its the chair on the left" (a clause start): it's
+        elif w in lx.CONTRACTIONS:
             out.extend(lx.CONTRACTIONS[w].split())
         elif w.endswith("n't"):
             out.extend([w[:-3], "not"])
@@ -213,6 +216,11 @@ def chunk(toks: list[str], index: NounIndex) -> list[Chunk]:
 # ------------------------------------------------------------------ parsing
 PART_WORDS = {"headboard", "foot", "foot board", "footboard", "head", "side", "end", "edge", "top", "bottom", "front",
               "back", "part", "half", "arm", "leg", "seat", "surface", "face", "corner", "base", "rest", "backrest"}
+_POSITION_ADJ: dict[str, tuple[str, int | str]] = {
+    "top": ("bottom", -1), "bottom": ("bottom", 0), "left": ("left", 0), "right": ("left", -1),
+    "middle": ("left", "middle"), "center": ("left", "middle"), "centre": ("left", "middle"),
+    "front": ("front", 0), "back": ("front", -1), "far": ("front", -1),
+}
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {"DET", "ATTR", "NOUN", "PRON", "NUM", "SUP", "ORD"}
 _BETWEEN_KINDS = {"between", "middle"}
@@ -242,7 +250,8 @@ class _Parser:
 
     def clause_start(self) -> bool:
         j = self.i - 1
-        while j >= 0 and self.c[j].kind == "FILL" and self.c[j].toks[0] not in VIEW_OPENERS:
+        while j >= 0 and (self.c[j].kind == "FILL" and self.c[j].toks[0] not in VIEW_OPENERS
+                          or self.c[j].toks[0] in {"your", "you", "i", "we"}):
             j -= 1
         if j < 0:
             return True
@@ -280,12 +289,21 @@ class _Parser:
                 m.sup = ch.value  # type: ignore[assignment]
                 j += 1
                 seen_any = True
+            elif ch.kind == "REL" and len(ch.toks) == 1 and ch.toks[0] in _POSITION_ADJ and j > start \
+                    and self.c[j - 1].kind in {"DET", "ATTR", "NUM", "ORD"} and self._noun_follows(j + 1):
+                # "the top box", "the left window", "the middle chair": a position read as an ordering
+                m.sup = _POSITION_ADJ[ch.toks[0]]
+                j += 1
+                seen_any = True
+            elif ch.kind == "PRON" and ch.toks[0] == "one" and self._noun_follows(j + 1):
+                m.number = 1  # "on one wall"
+                j += 1
             elif ch.kind == "ORD":
                 m.ordinal = int(ch.value)  # type: ignore[arg-type]
                 j += 1
                 seen_any = True
-            elif ch.kind == "FILL" and ch.toks[0] in {"of"} and j > start and self.c[j - 1].kind == "DET" \
-                    and self.c[j - 1].toks[0] in {"both", "all", "each"}:
+            elif ch.kind == "FILL" and ch.toks[0] in {"of"} and j > start and self.c[j - 1].kind in {"DET", "NUM"} \
+                    and (self.c[j - 1].toks[0] in {"both", "all", "each"} or self.c[j - 1].kind == "NUM"):
                 j += 1  # "both of the tables"
             else:
                 break
@@ -319,12 +337,18 @@ class _Parser:
                 # unknown noun: a run of unknown words
                 k = j
                 words = []
+                last_noun = None
                 while k < len(self.c) and self.c[k].kind in {"UNK", "NOUN"}:
                     words.extend(self.c[k].toks)
+                    if self.c[k].kind == "NOUN":
+                        last_noun = str(self.c[k].value)
                     k += 1
-                m.head = " ".join(words)
                 m.words = words
-                m.unknown = True
+                if last_noun is not None:
+                    m.head = last_noun  # "the double monitors": unknown modifiers, known head
+                else:
+                    m.head = L.normalize(" ".join(words))
+                    m.unknown = True
                 for q in range(start, j):
                     self.mark(q)
                 self.i = k
@@ -337,6 +361,11 @@ class _Parser:
             self.i = j
             return m
         return None
+
+    def _noun_follows(self, j: int) -> bool:
+        while j < len(self.c) and self.c[j].kind == "ATTR":
+            j += 1
+        return j < len(self.c) and self.c[j].kind == "NOUN"
 
     def skip_fill(self) -> None:
         while self.i < len(self.c) and self.c[self.i].kind == "FILL" and self.c[self.i].toks[0] not in VIEW_OPENERS:
@@ -354,6 +383,12 @@ class _Parser:
         if nxt is None or nxt.kind not in _NP_START | {"UNK"}:
             self.i = save
             return None
+        j = self.i
+        while j < len(self.c) and self.c[j].kind == "DET":
+            j += 1
+        if j < len(self.c) and self.c[j].kind == "PRON" and self.c[j].toks[0] in {"one", "ones"}:
+            self.i = save
+            return None  # "the middle one": not an anchor
         m = self.parse_np(allow_bare=True)
         if m is None:
             self.i = save
@@ -476,6 +511,8 @@ class _Parser:
                     self.i += 1
                     continue
                 self.parse_view(role)
+            elif k == "REL" and self._adjectival_superlative():
+                pass
             elif k == "REL":
                 self._anchor_before = self.last_anchor if self.last_anchor_end == self.i else None
                 self.parse_rel()
@@ -527,6 +564,37 @@ class _Parser:
                     self.mark(self.i)
                 self.i += 1
         return self.finish()
+
+    def _adjectival_superlative(self) -> bool:
+        """"the furthest door from the bed", "the closest chair to the window": superlative before the noun."""
+        ch = self.c[self.i]
+        if len(ch.toks) != 1 or ch.value not in {"closest", "farthest"}:
+            return False
+        j = self.i + 1
+        while j < len(self.c) and self.c[j].kind == "ATTR":
+            j += 1
+        if j >= len(self.c) or self.c[j].kind not in {"NOUN", "PRON"}:
+            return False
+        nxt = self.c[j + 1] if j + 1 < len(self.c) else None
+        if nxt is None or nxt.toks[0] not in {"from", "to"}:
+            return False
+        self.mark(self.i)
+        kind = str(ch.value)
+        self.i += 1
+        m = self.parse_np()
+        if m is None:
+            return False
+        self.take_np(m)
+        self.mark(self.i)
+        self.i += 1  # "from" / "to"
+        a = self.parse_anchor()
+        if a is None:
+            return True
+        mod = Mod(kind=kind, anchors=[a], words=[ch.toks[0], nxt.toks[0]], pos=self.pos)
+        self.pos += 1
+        self.last_anchor, self.last_anchor_end = a, self.i
+        self.attach(mod, False)
+        return True
 
     def _next_is_rel(self) -> bool:
         j = self.i
@@ -622,6 +690,8 @@ class _Parser:
         self.p.views.append(v)
 
     def take_np(self, m: Mention) -> None:
+        if m.head and m.head.split()[-1] in lx.ROOM_WORDS and not self.index.resolve(m.head):
+            return  # "the room", "the kitchen area": not an object
         t = self.p.target
         if t is None:
             if m.pronoun and not m.head:
@@ -663,18 +733,25 @@ class _Parser:
             pron = getattr(self, "_pron", None)
             # no non-anchor noun: fall back to the first anchor's class ("the one closest to the door" has no
             # class; the engine reports what it did)
+            # no non-anchor noun ("facing the radiators, the correct one is on the right", "on the wall with two
+            # pictures, it is the one on the right"): a plural mention names the group the target is in; else
+            # the first anchor's class
+            anchors = [a for mod in self.pending for a in mod.anchors]
+            views = [v.obj for v in p.views if v.obj is not None]
+            def ok(a: Mention) -> bool:
+                return bool(a.head) and not a.unknown and a.head not in {"wall", "floor", "ceiling"} \
+                    and a.head.split()[-1] not in lx.ROOM_WORDS
             cand = None
-            for mod in self.pending:
-                for a in mod.anchors:
-                    if a.head and a.view_index is None:
+            if pron is not None:
+                for a in views + anchors:
+                    if ok(a) and (a.plural or a.number):
                         cand = a
                         break
-                if cand:
-                    break
             if cand is None:
-                for v in p.views:
-                    if v.obj is not None and v.obj.head:
-                        cand = v.obj
+                # without "the one": "look at the picture above the seat" -> what one looks at
+                for a in (anchors + views if pron is not None else views + anchors):
+                    if ok(a):
+                        cand = a
                         break
             if cand is not None:
                 t = Mention(head=cand.head, words=list(cand.words))

@@ -27,6 +27,7 @@ never evaluated.
 from __future__ import annotations
 
 import json
+import os
 import re
 import threading
 from dataclasses import dataclass, field
@@ -99,15 +100,22 @@ def _first_sentence(text: str) -> str:
     return text[: m.start() + 1] if m else text
 
 
-def tool_definitions(final_tool: str, style: str = "full") -> list[dict]:
+def tool_definitions(final_tool: str, style: str = "full", only: list[str] | None = None) -> list[dict]:
     """OpenAI tool schemas: the registry's tools, ``notepad`` and the final tool.
 
     Argument descriptions repeated in three or more tools (the object-reference docs, which the system
     prompt explains once) are dropped. ``style="compact"`` also cuts each tool description to its first
-    sentence (for small local models with short contexts).
+    sentence (for small local models with short contexts). ``only`` restricts the toolbox tools offered.
     """
+    registry = all_tools()
+    if only is not None:
+        unknown = sorted(set(only) - set(registry))
+        if unknown:
+            raise ValueError(f"unknown tool(s) in the LLM 'tools' setting: {unknown}; "
+                             f"available: {', '.join(sorted(registry))}")
+        registry = {k: v for k, v in registry.items() if k in set(only)}
     tools = []
-    for _name, spec in sorted(all_tools().items()):
+    for _name, spec in sorted(registry.items()):
         t = spec.openai_tool()
         t["function"]["parameters"] = _strip_titles(t["function"]["parameters"])
         tools.append(t)
@@ -318,6 +326,7 @@ class _Run:
     finals: list[dict] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     done: bool = False
+    offered: set[str] | None = None  # tool names offered to the model (None = every registered tool)
 
     def handle(self, name: str, raw_args: str | dict) -> str:
         """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
@@ -345,7 +354,7 @@ class _Run:
             return self._final(name, parsed)
         if name in META_TOOLS:
             return self._err(f"error: {name} is not available in this task; finish with {final}")
-        tools = all_tools()
+        tools = set(all_tools()) if self.offered is None else self.offered - set(META_TOOLS)
         if name not in tools:
             return self._err(f"error: unknown tool {name!r}; available: {', '.join(sorted(tools))}, notepad, {final}")
         bad = sorted({i for i in _ids_in(args) if i not in self.allowed})
@@ -418,13 +427,14 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
               usage: Usage) -> tuple[_Run, list[dict], int, str]:
     """The tool loop. Returns (run state, transcript, model turns used, tool mode used)."""
     final = "command_robot" if task == "navigate" else "pick_object"
-    tools = tool_definitions(final, provider.config.tool_schema)
+    tools = tool_definitions(final, provider.config.tool_schema, provider.config.tools)
+    offered = {t["function"]["name"] for t in tools}
     names = [t["function"]["name"] for t in tools]
     max_steps = provider.config.max_agent_steps
     mode_notes: list[str] = []
     while True:
         mode = provider.tool_mode
-        run = _Run(scene=scene, task=task, allowed=set(ids), errors=list(mode_notes))
+        run = _Run(scene=scene, task=task, allowed=set(ids), errors=list(mode_notes), offered=offered)
         msgs = build_messages(scene, ids, utterance, task, mode, tools)
         turns = 0
         try:
@@ -507,16 +517,29 @@ def get_provider(config: LLMConfig) -> Provider:
         return p
 
 
-def ground_llm(scene: Scene, utterance: str, config: LLMConfig | None = None, *,
+def as_config(config: Any) -> LLMConfig:
+    """LLMConfig from an LLMConfig, a dict of settings (merged over file/env), a TOML path, or None."""
+    if isinstance(config, LLMConfig):
+        return config
+    if config is None:
+        return load_config()
+    if isinstance(config, dict):
+        return load_config(overrides=config)
+    if isinstance(config, str | os.PathLike):
+        return load_config(config_path=config)
+    raise ValueError(f"llm config must be an LLMConfig, a dict or a TOML path, got {type(config).__name__}")
+
+
+def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os.PathLike | None = None, *,
                provider: Provider | None = None, task: str | None = None) -> LLMGrounding:
     """Ground one utterance with the LLM agent. Never raises for model/server problems: falls back.
 
-    Raises ValueError for invalid inputs (empty utterance, bad task name).
+    Raises ValueError (LLMConfigError) for invalid inputs: empty utterance, bad task name, bad settings.
     """
     if not isinstance(utterance, str) or not utterance.strip():
         raise ValueError("utterance is empty")
     if provider is None:
-        provider = get_provider(config or load_config())
+        provider = get_provider(as_config(config))
     cfg = provider.config
     task = task or cfg.task
     if task == "auto":

@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         argv += ["--model", path]
     defaults = {"--host": "127.0.0.1", "--port": "8765", "--chat_format": "chatml-function-calling",
-                "--n_ctx": "8192", "--verbose": "False"}
+                "--n_ctx": "8192", "--verbose": "False", "--n_threads": str(os.cpu_count() or 1)}
     for k, v in defaults.items():
         if not _has(argv, k):
             argv += [k, v]

@@ -3,7 +3,8 @@
 - **Colour**: the object's RGB goes to CIE Lab (D65); the name is the nearest prototype of a small palette
   (white, black, gray, brown, beige, red, orange, yellow, green, blue, purple, pink, plus light / dark
   variants and the IRef-VLA buckets maroon, olive, aqua, navy) under the CIE76 Lab distance. A colour
-  word's score is ``exp(-(d_word - d_best) / 6)`` (1 for the best name).
+  word's score is ``0.85 exp(-(d_word - d_best) / 6) + 0.15 exp(-d_word / 25)``: >= 0.85 for the best
+  name, and objects with the same name are ordered by closeness to the word's prototypes.
   IRef-VLA dominant colour names (``scene.color_names``) take precedence: a named bucket scores 1 (0.9
   for the 2nd / 3rd name), other colours at most 0.35. A caption that names the colour scores 1; a
   caption naming only other colours caps the RGB score at 0.5.
@@ -12,6 +13,8 @@
   sigmoid of the log ratio to the class median. An object alone in its class gets an absolute prior
   (volume vs 0.1 m^3, height vs 0.8 m). Size metric: volume, or the largest face area for IRef-VLA
   scenes (what the IRef-VLA generator ranks by).
+- **High / low** (higher, lowest, ...): the top of the box above the floor, relative to the same class
+  (so a tall floor-standing object is high, and so is a shelf mounted higher on the wall).
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
   (round-ish: a square footprint, capped at 0.8 unless a caption / label says round).
 - **Caption / label words**: colour, material and shape words in a caption count as attributes (score
@@ -85,6 +88,7 @@ _PALETTE: list[tuple[str, str, tuple[int, int, int]]] = [
 ]
 _L_WEIGHT = 1.0
 _COLOR_TAU = 6.0
+_COLOR_TAU2 = 25.0
 
 # the IRef-VLA buckets a colour word accepts
 _BUCKETS = {
@@ -120,7 +124,7 @@ _BUCKETS = {
 COLOR_WORDS = frozenset(n for n, _, _ in _PALETTE)
 COLOR_BASES = frozenset(b for _, b, _ in _PALETTE)
 LIGHTNESS_WORDS = frozenset({"light", "dark"})
-SIZE_WORDS = frozenset({"big", "small", "medium", "tall", "short"})
+SIZE_WORDS = frozenset({"big", "small", "medium", "tall", "short", "high", "low"})
 SHAPE_WORDS = frozenset({"long", "wide", "narrow", "thin", "flat", "square", "rectangular", "cube", "round"})
 MATERIAL_WORDS = frozenset(
     {
@@ -138,7 +142,7 @@ SYNONYMS = {
     "burgundy": "maroon", "wine": "maroon", "ebony": "black", "chocolate": "dark brown", "walnut": "brown",
     "large": "big", "huge": "big", "giant": "big", "enormous": "big", "massive": "big", "oversized": "big",
     "little": "small", "tiny": "small", "mini": "small", "miniature": "small", "compact": "small",
-    "high": "tall", "low": "short", "mid": "medium", "average": "medium", "moderate": "medium",
+    "mid": "medium", "average": "medium", "moderate": "medium",
     "skinny": "thin", "slim": "thin", "slender": "thin", "broad": "wide", "elongated": "long",
     "lengthy": "long", "circular": "round", "rounded": "round", "cylindrical": "round", "oval": "round",
     "cubic": "cube", "cuboid": "cube", "boxy": "cube", "squared": "square", "oblong": "rectangular",
@@ -147,8 +151,8 @@ SYNONYMS = {
 }
 _COMPARATIVES = {
     "bigger": "big", "biggest": "big", "larger": "big", "largest": "big", "smaller": "small",
-    "smallest": "small", "littlest": "small", "taller": "tall", "tallest": "tall", "higher": "tall",
-    "highest": "tall", "shorter": "short", "shortest": "short", "lower": "short", "lowest": "short",
+    "smallest": "small", "littlest": "small", "taller": "tall", "tallest": "tall", "higher": "high",
+    "highest": "high", "shorter": "short", "shortest": "short", "lower": "low", "lowest": "low",
     "longer": "long", "longest": "long", "wider": "wide", "widest": "wide", "thinner": "thin",
     "thinnest": "thin", "narrower": "narrow", "narrowest": "narrow", "darker": "dark", "darkest": "dark",
     "lighter": "light", "lightest": "light", "brighter": "light", "brightest": "light", "flatter": "flat",
@@ -311,28 +315,32 @@ def _group_keys(scene: Scene) -> list[tuple]:
 
 
 def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: float) -> np.ndarray:
-    """Per-object 'large' score of a positive metric relative to its group (see module doc)."""
-    v = np.maximum(np.asarray(values, float), 1e-9)
-    out = np.empty(len(v))
-    by: dict[tuple, list[int]] = {}
-    for k, g in enumerate(groups):
-        by.setdefault(g, []).append(k)
-    for rows in by.values():
-        r = np.array(rows)
-        if len(r) == 1:
-            out[r] = _sig(np.log(v[r] / ref) / tau_abs)
-            continue
-        vals = v[r]
-        order = np.argsort(vals, kind="stable")
-        ranks = np.empty(len(r))
-        ranks[order] = np.arange(len(r))
-        # ties share the mean rank
-        for val in np.unique(vals):
-            m = vals == val
-            if m.sum() > 1:
-                ranks[m] = ranks[m].mean()
-        pct = ranks / (len(r) - 1)
-        out[r] = 0.6 * pct + 0.4 * _sig(np.log(vals / np.median(vals)) / 0.2)
+    """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
+    one lexsort gives within-group ranks (ties share the mean rank) and group medians."""
+    v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)  # rounding: float noise is not a size difference
+    n = len(v)
+    if n == 0:
+        return np.zeros(0)
+    codes = {}
+    g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    idx = np.arange(n)
+    new_group = np.r_[True, gs[1:] != gs[:-1]]
+    gstart = np.maximum.accumulate(np.where(new_group, idx, 0))
+    gcount = np.bincount(gs, minlength=len(codes))[gs]
+    new_run = new_group | np.r_[True, vs[1:] != vs[:-1]]
+    rstart = np.maximum.accumulate(np.where(new_run, idx, 0))
+    run_id = np.cumsum(new_run) - 1
+    rend = np.bincount(run_id)[run_id] + rstart  # exclusive
+    avg_rank = (rstart + rend - 1) / 2.0 - gstart
+    med = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pct = np.where(gcount > 1, avg_rank / np.maximum(gcount - 1, 1), 0.0)
+    rel = 0.6 * pct + 0.4 * _sig(np.log(vs / med) / 0.2)
+    alone = _sig(np.log(vs / ref) / tau_abs)
+    out = np.empty(n)
+    out[order] = np.where(gcount > 1, rel, alone)
     return out
 
 
@@ -369,6 +377,10 @@ def _features(scene: Scene) -> dict:
         eps = 1e-6
         big = _relative(metric, groups, metric_ref, 0.9)
         tall = _relative(height, groups, 0.8, 0.5)
+        from .freespace import floor_height
+
+        top = np.maximum(scene.aabb_max[:, 2] - floor_height(scene), 0.01) if n else np.zeros(0)
+        high = _relative(top, groups, 1.0, 0.5)
         rel_len = _relative(a, groups, 1.0, 0.5)
         multi = np.array([counts[g] > 1 for g in groups])
         aspect = _clip01((a / np.maximum(b, eps) - 1.3) / 1.2)
@@ -388,7 +400,7 @@ def _features(scene: Scene) -> dict:
             "round": 0.8 * square,
         }
         sizes = {"big": big, "small": 1.0 - big, "medium": 1.0 - np.abs(2 * big - 1.0), "tall": tall,
-                 "short": 1.0 - tall}
+                 "short": 1.0 - tall, "high": high, "low": 1.0 - high}
         # caption and label words
         cap_atoms: list[set[str] | None] = []
         label_atoms: list[set[str]] = []
@@ -445,7 +457,10 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
         if known.any():
             d_word = dist[known][:, _family(atom)].min(axis=1)
             d_best = dist[known].min(axis=1)
-            out[known] = np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU)
+            # mostly "is this the best name", plus a small closeness term that orders equally named objects
+            out[known] = 0.85 * np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU) + 0.15 * np.exp(
+                -d_word / _COLOR_TAU2
+            )
         buckets = _BUCKETS.get(atom)
         for j, k in enumerate(rows):
             names = f["names"][k]

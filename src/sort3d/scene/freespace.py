@@ -70,7 +70,8 @@ def _classify(scene: Scene) -> dict[str, np.ndarray]:
         flat = mask(FLAT_WORDS) | np.array([n.endswith((" rug", " mat", " carpet")) for n in norm], dtype=bool).reshape(
             scene.n
         )
-        return {"floor": mask(FLOOR_WORDS), "ceiling": mask(CEILING_WORDS), "wall": mask(WALL_WORDS), "flat": flat}
+        wall = mask(WALL_WORDS) | np.array([n.endswith(" wall") for n in norm], dtype=bool).reshape(scene.n)
+        return {"floor": mask(FLOOR_WORDS), "ceiling": mask(CEILING_WORDS), "wall": wall, "flat": flat}
 
     return scene.cached("freespace_classes", mk)
 

@@ -175,6 +175,10 @@ def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, head
 
 _IREF_NAMES = ("iref", "vla")
 
+# Tolerance for threshold comparisons: a value must clear a threshold by EPS, so results do not flip
+# under rounding noise (rigid motions of the scene, float32 inputs).
+EPS = 1e-9
+
 
 def is_irefvla(scene: Scene) -> bool:
     """True when the scene comes from IRef-VLA / VLA-3D (its single yaw box is the measured box)."""
@@ -543,15 +547,20 @@ def axis_betweenness(
     with np.errstate(divide="ignore", invalid="ignore"):
         g_b = (u1[T] - u0[B]) / np.minimum(L[T], L[B])
         g_a = (u1[A] - u0[T]) / np.minimum(L[T], L[A])
-    g_a, g_b = np.nan_to_num(g_a, nan=np.inf), np.nan_to_num(g_b, nan=np.inf)
+    # 0/0 (degenerate lengths) -> +inf: fails every "<" test
+    g_a = np.nan_to_num(g_a, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    g_b = np.nan_to_num(g_b, nan=np.inf, posinf=np.inf, neginf=-np.inf)
     iom_a = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[A], v1[A], z0[A], z1[A])
     iom_b = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[B], v1[B], z0[B], z1[B])
+    e = EPS
+    with np.errstate(invalid="ignore", over="ignore"):
+        sym = np.abs(g_a - g_b) < symmetry_max - e  # inf - inf (degenerate lengths) -> nan -> False
     holds = (
-        (cu[T] > cu[A]) & (cu[T] < cu[B])
-        & (g_a < overlap_max) & (g_b < overlap_max)
-        & (np.abs(g_a - g_b) < symmetry_max)
-        & (g_a > -gap_max) & (g_b > -gap_max)
-        & (iom_a > section_iom) & (iom_b > section_iom)
+        (cu[T] > cu[A] + e) & (cu[T] < cu[B] - e)
+        & (g_a < overlap_max - e) & (g_b < overlap_max - e)
+        & sym
+        & (g_a > -gap_max + e) & (g_b > -gap_max + e)
+        & (iom_a > section_iom + e) & (iom_b > section_iom + e)
     )
     return {"holds": holds, "g_a": g_a, "g_b": g_b, "iom_a": iom_a, "iom_b": iom_b}
 
@@ -568,6 +577,11 @@ def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: flo
     with np.errstate(divide="ignore", invalid="ignore"):
         r_up = (zhi[t] - zlo[hi]) / np.minimum(h[t], h[hi])
         r_dn = (zhi[lo] - zlo[t]) / np.minimum(h[t], h[lo])
-    r_up, r_dn = np.nan_to_num(r_up, nan=np.inf), np.nan_to_num(r_dn, nan=np.inf)
+    r_up = np.nan_to_num(r_up, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    r_dn = np.nan_to_num(r_dn, nan=np.inf, posinf=np.inf, neginf=-np.inf)
     ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
-    return (cz[t] > cz[lo]) & (cz[t] < cz[hi]) & (r_up < overlap_max) & (r_dn < overlap_max) & (ov > footprint_iom)
+    e = EPS
+    return (
+        (cz[t] > cz[lo] + e) & (cz[t] < cz[hi] - e) & (r_up < overlap_max - e) & (r_dn < overlap_max - e)
+        & (ov > footprint_iom + e)
+    )

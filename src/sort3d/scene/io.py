@@ -71,8 +71,15 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-def load_scene(path: str | Path, estimate_free: bool = True) -> Scene:
-    """Load a scene from a native JSON file or an IRef-VLA folder (format detected from the path)."""
+def load_scene(path: str | Path | dict, estimate_free: bool = True) -> Scene:
+    """Load a scene from a native JSON file or an IRef-VLA folder (format detected from the path).
+
+    A dict is read as the native format (``scene_from_dict``).
+    """
+    if isinstance(path, dict):
+        return scene_from_dict(path, estimate_free=estimate_free)
+    if not isinstance(path, str | Path):
+        raise SceneFormatError(f"load_scene needs a file / folder path or a dict, got {type(path).__name__}")
     p = Path(path)
     fmt = detect_format(p)
     if fmt == "irefvla":

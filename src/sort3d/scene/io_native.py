@@ -105,6 +105,12 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
         raise ctx.fail(where, "label is empty")
 
     obb = o.get("obb")
+    if obb is None and o.get("heading") is not None and "center" in o and "size" in o:
+        # extension: center / size / heading describe an oriented box (the make_scene convention)
+        ctx.num(o["heading"], where, "heading")
+        obb = {"center": o["center"], "size": o["size"], "heading": o["heading"]}
+        if "aabb_min" not in o and "aabb_max" not in o:
+            o = {k: v for k, v in o.items() if k not in ("center", "size")}
     if obb is not None:
         if not isinstance(obb, dict):
             raise ctx.fail(where, f"obb must be an object with center/size/heading, got {_type_name(obb)}")
@@ -167,6 +173,10 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
     elif o.get("front_point") is not None:
         fp = ctx.vec(o["front_point"], 3, where, "front_point")
         front = [fp[0] - ob_c[0], fp[1] - ob_c[1]]
+        if math.hypot(front[0], front[1]) < 1e-6 and obb is not None:
+            # a zero-depth box puts the front point on the centre: the front is then the
+            # local -x axis, i.e. heading + pi (Scan2CAD convention, see docs/formats.md)
+            front = [-math.cos(ob_h), -math.sin(ob_h)]
     nf = math.hypot(front[0], front[1]) if not math.isnan(front[0]) else 0.0
     front = [front[0] / nf, front[1] / nf] if nf > 1e-9 else [math.nan, math.nan]
 

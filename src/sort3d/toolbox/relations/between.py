@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, register
+from ..registry import ObjRef, ToolError, register
 from ._common import STRICT, name, ranked, resolve_targets_anchors, target_field
 
 OCCUPANCY = 0.5  # share of the target footprint inside the anchors' hull (Sr3D: 0.51)
@@ -67,11 +67,12 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
         ca, cb = scene.centers[ia, :2], scene.centers[ib, :2]
         sep = max(float(np.linalg.norm(cb - ca)), 1e-6)
         dline, _ = geo.segment_distance(scene.centers[t, :2], ca, cb)
-        horiz = (occ >= OCCUPANCY) & (a_ov <= 0.5) & (zf >= Z_OVERLAP_MIN)
+        e = geo.EPS
+        horiz = (occ >= OCCUPANCY - e) & (a_ov <= 0.5 + e) & (zf >= Z_OVERLAP_MIN - e)
         h_score = (
             occ
             - 0.5 * np.maximum(a_ov - ANCHOR_OVERLAP_MAX, 0.0)
-            - 0.3 * (zf < Z_OVERLAP_MIN)
+            - 0.3 * (zf < Z_OVERLAP_MIN - e)
             - 0.05 * np.minimum(dline / sep, 2.0)
         )
         axis = geo.axis_betweenness(scene, t, ia, ib)["holds"]
@@ -100,8 +101,6 @@ def find_between(scene: Scene, target: ObjRef, anchor_a: ObjRef, anchor_b: ObjRe
     t, (A, B) = resolve_targets_anchors(scene, target, [("anchor_a", anchor_a), ("anchor_b", anchor_b)])
     pairs = _pairs(scene, A, B)
     if len(pairs) == 0:
-        from ..registry import ToolError
-
         raise ToolError("find_between needs two different anchor objects; anchor_a and anchor_b are the same object")
     s = between_scores(scene, t, pairs)
     k = np.argmax(s["score"], axis=0)

@@ -58,7 +58,7 @@ def find_objects_near_room_corner(scene: Scene, target: ObjRef):
             dist[j] = d[q, kk[q]]
             corner_xy[j] = [round(float(x), 3) for x in corners[kk[q]]]
             sources[j] = src
-    holds = dist <= CORNER_NEAR_M
+    holds = dist <= CORNER_NEAR_M + geo.EPS
     dshow = np.where(np.isfinite(dist), dist, np.nan)
     return ranked(
         "find_objects_near_room_corner",

@@ -87,21 +87,19 @@ def find_near(scene: Scene, target: ObjRef, anchor: ObjRef, max_distance: float 
     a_k = a[d["k"]]
     if max_distance is not None:
         thr = np.full(len(t), float(max_distance))
-        holds = d["surface"] <= thr
+        holds = d["surface"] <= thr + geo.EPS
         rule = f"within {max_distance:.2f} m"
     elif geo.is_irefvla(scene) and scene.region_ids is not None:
-        thr = np.full(len(t), np.nan)
-        for j, r in enumerate(a_k):
-            vol = geo.region_volume(scene, int(scene.region_ids[r]))
-            if vol is not None:
-                thr[j] = IREF_NEAR_FRACTION * vol
+        vols = {int(reg.id): geo.region_volume(scene, int(reg.id)) for reg in scene.regions}
+        anchor_vols = [vols.get(int(scene.region_ids[r])) for r in a_k]
+        thr = np.array([np.nan if v is None else IREF_NEAR_FRACTION * v for v in anchor_vols], dtype=float)
         fallback = default_near_threshold(scene, t, a_k)
-        holds = np.where(np.isfinite(thr), d["centre"] < np.nan_to_num(thr), d["surface"] <= fallback)
+        holds = np.where(np.isfinite(thr), d["centre"] < np.nan_to_num(thr) - geo.EPS, d["surface"] <= fallback + geo.EPS)
         thr = np.where(np.isfinite(thr), thr, fallback)
         rule = "near by the region-scaled centre-distance rule"
     else:
         thr = default_near_threshold(scene, t, a_k)
-        holds = d["surface"] <= thr
+        holds = d["surface"] <= thr + geo.EPS
         rule = "within the adaptive 0.5-1 m gap"
     unit = "centre" if d["metric"] == "centre" else "gap"
     return ranked(
@@ -151,11 +149,11 @@ def order_by_distance(scene: Scene, target: ObjRef, anchor: ObjRef, order: str =
     prim = d["primary"]
     if order == "closest":
         scores = -prim
-        holds = prim <= prim.min() + ORDER_MARGIN_M
+        holds = prim <= prim.min() + ORDER_MARGIN_M + geo.EPS
         secondary = d["secondary"]
     else:
         scores = prim
-        holds = prim >= prim.max() - ORDER_MARGIN_M
+        holds = prim >= prim.max() - ORDER_MARGIN_M - geo.EPS
         secondary = -d["secondary"]
     unit = "centre distance" if d["metric"] == "centre" else "gap"
     return ranked(

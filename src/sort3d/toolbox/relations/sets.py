@@ -43,8 +43,7 @@ def _result(tool: str, scene: Scene, rows: np.ndarray, what: str) -> ToolResult:
 )
 def select(scene: Scene, target: ObjRef):
     rows = resolve_ref(scene, target, "target")
-    if isinstance(target, str):
-        rows = rows[np.argsort(scene.ids[rows], kind="stable")]
+    rows = rows[np.argsort(scene.ids[rows], kind="stable")]
     return _result("select", scene, rows, f"objects matching {target!r}" if isinstance(target, str) else "objects")
 
 

@@ -9,7 +9,7 @@ from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, register, resolve_ref
+from ..registry import ObjRef, ToolError, register, resolve_ref
 from ._common import STRICT, name, ranked, target_field
 
 SIZE_TIE_FACTOR = 1.2  # IRef-VLA's "small"/"big" margin: within 20% of the smallest counts as smallest
@@ -40,8 +40,6 @@ def order_smallest_to_largest(scene: Scene, target: ObjRef, metric: str = "volum
     try:
         v = geo.size_metric(scene, t, metric)
     except ValueError as e:
-        from ..registry import ToolError
-
         raise ToolError(str(e)) from None
     holds = v <= SIZE_TIE_FACTOR * v.min() + 1e-12
     unit = _UNITS[metric]

@@ -24,10 +24,13 @@ CONTACT_M = 0.15  # |bottom of the supported - top of the supporter| (Sr3D: 0.15
 SUPPORT_COVER = 0.3  # fraction of the supported object's footprint over the supporter (Sr3D: 0.3)
 SUPPORT_AREA_RATIO = 1.5  # supported footprint < 1.5 x supporter footprint (Sr3D)
 INSIDE_Z_EPS = 0.01  # resting inside the supporter's box: bottom >= supporter bottom + 1 cm (IRef-VLA)
+HANG_GAP_M = 0.05  # hanging: footprints within 5 cm (IRef-VLA hanging_on: 1 cm)
+HANG_RAISE_M = 0.5  # hanging: bottom more than 0.5 m above the supporter's bottom (IRef-VLA)
 # inside
 INSIDE_FRACTION = 0.5
 # bottom-to-top
 LEVEL_TOL_M = 0.05
+E = geo.EPS
 
 
 def _sig(x: np.ndarray) -> np.ndarray:
@@ -54,7 +57,7 @@ def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str):
     ov = geo.overlap_ratios(scene, upper, lower, box)  # (L, U)
     gap = geo.z_gap(scene, lower, upper)  # (L, U): zmin(upper) - zmax(lower)
     iom = ov["iom"]
-    holds = (gap >= VERTICAL_GAP_M) & (iom > VERTICAL_OVERLAP)
+    holds = (gap >= VERTICAL_GAP_M - E) & (iom > VERTICAL_OVERLAP + E)
     score = holds + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
     return score, holds, gap, iom
 
@@ -89,10 +92,10 @@ def find_below(scene: Scene, target: ObjRef, anchor: ObjRef):
     ov = geo.overlap_ratios(scene, t, a, box)
     # "under": standing beneath the anchor's top, mostly inside its footprint, from about its bottom
     under = (
-        (ov["r_t"] > 0.5)
-        & (zlo[t][None, :] <= zlo[a][:, None] + VERTICAL_GAP_M)
-        & (zhi[t][None, :] <= zhi[a][:, None])
-        & (iom > 0.5)
+        (ov["r_t"] > 0.5 + E)
+        & (zlo[t][None, :] <= zlo[a][:, None] + VERTICAL_GAP_M + E)
+        & (zhi[t][None, :] <= zhi[a][:, None] + E)
+        & (iom > 0.5 + E)
     )
     holds = strict | under
     score = strict + 0.5 * under + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
@@ -123,25 +126,39 @@ def _vertical_result(tool, scene, t, a, k, score, holds, gap, iom, word, extra=N
 
 
 def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, box: str):
-    """(len(supporter), len(supported)): contact-support score of `supported` resting on `supporter`."""
+    """(len(supporter), len(supported)) support score of `supported` on `supporter`, holds, gap, cover,
+    and the mode code (0 none, 1 hanging on its side, 2 resting inside its box, 3 contact on top)."""
     ov = geo.overlap_ratios(scene, supported, supporter, box)
     gap = geo.z_gap(scene, supporter, supported)  # zmin(supported) - zmax(supporter)
-    zlo, _ = geo.z_bounds(scene)
+    zlo, zhi = geo.z_bounds(scene)
     area = geo.footprint_areas(scene, box)
     cover = ov["r_t"]  # fraction of the supported footprint over the supporter
-    small_enough = area[supported][None, :] < SUPPORT_AREA_RATIO * area[supporter][:, None]
+    small_enough = area[supported][None, :] < SUPPORT_AREA_RATIO * area[supporter][:, None] - E
     small_enough |= area[supported][None, :] <= 1e-12
-    contact = (np.abs(gap) <= CONTACT_M) & (cover > SUPPORT_COVER) & small_enough
+    contact = (np.abs(gap) <= CONTACT_M + E) & (cover > SUPPORT_COVER + E) & small_enough
     # resting inside the supporter's box (a book on a bookshelf's middle shelf)
     within = (
-        (zlo[supported][None, :] >= zlo[supporter][:, None] + INSIDE_Z_EPS)
-        & (gap <= VERTICAL_GAP_M)
-        & (ov["iom"] > 0.5)
-        & (area[supported][None, :] < area[supporter][:, None])
+        (zlo[supported][None, :] >= zlo[supporter][:, None] + INSIDE_Z_EPS - E)
+        & (gap <= VERTICAL_GAP_M + E)
+        & (ov["iom"] > 0.5 + E)
+        & (area[supported][None, :] < area[supporter][:, None] - E)
     )
-    holds = contact | within
-    score = contact + 0.6 * within + 0.25 * np.minimum(cover, 1.0) + 0.15 * np.exp(-np.abs(gap) / 0.1)
-    return score, holds, gap, cover
+    # hanging on its side (a picture on a wall): footprints touch, well above the supporter's bottom and
+    # below its top (IRef-VLA's hanging_on)
+    fp_gap = geo.pairwise_footprint_distance(scene, supporter, supported, box)
+    hanging = (
+        (fp_gap <= HANG_GAP_M + E)
+        & (zlo[supported][None, :] > zlo[supporter][:, None] + HANG_RAISE_M + E)
+        & (zhi[supported][None, :] < zhi[supporter][:, None] - E)
+    )
+    mode = np.where(contact, 3, np.where(within, 2, np.where(hanging, 1, 0)))
+    tier = np.choose(mode, [0.0, 0.4, 0.6, 1.0])
+    holds = mode > 0
+    score = tier + 0.25 * np.minimum(cover, 1.0) + 0.15 * np.exp(-np.abs(gap) / 0.1)
+    return score, holds, gap, cover, mode
+
+
+_MODES = np.array(["none", "hanging", "within", "contact"])
 
 
 @register(
@@ -149,20 +166,21 @@ def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, 
     TargetAnchorArgs,
     "Targets on / on top of / lying on / supported by the anchor: the target's bottom touches the "
     "anchor's top (within 0.15 m) with at least 30% of its footprint over the anchor, or it rests inside "
-    "the anchor's box (e.g. on a shelf). All candidates best first; evidence gap_m and cover.",
+    "the anchor's box (e.g. on a shelf), or it hangs on the anchor's side (a picture on the wall). All "
+    "candidates best first; evidence gap_m, cover and mode (contact / within / hanging).",
 )
 def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    score, holds, gap, cover = _support_scores(scene, a, t, geo.measured_box(scene))
+    score, holds, gap, cover, mode = _support_scores(scene, a, t, geo.measured_box(scene))
     k = _best_anchor(score)
-    ev_gap, ev_cov = _pick(gap, k), _pick(cover, k)
+    ev_gap, ev_cov, ev_mode = _pick(gap, k), _pick(cover, k), _MODES[_pick(mode, k)]
     return ranked(
         "find_on",
         scene,
         t,
         scores=_pick(score, k),
         holds=_pick(holds, k),
-        evidence={"gap_m": ev_gap, "cover": ev_cov, "anchor_id": scene.ids[a[k]]},
+        evidence={"gap_m": ev_gap, "cover": ev_cov, "mode": [str(m) for m in ev_mode], "anchor_id": scene.ids[a[k]]},
         describe=lambda j: f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor",
         headline=f"on {anchor_phrase(scene, a)}",
     )
@@ -177,17 +195,17 @@ def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
 )
 def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef):
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    score_t, holds_t, gap_t, cover_t = _support_scores(scene, t, a, geo.measured_box(scene))  # (T, A)
-    score, holds, gap, cover = score_t.T, holds_t.T, gap_t.T, cover_t.T
+    score_t, holds_t, gap_t, cover_t, mode_t = _support_scores(scene, t, a, geo.measured_box(scene))  # (T, A)
+    score, holds, gap, cover, mode = score_t.T, holds_t.T, gap_t.T, cover_t.T, mode_t.T
     k = _best_anchor(score)
-    ev_gap, ev_cov = _pick(gap, k), _pick(cover, k)
+    ev_gap, ev_cov, ev_mode = _pick(gap, k), _pick(cover, k), _MODES[_pick(mode, k)]
     return ranked(
         "find_supporting",
         scene,
         t,
         scores=_pick(score, k),
         holds=_pick(holds, k),
-        evidence={"gap_m": ev_gap, "cover": ev_cov, "anchor_id": scene.ids[a[k]]},
+        evidence={"gap_m": ev_gap, "cover": ev_cov, "mode": [str(m) for m in ev_mode], "anchor_id": scene.ids[a[k]]},
         describe=lambda j: f"anchor gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of the anchor over it",
         headline=f"supporting {anchor_phrase(scene, a)}",
     )
@@ -211,8 +229,8 @@ def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef):
     cz = (zlo + zhi) / 2
     centre_in &= (cz[t][None, :] >= zlo[a][:, None]) & (cz[t][None, :] <= zhi[a][:, None])
     vol = geo.size_metric(scene, np.arange(scene.n), "volume")
-    smaller = vol[t][None, :] < vol[a][:, None]
-    holds = (frac >= INSIDE_FRACTION) & centre_in & smaller
+    smaller = vol[t][None, :] < vol[a][:, None] - E
+    holds = (frac >= INSIDE_FRACTION - E) & centre_in & smaller
     score = holds + frac + 0.1 * centre_in
     k = _best_anchor(score)
     f = _pick(frac, k)

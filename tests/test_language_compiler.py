@@ -1,0 +1,465 @@
+"""The offline compiler, by phrase family, on small hand-built scenes (our own sentences)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from sort3d.language import compile_utterance
+from sort3d.program.executor import execute
+from sort3d.program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
+from sort3d.scene.model import make_scene
+
+
+def _room():
+    objs = [
+        # three chairs in a row along y=0 (x = 0, 2, 4); chair 3 is white, the others dark brown
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 60, 40]),
+        dict(id=2, label="chair", center=[2.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 60, 40]),
+        dict(id=3, label="chair", center=[4.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[240, 240, 240]),
+        dict(id=10, label="desk", center=[2.0, 0.9, 0.4], size=[1.2, 0.6, 0.8], color=[120, 80, 50]),
+        dict(id=20, label="window", center=[0.0, 4.9, 1.5], size=[1.2, 0.1, 1.0]),
+        dict(id=30, label="door", center=[5.9, 2.0, 1.0], size=[0.1, 0.9, 2.0]),
+        dict(id=40, label="couch", center=[0.5, 4.0, 0.3], size=[2.0, 0.9, 0.6]),
+        dict(id=41, label="couch", center=[4.5, 4.0, 0.3], size=[2.0, 0.9, 0.6]),
+        dict(id=50, label="pillow", center=[0.5, 4.0, 0.7], size=[0.4, 0.4, 0.2]),
+        dict(id=51, label="pillow", center=[4.5, 4.0, 0.7], size=[0.4, 0.4, 0.2]),
+        dict(id=60, label="lamp", center=[2.0, 0.9, 1.0], size=[0.2, 0.2, 0.4]),
+        dict(id=70, label="recycling bin", center=[5.5, 1.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=71, label="trash can", center=[0.3, 2.0, 0.3], size=[0.3, 0.3, 0.5]),
+        dict(id=80, label="tv", center=[2.5, 4.9, 1.2], size=[1.0, 0.1, 0.6]),
+        dict(id=90, label="box", center=[3.0, 2.5, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=91, label="box", center=[3.0, 2.5, 0.45], size=[0.3, 0.3, 0.3]),
+        dict(id=92, label="box", center=[1.5, 2.5, 0.25], size=[0.6, 0.6, 0.5]),
+        dict(id=95, label="shelf", center=[0.0, 0.0, 1.8], size=[0.6, 0.4, 0.05]),
+    ]
+    return make_scene("lang-test", objs)
+
+
+@pytest.fixture(scope="module")
+def room():
+    return _room()
+
+
+def tools(p: Program) -> list[str]:
+    return [s.tool for s in p.steps if isinstance(s, CallStep)]
+
+
+def call(p: Program, tool: str) -> CallStep:
+    for s in p.steps:
+        if isinstance(s, CallStep) and s.tool == tool:
+            return s
+    raise AssertionError(f"no {tool} step in {[s.model_dump() for s in p.steps]}")
+
+
+def pick(p: Program) -> PickStep:
+    picks = [s for s in p.steps if isinstance(s, PickStep)]
+    assert len(picks) == 1, p.steps
+    return picks[0]
+
+
+def answer(p: Program, scene) -> int | None:
+    return execute(p, scene).target_id
+
+
+# ------------------------------------------------------------------ contract
+def test_contract_fields(room):
+    p = compile_utterance("the chair closest to the door", room)
+    assert isinstance(p, Program)
+    assert p.engine == "offline"
+    assert p.utterance == "the chair closest to the door"
+    assert isinstance(p.steps[-1], PickStep)
+    Program.model_validate(p.model_dump())  # round-trips through JSON validation
+
+
+def test_wrong_types_raise_clear_errors(room):
+    with pytest.raises(ValueError, match="utterance must be a string"):
+        compile_utterance(42, room)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="scene must be"):
+        compile_utterance("the chair", None)
+    with pytest.raises(ValueError, match="embedder"):
+        compile_utterance("the chair", room, embedder=3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("text", ["", "   ", "...", "?!", "\n\t"])
+def test_empty_input_gives_no_steps(room, text):
+    p = compile_utterance(text, room)
+    assert p.steps == []
+
+
+def test_non_english_gives_no_steps_and_lists_words(room):
+    p = compile_utterance("Der Stuhl neben dem Fenster bitte", room)
+    assert not any(isinstance(s, PickStep) for s in p.steps)
+    assert "stuhl" in p.ignored_words and "fenster" in p.ignored_words
+    p2 = compile_utterance("椅子 窗户", room)
+    assert p2.steps == []
+
+
+def test_huge_input_is_bounded(room):
+    text = ("the chair near the window and " * 700)[:10_000]
+    t0 = time.perf_counter()
+    p = compile_utterance(text, room)
+    assert time.perf_counter() - t0 < 2.0
+    assert isinstance(p.steps[-1], PickStep)
+    assert len(p.ignored_words) > 100  # the cut-off tail is reported
+
+
+def test_unknown_words_are_listed(room):
+    p = compile_utterance("the flibbertigibbet chair near the window", room)
+    assert "flibbertigibbet" in p.ignored_words
+    assert answer(p, room) in {1, 2, 3}
+
+
+def test_deterministic(room):
+    a = compile_utterance("facing the window, the second chair from the left", room).model_dump()
+    b = compile_utterance("facing the window, the second chair from the left", room).model_dump()
+    assert a == b
+
+
+# ------------------------------------------------------------------ target selection
+@pytest.mark.parametrize(
+    "text,label",
+    [
+        ("the desk", "desk"),
+        ("find the lamp on the desk", "lamp"),
+        ("choose the pillow on the left couch", "pillow"),
+        ("select the chair that is near the desk", "chair"),
+        ("it is the window above the couch", "window"),
+        ("this is the tv that is near the window", "tv"),
+        ("there are two couches. it is the pillow on the right one", "pillow"),
+        ("the one closest to the door is the chair", "chair"),
+        ("next to the desk, the lamp", "lamp"),
+    ],
+)
+def test_target_class(room, text, label):
+    p = compile_utterance(text, room)
+    tid = answer(p, room)
+    assert tid is not None and room.label_of(tid) == label, (text, p.steps)
+
+
+def test_pronoun_target_takes_group_class(room):
+    p = compile_utterance("facing the couches, the correct one is on the right", room)
+    assert room.label_of(answer(p, room)) == "couch"
+
+
+# ------------------------------------------------------------------ synonyms and fallbacks
+@pytest.mark.parametrize(
+    "text,ids",
+    [
+        ("the sofa near the window", {40}),
+        ("the television", {80}),
+        ("the garbage bin next to the door", {70}),
+        ("the trashcan by the window", {70, 71}),
+        ("the couch farthest from the tv screen", {40, 41}),
+    ],
+)
+def test_synonyms(room, text, ids):
+    assert answer(compile_utterance(text, room), room) in ids
+
+
+def test_surface_label_preferred_when_scene_has_both(room):
+    # the scene has "recycling bin" and "trash can": the one as written
+    assert answer(compile_utterance("the recycling bin", room), room) == 70
+    assert answer(compile_utterance("the trash can", room), room) == 71
+
+
+def test_unknown_anchor_is_dropped_with_note(room):
+    p = compile_utterance("the chair next to the xylophone", room)
+    assert "xylophone" in p.ignored_words
+    assert answer(p, room) in {1, 2, 3}
+
+
+def test_token_overlap_fallback(room):
+    p = compile_utterance("the office desk", room)  # no "office desk": the desk
+    assert answer(p, room) == 10
+
+
+# ------------------------------------------------------------------ attributes
+def test_attribute_only(room):
+    p = compile_utterance("the white chair", room)
+    assert call(p, "filter_attributes").args["attributes"] == ["white"]
+    assert answer(p, room) == 3
+
+
+def test_attribute_is_soft_with_a_relation(room):
+    p = compile_utterance("the brown chair closest to the door", room)
+    assert tools(p)[:2] == ["filter_attributes", "order_by_distance"]
+    assert answer(p, room) == 2  # chair 3 is closer to the door but it is white
+
+
+def test_anchor_attribute(room):
+    p = compile_utterance("the chair closest to the white chair", room)
+    assert answer(p, room) == 2
+
+
+# ------------------------------------------------------------------ relation families
+@pytest.mark.parametrize(
+    "text,tool,expected",
+    [
+        ("the chair next to the desk", "find_near", {2}),
+        ("the chair beside the desk", "find_near", {2}),
+        ("the couch close to the window", "find_near", {40}),
+        ("the chair closest to the door", "order_by_distance", {3}),
+        ("the chair farthest from the door", "order_by_distance", {1}),
+        ("the couch far away from the door", "order_by_distance", {40}),
+        ("the box that is on top of the other box", "order_bottom_to_top", {91}),
+        ("the pillow lying on the couch near the door", "find_on", {51}),
+        ("the desk with a lamp on top of it", "select", {10}),
+        ("the lamp on the desk", "select", {60}),
+        ("the box under the other box", "order_bottom_to_top", {90}),
+        ("the chair below the shelf", "find_below", {1}),
+        ("the trash can against the wall", "select", {71}),
+        ("the box between the desk and the window", "find_between", {92}),
+        ("the couch in the corner", "find_objects_near_room_corner", {40, 41}),
+    ],
+)
+def test_relation_families(room, text, tool, expected):
+    p = compile_utterance(text, room)
+    assert tool in tools(p), (text, [s.model_dump() for s in p.steps])
+    assert answer(p, room) in expected, (text, [s.model_dump() for s in p.steps])
+
+
+def test_supporting_phrase_becomes_find_supporting():
+    scene = make_scene("t", [
+        dict(id=1, label="table", center=[0, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=2, label="table", center=[3, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=3, label="lamp", center=[3, 0, 1.0], size=[0.2, 0.2, 0.4]),
+    ])
+    for text in ["the table with a lamp on top of it", "the table that has a lamp on it",
+                 "the table supporting the lamp"]:
+        p = compile_utterance(text, scene)
+        assert "find_supporting" in tools(p), text
+        assert answer(p, scene) == 2, text
+
+
+def test_inside_relation():
+    scene = make_scene("t", [
+        dict(id=1, label="cabinet", center=[0, 0, 0.5], size=[1, 0.6, 1.0]),
+        dict(id=2, label="cup", center=[0, 0, 0.5], size=[0.1, 0.1, 0.1]),
+        dict(id=3, label="cup", center=[3, 0, 0.5], size=[0.1, 0.1, 0.1]),
+    ])
+    p = compile_utterance("the cup inside the cabinet", scene)
+    assert "find_inside" in tools(p)
+    assert answer(p, scene) == 2
+
+
+def test_view_relations_use_viewpoint_args(room):
+    p = compile_utterance("facing the window, the chair to the left of the desk", room)
+    st = call(p, "find_left")
+    assert st.args["anchor"] == "desk" and st.args["facing"] == "window" and st.args["frame"] == "viewer"
+    p = compile_utterance("the couch in front of the tv", room)
+    assert "find_in_front_of" in tools(p)
+    p = compile_utterance("the chair behind the desk", room)
+    assert "find_behind" in tools(p)
+
+
+def test_intrinsic_frame_phrases(room):
+    p = compile_utterance("looking at the front of the desk, choose the chair that is to the right of it", room)
+    st = call(p, "find_right")
+    assert st.args["anchor"] == "desk" and st.args["frame"] == "intrinsic"
+    p = compile_utterance("facing the couch from the side you sit on it, select the pillow that is left of this couch",
+                          room)
+    st = call(p, "find_left")
+    assert st.args["frame"] == "intrinsic" and st.args["anchor"] == "sofa"
+
+
+# ------------------------------------------------------------------ nesting and conjunction
+def test_nested_relation_on_ambiguous_anchor(room):
+    p = compile_utterance("the pillow on the couch next to the door", room)
+    near = call(p, "find_near")
+    assert near.args["target"] == "sofa"
+    on = call(p, "find_on")
+    assert on.model_dump()["args"]["anchor"] == {"var": near.out, "take": 1}
+    assert answer(p, room) == 51
+
+
+def test_relation_after_unique_anchor_attaches_to_target(room):
+    # only one desk: "next to the window" cannot be about the desk, so it constrains the chair
+    p = compile_utterance("the chair near the desk closest to the window", room)
+    st = call(p, "order_by_distance")
+    assert st.args["anchor"] == "window"
+
+
+def test_conjunction_of_anchors(room):
+    p = compile_utterance("the chair near the desk and the door", room)
+    anchors = [s.args.get("anchor") for s in p.steps if isinstance(s, CallStep) and s.tool == "find_near"]
+    assert anchors == ["desk", "door"]
+    assert answer(p, room) in {2, 3}
+
+
+def test_two_relations(room):
+    p = compile_utterance("the chair next to the desk and farthest from the window", room)
+    assert {"find_near", "order_by_distance"} <= set(tools(p))
+
+
+# ------------------------------------------------------------------ ordinals and superlatives
+@pytest.mark.parametrize(
+    "text,tool,index",
+    [
+        ("the leftmost chair", "order_left_to_right", 0),
+        ("the rightmost chair", "order_left_to_right", -1),
+        ("the second chair from the left", "order_left_to_right", 1),
+        ("the chair that is second from the right", "order_left_to_right", -2),
+        ("the chair on the far right", "order_left_to_right", -1),
+        ("the middle one of the three chairs", "order_left_to_right", "middle"),
+        ("the largest box", "order_smallest_to_largest", -1),
+        ("the smallest box", "order_smallest_to_largest", 0),
+        ("the tallest chair", "order_smallest_to_largest", -1),
+        ("the highest box", "order_bottom_to_top", -1),
+        ("the lowest box", "order_bottom_to_top", 0),
+        ("the third closest chair to the door", "order_by_distance", 2),
+        ("the chair that is second closest to the door", "order_by_distance", 1),
+        ("the last chair on the left", "order_left_to_right", 0),
+    ],
+)
+def test_ordinals_and_superlatives(room, text, tool, index):
+    p = compile_utterance(text, room)
+    assert tools(p)[-1] == tool, (text, [s.model_dump() for s in p.steps])
+    assert pick(p).index == index, (text, [s.model_dump() for s in p.steps])
+
+
+def test_superlative_answers(room):
+    assert answer(compile_utterance("the largest box", room), room) == 92
+    assert answer(compile_utterance("the box at the very top", room), room) == 91
+    assert answer(compile_utterance("the second closest chair to the door", room), room) == 2
+    assert answer(compile_utterance("the furthest chair from the door", room), room) == 1
+
+
+# ------------------------------------------------------------------ negation
+def test_negated_relation_excludes(room):
+    p = compile_utterance("the couch that is not next to the door", room)
+    assert "exclude" in tools(p)
+    assert answer(p, room) == 40
+    p = compile_utterance("the couch that isn't by the window", room)
+    assert answer(p, room) == 41
+
+
+def test_not_the_one_by(room):
+    p = compile_utterance("the pillow, not the one by the window", room)
+    assert answer(p, room) == 51
+
+
+def test_negated_attribute(room):
+    p = compile_utterance("the chair near the desk, not the white one", room)
+    ex = call(p, "exclude")
+    assert ex.args["target"] == "chair" or isinstance(ex.args["target"], dict)
+    assert answer(p, room) in {1, 2}
+
+
+def test_without(room):
+    scene = make_scene("t", [
+        dict(id=1, label="table", center=[0, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=2, label="table", center=[3, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=3, label="lamp", center=[0, 0, 1.0], size=[0.2, 0.2, 0.4]),
+    ])
+    assert answer(compile_utterance("the table without a lamp on it", scene), scene) == 2
+
+
+# ------------------------------------------------------------------ viewpoint
+@pytest.mark.parametrize(
+    "text,arg,value",
+    [
+        ("facing the window, the chair on the left", "facing", "window"),
+        ("when you are facing the tv, pick the couch on the right", "facing", "television"),
+        ("standing at the door, the chair on the right", "standing_at", "door"),
+        ("as you walk in, the couch on the left", "standing_at", "door"),
+        ("with your back to the window, the chair on the left", "standing_at", "window"),
+        ("if you look at the couches from the door, the pillow on the left", "standing_at", "door"),
+    ],
+)
+def test_viewpoint_phrases(room, text, arg, value):
+    p = compile_utterance(text, room)
+    st = [s for s in p.steps if isinstance(s, CallStep) and s.tool.startswith("order_")][-1]
+    assert st.args.get(arg) == value, (text, [s.model_dump() for s in p.steps])
+
+
+def test_viewpoint_changes_answer(room):
+    a = answer(compile_utterance("facing the window, the chair on the left", room), room)
+    b = answer(compile_utterance("with your back to the window, the chair on the left", room), room)
+    assert a != b
+
+
+def test_facing_as_relation_not_viewpoint(room):
+    p = compile_utterance("the chair facing the desk", room)
+    assert "find_in_front_of" in tools(p)
+
+
+# ------------------------------------------------------------------ groups
+def test_plural_anchor_uses_all(room):
+    p = compile_utterance("the chair closest to the couches", room)
+    assert call(p, "order_by_distance").args["anchor"] == "sofa"
+
+
+def test_between_plural_anchor(room):
+    p = compile_utterance("the box between both of the couches", room)
+    st = call(p, "find_between")
+    assert st.args["anchor_a"] == st.args["anchor_b"] == "sofa"
+
+
+# ------------------------------------------------------------------ navigation
+def test_navigation_sequence(room):
+    p = compile_utterance("go to the desk, then to the chair next to the door", room)
+    nav = [s for s in p.steps if isinstance(s, GoNearStep)]
+    assert len(nav) == 2
+    assert not any(isinstance(s, PickStep) for s in p.steps)
+    res = execute(p, room)
+    assert [c["target"] if "target" in c else c for c in res.steps]  # two commands collected
+    assert len(res.steps) == 2
+
+
+@pytest.mark.parametrize("text", ["navigate to the lamp", "take me to the lamp", "move near the lamp",
+                                  "please go to the lamp"])
+def test_navigation_verbs(room, text):
+    p = compile_utterance(text, room)
+    assert p.is_navigation
+    assert len([s for s in p.steps if isinstance(s, GoNearStep)]) == 1
+
+
+def test_go_between(room):
+    p = compile_utterance("go between the desk and the window", room)
+    gb = [s for s in p.steps if isinstance(s, GoBetweenStep)]
+    assert len(gb) == 1 and gb[0].a == "desk" and gb[0].b == "window"
+    p = compile_utterance("go between the couches and then to the door", room)
+    gb = [s for s in p.steps if isinstance(s, GoBetweenStep)]
+    assert len(gb) == 1 and gb[0].a != gb[0].b
+    assert len([s for s in p.steps if isinstance(s, GoNearStep)]) == 1
+
+
+# ------------------------------------------------------------------ embedder (opt-in)
+def test_embedder_is_used_for_unknown_nouns_only(room):
+    calls = []
+
+    def fake(texts):
+        calls.append(list(texts))
+        out = np.zeros((len(texts), 3))
+        for i, t in enumerate(texts):
+            out[i] = [1, 0, 0] if t in {"chesterfield", "sofa"} else [0, 1, 0]
+        return out
+
+    p = compile_utterance("the chair near the desk", room, embedder=fake)
+    assert calls == [] and answer(p, room) == 2
+    p = compile_utterance("the chesterfield near the window", room, embedder=fake)
+    assert calls and answer(p, room) == 40
+
+
+# ------------------------------------------------------------------ speed
+def test_compile_time_sanity():
+    rng = np.random.default_rng(0)
+    labels = ["chair", "table", "desk", "window", "door", "lamp", "couch", "pillow", "box", "shelf"]
+    objs = [dict(id=i, label=labels[i % len(labels)], center=[*rng.uniform(0, 8, 2), 0.5], size=[0.5, 0.5, 1.0])
+            for i in range(100)]
+    scene = make_scene("big", objs)
+    sentences = ["the chair closest to the door", "facing the window, the second lamp from the left",
+                 "the pillow on the couch next to the window", "the box that is not near the table",
+                 "the white chair between the desk and the shelf"]
+    for s in sentences:
+        compile_utterance(s, scene)  # warm caches
+    times = []
+    for _ in range(5):
+        for s in sentences:
+            t0 = time.perf_counter()
+            compile_utterance(s, scene)
+            times.append(time.perf_counter() - t0)
+    assert float(np.median(times)) < 0.05  # generous bound for a loaded CI machine (target: 5 ms)
