@@ -283,6 +283,13 @@ def test_example_is_consistent_with_real_tools():
     assert EXAMPLE_REFER in msgs[1]["content"]
 
 
+def test_example_can_be_switched_off(scene):
+    g, p = run(scene, FILTER_OK + [("tool", "pick_object", {"object_id": 2})], example=False)
+    msgs = p.requests[2]["messages"]
+    assert [m["role"] for m in msgs] == ["system", "user"] and EXAMPLE_REFER not in msgs[1]["content"]
+    assert g.meta["fallback"] is False
+
+
 def test_tool_subset_setting(scene):
     g, p = run(scene, FILTER_OK + [
         ("tool", "find_near", {"target": "chair", "anchor": "door"}),

@@ -27,14 +27,15 @@ from collections.abc import Callable
 from typing import Any
 
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from .lexicon import attribute_accepted
-from .nouns import STRUCTURES, NounIndex, noun_index
+from .lexicon import ROOM_WORDS, attribute_accepted
+from .nouns import NounIndex, noun_index
 from .parser import Mention, Mod, Parse, View, chunk, parse_chunks, tokenize
 from .relations import RELATION_KINDS
 from .viewpoint import ENTRANCE_LABELS
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_MODS = 6
+MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
 SURFACE_PREF = True
   # constraints compiled per noun phrase
 
@@ -69,6 +70,8 @@ class _Ctx:
         self.view_args: dict[str, Any] = {}
         self.front_of_ref: Any = None
         self.front_of_mention: Mention | None = None
+        self.active: set[int] = set()  # noun phrases being compiled (guards pronoun cycles)
+        self.understood: set[str] = set()  # unknown words that still resolved to a scene label
 
     # -------------------------------------------------------------- steps
     def new_var(self) -> str:
@@ -88,8 +91,9 @@ class _Ctx:
             return None if r is None else [int(self.scene.ids[k]) for k in sorted(r.rows)]
         return None
 
-    def call(self, tool: str, args: dict[str, Any], why: str) -> str | None:
-        """Append a call step; evaluate it now when the toolbox is there. None when it cannot run."""
+    def call(self, tool: str, args: dict[str, Any], why: str, force: bool = False) -> str | None:
+        """Append a call step; evaluate it now when the toolbox is there. None when it cannot run
+        (unless ``force``: then the step is kept so that the executor reports the error)."""
         out = self.new_var()
         if self.registry is not None and tool in self.registry.TOOLS:
             concrete: dict[str, Any] = {}
@@ -106,6 +110,11 @@ class _Ctx:
                 try:
                     res = self.registry.call_tool(self.scene, tool, concrete)
                 except ValueError as e:  # ToolError: this step would fail at run time too
+                    if force:
+                        self.notes.append(f"{tool} ({why}) will fail: {e}")
+                        self.values[out] = None
+                        self.steps.append(CallStep(tool=tool, args=args, out=out, why=why))
+                        return out
                     view_keys = [k for k in ("facing", "standing_at") if k in args]
                     if view_keys and any(k in str(e) for k in view_keys):
                         # the viewpoint object is one of the candidates ("facing the chairs, the chair on
@@ -169,7 +178,7 @@ def compile_debug(utterance: str, scene, embedder=None) -> tuple[Program, Parse 
         _compile_navigation(ctx, parse)
     else:
         _compile_reference(ctx, parse)
-    ignored = [w for w in parse.ignored + ctx.ignored if w.isalnum()] + extra
+    ignored = [w for w in parse.ignored + ctx.ignored if w.isalnum() and w not in ctx.understood] + extra
     prog = Program(steps=ctx.steps, utterance=utterance, engine="offline", ignored_words=ignored)
     return prog, parse, parse.notes + ctx.notes
 
@@ -282,6 +291,8 @@ def _resolve_head(ctx: _Ctx, m: Mention, role: str):
         return None
     if r.how in {"overlap", "embedding"}:
         ctx.notes.append(f"{m.head!r} matched scene label {r.ref!r} by {r.how} ({role})")
+    if m.unknown:
+        ctx.understood.update(m.words)
     return r
 
 
@@ -294,6 +305,13 @@ def _surface_ids(ctx: _Ctx, words: list[str]) -> list[int]:
 def _anchor_ref(ctx: _Ctx, m: Mention, host: Mention | None = None) -> Any:
     """A reference to the anchor object(s): label phrase, VarRef (take 1) or explicit ids; None if unknown."""
     if m.pronoun and not m.head:
+        ante = m.antecedent
+        if ante is not None and ante is not m:
+            if id(ante) in ctx.active or ante is host:
+                # "the table that has chairs around it": "it" is the phrase being compiled — its class
+                r = ctx.index.resolve(ante.head) if ante.head else None
+                return r.ref if r is not None else ctx.last_anchor_ref
+            return _anchor_ref(ctx, ante, host)
         return ctx.last_anchor_ref
     if m.head and m.head.split()[-1] in {"room"}:
         return None
@@ -347,16 +365,24 @@ def _is_superlative(item: tuple) -> bool:
 
 def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | None:
     """Compile a noun phrase with its constraints. Returns (variable, pick index)."""
+    if id(m) in ctx.active or len(ctx.active) > MAX_DEPTH:
+        return None
+    ctx.active.add(id(m))
+    try:
+        return _compile_np_inner(ctx, m, final)
+    finally:
+        ctx.active.discard(id(m))
+
+
+def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | None:
     r = _resolve_head(ctx, m, "target" if final else "anchor")
     if r is None:
-        if not final or not m.head and not m.mods:
+        if not final or not m.head:
             return None
-        # unknown target class: every object but the room structure is a candidate (best guess)
-        rows = [k for k in range(ctx.scene.n) if ctx.index.norm_labels[k] not in STRUCTURES]
-        if not rows:
-            return None
-        base: Any = [int(ctx.scene.ids[k]) for k in rows]
-        ctx.notes.append("target class unknown: ranking all objects")
+        # the target class is not in the scene: keep the step so that running it reports the missing class
+        # ("no object labelled 'piano' in this scene") instead of guessing an unrelated object
+        out = ctx.call("select", {"target": m.head}, " ".join(m.words) or m.head, force=True)
+        return (out, 0) if out else None
     else:
         base = r.ref
         if final and isinstance(base, str) and SURFACE_PREF:
@@ -391,7 +417,7 @@ def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | N
     # items in sentence order: relations, superlative, ordinal
     items: list[tuple] = [("mod", x, x.pos) for x in pos_mods]
     if m.sup is not None:
-        items.append(("sup", m.sup, getattr(m, "sup_pos", -1)))
+        items.append(("sup", m.sup, m.sup_pos))
     if m.ordinal is not None and m.sup is None:
         items.append(("ord", m.ordinal, -1))
     items.sort(key=lambda it: it[2])
@@ -407,10 +433,12 @@ def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | N
             continue
         var, _idx = got
         h = ctx.holds.get(var)
-        n_now = ctx.count(cur) or 0
+        n_now = ctx.count(cur)
+        if n_now is not None and n_now <= 1:
+            continue  # nothing left to exclude from
         take = max(1, h or 1)
         if n_now:
-            take = min(take, max(n_now - 1, 1))
+            take = min(take, n_now - 1)
         out = ctx.call("exclude", {"target": cur, "remove": VarRef(var=var, take=take)},
                        f"not {' '.join(x.words)}")
         if out is not None and (ctx.count(VarRef(var=out)) or 1) > 0:
@@ -550,9 +578,11 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
         out = ctx.call("find_objects_near_room_corner", {"target": target}, why)
         return (out, 0) if out else None
     refs: list[Any] = []
+    room_only = bool(anchors)
     for a in anchors:
-        if a.head and a.head.split()[-1] in {"room"} and not a.mods:
+        if a.head and a.head.split()[-1] in ROOM_WORDS and not a.mods and ctx.index.resolve(a.head) is None:
             continue
+        room_only = False
         ref = _anchor_ref(ctx, a, host)
         if ref is None:
             continue
@@ -573,7 +603,7 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
             return (out, idx) if out else None
         refs.append(ref)
     if anchors and not refs:
-        if kind in {"left", "right", "front", "behind", "top", "bottom"} and spec.bare is not None:
+        if room_only and kind in {"left", "right", "front", "behind", "top", "bottom"}:
             pass  # "on the left side of the room": fall through to the anchorless ordering
         else:
             ctx.notes.append(f"relation {why!r} dropped: anchor not in the scene")

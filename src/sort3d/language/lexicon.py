@@ -44,7 +44,7 @@ FILLER = {
     "instance", "piece", "part", "portion", "unit", "section", "area", "space", "place", "side",
     "room", "way", "group", "pair", "row", "bunch", "lot", "lots", "many", "few", "several",
     "number", "amount", "total", "both", "either", "neither", "whole", "entire", "full", "fully", "partially",
-    "mostly", "almost", "nearly", "kind of", "sort of", "currently", "now", "still", "already",
+    "mostly", "almost", "nearly", "through", "via", "kind of", "sort of", "currently", "now", "still", "already",
 }
 
 PRONOUN_HEADS = {"one", "ones", "it", "object", "item", "thing", "things", "objects", "items", "stuff"}
@@ -296,6 +296,9 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "bench": ("bench",),
     "piano": ("piano",),
     "fan": ("fan", "ceiling fan"),
+    # parts of objects: nouns, but never objects of their own
+    "backrest": (), "back rest": (), "armrest": (), "arm rest": (), "headboard": (), "head board": (),
+    "footboard": (), "foot board": (), "handle": (), "knob": (), "leg": (), "drawer handle": (),
 }
 
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be

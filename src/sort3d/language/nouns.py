@@ -78,7 +78,7 @@ class NounIndex:
         self.counts: dict[str, int] = {}
         for lab in self.norm_labels:
             self.counts[lab] = self.counts.get(lab, 0) + 1
-        self._resolved: dict[str, NounRef | None] = {}
+        self._resolved: dict[tuple, NounRef | None] = {}
 
     def is_noun(self, toks: tuple[str, ...]) -> str | None:
         """The normalised phrase if this token span names a known noun, else None."""
@@ -88,10 +88,11 @@ class NounIndex:
         return p if p in self.keys else None
 
     def resolve(self, phrase: str, embedder=None) -> NounRef | None:
-        if phrase in self._resolved:
-            return self._resolved[phrase]
+        key = (phrase, None if embedder is None else id(embedder))
+        if key in self._resolved:
+            return self._resolved[key]
         r = self._resolve(phrase, embedder)
-        self._resolved[phrase] = r
+        self._resolved[key] = r
         return r
 
     def _rows(self, phrase: str) -> np.ndarray:

@@ -53,6 +53,8 @@ class Mention:
     unknown: bool = False  # the head is not a known noun
     neg_attrs: list[str] = field(default_factory=list)  # "the brown door, not the white one"
     start: int = 0  # chunk index where the phrase starts
+    antecedent: Mention | None = None  # what a pronoun refers to
+    sup_pos: int = -1  # sentence position of a superlative stated after the noun ("the one that is tallest")
 
     def __repr__(self) -> str:  # compact, for debugging and docs
         bits = [self.head or ("<pron>" if self.pronoun else "<none>")]
@@ -101,11 +103,15 @@ def tokenize(text: str) -> list[str]:
     t = text.lower().replace("\u2019", "'").replace("`", "'").replace("\u2018", "'")
     t = re.sub(r"[-_/]", " ", t)
     out: list[str] = []
-    for w in _WORD_RE.findall(t):
+    words = _WORD_RE.findall(t)
+    for k, w in enumerate(words):
         w = w.strip("'")
+        nxt = words[k + 1] if k + 1 < len(words) else ""
         if not w:
             continue
-        if w == "its" and (not out or out[-1] in _PUNCT or out[-1] in {"and", "but", "so", "then"}):
+        if w == "its" and (not out or out[-1] in _PUNCT or out[-1] in {"and", "but", "so", "then"}
+                           or nxt in {"the", "a", "an", "on", "in", "to", "next", "near", "by", "under", "above",
+                                      "behind", "closest", "not", "located", "one", "that", "this"}):
             out.extend(["it", "is"])  # "its the chair on the left" (a clause start): it's
         elif w in lx.CONTRACTIONS:
             out.extend(lx.CONTRACTIONS[w].split())
@@ -221,6 +227,8 @@ _POSITION_ADJ: dict[str, tuple[str, int | str]] = {
     "middle": ("left", "middle"), "center": ("left", "middle"), "centre": ("left", "middle"),
     "front": ("front", 0), "back": ("front", -1), "far": ("front", -1),
 }
+_POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "right", "middle": "middle",
+                  "center": "middle", "centre": "middle", "front": "front", "back": "behind"}
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {"DET", "ATTR", "NOUN", "PRON", "NUM", "SUP", "ORD"}
 _BETWEEN_KINDS = {"between", "middle"}
@@ -239,6 +247,9 @@ class _Parser:
         self.neg = False
         self.pos = 0
         self.used: set[int] = set()  # chunk indices understood
+        self._pron: Mention | None = None  # "the one ..." before the target noun
+        self.mentions: list[Mention] = []  # noun phrases read so far (for pronoun antecedents)
+        self._anchor_before: Mention | None = None
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -267,6 +278,19 @@ class _Parser:
 
     def parse_np(self, allow_bare: bool = False) -> Mention | None:
         """[DET|NUM|ATTR|SUP|ORD]* (NOUN|PRON|UNK)?  — returns None when no noun phrase starts here."""
+        m = self._parse_np(allow_bare)
+        if m is not None:
+            if m.pronoun and not m.head:
+                # "it", "them": the most recent noun phrase that is not the target
+                for prev in reversed(self.mentions):
+                    if prev.head and not prev.unknown and prev is not self.p.target:
+                        m.antecedent = prev
+                        break
+            else:
+                self.mentions.append(m)
+        return m
+
+    def _parse_np(self, allow_bare: bool = False) -> Mention | None:
         start = self.i
         m = Mention(start=start)
         j = self.i
@@ -291,8 +315,12 @@ class _Parser:
                 seen_any = True
             elif ch.kind == "REL" and len(ch.toks) == 1 and ch.toks[0] in _POSITION_ADJ and j > start \
                     and self.c[j - 1].kind in {"DET", "ATTR", "NUM", "ORD"} and self._noun_follows(j + 1):
-                # "the top box", "the left window", "the middle chair": a position read as an ordering
-                m.sup = _POSITION_ADJ[ch.toks[0]]
+                # "the top box", "the left window", "the middle chair": a position read as an ordering;
+                # a second one ("the upper left cabinet") is an anchorless relation
+                if m.sup is None:
+                    m.sup = _POSITION_ADJ[ch.toks[0]]
+                elif ch.toks[0] in _POSITION_KIND:
+                    m.mods.append(Mod(kind=_POSITION_KIND[ch.toks[0]], words=[ch.toks[0]], pos=-1))
                 j += 1
                 seen_any = True
             elif ch.kind == "PRON" and ch.toks[0] == "one" and self._noun_follows(j + 1):
@@ -345,12 +373,15 @@ class _Parser:
                     k += 1
                 m.words = words
                 if last_noun is not None:
-                    m.head = last_noun  # "the double monitors": unknown modifiers, known head
+                    m.head = last_noun  # "the double monitors": unknown modifiers (listed as ignored), known head
+                    for q in range(start, k):
+                        if self.c[q].kind != "UNK":
+                            self.mark(q)
                 else:
                     m.head = L.normalize(" ".join(words))
                     m.unknown = True
-                for q in range(start, j):
-                    self.mark(q)
+                    for q in range(start, j):
+                        self.mark(q)
                 self.i = k
                 return m
         if seen_any and j > start:
@@ -361,6 +392,20 @@ class _Parser:
             self.i = j
             return m
         return None
+
+    def _door_follows(self) -> bool:
+        """"as you walk in the door": the next noun is a door / entrance word."""
+        j = self.i
+        while j < len(self.c) and self.c[j].kind in {"DET", "ATTR", "UNK"}:
+            j += 1
+        return j < len(self.c) and self.c[j].kind == "NOUN" and str(self.c[j].value).split()[-1] in {
+            "door", "doorway", "entrance", "entry", "doorframe", "door frame", "exit", "gate"}
+
+    def _view_follows(self) -> bool:
+        j = self.i + 1
+        while j < len(self.c) and self.c[j].kind in {"FILL", "PUNCT"} and self.c[j].toks[0] not in {".", ";"}:
+            j += 1
+        return j < len(self.c) and self.c[j].kind == "VIEW"
 
     def _noun_follows(self, j: int) -> bool:
         while j < len(self.c) and self.c[j].kind == "ATTR":
@@ -497,15 +542,28 @@ class _Parser:
 
     # -------------------------------------------------------------- main loop
     def run(self) -> Parse:
-        self._anchor_before: Mention | None = None
         while self.i < len(self.c):
             ch = self.c[self.i]
             k = ch.kind
             if k == "VIEW":
                 role = str(ch.value)
-                if role in CLAUSE_ONLY_ROLES and not self.clause_start():
+                if role == "center" and ch.toks[0] in {"in", "at"} and not self._view_follows():
+                    # "the chair in the middle of the room" (a location, not where the observer stands)
+                    self.mark(self.i)
+                    self.i += 1
+                    self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.pos), False)
+                    self.pos += 1
+                    continue
+                if role in CLAUSE_ONLY_ROLES and ch.toks[0] not in VIEW_OPENERS and not self.clause_start():
                     if role == "facing" or ch.toks[0] == "looking":
                         ch.kind, ch.value = "REL", ("facing" if role == "facing" else "near")
+                        continue
+                    # "the lamp sitting on the desk", "the chair standing next to the bed": the relation part
+                    for q in range(len(ch.toks)):
+                        if ch.toks[q:] in RELATION_PHRASES:
+                            ch.kind, ch.value = "REL", RELATION_PHRASES[ch.toks[q:]]
+                            break
+                    if ch.kind == "REL":
                         continue
                     self.mark(self.i)
                     self.i += 1
@@ -547,7 +605,7 @@ class _Parser:
                 t = self.p.target
                 if t.sup is None:
                     t.sup = ch.value  # type: ignore[assignment]
-                    t.sup_pos = self.pos  # type: ignore[attr-defined]
+                    t.sup_pos = self.pos
                     self.pos += 1
                 self.i += 1
             elif k in _NP_START or (k == "UNK" and self.p.target is None and self._unk_is_noun()):
@@ -578,6 +636,9 @@ class _Parser:
         nxt = self.c[j + 1] if j + 1 < len(self.c) else None
         if nxt is None or nxt.toks[0] not in {"from", "to"}:
             return False
+        after = self.c[j + 2] if j + 2 < len(self.c) else None
+        if len(nxt.toks) == 1 and (after is None or after.kind not in {"DET", "NOUN", "ATTR", "UNK"}):
+            return False  # "closest towel to the left of the toilet": not "closest ... to X"
         self.mark(self.i)
         kind = str(ch.value)
         self.i += 1
@@ -586,8 +647,17 @@ class _Parser:
             return False
         self.take_np(m)
         self.mark(self.i)
+        frm = self.c[self.i]
         self.i += 1  # "from" / "to"
-        a = self.parse_anchor()
+        a = None
+        if len(frm.toks) > 1:
+            # the chunker read "from the door" as one viewpoint phrase: its noun is the anchor
+            rest = tuple(t for t in frm.toks[1:] if t not in lx.DETERMINERS)
+            head = self.index.is_noun(rest) if rest else None
+            if head is not None:
+                a = Mention(head=head, words=list(rest))
+        else:
+            a = self.parse_anchor()
         if a is None:
             return True
         mod = Mod(kind=kind, anchors=[a], words=[ch.toks[0], nxt.toks[0]], pos=self.pos)
@@ -632,8 +702,9 @@ class _Parser:
     def _ordinal_relation(self) -> bool:
         ch = self.c[self.i]
         j = self.i + 1
-        while j < len(self.c) and self.c[j].kind in {"FILL", "DET", "VIEW"} and self.c[j].toks[0] in {
-                "from", "to", "on", "of", "the", "one", "in", "at"}:
+        while j < len(self.c) and (self.c[j].kind in {"FILL", "DET", "VIEW", "PRON"} and self.c[j].toks[0] in {
+                "from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
+                or self.c[j].toks in {("along",), ("over",), ("in",)}):
             j += 1
         if j < len(self.c) and self.c[j].kind == "REL":
             for q in range(self.i, j):
@@ -673,11 +744,13 @@ class _Parser:
         elif role == "enter":
             # "as you enter through the white door"
             nxt = self.peek()
-            if nxt is not None and nxt.kind in {"FILL", "REL"} and nxt.toks[0] in {"through", "by", "from", "at",
-                                                                                      "via"}:
+            if nxt is not None and (nxt.kind in {"FILL", "REL", "UNK"} and nxt.toks[0] in {"through", "by", "from", "at",
+                                                                                    "via", "into", "in"}
+                                    or nxt.kind == "DET" and self._door_follows()):
                 save = self.i
-                self.mark(self.i)
-                self.i += 1
+                if nxt.kind != "DET":
+                    self.mark(self.i)
+                    self.i += 1
                 obj = self.parse_anchor()
                 if obj is not None and obj.head:
                     v.role, v.obj = "standing_at", obj
@@ -696,10 +769,16 @@ class _Parser:
         if t is None:
             if m.pronoun and not m.head:
                 # "the one ...", "it is the chair": wait for a noun; keep its modifiers
-                self._pron = getattr(self, "_pron", None) or m
+                prev = self._pron
+                if prev is None:
+                    self._pron = m
+                else:
+                    prev.attrs += [a for a in m.attrs if a not in prev.attrs]
+                    prev.sup = prev.sup or m.sup
+                    prev.ordinal = prev.ordinal or m.ordinal
                 return
             self.p.target = m
-            pron = getattr(self, "_pron", None)
+            pron = self._pron
             if pron is not None:
                 m.attrs = pron.attrs + m.attrs
                 m.sup = m.sup or pron.sup
@@ -730,7 +809,7 @@ class _Parser:
     def finish(self) -> Parse:
         p = self.p
         if p.target is None:
-            pron = getattr(self, "_pron", None)
+            pron = self._pron
             # no non-anchor noun: fall back to the first anchor's class ("the one closest to the door" has no
             # class; the engine reports what it did)
             # no non-anchor noun ("facing the radiators, the correct one is on the right", "on the wall with two
@@ -754,10 +833,13 @@ class _Parser:
                         cand = a
                         break
             if cand is not None:
-                t = Mention(head=cand.head, words=list(cand.words))
+                t = Mention(head=cand.head, words=list(cand.words), attrs=list(cand.attrs), sup=cand.sup,
+                            ordinal=cand.ordinal, mods=list(cand.mods), plural=cand.plural)
                 if pron is not None:
-                    t.attrs, t.sup, t.ordinal = pron.attrs, pron.sup, pron.ordinal
-                t.mods = [m for m in self.pending if cand not in m.anchors]
+                    t.attrs = t.attrs + [a for a in pron.attrs if a not in t.attrs]
+                    t.sup = pron.sup or t.sup
+                    t.ordinal = pron.ordinal or t.ordinal
+                t.mods += [m for m in self.pending if cand not in m.anchors]
                 p.target = t
                 p.notes.append(f"no target noun; guessed {cand.head!r} from the anchors")
                 self.pending = []

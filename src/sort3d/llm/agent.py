@@ -269,12 +269,15 @@ def _json_tool_list(tools: list[dict]) -> str:
 
 
 def build_messages(scene: Scene, ids: list[int], utterance: str, task: str, mode: str,
-                   tools: list[dict]) -> list[dict[str, Any]]:
+                   tools: list[dict], example: bool = True) -> list[dict[str, Any]]:
     """System prompt, the in-context example (as real turns of the chosen protocol), the task."""
     system = load_prompt("agent_navigate.md" if task == "navigate" else "agent_refer.md")
     if mode != "native":
         system += "\n\n" + load_prompt("json_protocol.md") + "\n" + _json_tool_list(tools)
     msgs: list[dict[str, Any]] = [{"role": "system", "content": system}]
+    if not example:
+        msgs.append({"role": "user", "content": _user_task(scene, ids, utterance)})
+        return msgs
     ex = example_scene()
     ex_utt = EXAMPLE_NAVIGATE if task == "navigate" else EXAMPLE_REFER
     msgs.append({"role": "user", "content": "Worked example.\n" + _user_task(ex, [int(i) for i in ex.ids], ex_utt)})
@@ -435,7 +438,7 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
     while True:
         mode = provider.tool_mode
         run = _Run(scene=scene, task=task, allowed=set(ids), errors=list(mode_notes), offered=offered)
-        msgs = build_messages(scene, ids, utterance, task, mode, tools)
+        msgs = build_messages(scene, ids, utterance, task, mode, tools, provider.config.example)
         turns = 0
         try:
             while turns < max_steps and not run.done:
