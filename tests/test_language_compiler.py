@@ -596,3 +596,42 @@ def test_embedder_choice_does_not_leak_between_calls():
     without = compile_utterance("the chesterfield near the window", scene)
     assert "chesterfield" not in with_emb.ignored_words
     assert "chesterfield" in without.ignored_words
+
+
+# ------------------------------------------------------------------ broader words and wall viewpoints (QA)
+def _seats():
+    return make_scene("seats", [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="sofa", center=[3.0, 0.0, 0.4], size=[2.0, 0.9, 0.8]),
+        dict(id=3, label="stool", center=[6.0, 0.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=4, label="window", center=[6.0, 2.0, 1.5], size=[1.0, 0.1, 1.0]),
+        dict(id=5, label="table", center=[3.0, 1.5, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=6, label="wall", center=[3.0, -1.0, 1.25], size=[8.0, 0.1, 2.5]),
+        dict(id=7, label="lamp", center=[0.0, 1.0, 0.8], size=[0.3, 0.3, 1.6]),
+        dict(id=8, label="lamp", center=[6.0, 1.0, 0.8], size=[0.3, 0.3, 1.6]),
+    ])
+
+
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("the seat closest to the window", 3),  # stool
+        ("the seat farthest from the window", 1),  # chair
+        ("the largest seat", 2),  # sofa
+    ],
+)
+def test_seat_covers_chairs_sofas_and_stools(text, expected):
+    s = _seats()
+    p = compile_utterance(text, s)
+    assert answer(p, s) == expected, [st.model_dump() for st in p.steps]
+
+
+def test_back_to_the_wall_viewpoint():
+    s = _seats()
+    p = compile_utterance("with your back to the wall, the lamp on the left", s)
+    st = [x for x in p.steps if isinstance(x, CallStep) and x.tool.startswith("order_")][-1]
+    assert st.args.get("standing_at") == "wall"
+    # the wall runs along y = -1; with one's back to it one looks toward +y, so -x is on the left
+    assert answer(p, s) == 7
+    q = compile_utterance("facing the wall, the lamp on the left", s)
+    assert answer(q, s) == 8

@@ -178,7 +178,7 @@ def test_server_errors_retry_then_fallback(scene):
     g, p = run(scene, script, max_retries=2)
     assert g.meta["fallback"] is True
     assert "model unavailable" in g.meta["fallback_reason"] and "3 attempt" in g.meta["fallback_reason"]
-    assert len(p.requests) == 3 and p.usage.retries == 3
+    assert len(p.requests) == 3 and p.usage.retries == 3 and g.meta["usage"]["retries"] == 3
 
 
 def test_timeout_then_success(scene):
@@ -202,7 +202,10 @@ def test_json_object_mode(scene):
     req = p.requests[2]
     assert "tools" not in req
     rf = req["response_format"]
-    assert rf["type"] == "json_object" and "pick_object" in rf["schema"]["properties"]["tool"]["enum"]
+    assert rf["type"] == "json_object"
+    variants = {v["properties"]["tool"]["const"]: v["properties"]["arguments"] for v in rf["schema"]["anyOf"]}
+    assert variants["pick_object"]["required"] == ["object_id"]  # per-tool argument schemas
+    assert "order_by_distance" in variants and "notepad" in variants
     assert '"tool": "<tool name>"' in req["messages"][0]["content"] or "Tool protocol" in req["messages"][0]["content"]
     assert "order_by_distance" in req["messages"][0]["content"]
     # tool results come back as user messages in this protocol
@@ -210,6 +213,13 @@ def test_json_object_mode(scene):
     assert [type(s) for s in g.program.steps] == [CallStep, PickStep]
     # filter queries were schema-constrained too
     assert p.requests[0]["response_format"]["schema"]["required"] == ["objects"]
+
+
+def test_loose_json_schema_option(scene):
+    g, p = run(scene, FILTER_OK + [("text", '{"tool": "pick_object", "arguments": {"object_id": 2}}')],
+               tool_mode="json_schema", strict_json_args=False)
+    schema = p.requests[2]["response_format"]["json_schema"]["schema"]
+    assert "pick_object" in schema["properties"]["tool"]["enum"] and g.meta["fallback"] is False
 
 
 def test_auto_mode_steps_down_when_tools_unsupported(scene):
@@ -305,3 +315,17 @@ def test_tool_subset_setting(scene):
 def test_empty_utterance_rejected(scene):
     with pytest.raises(ValueError, match="empty"):
         ground_llm(scene, "  ", provider=ScriptedProvider([]))
+
+
+def test_fallback_when_offline_compiler_fails(scene, monkeypatch):
+    import sort3d.language.compiler as comp
+
+    def boom(utterance, scene):
+        raise ValueError("cannot parse")
+
+    monkeypatch.setattr(comp, "compile_utterance", boom)
+    g, _ = run(scene, [ProviderError("HTTP 401", 401)], utterance="the lamp by the window")
+    assert g.meta["fallback"] is True and "offline compiler failed: cannot parse" in g.meta["fallback_engine"]
+    assert g.program.steps == [PickStep(source=[4], why="label fallback")]
+    g, _ = run(scene, [ProviderError("HTTP 401", 401)], utterance="go to the window")
+    assert g.program.steps == [GoNearStep(target=[5], why="label fallback")]

@@ -90,3 +90,19 @@ def test_parse_json_reply():
         parse_json_reply("{'a': 1}")
     with pytest.raises(JSONReplyError, match="empty"):
         parse_json_reply("")
+
+
+def test_filtered_prompt_smaller_than_sort3d_style_full_list():
+    from sort3d.llm.agent import render_objects
+    from sort3d.llm.measure import sort3d_style_rows
+    from sort3d.llm.pricing import count_text_tokens
+
+    objs = [dict(id=k, label=["chair", "table", "lamp", "shelf", "box"][k % 5], center=[k * 0.37, -k * 0.21, 0.5],
+                 size=[0.5, 0.4, 0.9]) for k in range(40)]
+    s = make_scene("big", objs)
+    r = filter_objects(None, s, "the lamp next to the shelf", mode="labels")
+    assert set(s.label_of(i) for i in r.ids) == {"lamp", "shelf"}
+    ours = count_text_tokens(render_objects(s, r.ids))
+    theirs = count_text_tokens(sort3d_style_rows(s))
+    assert len(r.ids) == 16 and ours < 0.6 * theirs  # 16 of 40 objects shown, in well under 60 % of the tokens
+    assert sort3d_style_rows(s).startswith("[[0, 'chair', 'chair', ")  # SORT3D's str(list) rows

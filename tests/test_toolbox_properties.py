@@ -4,6 +4,8 @@
   axis-aligned ScanNet-style scenes, whose AABBs are only rotation-invariant for such turns; arbitrary
   angles for IRef-VLA-style scenes, whose oriented yaw box is the measured box);
 - find_between is symmetric in its anchors.
+The calls cover every view-independent relation family: distance, between, vertical / support /
+inside, bottom-to-top, size metrics, room corners and relative-size attributes.
 """
 
 from __future__ import annotations
@@ -36,11 +38,14 @@ CALLS = [
     ("find_between", {"target": "lamp", "anchor_a": "chair", "anchor_b": "table"}),
     ("order_bottom_to_top", {"target": "chair"}),
     ("order_smallest_to_largest", {"target": "chair", "metric": "volume"}),
+    ("order_smallest_to_largest", {"target": "chair", "metric": "largest_face"}),
+    ("find_objects_near_room_corner", {"target": "chair"}),
+    ("filter_attributes", {"target": "chair", "attributes": ["big", "tall"]}),
 ]
 
 # numeric evidence that must be invariant (distances, overlaps, gaps, fractions)
 INVARIANT_KEYS = {"distance_m", "center_distance_m", "gap_m", "overlap", "cover", "inside_fraction",
-                  "occupancy", "anchor_overlap", "z_overlap", "volume", "holds"}
+                  "occupancy", "anchor_overlap", "z_overlap", "volume", "largest_face", "holds"}
 
 
 def _run(scene, tool, args):

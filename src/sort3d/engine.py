@@ -185,7 +185,8 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> N
     ids.update(int(c["id"]) for c in result.candidates[:20])
     result.labels = {i: scene.label_of(i) for i in ids if scene.has_id(i)}
     if not program.steps:
-        what = f" (words not understood: {', '.join(program.ignored_words[:8])})" if program.ignored_words else ""
+        shown = [w if len(w) <= 40 else w[:37] + "..." for w in program.ignored_words[:8]]
+        what = f" (words not understood: {', '.join(shown)})" if shown else ""
         result.errors.append(f"nothing in the sentence could be matched to objects in scene {scene.scene_id}{what}")
 
 

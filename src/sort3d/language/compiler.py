@@ -178,7 +178,9 @@ def compile_debug(utterance: str, scene, embedder=None) -> tuple[Program, Parse 
         _compile_navigation(ctx, parse)
     else:
         _compile_reference(ctx, parse)
-    ignored = [w for w in parse.ignored + ctx.ignored if w.isalnum() and w not in ctx.understood] + extra
+    # the parser and the compiler may both report the same unused word (e.g. a dropped anchor): list it once
+    seen = dict.fromkeys(w for w in parse.ignored + ctx.ignored if w.isalnum() and w not in ctx.understood)
+    ignored = list(seen) + extra
     prog = Program(steps=ctx.steps, utterance=utterance, engine="offline", ignored_words=ignored)
     return prog, parse, parse.notes + ctx.notes
 

@@ -26,7 +26,7 @@ from .nouns import MAX_NOUN_LEN, NounIndex
 from .relations import MAX_RELATION_LEN, RELATION_PHRASES, SUPPORT_TAILS
 from .viewpoint import CLAUSE_ONLY_ROLES, MAX_VIEW_LEN, VIEW_OPENERS, VIEW_PHRASES
 
-_WORD_RE = re.compile(r"[a-z0-9]+(?:'[a-z]+)?|[,.;:!?()]")
+_WORD_RE = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[,.;:!?()]")  # letters of any script, digits
 
 
 @dataclass
@@ -197,7 +197,7 @@ def chunk(toks: list[str], index: NounIndex) -> list[Chunk]:
             out.append(Chunk("NEG", (w,), None, i))
         elif w in lx.NUMBER_WORDS:
             out.append(Chunk("NUM", (w,), lx.NUMBER_WORDS[w], i))
-        elif w.isdigit() and len(w) < 3:
+        elif w.isascii() and w.isdigit() and len(w) < 3:
             out.append(Chunk("NUM", (w,), int(w), i))
         elif w in _THEN:
             out.append(Chunk("THEN", (w,), None, i))

@@ -297,10 +297,34 @@ def _append_call(msgs: list[dict], mode: str, call_id: str, name: str, args_json
         msgs.append({"role": "user", "content": f"Result of {name}: {reply}"})
 
 
-def _response_format(mode: str, names: list[str]) -> dict | None:
-    schema = {"type": "object", "properties": {"tool": {"type": "string", "enum": names},
-                                               "arguments": {"type": "object"}},
-              "required": ["tool", "arguments"]}
+def tool_call_schema(tools: list[dict], strict_args: bool = True) -> dict:
+    """JSON schema of one JSON-protocol reply ``{"tool": name, "arguments": {...}}``.
+
+    With ``strict_args`` it is a union over the tools, each pairing ``tool`` (a constant) with that
+    tool's own argument schema, so a constrained decoder (llama.cpp grammar, vLLM guided decoding)
+    cannot produce unknown argument names. ``$defs`` of the argument schemas are hoisted to the root.
+    """
+    names = [t["function"]["name"] for t in tools]
+    if not strict_args:
+        return {"type": "object", "properties": {"tool": {"type": "string", "enum": names},
+                                                 "arguments": {"type": "object"}},
+                "required": ["tool", "arguments"]}
+    defs: dict[str, Any] = {}
+    variants = []
+    for t in tools:
+        params = json.loads(json.dumps(t["function"]["parameters"]))
+        for k, v in params.pop("$defs", {}).items():
+            defs[k] = v
+        variants.append({"type": "object", "properties": {"tool": {"const": t["function"]["name"]},
+                                                          "arguments": params},
+                         "required": ["tool", "arguments"], "additionalProperties": False})
+    schema: dict[str, Any] = {"anyOf": variants}
+    if defs:
+        schema["$defs"] = defs
+    return schema
+
+
+def _response_format(mode: str, schema: dict) -> dict | None:
     if mode == "json_schema":
         return {"type": "json_schema", "json_schema": {"name": "tool_call", "schema": schema}}
     if mode == "json_object":
@@ -313,10 +337,6 @@ def _response_format(mode: str, names: list[str]) -> dict | None:
 class LLMGrounding:
     program: Program
     meta: dict[str, Any] = field(default_factory=dict)
-
-
-class _Finished(Exception):
-    pass
 
 
 @dataclass
@@ -432,7 +452,7 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
     final = "command_robot" if task == "navigate" else "pick_object"
     tools = tool_definitions(final, provider.config.tool_schema, provider.config.tools)
     offered = {t["function"]["name"] for t in tools}
-    names = [t["function"]["name"] for t in tools]
+    call_schema = tool_call_schema(tools, provider.config.strict_json_args)
     max_steps = provider.config.max_agent_steps
     mode_notes: list[str] = []
     while True:
@@ -446,7 +466,7 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
                 if mode == "native":
                     resp = provider.chat(msgs, tools=tools, tool_choice="auto", usage=usage)
                 else:
-                    resp = provider.chat(msgs, response_format=_response_format(mode, names), usage=usage)
+                    resp = provider.chat(msgs, response_format=_response_format(mode, call_schema), usage=usage)
                 calls = list(resp.tool_calls)
                 if mode == "native" and calls:
                     # content "" rather than null: some servers' templates need the field, some reject null

@@ -19,13 +19,14 @@ Config file (``--llm-config path.toml``), all keys optional, either at top level
     tool_schema = "full"              # full | compact (one-sentence tool descriptions, small models)
     tools = ["find_near", "order_by_distance"]   # optional: offer only these toolbox tools
     example = true                    # include the worked in-context example
+    strict_json_args = true           # JSON modes: per-tool argument schemas in the response format
     [llm.prices]                      # USD per 1M tokens: [prompt, completion]
     "my-model" = [0.5, 1.5]
 
 Environment: SORT3D_LLM_BASE_URL, SORT3D_LLM_MODEL, SORT3D_LLM_API_KEY_ENV, SORT3D_LLM_TEMPERATURE,
 SORT3D_LLM_SEED, SORT3D_LLM_MAX_STEPS, SORT3D_LLM_TIMEOUT, SORT3D_LLM_MAX_RETRIES,
 SORT3D_LLM_CONCURRENCY, SORT3D_LLM_TOOL_MODE, SORT3D_LLM_CACHE, SORT3D_LLM_FILTER, SORT3D_LLM_TASK,
-SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated), SORT3D_LLM_EXAMPLE (true/false), SORT3D_LLM_CONFIG (path of the TOML file).
+SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated), SORT3D_LLM_EXAMPLE (true/false), SORT3D_LLM_STRICT_JSON_ARGS, SORT3D_LLM_CONFIG (path of the TOML file).
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ class LLMConfig(BaseModel):
     tool_schema: Literal["full", "compact"] = "full"  # compact: one-sentence tool descriptions
     tools: list[str] | None = None  # offer only these toolbox tools (None = all registered tools)
     example: bool = True  # include the in-context worked example
+    strict_json_args: bool = True  # JSON modes: constrain each tool's arguments to its own schema
     prices: dict[str, tuple[float, float]] = Field(default_factory=dict)  # USD / 1M tokens (prompt, completion)
 
     @field_validator("base_url", "cache_path")
@@ -112,6 +114,7 @@ _ENV = {
     "SORT3D_LLM_TOOL_SCHEMA": "tool_schema",
     "SORT3D_LLM_TOOLS": "tools",
     "SORT3D_LLM_EXAMPLE": "example",
+    "SORT3D_LLM_STRICT_JSON_ARGS": "strict_json_args",
 }
 
 

@@ -141,7 +141,7 @@ class Provider:
                 resp.cached = True
                 self._account(resp, usage)
                 return resp
-        resp = self._with_retries(request)
+        resp = self._with_retries(request, usage)
         if not resp.prompt_tokens and not resp.completion_tokens:
             resp.prompt_tokens = count_message_tokens(messages, tools, self.model)
             resp.completion_tokens = count_text_tokens(
@@ -164,7 +164,7 @@ class Provider:
         if usage is not None:
             usage.add(resp)
 
-    def _with_retries(self, request: dict[str, Any]) -> ChatResponse:
+    def _with_retries(self, request: dict[str, Any], usage: Usage | None = None) -> ChatResponse:
         attempts = self.config.max_retries + 1
         last: TransientError | None = None
         for k in range(attempts):
@@ -177,6 +177,8 @@ class Provider:
                 last = e
                 with self._lock:
                     self.usage.retries += 1
+                if usage is not None:
+                    usage.retries += 1
                 if k + 1 < attempts:
                     self._sleep(self.config.backoff_base * (2**k))
         raise ProviderError(f"model request failed after {attempts} attempt(s): {last}", getattr(last, "status", None))

@@ -370,6 +370,37 @@ def _turn_angles(ring: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cosang, -1.0, 1.0))
 
 
+def _simplify_ring(ring: np.ndarray, tol: float) -> np.ndarray:
+    """Merge edges shorter than ``tol`` (wall thickness, scan noise, chamfered hull corners): repeatedly
+    the shortest edge's two vertices are replaced by their midpoint. Edges tied for the shortest (within
+    1e-9 m) are merged together, a run of consecutive tied edges into the mean of its vertices, so the
+    result does not depend on where the ring starts (corners stay invariant under rotations of the
+    scene). Stops when fewer than three vertices would be left."""
+    ring = np.asarray(ring, float)
+    while len(ring) > 3:
+        n = len(ring)
+        edge = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)  # edge k joins vertex k and k+1
+        emin = float(edge.min())
+        if emin >= tol - 1e-9:
+            break
+        short = edge <= emin + 1e-9
+        if short.all():
+            break
+        # group vertices joined by short edges into runs (start the scan after a long edge: no wrap issue)
+        start = (int(np.flatnonzero(~short)[0]) + 1) % n
+        groups: list[list[int]] = [[start]]
+        for step in range(1, n):
+            v = (start + step) % n
+            if short[(v - 1) % n]:
+                groups[-1].append(v)
+            else:
+                groups.append([v])
+        if len(groups) < 3:
+            break
+        ring = np.array([ring[g].mean(axis=0) for g in groups])
+    return ring
+
+
 def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
     """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
     after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
@@ -379,9 +410,7 @@ def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -
     if len(ring) < 3:
         return np.zeros((0, 2))
     # simplify away short edges and almost-straight vertices (keeps the shape's real corners)
-    simp = shapely.simplify(poly, min_edge * 0.5)
-    if simp.geom_type == "Polygon" and not simp.is_empty and len(simp.exterior.coords) >= 4:
-        ring = np.asarray(simp.exterior.coords)[:-1, :2]
+    ring = _simplify_ring(ring, min_edge * 0.5)
     ang = _turn_angles(ring)
     keep = ang < np.deg2rad(max_angle_deg)
     return ring[keep] if keep.any() else ring

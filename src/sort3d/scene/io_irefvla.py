@@ -56,7 +56,8 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
 
 def _float(path: Path, where: str, col: str, v: str | None) -> float:
     if _missing(v):
-        raise SceneFormatError(f"{path}: {where}: missing value for {col}")
+        what = "NaN" if v is not None and v.strip().lower() == "nan" else "missing value"
+        raise SceneFormatError(f"{path}: {where}: {what} for {col}")
     try:
         x = float(v)
     except ValueError:
@@ -154,7 +155,10 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
         centers[k] = [_float(obj_path, where, f"object_bbox_c{a}", r.get(f"object_bbox_c{a}")) for a in "xyz"]
         sizes[k] = [_float(obj_path, where, f"object_bbox_{a}length", r.get(f"object_bbox_{a}length")) for a in "xyz"]
         if sizes[k].min() < 0:
-            raise SceneFormatError(f"{obj_path}: {where}: negative box length {sizes[k].tolist()}")
+            bad = int(np.argmin(sizes[k]))
+            raise SceneFormatError(
+                f"{obj_path}: {where}: object_bbox_{'xyz'[bad]}length is negative ({sizes[k][bad]:g})"
+            )
         heads[k] = _float(obj_path, where, "object_bbox_heading", r.get("object_bbox_heading"))
         raw = (r.get("raw_label") or "").strip()
         nl = None if _missing(r.get("nyu_label")) else r["nyu_label"].strip()

@@ -55,8 +55,11 @@ def _fmt(v: float, unit: str) -> str:
 
 
 def default_near_threshold(scene: Scene, t_rows: np.ndarray, a_rows_k: np.ndarray) -> np.ndarray:
-    """Adaptive nearness threshold (m): a quarter of the summed horizontal sizes, clipped to 0.5-1 m."""
-    ext = scene.aabb_size[:, :2].max(axis=1)
+    """Adaptive nearness threshold (m): a quarter of the summed horizontal sizes, clipped to 0.5-1 m.
+    Sizes of the measured box (``geometry.measured_box``: the yaw box for IRef-VLA), so the threshold does
+    not change when a rotated scene is turned."""
+    size = scene.obb_size if geo.measured_box(scene) == "obb" else scene.aabb_size
+    ext = size[:, :2].max(axis=1)
     return np.clip(0.25 * (ext[t_rows] + ext[a_rows_k]), NEAR_MIN_M, NEAR_MAX_M)
 
 
