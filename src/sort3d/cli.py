@@ -45,40 +45,58 @@ def _load_scene(path: Path):
         _fail(f"cannot read scene {str(path)!r}: {e}")
 
 
-def _llm_config(engine: str, llm_config: Path | None, base_url: str | None, model: str | None,
-                api_key_env: str | None, tool_mode: str | None, cache: Path | None,
-                max_steps: int | None, timeout: float | None, concurrency: int | None = None):
+LLM_FLAGS = {
+    # option name -> (LLMConfig field, help)
+    "llm_base_url": ("base_url", "OpenAI-compatible server URL, e.g. http://127.0.0.1:8080/v1 (default: OpenAI)."),
+    "llm_model": ("model", "Model name on the server, e.g. gpt-4o, mistral-large-latest, qwen2.5:7b."),
+    "llm_api_key_env": ("api_key_env", "Name of the environment variable holding the API key."),
+    "llm_temperature": ("temperature", "Sampling temperature (default 0)."),
+    "llm_seed": ("seed", "Sampling seed sent to the server (default 0)."),
+    "llm_max_steps": ("max_agent_steps", "Maximum agent turns before falling back to the offline engine."),
+    "llm_timeout": ("timeout", "Request timeout in seconds."),
+    "llm_max_retries": ("max_retries", "Retries on timeouts, 429 and 5xx (exponential backoff)."),
+    "llm_tool_mode": ("tool_mode", "auto | native | json_schema | json_object (see docs/llm.md)."),
+    "llm_cache": ("cache_path", "sqlite request cache file (a rerun makes no requests)."),
+    "llm_filter": ("filter", "Object filter: llm (two queries + recall net) | labels | none."),
+    "llm_task": ("task", "auto | refer (pick_object) | navigate (command_robot)."),
+}
+
+
+def _llm_config(engine: str, llm_config: Path | None, flags: dict):
+    """Build the LLM settings from the config file, SORT3D_LLM_* variables and the --llm-* flags."""
     if engine != "llm":
         return None
     try:
-        from .llm.config import LLMConfig
+        from .llm.config import load_config
     except ImportError as e:  # pragma: no cover - depends on the extra
         _fail(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})")
-    overrides = {
-        "base_url": base_url,
-        "model": model,
-        "api_key_env": api_key_env,
-        "tool_mode": tool_mode,
-        "cache_path": str(cache) if cache else None,
-        "max_agent_steps": max_steps,
-        "timeout": timeout,
-        "concurrency": concurrency,
-    }
+    overrides = {LLM_FLAGS[k][0]: v for k, v in flags.items() if v is not None}
+    if "cache_path" in overrides:
+        overrides["cache_path"] = str(overrides["cache_path"])
     try:
-        return LLMConfig.load(path=llm_config, overrides={k: v for k, v in overrides.items() if v is not None})
+        return load_config(llm_config, overrides=overrides)
     except (ValueError, OSError) as e:
         _fail(f"bad LLM configuration: {e}")
 
 
 EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
 LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
-BaseUrlOpt = Annotated[str | None, typer.Option("--base-url", help="OpenAI-compatible server URL, e.g. http://127.0.0.1:8080/v1.")]
-ModelOpt = Annotated[str | None, typer.Option("--model", help="Model name on the server, e.g. gpt-4o.")]
-KeyEnvOpt = Annotated[str | None, typer.Option("--api-key-env", help="Name of the environment variable holding the API key.")]
-ToolModeOpt = Annotated[str | None, typer.Option("--tool-mode", help="native | json_schema | json_object | auto.")]
-CacheOpt = Annotated[Path | None, typer.Option("--cache", help="sqlite request cache file.")]
-StepsOpt = Annotated[int | None, typer.Option("--max-steps", help="Maximum agent steps.")]
-TimeoutOpt = Annotated[float | None, typer.Option("--timeout", help="Request timeout in seconds.")]
+LBaseUrl = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_base_url"][1])]
+LModel = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_model"][1])]
+LKeyEnv = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_api_key_env"][1])]
+LTemp = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_temperature"][1])]
+LSeed = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_seed"][1])]
+LSteps = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_steps"][1])]
+LTimeout = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_timeout"][1])]
+LRetries = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_retries"][1])]
+LToolMode = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_tool_mode"][1])]
+LCache = Annotated[Path | None, typer.Option(help=LLM_FLAGS["llm_cache"][1])]
+LFilter = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_filter"][1])]
+LTask = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_task"][1])]
+
+
+def _flags(scope: dict) -> dict:
+    return {k: scope[k] for k in LLM_FLAGS}
 
 
 @app.command()
@@ -88,13 +106,19 @@ def ground(
     explain: Annotated[bool, typer.Option("--explain", help="Print a readable reasoning trace instead of JSON.")] = False,
     engine: EngineOpt = "offline",
     llm_config: LLMConfigOpt = None,
-    base_url: BaseUrlOpt = None,
-    model: ModelOpt = None,
-    api_key_env: KeyEnvOpt = None,
-    tool_mode: ToolModeOpt = None,
-    cache: CacheOpt = None,
-    max_steps: StepsOpt = None,
-    timeout: TimeoutOpt = None,
+    llm_base_url: LBaseUrl = None,
+    llm_model: LModel = None,
+    llm_api_key_env: LKeyEnv = None,
+    llm_temperature: LTemp = None,
+    llm_seed: LSeed = None,
+    llm_max_steps: LSteps = None,
+    llm_timeout: LTimeout = None,
+    llm_max_retries: LRetries = None,
+    llm_tool_mode: LToolMode = None,
+    llm_cache: LCache = None,
+    llm_filter: LFilter = None,
+    llm_task: LTask = None,
+    llm_transcript: Annotated[bool, typer.Option("--llm-transcript", help="Keep the whole LLM conversation in the JSON output.")] = False,
     robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' for reachability of waypoints.")] = None,
 ) -> None:
     """Ground one sentence in a scene: prints one JSON object (target_id, label, candidates, program,
@@ -106,7 +130,7 @@ def ground(
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
     sc = _load_scene(scene)
-    cfg = _llm_config(engine, llm_config, base_url, model, api_key_env, tool_mode, cache, max_steps, timeout)
+    cfg = _llm_config(engine, llm_config, _flags(locals()))
     robot_pos = None
     if robot:
         try:
@@ -119,6 +143,8 @@ def ground(
         result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)
     except GroundingError as e:
         _fail(str(e))
+    if not llm_transcript and isinstance(result.get("llm"), dict):
+        result["llm"].pop("transcript", None)
     if explain:
         console.print(explain_fn(result), highlight=False, markup=False)
     else:
@@ -173,13 +199,18 @@ def bench_ground(
     concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     llm_config: LLMConfigOpt = None,
-    base_url: BaseUrlOpt = None,
-    model: ModelOpt = None,
-    api_key_env: KeyEnvOpt = None,
-    tool_mode: ToolModeOpt = None,
-    cache: CacheOpt = None,
-    max_steps: StepsOpt = None,
-    timeout: TimeoutOpt = None,
+    llm_base_url: LBaseUrl = None,
+    llm_model: LModel = None,
+    llm_api_key_env: LKeyEnv = None,
+    llm_temperature: LTemp = None,
+    llm_seed: LSeed = None,
+    llm_max_steps: LSteps = None,
+    llm_timeout: LTimeout = None,
+    llm_max_retries: LRetries = None,
+    llm_tool_mode: LToolMode = None,
+    llm_cache: LCache = None,
+    llm_filter: LFilter = None,
+    llm_task: LTask = None,
 ) -> None:
     """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
     view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
@@ -192,8 +223,7 @@ def bench_ground(
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
         if not p.exists():
             _fail(f"{what} {str(p)!r} does not exist")
-    cfg = _llm_config(engine, llm_config, base_url, model, api_key_env, tool_mode, cache, max_steps, timeout,
-                      concurrency)
+    cfg = _llm_config(engine, llm_config, _flags(locals()))
     if concurrency is None:
         concurrency = getattr(cfg, "concurrency", 1) if cfg is not None else 1
     try:
