@@ -310,7 +310,7 @@ def test_two_relations(room):
         ("the second chair from the left", "order_left_to_right", 1),
         ("the chair that is second from the right", "order_left_to_right", -2),
         ("the chair on the far right", "order_left_to_right", -1),
-        ("the middle one of the three chairs", "order_left_to_right", "middle"),
+        ("the middle one of the three chairs", "rank_within_group", 0),
         ("the largest box", "order_smallest_to_largest", -1),
         ("the smallest box", "order_smallest_to_largest", 0),
         ("the tallest chair", "order_smallest_to_largest", -1),

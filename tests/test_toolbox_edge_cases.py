@@ -30,7 +30,7 @@ ANCHOR_ARGS = {
     "find_behind": ["anchor"],
 }
 TARGET_ONLY = ["select", "order_bottom_to_top", "order_smallest_to_largest", "find_objects_near_room_corner",
-               "order_left_to_right", "order_front_to_back", "filter_attributes"]
+               "order_left_to_right", "order_front_to_back", "filter_attributes", "rank_within_group"]
 SET_TOOLS = {"exclude": "remove", "intersect": "other"}
 ALL = sorted(ANCHOR_ARGS) + TARGET_ONLY + sorted(SET_TOOLS)
 
@@ -60,6 +60,8 @@ def _args(tool, target, anchors):
         a[SET_TOOLS[tool]] = anchors[0]
     if tool == "filter_attributes":
         a["attributes"] = ["big"]
+    if tool == "rank_within_group":
+        a["relation"] = "isolated"
     return a
 
 

@@ -56,7 +56,7 @@ def _args_for(spec, scene: Scene) -> dict[str, Any] | None:
     bed = int(scene.ids[scene.labels.index("bed")])
     known: dict[str, Any] = {
         "target": "chair", "anchor": [table], "anchor_a": [table], "anchor_b": [bed], "remove": "chair",
-        "other": "chair", "metric": "volume", "order": "closest", "attributes": ["big"],
+        "other": "chair", "metric": "volume", "order": "closest", "attributes": ["big"], "relation": "isolated",
         "facing": None, "standing_at": None, "frame": "auto", "max_distance": None,
     }
     fields = spec.args_model.model_fields

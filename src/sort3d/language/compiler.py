@@ -592,6 +592,13 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
         if tids and aids and set(tids) <= set(aids):
             # "the box on top of the other box", "the window between two other windows": the anchor is the
             # target's own class, so every candidate is also an anchor; read the relation as an ordering
+            group = _GROUP_RELATION.get(kind)
+            if group is not None:
+                # "the chair next to the other chair", "the pillow farthest from the other pillows": rank
+                # each candidate against the other members of its class
+                out = ctx.call("rank_within_group", {"target": target, "relation": group, "group": ref},
+                               why + " (the others of its class)")
+                return (out, _ord_index(ordinal, 0)) if out else None
             same = _SAME_CLASS.get(kind)
             if same is None:
                 ctx.notes.append(f"relation {why!r} to the same class cannot be ranked; dropped")
@@ -640,8 +647,22 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
     if spec.bare is None:
         return None
     tool, idx = spec.bare
+    if tool == "rank_within_group":
+        # "the chair by itself", "the lone chair": against the other members of the target's class
+        args: dict[str, Any] = {"target": target, "relation": idx}
+        r = ctx.index.resolve(host.head) if host.head else None
+        if r is not None and not isinstance(target, str):
+            args["group"] = r.ref
+        out = ctx.call(tool, args, why)
+        return (out, _ord_index(ordinal, 0)) if out else None
     if tool == "find_objects_near_room_corner":
         out = ctx.call(tool, {"target": target}, why)
+        return (out, 0) if out else None
+    of_room = room_only or any(w in ROOM_WORDS for w in mod.words)  # "in the middle of the room"
+    if idx == "middle" and not ordinal and not of_room and not _view_kwargs(ctx):
+        # "the bed in the middle" (of its group, not of the room) with no viewpoint: the member with
+        # others on both sides along the group's main axis
+        out = ctx.call("rank_within_group", {"target": target, "relation": "middle"}, why)
         return (out, 0) if out else None
     if ordinal and ordinal != -1 and idx != "middle":
         idx = (ordinal - 1) if idx == 0 else -ordinal
@@ -652,6 +673,13 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
     out = ctx.call(tool, {"target": target, **kw}, why)
     return (out, idx) if out else None
 
+
+# same-class relations ranked by ``rank_within_group`` (relation kind -> its ``relation`` argument)
+_GROUP_RELATION: dict[str, str] = {
+    "near": "clustered", "with": "clustered", "closest": "clustered",
+    "farthest": "isolated", "far": "isolated",
+    "between": "middle", "middle": "middle",
+}
 
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
     "on": ("order_bottom_to_top", -1), "above": ("order_bottom_to_top", -1), "top": ("order_bottom_to_top", -1),

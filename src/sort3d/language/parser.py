@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from ..scene import labels as L
 from . import lexicon as lx
 from .nouns import MAX_NOUN_LEN, NounIndex
-from .relations import MAX_RELATION_LEN, RELATION_PHRASES, SUPPORT_TAILS
+from .relations import MAX_RELATION_LEN, NO_ANCHOR_KINDS, RELATION_PHRASES, SUPPORT_TAILS
 from .viewpoint import CLAUSE_ONLY_ROLES, MAX_VIEW_LEN, VIEW_OPENERS, VIEW_PHRASES
 
 _WORD_RE = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[,.;:!?()]")  # letters of any script, digits
@@ -463,7 +463,7 @@ class _Parser:
         self.pos += 1
         self.neg = False
         anchors: list[Mention] = []
-        a = self.parse_anchor()
+        a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
         if a is not None and (a.head is not None or a.pronoun):
             anchors.append(a)
             if kind in _BETWEEN_KINDS:

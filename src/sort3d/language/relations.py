@@ -46,7 +46,12 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "has_on": KindSpec("find_supporting"),  # "with X on top", "has X on it"
     "contains": KindSpec("find_supporting"),  # "containing X": X on or in it
     "far": KindSpec("order_by_distance", superlative=True, order="farthest"),
+    # "by itself", "the lone chair": ranked against the other members of the target's own class
+    "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
 }
+
+# relation kinds that never take an anchor noun phrase ("the lone chair": chair is the target)
+NO_ANCHOR_KINDS = {"alone"}
 
 
 def _p(text: str) -> tuple[str, ...]:
@@ -72,7 +77,8 @@ _RAW: dict[str, list[str]] = {
                  "most distant", "distant from", "furthest away from", "farthest away from", "furthest to",
                  "farthest to", "far", "furthest away", "farthest away", "the farthest from",
                  "on the far side of", "at the far end of", "on the opposite side of", "opposite side of",
-                 "at the opposite end of", "on the other side of", "other side of", "opposite end of"],
+                 "at the opposite end of", "on the other side of", "other side of", "opposite end of",
+                 "separate from", "separated from"],
     "between": ["between", "in between", "inbetween", "betwixt", "sandwiched between", "in the middle of",
                 "in the center of", "in the centre of", "middle of", "center of", "centre of", "amongst",
                 "among"],
@@ -127,6 +133,13 @@ _RAW: dict[str, list[str]] = {
                "aimed at"],
     "with": ["with", "that has", "which has", "has", "have", "having", "that have", "featuring", "showing",
              "displaying", "with a"],
+    "alone": ["by itself", "all by itself", "by themselves", "by its self", "by it self", "on its own",
+              "on their own", "all on its own", "alone", "all alone", "standing alone", "stands alone", "lone",
+              "solitary", "isolated", "on its lonesome", "separate from the others", "separate from the rest",
+              "separated from the others", "separated from the rest", "apart from the others",
+              "apart from the rest", "away from the others", "away from the rest", "far from the others",
+              "farthest from the others", "furthest from the others", "set apart", "off by itself",
+              "off on its own", "away from all the others", "away from everything"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
 }
 
