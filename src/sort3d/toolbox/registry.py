@@ -7,8 +7,9 @@ model (the same model gives the JSON schema offered to an LLM). Object reference
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -132,7 +133,25 @@ def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
             f"{'.'.join(str(p) for p in err['loc']) or '(arguments)'}: {err['msg']}" for err in e.errors()
         )
         raise ToolError(f"invalid arguments for {name}: {problems}") from None
-    return spec.fn(scene, **parsed.model_dump())
+    kwargs = parsed.model_dump()
+    # Tools are deterministic functions of (scene, args): memoise per scene, so a program the compiler
+    # already evaluated at compile time (or an LLM repeating a call) does not recompute it. The key
+    # includes the free-space array, the one scene attribute that may be attached after loading.
+    fs = scene.free_space
+    key = (name, json.dumps(kwargs, sort_keys=True, default=str), None if fs is None else (id(fs), len(fs)))
+    memo = scene.cached("tool_memo", dict)
+    hit = memo.get(key)
+    if hit is None:
+        hit = spec.fn(scene, **kwargs)
+        if len(memo) >= _MEMO_SIZE:
+            memo.clear()
+        memo[key] = hit
+    # callers get their own lists, so nobody can alter the memoised result
+    return replace(hit, ids=list(hit.ids), scores=list(hit.scores), evidence=[dict(e) for e in hit.evidence],
+                   notes=dict(hit.notes))
+
+
+_MEMO_SIZE = 512
 
 
 def _ensure_loaded() -> None:

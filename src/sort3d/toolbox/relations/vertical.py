@@ -170,20 +170,7 @@ _MODES = np.array(["none", "hanging", "within", "contact"])
     "candidates best first; evidence gap_m, cover and mode (contact / within / hanging).",
 )
 def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    score, holds, gap, cover, mode = _support_scores(scene, a, t, geo.measured_box(scene))
-    k = _best_anchor(score)
-    ev_gap, ev_cov, ev_mode = _pick(gap, k), _pick(cover, k), _MODES[_pick(mode, k)]
-    return ranked(
-        "find_on",
-        scene,
-        t,
-        scores=_pick(score, k),
-        holds=_pick(holds, k),
-        evidence={"gap_m": ev_gap, "cover": ev_cov, "mode": [str(m) for m in ev_mode], "anchor_id": scene.ids[a[k]]},
-        describe=lambda j: f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor",
-        headline=f"on {anchor_phrase(scene, a)}",
-    )
+    return _support_ranking("find_on", scene, target, anchor, target_on_anchor=True)
 
 
 @register(
@@ -194,20 +181,36 @@ def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
     "anchor's footprint over the target).",
 )
 def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef):
+    return _support_ranking("find_supporting", scene, target, anchor, target_on_anchor=False)
+
+
+def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool):
+    """find_on (the target rests on the anchor) and find_supporting (the anchor rests on the target)."""
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    score_t, holds_t, gap_t, cover_t, mode_t = _support_scores(scene, t, a, geo.measured_box(scene))  # (T, A)
-    score, holds, gap, cover, mode = score_t.T, holds_t.T, gap_t.T, cover_t.T, mode_t.T
+    box = geo.measured_box(scene)
+    if target_on_anchor:
+        score, holds, gap, cover, mode = _support_scores(scene, a, t, box)
+    else:  # the same contact test with the roles swapped, transposed back to (anchors, targets)
+        score, holds, gap, cover, mode = (m.T for m in _support_scores(scene, t, a, box))
     k = _best_anchor(score)
     ev_gap, ev_cov, ev_mode = _pick(gap, k), _pick(cover, k), _MODES[_pick(mode, k)]
+    if target_on_anchor:
+        def describe(j):
+            return f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor"
+        headline = f"on {anchor_phrase(scene, a)}"
+    else:
+        def describe(j):
+            return f"anchor gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of the anchor over it"
+        headline = f"supporting {anchor_phrase(scene, a)}"
     return ranked(
-        "find_supporting",
+        tool,
         scene,
         t,
         scores=_pick(score, k),
         holds=_pick(holds, k),
         evidence={"gap_m": ev_gap, "cover": ev_cov, "mode": [str(m) for m in ev_mode], "anchor_id": scene.ids[a[k]]},
-        describe=lambda j: f"anchor gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of the anchor over it",
-        headline=f"supporting {anchor_phrase(scene, a)}",
+        describe=describe,
+        headline=headline,
     )
 
 
