@@ -1,4 +1,4 @@
-"""The ``sort3d`` command line: ground, demo, bench, tools, scene."""
+"""The core commands: ground, demo, bench ground / toolbox / speed, tools, scene."""
 
 from __future__ import annotations
 
@@ -8,95 +8,31 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
-app = typer.Typer(
-    name="sort3d",
-    help="Zero-shot 3D referential grounding for robots: find the object a sentence refers to, "
-    "explain why, and produce navigation waypoints. Offline by default (no model, no GPU).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
+from .base import (
+    EngineOpt,
+    LBaseUrl,
+    LCache,
+    LFilter,
+    LKeyEnv,
+    LLMConfigOpt,
+    LModel,
+    LRetries,
+    LSeed,
+    LSteps,
+    LTask,
+    LTemp,
+    LTimeout,
+    LToolMode,
+    _fail,
+    _flags,
+    _llm_config,
+    _load_scene,
+    app,
+    bench_app,
+    console,
 )
-bench_app = typer.Typer(help="Benchmarks: grounding accuracy, toolbox oracle accuracy, tool speed.",
-                        no_args_is_help=True)
-app.add_typer(bench_app, name="bench")
-
-console = Console()
-err_console = Console(stderr=True, soft_wrap=True)
-
-
-def _fail(msg: str, code: int = 2) -> None:
-    err_console.print(f"[bold red]error:[/] {msg}")
-    raise typer.Exit(code)
-
-
-def _load_scene(path: Path):
-    from .scene.io import SceneFormatError, load_scene
-
-    if not path.exists():
-        _fail(f"scene path {str(path)!r} does not exist")
-    try:
-        return load_scene(path)
-    except SceneFormatError as e:
-        _fail(str(e))
-    except (OSError, ValueError) as e:
-        _fail(f"cannot read scene {str(path)!r}: {e}")
-
-
-LLM_FLAGS = {
-    # option name -> (LLMConfig field, help)
-    "llm_base_url": ("base_url", "OpenAI-compatible server URL, e.g. http://127.0.0.1:8080/v1 (default: OpenAI)."),
-    "llm_model": ("model", "Model name on the server, e.g. gpt-4o, mistral-large-latest, qwen2.5:7b."),
-    "llm_api_key_env": ("api_key_env", "Name of the environment variable holding the API key."),
-    "llm_temperature": ("temperature", "Sampling temperature (default 0)."),
-    "llm_seed": ("seed", "Sampling seed sent to the server (default 0)."),
-    "llm_max_steps": ("max_agent_steps", "Maximum agent turns before falling back to the offline engine."),
-    "llm_timeout": ("timeout", "Request timeout in seconds."),
-    "llm_max_retries": ("max_retries", "Retries on timeouts, 429 and 5xx (exponential backoff)."),
-    "llm_tool_mode": ("tool_mode", "auto | native | json_schema | json_object (see docs/llm.md)."),
-    "llm_cache": ("cache_path", "sqlite request cache file (a rerun makes no requests)."),
-    "llm_filter": ("filter", "Object filter: llm (two queries + recall net) | labels | none."),
-    "llm_task": ("task", "auto | refer (pick_object) | navigate (command_robot)."),
-}
-
-
-def _llm_config(engine: str, llm_config: Path | None, flags: dict):
-    """Build the LLM settings from the config file, SORT3D_LLM_* variables and the --llm-* flags."""
-    if engine != "llm":
-        return None
-    try:
-        from .llm.config import load_config
-    except ImportError as e:  # pragma: no cover - depends on the extra
-        _fail(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})")
-    overrides = {LLM_FLAGS[k][0]: v for k, v in flags.items() if v is not None}
-    if "cache_path" in overrides:
-        overrides["cache_path"] = str(overrides["cache_path"])
-    try:
-        return load_config(llm_config, overrides=overrides)
-    except (ValueError, OSError) as e:
-        _fail(f"bad LLM configuration: {e}")
-
-
-EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
-LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
-LBaseUrl = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_base_url"][1])]
-LModel = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_model"][1])]
-LKeyEnv = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_api_key_env"][1])]
-LTemp = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_temperature"][1])]
-LSeed = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_seed"][1])]
-LSteps = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_steps"][1])]
-LTimeout = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_timeout"][1])]
-LRetries = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_retries"][1])]
-LToolMode = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_tool_mode"][1])]
-LCache = Annotated[Path | None, typer.Option(help=LLM_FLAGS["llm_cache"][1])]
-LFilter = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_filter"][1])]
-LTask = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_task"][1])]
-
-
-def _flags(scope: dict) -> dict:
-    return {k: scope[k] for k in LLM_FLAGS}
 
 
 @app.command()
@@ -123,9 +59,9 @@ def ground(
 ) -> None:
     """Ground one sentence in a scene: prints one JSON object (target_id, label, candidates, program,
     trace, and for navigation `steps` with waypoints)."""
-    from .engine import GroundingError
-    from .engine import explain as explain_fn
-    from .engine import ground as ground_fn
+    from ..engine import GroundingError
+    from ..engine import explain as explain_fn
+    from ..engine import ground as ground_fn
 
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
@@ -156,9 +92,9 @@ def demo(
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON lines.")] = False,
 ) -> None:
     """Ground several referring and navigation sentences on the bundled demo scene, with traces."""
-    from .engine import explain as explain_fn
-    from .engine import ground as ground_fn
-    from .scene.io import load_demo_scene
+    from ..engine import explain as explain_fn
+    from ..engine import ground as ground_fn
+    from ..scene.io import load_demo_scene
 
     scene = load_demo_scene()
     sentences = [
@@ -214,7 +150,7 @@ def bench_ground(
 ) -> None:
     """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
     view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
-    from .bench.runner import BenchInputError, default_grounder, run_ground_bench
+    from ..bench.runner import BenchInputError, default_grounder, run_ground_bench
 
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
@@ -246,7 +182,7 @@ def bench_toolbox(
 ) -> None:
     """Toolbox oracle: apply the tool matching each statement's relation to the gold target class and
     gold anchors; correct when the gold target ranks first. Writes OUT/summary.json."""
-    from .bench.toolbox_oracle import run_toolbox_bench
+    from ..bench.toolbox_oracle import run_toolbox_bench
 
     if scenes is None:
         scenes = statements.parent
@@ -267,7 +203,7 @@ def bench_speed(
     out: Annotated[Path | None, typer.Option("--out", help="Write the table as JSON here.")] = None,
 ) -> None:
     """Time every toolbox tool on a synthetic scene (median / p95 ms per call)."""
-    from .bench.speed import run_speed_bench
+    from ..bench.speed import run_speed_bench
 
     res = run_speed_bench(n_objects=n_objects, repeats=repeats)
     t = Table(title=f"toolbox speed, {n_objects} objects, {repeats} calls per tool")
@@ -310,7 +246,7 @@ def tools(
     schema: Annotated[bool, typer.Option("--schema", help="Print the JSON tool schemas offered to an LLM.")] = False,
 ) -> None:
     """List the spatial reasoning tools (name, description); --schema prints their JSON schemas."""
-    from .toolbox.registry import all_tools
+    from ..toolbox.registry import all_tools
 
     specs = all_tools()
     if schema:
@@ -340,11 +276,3 @@ def scene_info(
     fs = 0 if sc.free_space is None else len(sc.free_space)
     console.print(f"free space: {fs} points ({sc.free_space_source}); regions: {len(sc.regions)}")
     console.print(", ".join(f"{k} x{v}" for k, v in counts.most_common()))
-
-
-def main() -> None:  # console-script entry point
-    app()
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

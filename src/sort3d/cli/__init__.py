@@ -1,0 +1,18 @@
+"""The ``sort3d`` command line.
+
+``base.py`` holds the typer apps and shared helpers; each command module registers its commands on
+import: ``core.py`` (ground, demo, bench ground / toolbox / speed, tools, scene). A feature adds its
+own module here and one import line below.
+"""
+
+from __future__ import annotations
+
+from . import core  # noqa: F401  (registers the core commands)
+from .base import app
+
+
+def main() -> None:  # console-script entry point
+    app()
+
+
+__all__ = ["app", "main"]
