@@ -1,13 +1,14 @@
-"""Benchmark reports: summary.json / summary.md writers and a multi-run comparison table."""
+"""Benchmark reports: summary.json / summary.md / summary.html writers and a multi-run comparison table."""
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
-__all__ = ["compare_markdown", "load_summary", "summary_markdown", "write_summary"]
+__all__ = ["compare_markdown", "load_summary", "summary_markdown", "write_summary", "write_summary_html"]
 
 _CATS = ("easy", "hard", "view_dep", "view_indep")
 
@@ -137,3 +138,81 @@ def compare_markdown(summaries: Sequence[dict], names: Sequence[str] | None = No
             + f" | {_fmt((s.get('latency_ms') or {}).get('p50'), digits=2)} | {s.get('errors', 0)} |"
         )
     return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------- summary.html
+MAX_FAILURE_VIEWERS = 100  # failures that get a viewer page (bounded: one file per scene, shared assets)
+
+
+def _failure_answer(rec: dict, scene: Any) -> dict:
+    """The viewer's answer for a failed record: its recorded program replayed on the scene (the trace,
+    highlights and route), the recorded prediction, and the expected id; without a program, what the
+    record holds."""
+    base: dict[str, Any] = {
+        "utterance": rec.get("utterance"), "scene_id": rec.get("scan_id"), "engine": rec.get("engine", "bench"),
+        "target_id": rec.get("prediction"), "label": rec.get("label"), "candidates": rec.get("candidates") or [],
+        "trace": [], "errors": [e for e in [rec.get("error"), *(rec.get("engine_errors") or [])] if e],
+        "notes": [], "latency_ms": rec.get("latency_ms"),
+    }
+    if rec.get("program"):
+        try:
+            from ..engine import run_program
+            from ..program.ir import Program
+
+            replay = run_program(scene, Program.model_validate(rec["program"])).to_dict()
+            if replay.get("target_id") != rec.get("prediction"):
+                replay["notes"] = [*replay.get("notes", []), f"the replayed program picks {replay.get('target_id')}, "
+                                   f"the run recorded {rec.get('prediction')}"]
+            base = {**replay, "utterance": rec.get("utterance"), "errors": base["errors"] + replay.get("errors", [])}
+        except Exception as e:  # noqa: BLE001 - the record is still shown, with the reason
+            base["notes"].append(f"the recorded program could not be replayed: {type(e).__name__}: {e}")
+    base["expected_id"] = rec.get("target_id")
+    base["statement_id"] = rec.get("id")
+    return base
+
+
+def write_summary_html(
+    summary: dict,
+    records: Sequence[dict],
+    out: Path,
+    *,
+    scene_for: Callable[[str], Any] | None = None,
+    max_viewers: int = MAX_FAILURE_VIEWERS,
+) -> Path:
+    """Write ``out/summary.html`` (charts: accuracy by category and by reference type, latency histogram;
+    the failures, each linked to a viewer page). ``scene_for(scan_id)`` gives the scene (a Scene or a
+    path) of a failure; the first ``max_viewers`` failures get a page ``out/viewer/<scan_id>.html#answer=k``
+    (one file per scene, the viewer assets shared in ``out/viewer/``). Returns the summary.html path."""
+    from ..scene.io import load_scene, scene_to_dict
+    from ..scene.model import Scene
+    from ..viewer import copy_assets, standalone_html
+    from ..viewer.report import bench_summary_html, record_key
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    links: dict[str, str] = {}
+    failures = [r for r in records if not r.get("correct")][: max(0, int(max_viewers))]
+    if failures and scene_for is not None:
+        by_scene: dict[str, list[dict]] = {}
+        for r in failures:
+            by_scene.setdefault(str(r.get("scan_id")), []).append(r)
+        vdir = out / "viewer"
+        copy_assets(vdir)
+        for scan_id, recs in by_scene.items():
+            try:
+                scene = scene_for(scan_id)
+                if scene is not None and not isinstance(scene, Scene):
+                    scene = load_scene(scene)
+            except Exception:  # noqa: BLE001 - a scene that cannot be loaded gets no viewer link
+                scene = None
+            if scene is None:
+                continue
+            answers = [_failure_answer(r, scene) for r in recs]
+            name = "".join(c if c.isalnum() or c in "-_." else "_" for c in scan_id) + ".html"
+            _atomic_write(vdir / name, standalone_html(scene_to_dict(scene), answers, assets="",
+                                                       title=f"failures · {scan_id}"))
+            for k, r in enumerate(recs):
+                links[record_key(r)] = f"viewer/{name}#answer={k}"
+    path = out / "summary.html"
+    _atomic_write(path, bench_summary_html(summary, list(records), links))
+    return path

@@ -6,7 +6,8 @@ calls ``grounder(scene, statement) -> dict`` for every planned statement and wri
 
 - ``out/results.jsonl``: one JSON line per statement, flushed and fsynced line by line;
 - ``out/run.json``: the run configuration (checked on resume);
-- ``out/summary.json`` and ``out/summary.md`` (``sort3d.bench.report``).
+- ``out/summary.json``, ``out/summary.md`` and ``out/summary.html`` (``sort3d.bench.report``; the HTML
+  links each failure to a viewer page in ``out/viewer/``).
 
 The grounder's dict uses the engine API keys (``target_id``, ``label``, ``candidates``, ``program``,
 ``errors``, ``latency_ms`` and optionally ``usage``, ``fallback``, ``filtered_ids``). The harness never
@@ -18,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import sys
 import threading
 import time
 from collections import OrderedDict
@@ -742,7 +744,25 @@ def _run_locked(
         }
         summary = summarize(all_records, meta)
         report.write_summary(summary, out)
+        _write_html_report(summary, all_records, out, tasks, scenes, cache)
     return summary
+
+
+def _write_html_report(summary: dict, records: list[dict], out: Path, tasks: list, scenes: Path | None,
+                       cache: SceneCache) -> None:
+    """summary.html with the failures linked to viewer pages; a problem here never fails the run."""
+    first: dict[str, Statement] = {}
+    for t in tasks:
+        first.setdefault(t[3].scan_id, t[3])
+
+    def scene_for(scan_id: str) -> Scene | None:
+        st = first.get(scan_id)
+        return None if st is None else cache.get(resolve_scene_path(st, scenes))
+
+    try:
+        report.write_summary_html(summary, records, out, scene_for=scene_for)
+    except Exception as e:  # noqa: BLE001 - the JSON / Markdown summaries are already written
+        print(f"warning: summary.html not written: {type(e).__name__}: {e}", file=sys.stderr)
 
 
 class _Progress:

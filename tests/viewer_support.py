@@ -1,0 +1,182 @@
+"""Shared pieces of the viewer tests: the browser (Playwright + Debian's Chromium, skipped with a
+reason when missing unless SORT3D_REQUIRE_BROWSER=1), pixel checks, and a test-only HTTP server
+implementing the service endpoints the served page uses, backed by the real engine."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+CHROMIUM = os.environ.get("SORT3D_CHROMIUM", "/usr/bin/chromium")
+SHARED = Path(os.environ.get("SORT3D_SHARED_DATA") or Path(__file__).resolve().parents[1].parent / "shared" / "data")
+
+
+def browser_or_skip(playwright_ctx: list) -> Any:
+    """A headless Chromium (software WebGL); skip (or fail under SORT3D_REQUIRE_BROWSER=1) when missing."""
+    required = os.environ.get("SORT3D_REQUIRE_BROWSER") == "1"
+
+    def missing(why: str) -> None:
+        if required:
+            pytest.fail(f"SORT3D_REQUIRE_BROWSER=1 but {why}")
+        pytest.skip(why)
+
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        missing("playwright is not installed (pip install 'sort3d[viz]')")
+    if not Path(CHROMIUM).exists():
+        missing(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)")
+    from sort3d.viewer.timing import CHROMIUM_ARGS
+
+    pw = sync_playwright().start()
+    playwright_ctx.append(pw)
+    return pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+
+
+def wait_ready(page: Any, timeout: int = 60_000) -> dict:
+    page.wait_for_function("window.sort3dView && window.sort3dView.state().ready", timeout=timeout)
+    return page.evaluate("window.sort3dView.state()")
+
+
+def hex_rgb(v: int) -> tuple[int, int, int]:
+    return (v >> 16) & 255, (v >> 8) & 255, v & 255
+
+
+def pixels_near(page: Any, xy: tuple[float, float], radius: int = 4) -> list[tuple[int, int, int]]:
+    """RGB pixels of a real screenshot in a (2r+1)^2 window around a client point."""
+    from PIL import Image
+
+    png = page.screenshot()
+    img = Image.open(io.BytesIO(png)).convert("RGB")
+    dpr = float(page.evaluate("window.devicePixelRatio || 1"))
+    cx, cy = int(round(xy[0] * dpr)), int(round(xy[1] * dpr))
+    out = []
+    for dx in range(-radius, radius + 1, 2):
+        for dy in range(-radius, radius + 1, 2):
+            x, y = cx + dx, cy + dy
+            if 0 <= x < img.width and 0 <= y < img.height:
+                out.append(img.getpixel((x, y)))
+    return out
+
+
+def close_to(px: tuple[int, int, int], rgb: tuple[int, int, int], tol: float = 70.0) -> bool:
+    return sum((a - b) ** 2 for a, b in zip(px, rgb, strict=True)) ** 0.5 <= tol
+
+
+def box_pixel(page: Any, oid: int) -> tuple[float, float]:
+    """Client coordinates where the centre of object ``oid`` projects, with the page's own camera."""
+    p = page.evaluate("(id) => { const b = sort3dView.box(id); return b && sort3dView.project(b.center); }", oid)
+    assert p is not None, f"object {oid} is not drawn"
+    assert p["inside"], f"object {oid} projects outside the view: {p}"
+    return p["x"], p["y"]
+
+
+# ------------------------------------------------------------------------------ test-only service
+class FakeService:
+    """The endpoints of ``sort3d serve`` the viewer uses, on 127.0.0.1 with a free port:
+    GET / (the served page), GET /scenes, GET /scenes/{id} (document + revision),
+    POST /scenes/{id}/ground (the real engine), PATCH /scenes/{id}/objects {upsert, delete}."""
+
+    def __init__(self, scenes: dict[str, dict]):
+        from sort3d.viewer import served_index_html
+
+        self.docs = {k: json.loads(json.dumps(v)) for k, v in scenes.items()}
+        self.revisions = dict.fromkeys(self.docs, 1)
+        self.lock = threading.Lock()
+        self.index = served_index_html(poll_ms=300)
+        self.requests: list[str] = []
+        svc = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *a: Any) -> None:  # quiet
+                pass
+
+            def _send(self, code: int, body: Any, ctype: str = "application/json") -> None:
+                data = body.encode() if isinstance(body, str) else json.dumps(body).encode()
+                self.send_response(code)
+                self.send_header("Content-Type", ctype)
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def _body(self) -> Any:
+                n = int(self.headers.get("Content-Length") or 0)
+                return json.loads(self.rfile.read(n) or b"{}")
+
+            def do_GET(self) -> None:  # noqa: N802
+                svc.requests.append(f"GET {self.path}")
+                if self.path == "/":
+                    return self._send(200, svc.index, "text/html; charset=utf-8")
+                if self.path == "/scenes":
+                    with svc.lock:
+                        return self._send(200, [{"scene_id": k, "n_objects": len(d["objects"]),
+                                                 "revision": svc.revisions[k]} for k, d in svc.docs.items()])
+                m = re.fullmatch(r"/scenes/([^/]+)", self.path)
+                if m and m.group(1) in svc.docs:
+                    with svc.lock:
+                        return self._send(200, {**svc.docs[m.group(1)], "revision": svc.revisions[m.group(1)]})
+                return self._send(404, {"detail": f"no such path {self.path}"})
+
+            def do_POST(self) -> None:  # noqa: N802
+                svc.requests.append(f"POST {self.path}")
+                m = re.fullmatch(r"/scenes/([^/]+)/ground", self.path)
+                if not m or m.group(1) not in svc.docs:
+                    return self._send(404, {"detail": "no such scene"})
+                from sort3d.engine import GroundingError, ground
+                from sort3d.scene.io import scene_from_dict
+
+                body = self._body()
+                with svc.lock:
+                    doc, rev = svc.docs[m.group(1)], svc.revisions[m.group(1)]
+                pose = body.get("robot_pose")
+                pos = [pose["x"], pose["y"]] if isinstance(pose, dict) else pose
+                try:
+                    r = ground(scene_from_dict(doc), body.get("utterance"), engine=body.get("engine") or "offline",
+                               robot_position=pos).to_dict()
+                except GroundingError as e:
+                    return self._send(422, {"detail": str(e)})
+                return self._send(200, {**r, "revision": rev})
+
+            def do_PATCH(self) -> None:  # noqa: N802
+                m = re.fullmatch(r"/scenes/([^/]+)/objects", self.path)
+                if not m or m.group(1) not in svc.docs:
+                    return self._send(404, {"detail": "no such scene"})
+                body = self._body()
+                with svc.lock:
+                    doc = svc.docs[m.group(1)]
+                    gone = {int(i) for i in body.get("delete") or []}
+                    new = {int(o["id"]): o for o in body.get("upsert") or []}
+                    objs = [o for o in doc["objects"] if o["id"] not in gone and o["id"] not in new]
+                    doc["objects"] = objs + list(new.values())
+                    svc.revisions[m.group(1)] += 1
+                    return self._send(200, {"revision": svc.revisions[m.group(1)]})
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+
+    def __enter__(self) -> FakeService:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self.thread.join(timeout=5)
+
+    def patch(self, scene_id: str, upsert: list[dict] | None = None, delete: list[int] | None = None) -> int:
+        import urllib.request
+
+        req = urllib.request.Request(f"{self.url}/scenes/{scene_id}/objects", method="PATCH",
+                                     data=json.dumps({"upsert": upsert or [], "delete": delete or []}).encode(),
+                                     headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(req, timeout=10) as resp:
+            return int(json.loads(resp.read())["revision"])
