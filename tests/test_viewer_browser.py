@@ -68,8 +68,11 @@ def _colors(page) -> dict:
 
 def test_standalone_state_and_target_pixels(page, demo, demo_file):
     scene, answers = demo
+    requested: list[str] = []
+    page.on("request", lambda req: requested.append(req.url))
     page.goto(demo_file.as_uri())
     st = wait_ready(page)
+    assert requested == [demo_file.as_uri()], f"a standalone file loads nothing else: {requested}"
     assert st["scene_id"] == scene.scene_id
     assert st["n_boxes"] == scene.n
     assert st["target_id"] == answers[0]["target_id"] is not None
@@ -84,8 +87,27 @@ def test_standalone_state_and_target_pixels(page, demo, demo_file):
     anchor = st["highlighted"]["anchors"][0]
     px = pixels_near(page, box_pixel(page, anchor))
     assert sum(close_to(p, colors["anchor"]) for p in px) >= len(px) // 2, f"anchor pixels {px}"
-    # the label of the highlighted target is shown
+    # the label of the highlighted target is shown; hovering an object shows its label
     assert page.locator(".label.target").first.inner_text().endswith(str(answers[0]["target_id"]))
+    x, y = box_pixel(page, answers[0]["target_id"])
+    page.mouse.move(x, y)
+    page.wait_for_function("sort3dView.state().hover !== null")
+    hovered = page.evaluate("sort3dView.state().hover")
+    page.wait_for_selector(".label.hover")
+    assert page.locator(".label.hover").inner_text().startswith(page.evaluate(f"sort3dView.box({hovered}).label"))
+
+
+def test_layer_toggles(page, demo_file):
+    page.goto(demo_file.as_uri())
+    st = wait_ready(page)
+    assert st["layers"] == {"free": True, "plan": True, "structure": True, "grid": True, "labels": True}
+    page.uncheck("[data-toggle=free]")
+    page.uncheck("[data-toggle=labels]")
+    st = page.evaluate("sort3dView.state()")
+    assert st["layers"]["free"] is False and st["layers"]["labels"] is False
+    assert page.evaluate("sort3dView.app.view.layers.free.visible") is False
+    page.wait_for_timeout(100)
+    assert page.locator(".label.target:visible").count() == 0
 
 
 def test_trace_step_click_changes_the_highlight(page, demo, demo_file):
@@ -177,7 +199,7 @@ def test_served_page_end_to_end(page):
         assert any(r.startswith("POST /scenes/") for r in svc.requests)
         colors = _colors(page)
         px = pixels_near(page, box_pixel(page, expected))
-        assert sum(close_to(p, colors["target"]) for p in px) >= len(px) // 2, f"target pixels {px}"
+        assert sum(close_to(p, colors["target"]) for p in px) >= len(px) // 2, f"target pixels {px}; {page.evaluate('sort3dView.state()')}"
         # patch the map: the chosen chair disappears; the page notices the new revision, redraws and re-asks
         rev = svc.patch(scene.scene_id, delete=[expected])
         page.wait_for_function(f"sort3dView.state().revision === {rev} && sort3dView.state().ready", timeout=30_000)

@@ -54,6 +54,7 @@ def pixels_near(page: Any, xy: tuple[float, float], radius: int = 4) -> list[tup
     """RGB pixels of a real screenshot in a (2r+1)^2 window around a client point."""
     from PIL import Image
 
+    page.evaluate("sort3dView.renderNow()")  # draw the current state right before the screenshot
     png = page.screenshot()
     img = Image.open(io.BytesIO(png)).convert("RGB")
     dpr = float(page.evaluate("window.devicePixelRatio || 1"))

@@ -87,10 +87,9 @@ def latency_histogram(values: Sequence[float], title: str = "Latency per stateme
                      f'height="{bh:.1f}" class="{cls}"><title>{_e(what)}: {c}</title></rect>')
     for k in (0, bins // 2, bins):
         parts.append(f'<text x="{left + k * bw:.1f}" y="{h - 18}" class="a">{k * step:.2f}</text>')
-    parts.append(f'<text x="{left + bins * bw + bw / 2:.1f}" y="{h - 18}" class="a">&gt;</text>')
     parts.append(f'<text x="{left - 4}" y="{top + 8}" class="l">{cmax}</text>')
-    parts.append(f'<text x="{left}" y="{h - 3}" class="a0">n={len(vals)}, p50 '
-                 f'{vals[len(vals) // 2]:.2f} ms, max {vals[-1]:.2f} ms</text>')
+    parts.append(f'<text x="{left}" y="{h - 3}" class="a0">n={len(vals)}, p50 {vals[len(vals) // 2]:.2f} ms, '
+                 f'max {vals[-1]:.2f} ms; last bar: slower than p99 ({hi:.2f} ms)</text>')
     parts.append("</svg>")
     return "".join(parts)
 

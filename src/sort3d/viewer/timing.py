@@ -49,9 +49,9 @@ def time_page_loads(page_path: str | Path, *, repeats: int = 5, chromium: str = 
         finally:
             browser.close()
     return {
-        "median_ms": statistics.median(times),
-        "min_ms": min(times),
-        "max_ms": max(times),
+        "median_ms": round(statistics.median(times), 1),
+        "min_ms": round(min(times), 1),
+        "max_ms": round(max(times), 1),
         "loads_ms": [round(t, 1) for t in times],
         "n_boxes": state.get("n_boxes"),
         "target_id_shown": state.get("target_id"),

@@ -428,7 +428,7 @@
         const p = new THREE.Vector3(w.x, w.y, z);
         pts.push(p);
         const yaw = isNum(w.yaw) ? w.yaw : 0;
-        const arrow = new THREE.ArrowHelper(new THREE.Vector3(Math.cos(yaw), Math.sin(yaw), 0), p, 0.6, COLOR.route, 0.22, 0.16);
+        const arrow = new THREE.ArrowHelper(new THREE.Vector3(Math.cos(yaw), Math.sin(yaw), 0), p, 0.75, COLOR.route, 0.3, 0.24);
         arrow.renderOrder = 12;
         arrow.traverse((o) => { if (o.material) { o.material.depthTest = false; o.material.transparent = true; } });
         g.add(arrow);
@@ -639,6 +639,8 @@
         revision: this.revision,
         error: this.error,
         context_losses: this.view.contextLosses,
+        layers: { ...this.view.visible },
+        hover: this.view.hoverId,
       };
     }
   }
