@@ -87,6 +87,8 @@ def test_standalone_state_and_target_pixels(page, demo, demo_file):
     anchor = st["highlighted"]["anchors"][0]
     px = pixels_near(page, box_pixel(page, anchor))
     assert sum(close_to(p, colors["anchor"]) for p in px) >= len(px) // 2, f"anchor pixels {px}"
+    lines = [t.strip() for t in page.locator("#answer .answer-line").all_inner_texts()]
+    assert lines == [f"answer: {answers[0]['label']} {answers[0]['target_id']}"]
     # the label of the highlighted target is shown; hovering an object shows its label
     assert page.locator(".label.target").first.inner_text().endswith(str(answers[0]["target_id"]))
     x, y = box_pixel(page, answers[0]["target_id"])

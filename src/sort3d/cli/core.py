@@ -124,7 +124,7 @@ def demo(
 @bench_app.command("ground")
 def bench_ground(
     statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D) or IRef-VLA *_referential_statements.json.")],
-    out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md, summary.html (+ viewer/ pages of the failures).")],
     scenes: Annotated[Path | None, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json), or the IRef-VLA scene folder (default: the statements file's folder).")] = None,
     engine: EngineOpt = "offline",
     sample: Annotated[int | None, typer.Option("--sample", help="Stratified sample of N statements (easy/hard x view-dep/indep mix kept).")] = None,
@@ -149,7 +149,7 @@ def bench_ground(
     llm_task: LTask = None,
 ) -> None:
     """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
-    view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
+    view-indep, per reference type), latency p50/p95; writes OUT/summary.json, OUT/summary.html and OUT/results.jsonl."""
     from ..bench.runner import BenchInputError, default_grounder, run_ground_bench
 
     if engine not in ("offline", "llm"):
@@ -238,7 +238,7 @@ def _print_summary(summary: dict, out: Path) -> None:
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
     console.print(t)
-    console.print(f"wrote {out / 'summary.json'}")
+    console.print(f"wrote {out / 'summary.json'}" + (f" and {out / 'summary.html'}" if (out / "summary.html").exists() else ""))
 
 
 @app.command()

@@ -84,13 +84,14 @@ def view(
 @bench_app.command("view")
 def bench_view(
     n_objects: Annotated[int, typer.Option("--objects", help="Objects in the synthetic scene.")] = 1000,
+    scene: Annotated[Path | None, typer.Option("--scene", help="Time this scene instead of the synthetic one.")] = None,
     repeats: Annotated[int, typer.Option("--repeats", help="Page loads to time.")] = 5,
     chromium: Annotated[str, typer.Option("--chromium", help="Chromium executable.")] = "/usr/bin/chromium",
     utterance: Annotated[str, typer.Option("--utterance", help="The request shown in the page.")] = "the chair closest to the table",
     out: Annotated[Path | None, typer.Option("--out", help="Also write the timings as JSON here.")] = None,
 ) -> None:
-    """Load time of the standalone viewer in headless Chromium (software GL) on a synthetic scene:
-    from navigation start until ``sort3dView.state().ready`` (scene and answer drawn)."""
+    """Load time of the standalone viewer in headless Chromium (software GL) on a synthetic scene
+    (or --scene): from navigation start until ``sort3dView.state().ready`` (scene and answer drawn)."""
     import tempfile
 
     from ..bench.speed import synthetic_scene
@@ -101,7 +102,7 @@ def bench_view(
 
     if n_objects < 10 or repeats < 1:
         _fail("--objects must be >= 10 and --repeats >= 1")
-    sc = synthetic_scene(n_objects)
+    sc = _load_scene(scene) if scene is not None else synthetic_scene(n_objects)
     res = ground_fn(sc, utterance).to_dict()
     with tempfile.TemporaryDirectory() as tmp:
         page = write_standalone(Path(tmp) / "view.html", scene_to_dict(sc), [res])
@@ -110,10 +111,11 @@ def bench_view(
         except BrowserUnavailable as e:
             _fail(str(e))
         t["file_mb"] = round(page.stat().st_size / 1e6, 2)
-    t.update({"n_objects": sc.n, "n_free_points": int(0 if sc.free_space is None else len(sc.free_space)),
+    t.update({"scene_id": sc.scene_id, "n_objects": sc.n,
+              "n_free_points": int(0 if sc.free_space is None else len(sc.free_space)),
               "utterance": utterance, "target_id": res.get("target_id")})
     console.print(
-        f"viewer load, {sc.n} objects ({t['file_mb']} MB file), {repeats} loads in headless Chromium "
+        f"viewer load, {sc.scene_id}: {sc.n} objects ({t['file_mb']} MB file), {repeats} loads in headless Chromium "
         f"(SwiftShader): median {t['median_ms']:.0f} ms, min {t['min_ms']:.0f} ms, max {t['max_ms']:.0f} ms; "
         f"boxes drawn {t['n_boxes']}, target {t['target_id_shown']}"
     )

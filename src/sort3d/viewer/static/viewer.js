@@ -547,8 +547,8 @@
       let html = `<div class="utterance">“${esc(r.utterance ?? '')}”</div>`;
       html += `<div class="status ${esc(status)}">${esc(status.replace('_', ' '))}</div>`;
       if (Number.isInteger(r.target_id)) html += `<div class="answer-line"><span class="sw target"></span>answer: <b>${label(r.target_id)}</b></div>`;
-      if (Number.isInteger(r.expected_id)) html += `<div class="answer-line"><span class="sw expected"></span>expected: <b>${label(r.expected_id)}</b>${r.expected_id === r.target_id ? ' (correct)' : ' (benchmark failure)'}</div>`;
       else if (!(r.steps && r.steps.length)) html += '<div class="answer-line">answer: <b>none</b></div>';
+      if (Number.isInteger(r.expected_id)) html += `<div class="answer-line"><span class="sw expected"></span>expected: <b>${label(r.expected_id)}</b>${r.expected_id === r.target_id ? ' (correct)' : ' (benchmark failure)'}</div>`;
       if (r.question) html += `<div class="question">${esc(r.question)}</div>`;
       if (Array.isArray(r.options) && r.options.length) {
         html += '<div class="options">options: ' + r.options.map((o) => esc(typeof o === 'object' && o ? (o.label != null ? `${o.label} ${o.id ?? ''}` : JSON.stringify(o)) : o)).join(' · ') + '</div>';
