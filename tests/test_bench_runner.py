@@ -330,7 +330,7 @@ def test_corrupt_middle_line_is_an_error(bench):
     lines[1] = lines[1][:10]
     res.write_text("\n".join(lines) + "\n")
     with pytest.raises(BenchError, match="line 2 is corrupt"):
-        _run(bench, resume=True)
+        _run(bench, resume=True, limit=4)
 
 
 def test_abort_when_everything_fails_then_retry_errors(bench):
@@ -388,12 +388,15 @@ def test_resume_refuses_changed_configuration(bench):
         _run(bench, sample=8, seed=2, resume=True)
 
 
-def test_fresh_run_backs_up_previous_results(bench):
+def test_fresh_runs_keep_every_previous_run(bench):
     _run(bench, limit=3)
     _run(bench, limit=2)
+    _run(bench, limit=1)
     out = bench[2]
-    assert len(read_results(out / "results.jsonl")) == 2
-    assert len(read_results(out / "results.jsonl.bak")) == 3
+    assert len(read_results(out / "results.jsonl")) == 1
+    assert len(read_results(out / "previous" / "run-001" / "results.jsonl")) == 3
+    assert len(read_results(out / "previous" / "run-002" / "results.jsonl")) == 2
+    assert json.loads((out / "previous" / "run-001" / "run.json").read_text())["limit"] == 3
 
 
 # ----------------------------------------------------------------------------------- inputs

@@ -396,7 +396,7 @@ def test_irefvla_without_ply_estimates(tmp_path):
         ([ROW0.replace(",4,4,0.1,", ",4,-4,0.1,")], HEADER, "row 2 (object 0): object_bbox_ylength is negative (-4)"),
         ([ROW0.replace(",1,1,-0.05,", ",1,nan,-0.05,")], HEADER, "row 2 (object 0): NaN for object_bbox_cy"),
         ([ROW0.replace(",1,1,-0.05,", ",1,inf,-0.05,")], HEADER, "object_bbox_cy is not finite"),
-        ([ROW0.replace("0,0,floor", "x,0,floor", 1)], HEADER, "row 2: object_id must be a number"),
+        ([ROW0.replace("0,0,floor", "x,0,floor", 1)], HEADER, "row 2: object_id must be an integer"),
         ([ROW0.replace(",_,160,82,45,", ",up,160,82,45,")], HEADER, "object_front_heading must be a number"),
         ([ROW0.replace(",160,82,45,", ",360,82,45,")], HEADER, "colour values must be in 0..255"),
     ],

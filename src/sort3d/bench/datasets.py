@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sort3d.scene.limits import check_regular_file, loads_json
+
 __all__ = [
     "DatasetError",
     "Statement",
@@ -115,7 +117,7 @@ def _parse_list(value: str, where: str, column: str) -> list:
         obj = ast.literal_eval(text)
     except (ValueError, SyntaxError, MemoryError, RecursionError):
         try:
-            obj = json.loads(text)
+            obj = loads_json(text)
         except ValueError:
             raise DatasetError(
                 f"{where}: column '{column}' is not a list literal: {text[:80]!r}"
@@ -142,26 +144,46 @@ def _str_list(value: str, where: str, column: str) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------ detection
+def _check_file(path: Path) -> None:
+    problem = check_regular_file(path)
+    if problem is not None:
+        raise DatasetError(f"{path}: {problem}")
+
+
 def _csv_header(path: Path) -> list[str]:
+    _check_file(path)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        # utf-8-sig: a byte-order mark is not part of the first column's name
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             header = next(reader, None)
     except OSError as e:
         raise DatasetError(f"{path}: cannot read statements file ({e.strerror})") from None
     except UnicodeDecodeError:
         raise DatasetError(f"{path}: not a UTF-8 text csv file") from None
+    except csv.Error as e:
+        raise DatasetError(f"{path}: malformed csv header ({e})") from None
     if not header:
         raise DatasetError(f"{path}: empty csv file (no header row)")
-    return [h.strip() for h in header]
+    names = [h.strip() for h in header]
+    dup = sorted({h for h in names if h and names.count(h) > 1})
+    if dup:
+        raise DatasetError(f"{path}: the header names column(s) {dup} more than once; which one is meant is ambiguous")
+    return names
 
 
 def _first_dataset_value(path: Path) -> str | None:
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        for row in reader:
-            v = (row.get("dataset") or "").strip().lower()
-            return v or None
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            reader.fieldnames = [f.strip() for f in (reader.fieldnames or [])]
+            for row in reader:
+                v = (row.get("dataset") or "").strip().lower()
+                return v or None
+    except UnicodeDecodeError:
+        raise DatasetError(f"{path}: not a UTF-8 text csv file") from None
+    except csv.Error as e:
+        raise DatasetError(f"{path}: malformed csv ({e})") from None
     return None
 
 
@@ -210,7 +232,7 @@ def read_referit3d_csv(path: str | Path, dataset: str | None = None) -> list[Sta
         raise DatasetError(f"{p}: {ds} csv is missing required column(s) {missing}")
     out: list[Statement] = []
     try:
-        with p.open(newline="", encoding="utf-8") as fh:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.DictReader(fh)
             reader.fieldnames = [f.strip() for f in (reader.fieldnames or [])]
             for k, row in enumerate(reader):
@@ -294,14 +316,18 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
         for f in files:
             out.extend(read_irefvla_statements(f))
         return out
+    if p.exists():
+        _check_file(p)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = loads_json(p.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise DatasetError(f"{p}: statements file not found") from None
     except (OSError, UnicodeDecodeError) as e:
         raise DatasetError(f"{p}: cannot read statements file ({e})") from None
     except json.JSONDecodeError as e:
         raise DatasetError(f"{p}: invalid JSON ({e.msg} at line {e.lineno})") from None
+    except ValueError as e:  # nested too deeply, integer literal too long
+        raise DatasetError(f"{p}: invalid JSON ({e})") from None
     if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
         raise DatasetError(f"{p}: IRef-VLA statements JSON must be an object with a 'regions' mapping")
     scene = str(data.get("scene_name") or "").strip()

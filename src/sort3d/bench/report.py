@@ -67,7 +67,7 @@ def summary_markdown(summary: dict) -> str:
         f"- latency per statement (ms): p50 {_fmt(lat.get('p50'), digits=2)}, "
         f"p95 {_fmt(lat.get('p95'), digits=2)}, mean {_fmt(lat.get('mean'), digits=2)}",
         f"- errors: {summary.get('errors', 0)} (engine-reported: {summary.get('engine_errors', 0)}), "
-        f"fallbacks: {summary.get('fallbacks', 0)}",
+        f"fallbacks: {summary.get('fallbacks', 0)}, data errors (not scored): {summary.get('data_errors', 0)}",
     ]
     if summary.get("filter_recall") is not None:
         extra.append(f"- filter recall (target kept by the object filter): {_fmt(summary['filter_recall'])} %")

@@ -31,6 +31,7 @@ import numpy as np
 from sort3d.bench import report
 from sort3d.bench.datasets import DatasetError, Statement, detect_dataset, load_statements
 from sort3d.bench.protocol import CATEGORIES, mean_std, prepare, trial_samples
+from sort3d.scene.limits import check_regular_file
 from sort3d.scene.model import Scene
 
 __all__ = [
@@ -50,7 +51,8 @@ Grounder = Callable[[Scene, Statement], dict]
 RESULTS = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 RUN_JSON = "run.json"
-_CONFIG_KEYS = ("statements", "dataset", "engine", "sample", "seed", "trials")
+_CONFIG_KEYS = ("statements", "scenes", "dataset", "engine", "sample", "seed", "trials", "limit")
+PREVIOUS = "previous"  # earlier runs in the same --out are kept here, never deleted
 _MAX_CANDIDATES = 10
 
 
@@ -71,6 +73,7 @@ def resolve_scene_path(st: Statement, scenes: Path | None) -> Path:
       ``<scenes>/<Source>/<scan_id>``, else the folder that holds the statements file.
     Raises FileNotFoundError naming the paths tried.
     """
+    _check_scan_id(st.scan_id)
     tried: list[Path] = []
     if scenes is not None:
         scenes = Path(scenes)
@@ -89,6 +92,24 @@ def resolve_scene_path(st: Statement, scenes: Path | None) -> Path:
     raise FileNotFoundError(
         f"scene {st.scan_id!r} not found (tried {', '.join(str(p) for p in tried) or 'nothing: no scenes path'})"
     )
+
+
+def _check_scan_id(scan_id: str) -> None:
+    """A scan id names a file or folder *inside* the scenes folder: no path separators, no ``..``, no
+    absolute path, no control characters."""
+    bad = (
+        not scan_id
+        or scan_id in (".", "..")
+        or any(c in scan_id for c in "/\\\0*?[]")
+        or Path(scan_id).is_absolute()
+        or any(ord(c) < 32 for c in scan_id)
+        or len(scan_id) > 200
+    )
+    if bad:
+        raise ValueError(
+            f"scan_id {scan_id[:80]!r} is not a plain scene name (no '/', '\\', '..', wildcards or absolute paths); "
+            "refusing to look for its scene outside the scenes folder"
+        )
 
 
 class SceneCache:
@@ -295,6 +316,9 @@ def read_results(path: Path, repair: bool = False) -> list[dict]:
     path = Path(path)
     if not path.exists():
         return []
+    problem = check_regular_file(path)
+    if problem is not None:
+        raise BenchError(f"{path}: {problem}")
     data = path.read_bytes()
     records: list[dict] = []
     seen: set[tuple[str, int]] = set()
@@ -381,6 +405,9 @@ def _trial_metrics(recs: list[dict]) -> dict:
 def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
     """The summary dict (accuracies in percent) over result records; ``meta`` is merged in."""
     recs = sorted(records, key=lambda r: (int(r.get("trial", 0)), int(r.get("index", 0)), str(r.get("id"))))
+    # statements whose gold data is broken (e.g. the target id is not in the scene) are reported, not scored
+    data_errors = [r for r in recs if r.get("data_error")]
+    recs = [r for r in recs if not r.get("data_error")]
     meta = dict(meta or {})
     trials_present = sorted({int(r.get("trial", 0)) for r in recs})
     per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t]) for t in trials_present}
@@ -436,7 +463,12 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
         "errors": sum(1 for r in recs if r.get("error")),
         "engine_errors": sum(1 for r in recs if r.get("engine_errors")),
         "fallbacks": sum(1 for r in recs if r.get("fallback")),
+        "data_errors": len(data_errors),
     }
+    if data_errors:
+        summary["data_error_examples"] = [
+            {"id": r.get("id"), "scan_id": r.get("scan_id"), "problem": r["data_error"]} for r in data_errors[:20]
+        ]
     if len(per_trial) > 1:
         summary["categories_std"] = categories_std
         summary["per_trial"] = [
@@ -499,6 +531,23 @@ def _check_config(out: Path, config: dict, resume: bool) -> None:
     os.replace(tmp, run_path)
 
 
+def _archive_previous(out: Path) -> Path:
+    """Move an earlier run's files (results, configuration, summaries) to ``out/previous/run-NNN/``:
+    starting a new run in a used folder never deletes earlier results."""
+    base = out / PREVIOUS
+    base.mkdir(exist_ok=True)
+    k = 1
+    while (base / f"run-{k:03d}").exists():
+        k += 1
+    dest = base / f"run-{k:03d}"
+    dest.mkdir()
+    for name in (RESULTS, RUN_JSON, SUMMARY_JSON, "summary.md", "summary.html"):
+        src = out / name
+        if src.exists():
+            os.replace(src, dest / name)
+    return dest
+
+
 def _validate_args(sample, seed, trials, limit, concurrency, abort_after_errors=None) -> None:
     def pos_int(v, name, allow_none):
         if v is None and allow_none:
@@ -538,8 +587,9 @@ def run_ground_bench(
     """Run the grounding benchmark and return the summary dict (also written to ``out``).
 
     ``limit`` keeps the first ``limit`` planned statements of each trial (after sampling).
-    ``resume`` skips (statement id, trial) pairs already in ``out/results.jsonl``; without it an
-    existing results file is moved to ``results.jsonl.bak`` and the run starts afresh. With
+    ``resume`` skips (statement id, trial) pairs already in ``out/results.jsonl`` (the configuration,
+    including ``limit`` and the scenes folder, must be the same); without it an earlier run's files are
+    moved to ``out/previous/run-NNN/`` and the run starts afresh. With
     ``retry_errors`` a resume also re-runs the statements whose record has an ``error`` (their old
     lines are removed first). ``abort_after_errors=N`` stops the run with a BenchError when the first
     N statements of this invocation all fail (a missing engine, a wrong scenes folder), so a whole
@@ -557,6 +607,8 @@ def run_ground_bench(
         raise BenchError(f"engine_name must be a non-empty string, got {engine_name!r}")
     if not callable(grounder):
         raise BenchError("grounder must be callable (scene, statement) -> dict")
+    if retry_errors and not resume:
+        raise BenchError("retry_errors (--retry-errors) re-runs the error records of an earlier run: use it with --resume")
     statements = Path(statements)
     scenes = None if scenes is None else Path(scenes)
     out = Path(out)
@@ -594,13 +646,22 @@ def run_ground_bench(
         "trials": trials,
         "limit": limit,
     }
-    lock = _lock_output(out)
+    try:
+        lock = _lock_output(out)
+    except OSError as e:
+        raise BenchError(f"{out}: cannot write to the output folder ({e.strerror})") from None
     try:
         return _run_locked(
             out, config, resume, retry_errors, tasks, loader, scene_cache_size, scenes, grounder, engine_name,
             progress, concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample,
             seed, trials, limit, t_start,
         )
+    except OSError as e:
+        where = e.filename or out
+        raise BenchError(
+            f"{where}: cannot write the benchmark output ({e.strerror or e}); every result written so far is "
+            f"kept in {out / RESULTS}: fix the folder (permissions, free space) and rerun with --resume"
+        ) from None
     finally:
         lock.close()
 
@@ -626,8 +687,10 @@ def _run_locked(
     concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample, seed, trials, limit,
     t_start,
 ) -> dict:
-    _check_config(out, config, resume)
     results_path = out / RESULTS
+    if not resume and (results_path.exists() or (out / RUN_JSON).exists()):
+        _archive_previous(out)
+    _check_config(out, config, resume)
     existing: list[dict] = []
     if resume:
         existing = read_results(results_path, repair=True)
@@ -640,8 +703,6 @@ def _run_locked(
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, results_path)
-    elif results_path.exists():
-        os.replace(results_path, results_path.with_name(RESULTS + ".bak"))
     done = {(str(r["id"]), int(r.get("trial", 0))) for r in existing}
     todo = [t for t in tasks if (t[3].id, t[0]) not in done]
     # Execute scene by scene (first-appearance order), all trials of a scene together, so each scene
@@ -665,7 +726,7 @@ def _run_locked(
         ):
             raise BenchError(
                 f"aborting: the first {abort_after_errors} statements all failed "
-                f"(last error: {rec['error']}); fix the setup and rerun with resume and retry_errors"
+                f"(last error: {rec['error']}); fix the setup and rerun with --resume --retry-errors"
             )
 
     def run_one(task: tuple[int, int, int, Statement]) -> dict:
@@ -675,6 +736,12 @@ def _run_locked(
             scene = cache.get(resolve_scene_path(st, scenes))
         except Exception as e:  # noqa: BLE001 - a missing / broken scene fails only its statements
             rec["error"] = f"scene: {type(e).__name__}: {e}"
+            rec["latency_ms"] = 0.0
+            return rec
+        if not bool(np.any(scene.ids == int(st.target_id))):
+            # a statement whose gold target is not in its scene cannot be scored: a data error,
+            # reported and kept out of the accuracy (not a miss of the engine)
+            rec["data_error"] = f"gold target id {st.target_id} is not an object of scene {st.scan_id}"
             rec["latency_ms"] = 0.0
             return rec
         t0 = time.perf_counter()
@@ -719,9 +786,12 @@ def _run_locked(
         writer.close()
         if bar:
             bar.close()
-        all_records = read_results(results_path) if resume else existing + new_records
         planned = {(t[3].id, t[0]) for t in tasks}
-        scored = {(str(r["id"]), int(r.get("trial", 0))) for r in all_records}
+        all_records = read_results(results_path) if resume else existing + new_records
+        # the summary covers exactly this run's plan (a resumed file never adds statements outside it)
+        all_records = [r for r in all_records if (str(r["id"]), int(r.get("trial", 0))) in planned]
+        # a statement counts as done only with a real answer (an error record is to be retried)
+        scored = {(str(r["id"]), int(r.get("trial", 0))) for r in all_records if not r.get("error")}
         meta = {
             "engine": engine_name,
             "dataset": dataset,

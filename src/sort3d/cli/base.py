@@ -10,6 +10,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from .text import safe
+
 app = typer.Typer(
     name="sort3d",
     help="Zero-shot 3D referential grounding for robots: find the object a sentence refers to, "
@@ -22,12 +24,14 @@ bench_app = typer.Typer(help="Benchmarks: grounding accuracy, toolbox oracle acc
                         no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
 
-console = Console()
-err_console = Console(stderr=True, soft_wrap=True)
+# no automatic highlighting: it is slow on long user text and colours parts of labels at random
+console = Console(highlight=False)
+err_console = Console(stderr=True, soft_wrap=True, highlight=False)
 
 
 def _fail(msg: str, code: int = 2) -> None:
-    err_console.print(f"[bold red]error:[/] {msg}")
+    """Print ``error: msg`` on stderr and exit; ``msg`` is shown literally (never read as markup)."""
+    err_console.print(f"[bold red]error:[/] {safe(msg, 2000)}")
     raise typer.Exit(code)
 
 

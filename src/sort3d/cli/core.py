@@ -33,6 +33,7 @@ from .base import (
     bench_app,
     console,
 )
+from .text import printable, safe
 
 
 @app.command()
@@ -82,7 +83,7 @@ def ground(
     if not llm_transcript and isinstance(result.get("llm"), dict):
         result["llm"].pop("transcript", None)
     if explain:
-        console.print(explain_fn(result), highlight=False, markup=False)
+        console.print(printable(explain_fn(result), 10**6), highlight=False, markup=False)
     else:
         sys.stdout.write(json.dumps(result, indent=2) + "\n")
 
@@ -108,7 +109,7 @@ def demo(
         "go between the sofa and the tv",
     ]
     if not json_out:
-        console.print(f"[bold]sort3d demo[/] — scene {scene.scene_id!r}: {scene.n} objects, "
+        console.print(f"[bold]sort3d demo[/] — scene {safe(repr(scene.scene_id))}: {scene.n} objects, "
                       f"{0 if scene.free_space is None else len(scene.free_space)} free-space points "
                       f"({scene.free_space_source}); engine: offline\n")
     for s in sentences:
@@ -116,8 +117,8 @@ def demo(
         if json_out:
             sys.stdout.write(json.dumps(res) + "\n")
             continue
-        console.rule(f"[bold cyan]{s}")
-        console.print(explain_fn(res), highlight=False, markup=False)
+        console.rule(f"[bold cyan]{safe(s)}")
+        console.print(printable(explain_fn(res), 10**6), highlight=False, markup=False)
         console.print()
 
 
@@ -131,6 +132,7 @@ def bench_ground(
     seed: Annotated[int, typer.Option("--seed", help="Sampling seed (trial k uses seed+k).")] = 0,
     trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
+    retry_errors: Annotated[bool, typer.Option("--retry-errors", help="With --resume: run again the statements whose record is an error.")] = False,
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
     concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
@@ -165,7 +167,7 @@ def bench_ground(
     try:
         summary = run_ground_bench(
             statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
-            seed=seed, trials=trials, resume=resume, limit=limit, progress=not no_progress,
+            seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
             concurrency=concurrency or 1,
         )
     except BenchInputError as e:
@@ -219,7 +221,7 @@ def bench_speed(
 
 
 def _print_summary(summary: dict, out: Path) -> None:
-    t = Table(title=f"{summary.get('dataset', '')} — n={summary['n']}")
+    t = Table(title=f"{safe(summary.get('dataset', ''))} — n={summary['n']}")
     t.add_column("metric")
     t.add_column("value", justify="right")
 
@@ -233,12 +235,15 @@ def _print_summary(summary: dict, out: Path) -> None:
     for k, v in (summary.get("categories") or {}).items():
         t.add_row(f"  {k} %", fmt(v))
     for k, v in sorted((summary.get("by_reference_type") or {}).items()):
-        t.add_row(f"  {k} (n={v['n']}) %", fmt(v["accuracy"]))
+        t.add_row(f"  {safe(k, 80)} (n={v['n']}) %", fmt(v["accuracy"]))
+    for key, name in (("errors", "errors"), ("data_errors", "data errors (not scored)")):
+        if summary.get(key):
+            t.add_row(name, str(summary[key]))
     lat = summary.get("latency_ms")
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
     console.print(t)
-    console.print(f"wrote {out / 'summary.json'}")
+    console.print(f"wrote {safe(out / 'summary.json')}")
 
 
 @app.command()
@@ -270,9 +275,9 @@ def scene_info(
     from collections import Counter
 
     counts = Counter(sc.labels)
-    console.print(f"scene [bold]{sc.scene_id}[/] ({sc.dataset}): {sc.n} objects, "
+    console.print(f"scene [bold]{safe(sc.scene_id)}[/] ({safe(sc.dataset)}): {sc.n} objects, "
                   f"{len(counts)} labels, {sum(sc.has_obb)} oriented boxes, "
                   f"{int((~__import__('numpy').isnan(sc.fronts[:, 0])).sum())} known fronts")
     fs = 0 if sc.free_space is None else len(sc.free_space)
     console.print(f"free space: {fs} points ({sc.free_space_source}); regions: {len(sc.regions)}")
-    console.print(", ".join(f"{k} x{v}" for k, v in counts.most_common()))
+    console.print(", ".join(f"{safe(k, 80)} x{v}" for k, v in counts.most_common()))

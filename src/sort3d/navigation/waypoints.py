@@ -35,6 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from ..scene.limits import MAX_COORD_M
 from ..scene.model import Scene
 
 STANDOFF_MIN = 0.4
@@ -172,7 +173,11 @@ def _parse_position(robot_position: Any) -> np.ndarray | None:
     except (TypeError, ValueError):
         raise NavigationError(f"robot_position must be 2 or 3 numbers, got {robot_position!r}") from None
     if p.size not in (2, 3) or not np.isfinite(p).all():
-        raise NavigationError(f"robot_position must be 2 or 3 finite numbers, got {robot_position!r}")
+        raise NavigationError(f"robot_position must be 2 or 3 finite numbers, got {p.tolist()!r}")
+    if (np.abs(p) > MAX_COORD_M).any():
+        raise NavigationError(
+            f"robot_position {p.tolist()!r} is outside the accepted coordinate range ±{MAX_COORD_M:g} m"
+        )
     return p
 
 

@@ -244,6 +244,11 @@ def read_free_space_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
     """
     from plyfile import PlyData
 
+    from .limits import MAX_COORD_M, MAX_FREE_POINTS, check_regular_file
+
+    problem = check_regular_file(path)
+    if problem is not None:
+        raise ValueError(f"{path}: {problem}")
     try:
         ply = PlyData.read(str(path))
     except Exception as e:  # plyfile raises several exception types for malformed files
@@ -261,5 +266,12 @@ def read_free_space_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
     if not np.isfinite(pts).all():
         bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
         raise ValueError(f"{path}: vertex {bad} has a non-finite coordinate")
+    if len(pts) > MAX_FREE_POINTS:
+        raise ValueError(f"{path}: {len(pts)} free-space points, more than the {MAX_FREE_POINTS} accepted")
+    far = (np.abs(pts) > MAX_COORD_M).any(axis=1)
+    if far.any():
+        raise ValueError(
+            f"{path}: vertex {int(np.flatnonzero(far)[0])} is outside the accepted coordinate range ±{MAX_COORD_M:g} m"
+        )
     reg = np.asarray(data["region_id"], dtype=np.int64) if "region_id" in names else None
     return pts, reg

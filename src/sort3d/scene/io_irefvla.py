@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import limits
 from .io import SceneFormatError
 from .model import Region, Scene
 
@@ -42,15 +43,29 @@ def _missing(v: str | None) -> bool:
 
 
 def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
+    problem = limits.check_regular_file(path)
+    if problem is not None:
+        raise SceneFormatError(f"{path}: {problem}")
     try:
-        with path.open(newline="", encoding="utf-8") as f:
+        # utf-8-sig: a byte-order mark is not part of the first column's name
+        with path.open(newline="", encoding="utf-8-sig") as f:
             reader = csv.DictReader(f)
-            rows = list(reader)
-            header = list(reader.fieldnames or [])
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            dup = sorted({h for h in header if header.count(h) > 1})
+            if dup:
+                raise SceneFormatError(f"{path}: duplicated column(s) {dup} in the header")
+            reader.fieldnames = header
+            rows = []
+            for k, row in enumerate(reader):
+                if k >= limits.MAX_OBJECTS:
+                    raise SceneFormatError(f"{path}: more than {limits.MAX_OBJECTS} rows")
+                rows.append(row)
     except FileNotFoundError:
         raise SceneFormatError(f"{path}: no such file") from None
     except (UnicodeDecodeError, csv.Error) as e:
         raise SceneFormatError(f"{path}: not a readable CSV file ({type(e).__name__}: {e})") from None
+    except OSError as e:
+        raise SceneFormatError(f"{path}: cannot read the file ({e.strerror})") from None
     return header, rows
 
 
@@ -61,17 +76,36 @@ def _float(path: Path, where: str, col: str, v: str | None) -> float:
     try:
         x = float(v)
     except ValueError:
-        raise SceneFormatError(f"{path}: {where}: {col} must be a number, got {v!r}") from None
+        raise SceneFormatError(f"{path}: {where}: {col} must be a number, got {_cut(v)}") from None
     if not math.isfinite(x):
-        raise SceneFormatError(f"{path}: {where}: {col} is not finite ({v})")
+        raise SceneFormatError(f"{path}: {where}: {col} is not finite ({_cut(v)})")
+    if abs(x) > limits.MAX_COORD_M:
+        raise SceneFormatError(f"{path}: {where}: {col} is {x:g}, outside the accepted range ±{limits.MAX_COORD_M:g}")
     return x
 
 
+def _cut(v: str | None, n: int = 40) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
 def _int(path: Path, where: str, col: str, v: str | None) -> int:
-    x = _float(path, where, col, v)
-    if not x.is_integer():
-        raise SceneFormatError(f"{path}: {where}: {col} must be an integer, got {v!r}")
-    return int(x)
+    if _missing(v):
+        raise SceneFormatError(f"{path}: {where}: missing value for {col}")
+    text = (v or "").strip()
+    try:
+        i = int(text)
+    except ValueError:
+        try:
+            x = float(text)
+        except ValueError:
+            raise SceneFormatError(f"{path}: {where}: {col} must be an integer, got {_cut(v)}") from None
+        if not math.isfinite(x) or not x.is_integer():
+            raise SceneFormatError(f"{path}: {where}: {col} must be an integer, got {_cut(v)}") from None
+        i = int(x)
+    if not limits.id_in_range(i):
+        raise SceneFormatError(f"{path}: {where}: {col} {_cut(v)} is outside the signed 64-bit integer range")
+    return i
 
 
 def find_files(folder: Path) -> tuple[Path, Path | None, Path | None]:
@@ -154,6 +188,10 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
         ids[k] = oid
         centers[k] = [_float(obj_path, where, f"object_bbox_c{a}", r.get(f"object_bbox_c{a}")) for a in "xyz"]
         sizes[k] = [_float(obj_path, where, f"object_bbox_{a}length", r.get(f"object_bbox_{a}length")) for a in "xyz"]
+        if sizes[k].max() > limits.MAX_SIZE_M:
+            raise SceneFormatError(
+                f"{obj_path}: {where}: box size {sizes[k].max():g} m is larger than the accepted {limits.MAX_SIZE_M:g} m"
+            )
         if sizes[k].min() < 0:
             bad = int(np.argmin(sizes[k]))
             raise SceneFormatError(
@@ -166,6 +204,8 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
             if nl is None:
                 raise SceneFormatError(f"{obj_path}: {where}: raw_label and nyu_label are both empty")
             raw = nl
+        if len(raw) > limits.MAX_LABEL_CHARS or (nl is not None and len(nl) > limits.MAX_LABEL_CHARS):
+            raise SceneFormatError(f"{obj_path}: {where}: label longer than {limits.MAX_LABEL_CHARS} characters")
         labels.append(raw)
         nyu.append(nl)
         if not _missing(r.get("region_id")):

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from . import limits
 from .io import SceneFormatError
 from .model import Region, Scene
 
@@ -36,6 +37,15 @@ def _type_name(x: Any) -> str:
     return "null" if x is None else type(x).__name__
 
 
+def _short(x: Any, n: int = 40) -> str:
+    """``repr`` of a value, cut to ``n`` characters (a 1 MB string never reaches an error message)."""
+    if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 10**30:
+        digits = len(str(abs(x))) if abs(x) < 10**4000 else None
+        return f"an integer of {digits} digits" if digits else "an integer of more than 4000 digits"
+    r = repr(x)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
 class _Ctx:
     """Error helper bound to one source name."""
 
@@ -50,31 +60,58 @@ class _Ctx:
             raise self.fail(where, f"{field} must be a list of {n} numbers, got {_type_name(v)}")
         if len(v) != n:
             raise self.fail(where, f"{field} must have {n} values, got {len(v)}")
+        out = []
         for x in v:
             if not _is_num(x):
-                raise self.fail(where, f"{field} must contain numbers, got {_type_name(x)} {x!r}")
-            if not math.isfinite(x):
+                raise self.fail(where, f"{field} must contain numbers, got {_type_name(x)} {_short(x)}")
+            try:
+                xf = float(x)
+            except OverflowError:
+                raise self.fail(where, f"{field} contains a number too large for a float ({_short(x)})") from None
+            if not math.isfinite(xf):
                 raise self.fail(where, f"{field} contains a non-finite value ({x})")
-        return [float(x) for x in v]
+            out.append(xf)
+        bad = limits.coord_problem(out)
+        if bad is not None:
+            raise self.fail(where, f"{field} {bad}")
+        return out
 
     def num(self, v: Any, where: str, field: str) -> float:
         if not _is_num(v):
-            raise self.fail(where, f"{field} must be a number, got {_type_name(v)} {v!r}")
-        if not math.isfinite(v):
+            raise self.fail(where, f"{field} must be a number, got {_type_name(v)} {_short(v)}")
+        try:
+            x = float(v)
+        except OverflowError:
+            raise self.fail(where, f"{field} is too large ({_short(v)})") from None
+        if not math.isfinite(x):
             raise self.fail(where, f"{field} is not finite ({v})")
-        return float(v)
+        if abs(x) > limits.MAX_COORD_M:
+            raise self.fail(where, f"{field} is {x:g}, outside the accepted range ±{limits.MAX_COORD_M:g}")
+        return x
+
+    def ident(self, v: Any, where: str, field: str) -> int:
+        if not _is_int(v):
+            raise self.fail(where, f"{field} must be an integer, got {_type_name(v)} {_short(v)}")
+        i = int(v)
+        if not limits.id_in_range(i):
+            raise self.fail(where, f"{field} {_short(v)} is outside the signed 64-bit integer range")
+        return i
 
     def nonneg(self, vals: list[float], where: str, field: str) -> list[float]:
         for x in vals:
             if x < 0:
                 raise self.fail(where, f"{field} has a negative value {x}")
+            if x > limits.MAX_SIZE_M:
+                raise self.fail(where, f"{field} has {x:g}, larger than the accepted {limits.MAX_SIZE_M:g} m")
         return vals
 
-    def opt_str(self, v: Any, where: str, field: str) -> str | None:
+    def opt_str(self, v: Any, where: str, field: str, max_chars: int = limits.MAX_CAPTION_CHARS) -> str | None:
         if v is None:
             return None
         if not isinstance(v, str):
             raise self.fail(where, f"{field} must be a string or null, got {_type_name(v)}")
+        if len(v) > max_chars:
+            raise self.fail(where, f"{field} has {len(v)} characters, more than the {max_chars} accepted")
         return v
 
 
@@ -91,10 +128,7 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
         raise ctx.fail(f"objects[{k}]", f"each object must be a JSON object, got {_type_name(o)}")
     if "id" not in o:
         raise ctx.fail(f"objects[{k}]", "missing field 'id'")
-    oid = o["id"]
-    if not _is_int(oid):
-        raise ctx.fail(f"objects[{k}]", f"id must be an integer, got {_type_name(oid)} {oid!r}")
-    oid = int(oid)
+    oid = ctx.ident(o["id"], f"objects[{k}]", "id")
     where = f"objects[{k}] (id {oid})"
     if "label" not in o:
         raise ctx.fail(where, "missing field 'label'")
@@ -103,6 +137,8 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
         raise ctx.fail(where, f"label must be a string, got {_type_name(label)}")
     if not label.strip():
         raise ctx.fail(where, "label is empty")
+    if len(label.strip()) > limits.MAX_LABEL_CHARS:
+        raise ctx.fail(where, f"label has {len(label.strip())} characters, more than the {limits.MAX_LABEL_CHARS} accepted")
 
     obb = o.get("obb")
     if obb is None and o.get("heading") is not None and "center" in o and "size" in o:
@@ -185,11 +221,12 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
         names = []
     elif not isinstance(names, list) or not all(isinstance(x, str) for x in names):
         raise ctx.fail(where, "color_names must be a list of strings")
+    elif len(names) > 16 or any(len(x) > limits.MAX_LABEL_CHARS for x in names):
+        raise ctx.fail(where, f"color_names must be at most 16 names of at most {limits.MAX_LABEL_CHARS} characters")
     region = o.get("region_id", -1)
     if region is None:
         region = -1
-    if not _is_int(region):
-        raise ctx.fail(where, f"region_id must be an integer, got {_type_name(region)} {region!r}")
+    region = ctx.ident(region, where, "region_id")
     return {
         "id": oid,
         "label": label.strip(),
@@ -202,7 +239,7 @@ def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
         "color": color if color is not None else [math.nan] * 3,
         "front": front,
         "caption": ctx.opt_str(o.get("caption"), where, "caption"),
-        "nyu_label": ctx.opt_str(o.get("nyu_label"), where, "nyu_label"),
+        "nyu_label": ctx.opt_str(o.get("nyu_label"), where, "nyu_label", limits.MAX_LABEL_CHARS),
         "color_names": list(names),
         "region_id": int(region),
         "has_region": "region_id" in o,
@@ -216,9 +253,11 @@ def _parse_points(v: Any, ctx: _Ctx, field: str) -> np.ndarray:
         raise ctx.fail("", f"{field} must be a list of [x, y, z] points, got {_type_name(v)}")
     if len(v) == 0:
         return np.zeros((0, 3))
+    if len(v) > limits.MAX_FREE_POINTS:
+        raise ctx.fail("", f"{field} has {len(v)} points, more than the {limits.MAX_FREE_POINTS} accepted")
     try:
         arr = np.asarray(v)
-    except ValueError:
+    except (ValueError, OverflowError):
         raise ctx.fail("", f"{field} must be a list of [x, y, z] points (rows have different lengths)") from None
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ctx.fail("", f"{field} must be a list of [x, y, z] points, got shape {list(arr.shape)}")
@@ -228,6 +267,10 @@ def _parse_points(v: Any, ctx: _Ctx, field: str) -> np.ndarray:
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         raise ctx.fail("", f"{field}[{int(np.flatnonzero(bad)[0])}] contains a non-finite value")
+    far = (np.abs(arr) > limits.MAX_COORD_M).any(axis=1)
+    if far.any():
+        k = int(np.flatnonzero(far)[0])
+        raise ctx.fail("", f"{field}[{k}] is outside the accepted coordinate range ±{limits.MAX_COORD_M:g} m")
     return arr
 
 
@@ -245,15 +288,15 @@ def _parse_regions(v: Any, ctx: _Ctx) -> list[Region]:
         for f in ("id", "center", "size"):
             if f not in r:
                 raise ctx.fail(where, f"missing field '{f}'")
-        if not _is_int(r["id"]):
-            raise ctx.fail(where, f"id must be an integer, got {_type_name(r['id'])}")
-        rid = int(r["id"])
+        rid = ctx.ident(r["id"], where, "id")
         if rid in seen:
             raise ctx.fail(where, f"duplicate region id {rid}")
         seen.add(rid)
         label = r.get("label", "")
         if not isinstance(label, str):
             raise ctx.fail(where, "label must be a string")
+        if len(label) > limits.MAX_LABEL_CHARS:
+            raise ctx.fail(where, f"label has {len(label)} characters, more than the {limits.MAX_LABEL_CHARS} accepted")
         center = np.array(ctx.vec(r["center"], 3, where, "center"))
         size = np.array(ctx.nonneg(ctx.vec(r["size"], 3, where, "size"), where, "size"))
         heading = ctx.num(r.get("heading", 0.0), where, "heading")
@@ -271,14 +314,20 @@ def scene_from_dict(d: Any, source: str = "<dict>", estimate_free: bool = True) 
     objs = d["objects"]
     if not isinstance(objs, list):
         raise ctx.fail("", f"objects must be a list, got {_type_name(objs)}")
+    if len(objs) > limits.MAX_OBJECTS:
+        raise ctx.fail("", f"objects has {len(objs)} entries, more than the {limits.MAX_OBJECTS} accepted")
     scene_id = d.get("scene_id")
     if scene_id is None:
         scene_id = Path(source).stem if source and not source.startswith("<") else "scene"
     if not isinstance(scene_id, str | int) or isinstance(scene_id, bool):
         raise ctx.fail("", f"scene_id must be a string, got {_type_name(scene_id)}")
+    if len(str(scene_id)) > limits.MAX_LABEL_CHARS:
+        raise ctx.fail("", f"scene_id has {len(str(scene_id))} characters, more than the {limits.MAX_LABEL_CHARS} accepted")
     dataset = d.get("dataset", "native")
     if not isinstance(dataset, str):
         raise ctx.fail("", f"dataset must be a string, got {_type_name(dataset)}")
+    if len(dataset) > limits.MAX_LABEL_CHARS:
+        raise ctx.fail("", f"dataset has {len(dataset)} characters, more than the {limits.MAX_LABEL_CHARS} accepted")
 
     parsed = [_parse_object(o, k, ctx) for k, o in enumerate(objs)]
     first: dict[int, int] = {}
@@ -335,19 +384,24 @@ def scene_from_dict(d: Any, source: str = "<dict>", estimate_free: bool = True) 
 
 def scene_from_json_text(text: str, source: str, estimate_free: bool = True) -> Scene:
     try:
-        d = json.loads(text)
+        d = limits.loads_json(text)
     except json.JSONDecodeError as e:
         raise SceneFormatError(f"{source}: not valid JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except ValueError as e:  # nested too deeply
+        raise SceneFormatError(f"{source}: {e}") from None
     return scene_from_dict(d, source=source, estimate_free=estimate_free)
 
 
 def load_native(path: str | Path, estimate_free: bool = True) -> Scene:
     p = Path(path)
+    problem = limits.check_regular_file(p)
+    if problem is not None:
+        raise SceneFormatError(f"{p}: {problem}")
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise SceneFormatError(f"{p}: no such file") from None
-    except (UnicodeDecodeError, IsADirectoryError, PermissionError) as e:
+    except (UnicodeDecodeError, IsADirectoryError, PermissionError, OSError) as e:
         raise SceneFormatError(f"{p}: cannot read the file as UTF-8 text ({type(e).__name__})") from None
     return scene_from_json_text(text, source=str(p), estimate_free=estimate_free)
 
