@@ -170,8 +170,14 @@ def _parse_position(robot_position: Any) -> np.ndarray | None:
         return None
     try:
         p = np.asarray(robot_position, dtype=float).reshape(-1)
+    except OverflowError:
+        raise NavigationError(
+            f"robot_position is outside the accepted coordinate range ±{MAX_COORD_M:g} m"
+        ) from None
     except (TypeError, ValueError):
-        raise NavigationError(f"robot_position must be 2 or 3 numbers, got {robot_position!r}") from None
+        shown = repr(robot_position)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise NavigationError(f"robot_position must be 2 or 3 numbers, got {shown}") from None
     if p.size not in (2, 3) or not np.isfinite(p).all():
         raise NavigationError(f"robot_position must be 2 or 3 finite numbers, got {p.tolist()!r}")
     if (np.abs(p) > MAX_COORD_M).any():
