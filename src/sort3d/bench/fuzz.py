@@ -160,7 +160,7 @@ def scene_documents(hostile: bool = False) -> Any:
             elif what == "drop":
                 o.pop(draw(st.sampled_from(["id", "label", "center", "size"])), None)
             elif what == "dup_id":
-                o["id"] = objs[0]["id"]
+                o["id"] = objs[0].get("id", 0)
             elif what == "free_space":
                 doc["free_space"] = draw(st.one_of(st.lists(vec3(True), max_size=6), json_values()))
             elif what == "regions":
@@ -344,7 +344,11 @@ def run_fuzz(examples: int = 500, seed: int = 0, bound_s: float = CALL_TIMEOUT_S
             try:
                 hseed(seed)(cfg(test))()
             except Exception as e:  # noqa: BLE001 - reported: this is what the fuzzer looks for
-                report["targets"].setdefault(name, {})["failure"] = f"{type(e).__name__}: {e}"[:2000]
+                import traceback
+
+                frames = traceback.extract_tb(e.__traceback__)
+                where = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
+                report["targets"].setdefault(name, {})["failure"] = f"{type(e).__name__}: {e}{where}"[:2000]
             report["targets"].setdefault(name, {})["seconds"] = round(time.perf_counter() - t1, 2)
         report["seconds"] = round(time.perf_counter() - t0, 2)
     report["failures"] = sum(1 for v in report["targets"].values() if "failure" in v)
