@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from . import (
     core,  # noqa: F401  (registers the core commands)
+    fuzz,  # noqa: F401  (sort3d bench fuzz)
     view,  # noqa: F401  (sort3d view, sort3d bench view)
 )
 from .base import app

@@ -19,6 +19,7 @@ from .base import (
     console,
     err_console,
 )
+from .text import safe
 
 
 def _parse_robot(robot: str | None) -> list[float] | None:
@@ -73,12 +74,12 @@ def view(
     except (ViewerError, OSError) as e:
         _fail(f"cannot write the viewer file: {e}")
     size = path.stat().st_size / 1e6
-    console.print(f"wrote {path} ({size:.1f} MB): scene {sc.scene_id}, {sc.n} objects, {len(answers)} answer(s)")
+    console.print(f"wrote {safe(path)} ({size:.1f} MB): scene {safe(sc.scene_id)}, {sc.n} objects, {len(answers)} answer(s)")
     for a in answers:
         tgt = a.get("target_id")
-        what = f"{a.get('label')} {tgt}" if tgt is not None else (
+        what = f"{safe(a.get('label'))} {safe(tgt)}" if tgt is not None else (
             f"route of {len(a.get('steps') or [])} step(s)" if a.get("steps") else "no answer")
-        console.print(f"  {a.get('utterance')!r} -> {what}")
+        console.print(f"  {safe(repr(a.get('utterance')))} -> {what}")
 
 
 @bench_app.command("view")
@@ -115,10 +116,10 @@ def bench_view(
               "n_free_points": int(0 if sc.free_space is None else len(sc.free_space)),
               "utterance": utterance, "target_id": res.get("target_id")})
     console.print(
-        f"viewer load, {sc.scene_id}: {sc.n} objects ({t['file_mb']} MB file), {repeats} loads in headless Chromium "
+        f"viewer load, {safe(sc.scene_id)}: {sc.n} objects ({t['file_mb']} MB file), {repeats} loads in headless Chromium "
         f"(SwiftShader): median {t['median_ms']:.0f} ms, min {t['min_ms']:.0f} ms, max {t['max_ms']:.0f} ms; "
         f"boxes drawn {t['n_boxes']}, target {t['target_id_shown']}"
     )
     if out is not None:
         out.write_text(json.dumps(t, indent=2), encoding="utf-8")
-        err_console.print(f"timings written to {out}")
+        err_console.print(f"timings written to {safe(out)}")
