@@ -197,7 +197,6 @@ def write_summary_html(
         for r in failures:
             by_scene.setdefault(str(r.get("scan_id")), []).append(r)
         vdir = out / "viewer"
-        copy_assets(vdir)
         for scan_id, recs in by_scene.items():
             try:
                 scene = scene_for(scan_id)
@@ -208,6 +207,8 @@ def write_summary_html(
             if scene is None:
                 continue
             answers = [_failure_answer(r, scene) for r in recs]
+            if not links:
+                copy_assets(vdir)  # once, shared by every page
             name = "".join(c if c.isalnum() or c in "-_." else "_" for c in scan_id) + ".html"
             _atomic_write(vdir / name, standalone_html(scene_to_dict(scene), answers, assets="",
                                                        title=f"failures · {scan_id}"))

@@ -58,7 +58,7 @@ def bar_chart(items: Sequence[tuple[str, float | None, int | None]], title: str,
     return "".join(parts)
 
 
-def latency_histogram(values: Sequence[float], title: str = "Latency per statement (ms)", *, bins: int = 24,
+def latency_histogram(values: Sequence[Any], title: str = "Latency per statement (ms)", *, bins: int = 24,
                       width: int = 520) -> str:
     """A histogram over [0, p99] with the slower tail in a last '>' bin."""
     vals = sorted(v for v in (_num(x) for x in values) if v is not None and v >= 0)
