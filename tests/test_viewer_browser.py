@@ -187,11 +187,22 @@ def test_cli_view_on_scannet_and_irefvla(page, tmp_path):
 
 def test_served_page_end_to_end(page):
     scene = load_demo_scene()
-    with FakeService({scene.scene_id: scene_to_dict(scene)}) as svc:
+    small = {"objects": [{"id": 1, "label": "table", "center": [0, 0, 0.4], "size": [1, 1, 0.8]},
+                         {"id": 2, "label": "chair", "center": [1, 0, 0.4], "size": [0.5, 0.5, 0.8], "heading": 0.5}]}
+    with FakeService({scene.scene_id: scene_to_dict(scene), "kitchen": small}) as svc:
         page.goto(svc.url + "/")
         st = wait_ready(page)
         assert st["scene_id"] == scene.scene_id and st["n_boxes"] == scene.n and st["target_id"] is None
         assert st["revision"] == 1
+        assert "GET /viewer/static/three.bundle.min.js" in svc.requests
+        assert page.locator("#scene-pick option").all_inner_texts() == [scene.scene_id, "kitchen"]
+        # the picker: a stored document without a scene_id is named by its store id
+        page.select_option("#scene-pick", "kitchen")
+        page.wait_for_function("sort3dView.state().scene_id === 'kitchen' && sort3dView.state().ready")
+        assert page.evaluate("sort3dView.state().n_boxes") == 2
+        assert page.evaluate("sort3dView.box(2).heading") == 0.5
+        page.select_option("#scene-pick", scene.scene_id)
+        page.wait_for_function(f"sort3dView.state().scene_id === '{scene.scene_id}' && sort3dView.state().ready")
         page.fill("#utterance", REFER)
         page.click("#ask button[type=submit]")
         page.wait_for_function("sort3dView.state().target_id !== null && sort3dView.state().ready")

@@ -59,12 +59,13 @@ def pixels_near(page: Any, xy: tuple[float, float], radius: int = 4) -> list[tup
     img = Image.open(io.BytesIO(png)).convert("RGB")
     dpr = float(page.evaluate("window.devicePixelRatio || 1"))
     cx, cy = int(round(xy[0] * dpr)), int(round(xy[1] * dpr))
-    out = []
+    out: list[tuple[int, int, int]] = []
     for dx in range(-radius, radius + 1, 2):
         for dy in range(-radius, radius + 1, 2):
             x, y = cx + dx, cy + dy
             if 0 <= x < img.width and 0 <= y < img.height:
-                out.append(img.getpixel((x, y)))
+                r, g, b = img.getpixel((x, y))  # type: ignore[misc]
+                out.append((int(r), int(g), int(b)))
     return out
 
 
@@ -82,9 +83,11 @@ def box_pixel(page: Any, oid: int) -> tuple[float, float]:
 
 # ------------------------------------------------------------------------------ test-only service
 class FakeService:
-    """The endpoints of ``sort3d serve`` the viewer uses, on 127.0.0.1 with a free port:
-    GET / (the served page), GET /scenes, GET /scenes/{id} (document + revision),
-    POST /scenes/{id}/ground (the real engine), PATCH /scenes/{id}/objects {upsert, delete}."""
+    """The endpoints of ``sort3d serve`` the viewer uses, with the service's response shapes, on
+    127.0.0.1 with a free port: GET / (the served page) and /viewer/static/* (its assets),
+    GET /scenes -> {scenes: [{scene_id, revision, n_objects}]}, GET /scenes/{id} -> {scene_id,
+    revision, n_objects, scene}, POST /scenes/{id}/ground (the real engine) -> result + revision,
+    PATCH /scenes/{id}/objects {upsert, delete} -> {revision}."""
 
     def __init__(self, scenes: dict[str, dict]):
         from sort3d.viewer import served_index_html
@@ -92,7 +95,8 @@ class FakeService:
         self.docs = {k: json.loads(json.dumps(v)) for k, v in scenes.items()}
         self.revisions = dict.fromkeys(self.docs, 1)
         self.lock = threading.Lock()
-        self.index = served_index_html(poll_ms=300)
+        # as sort3d serve mounts it: the page at /, its assets linked under /viewer/static/
+        self.index = served_index_html("", static_url="/viewer/static/", poll_ms=300)
         self.requests: list[str] = []
         svc = self
 
@@ -116,14 +120,23 @@ class FakeService:
                 svc.requests.append(f"GET {self.path}")
                 if self.path == "/":
                     return self._send(200, svc.index, "text/html; charset=utf-8")
+                if self.path.startswith("/viewer/static/"):
+                    from sort3d.viewer import static_dir
+
+                    f = static_dir() / self.path.rsplit("/", 1)[1]
+                    if f.is_file():
+                        ctype = {"js": "text/javascript", "css": "text/css"}.get(f.suffix[1:], "text/plain")
+                        return self._send(200, f.read_text(encoding="utf-8"), ctype)
                 if self.path == "/scenes":
                     with svc.lock:
-                        return self._send(200, [{"scene_id": k, "n_objects": len(d["objects"]),
-                                                 "revision": svc.revisions[k]} for k, d in svc.docs.items()])
+                        return self._send(200, {"scenes": [{"scene_id": k, "revision": svc.revisions[k],
+                                                            "n_objects": len(d["objects"])} for k, d in svc.docs.items()]})
                 m = re.fullmatch(r"/scenes/([^/]+)", self.path)
                 if m and m.group(1) in svc.docs:
                     with svc.lock:
-                        return self._send(200, {**svc.docs[m.group(1)], "revision": svc.revisions[m.group(1)]})
+                        doc = svc.docs[m.group(1)]
+                        return self._send(200, {"scene_id": m.group(1), "revision": svc.revisions[m.group(1)],
+                                                "n_objects": len(doc["objects"]), "scene": doc})
                 return self._send(404, {"detail": f"no such path {self.path}"})
 
             def do_POST(self) -> None:  # noqa: N802

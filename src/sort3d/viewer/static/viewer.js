@@ -662,10 +662,15 @@
     return arr.map((s) => (typeof s === 'string' ? s : s && (s.scene_id ?? s.id))).filter((s) => s != null).map(String);
   }
 
-  function docOf(body) {  // GET /scenes/{id}: the document with its revision (either shape)
-    if (body && Array.isArray(body.objects)) return { doc: body, revision: body.revision ?? null };
-    const doc = body && (body.scene || body.document || body.doc);
-    return { doc: doc || { objects: [] }, revision: body ? (body.revision ?? (doc && doc.revision) ?? null) : null };
+  function docOf(body, id) {  // GET /scenes/{id}: {scene_id, revision, scene: doc} (or the document itself)
+    let doc, revision = null;
+    if (body && Array.isArray(body.objects)) { doc = body; revision = body.revision ?? null; }
+    else {
+      doc = (body && (body.scene || body.document || body.doc)) || { objects: [] };
+      revision = body ? (body.revision ?? doc.revision ?? null) : null;
+    }
+    if (doc.scene_id == null) doc = { ...doc, scene_id: (body && body.scene_id) ?? id };
+    return { doc, revision };
   }
 
   function served(app, api) {
@@ -699,7 +704,7 @@
     async function load(id) {
       sceneId = id;
       try {
-        const { doc, revision } = docOf(await getJSON(`${api}/scenes/${encodeURIComponent(id)}`));
+        const { doc, revision } = docOf(await getJSON(`${api}/scenes/${encodeURIComponent(id)}`), id);
         app.current = -1; app.answers = []; lastUtterance = null;
         app.setScene(doc, revision);
         app.setAnswers([]);
@@ -713,7 +718,7 @@
       if (!sceneId || busy) return;
       busy = true;
       try {
-        const { doc, revision } = docOf(await getJSON(`${api}/scenes/${encodeURIComponent(sceneId)}`));
+        const { doc, revision } = docOf(await getJSON(`${api}/scenes/${encodeURIComponent(sceneId)}`), sceneId);
         if (revision !== app.revision) {
           app.setScene(doc, revision, true);
           if (lastUtterance) await ask(lastUtterance); else app.markReady();
