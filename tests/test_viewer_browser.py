@@ -131,6 +131,10 @@ def test_trace_step_click_changes_the_highlight(page, demo, demo_file):
     page.locator("#trace li.step").nth(0).click()  # again: back to the whole answer
     st = page.evaluate("sort3dView.state()")
     assert st["selected_step"] is None and st["highlighted"]["target"] == [answers[0]["target_id"]]
+    page.locator("#trace li.step").nth(1).focus()  # the keyboard works too
+    page.keyboard.press("Enter")
+    assert page.evaluate("sort3dView.state().selected_step") == 1
+    assert page.evaluate("sort3dView.state().highlighted.target") == answers[0]["trace"][1]["ids"][:1]
 
 
 def test_route_and_not_found_answers(page, demo, demo_file):
@@ -262,3 +266,28 @@ def test_bench_summary_links_open_in_the_viewer(page, tmp_path):
     st = wait_ready(page)
     assert st["target_id"] == r["target_id"] and st["scene_id"] == scene.scene_id
     assert wrong in st["highlighted"]["expected"]
+
+
+def test_odd_documents_still_draw(page, tmp_path):
+    """Objects without a usable box are skipped and counted; an empty scene and a result without the
+    optional fields draw without errors."""
+    doc = {"scene_id": "odd", "objects": [
+        {"id": 1, "label": "box", "aabb_min": [0, 0, 0], "aabb_max": [1, 1, 1]},
+        {"id": 2, "label": "flat", "center": [2, 0, 0], "size": [0, 0, 0]},
+        {"id": 3, "label": "oriented", "obb": {"center": [0, 2, 0.5], "size": [1, 0.5, 1], "heading": 0.7}},
+        {"id": "4", "label": "string id", "center": [0, 0, 0], "size": [1, 1, 1]},
+        {"id": 5, "label": "no box"},
+    ], "free_space": [[0, 0, 0], [1, 1, 0]], "regions": [{"id": 0, "label": "hall", "center": [0, 0, 0], "size": [4, 4, 3]}]}
+    f = write_standalone(tmp_path / "odd.html", doc, [{"target_id": 3}, {"utterance": "x", "trace": [{"op": "call"}]}])
+    page.goto(f.as_uri())
+    st = wait_ready(page)
+    assert st["n_boxes"] == 3 and st["target_id"] == 3 and st["highlighted"]["target"] == [3]
+    assert "2 without a box skipped" in page.locator("#scene-meta").inner_text()
+    assert page.evaluate("sort3dView.box(3).heading") == 0.7
+    page.select_option("#answer-select", "1")
+    st = page.evaluate("sort3dView.state()")
+    assert st["status"] == "not_found" and st["steps"] == 1
+    empty = write_standalone(tmp_path / "empty.html", {"objects": []}, [])
+    page.goto(empty.as_uri())
+    st = wait_ready(page)
+    assert st["n_boxes"] == 0 and st["target_id"] is None and st["scene_id"] == "scene"

@@ -558,6 +558,8 @@
       }
       for (const e of r.errors || []) html += `<div class="error">${esc(e)}</div>`;
       for (const n of r.notes || []) html += `<div class="note">${esc(n)}</div>`;
+      if (r.revision != null && this.revision != null && r.revision !== this.revision)
+        html += `<div class="note">computed on revision ${esc(r.revision)}; the scene is now at revision ${esc(this.revision)}</div>`;
       if (r.ignored_words && r.ignored_words.length) html += `<div class="note">ignored words: ${esc(r.ignored_words.join(', '))}</div>`;
       const cands = (r.candidates || []).filter((c) => c && Number.isInteger(c.id));
       if (cands.length) {
@@ -585,12 +587,16 @@
           return `<div class="ev">${ids[j] != null ? label(ids[j]) : '#' + (j + 1)}: ${nums}</div>`;
         }).join('');
         const head = t.tool ? esc(t.tool) : esc(t.op ?? 'step');
-        return `<li class="step${t.error ? ' failed' : ''}${t.skipped ? ' skipped' : ''}" data-step="${k}">` +
+        return `<li class="step${t.error ? ' failed' : ''}${t.skipped ? ' skipped' : ''}" data-step="${k}" tabindex="0" title="show this step's objects">` +
           `<div class="step-head"><span class="op">${esc(t.op ?? '')}</span> <b>${head}</b>(${argText})${t.out ? ` → ${esc(t.out)}` : ''}</div>` +
           `<div class="ids">ids: ${ids.slice(0, 10).map(label).join(', ') || '—'}${t.n_ids > 10 ? ` … (${t.n_ids})` : ''}${t.holds != null ? ` · holds ${esc(t.holds)}` : ''}</div>` +
           ev + (t.message ? `<div class="msg">${esc(t.message)}</div>` : '') + (t.error ? `<div class="error">${esc(t.error)}</div>` : '') + '</li>';
       }).join('');
-      for (const li of trace.querySelectorAll('li.step')) li.addEventListener('click', () => { const k = Number(li.dataset.step); this.selectStep(this.step === k ? null : k); });
+      for (const li of trace.querySelectorAll('li.step')) {
+        const toggle = () => { const k = Number(li.dataset.step); this.selectStep(this.step === k ? null : k); };
+        li.addEventListener('click', toggle);
+        li.addEventListener('keydown', (e) => { if (e.key === 'Enter' || e.key === ' ') { e.preventDefault(); toggle(); } });
+      }
       $('#trace-title').textContent = `Program trace (${tr.length} step${tr.length === 1 ? '' : 's'})`;
       this.view.setRoute(steps, r.robot_pose || this.data.robot_pose || null);
       this.selectStep(this.step);
