@@ -18,6 +18,7 @@
   const STRUCTURE_RE = /(^|[\s_-])(wall|walls|floor|floors|ceiling|ceilings)($|[\s_-])/i;
   const CEILING_RE = /(^|[\s_-])ceilings?($|[\s_-])/i;
   const MAX_LABELS = 40;
+  const MAX_REGION_LABELS = 12;
 
   // ------------------------------------------------------------------------------------ helpers
   const isNum = (x) => typeof x === 'number' && Number.isFinite(x);
@@ -348,7 +349,7 @@
       const lo = this.lo, hi = this.hi;
       const c = new THREE.Vector3((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, this.floorZ + 0.3);
       const r = Math.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1);
-      const dist = r / (2 * Math.tan((this.camera.fov * Math.PI) / 360)) * 1.15;
+      const dist = r / (2 * Math.tan((this.camera.fov * Math.PI) / 360)) * (r > 12 ? 0.9 : 1.15);
       this.camera.position.set(c.x + dist * 0.35, c.y - dist * 0.75, c.z + dist * 0.75);
       this.camera.near = Math.max(0.01, dist / 500); this.camera.far = dist * 20;
       this.camera.updateProjectionMatrix();
@@ -456,7 +457,9 @@
           for (const id of ids) { const b = this.byId.get(id); if (b) want.push({ text: `${b.label} ${b.id}`, p: [b.c[0], b.c[1], b.c[2] + b.s[2] / 2], cls: role }); }
       }
       if (this.visible.labels && this.waypoints) for (const w of this.waypoints) want.push({ text: `${w.k}`, p: [w.p.x, w.p.y, w.p.z + 0.15], cls: 'waypoint' });
-      if (this.visible.plan && this.visible.labels && this.regions) for (const r of this.regions) want.push({ text: r.label, p: r.c, cls: 'region' });
+      // region names only while they stay readable (a 20-room house gets outlines only)
+      if (this.visible.plan && this.visible.labels && this.regions && this.regions.length <= MAX_REGION_LABELS)
+        for (const r of this.regions) want.push({ text: r.label, p: r.c, cls: 'region' });
       if (this.hoverId != null) {
         const b = this.byId.get(this.hoverId);
         if (b) want.push({ text: `${b.label} ${b.id}` + (b.caption ? ` — ${b.caption}` : ''), p: [b.c[0], b.c[1], b.c[2] + b.s[2] / 2], cls: 'hover' });
