@@ -232,6 +232,20 @@ def test_served_page_end_to_end(page):
         assert "422" in page.evaluate("sort3dView.state().error")
 
 
+def test_served_page_with_a_bearer_token(page):
+    scene = load_demo_scene()
+    with FakeService({scene.scene_id: scene_to_dict(scene)}, token="s3cret") as svc:
+        page.goto(svc.url + "/")
+        page.wait_for_function("sort3dView.state().error !== null")
+        assert "#token=" in page.evaluate("sort3dView.state().error")
+        page.goto(svc.url + "/#token=s3cret")
+        page.reload()
+        st = wait_ready(page)
+        assert st["error"] is None and st["n_boxes"] == scene.n
+        page.evaluate(f"sort3dView.ask({json.dumps(REFER)})")
+        page.wait_for_function("sort3dView.state().target_id !== null")
+
+
 def _without(scene, oid: int) -> dict:
     d = scene_to_dict(scene)
     d["objects"] = [o for o in d["objects"] if o["id"] != oid]

@@ -89,7 +89,7 @@ class FakeService:
     revision, n_objects, scene}, POST /scenes/{id}/ground (the real engine) -> result + revision,
     PATCH /scenes/{id}/objects {upsert, delete} -> {revision}."""
 
-    def __init__(self, scenes: dict[str, dict]):
+    def __init__(self, scenes: dict[str, dict], token: str | None = None):
         from sort3d.viewer import served_index_html
 
         self.docs = {k: json.loads(json.dumps(v)) for k, v in scenes.items()}
@@ -98,6 +98,7 @@ class FakeService:
         # as sort3d serve mounts it: the page at /, its assets linked under /viewer/static/
         self.index = served_index_html("", static_url="/viewer/static/", poll_ms=300)
         self.requests: list[str] = []
+        self.token = token
         svc = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -116,8 +117,16 @@ class FakeService:
                 n = int(self.headers.get("Content-Length") or 0)
                 return json.loads(self.rfile.read(n) or b"{}")
 
+            def _denied(self) -> bool:
+                if svc.token is None or self.headers.get("Authorization") == f"Bearer {svc.token}":
+                    return False
+                self._send(401, {"detail": "missing or wrong bearer token"})
+                return True
+
             def do_GET(self) -> None:  # noqa: N802
                 svc.requests.append(f"GET {self.path}")
+                if self.path.startswith("/scenes") and self._denied():
+                    return None
                 if self.path == "/":
                     return self._send(200, svc.index, "text/html; charset=utf-8")
                 if self.path.startswith("/viewer/static/"):
@@ -141,6 +150,8 @@ class FakeService:
 
             def do_POST(self) -> None:  # noqa: N802
                 svc.requests.append(f"POST {self.path}")
+                if self._denied():
+                    return None
                 m = re.fullmatch(r"/scenes/([^/]+)/ground", self.path)
                 if not m or m.group(1) not in svc.docs:
                     return self._send(404, {"detail": "no such scene"})

@@ -42,7 +42,7 @@ def view(
     engine: EngineOpt = "offline",
     llm_config: LLMConfigOpt = None,
     robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' (route start, reachability).")] = None,
-    results: Annotated[Path | None, typer.Option("--results", help="A JSON file with result dicts (one or a list) to show instead of grounding.")] = None,
+    results: Annotated[Path | None, typer.Option("--results", help="A JSON file with result dicts (one or a list) to show, before any requests grounded here.")] = None,
     title: Annotated[str | None, typer.Option("--title", help="Page title.")] = None,
 ) -> None:
     """Write ONE self-contained HTML file (no network, no server) showing the scene in 3D and the

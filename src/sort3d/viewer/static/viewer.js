@@ -655,8 +655,14 @@
   }
 
   // ------------------------------------------------------------------------------------ served mode
+  // a bearer token for a service bound beyond loopback: #token=... in the page URL (never sent in a URL)
+  const TOKEN = (() => { const m = /(?:^|[#&])token=([^&]+)/.exec(location.hash); return m ? decodeURIComponent(m[1]) : null; })();
+
   async function getJSON(url, opts) {
+    opts = opts || {};
+    if (TOKEN) opts = { ...opts, headers: { ...(opts.headers || {}), Authorization: `Bearer ${TOKEN}` } };
     const res = await fetch(url, opts);
+    if (res.status === 401) throw new Error('401: the service needs a bearer token: open this page as /#token=YOUR_TOKEN');
     let body = null;
     try { body = await res.json(); } catch (e) { body = null; }
     if (!res.ok) {
