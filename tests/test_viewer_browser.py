@@ -305,3 +305,19 @@ def test_odd_documents_still_draw(page, tmp_path):
     page.goto(empty.as_uri())
     st = wait_ready(page)
     assert st["n_boxes"] == 0 and st["target_id"] is None and st["scene_id"] == "scene"
+
+
+def test_between_answer_highlights_both_anchors(page, tmp_path):
+    scene = load_demo_scene()
+    r = ground(scene, "the chair between the bed and the desk").to_dict()
+    step = next(t for t in r["trace"] if t["op"] == "call" and t["tool"] == "find_between")
+    pair = step["evidence"][0]["anchor_ids"]
+    f = write_standalone(tmp_path / "b.html", scene_to_dict(scene), [r])
+    page.goto(f.as_uri())
+    st = wait_ready(page)
+    assert st["target_id"] == r["target_id"]
+    assert sorted(st["highlighted"]["anchors"]) == sorted(pair) and len(pair) == 2
+    colors = _colors(page)
+    for a in pair:
+        px = pixels_near(page, box_pixel(page, a))
+        assert sum(close_to(p, colors["anchor"]) for p in px) >= len(px) // 2, f"anchor {a} pixels {px}"
