@@ -435,11 +435,23 @@
         g.add(arrow);
         this.waypoints.push({ k: k + 1, p, status: s.status });
       });
-      if (pts.length >= 2) {
-        const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color: COLOR.route, depthTest: false, transparent: true }));
-        line.renderOrder = 12;
-        g.add(line);
-      }
+      // the route: flat ribbons between consecutive points (GL lines are one pixel wide)
+      const ribbon = (a, b, width, color, opacity) => {
+        const d = b.clone().sub(a), len = Math.hypot(d.x, d.y);
+        if (len < 1e-6) return;
+        const m = new THREE.Mesh(new THREE.BoxGeometry(len, width, 0.01), new THREE.MeshBasicMaterial({ color, depthTest: false, transparent: true, opacity }));
+        m.position.copy(a.clone().add(b).multiplyScalar(0.5));
+        m.rotation.z = Math.atan2(d.y, d.x);
+        m.renderOrder = 12;
+        g.add(m);
+      };
+      for (let i = 1; i < pts.length; i++) ribbon(pts[i - 1], pts[i], 0.07, COLOR.route, 0.9);
+      // each waypoint tied to the object it goes to, faintly
+      (steps || []).forEach((s) => {
+        const w = s && s.waypoint;
+        const b = s && Array.isArray(s.ids) && this.byId.get(s.ids[0]);
+        if (w && b && isNum(w.x) && isNum(w.y)) ribbon(new THREE.Vector3(w.x, w.y, z), new THREE.Vector3(b.c[0], b.c[1], z), 0.025, COLOR.route, 0.45);
+      });
       this.setLayer('route', g);
       this.requestRender();
     }
