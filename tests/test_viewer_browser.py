@@ -146,6 +146,12 @@ def test_route_and_not_found_answers(page, demo, demo_file):
     assert st["highlighted"]["target"] == [s["ids"][0] for s in answers[1]["steps"]]
     assert page.locator("#route li").count() == 2
     assert page.locator(".label.waypoint").count() == 2
+    # the route between the two waypoints is drawn in the route colour
+    a, b = (s["waypoint"] for s in answers[1]["steps"])
+    z = page.evaluate("sort3dView.app.view.floorZ") + 0.06
+    mid = page.evaluate("(p) => sort3dView.project(p)", [(a["x"] + b["x"]) / 2, (a["y"] + b["y"]) / 2, z])
+    px = pixels_near(page, (mid["x"], mid["y"]), radius=2)
+    assert sum(close_to(p, _colors(page)["route"], 80) for p in px) >= 3, f"route pixels {px}"
     page.select_option("#answer-select", "2")
     st = page.evaluate("sort3dView.state()")
     assert st["status"] == "not_found" and st["highlighted"]["target"] == []
