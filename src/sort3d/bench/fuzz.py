@@ -177,7 +177,7 @@ def scene_documents(hostile: bool = False) -> Any:
 def utterances() -> Any:
     st = _strategies()
     return st.one_of(
-        st.lists(st.sampled_from(WORDS), min_size=0, max_size=14).map(" ".join),
+        st.lists(st.sampled_from(WORDS), min_size=1, max_size=14).map(" ".join),
         st.text(max_size=80),
         st.sampled_from(["", " ", "x" * 3000, "the " * 500, "\x00\x1b[2J", "go to the chair, then " * 20]),
     )
