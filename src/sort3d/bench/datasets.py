@@ -74,6 +74,9 @@ class Statement:
     anchor_sizes_used: list[str | None] = field(default_factory=list)
     flags: dict[str, bool] = field(default_factory=dict)  # Nr3D uses_*_lang
     line: int | None = None
+    # IRef-VLA false statements (``--false-statements``): the variant kind, and what the answer must be
+    variant: str | None = None  # false_target_color | false_target_class | false_anchor_color | false_anchor_class
+    expect: str = "found"  # "found" for true statements, "not_found" for false ones
     # filled by sort3d.bench.protocol.annotate
     n_same_class: int | None = None
     hard: bool | None = None
@@ -305,8 +308,41 @@ def _id_of(value: Any, where: str, field_name: str) -> int:
         raise DatasetError(f"{where}: field '{field_name}' must be an object id, got {value!r}") from None
 
 
-def read_irefvla_statements(path: str | Path) -> list[Statement]:
-    """Read an IRef-VLA ``<scene>_referential_statements.json`` (or every such file under a folder)."""
+FALSE_KINDS = ("false_target_color", "false_target_class", "false_anchor_color", "false_anchor_class")
+
+
+def _false_variants(e: dict, where: str) -> list[tuple[str, str]]:
+    """(kind, sentence) pairs of an entry's ``false_statements`` (empty texts skipped)."""
+    fs = e.get("false_statements")
+    if fs is None:
+        return []
+    if not isinstance(fs, dict):
+        raise DatasetError(f"{where}: field 'false_statements' must be an object")
+    out: list[tuple[str, str]] = []
+    for kind in ("false_target_color", "false_target_class"):
+        v = fs.get(kind)
+        if isinstance(v, str) and v.strip():
+            out.append((kind, v.strip()))
+    anchors = fs.get("false_anchors") or {}
+    if not isinstance(anchors, dict):
+        raise DatasetError(f"{where}: field 'false_statements.false_anchors' must be an object")
+    for name in sorted(anchors):
+        a = anchors[name]
+        if not isinstance(a, dict):
+            raise DatasetError(f"{where}: false_anchors.{name} must be an object")
+        for kind in ("false_anchor_color", "false_anchor_class"):
+            v = a.get(kind)
+            if isinstance(v, str) and v.strip():
+                out.append((kind, v.strip()))
+    return out
+
+
+def read_irefvla_statements(path: str | Path, false_statements: bool = False) -> list[Statement]:
+    """Read an IRef-VLA ``<scene>_referential_statements.json`` (or every such file under a folder).
+
+    With ``false_statements`` each statement's false variants (wrong target colour / class, wrong
+    anchor colour / class) follow it as extra statements with ``variant`` set and
+    ``expect == "not_found"``: the right answer to them is "that is not here"."""
     p = Path(path)
     if p.is_dir():
         files = _irefvla_files(p)
@@ -314,7 +350,7 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
             raise DatasetError(f"{p}: directory holds no '*{IREFVLA_SUFFIX}' file")
         out: list[Statement] = []
         for f in files:
-            out.extend(read_irefvla_statements(f))
+            out.extend(read_irefvla_statements(f, false_statements))
         return out
     if p.exists():
         _check_file(p)
@@ -363,8 +399,7 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
             distractors = e.get("distractor_ids") or []
             if not isinstance(distractors, list):
                 raise DatasetError(f"{where}: field 'distractor_ids' must be a list")
-            out.append(
-                Statement(
+            base = dict(
                     id=f"irefvla:{scene}:{rid}:{k}",
                     dataset="irefvla",
                     scan_id=scene,
@@ -382,19 +417,28 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
                     target_size_used=str(e.get("target_size_used") or "") or None,
                     anchor_colors_used=a_colors,
                     anchor_sizes_used=a_sizes,
-                )
             )
+            out.append(Statement(**base))  # type: ignore[arg-type]
+            if false_statements:
+                seen_kinds: dict[str, int] = {}
+                for kind, text in _false_variants(e, where):
+                    j = seen_kinds[kind] = seen_kinds.get(kind, 0) + 1
+                    out.append(Statement(**{**base, "id": f"{base['id']}:{kind}:{j}", "utterance": text,
+                                            "variant": kind, "expect": "not_found"}))  # type: ignore[arg-type]
     if not out:
         raise DatasetError(f"{p}: no statements in any region")
     return out
 
 
 # ------------------------------------------------------------------------------------ dispatch
-def load_statements(path: str | Path, dataset: str | None = None) -> list[Statement]:
-    """Read any supported statements file (auto-detected unless ``dataset`` is given)."""
+def load_statements(path: str | Path, dataset: str | None = None, false_statements: bool = False) -> list[Statement]:
+    """Read any supported statements file (auto-detected unless ``dataset`` is given).
+    ``false_statements`` adds IRef-VLA's false variants (an error for other datasets)."""
     ds = dataset or detect_dataset(path)
+    if false_statements and ds != "irefvla":
+        raise DatasetError(f"{path}: false statements exist only in IRef-VLA statement files, not {ds}")
     if ds == "irefvla":
-        return read_irefvla_statements(path)
+        return read_irefvla_statements(path, false_statements)
     if ds in ("nr3d", "sr3d"):
         return read_referit3d_csv(path, ds)
     raise DatasetError(f"{path}: unknown dataset {ds!r} (expected nr3d, sr3d or irefvla)")

@@ -51,7 +51,7 @@ Grounder = Callable[[Scene, Statement], dict]
 RESULTS = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 RUN_JSON = "run.json"
-_CONFIG_KEYS = ("statements", "scenes", "dataset", "engine", "sample", "seed", "trials", "limit")
+_CONFIG_KEYS = ("statements", "scenes", "dataset", "engine", "sample", "seed", "trials", "limit", "false_statements")
 PREVIOUS = "previous"  # earlier runs in the same --out are kept here, never deleted
 _MAX_CANDIDATES = 10
 
@@ -241,6 +241,9 @@ def _base_record(st: Statement, trial: int, seed: int, index: int) -> dict:
     }
     if st.flags:
         rec["flags"] = dict(st.flags)
+    if st.variant is not None:
+        rec["variant"] = st.variant
+        rec["expect"] = st.expect
     return rec
 
 
@@ -276,7 +279,14 @@ def _fill_from_result(rec: dict, st: Statement, result: Any, wall_ms: float) -> 
         pred = None
         rec["error"] = str(e)
     rec["prediction"] = pred
-    rec["correct"] = pred is not None and pred == int(st.target_id)
+    status = result.get("status")
+    rec["status"] = str(status) if status in ("found", "not_found", "ambiguous") else (
+        "found" if pred is not None else "not_found")
+    if st.expect == "not_found":
+        # a false statement: right only when the engine says the object is not there
+        rec["correct"] = rec["status"] == "not_found"
+    else:
+        rec["correct"] = pred is not None and pred == int(st.target_id)
     if result.get("label") is not None:
         rec["label"] = str(result["label"])
     cands = result.get("candidates")
@@ -408,6 +418,9 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
     # statements whose gold data is broken (e.g. the target id is not in the scene) are reported, not scored
     data_errors = [r for r in recs if r.get("data_error")]
     recs = [r for r in recs if not r.get("data_error")]
+    # false statements (IRef-VLA --false-statements) are scored on their own: detection rates
+    false_recs = [r for r in recs if r.get("variant")]
+    recs = [r for r in recs if not r.get("variant")]
     meta = dict(meta or {})
     trials_present = sorted({int(r.get("trial", 0)) for r in recs})
     per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t]) for t in trials_present}
@@ -465,6 +478,27 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
         "fallbacks": sum(1 for r in recs if r.get("fallback")),
         "data_errors": len(data_errors),
     }
+    statuses = [r.get("status") for r in recs if r.get("status")]
+    if statuses:
+        right = [r for r in recs if r.get("correct") and r.get("status")]
+        wrong = [r for r in recs if not r.get("correct") and r.get("status") and not r.get("error")]
+        summary["verdict"] = {
+            "status_counts": {k: statuses.count(k) for k in ("found", "not_found", "ambiguous")},
+            "found_rate_of_correct": _pct(sum(1 for r in right if r["status"] == "found"), len(right)),
+            "wrong_by_status": {k: sum(1 for r in wrong if r["status"] == k) for k in ("found", "not_found", "ambiguous")},
+            "false_alarm_rate": _pct(sum(1 for r in recs if r.get("status") not in (None, "found")), len(statuses)),
+        }
+    if false_recs:
+        kinds = sorted({str(r["variant"]) for r in false_recs})
+        summary["false_statements"] = {
+            "n": len(false_recs),
+            "detected": _pct(sum(1 for r in false_recs if r.get("status") == "not_found"), len(false_recs)),
+            "by_kind": {
+                k: {"n": len(sub), "detected": _pct(sum(1 for r in sub if r.get("status") == "not_found"), len(sub))}
+                for k in kinds for sub in [[r for r in false_recs if r["variant"] == k]]
+            },
+            "true_found_rate": _pct(sum(1 for r in recs if r.get("status") == "found"), len(recs)),
+        }
     if data_errors:
         summary["data_error_examples"] = [
             {"id": r.get("id"), "scan_id": r.get("scan_id"), "problem": r["data_error"]} for r in data_errors[:20]
@@ -581,6 +615,7 @@ def run_ground_bench(
     scene_loader: Callable[[Path], Scene] | None = None,
     scene_cache_size: int = 64,
     retry_errors: bool = False,
+    false_statements: bool = False,
     abort_after_errors: int | None = 10,
     fsync_interval_s: float = 0.05,
 ) -> dict:
@@ -618,7 +653,7 @@ def run_ground_bench(
         raise BenchError(f"{scenes}: scenes path not found")
     try:
         dataset = detect_dataset(statements)
-        raw = load_statements(statements, dataset)
+        raw = load_statements(statements, dataset, false_statements=false_statements)
     except DatasetError as e:
         raise BenchError(str(e)) from None
     prepared = prepare(raw)
@@ -645,6 +680,7 @@ def run_ground_bench(
         "seed": seed,
         "trials": trials,
         "limit": limit,
+        "false_statements": bool(false_statements),
     }
     try:
         lock = _lock_output(out)

@@ -133,6 +133,7 @@ def bench_ground(
     trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
     retry_errors: Annotated[bool, typer.Option("--retry-errors", help="With --resume: run again the statements whose record is an error.")] = False,
+    false_statements: Annotated[bool, typer.Option("--false-statements", help="IRef-VLA: also run each statement's false variants (wrong colour / class of target or anchor); the summary reports how often each is detected as not found.")] = False,
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
     concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
@@ -168,6 +169,7 @@ def bench_ground(
         summary = run_ground_bench(
             statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
             seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
+            false_statements=false_statements,
             concurrency=concurrency or 1,
         )
     except BenchInputError as e:
@@ -239,6 +241,17 @@ def _print_summary(summary: dict, out: Path) -> None:
     for key, name in (("errors", "errors"), ("data_errors", "data errors (not scored)")):
         if summary.get(key):
             t.add_row(name, str(summary[key]))
+    v = summary.get("verdict")
+    if v:
+        c = v["status_counts"]
+        t.add_row("status found / not found / ambiguous", f"{c['found']} / {c['not_found']} / {c['ambiguous']}")
+        t.add_row("  correct answers 'found' %", fmt(v.get("found_rate_of_correct")))
+    fs = summary.get("false_statements")
+    if fs:
+        t.add_row(f"false statements detected (n={fs['n']}) %", fmt(fs["detected"]))
+        for k, row in fs["by_kind"].items():
+            t.add_row(f"  {k} (n={row['n']}) %", fmt(row["detected"]))
+        t.add_row("  true statements 'found' %", fmt(fs["true_found_rate"]))
     lat = summary.get("latency_ms")
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
