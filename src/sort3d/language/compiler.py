@@ -1,150 +1,568 @@
 """The offline compiler: English referring expression / navigation command -> ``Program``.
 
-``compile_utterance(utterance, scene)`` tokenises, chunks and parses the sentence (``parser.py``), then
-turns the parse into toolbox calls:
+``compile_utterance(utterance, scene)`` runs the stages in order, each on the previous one's value:
 
-- the target class is the head noun of the target noun phrase, resolved against the scene's labels
-  (``nouns.py``: exact / plural / synonym / broader word, then token overlap, noted);
-- constraints on the target run in this order: exclusions (negated relations -> ``exclude``), soft
-  filters (attributes and all relations but one: each keeps only the candidates for which it holds,
-  and is skipped when it would keep none), then the *primary* constraint — the last superlative /
-  ordinal / anchorless ordering in the sentence, else the last relation, else the attributes — whose
-  full ranking the final ``pick`` indexes. So the program always ends with a best guess;
-- anchors are compiled the same way (an anchor with its own relation is a nested sub-program whose
-  best id is taken), pronoun anchors ("it", "them", "this couch") refer to the last object mentioned;
-- viewpoint clauses give ``facing`` / ``standing_at`` / ``frame`` to the view-dependent tools.
+1. ``tokens.tokenize``: text -> tokens;
+2. ``chunks.chunk``: tokens -> typed chunks (``ChunkKind``);
+3. ``parser.parse_chunks``: chunks -> ``Parse`` (target noun phrase, relations, viewpoints);
+4. ``constraints.plan_constraints``: each noun phrase -> typed constraints and which one is primary;
+5. this module: constraints -> toolbox calls, emitted through ``builder.ProgramBuilder``.
 
-To size soft filters, the compiler runs the filter tools at compile time on the given scene (it is
-deterministic and cheap) and counts the candidates for which the relation holds; the program records
-that count as the ``take`` of the next step. When the toolbox cannot be imported the compiler still
-emits the same steps with a default ``take`` (half of the candidates).
+For a noun phrase with candidates C: exclusions (negated relations -> ``exclude``), soft filters
+(attributes and all constraints but the primary one: each keeps only the candidates for which it
+holds, and is skipped when it would keep none), then the *primary* constraint whose full ranking the
+final ``pick`` indexes, so the program always ends with a best guess. Anchors are compiled the same
+way (an anchor with its own relation is a nested sub-program whose best id is taken); pronoun anchors
+("it", "them", "this couch") refer to the last object mentioned; viewpoint clauses give ``facing`` /
+``standing_at`` / ``frame`` to the view-dependent tools. To size the soft filters the builder runs
+each call at compile time on the given scene (deterministic and cheap) and the program records the
+count of candidates that hold as the ``take`` of the next step.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
-from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from .lexicon import ROOM_WORDS, attribute_accepted
-from .nouns import NounIndex, noun_index
-from .parser import Mention, Mod, Parse, View, chunk, parse_chunks, tokenize
-from .relations import RELATION_KINDS
-from .viewpoint import ENTRANCE_LABELS
+from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..scene.model import Scene
+from .builder import ProgramBuilder
+from .chunks import chunk
+from .constraints import (
+    Constraint,
+    OrdinalConstraint,
+    RelationConstraint,
+    SuperlativeConstraint,
+    plan_constraints,
+)
+from .lexicon import ROOM_WORDS
+from .mentions import Mention, Parse, View
+from .nouns import NounIndex, NounRef, noun_index
+from .parser import parse_chunks
+from .relations import RELATION_KINDS, KindSpec
+from .tokens import tokenize
+from .view_phrases import ENTRANCE_LABELS
+
+__all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
-MAX_MODS = 6
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
-SURFACE_PREF = True
-  # constraints compiled per noun phrase
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
 
+# same-class relations ranked by ``rank_within_group`` (relation kind -> its ``relation`` argument)
+_GROUP_RELATION: dict[str, str] = {
+    "near": "clustered", "with": "clustered", "closest": "clustered",
+    "farthest": "isolated", "far": "isolated",
+    "between": "middle", "middle": "middle",
+}
+# same-class relations read as an ordering of the class (tool, pick index)
+_SAME_CLASS: dict[str, tuple[str, int | str]] = {
+    "on": ("order_bottom_to_top", -1), "above": ("order_bottom_to_top", -1), "top": ("order_bottom_to_top", -1),
+    "below": ("order_bottom_to_top", 0), "bottom": ("order_bottom_to_top", 0),
+    "supporting": ("order_bottom_to_top", 0), "has_on": ("order_bottom_to_top", 0),
+    "between": ("order_left_to_right", "middle"), "middle": ("order_left_to_right", "middle"),
+    "left": ("order_left_to_right", 0), "right": ("order_left_to_right", -1),
+    "front": ("order_front_to_back", 0), "behind": ("order_front_to_back", -1),
+}
+_VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
+_SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
-def _toolbox():
-    try:
-        from ..toolbox import registry
-
-        registry._ensure_loaded()
-        return registry
-    except Exception:  # toolbox not importable: compile without compile-time evaluation
-        return None
+Step = tuple[str, int | str]  # (variable, pick index into its ranking)
 
 
-class _Ctx:
-    def __init__(self, scene, index: NounIndex, parse: Parse, embedder):
+def _ord_index(ordinal: int | None, base: int) -> int:
+    if not ordinal:
+        return base
+    return ordinal - 1 if ordinal > 0 else ordinal
+
+
+def _index_into(ids: list[int], index: int | str) -> int:
+    if index == "middle":
+        return ids[(len(ids) - 1) // 2]
+    k = max(-len(ids), min(len(ids) - 1, int(index)))
+    return ids[k]
+
+
+def _half(n: int | None) -> int | None:
+    return max(1, math.ceil(n / 2)) if n else None
+
+
+@dataclass
+class _Views:
+    """The viewpoint arguments of the current sentence / command."""
+
+    args: dict[str, Any] = field(default_factory=dict)
+    front_of_ref: Any = None
+    front_of_mention: Mention | None = None
+
+
+class _Compiler:
+    def __init__(self, scene: Scene, index: NounIndex, embedder: Callable[[list[str]], Any] | None):
         self.scene = scene
         self.index = index
-        self.parse = parse
         self.embedder = embedder
-        self.steps: list[Any] = []
-        self.values: dict[str, list[int] | None] = {}
-        self.holds: dict[str, int | None] = {}
-        self.nvar = 0
-        self.notes: list[str] = []
+        self.b = ProgramBuilder(scene, index)
+        self.notes = self.b.notes  # one list, in the order things happened
         self.ignored: list[str] = []
-        self.registry = _toolbox()
+        self.views = _Views()
         self.last_anchor_ref: Any = None
-        self.view_args: dict[str, Any] = {}
-        self.front_of_ref: Any = None
-        self.front_of_mention: Mention | None = None
         self.active: set[int] = set()  # noun phrases being compiled (guards pronoun cycles)
         self.understood: set[str] = set()  # unknown words that still resolved to a scene label
 
-    # -------------------------------------------------------------- steps
-    def new_var(self) -> str:
-        self.nvar += 1
-        return f"s{self.nvar}"
+    # -------------------------------------------------------------- sentences
+    def compile_reference(self, parse: Parse) -> None:
+        if parse.target is None:
+            return
+        self.setup_views(parse.views, parse.target)
+        res = self.compile_np(parse.target, final=True)
+        if res is not None:
+            var, index = res
+            self.b.steps.append(PickStep(source=VarRef(var=var), index=index, why="the answer"))
 
-    def ids_of(self, ref: Any) -> list[int] | None:
-        if isinstance(ref, VarRef):
-            v = self.values.get(ref.var)
-            if v is None:
+    def compile_navigation(self, parse: Parse) -> None:
+        for cmd in parse.nav:
+            self.views = _Views()
+            if cmd.nav_between is not None:
+                self._go_between(*cmd.nav_between)
+            elif cmd.target is not None:
+                self._go_near(cmd)
+
+    def _go_between(self, a: Mention, b: Mention) -> None:
+        ra, rb = self.anchor_ref(a), self.anchor_ref(b)
+        if a is b and isinstance(ra, str):
+            ids = self.b.ids_of(ra) or []
+            if len(ids) >= 2:
+                ra, rb = [ids[0]], [ids[1]]
+        if ra is not None and rb is not None:
+            self.b.steps.append(GoBetweenStep(a=ra, b=rb, why="go between"))
+
+    def _go_near(self, cmd: Parse) -> None:
+        assert cmd.target is not None
+        self.setup_views(cmd.views, cmd.target)
+        res = self.compile_np(cmd.target, final=True)
+        self.ignored.extend(cmd.ignored)
+        if res is None:
+            return
+        var, index = res
+        why = " ".join(cmd.target.words)
+        ids = self.b.ranking(var) if index != 0 else None
+        if ids:
+            self.b.steps.append(GoNearStep(target=[_index_into(ids, index)], why=why))
+        else:
+            self.b.steps.append(GoNearStep(target=VarRef(var=var, take=1), why=why or ("go" if index == 0 else "")))
+
+    # -------------------------------------------------------------- viewpoints
+    def setup_views(self, views: list[View], target: Mention | None = None) -> None:
+        self.views = _Views()
+        for v in views:
+            if v.obj is not None and v.obj.bare_pronoun and target is not None and target.head:
+                # "when facing them": the target objects themselves
+                r = self.index.resolve(target.head)
+                if r is not None and v.role in {"facing", "standing_at", "back_to"}:
+                    self.views.args.setdefault("facing" if v.role == "facing" else "standing_at", r.ref)
+                continue
+            self._one_view(v)
+
+    def _one_view(self, v: View) -> None:
+        if v.role == "enter":
+            for lab in ENTRANCE_LABELS:
+                r = self.index.resolve(lab)
+                if r is not None and r.how in {"exact", "synonym"}:
+                    self.views.args.setdefault("standing_at", r.ref)
+                    return
+            return
+        if v.obj is None:
+            return
+        key = {"facing": "facing", "standing_at": "standing_at", "back_to": "standing_at"}.get(v.role)
+        if key is None and v.role != "front_of":
+            return
+        r = self.anchor_ref(v.obj)
+        if r is None:
+            return
+        if key is not None:
+            self.views.args.setdefault(key, r)
+        else:
+            self.views.front_of_ref = r
+            self.views.front_of_mention = v.obj
+
+    def view_kwargs(self, anchor_ref: Any = None, anchor_m: Mention | None = None) -> dict[str, Any]:
+        vw = self.views
+        if vw.front_of_ref is not None and (anchor_ref is None or anchor_ref == vw.front_of_ref
+                                            or (anchor_m is not None and anchor_m.pronoun)
+                                            or (anchor_m is not None and vw.front_of_mention is not None
+                                                and anchor_m.head == vw.front_of_mention.head)):
+            return {"frame": "intrinsic"}
+        kw = {k: vw.args[k] for k in ("facing", "standing_at") if k in vw.args}
+        if kw:
+            kw["frame"] = "viewer"
+        return kw
+
+    def _ordering_kwargs(self, tool: str) -> dict[str, Any]:
+        """Viewpoint arguments for an ordering tool (no frame argument)."""
+        if tool not in _VIEW_ORDERINGS:
+            return {}
+        kw = self.view_kwargs()
+        kw.pop("frame", None)
+        return kw
+
+    # -------------------------------------------------------------- nouns
+    def resolve_head(self, m: Mention, role: str) -> NounRef | None:
+        if not m.head:
+            return None
+        r = self.index.resolve(m.head, self.embedder)
+        if r is None or r.how == "overlap":
+            for alt in m.alt_heads:  # "the sofa table" when the scene has no table: the sofa
+                r2 = self.index.resolve(alt, self.embedder)
+                if r2 is not None and r2.how in {"exact", "synonym"}:
+                    self.notes.append(f"{m.head!r} not in the scene; used {alt!r} ({role})")
+                    r = r2
+                    break
+        if r is None:
+            self.ignored.extend(m.words or m.head.split())
+            self.notes.append(f"no scene object for {m.head!r} ({role})")
+            return None
+        if r.how in {"overlap", "embedding"}:
+            self.notes.append(f"{m.head!r} matched scene label {r.ref!r} by {r.how} ({role})")
+        if m.unknown:
+            self.understood.update(m.words)
+        return r
+
+    def surface_ids(self, words: list[str]) -> list[int]:
+        """Ids whose raw label is exactly the words as written (case-insensitive)."""
+        text = " ".join(words)
+        return [int(self.scene.ids[k]) for k, lab in enumerate(self.scene.labels) if lab.lower() == text]
+
+    def _distinct_surface(self, a: list[str], b: list[str]) -> list[int] | None:
+        """The ids labelled exactly ``a`` when the scene also has ``b`` as a disjoint raw label."""
+        own, other = self.surface_ids(a), self.surface_ids(b)
+        return own if own and other and not set(own) & set(other) else None
+
+    # -------------------------------------------------------------- anchors
+    def anchor_ref(self, m: Mention, host: Mention | None = None) -> Any:
+        """A reference to the anchor object(s): label phrase, VarRef (take 1) or explicit ids; None if unknown."""
+        if m.bare_pronoun:
+            return self._pronoun_ref(m, host)
+        if m.head and m.head.split()[-1] in {"room"}:
+            return None
+        has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
+        r = self.resolve_head(m, "anchor")
+        if r is None:
+            return None
+        if host is not None and host.head == m.head and host.words != m.words and not has_constraints:
+            own = self._distinct_surface(m.words, host.words)
+            if own is not None:
+                self.last_anchor_ref = own
+                return own
+        ref: Any = r.ref if not has_constraints or r.n == 1 else self._constrained_anchor(m, r)
+        self.last_anchor_ref = ref
+        return ref
+
+    def _pronoun_ref(self, m: Mention, host: Mention | None) -> Any:
+        ante = m.antecedent
+        if ante is None or ante is m:
+            return self.last_anchor_ref
+        if id(ante) in self.active or ante is host:
+            # "the table that has chairs around it": "it" is the phrase being compiled — its class
+            r = self.index.resolve(ante.head) if ante.head else None
+            return r.ref if r is not None else self.last_anchor_ref
+        return self.anchor_ref(ante, host)
+
+    def _constrained_anchor(self, m: Mention, r: NounRef) -> Any:
+        res = self.compile_np(m, final=False)
+        if res is None:
+            return r.ref
+        var, index = res
+        ids = self.b.ranking(var)
+        plan = plan_constraints(m)
+        if m.plural and not (m.sup or plan.ordinal):
+            h = self.b.holds(var)
+            return VarRef(var=var, take=h if h else None)
+        if index != 0 and ids:
+            return [_index_into(ids, index)]
+        return VarRef(var=var, take=1)
+
+    # -------------------------------------------------------------- noun phrases
+    def compile_np(self, m: Mention, final: bool) -> Step | None:
+        """Compile a noun phrase with its constraints. Returns (variable, pick index)."""
+        if id(m) in self.active or len(self.active) > MAX_DEPTH:
+            return None
+        self.active.add(id(m))
+        try:
+            return self._compile_np(m, final)
+        finally:
+            self.active.discard(id(m))
+
+    def _compile_np(self, m: Mention, final: bool) -> Step | None:
+        r = self.resolve_head(m, "target" if final else "anchor")
+        if r is None:
+            if not final or not m.head:
                 return None
-            return v if ref.take is None else v[: ref.take]
-        if isinstance(ref, list):
-            return [int(x) for x in ref]
-        if isinstance(ref, str):
-            r = self.index.resolve(ref)
-            return None if r is None else [int(self.scene.ids[k]) for k in sorted(r.rows)]
+            # the target class is not in the scene: keep the step so that running it reports the missing
+            # class ("no object labelled 'piano' in this scene") instead of guessing an unrelated object
+            out = self.b.call("select", {"target": m.head}, " ".join(m.words) or m.head, force=True)
+            return (out, 0) if out else None
+        base = self._candidates(m, r, final)
+        why_np = " ".join(m.words) if m.words else (m.head or "")
+        plan = plan_constraints(m)
+        if self.b.count(base) == 1 and final:
+            out = self.b.call("select", {"target": base}, why_np)
+            return (out, 0) if out else None
+        cur = self._exclude_relations(plan.exclusions, base, m)
+        cur = self._exclude_attributes(plan.neg_attrs, cur)
+        self.ignored.extend(plan.rejected_attrs)
+        if plan.attrs:
+            out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
+                              " ".join(plan.attrs))
+            if out is not None:
+                if plan.primary is None:
+                    return out, 0  # the attributes are the only constraint
+                cur = self._narrow(cur, out, self.b.holds(out))
+        for it in plan.soft:
+            cur = self._soft(it, cur, m)
+        if plan.primary is not None:
+            got = self.constraint_step(plan.primary, cur, m)
+            if got is not None:
+                return got
+        out = self.b.call("select", {"target": cur}, why_np)
+        return (out, 0) if out else None
+
+    def _candidates(self, m: Mention, r: NounRef, final: bool) -> Any:
+        """The target's candidate set: the resolved class, or the raw label exactly as written when the scene
+        holds two spellings of one normalised class ("kitchen cabinet" and "kitchen cabinets")."""
+        base: Any = r.ref
+        if not final:
+            return base
+        if isinstance(base, str):
+            own = self.surface_ids(m.words)
+            labs = {self.scene.labels[k] for k in r.rows}
+            if own and len(labs) > 1 and len(own) < r.n:
+                base = own
+        same = [a for x in m.mods for a in x.anchors if a.head == m.head and a.words != m.words]
+        if same:
+            own2 = self._distinct_surface(m.words, same[0].words)
+            if own2 is not None:
+                base = own2  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
+        return base
+
+    def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
+        """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""
+        n_now = self.b.count(cur)
+        if h is None:
+            h = _half(n_now)
+        if h and (n_now is None or h < n_now):
+            return VarRef(var=var, take=h)
+        return cur
+
+    def _exclude_relations(self, exclusions: tuple[RelationConstraint, ...], cur: Any, m: Mention) -> Any:
+        for x in exclusions:
+            got = self.relation_step(x, cur, m)
+            if got is None:
+                continue
+            var = got[0]
+            n_now = self.b.count(cur)
+            if n_now is not None and n_now <= 1:
+                continue  # nothing left to exclude from
+            take = max(1, self.b.holds(var) or 1)
+            if n_now:
+                take = min(take, n_now - 1)
+            out = self.b.call("exclude", {"target": cur, "remove": VarRef(var=var, take=take)}, f"not {x.why}")
+            if out is not None and (self.b.count(VarRef(var=out)) or 1) > 0:
+                cur = VarRef(var=out)
+        return cur
+
+    def _exclude_attributes(self, neg_attrs: tuple[str, ...], cur: Any) -> Any:
+        """"the brown door, not the white one"."""
+        if not neg_attrs:
+            return cur
+        why = "not " + " ".join(neg_attrs)
+        out = self.b.call("filter_attributes", {"target": cur, "attributes": list(neg_attrs)}, why)
+        n_now = self.b.count(cur) or 0
+        if out is None or n_now <= 1:
+            return cur
+        h = min(self.b.holds(out) or 1, n_now - 1)
+        out2 = self.b.call("exclude", {"target": cur, "remove": VarRef(var=out, take=h)}, why)
+        return VarRef(var=out2) if out2 is not None else cur
+
+    def _soft(self, it: Constraint, cur: Any, m: Mention) -> Any:
+        """A non-primary constraint as a soft filter: keep the candidates for which it holds (none: skip)."""
+        got = self.constraint_step(it, cur, m)
+        if got is None:
+            return cur
+        var, idx = got
+        n_now = self.b.count(cur)
+        h = self.b.holds(var)
+        if h == 0:
+            return cur  # the relation holds for no candidate: ignore it (soft)
+        if not h:
+            h = _half(n_now)
+        if idx not in (0, None):
+            # an ordering read from the end ("on the right"): keep the other end
+            ids = self.b.ranking(var)
+            if ids and h:
+                return ids[-h:] if idx != "middle" else ids[max(0, (len(ids) - h) // 2):][:h]
+            return cur
+        if h and (n_now is None or h < n_now):
+            return VarRef(var=var, take=h)
+        return cur
+
+    # -------------------------------------------------------------- constraints -> calls
+    def constraint_step(self, it: Constraint, target: Any, m: Mention) -> Step | None:
+        if isinstance(it, RelationConstraint):
+            return self.relation_step(it, target, m)
+        if isinstance(it, SuperlativeConstraint):
+            return self.order_step(it.key, it.index, target, it.why)
+        if isinstance(it, OrdinalConstraint):
+            return self.order_step("left", it.index, target, f"ordinal {it.k}")
         return None
 
-    def call(self, tool: str, args: dict[str, Any], why: str, force: bool = False) -> str | None:
-        """Append a call step; evaluate it now when the toolbox is there. None when it cannot run
-        (unless ``force``: then the step is kept so that the executor reports the error)."""
-        out = self.new_var()
-        if self.registry is not None and tool in self.registry.TOOLS:
-            concrete: dict[str, Any] = {}
-            for k, v in args.items():
-                if isinstance(v, VarRef):
-                    ids = self.ids_of(v)
-                    if ids is None:
-                        concrete = None  # type: ignore[assignment]
-                        break
-                    concrete[k] = ids
-                else:
-                    concrete[k] = v
-            if concrete is not None:
-                try:
-                    res = self.registry.call_tool(self.scene, tool, concrete)
-                except ValueError as e:  # ToolError: this step would fail at run time too
-                    if force:
-                        self.notes.append(f"{tool} ({why}) will fail: {e}")
-                        self.values[out] = None
-                        self.steps.append(CallStep(tool=tool, args=args, out=out, why=why))
-                        return out
-                    view_keys = [k for k in ("facing", "standing_at") if k in args]
-                    if view_keys and any(k in str(e) for k in view_keys):
-                        # the viewpoint object is one of the candidates ("facing the chairs, the chair on
-                        # the left"): run without it
-                        self.nvar -= 1
-                        self.notes.append(f"{tool}: viewpoint dropped ({e})")
-                        rest = {k: v for k, v in args.items() if k not in view_keys}
-                        if rest.get("frame") == "viewer":
-                            rest.pop("frame")
-                        return self.call(tool, rest, why)
-                    self.notes.append(f"dropped {tool} ({why}): {e}")
-                    self.nvar -= 1
-                    return None
-                except Exception as e:  # a tool bug must not break compilation
-                    self.notes.append(f"{tool} failed at compile time: {type(e).__name__}")
-                    self.values[out] = None
-                else:
-                    self.values[out] = [int(i) for i in res.ids]
-                    h = [bool(e.get("holds")) for e in res.evidence if isinstance(e, dict) and "holds" in e]
-                    self.holds[out] = sum(h) if h else None
-        self.steps.append(CallStep(tool=tool, args=args, out=out, why=why))
-        return out
+    def order_step(self, key: str, idx: int | str, target: Any, why: str) -> Step | None:
+        if key in _SIZE_METRIC:
+            out = self.b.call("order_smallest_to_largest", {"target": target, "metric": _SIZE_METRIC[key]}, why)
+        elif key == "bottom":
+            out = self.b.call("order_bottom_to_top", {"target": target}, why)
+        elif key in {"left", "front"}:
+            tool = "order_left_to_right" if key == "left" else "order_front_to_back"
+            out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, why)
+        else:
+            return None
+        return (out, idx) if out else None
 
-    def count(self, ref: Any) -> int | None:
-        ids = self.ids_of(ref)
-        return None if ids is None else len(ids)
+    def relation_step(self, rc: RelationConstraint, target: Any, host: Mention) -> Step | None:
+        kind = "near" if rc.kind == "middle_of" else rc.kind
+        spec = RELATION_KINDS.get(kind)
+        if spec is None:
+            return None
+        if kind == "corner":
+            out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
+            return (out, 0) if out else None
+        anchors = list(rc.mod.anchors)
+        room_only = bool(anchors) and all(self._is_room(a) for a in anchors)
+        refs: list[Any] = []
+        for a in anchors:
+            if self._is_room(a):
+                continue
+            ref = self.anchor_ref(a, host)
+            if ref is None:
+                continue
+            if self._same_class(target, ref):
+                return self.same_class_step(kind, rc, target, ref)
+            refs.append(ref)
+        if anchors and not refs and not (room_only and kind in _SIDE_KINDS):
+            # ("on the left side of the room" falls through to the anchorless ordering)
+            self.notes.append(f"relation {rc.why!r} dropped: anchor not in the scene")
+            return None
+        if refs and spec.tool is not None:
+            return self._anchored_relation(kind, spec, rc, target, refs, anchors)
+        return self.anchorless_step(rc, spec, target, host, room_only)
+
+    def _is_room(self, a: Mention) -> bool:
+        return bool(a.head) and a.head.split()[-1] in ROOM_WORDS and not a.mods \
+            and self.index.resolve(a.head) is None
+
+    def _same_class(self, target: Any, ref: Any) -> bool:
+        tids, aids = self.b.ids_of(target), self.b.ids_of(ref)
+        return bool(tids and aids and set(tids) <= set(aids))
+
+    def same_class_step(self, kind: str, rc: RelationConstraint, target: Any, ref: Any) -> Step | None:
+        """The anchor is the target's own class ("the chair next to the other chair", "the box on top of the
+        other box"): rank each candidate against the other members, or read the relation as an ordering."""
+        why = rc.why + " (the others of its class)"
+        group = _GROUP_RELATION.get(kind)
+        if group is not None:
+            out = self.b.call("rank_within_group", {"target": target, "relation": group, "group": ref}, why)
+            return (out, _ord_index(rc.ordinal, 0)) if out else None
+        same = _SAME_CLASS.get(kind)
+        if same is None:
+            self.notes.append(f"relation {rc.why!r} to the same class cannot be ranked; dropped")
+            return None
+        tool, idx = same
+        out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, why)
+        return (out, idx) if out else None
+
+    def _anchored_relation(self, kind: str, spec: KindSpec, rc: RelationConstraint, target: Any,
+                           refs: list[Any], anchors: list[Mention]) -> Step | None:
+        if spec.n_anchors == 2:
+            return self._two_anchor(spec, rc, target, refs)
+        if len(refs) > 1:
+            # "near the desk and the window": every anchor counts; soft on all but the last
+            cur = target
+            for ref in refs[:-1]:
+                got = self.anchored(kind, spec, cur, ref, None, rc.why, None)
+                if got is not None:
+                    h = self.b.holds(got[0])
+                    n_now = self.b.count(cur)
+                    if not h and n_now:
+                        h = _half(n_now)
+                    if h and n_now and h < n_now:
+                        cur = VarRef(var=got[0], take=h)
+            return self.anchored(kind, spec, cur, refs[-1], None, rc.why, rc.ordinal)
+        return self.anchored(kind, spec, target, refs[0], anchors[0] if anchors else None, rc.why, rc.ordinal)
+
+    def _two_anchor(self, spec: KindSpec, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"between A and B"; one plural anchor ("between the two beds") gives both."""
+        if len(refs) == 1:
+            ids = self.b.ids_of(refs[0]) or []
+            if len(ids) < 2:
+                return self._simple("find_near", target, refs[0], rc.why, rc.ordinal)
+            refs = [refs[0], refs[0]]
+        assert spec.tool is not None
+        out = self.b.call(spec.tool, {"target": target, "anchor_a": refs[0], "anchor_b": refs[1]}, rc.why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def anchorless_step(self, rc: RelationConstraint, spec: KindSpec, target: Any, host: Mention,
+                        room_only: bool) -> Step | None:
+        """"on the left", "in the back", "by itself", "in the middle"."""
+        if spec.bare is None:
+            return None
+        tool, idx = spec.bare
+        if tool == "rank_within_group":
+            # "the chair by itself", "the lone chair": against the other members of the target's class
+            args: dict[str, Any] = {"target": target, "relation": idx}
+            r = self.index.resolve(host.head) if host.head else None
+            if r is not None and not isinstance(target, str):
+                args["group"] = r.ref
+            out = self.b.call(tool, args, rc.why)
+            return (out, _ord_index(rc.ordinal, 0)) if out else None
+        if tool == "find_objects_near_room_corner":
+            out = self.b.call(tool, {"target": target}, rc.why)
+            return (out, 0) if out else None
+        ordinal = rc.ordinal
+        of_room = room_only or any(w in ROOM_WORDS for w in rc.mod.words)  # "in the middle of the room"
+        if idx == "middle" and not ordinal and not of_room and not self.view_kwargs():
+            # "the bed in the middle" (of its group, not of the room) with no viewpoint: the member with
+            # others on both sides along the group's main axis
+            out = self.b.call("rank_within_group", {"target": target, "relation": "middle"}, rc.why)
+            return (out, 0) if out else None
+        if ordinal and ordinal != -1 and idx != "middle":
+            idx = (ordinal - 1) if idx == 0 else -ordinal
+        out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, rc.why)
+        return (out, idx) if out else None
+
+    def anchored(self, kind: str, spec: KindSpec, target: Any, ref: Any, anchor_m: Mention | None, why: str,
+                 ordinal: int | None) -> Step | None:
+        """One single-anchor relation call."""
+        assert spec.tool is not None
+        if spec.tool == "order_by_distance":
+            out = self.b.call("order_by_distance", {"target": target, "anchor": ref, "order": spec.order}, why)
+            return (out, _ord_index(ordinal, 0)) if out else None
+        if spec.viewpoint:
+            kw = {} if kind == "facing" else self.view_kwargs(ref, anchor_m)
+            out = self.b.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
+            return (out, _ord_index(ordinal, 0)) if out else None
+        tool = {"top": "find_on", "bottom": "find_near"}.get(kind, spec.tool)
+        return self._simple(tool, target, ref, why, ordinal)
+
+    def _simple(self, tool: str, target: Any, anchor: Any, why: str, ordinal: int | None) -> Step | None:
+        out = self.b.call(tool, {"target": target, "anchor": anchor}, why)
+        return (out, _ord_index(ordinal, 0)) if out else None
 
 
 # ------------------------------------------------------------------ public API
-def compile_utterance(utterance: str, scene, embedder: Callable[[list[str]], Any] | None = None) -> Program:
+def compile_utterance(utterance: str, scene: Scene, embedder: Callable[[list[str]], Any] | None = None) -> Program:
     """Compile an English utterance into a Program for ``scene``.
 
     ``embedder`` (optional): a callable mapping a list of strings to an (n, d) array of sentence
@@ -159,561 +577,30 @@ def compile_utterance(utterance: str, scene, embedder: Callable[[list[str]], Any
     return compile_debug(utterance, scene, embedder)[0]
 
 
-def compile_debug(utterance: str, scene, embedder=None) -> tuple[Program, Parse | None, list[str]]:
+def compile_debug(utterance: str, scene: Scene, embedder: Callable[[list[str]], Any] | None = None
+                  ) -> tuple[Program, Parse | None, list[str]]:
     """``compile_utterance`` plus the intermediate parse and the compiler's notes (fallbacks, dropped
     relations). Arguments are not re-validated here."""
     toks = tokenize(utterance)
-    extra: list[str] = []
-    if len(toks) > MAX_TOKENS:
-        extra = toks[MAX_TOKENS:]
-        toks = toks[:MAX_TOKENS]
+    extra = toks[MAX_TOKENS:]
+    toks = toks[:MAX_TOKENS]
     index = noun_index(scene)
     if not toks or scene.n == 0:
         return Program(steps=[], utterance=utterance, engine="offline",
                        ignored_words=[t for t in toks if t.isalnum()] + extra), None, []
-    chunks = chunk(toks, index)
-    parse = parse_chunks(chunks, index)
-    ctx = _Ctx(scene, index, parse, embedder)
+    parse = parse_chunks(chunk(toks, index), index)
+    comp = _Compiler(scene, index, embedder)
     if parse.nav:
-        _compile_navigation(ctx, parse)
+        comp.compile_navigation(parse)
     else:
-        _compile_reference(ctx, parse)
+        comp.compile_reference(parse)
     # the parser and the compiler may both report the same unused word (e.g. a dropped anchor): list it once
-    seen = dict.fromkeys(w for w in parse.ignored + ctx.ignored if w.isalnum() and w not in ctx.understood)
-    ignored = list(seen) + extra
-    prog = Program(steps=ctx.steps, utterance=utterance, engine="offline", ignored_words=ignored)
-    return prog, parse, parse.notes + ctx.notes
+    seen = dict.fromkeys(w for w in parse.ignored + comp.ignored if w.isalnum() and w not in comp.understood)
+    prog = comp.b.program(utterance, list(seen) + extra)
+    return prog, parse, parse.notes + comp.notes
 
 
-def explain_parse(utterance: str, scene) -> Parse:
+def explain_parse(utterance: str, scene: Scene) -> Parse:
     """The intermediate parse (for debugging and docs)."""
     index = noun_index(scene)
     return parse_chunks(chunk(tokenize(utterance)[:MAX_TOKENS], index), index)
-
-
-# ------------------------------------------------------------------ compilation
-def _compile_reference(ctx: _Ctx, parse: Parse) -> None:
-    if parse.target is None:
-        return
-    _setup_views(ctx, parse.views, parse.target)
-    res = _compile_np(ctx, parse.target, final=True)
-    if res is None:
-        return
-    var, index = res
-    ctx.steps.append(PickStep(source=VarRef(var=var), index=index, why="the answer"))
-
-
-def _compile_navigation(ctx: _Ctx, parse: Parse) -> None:
-    for cmd in parse.nav:
-        ctx.view_args = {}
-        ctx.front_of_ref = None
-        if cmd.nav_between is not None:
-            a, b = cmd.nav_between
-            ra = _anchor_ref(ctx, a)
-            rb = _anchor_ref(ctx, b)
-            if a is b and isinstance(ra, str):
-                ids = ctx.ids_of(ra) or []
-                if len(ids) >= 2:
-                    ra, rb = [ids[0]], [ids[1]]
-            if ra is not None and rb is not None:
-                ctx.steps.append(GoBetweenStep(a=ra, b=rb, why="go between"))
-            continue
-        if cmd.target is None:
-            continue
-        _setup_views(ctx, cmd.views, cmd.target)
-        res = _compile_np(ctx, cmd.target, final=True)
-        ctx.ignored.extend(cmd.ignored)
-        if res is None:
-            continue
-        var, index = res
-        if index == 0:
-            ctx.steps.append(GoNearStep(target=VarRef(var=var, take=1), why=" ".join(cmd.target.words) or "go"))
-        else:
-            ids = ctx.values.get(var)
-            if ids:
-                ctx.steps.append(GoNearStep(target=[_index_into(ids, index)], why=" ".join(cmd.target.words)))
-            else:
-                ctx.steps.append(GoNearStep(target=VarRef(var=var, take=1), why=" ".join(cmd.target.words)))
-
-
-def _index_into(ids: list[int], index: int | str) -> int:
-    if index == "middle":
-        return ids[(len(ids) - 1) // 2]
-    k = int(index)
-    k = max(-len(ids), min(len(ids) - 1, k))
-    return ids[k]
-
-
-def _setup_views(ctx: _Ctx, views: list[View], target: Mention | None = None) -> None:
-    ctx.view_args = {}
-    ctx.front_of_ref = None
-    ctx.front_of_mention = None
-    for v in views:
-        if v.obj is not None and v.obj.pronoun and not v.obj.head and target is not None and target.head:
-            # "when facing them": the target objects themselves
-            r = ctx.index.resolve(target.head)
-            if r is not None and v.role in {"facing", "standing_at", "back_to"}:
-                ctx.view_args.setdefault("facing" if v.role == "facing" else "standing_at", r.ref)
-            continue
-        if v.role == "facing" and v.obj is not None:
-            r = _anchor_ref(ctx, v.obj)
-            if r is not None:
-                ctx.view_args.setdefault("facing", r)
-        elif v.role in {"standing_at", "back_to"} and v.obj is not None:
-            r = _anchor_ref(ctx, v.obj)
-            if r is not None:
-                ctx.view_args.setdefault("standing_at", r)
-        elif v.role == "enter":
-            for lab in ENTRANCE_LABELS:
-                r = ctx.index.resolve(lab)
-                if r is not None and r.how in {"exact", "synonym"}:
-                    ctx.view_args.setdefault("standing_at", r.ref)
-                    break
-        elif v.role == "front_of" and v.obj is not None:
-            r = _anchor_ref(ctx, v.obj)
-            if r is not None:
-                ctx.front_of_ref = r
-                ctx.front_of_mention = v.obj
-
-
-def _resolve_head(ctx: _Ctx, m: Mention, role: str):
-    if not m.head:
-        return None
-    r = ctx.index.resolve(m.head, ctx.embedder)
-    if r is None or r.how == "overlap":
-        for alt in m.alt_heads:  # "the sofa table" when the scene has no table: the sofa
-            r2 = ctx.index.resolve(alt, ctx.embedder)
-            if r2 is not None and r2.how in {"exact", "synonym"}:
-                ctx.notes.append(f"{m.head!r} not in the scene; used {alt!r} ({role})")
-                r = r2
-                break
-    if r is None:
-        ctx.ignored.extend(m.words or m.head.split())
-        ctx.notes.append(f"no scene object for {m.head!r} ({role})")
-        return None
-    if r.how in {"overlap", "embedding"}:
-        ctx.notes.append(f"{m.head!r} matched scene label {r.ref!r} by {r.how} ({role})")
-    if m.unknown:
-        ctx.understood.update(m.words)
-    return r
-
-
-def _surface_ids(ctx: _Ctx, words: list[str]) -> list[int]:
-    """Ids whose raw label is exactly the words as written (case-insensitive)."""
-    text = " ".join(words)
-    return [int(ctx.scene.ids[k]) for k, lab in enumerate(ctx.scene.labels) if lab.lower() == text]
-
-
-def _anchor_ref(ctx: _Ctx, m: Mention, host: Mention | None = None) -> Any:
-    """A reference to the anchor object(s): label phrase, VarRef (take 1) or explicit ids; None if unknown."""
-    if m.pronoun and not m.head:
-        ante = m.antecedent
-        if ante is not None and ante is not m:
-            if id(ante) in ctx.active or ante is host:
-                # "the table that has chairs around it": "it" is the phrase being compiled — its class
-                r = ctx.index.resolve(ante.head) if ante.head else None
-                return r.ref if r is not None else ctx.last_anchor_ref
-            return _anchor_ref(ctx, ante, host)
-        return ctx.last_anchor_ref
-    if m.head and m.head.split()[-1] in {"room"}:
-        return None
-    has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
-    r = _resolve_head(ctx, m, "anchor")
-    if r is None:
-        return None
-    if host is not None and host.head == m.head and host.words != m.words and not has_constraints:
-        own, other = _surface_ids(ctx, m.words), _surface_ids(ctx, host.words)
-        if own and other and not set(own) & set(other):
-            ctx.last_anchor_ref = own
-            return own
-    if not has_constraints or r.n == 1:
-        ref: Any = r.ref
-        ctx.last_anchor_ref = ref
-        return ref
-    res = _compile_np(ctx, m, final=False)
-    if res is None:
-        ref = r.ref
-    else:
-        var, index = res
-        ids = ctx.values.get(var)
-        plural = m.plural and not (m.sup or m.ordinal)
-        if plural:
-            h = ctx.holds.get(var)
-            ref = VarRef(var=var, take=h if h else None)
-        elif index == 0:
-            ref = VarRef(var=var, take=1)
-        elif ids:
-            ref = [_index_into(ids, index)]
-        else:
-            ref = VarRef(var=var, take=1)
-    ctx.last_anchor_ref = ref
-    return ref
-
-
-def _is_superlative(item: tuple) -> bool:
-    kind, obj = item[0], item[1]
-    if kind in {"sup", "ord"}:
-        return True
-    mod: Mod = obj
-    spec = RELATION_KINDS.get(mod.kind)
-    if spec is None:
-        return False
-    if mod.ordinal:
-        return True
-    if not mod.anchors and spec.bare is not None:
-        return True
-    return spec.superlative
-
-
-def _compile_np(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | None:
-    """Compile a noun phrase with its constraints. Returns (variable, pick index)."""
-    if id(m) in ctx.active or len(ctx.active) > MAX_DEPTH:
-        return None
-    ctx.active.add(id(m))
-    try:
-        return _compile_np_inner(ctx, m, final)
-    finally:
-        ctx.active.discard(id(m))
-
-
-def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | str] | None:
-    r = _resolve_head(ctx, m, "target" if final else "anchor")
-    if r is None:
-        if not final or not m.head:
-            return None
-        # the target class is not in the scene: keep the step so that running it reports the missing class
-        # ("no object labelled 'piano' in this scene") instead of guessing an unrelated object
-        out = ctx.call("select", {"target": m.head}, " ".join(m.words) or m.head, force=True)
-        return (out, 0) if out else None
-    else:
-        base = r.ref
-        if final and isinstance(base, str) and SURFACE_PREF:
-            own = _surface_ids(ctx, m.words)
-            labs = {ctx.scene.labels[k] for k in r.rows}
-            if own and len(labs) > 1 and len(own) < r.n:
-                base = own  # the scene has both "kitchen cabinet" and "kitchen cabinets": as written
-        if final:
-            same = [a for x in m.mods for a in x.anchors if a.head == m.head and a.words != m.words]
-            if same:
-                own = _surface_ids(ctx, m.words)
-                other = _surface_ids(ctx, same[0].words)
-                if own and other and not set(own) & set(other):
-                    base = own  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
-    why_np = " ".join(m.words) if m.words else (m.head or "")
-    n_cand = ctx.count(base)
-    cur: Any = base
-
-    mods = m.mods[:MAX_MODS]
-    if m.ordinal is not None and m.sup is None:
-        # "the second chair from the left": the ordinal belongs to the ordering relation
-        for x in mods:
-            spec = RELATION_KINDS.get(x.kind)
-            if not x.neg and x.ordinal is None and spec is not None and (
-                    (not x.anchors and spec.bare is not None) or spec.superlative):
-                x.ordinal = m.ordinal
-                m.ordinal = None
-                break
-    negs = [x for x in mods if x.neg]
-    pos_mods = [x for x in mods if not x.neg]
-
-    # items in sentence order: relations, superlative, ordinal
-    items: list[tuple] = [("mod", x, x.pos) for x in pos_mods]
-    if m.sup is not None:
-        items.append(("sup", m.sup, m.sup_pos))
-    if m.ordinal is not None and m.sup is None:
-        items.append(("ord", m.ordinal, -1))
-    items.sort(key=lambda it: it[2])
-
-    if n_cand == 1 and final:
-        out = ctx.call("select", {"target": base}, why_np)
-        return (out, 0) if out else None
-
-    # 1. exclusions
-    for x in negs:
-        got = _relation_step(ctx, x, cur, m)
-        if got is None:
-            continue
-        var, _idx = got
-        h = ctx.holds.get(var)
-        n_now = ctx.count(cur)
-        if n_now is not None and n_now <= 1:
-            continue  # nothing left to exclude from
-        take = max(1, h or 1)
-        if n_now:
-            take = min(take, n_now - 1)
-        out = ctx.call("exclude", {"target": cur, "remove": VarRef(var=var, take=take)},
-                       f"not {' '.join(x.words)}")
-        if out is not None and (ctx.count(VarRef(var=out)) or 1) > 0:
-            cur = VarRef(var=out)
-
-    m.neg_attrs = [a for a in m.neg_attrs if attribute_accepted(a)]
-    if m.neg_attrs:
-        out = ctx.call("filter_attributes", {"target": cur, "attributes": list(m.neg_attrs)},
-                       "not " + " ".join(m.neg_attrs))
-        n_now = ctx.count(cur) or 0
-        if out is not None and n_now > 1:
-            h = ctx.holds.get(out) or 1
-            h = min(h, n_now - 1)
-            out2 = ctx.call("exclude", {"target": cur, "remove": VarRef(var=out, take=h)},
-                            "not " + " ".join(m.neg_attrs))
-            if out2 is not None:
-                cur = VarRef(var=out2)
-
-    # the primary constraint: the last superlative / ordinal / anchorless ordering mentioned, else the last
-    # relation ("the chair next to the desk, closest to the window": closest ranks those next to the desk)
-    primary = None
-    for it in reversed(items):
-        if _is_superlative(it):
-            primary = it
-            break
-    if primary is None and items:
-        primary = items[-1]
-
-    # 2. attributes (soft unless they are the only constraint)
-    attrs = [a for a in m.attrs if a and attribute_accepted(a)]
-    ctx.ignored.extend(a for a in m.attrs if a and not attribute_accepted(a))
-    if attrs:
-        out = ctx.call("filter_attributes", {"target": cur, "attributes": attrs}, " ".join(attrs))
-        if out is not None:
-            if primary is None:
-                return out, 0
-            h = ctx.holds.get(out)
-            n_now = ctx.count(cur)
-            if h is None and n_now:
-                h = max(1, math.ceil(n_now / 2))
-            if h and (n_now is None or h < n_now):
-                cur = VarRef(var=out, take=h)
-
-    # 3. soft relations
-    for it in items:
-        if it is primary:
-            continue
-        got = _item_step(ctx, it, cur, m)
-        if got is None:
-            continue
-        var, idx = got
-        n_now = ctx.count(cur)
-        h = ctx.holds.get(var)
-        if h == 0:
-            continue  # the relation holds for no candidate: ignore it (soft)
-        if not h:
-            h = max(1, math.ceil(n_now / 2)) if n_now else None
-        if idx not in (0, None):
-            # an ordering read from the end ("on the right"): keep the other end
-            ids = ctx.values.get(var)
-            if ids and h:
-                keep = ids[-h:] if idx != "middle" else ids[max(0, (len(ids) - h) // 2):][:h]
-                cur = keep
-            continue
-        if h and (n_now is None or h < n_now):
-            cur = VarRef(var=var, take=h)
-
-    # 4. primary
-    if primary is not None:
-        got = _item_step(ctx, primary, cur, m)
-        if got is not None:
-            return got
-    out = ctx.call("select", {"target": cur}, why_np)
-    return (out, 0) if out else None
-
-
-def _item_step(ctx: _Ctx, it: tuple, target: Any, m: Mention) -> tuple[str, int | str] | None:
-    kind, obj = it[0], it[1]
-    if kind == "mod":
-        return _relation_step(ctx, obj, target, m)
-    if kind == "sup":
-        key, idx = obj
-        k = m.ordinal or 1
-        if idx != "middle":
-            idx = (k - 1) if idx == 0 else -k
-        return _order_step(ctx, key, idx, target, m.sup and " ".join(m.words))
-    if kind == "ord":
-        k = int(obj)
-        idx = k - 1 if k > 0 else k
-        return _order_step(ctx, "left", idx, target, f"ordinal {k}")
-    return None
-
-
-def _view_kwargs(ctx: _Ctx, anchor_ref: Any = None, anchor_m: Mention | None = None) -> dict[str, Any]:
-    if ctx.front_of_ref is not None and (anchor_ref is None or anchor_ref == ctx.front_of_ref
-                                         or (anchor_m is not None and anchor_m.pronoun)
-                                         or (anchor_m is not None and ctx.front_of_mention is not None
-                                             and anchor_m.head == ctx.front_of_mention.head)):
-        return {"frame": "intrinsic"}
-    kw: dict[str, Any] = {}
-    if "facing" in ctx.view_args:
-        kw["facing"] = ctx.view_args["facing"]
-    if "standing_at" in ctx.view_args:
-        kw["standing_at"] = ctx.view_args["standing_at"]
-    if kw:
-        kw["frame"] = "viewer"
-    return kw
-
-
-def _order_step(ctx: _Ctx, key: str, idx: int | str, target: Any, why: str | None) -> tuple[str, int | str] | None:
-    why = why or key
-    if key in _SIZE_METRIC:
-        out = ctx.call("order_smallest_to_largest", {"target": target, "metric": _SIZE_METRIC[key]}, why)
-    elif key == "bottom":
-        out = ctx.call("order_bottom_to_top", {"target": target}, why)
-    elif key in {"left", "front"}:
-        tool = "order_left_to_right" if key == "left" else "order_front_to_back"
-        kw = _view_kwargs(ctx)
-        kw.pop("frame", None)
-        out = ctx.call(tool, {"target": target, **kw}, why)
-    else:
-        return None
-    return (out, idx) if out else None
-
-
-def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str, int | str] | None:
-    kind = mod.kind
-    why = " ".join(mod.words)
-    if kind == "middle_of":
-        kind = "near"
-    spec = RELATION_KINDS.get(kind)
-    if spec is None:
-        return None
-    ordinal = mod.ordinal
-    anchors = [a for a in mod.anchors]
-    if kind == "corner":
-        out = ctx.call("find_objects_near_room_corner", {"target": target}, why)
-        return (out, 0) if out else None
-    refs: list[Any] = []
-    room_only = bool(anchors)
-    for a in anchors:
-        if a.head and a.head.split()[-1] in ROOM_WORDS and not a.mods and ctx.index.resolve(a.head) is None:
-            continue
-        room_only = False
-        ref = _anchor_ref(ctx, a, host)
-        if ref is None:
-            continue
-        tids, aids = ctx.ids_of(target), ctx.ids_of(ref)
-        if tids and aids and set(tids) <= set(aids):
-            # "the box on top of the other box", "the window between two other windows": the anchor is the
-            # target's own class, so every candidate is also an anchor; read the relation as an ordering
-            group = _GROUP_RELATION.get(kind)
-            if group is not None:
-                # "the chair next to the other chair", "the pillow farthest from the other pillows": rank
-                # each candidate against the other members of its class
-                out = ctx.call("rank_within_group", {"target": target, "relation": group, "group": ref},
-                               why + " (the others of its class)")
-                return (out, _ord_index(ordinal, 0)) if out else None
-            same = _SAME_CLASS.get(kind)
-            if same is None:
-                ctx.notes.append(f"relation {why!r} to the same class cannot be ranked; dropped")
-                return None
-            tool, idx = same
-            kw: dict[str, Any] = {}
-            if tool in {"order_left_to_right", "order_front_to_back"}:
-                kw = _view_kwargs(ctx)
-                kw.pop("frame", None)
-            out = ctx.call(tool, {"target": target, **kw}, why + " (the others of its class)")
-            return (out, idx) if out else None
-        refs.append(ref)
-    if anchors and not refs:
-        if room_only and kind in {"left", "right", "front", "behind", "top", "bottom"}:
-            pass  # "on the left side of the room": fall through to the anchorless ordering
-        else:
-            ctx.notes.append(f"relation {why!r} dropped: anchor not in the scene")
-            return None
-    if refs and spec.tool is not None:
-        if spec.n_anchors == 2:
-            if len(refs) == 1:
-                a = refs[0]
-                ids = ctx.ids_of(a) or []
-                if len(ids) >= 2:
-                    refs = [a, a]
-                else:
-                    return _simple(ctx, "find_near", target, refs[0], why, ordinal)
-            out = ctx.call(spec.tool, {"target": target, "anchor_a": refs[0], "anchor_b": refs[1]}, why)
-            return (out, _ord_index(ordinal, 0)) if out else None
-        if len(refs) > 1:
-            # "near the desk and the window": every anchor counts; soft on all but the last
-            cur = target
-            for ref in refs[:-1]:
-                got = _anchored(ctx, kind, spec, cur, ref, None, why, None)
-                if got is None:
-                    continue
-                h = ctx.holds.get(got[0])
-                n_now = ctx.count(cur)
-                if not h and n_now:
-                    h = max(1, math.ceil(n_now / 2))
-                if h and n_now and h < n_now:
-                    cur = VarRef(var=got[0], take=h)
-            return _anchored(ctx, kind, spec, cur, refs[-1], None, why, ordinal)
-        return _anchored(ctx, kind, spec, target, refs[0], anchors[0] if anchors else None, why, ordinal)
-    # anchorless
-    if spec.bare is None:
-        return None
-    tool, idx = spec.bare
-    if tool == "rank_within_group":
-        # "the chair by itself", "the lone chair": against the other members of the target's class
-        args: dict[str, Any] = {"target": target, "relation": idx}
-        r = ctx.index.resolve(host.head) if host.head else None
-        if r is not None and not isinstance(target, str):
-            args["group"] = r.ref
-        out = ctx.call(tool, args, why)
-        return (out, _ord_index(ordinal, 0)) if out else None
-    if tool == "find_objects_near_room_corner":
-        out = ctx.call(tool, {"target": target}, why)
-        return (out, 0) if out else None
-    of_room = room_only or any(w in ROOM_WORDS for w in mod.words)  # "in the middle of the room"
-    if idx == "middle" and not ordinal and not of_room and not _view_kwargs(ctx):
-        # "the bed in the middle" (of its group, not of the room) with no viewpoint: the member with
-        # others on both sides along the group's main axis
-        out = ctx.call("rank_within_group", {"target": target, "relation": "middle"}, why)
-        return (out, 0) if out else None
-    if ordinal and ordinal != -1 and idx != "middle":
-        idx = (ordinal - 1) if idx == 0 else -ordinal
-    kw: dict[str, Any] = {}
-    if tool in {"order_left_to_right", "order_front_to_back"}:
-        kw = _view_kwargs(ctx)
-        kw.pop("frame", None)
-    out = ctx.call(tool, {"target": target, **kw}, why)
-    return (out, idx) if out else None
-
-
-# same-class relations ranked by ``rank_within_group`` (relation kind -> its ``relation`` argument)
-_GROUP_RELATION: dict[str, str] = {
-    "near": "clustered", "with": "clustered", "closest": "clustered",
-    "farthest": "isolated", "far": "isolated",
-    "between": "middle", "middle": "middle",
-}
-
-_SAME_CLASS: dict[str, tuple[str, int | str]] = {
-    "on": ("order_bottom_to_top", -1), "above": ("order_bottom_to_top", -1), "top": ("order_bottom_to_top", -1),
-    "below": ("order_bottom_to_top", 0), "bottom": ("order_bottom_to_top", 0),
-    "supporting": ("order_bottom_to_top", 0), "has_on": ("order_bottom_to_top", 0),
-    "between": ("order_left_to_right", "middle"), "middle": ("order_left_to_right", "middle"),
-    "left": ("order_left_to_right", 0), "right": ("order_left_to_right", -1),
-    "front": ("order_front_to_back", 0), "behind": ("order_front_to_back", -1),
-}
-
-
-def _anchored(ctx: _Ctx, kind: str, spec, target: Any, ref: Any, anchor_m: Mention | None, why: str,
-              ordinal: int | None) -> tuple[str, int | str] | None:
-    """One single-anchor relation call."""
-    if spec.tool == "order_by_distance":
-        out = ctx.call("order_by_distance", {"target": target, "anchor": ref, "order": spec.order}, why)
-        return (out, _ord_index(ordinal, 0)) if out else None
-    if spec.viewpoint:
-        kw = {} if kind == "facing" else _view_kwargs(ctx, ref, anchor_m)
-        out = ctx.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
-        return (out, _ord_index(ordinal, 0)) if out else None
-    if kind == "top":
-        return _simple(ctx, "find_on", target, ref, why, ordinal)
-    if kind == "bottom":
-        return _simple(ctx, "find_near", target, ref, why, ordinal)
-    return _simple(ctx, spec.tool, target, ref, why, ordinal)
-
-
-def _ord_index(ordinal: int | None, base: int) -> int:
-    if not ordinal:
-        return base
-    return ordinal - 1 if ordinal > 0 else ordinal
-
-
-def _simple(ctx: _Ctx, tool: str, target: Any, anchor: Any, why: str, ordinal: int | None):
-    out = ctx.call(tool, {"target": target, "anchor": anchor}, why)
-    return (out, _ord_index(ordinal, 0)) if out else None

@@ -1,4 +1,4 @@
-"""Viewpoint phrases: where the observer stands and what they face.
+"""Viewpoint *phrases* of English (the language side; the scene-side observer geometry is elsewhere).
 
 A viewpoint clause ("facing the bed", "as you walk in", "with your back to the wall", "standing at
 the door", "looking at the front of the desk", "from the side you sit on it") sets the ``facing`` /

@@ -1,0 +1,162 @@
+"""Stage 2: tokens -> chunks (typed phrases).
+
+A single left-to-right longest-match pass against the phrase tables (viewpoint phrases, relation
+phrases, navigation verbs, multi-word superlatives) and the scene's noun index; the longest match
+wins, ties go to the higher priority (SUP > NOUN > VIEW > REL > NAV). Words matched by no table are
+classified one by one (ordinal, superlative, number, negation, determiner, pronoun, attribute ...).
+The output is a new tuple of frozen :class:`Chunk` values; the token list is not changed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+from . import lexicon as lx
+from .nouns import MAX_NOUN_LEN, NounIndex
+from .relations import MAX_RELATION_LEN, RELATION_PHRASES
+from .tokens import PUNCT
+from .view_phrases import MAX_VIEW_LEN, VIEW_OPENERS, VIEW_PHRASES
+
+
+class ChunkKind(StrEnum):
+    NOUN = "NOUN"  # a noun known to the scene or the lexicon; value: the normalised phrase
+    REL = "REL"  # a relation phrase; value: the relation kind
+    VIEW = "VIEW"  # a viewpoint phrase; value: the viewpoint role
+    NAV = "NAV"  # a navigation verb; value: the verb's meaning
+    SUP = "SUP"  # a superlative; value: (ordering key, index)
+    ORD = "ORD"  # an ordinal; value: int (-1 = last)
+    NUM = "NUM"  # a number; value: int
+    ATTR = "ATTR"  # a colour / size / shape / state word; value: the word
+    NEG = "NEG"
+    DET = "DET"
+    PRON = "PRON"
+    AND = "AND"
+    PUNCT = "PUNCT"
+    THEN = "THEN"
+    FILL = "FILL"  # understood, no content
+    UNK = "UNK"
+
+
+K = ChunkKind
+
+
+@dataclass(frozen=True)
+class Chunk:
+    kind: ChunkKind
+    toks: tuple[str, ...]
+    value: object = None
+    start: int = 0  # token index
+
+    @property
+    def word(self) -> str:
+        return self.toks[0]
+
+
+AND_WORDS = frozenset({"and", "or", "plus", "nor"})
+THEN_WORDS = frozenset({"then", "afterwards", "finally", "lastly"})
+_DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
+
+# (priority, table, max length) of the multi-word phrase tables; the NOUN table is the scene's index
+_PRIO_VIEW, _PRIO_REL, _PRIO_NAV, _PRIO_NOUN, _PRIO_SUP = 3, 2, 1, 4, 5
+
+
+def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
+    """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
+    for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
+        if tuple(toks[i:i + ln]) in table:
+            return ln
+    return 0
+
+
+def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:
+    """The longest noun span at ``i`` (length, normalised phrase); (0, None) when none."""
+    n = len(toks)
+    for ln in range(min(MAX_NOUN_LEN, n - i), 0, -1):
+        span = tuple(toks[i:i + ln])
+        if any(t in PUNCT for t in span):
+            continue
+        if ln == 1 and toks[i] == "light" and i + 1 < n and (
+                lx.is_attribute_word(toks[i + 1]) or toks[i + 1] in {"colored", "coloured"}):
+            return 0, None  # "light gray": a colour, not a lamp
+        p = index.is_noun(span)
+        if p is not None:
+            return ln, p
+    return 0, None
+
+
+def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
+    """The best multi-word table match at token ``i`` (longest, then priority), or None."""
+    offers: list[tuple[int, int, Chunk]] = []
+
+    def offer(ln: int, prio: int, kind: ChunkKind, table: dict | None = None, value: object = None) -> None:
+        if ln:
+            span = tuple(toks[i:i + ln])
+            offers.append((ln, prio, Chunk(kind, span, table[span] if table is not None else value, i)))
+
+    offer(_longest(toks, i, VIEW_PHRASES, MAX_VIEW_LEN), _PRIO_VIEW, K.VIEW, VIEW_PHRASES)
+    offer(_longest(toks, i, RELATION_PHRASES, MAX_RELATION_LEN), _PRIO_REL, K.REL, RELATION_PHRASES)
+    offer(_longest(toks, i, lx.NAV_VERBS, 4), _PRIO_NAV, K.NAV, lx.NAV_VERBS)
+    offer(_longest(toks, i, lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2), _PRIO_SUP, K.SUP, lx.SUPERLATIVE_PHRASES)
+    ln, phrase = _noun_length(toks, i, index)
+    offer(ln, _PRIO_NOUN, K.NOUN, value=phrase)
+    if not offers:
+        return None
+    best = offers[0]
+    for o in offers[1:]:
+        if (o[0], o[1]) > (best[0], best[1]):
+            best = o
+    return best[2]
+
+
+def classify_word(w: str, i: int) -> list[Chunk]:
+    """Chunks for one word that no phrase table matched ("without" gives two: NEG + REL with)."""
+    m = lx.ORDINAL_SUFFIX_RE.match(w)
+    if w in lx.SUPERLATIVES:
+        return [Chunk(K.SUP, (w,), lx.SUPERLATIVES[w], i)]
+    if w in lx.ORDINALS and w != "next":
+        return [Chunk(K.ORD, (w,), lx.ORDINALS[w], i)]
+    if m:
+        return [Chunk(K.ORD, (w,), int(m.group(1)), i)]
+    if w == "without":
+        return [Chunk(K.NEG, (w,), None, i), Chunk(K.REL, (w,), "with", i)]
+    if w in lx.NEGATIONS:
+        return [Chunk(K.NEG, (w,), None, i)]
+    if w in lx.NUMBER_WORDS:
+        return [Chunk(K.NUM, (w,), lx.NUMBER_WORDS[w], i)]
+    if w.isascii() and w.isdigit() and len(w) < 3:
+        return [Chunk(K.NUM, (w,), int(w), i)]
+    if w in THEN_WORDS:
+        return [Chunk(K.THEN, (w,), None, i)]
+    if w in AND_WORDS:
+        return [Chunk(K.AND, (w,), None, i)]
+    if (w in lx.ANAPHORA and w not in _DEMONSTRATIVES) or w in lx.PRONOUN_HEADS:
+        return [Chunk(K.PRON, (w,), None, i)]
+    if w in lx.DETERMINERS:
+        return [Chunk(K.DET, (w,), None, i)]
+    if lx.is_attribute_word(w) or w in lx.STATE_WORDS:
+        return [Chunk(K.ATTR, (w,), w, i)]
+    if w in lx.FILLER or w in VIEW_OPENERS:
+        return [Chunk(K.FILL, (w,), None, i)]
+    return [Chunk(K.UNK, (w,), None, i)]
+
+
+def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
+    """Tokens -> chunks, left to right, longest match first."""
+    out: list[Chunk] = []
+    i, n = 0, len(toks)
+    while i < n:
+        w = toks[i]
+        if w in PUNCT:
+            out.append(Chunk(K.PUNCT, (w,), start=i))
+            i += 1
+            continue
+        ch = _phrase_at(toks, i, index)
+        if ch is not None:
+            out.append(ch)
+            i += len(ch.toks)
+            continue
+        out.extend(classify_word(w, i))
+        i += 1
+    return tuple(out)

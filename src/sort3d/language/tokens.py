@@ -1,0 +1,49 @@
+"""Stage 1: text -> tokens (lower-case words and sentence punctuation).
+
+Hyphens, slashes and underscores split words; contractions are expanded ("isn't" -> "is not",
+"it's" -> "it is", a clause-initial "its" -> "it is"); possessive "'s" is dropped.
+"""
+
+from __future__ import annotations
+
+import re
+
+from . import lexicon as lx
+
+_WORD_RE = re.compile(r"[^\W_]+(?:'[^\W_]+)?|[,.;:!?()]")  # letters of any script, digits
+
+PUNCT = frozenset({",", ".", ";", ":", "!", "?", "(", ")"})
+_CLAUSE_LINKS = frozenset({"and", "but", "so", "then"})
+# words after which "its" is the contraction "it is" ("its the chair on the left", "its next to the bed")
+_ITS_IS_BEFORE = frozenset({"the", "a", "an", "on", "in", "to", "next", "near", "by", "under", "above", "behind",
+                            "closest", "not", "located", "one", "that", "this"})
+
+
+def _expand(word: str, prev: str | None, nxt: str) -> list[str]:
+    """One word -> its tokens (contractions expanded)."""
+    if word == "its" and (prev is None or prev in PUNCT or prev in _CLAUSE_LINKS or nxt in _ITS_IS_BEFORE):
+        return ["it", "is"]
+    if word in lx.CONTRACTIONS:
+        return lx.CONTRACTIONS[word].split()
+    if word.endswith("n't"):
+        return [word[:-3], "not"]
+    if word.endswith("'s"):
+        return [word[:-2]]
+    if word.endswith(("'re", "'ll", "'ve")):
+        return [word[:-3]]
+    return [word]
+
+
+def tokenize(text: str) -> list[str]:
+    """Lower-cased word and punctuation tokens of ``text`` (a new list; the text is not changed)."""
+    t = text.lower().replace("\u2019", "'").replace("`", "'").replace("\u2018", "'")
+    t = re.sub(r"[-_/]", " ", t)
+    out: list[str] = []
+    words = _WORD_RE.findall(t)
+    for k, raw in enumerate(words):
+        w = raw.strip("'")
+        if not w:
+            continue
+        nxt = words[k + 1] if k + 1 < len(words) else ""
+        out.extend(_expand(w, out[-1] if out else None, nxt))
+    return out
