@@ -1,4 +1,5 @@
-"""Benchmark statement readers: ReferIt3D (Nr3D / Sr3D csv) and IRef-VLA (referential statements JSON).
+"""Benchmark statement readers: ReferIt3D (Nr3D / Sr3D csv), IRef-VLA (referential statements JSON)
+and ScanRefer (JSON list of descriptions).
 
 Every reader yields uniform :class:`Statement` records. Readers only parse and validate; the
 evaluation protocol (drops, easy/hard, view-dependence, sampling) lives in ``sort3d.bench.protocol``.
@@ -11,6 +12,10 @@ evaluation protocol (drops, easy/hard, view-dependence, sampling) lives in ``sor
 - IRef-VLA: ``{"scene_name", "regions": {rid: {sentence: [entry, ...]}}}``. Only the first entry of
   each sentence key is used (as the IRef-VLA dataloader does). The id is
   ``"irefvla:<scene>:<region>:<k>"`` with ``k`` the 0-based position of the sentence in its region.
+- ScanRefer: a JSON list of ``{"scene_id", "object_id", "object_name", "ann_id", "description",
+  "token"}``. The id is ``"scanrefer:<scene>:<object>:<ann>"``; ``object_name`` uses underscores for
+  spaces. Whether the target is ``unique`` (the only object of its class in the scene) or
+  ``multiple`` needs the scene, so the bench runner decides it when it loads the scene.
 
 All problems raise :class:`DatasetError` naming the file, the line / key and the column.
 """
@@ -31,6 +36,7 @@ __all__ = [
     "load_statements",
     "read_irefvla_statements",
     "read_referit3d_csv",
+    "read_scanrefer_json",
 ]
 
 IREFVLA_SUFFIX = "_referential_statements.json"
@@ -50,7 +56,7 @@ class Statement:
     """One referential statement, dataset-independent."""
 
     id: str
-    dataset: str  # "nr3d" | "sr3d" | "irefvla"
+    dataset: str  # "nr3d" | "sr3d" | "irefvla" | "scanrefer"
     scan_id: str
     utterance: str
     target_id: int
@@ -76,6 +82,7 @@ class Statement:
     n_same_class: int | None = None
     hard: bool | None = None
     view_dep: bool | None = None
+    unique: bool | None = None  # ScanRefer: the target is the only object of its class (set by the runner)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -87,6 +94,8 @@ class Statement:
             out.append("hard" if self.hard else "easy")
         if self.view_dep is not None:
             out.append("view_dep" if self.view_dep else "view_indep")
+        if self.unique is not None:
+            out.append("unique" if self.unique else "multiple")
         return out
 
 
@@ -165,11 +174,21 @@ def _first_dataset_value(path: Path) -> str | None:
     return None
 
 
+def _json_kind(path: Path) -> str:
+    """``"scanrefer"`` for a JSON list, ``"irefvla"`` otherwise (the readers validate the details)."""
+    try:
+        with path.open(encoding="utf-8") as fh:
+            head = fh.read(4096)
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"{path}: cannot read statements file ({e})") from None
+    return "scanrefer" if head.lstrip().startswith("[") else "irefvla"
+
+
 def detect_dataset(path: str | Path) -> str:
-    """``"nr3d"``, ``"sr3d"`` or ``"irefvla"`` from the file's content (not only its name).
+    """``"nr3d"``, ``"sr3d"``, ``"irefvla"`` or ``"scanrefer"`` from the file's content (not only its name).
 
     A directory is IRef-VLA (it must contain ``*_referential_statements.json`` files). A ``.json``
-    file must have a ``regions`` mapping. A csv is Sr3D/Nr3D by its ``dataset`` column, else by the
+    file is ScanRefer when it holds a list, else IRef-VLA (an object with a ``regions`` mapping). A csv is Sr3D/Nr3D by its ``dataset`` column, else by the
     presence of Sr3D's ``reference_type`` / ``anchor_ids`` columns.
     """
     p = Path(path)
@@ -180,7 +199,7 @@ def detect_dataset(path: str | Path) -> str:
             raise DatasetError(f"{p}: directory holds no '*{IREFVLA_SUFFIX}' file")
         return "irefvla"
     if p.suffix.lower() == ".json":
-        return "irefvla"
+        return _json_kind(p)
     header = _csv_header(p)
     if "dataset" in header:
         v = _first_dataset_value(p)
@@ -363,12 +382,70 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
     return out
 
 
+# ------------------------------------------------------------------------------------ ScanRefer
+SCANREFER_REQUIRED = ("scene_id", "object_id", "description")
+
+
+def read_scanrefer_json(path: str | Path) -> list[Statement]:
+    """Read a ScanRefer JSON list (``ScanRefer_filtered_*.json``) into statements."""
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{p}: statements file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"{p}: cannot read statements file ({e})") from None
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{p}: invalid JSON ({e.msg} at line {e.lineno})") from None
+    if not isinstance(data, list):
+        raise DatasetError(f"{p}: ScanRefer JSON must be a list of descriptions")
+    out: list[Statement] = []
+    seen: set[str] = set()
+    for k, e in enumerate(data):
+        where = f"{p}, entry {k}"
+        if not isinstance(e, dict):
+            raise DatasetError(f"{where}: must be an object")
+        for key in SCANREFER_REQUIRED:
+            if key not in e:
+                raise DatasetError(f"{where}: missing field '{key}'")
+        scene = str(e["scene_id"]).strip()
+        if not scene:
+            raise DatasetError(f"{where}: field 'scene_id' is empty")
+        desc = e["description"]
+        if not isinstance(desc, str) or not desc.strip():
+            raise DatasetError(f"{where}: field 'description' must be a non-empty string")
+        obj = _id_of(e["object_id"], where, "object_id")
+        ann = str(e.get("ann_id", k)).strip()
+        sid = f"scanrefer:{scene}:{obj}:{ann}"
+        if sid in seen:
+            sid = f"{sid}:{k}"
+        seen.add(sid)
+        tokens = e.get("token")
+        if tokens is not None and not (isinstance(tokens, list) and all(isinstance(t, str) for t in tokens)):
+            raise DatasetError(f"{where}: field 'token' must be a list of strings")
+        out.append(Statement(
+            id=sid,
+            dataset="scanrefer",
+            scan_id=scene,
+            utterance=" ".join(desc.split()),
+            target_id=obj,
+            target_label=str(e.get("object_name") or "").replace("_", " ").strip(),
+            tokens=[t.lower() for t in tokens] if tokens else desc.lower().split(),
+            line=k,
+        ))
+    if not out:
+        raise DatasetError(f"{p}: no descriptions")
+    return out
+
+
 # ------------------------------------------------------------------------------------ dispatch
 def load_statements(path: str | Path, dataset: str | None = None) -> list[Statement]:
     """Read any supported statements file (auto-detected unless ``dataset`` is given)."""
     ds = dataset or detect_dataset(path)
     if ds == "irefvla":
         return read_irefvla_statements(path)
+    if ds == "scanrefer":
+        return read_scanrefer_json(path)
     if ds in ("nr3d", "sr3d"):
         return read_referit3d_csv(path, ds)
-    raise DatasetError(f"{path}: unknown dataset {ds!r} (expected nr3d, sr3d or irefvla)")
+    raise DatasetError(f"{path}: unknown dataset {ds!r} (expected nr3d, sr3d, irefvla or scanrefer)")

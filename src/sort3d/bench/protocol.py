@@ -27,6 +27,7 @@ from sort3d.bench.datasets import Statement
 
 __all__ = [
     "CATEGORIES",
+    "SPLIT_CATEGORIES",
     "VIEW_DEP_WORDS",
     "PreparedSet",
     "StimulusInfo",
@@ -46,6 +47,9 @@ VIEW_DEP_WORDS = frozenset(
 )
 EASY_MAX_SAME_CLASS = 2
 CATEGORIES = ("easy", "hard", "view_dep", "view_indep")
+# ScanRefer's split: the target is the only object of its class in the scene, or not (summarised only
+# when some record carries it)
+SPLIT_CATEGORIES = ("unique", "multiple")
 _INT_RE = re.compile(r"^\d+$")
 
 

@@ -47,6 +47,10 @@ def summary_markdown(summary: dict) -> str:
         "| statements | " + " | ".join([str(summary.get("n", 0))] + [str(counts.get(c, 0)) for c in _CATS]) + " |",
         "",
     ]
+    if cats.get("unique") is not None or cats.get("multiple") is not None:
+        lines += ["| split | n | accuracy (%) |", "|---|---|---|"]
+        lines += [f"| {c} | {counts.get(c, 0)} | {_fmt(cats.get(c), cstd.get(c))} |" for c in ("unique", "multiple")]
+        lines.append("")
     if summary.get("accuracy_std") is not None:
         lines += [f"± = sample standard deviation over {summary.get('trials')} trials; counts are over all trials.", ""]
     if summary.get("chance_accuracy") is not None:

@@ -30,7 +30,7 @@ import numpy as np
 
 from sort3d.bench import report
 from sort3d.bench.datasets import DatasetError, Statement, detect_dataset, load_statements
-from sort3d.bench.protocol import CATEGORIES, mean_std, prepare, trial_samples
+from sort3d.bench.protocol import CATEGORIES, SPLIT_CATEGORIES, mean_std, prepare, trial_samples
 from sort3d.scene.model import Scene
 
 __all__ = [
@@ -369,10 +369,32 @@ def _pct(num: int, den: int) -> float | None:
     return None if den == 0 else round(100.0 * num / den, 4)
 
 
-def _trial_metrics(recs: list[dict]) -> dict:
+def _categories_of(recs: list[dict]) -> tuple[str, ...]:
+    """The protocol categories, plus ScanRefer's unique / multiple when any record has them."""
+    if any(c in (r.get("categories") or []) for r in recs for c in SPLIT_CATEGORIES):
+        return CATEGORIES + SPLIT_CATEGORIES
+    return CATEGORIES
+
+
+def scanrefer_split(st: Statement, scene: Scene, rec: dict) -> None:
+    """ScanRefer: ``unique`` when the target is the only object with its label in the scene, else
+    ``multiple`` (added to the record's categories with the count as ``n_same_class``)."""
+    if st.dataset != "scanrefer":
+        return
+    try:
+        label = scene.label_of(int(st.target_id))
+    except (KeyError, ValueError, IndexError):
+        label = None
+    label = (label or st.target_label).strip().lower()
+    n = sum(1 for lab in scene.labels if str(lab).strip().lower() == label)
+    rec["n_same_class"] = n
+    rec["categories"] = list(rec.get("categories") or []) + ["unique" if n <= 1 else "multiple"]
+
+
+def _trial_metrics(recs: list[dict], cats: tuple[str, ...] = CATEGORIES) -> dict:
     n = len(recs)
     out = {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": {}}
-    for c in CATEGORIES:
+    for c in cats:
         sub = [r for r in recs if c in (r.get("categories") or [])]
         out["categories"][c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
     return out
@@ -383,14 +405,15 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
     recs = sorted(records, key=lambda r: (int(r.get("trial", 0)), int(r.get("index", 0)), str(r.get("id"))))
     meta = dict(meta or {})
     trials_present = sorted({int(r.get("trial", 0)) for r in recs})
-    per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t]) for t in trials_present}
+    cats = _categories_of(recs)
+    per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t], cats) for t in trials_present}
     acc_mean, acc_std = mean_std([m["accuracy"] for m in per_trial.values()])
     categories, categories_std = {}, {}
-    for c in CATEGORIES:
+    for c in cats:
         m, s = mean_std([pt["categories"][c] for pt in per_trial.values()])
         categories[c] = None if m is None else round(m, 4)
         categories_std[c] = None if s is None else round(s, 4)
-    counts = {c: sum(1 for r in recs if c in (r.get("categories") or [])) for c in CATEGORIES}
+    counts = {c: sum(1 for r in recs if c in (r.get("categories") or [])) for c in cats}
     by_type: dict[str, dict] = {}
     for r in recs:
         t = r.get("reference_type")
@@ -677,6 +700,7 @@ def _run_locked(
             rec["error"] = f"scene: {type(e).__name__}: {e}"
             rec["latency_ms"] = 0.0
             return rec
+        scanrefer_split(st, scene, rec)
         t0 = time.perf_counter()
         try:
             result = grounder(scene, st)
