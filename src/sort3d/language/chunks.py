@@ -3,7 +3,8 @@
 A single left-to-right longest-match pass against the phrase tables (viewpoint phrases, relation
 phrases, navigation verbs, multi-word superlatives) and the scene's noun index; the longest match
 wins, ties go to the higher priority (SUP > NOUN > VIEW > REL > NAV). Words matched by no table are
-classified one by one (ordinal, superlative, number, negation, determiner, pronoun, attribute ...).
+classified one by one (ordinal, superlative, number, negation, determiner, pronoun, attribute ...);
+an unknown word one edit away from exactly one scene label word is that noun ("chiar" -> chair).
 The output is a new tuple of frozen :class:`Chunk` values; the token list is not changed.
 """
 
@@ -157,6 +158,10 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             out.append(ch)
             i += len(ch.toks)
             continue
-        out.extend(classify_word(w, i))
+        got = classify_word(w, i)
+        fixed = index.correct(w) if got[0].kind == K.UNK else None
+        if fixed is not None:
+            got = [Chunk(K.NOUN, (w,), fixed, i)]
+        out.extend(got)
         i += 1
     return tuple(out)

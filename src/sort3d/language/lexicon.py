@@ -1,13 +1,16 @@
 """Word tables of the offline compiler: function words, attributes, ordinals, superlatives, synonyms.
 
 Everything here is data. Multi-word entries are tuples of lower-case tokens. The relation and viewpoint
-phrase tables live in ``relations.py`` and ``viewpoint.py``; noun matching against scene labels in
+phrase tables live in ``relations.py`` and ``view_phrases.py``; noun matching against scene labels in
 ``nouns.py``.
 """
 
 from __future__ import annotations
 
 import re
+from functools import lru_cache
+
+from ..scene.attributes import is_attribute_word as scene_is_attribute_word
 
 # ------------------------------------------------------------------ text normalisation
 CONTRACTIONS = {
@@ -115,35 +118,26 @@ STATE_WORDS = {"open", "closed", "empty", "full", "folded", "stacked", "broken",
 
 
 def fallback_is_attribute_word(word: str) -> bool:
-    return word in COLOUR_WORDS or word in SIZE_SHAPE_WORDS
+    """Our own attribute words (those the attribute tool does not score are still not nouns)."""
+    if word in COLOUR_WORDS or word in SIZE_SHAPE_WORDS:
+        return True
+    # "reddish", "redish", "bluish", "greyish": a colour with -ish
+    if not word.endswith("ish") or len(word) < 6:
+        return False
+    stem = word[:-3]
+    return bool({stem, stem + "e", stem[:-1]} & COLOUR_WORDS)
 
 
-_ATTR_FN = None
-
-
+@lru_cache(maxsize=4096)
 def is_attribute_word(word: str) -> bool:
-    """Colour / size / shape word? Uses ``sort3d.scene.attributes.is_attribute_word`` when available."""
-    global _ATTR_FN
-    if _ATTR_FN is None:
-        try:
-            from ..scene.attributes import is_attribute_word as fn  # type: ignore[attr-defined]
-
-            _ATTR_FN = fn
-        except Exception:  # module not there (yet): our own list
-            _ATTR_FN = fallback_is_attribute_word
-    try:
-        return bool(_ATTR_FN(word)) or fallback_is_attribute_word(word)
-    except Exception:
-        return fallback_is_attribute_word(word)
+    """Colour / size / shape word (the attribute tool's vocabulary, plus our fallback list)?"""
+    return scene_is_attribute_word(word) or fallback_is_attribute_word(word)
 
 
+@lru_cache(maxsize=4096)
 def attribute_accepted(word: str) -> bool:
-    """Does the attribute tool accept this word? (``scene.attributes`` when present, else our list.)"""
-    is_attribute_word(word)  # loads _ATTR_FN
-    try:
-        return bool(_ATTR_FN(word))  # type: ignore[misc]
-    except Exception:
-        return fallback_is_attribute_word(word)
+    """Does the attribute tool accept this word?"""
+    return scene_is_attribute_word(word)
 
 
 # ------------------------------------------------------------------ noun synonyms (extra to scene/labels.py)

@@ -75,6 +75,8 @@ class NounIndex:
         for lab in self.scene_keys:
             for t in lab.split():
                 self.token_labels.setdefault(t, set()).add(lab)
+        self.label_tokens = {t for t in self.token_labels if len(t) >= 4 and t not in _NOT_NOUNS}
+        self._typos: dict[str, str | None] = {}
         self.counts: dict[str, int] = {}
         for lab in self.norm_labels:
             self.counts[lab] = self.counts.get(lab, 0) + 1
@@ -86,6 +88,19 @@ class NounIndex:
             return None
         p = L.normalize(" ".join(toks))
         return p if p in self.keys else None
+
+    def correct(self, word: str) -> str | None:
+        """A misspelt scene noun ("chiar", "tabel", "dsk"): the one scene label word at edit distance 1
+        (a letter added, dropped, changed or two swapped), for words known to neither the scene nor the
+        lexicon. None when there is no such word or several."""
+        if word in self._typos:
+            return self._typos[word]
+        out = None
+        if len(word) >= 3 and word.isalpha() and word not in self.keys and L.normalize(word) not in self.keys:
+            near = sorted(t for t in self.label_tokens if abs(len(t) - len(word)) <= 1 and _edit1(word, t))
+            out = near[0] if len(near) == 1 else None
+        self._typos[word] = out
+        return out
 
     def resolve(self, phrase: str, embedder=None) -> NounRef | None:
         key = (phrase, None if embedder is None else id(embedder))
@@ -143,6 +158,25 @@ class NounIndex:
             return None
         rows = self._rows(labs[k])
         return NounRef(labs[k], rows, "embedding", phrase) if len(rows) else None
+
+
+def _edit1(a: str, b: str) -> bool:
+    """Are ``a`` and ``b`` one edit apart (insert, delete, substitute, or swap two adjacent letters)?"""
+    if a == b:
+        return False
+    la, lb = len(a), len(b)
+    if la == lb:
+        diff = [k for k in range(la) if a[k] != b[k]]
+        if len(diff) == 1:
+            return True
+        return len(diff) == 2 and diff[1] == diff[0] + 1 and a[diff[0]] == b[diff[1]] and a[diff[1]] == b[diff[0]]
+    if abs(la - lb) != 1:
+        return False
+    short, long_ = (a, b) if la < lb else (b, a)
+    k = 0
+    while k < len(short) and short[k] == long_[k]:
+        k += 1
+    return short[k:] == long_[k + 1:]
 
 
 _SYN_NORM: dict[str, tuple[str, ...]] | None = None

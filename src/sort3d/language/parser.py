@@ -40,6 +40,9 @@ _POSITION_ADJ: dict[str, tuple[str, int | str]] = {
 }
 _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "right", "middle": "middle",
                   "center": "middle", "centre": "middle", "front": "front", "back": "behind"}
+# group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
+GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
+               "line", "column", "series", "bundle", "ream"}
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
@@ -174,6 +177,8 @@ class _Parser:
     def parse_np(self, allow_bare: bool = False) -> Mention | None:
         """[DET|NUM|ATTR|SUP|ORD]* (NOUN|PRON|UNK)?  — returns None when no noun phrase starts here."""
         m = self._read_np(allow_bare)
+        if m is not None and m.head:
+            m = self._group_member(m)
         if m is not None:
             if m.bare_pronoun:
                 # "it", "them": the most recent noun phrase that is not the target
@@ -286,18 +291,23 @@ class _Parser:
         return m
 
     def _unknown_head(self, m: Mention, start: int, j: int) -> Mention:
-        # unknown noun: a run of unknown words
+        """A run of unknown words: "the double monitors" (unknown modifiers, known head), "a standard white
+        toilet", "the oddly shaped table" (attributes and numbers inside the run belong to the phrase), or an
+        unknown noun ("the piano")."""
         k = j
         words: list[str] = []
         last_noun = None
-        while k < len(self.c) and self.c[k].kind in {K.UNK, K.NOUN}:
-            words.extend(self.c[k].toks)
-            if self.c[k].kind == K.NOUN:
-                last_noun = str(self.c[k].value)
+        while k < len(self.c) and (self.c[k].kind in {K.UNK, K.NOUN} or self._bridges_to_noun(k)):
+            ch = self.c[k]
+            words.extend(ch.toks)
+            if ch.kind == K.NOUN:
+                last_noun = str(ch.value)
+            elif ch.kind == K.ATTR:
+                m.attrs.append(str(ch.value))
             k += 1
         m.words = words
         if last_noun is not None:
-            m.head = last_noun  # "the double monitors": unknown modifiers (listed as ignored), known head
+            m.head = last_noun
             for q in range(start, k):
                 if self.c[q].kind != K.UNK:
                     self.mark(q)
@@ -307,6 +317,32 @@ class _Parser:
             self.mark_range(start, j)
         self.i = k
         return m
+
+    def _bridges_to_noun(self, k: int) -> bool:
+        """An attribute / number inside a run of unknown words that a known noun ends ("standard white toilet")."""
+        if self.kind_at(k) not in {K.ATTR, K.NUM}:
+            return False
+        while self.kind_at(k) in {K.ATTR, K.NUM, K.UNK}:
+            k += 1
+        return self.kind_at(k) == K.NOUN
+
+    def _group_member(self, m: Mention) -> Mention:
+        """"a roll of toilet paper", "a stack of books", "the row of chairs": the members name the object."""
+        last = (m.words or [""])[-1]
+        nxt = self.peek()
+        if L.singular(last) not in GROUP_WORDS or nxt is None or nxt.kind != K.FILL or nxt.word != "of":
+            return m
+        save = self.i
+        self.mark(self.i)
+        self.i += 1
+        inner = self._read_np(allow_bare=True)
+        if inner is None or not inner.head or inner.unknown:
+            self.i = save
+            return m
+        inner.attrs = m.attrs + inner.attrs
+        inner.start = m.start
+        inner.plural = True
+        return inner
 
     # -------------------------------------------------------------- anchors and relations
     def parse_anchor(self) -> Mention | None:
