@@ -210,17 +210,26 @@ class _Compiler:
         return kw
 
     # -------------------------------------------------------------- nouns
-    def resolve_head(self, m: Mention, role: str) -> NounRef | None:
+    def resolve_head(self, m: Mention, role: str, host: Mention | None = None) -> NounRef | None:
+        """The scene objects a noun phrase names. An anchor never falls back (compound modifier, word
+        overlap) to its host's own class: "the towel on the towel rack" with no rack is not "on a towel"."""
         if not m.head:
             return None
+        own = self.index.resolve(host.head) if host is not None and host.head else None
+
+        def is_own(r: NounRef | None) -> bool:
+            return r is not None and own is not None and bool(set(r.rows.tolist()) & set(own.rows.tolist()))
+
         r = self.index.resolve(m.head, self.embedder)
         if r is None or r.how == "overlap":
             for alt in m.alt_heads:  # "the sofa table" when the scene has no table: the sofa
                 r2 = self.index.resolve(alt, self.embedder)
-                if r2 is not None and r2.how in {"exact", "synonym"}:
+                if r2 is not None and r2.how in {"exact", "synonym"} and not is_own(r2):
                     self.notes.append(f"{m.head!r} not in the scene; used {alt!r} ({role})")
                     r = r2
                     break
+        if r is not None and r.how in {"overlap", "embedding"} and is_own(r):
+            r = None
         if r is None:
             self.ignored.extend(m.words or m.head.split())
             self.notes.append(f"no scene object for {m.head!r} ({role})")
@@ -249,7 +258,7 @@ class _Compiler:
         if m.head and m.head.split()[-1] in {"room"}:
             return None
         has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
-        r = self.resolve_head(m, "anchor")
+        r = self.resolve_head(m, "anchor", host)
         if r is None:
             return None
         if host is not None and host.head == m.head and host.words != m.words and not has_constraints:
@@ -314,6 +323,15 @@ class _Compiler:
         cur = self._exclude_relations(plan.exclusions, base, m)
         cur = self._exclude_attributes(plan.neg_attrs, cur)
         self.ignored.extend(plan.rejected_attrs)
+        import os
+        if os.environ.get("S3D_JOINT") and plan.primary is not None and (plan.attrs or plan.soft):
+            joint = self._joint(plan, cur, m)
+            if joint is not None:
+                got = self.constraint_step(plan.primary, joint, m)
+                if got is not None:
+                    return got
+                out = self.b.call("select", {"target": joint}, why_np)
+                return (out, 0) if out else None
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
@@ -347,6 +365,47 @@ class _Compiler:
             if own2 is not None:
                 base = own2  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
         return base
+
+    def _held(self, var: str, idx: int | str | None, n_now: int | None) -> list[int]:
+        """The candidates a constraint's result holds for (an ordering: its best end, ``h`` long)."""
+        ids = self.b.ranking(var) or []
+        h = self.b.holds(var)
+        if h == 0:
+            return []
+        if not h:
+            h = _half(n_now) or 0
+        if idx in (0, None):
+            return ids[:h]
+        if idx == "middle":
+            return ids[max(0, (len(ids) - h) // 2):][:h]
+        return ids[-h:]
+
+    def _joint(self, plan: Any, cur: Any, m: Mention) -> list[int] | None:
+        """Every soft constraint (attributes, non-primary relations) votes for the candidates it holds for;
+        the candidates with the most votes go on to the primary constraint."""
+        ids_all = self.b.ids_of(cur)
+        if not ids_all:
+            return None
+        n = len(ids_all)
+        votes = dict.fromkeys(ids_all, 0.0)
+        results: list[tuple[str, int | str | None]] = []
+        if plan.attrs:
+            out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
+                              " ".join(plan.attrs))
+            if out is not None:
+                results.append((out, 0))
+        for it in plan.soft:
+            got = self.constraint_step(it, cur, m)
+            if got is not None:
+                results.append(got)
+        for var, idx in results:
+            held = [i for i in self._held(var, idx, n) if i in votes]
+            if 0 < len(held) < n:
+                for i in held:
+                    votes[i] += 1.0
+        best = max(votes.values())
+        keep = [i for i in ids_all if votes[i] == best]
+        return keep if len(keep) < n else None
 
     def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
         """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""

@@ -26,6 +26,7 @@ class Mention:
     neg_attrs: list[str] = field(default_factory=list)  # "the brown door, not the white one"
     start: int = 0  # chunk index where the phrase starts
     antecedent: Mention | None = None  # what a pronoun refers to
+    part: str | None = None  # "the end of the table": the part word ("end") this anchor was named by
     sup_pos: int = -1  # sentence position of a superlative stated after the noun ("the one that is tallest")
 
     def __repr__(self) -> str:  # compact, for debugging and docs

@@ -46,6 +46,9 @@ GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", 
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
+# relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
+_DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
 _MULTI_ANCHOR_KINDS = {"near", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
 _PLURAL_PRONOUNS = {"them", "ones", "these", "those", "their"}
@@ -377,6 +380,7 @@ class _Parser:
             m2 = self.parse_np(allow_bare=True)
             if m2 is not None and m2.head and not m2.unknown:
                 m2.attrs = m.attrs + m2.attrs
+                m2.part = (m.words or [""])[-1]
                 return m2
             self.i = save
         return m
@@ -404,6 +408,8 @@ class _Parser:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
         mod.anchors = anchors
+        if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
+            mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
         if kind == "between" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
@@ -463,10 +469,12 @@ class _Parser:
             return
         host = t
         if prev_is_anchor and mod.anchors:
-            # the anchor right before this relation; nest when its class is ambiguous in the scene
+            # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
+            # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
-            if prev is not None and prev.head and prev is not t and prev.view_index is None \
-                    and self._class_count(prev.head) > 1:
+            if prev is not None and prev.head and prev is not t and (
+                    mod.kind in _DESCRIBING_KINDS
+                    or prev.view_index is None and self._class_count(prev.head) > 1):
                 host = prev
         host.mods.append(mod)
 

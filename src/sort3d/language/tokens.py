@@ -19,8 +19,13 @@ _ITS_IS_BEFORE = frozenset({"the", "a", "an", "on", "in", "to", "next", "near", 
                             "closest", "not", "located", "one", "that", "this"})
 
 
-def _expand(word: str, prev: str | None, nxt: str) -> list[str]:
+_VERBS_AFTER_SUBJECT = frozenset({"is", "are", "was", "were", "has", "have", "looks", "seems", "faces", "points"})
+
+
+def _expand(word: str, prev: str | None, nxt: str, nxt2: str = "") -> list[str]:
     """One word -> its tokens (contractions expanded)."""
+    if word == "its" and nxt not in _ITS_IS_BEFORE and nxt2 in _VERBS_AFTER_SUBJECT:
+        return [word]  # "its door is closed", "and its back faces the wall": the possessive
     if word == "its" and (prev is None or prev in PUNCT or prev in _CLAUSE_LINKS or nxt in _ITS_IS_BEFORE):
         return ["it", "is"]
     if word in lx.CONTRACTIONS:
@@ -45,5 +50,6 @@ def tokenize(text: str) -> list[str]:
         if not w:
             continue
         nxt = words[k + 1] if k + 1 < len(words) else ""
-        out.extend(_expand(w, out[-1] if out else None, nxt))
+        nxt2 = words[k + 2] if k + 2 < len(words) else ""
+        out.extend(_expand(w, out[-1] if out else None, nxt, nxt2))
     return out
