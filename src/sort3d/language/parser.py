@@ -43,6 +43,7 @@ _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "ri
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}
+GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later specific noun names it
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
@@ -79,6 +80,7 @@ class _Parser:
         self._pron: Mention | None = None  # "the one ..." before the target noun
         self.mentions: list[Mention] = []  # noun phrases read so far (for pronoun antecedents)
         self._anchor_before: Mention | None = None
+        self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -473,7 +475,7 @@ class _Parser:
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
             if prev is not None and prev.head and prev is not t and (
-                    mod.kind in _DESCRIBING_KINDS
+                    mod.kind in _DESCRIBING_KINDS or prev is self._loose
                     or prev.view_index is None and self._class_count(prev.head) > 1):
                 host = prev
         host.mods.append(mod)
@@ -662,6 +664,11 @@ class _Parser:
         if t is None:
             self._first_np(m)
             return
+        if t.head in GENERIC_HEADS and m.head and m.head not in GENERIC_HEADS and not m.unknown \
+                and self._predicative(m.start):
+            # "the object is a table", "the highlighted object is the shelf ...": the specific noun
+            t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
+            t.plural = t.plural or m.plural
         if m.head is None or m.head == t.head or m.bare_pronoun:
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if m.number and not t.number:
@@ -674,7 +681,15 @@ class _Parser:
             self.p.target = m
             self.p.notes.append(f"target switched to {m.head!r} after a selection cue")
             return
+        # another object of the description ("there is a nightstand on the right side"): relations right
+        # after it are about it, not the target
         self.p.ignored.extend(m.words)
+        self._loose = m
+        self.last_anchor, self.last_anchor_end = m, self.i
+
+    def _predicative(self, start: int) -> bool:
+        """Is the noun phrase at ``start`` the complement of "is" / "are" ("the object is a table")?"""
+        return start > 0 and self.c[start - 1].word in {"is", "are", "was", "be"}
 
     def _first_np(self, m: Mention) -> None:
         if m.bare_pronoun:

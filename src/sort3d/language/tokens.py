@@ -33,7 +33,7 @@ def _expand(word: str, prev: str | None, nxt: str, nxt2: str = "") -> list[str]:
     if word.endswith("n't"):
         return [word[:-3], "not"]
     if word.endswith("'s"):
-        return [word[:-2]]
+        return [word[:-2], "has"] if nxt == "got" else [word[:-2]]  # "it's got a lamp on it"
     if word.endswith(("'re", "'ll", "'ve")):
         return [word[:-3]]
     return [word]
