@@ -114,6 +114,14 @@ def _superlative(m: Mention) -> SuperlativeConstraint | None:
     return SuperlativeConstraint(key=key, index=idx, pos=m.sup_pos, why=" ".join(m.words) or key)
 
 
+def _has_ordinal(it: Constraint) -> bool:
+    if isinstance(it, OrdinalConstraint):
+        return True
+    if isinstance(it, RelationConstraint):
+        return bool(it.ordinal) and it.ordinal != 1 and it.is_ordering
+    return isinstance(it.index, int) and it.index not in (0, -1)
+
+
 def plan_constraints(m: Mention) -> ConstraintPlan:
     mods = m.mods[:MAX_MODS]
     owner = _ordinal_owner(mods, m)
@@ -129,7 +137,10 @@ def plan_constraints(m: Mention) -> ConstraintPlan:
     if ordinal is not None and m.sup is None:
         items.append(OrdinalConstraint(k=int(ordinal)))
     items.sort(key=lambda it: it.pos)
-    primary: Constraint | None = next((it for it in reversed(items) if it.is_ordering), None)
+    # an ordinal is categorical ("the second from the left"): it ranks, whatever comes after it
+    primary: Constraint | None = next((it for it in reversed(items) if _has_ordinal(it)), None)
+    if primary is None:
+        primary = next((it for it in reversed(items) if it.is_ordering), None)
     if primary is None and items:
         primary = items[-1]
     return ConstraintPlan(

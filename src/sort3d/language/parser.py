@@ -44,6 +44,9 @@ _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "ri
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}
 GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later specific noun names it
+_DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "forward", "forwards", "outward",
+                    "outwards", "inward", "inwards", "north", "south", "east", "west", "front", "back", "backward",
+                    "backwards", "sideways", "upward", "upwards", "downward", "downwards", "straight", "ahead"}
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
@@ -119,7 +122,8 @@ class _Parser:
         return self.view_obj is not None and self.last_anchor is self.view_obj and j == self.last_anchor_end - 1
 
     def _noun_follows(self, j: int) -> bool:
-        while self.kind_at(j) == K.ATTR:
+        """A known noun after attributes and unknown modifiers ("the left double cabinet")."""
+        while self.kind_at(j) in {K.ATTR, K.UNK}:
             j += 1
         return self.kind_at(j) == K.NOUN
 
@@ -398,6 +402,8 @@ class _Parser:
         self.neg = False
         anchors: list[Mention] = []
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
+        if kind == "facing" and a is None and self._skip_direction():
+            return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and (a.head is not None or a.pronoun):
             anchors.append(a)
             if kind in _BETWEEN_KINDS:
@@ -420,6 +426,18 @@ class _Parser:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
         self.attach(mod, prev_is_anchor)
+
+    def _skip_direction(self) -> bool:
+        """After "facing" with no object: consume a bare direction ("left", "the top left", "away", "down")."""
+        j = self.i
+        while self.kind_at(j) == K.DET or (self.kind_at(j) in {K.REL, K.UNK, K.FILL, K.SUP}
+                                           and self.c[j].word in _DIRECTION_WORDS and len(self.c[j].toks) == 1):
+            j += 1
+        if j == self.i or all(self.c[q].kind == K.DET for q in range(self.i, j)):
+            return False
+        self.mark_range(self.i, j)
+        self.i = j
+        return True
 
     def _second_between_anchor(self, anchors: list[Mention]) -> None:
         """"between A and B", "between A, B"."""
@@ -597,10 +615,12 @@ class _Parser:
     def _on_view(self, ch: Chunk) -> None:
         role = str(ch.value)
         if role == "center" and ch.word in {"in", "at"} and not self._view_follows():
-            # "the chair in the middle of the room" (a location, not where the observer stands)
+            # "the chair in the middle of the room" (a location, not where the observer stands); plain "in
+            # the room" says nothing
             self.mark(self.i)
             self.i += 1
-            self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
+            if set(ch.toks) & {"middle", "center", "centre"}:
+                self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
             return
         if role in CLAUSE_ONLY_ROLES and ch.word not in VIEW_OPENERS and not self.clause_start():
             as_rel = self._view_as_relation(ch, role)
