@@ -38,6 +38,7 @@ _POSITION_ADJ: dict[str, tuple[str, int | str]] = {
     "middle": ("left", "middle"), "center": ("left", "middle"), "centre": ("left", "middle"),
     "front": ("front", 0), "back": ("front", -1), "far": ("front", -1),
 }
+_POSITION_TOKENS = set(_POSITION_ADJ) | {"side", "hand", "most"}
 _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "right", "middle": "middle",
                   "center": "middle", "centre": "middle", "front": "front", "back": "behind"}
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
@@ -233,7 +234,7 @@ class _Parser:
                 m.sup = ch.value  # type: ignore[assignment]
                 seen_any = True
             elif self._is_position_adjective(ch, j, start):
-                self._position_adjective(m, ch.word)
+                self._position_adjective(m, self._position_words(ch) or [])
                 seen_any = True
             elif k == K.PRON and ch.word == "one" and self._noun_follows(j + 1):
                 m.number = 1  # "on one wall"
@@ -245,18 +246,28 @@ class _Parser:
             j += 1
         return j, seen_any
 
+    @staticmethod
+    def _position_words(ch: Chunk) -> list[str] | None:
+        """The position words of a relation chunk made only of them ("left", "back right", "left side")."""
+        if ch.kind != K.REL or not set(ch.toks) <= _POSITION_TOKENS or not set(ch.toks) & set(_POSITION_ADJ):
+            return None
+        return [w for w in ch.toks if w in _POSITION_ADJ]
+
     def _is_position_adjective(self, ch: Chunk, j: int, start: int) -> bool:
-        """"the top box", "the left window", "the middle chair": a position word before a noun."""
-        return (ch.kind == K.REL and len(ch.toks) == 1 and ch.word in _POSITION_ADJ and j > start
-                and self.c[j - 1].kind in {K.DET, K.ATTR, K.NUM, K.ORD} and self._noun_follows(j + 1))
+        """"the top box", "the left window", "the back right monitor", "left cup": position words before a
+        noun."""
+        return (self._position_words(ch) is not None
+                and (j == start or self.c[j - 1].kind in {K.DET, K.ATTR, K.NUM, K.ORD})
+                and self._noun_follows(j + 1))
 
     @staticmethod
-    def _position_adjective(m: Mention, word: str) -> None:
-        # read as an ordering; a second one ("the upper left cabinet") is an anchorless relation
-        if m.sup is None:
-            m.sup = _POSITION_ADJ[word]
-        elif word in _POSITION_KIND:
-            m.mods.append(Mod(kind=_POSITION_KIND[word], words=[word], pos=-1))
+    def _position_adjective(m: Mention, words: list[str]) -> None:
+        # the first is read as an ordering; a second one ("the upper left cabinet") is an anchorless relation
+        for word in words:
+            if m.sup is None:
+                m.sup = _POSITION_ADJ[word]
+            elif word in _POSITION_KIND:
+                m.mods.append(Mod(kind=_POSITION_KIND[word], words=[word], pos=-1))
 
     def _is_partitive_of(self, ch: Chunk, j: int, start: int) -> bool:
         """"both of the tables", "two of the chairs"."""
@@ -366,9 +377,9 @@ class _Parser:
         j = self.i
         while self.kind_at(j) == K.DET:
             j += 1
-        if self.kind_at(j) == K.PRON and self.c[j].word in {"one", "ones"}:
+        if self.kind_at(j) == K.PRON and self.c[j].word in {"one", "ones"} and not self._noun_follows(j + 1):
             self.i = save
-            return None  # "the middle one": not an anchor
+            return None  # "the middle one": not an anchor ("on one wall" is)
         m = self.parse_np(allow_bare=True)
         if m is None:
             self.i = save
@@ -440,9 +451,10 @@ class _Parser:
         return True
 
     def _second_between_anchor(self, anchors: list[Mention]) -> None:
-        """"between A and B", "between A, B"."""
+        """"between A and B", "between A, B" (not after a plural: "between the beds, the bed on the right")."""
         nxt = self.peek()
-        if nxt is not None and nxt.kind in {K.AND, K.PUNCT} and nxt.word in {"and", ",", "&"}:
+        if nxt is not None and nxt.kind in {K.AND, K.PUNCT} and nxt.word in {"and", ",", "&"} \
+                and not (nxt.word == "," and (anchors[0].plural or anchors[0].number)):
             save = self.i
             self.i += 1
             b = self.parse_anchor()
@@ -773,6 +785,12 @@ class _Parser:
         k = ch.kind
         if k == K.VIEW:
             self._on_view(ch)
+        elif k == K.REL and self._is_position_adjective(ch, self.i, self.i):
+            m = self.parse_np()  # "facing the sink, left cup"
+            if m is None:
+                self.i += 1
+            else:
+                self.take_np(m)
         elif k == K.REL:
             if not self._adjectival_superlative():
                 self._anchor_before = self.last_anchor if self.last_anchor_end == self.i else None
