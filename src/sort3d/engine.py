@@ -49,6 +49,8 @@ class _Acc:
     timing_ms: dict[str, float] = field(default_factory=dict)
     llm: dict[str, Any] | None = None
     labels: dict[int, str] = field(default_factory=dict)
+    verdict: dict[str, Any] | None = None
+    intent: dict[str, Any] | None = None
 
     def finish(self) -> GroundResult:
         d: dict[str, Any] = {
@@ -66,6 +68,10 @@ class _Acc:
             "latency_ms": round(float(self.latency_ms), 3),
             "timing_ms": {k: round(float(v), 3) for k, v in self.timing_ms.items()},
         }
+        if self.verdict is not None:
+            d.update(json_safe(self.verdict))
+        if self.intent is not None:
+            d["intent"] = json_safe(self.intent)
         if self.steps:
             d["steps"] = json_safe(self.steps)
         if self.llm is not None:
@@ -127,6 +133,64 @@ def _compile_offline(scene: Scene, utterance: str) -> Program:
     except ImportError as e:
         raise GroundingError(f"the offline compiler is not available ({e})") from None
     return compile_utterance(utterance, scene)
+
+
+def _compile_offline_debug(scene: Scene, utterance: str) -> tuple[Program, Any, list[str]]:
+    """The program plus the parse and the compiler's notes (the verdict checks the parse)."""
+    from .language.compiler import compile_debug
+
+    if not isinstance(utterance, str):
+        raise GroundingError("the utterance must be text")
+    return compile_debug(utterance, scene)
+
+
+def _verdict(scene: Scene, result: _Acc, parse: Any, notes: list[str]) -> None:
+    """Attach status / mismatches / alternatives / question / options (sort3d.language.verdict)."""
+    from .language.verdict import assess
+
+    ranked = [(int(c["id"]), float(c.get("score") or 0.0)) for c in result.candidates if "id" in c]
+    v = assess(scene, parse, result.target_id, ranked, notes, result.utterance)
+    result.verdict = v.to_dict()
+
+
+def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc) -> str | None:
+    """An indirect request ("I want to make some toast"): the text to compile instead ("the toaster"),
+    or None when the request is not one. When nothing here serves the need the answer is made here:
+    ``not_found`` naming what would."""
+    from .language.intents import resolve_intent
+
+    m = resolve_intent(text, scene.labels)
+    if m is None:
+        return None
+    result.intent = m.to_dict()
+    if m.object_class is None:
+        would = ", ".join(m.absent[:3]) or "nothing known"
+        result.verdict = {
+            "status": "not_found",
+            "mismatches": [{"role": "target", "phrase": m.phrase, "kind": "class",
+                            "detail": f"nothing in this scene serves '{m.need}'; a {would} would"}],
+            "alternatives": [],
+        }
+        result.errors.append(f"nothing here serves '{m.need}' ({m.why}); it would need: {would}")
+        return ""
+    return m.referring_expression()
+
+
+def _nearest_to_robot(scene: Scene, result: _Acc, robot_position: Any) -> None:
+    """Several objects serve an indirect request and the robot's pose is known: the nearest one."""
+    import numpy as np
+
+    ids = [int(o["id"]) for o in (result.verdict or {}).get("options") or []]
+    rows = [scene.index_of(i) for i in ids if scene.has_id(i)]
+    if not rows:
+        return
+    pos = np.asarray(robot_position, dtype=float).reshape(-1)[:2]
+    centres = (scene.aabb_min[rows] + scene.aabb_max[rows]) / 2.0
+    k = int(np.argmin(np.linalg.norm(centres[:, :2] - pos, axis=1)))
+    result.target_id = int(scene.ids[rows[k]])
+    result.label = scene.labels[rows[k]]
+    result.verdict = {"status": "found", "mismatches": []}
+    result.notes.append(f"several {result.label}s serve the request; took the one nearest to the robot")
 
 
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
@@ -219,8 +283,21 @@ def ground(
         return result.finish()
     tc = time.perf_counter()
     program: Any = None
+    parse: Any = None
+    parse_notes: list[str] = []
+    compile_text = text
+    intent_text = _intent_answer(scene, text, robot_position, result) if engine == "offline" else None
+    if intent_text == "":  # an indirect request that nothing here serves
+        result.latency_ms = (time.perf_counter() - t0) * 1000.0
+        return result.finish()
+    if intent_text:
+        compile_text = intent_text
+        result.notes.append(f"indirect request: '{result.intent['need']}' -> {intent_text!r}")  # type: ignore[index]
     try:
-        program = _compile_offline(scene, text) if engine == "offline" else _compile_llm(scene, text, llm_config)
+        if engine == "offline":
+            program, parse, parse_notes = _compile_offline_debug(scene, compile_text)
+        else:
+            program = _compile_llm(scene, text, llm_config)
     except GroundingError:
         raise
     except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
@@ -244,6 +321,11 @@ def ground(
         if not program.engine:
             program = program.model_copy(update={"engine": engine})
         _run(scene, program, robot_position, result)
+        if engine == "offline":
+            _verdict(scene, result, parse, parse_notes)
+            if (result.intent is not None and robot_position is not None and result.verdict
+                    and result.verdict.get("status") == "ambiguous"):
+                _nearest_to_robot(scene, result, robot_position)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
     return result.finish()
 

@@ -1,0 +1,358 @@
+"""The verdict on an answer: ``found``, ``not_found`` or ``ambiguous`` — checked against everything the
+request states, not only what the program used to pick the answer.
+
+The compiler picks the best object; it may skip constraints that do not change the pick (a single
+fireplace needs no colour check). The verdict reads the whole parse again and checks it on the scene:
+
+- **target class**: the request names no class present here (the compiler had to guess one from the
+  anchors, or found nothing) → ``not_found``;
+- **target colour**: no object of the target's class has the stated colour → ``not_found``, with the
+  measured colours ("fireplace 3 is gray, not orange");
+- **anchor class**: an object the request relates the target to is not in the scene → ``not_found``
+  ("no computer in this scene");
+- **anchor colour**: no object of the anchor's class has the stated colour → ``not_found``;
+- **ambiguity**: several objects fit and the request says nothing that tells them apart ("the chair"
+  with five chairs) → ``ambiguous`` with a question and the options it distinguishes, each described
+  from the scene ("the chair by the window").
+
+Colour evidence differs in strength: colour *names* (from the dataset or a captioner) are trusted; a
+mean RGB colour alone (ScanNet) is only used to flag a blatant contradiction, since speakers use loose
+colour words and mean colours are often greyish.
+
+``not_found`` answers come with ``alternatives``: the objects that match everything except the
+mismatch, described in words. ``target_id`` stays the best guess either way; a robot acts only on
+``found``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..scene import labels as L
+from ..scene.attributes import (
+    COLOR_BASES,
+    COLOR_WORDS,
+    LIGHTNESS_WORDS,
+    attribute_score,
+    object_attributes,
+    parse_attribute,
+)
+from ..scene.model import Scene
+from . import lexicon as lx
+from .mentions import Mention, Parse
+from .nouns import STRUCTURES, noun_index
+
+__all__ = ["Mismatch", "Option", "Verdict", "assess", "describe_object"]
+
+#: a colour is contradicted when no object of the class scores above these (names / mean RGB only)
+COLOUR_MIN_NAMED = 0.5
+COLOUR_MIN_RGB = 0.12
+#: relation kinds that describe the target by another object (their anchors must exist)
+_NO_ANCHOR_KINDS = {"corner", "alone"}
+_STRUCTURE_WORDS = STRUCTURES | {"room", "corner", "middle", "center", "side", "end", "door", "window"}
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    role: str  # target | anchor
+    phrase: str
+    kind: str  # class | colour | size | shape | relation
+    detail: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"role": self.role, "phrase": self.phrase, "kind": self.kind, "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class Option:
+    id: int
+    label: str
+    description: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "label": self.label, "description": self.description}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    status: str  # found | not_found | ambiguous
+    mismatches: tuple[Mismatch, ...] = ()
+    alternatives: tuple[Option, ...] = ()
+    question: str | None = None
+    options: tuple[Option, ...] = ()
+    notes: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"status": self.status, "mismatches": [m.to_dict() for m in self.mismatches]}
+        if self.status == "not_found":
+            d["alternatives"] = [o.to_dict() for o in self.alternatives]
+        if self.status == "ambiguous":
+            d["question"] = self.question
+            d["options"] = [o.to_dict() for o in self.options]
+        if self.notes:
+            d["verdict_notes"] = list(self.notes)
+        return d
+
+
+# ----------------------------------------------------------------------------------- helpers
+def _colour_words(attrs: Sequence[str]) -> list[str]:
+    """The colour words among a mention's attributes ("dark brown", "grey"; not "big")."""
+    out = []
+    for a in attrs:
+        atoms = parse_attribute(a) or []
+        if atoms and all(x in COLOR_WORDS or x in COLOR_BASES or x in LIGHTNESS_WORDS for x in atoms) and any(
+            x in COLOR_WORDS or x in COLOR_BASES for x in atoms
+        ):
+            out.append(a)
+    return out
+
+
+def _syn(word: str) -> set[str]:
+    out = {L.normalize(v) for v in lx.NOUN_SYNONYMS.get(word, ())}
+    out |= {L.normalize(v) for k, vs in lx.NOUN_SYNONYMS.items() if L.normalize(k) == word for v in vs}
+    return out
+
+
+def _same_thing(a: str, b: str) -> bool:
+    """Two class words name the same kind of thing: each lists the other as a synonym (couch / sofa),
+    not a one-way association (computer -> monitor)."""
+    a, b = L.normalize(a), L.normalize(b)
+    return a == b or (b in _syn(a) and a in _syn(b))
+
+
+def _rows_of(scene: Scene, head: str | None) -> np.ndarray:
+    """Rows of the objects a class word names, for checking: exact, plural or broader-word matches,
+    true synonyms, and label variants sharing the head word ("computer desk" -> "desk"); never a
+    one-way association (computer -> monitor) or an embedding guess."""
+    if not head:
+        return np.zeros(0, dtype=np.int64)
+    rows = np.flatnonzero(L.match_label(head, scene))
+    if len(rows):
+        return rows
+    ref = noun_index(scene).resolve(head)
+    if ref is None or not isinstance(ref.ref, str):
+        return np.zeros(0, dtype=np.int64)
+    if ref.how == "synonym" and _same_thing(head, ref.ref):
+        return np.asarray(ref.rows, dtype=np.int64)
+    if ref.how == "overlap":
+        h, r = L.normalize(head).split(), L.normalize(ref.ref).split()
+        if h and r and (h[-1] == r[-1] or h[-1] in r or r[-1] in h):
+            return np.asarray(ref.rows, dtype=np.int64)
+    return np.zeros(0, dtype=np.int64)
+
+
+#: words for parts, shapes and places rather than objects: a missing one is never "not found"
+_NOT_OBJECTS = {"knob", "handle", "leg", "arm", "armrest", "headboard", "footboard", "edge", "corner", "side",
+                "top", "bottom", "front", "back", "surface", "entrance", "entry", "opening", "hole", "curve",
+                "shape", "pattern", "design", "stripe", "logo", "reflection", "shadow", "end", "part", "area",
+                "spot", "space", "stack", "pile", "row", "set", "group", "pair", "line", "way", "direction",
+                "left", "right", "middle", "center", "centre", "view", "position", "one", "thing", "object",
+                "item", "stuff", "piece"}
+
+
+def map_is_complete(scene: Scene) -> bool:
+    """Does the map list every object a request may mention? Maps built for grounding (IRef-VLA, a
+    robot's semantic map, native scenes) are taken as complete: a missing anchor means the request
+    describes something that is not here. Ground-truth instance annotations of scans (ScanNet) leave
+    many small things unlabelled: a missing anchor there is only "not checked"."""
+    conv = getattr(scene, "conventions", None)
+    flag = getattr(conv, "map_complete", None)
+    if isinstance(flag, bool):
+        return flag
+    return str(getattr(scene, "dataset", "")).lower() not in ("scannet", "scannet200", "referit3d")
+
+
+def _colour_of(scene: Scene, row: int) -> str:
+    info = object_attributes(scene)[row]
+    cols = [c for c in info.get("colors") or [] if c][:2]
+    return "/".join(cols) if cols else "of unknown colour"
+
+
+def _named_colours(scene: Scene, rows: np.ndarray) -> bool:
+    return bool(len(rows)) and all(bool(scene.color_names[int(r)]) if scene.color_names else False for r in rows)
+
+
+def _colour_contradicted(scene: Scene, rows: np.ndarray, word: str) -> str | None:
+    """"named" when colour names (dataset / captions) contradict ``word`` for every row, "rgb" when only
+    mean colours do (weak evidence: a note, never a verdict), None when some row fits."""
+    if not len(rows):
+        return None
+    scores = attribute_score(scene, rows, word)
+    if _named_colours(scene, rows):
+        return "named" if float(np.nanmax(scores)) < COLOUR_MIN_NAMED else None
+    return "rgb" if float(np.nanmax(scores)) < COLOUR_MIN_RGB else None
+
+
+def _phrase(m: Mention) -> str:
+    words = [*m.attrs, m.head or ""]
+    return " ".join(w for w in words if w).strip() or " ".join(m.words)
+
+
+def describe_object(scene: Scene, row: int, avoid: Sequence[str] = ()) -> str:
+    """A short description from the scene: colour, label and the nearest other object
+    ("the gray fireplace by the table")."""
+    label = scene.labels[row]
+    info = object_attributes(scene)[row]
+    colour = info.get("color")
+    centres = (scene.aabb_min + scene.aabb_max) / 2.0
+    own = L.normalize(label)
+    d = np.linalg.norm(centres[:, :2] - centres[row, :2], axis=1)
+    order = np.argsort(d)
+    near = None
+    for k in order:
+        k = int(k)
+        if k == row:
+            continue
+        lab = scene.labels[k]
+        nl = L.normalize(lab)
+        if nl == own or nl in STRUCTURES or nl in {"object", "doorframe"} or lab in avoid:
+            continue
+        near = lab
+        break
+    bits = ["the"]
+    if colour:
+        bits.append(str(colour))
+    bits.append(label)
+    if near is not None:
+        bits += ["by the", near]
+    return " ".join(bits)
+
+
+def _options(scene: Scene, rows: Sequence[int], n: int = 3) -> tuple[Option, ...]:
+    out: list[Option] = []
+    used: list[str] = []
+    anchors_used: list[str] = []
+    for r in list(rows)[:n]:
+        desc = describe_object(scene, int(r))
+        if desc in used:  # same words as an earlier option: describe it by another neighbour
+            desc = describe_object(scene, int(r), avoid=anchors_used)
+        if " by the " in desc:
+            anchors_used.append(desc.split(" by the ", 1)[1])
+        if desc in used:  # two options read the same: add the id so they stay distinct
+            desc = f"{desc} (object {int(scene.ids[int(r)])})"
+        used.append(desc)
+        out.append(Option(id=int(scene.ids[int(r)]), label=scene.labels[int(r)], description=desc))
+    return tuple(out)
+
+
+def _discriminates(m: Mention, parse: Parse) -> bool:
+    """Does the request say anything that tells same-class objects apart?"""
+    return bool(m.attrs or m.mods or m.sup or m.ordinal or m.neg_attrs or parse.views or m.pronoun)
+
+
+# ----------------------------------------------------------------------------------- the verdict
+_PRONOUNS = {"one", "ones", "it", "its", "it's", "itself", "this", "these", "those", "them", "they", "thing",
+             "object", "item"}
+
+
+def assess(
+    scene: Scene,
+    parse: Parse | None,
+    answer_id: int | None,
+    ranked: Sequence[tuple[int, float]] = (),
+    compiler_notes: Sequence[str] = (),
+    utterance: str = "",
+) -> Verdict:
+    """The verdict on ``answer_id`` for a request read as ``parse`` (see the module docstring).
+
+    ``ranked``: the executed program's candidates (id, score), best first.
+    """
+    notes: list[str] = []
+    if parse is None or parse.nav or parse.nav_between is not None:
+        # navigation commands carry a status per step; an unparsed request has nothing to check
+        status = "found" if answer_id is not None else "not_found"
+        return Verdict(status=status)
+    target = parse.target
+    mismatches: list[Mismatch] = []
+    alternatives: tuple[Option, ...] = ()
+    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+
+    # 1. the target class
+    # the compiler guessed the target from the anchors with no pronoun to refer to them: the request's
+    # own target word ("the orange that is between the tables") names nothing here
+    said = {w.strip(".,!?;:").lower() for w in utterance.split()}
+    view_heads = {v.obj.head for v in parse.views if v.obj is not None and v.obj.head}
+    guessed = (any("no target noun" in n for n in compiler_notes) and not (said & _PRONOUNS)
+               and not (target is not None and target.head in view_heads))
+    if target is None or (not target.head and not target.pronoun) or guessed:
+        words = _phrase(target) if target is not None and target.attrs else ""
+        mismatches.append(Mismatch(
+            "target", words or "(no object named)", "class",
+            "the request names no object class present in this scene"
+            + (f" ('{words}' describes no object here)" if words else ""),
+        ))
+        return Verdict(status="not_found", mismatches=tuple(mismatches))
+    if answer_id is None:
+        head = target.head or "object"
+        if not any("no object labelled" in n for n in compiler_notes):
+            mismatches.append(Mismatch("target", _phrase(target), "class", f"no {head} in this scene"))
+        return Verdict(status="not_found", mismatches=tuple(mismatches))
+    ans_row = id_to_row.get(int(answer_id))
+    # the target's class as the compiler resolved it (speakers' label variants are the target's own words)
+    target_rows = _rows_of(scene, target.head)
+    if ans_row is not None and not len(target_rows):
+        target_rows = np.flatnonzero([L.normalize(x) == L.normalize(scene.labels[ans_row]) for x in scene.labels])
+
+    # 2. the target's colour
+    for word in _colour_words(target.attrs):
+        how = _colour_contradicted(scene, target_rows, word)
+        if how == "rgb":
+            notes.append(f"the scan's colours do not look {word} for any {target.head}; not confirmed")
+        if how == "named":
+            who = ans_row if ans_row is not None else int(target_rows[0])
+            n_class = len(target_rows)
+            detail = (f"{scene.labels[who]} {int(scene.ids[who])} is {_colour_of(scene, who)}, not {word}"
+                      if n_class == 1 else
+                      f"none of the {n_class} {target.head}s is {word} (the chosen one, {scene.labels[who]} "
+                      f"{int(scene.ids[who])}, is {_colour_of(scene, who)})")
+            mismatches.append(Mismatch("target", _phrase(target), "colour", detail))
+            alternatives = _options(scene, [who] + [int(r) for r in target_rows if int(r) != who])
+
+    # 3. the anchors: present, and of the stated colour
+    complete = map_is_complete(scene)
+    for mod in target.mods:
+        if mod.neg or mod.kind in _NO_ANCHOR_KINDS:
+            continue
+        for a in mod.anchors:
+            if a.pronoun or not a.head or L.normalize(a.head) in _STRUCTURE_WORDS:
+                continue
+            rows = _rows_of(scene, a.head)
+            if not len(rows):
+                last = L.normalize(a.head).split()[-1] if L.normalize(a.head) else ""
+                if complete and last not in _NOT_OBJECTS and last not in lx.ROOM_WORDS:
+                    mismatches.append(Mismatch("anchor", _phrase(a), "class", f"no {a.head} in this scene"))
+                else:
+                    notes.append(f"no {a.head} in this map; that part of the request was not checked")
+                continue
+            for word in _colour_words(a.attrs):
+                how = _colour_contradicted(scene, rows, word)
+                if how == "rgb":
+                    notes.append(f"the scan's colours do not look {word} for any {a.head}; not confirmed")
+                if how == "named":
+                    cols = sorted({_colour_of(scene, int(r)) for r in rows})
+                    mismatches.append(Mismatch(
+                        "anchor", _phrase(a), "colour",
+                        f"no {a.head} here is {word} ({'the' if len(rows) == 1 else 'they are'} "
+                        f"{', '.join(cols)})",
+                    ))
+    if mismatches:
+        if not alternatives and ans_row is not None:
+            alternatives = _options(scene, [ans_row] + [int(r) for r in target_rows if int(r) != ans_row])
+        return Verdict(status="not_found", mismatches=tuple(mismatches), alternatives=alternatives,
+                       notes=tuple(notes))
+
+    # 4. ambiguity: several candidates and nothing in the request tells them apart
+    cand_rows = [id_to_row[int(i)] for i, _ in ranked if int(i) in id_to_row]
+    if len(target_rows) >= 2 and not _discriminates(target, parse):
+        rows = cand_rows or [int(r) for r in target_rows]
+        opts = _options(scene, rows)
+        plural = L.normalize(target.head or scene.labels[rows[0]])
+        q = (f"Which {plural} do you mean: " + ", ".join(o.description for o in opts[:-1])
+             + f" or {opts[-1].description}?") if len(opts) > 1 else None
+        if q is not None:
+            return Verdict(status="ambiguous", question=q, options=opts, notes=tuple(notes))
+    return Verdict(status="found", notes=tuple(notes))
