@@ -166,6 +166,16 @@ def map_is_complete(scene: Scene) -> bool:
     return str(getattr(scene, "dataset", "")).lower() not in ("scannet", "scannet200", "referit3d")
 
 
+def colours_are_reliable(scene: Scene) -> bool:
+    """Are the map's RGB colours the objects' colours (a mapper's or a designer's), or only the mean
+    colour of scanned points, which lighting and mixed materials make greyish and brownish (ScanNet)?"""
+    conv = getattr(scene, "conventions", None)
+    flag = getattr(conv, "colours_reliable", None)
+    if isinstance(flag, bool):
+        return flag
+    return str(getattr(scene, "dataset", "")).lower() not in ("scannet", "scannet200", "referit3d")
+
+
 def _colour_of(scene: Scene, row: int) -> str:
     info = object_attributes(scene)[row]
     cols = [c for c in info.get("colors") or [] if c][:2]
@@ -182,7 +192,7 @@ def _colour_contradicted(scene: Scene, rows: np.ndarray, word: str) -> str | Non
     if not len(rows):
         return None
     scores = attribute_score(scene, rows, word)
-    if _named_colours(scene, rows):
+    if _named_colours(scene, rows) or colours_are_reliable(scene):
         return "named" if float(np.nanmax(scores)) < COLOUR_MIN_NAMED else None
     return "rgb" if float(np.nanmax(scores)) < COLOUR_MIN_RGB else None
 
