@@ -137,11 +137,17 @@ def _compile_offline(scene: Scene, utterance: str) -> Program:
 
 def _compile_offline_debug(scene: Scene, utterance: str) -> tuple[Program, Any, list[str]]:
     """The program plus the parse and the compiler's notes (the verdict checks the parse)."""
-    from .language.compiler import compile_debug
+    import importlib
 
-    if not isinstance(utterance, str):
-        raise GroundingError("the utterance must be text")
-    return compile_debug(utterance, scene)
+    try:
+        compiler = importlib.import_module("sort3d.language.compiler")
+    except ImportError as e:
+        raise GroundingError(f"the offline compiler is not available ({e})") from None
+    debug = getattr(compiler, "compile_debug", None)
+    if debug is None:  # a compiler without the debug entry point: no parse to check
+        return compiler.compile_utterance(utterance, scene), None, []
+    program, parse, notes = debug(utterance, scene)
+    return program, parse, list(notes)
 
 
 def _verdict(scene: Scene, result: _Acc, parse: Any, notes: list[str]) -> None:
