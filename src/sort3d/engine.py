@@ -51,6 +51,7 @@ class _Acc:
     labels: dict[int, str] = field(default_factory=dict)
     verdict: dict[str, Any] | None = None
     intent: dict[str, Any] | None = None
+    context: dict[str, Any] | None = None
 
     def finish(self) -> GroundResult:
         d: dict[str, Any] = {
@@ -72,6 +73,8 @@ class _Acc:
             d.update(json_safe(self.verdict))
         if self.intent is not None:
             d["intent"] = json_safe(self.intent)
+        if self.context is not None:
+            d["context"] = json_safe(self.context)
         if self.steps:
             d["steps"] = json_safe(self.steps)
         if self.llm is not None:
@@ -154,6 +157,12 @@ def _verdict(scene: Scene, result: _Acc, parse: Any, notes: list[str]) -> None:
     """Attach status / mismatches / alternatives / question / options (sort3d.language.verdict)."""
     from .language.verdict import assess
 
+    if result.steps:
+        # a navigation command: each step carries its own status; the command is found when every
+        # step has a target and a usable waypoint
+        bad = [s for s in result.steps if not s.get("ids") or s.get("status") in ("unreachable", "no_free_space", "error")]
+        result.verdict = {"status": "not_found" if bad else "found", "mismatches": []}
+        return
     ranked = [(int(c["id"]), float(c.get("score") or 0.0)) for c in result.candidates if "id" in c]
     v = assess(scene, parse, result.target_id, ranked, notes, result.utterance)
     result.verdict = v.to_dict()
@@ -170,7 +179,7 @@ def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc) -
         return None
     result.intent = m.to_dict()
     if m.object_class is None:
-        would = ", ".join(m.absent[:3]) or "nothing known"
+        would = " or a ".join(m.absent[:2]) or "nothing known"
         result.verdict = {
             "status": "not_found",
             "mismatches": [{"role": "target", "phrase": m.phrase, "kind": "class",
@@ -197,6 +206,69 @@ def _nearest_to_robot(scene: Scene, result: _Acc, robot_position: Any) -> None:
     result.label = scene.labels[rows[k]]
     result.verdict = {"status": "found", "mismatches": []}
     result.notes.append(f"several {result.label}s serve the request; took the one nearest to the robot")
+
+
+def _previous(context: Any) -> dict[str, Any]:
+    prev = context.to_dict() if hasattr(context, "to_dict") else context
+    if not isinstance(prev, dict):
+        raise GroundingError(f"context must be a previous result (GroundResult or its dict), got {type(context).__name__}")
+    return prev
+
+
+def _answer_from_previous(scene: Scene, result: _Acc, prev: dict[str, Any], fu: Any) -> None:
+    """"yes" / "no, the other one": answered from the previous turn's candidates, no compiling."""
+    if fu.kind == "confirm":
+        ids = [i for i in fu.restrict if scene.has_id(i)]
+        if not ids:
+            result.verdict = {"status": "not_found", "mismatches": [], "alternatives": []}
+            result.errors.append("there is no previous answer to confirm")
+            return
+        result.target_id, result.label = ids[0], scene.label_of(ids[0])
+        result.candidates = [c for c in prev.get("candidates") or [] if c.get("id") == ids[0]][:1]
+        result.verdict = {"status": "found", "mismatches": []}
+        result.notes.append(f"confirmed: {result.label} {ids[0]}")
+        return
+    remaining = [i for i in fu.restrict if scene.has_id(i) and i not in fu.exclude]
+    label = prev.get("label") or "object"
+    if not remaining:
+        result.verdict = {"status": "not_found", "mismatches": [{"role": "target", "phrase": "the other one",
+                                                                 "kind": "class", "detail": f"there is no other {label} to choose"}],
+                          "alternatives": []}
+        return
+    result.target_id, result.label = remaining[0], scene.label_of(remaining[0])
+    result.candidates = [{"id": i, "label": scene.label_of(i), "rank": k} for k, i in enumerate(remaining)]
+    if len(remaining) == 1:
+        result.verdict = {"status": "found", "mismatches": []}
+    else:
+        from .language.verdict import describe_object
+
+        opts = [{"id": i, "label": scene.label_of(i), "description": describe_object(scene, scene.index_of(i))}
+                for i in remaining[:3]]
+        q = f"Which {label} do you mean: " + ", ".join(o["description"] for o in opts[:-1]) + f" or {opts[-1]['description']}?"
+        result.verdict = {"status": "ambiguous", "mismatches": [], "question": q, "options": opts}
+
+
+def _apply_followup_limits(scene: Scene, result: _Acc, fu: Any) -> None:
+    """Keep the answer within what the follow-up allows (not the rejected object; one of the options
+    the question offered)."""
+    allowed = [int(c["id"]) for c in result.candidates if "id" in c and int(c["id"]) not in fu.exclude
+               and (not fu.restrict or int(c["id"]) in fu.restrict)]
+    if not allowed and fu.restrict:
+        allowed = [i for i in fu.restrict if i not in fu.exclude and scene.has_id(i)]
+    if result.target_id is not None and result.target_id in allowed:
+        pick = result.target_id
+    elif allowed:
+        pick = allowed[0]
+    else:
+        result.verdict = {"status": "not_found", "mismatches": [{"role": "target", "phrase": result.utterance,
+                                                                 "kind": "relation", "detail": "nothing else fits"}],
+                          "alternatives": []}
+        return
+    if pick != result.target_id:
+        result.notes.append(f"follow-up: took {scene.label_of(pick)} {pick} instead of {result.target_id}")
+        result.target_id, result.label = pick, scene.label_of(pick)
+    if fu.restrict and result.verdict and result.verdict.get("status") == "ambiguous" and len(allowed) == 1:
+        result.verdict = {"status": "found", "mismatches": []}
 
 
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
@@ -267,8 +339,12 @@ def ground(
     *,
     llm_config: Any = None,
     robot_position: Any = None,
+    context: Any = None,
 ) -> GroundResult:
-    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm")."""
+    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm").
+
+    ``context``: the previous turn's result (a ``GroundResult`` or its dict) for follow-ups such as
+    "no, the other one", "the one by the window", "yes", "and then go to the sofa"."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
@@ -292,7 +368,25 @@ def ground(
     parse: Any = None
     parse_notes: list[str] = []
     compile_text = text
-    intent_text = _intent_answer(scene, text, robot_position, result) if engine == "offline" else None
+    followup: Any = None
+    if context is not None:
+        from .language.dialogue import read_followup
+
+        prev = _previous(context)
+        followup = read_followup(text, prev)
+        result.context = {"followup": followup.kind, "previous_target_id": prev.get("target_id"),
+                          **({"rewritten": followup.text} if followup.text and followup.text != text else {}),
+                          **({"excluded": list(followup.exclude)} if followup.exclude else {})}
+        if followup.kind in ("confirm", "other"):
+            _answer_from_previous(scene, result, prev, followup)
+            result.latency_ms = (time.perf_counter() - t0) * 1000.0
+            return result.finish()
+        if followup.kind != "new" and followup.text:
+            compile_text = followup.text
+        else:
+            followup = None
+    intent_text = (_intent_answer(scene, compile_text, robot_position, result)
+                   if engine == "offline" and followup is None else None)
     if intent_text == "":  # an indirect request that nothing here serves
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
         return result.finish()
@@ -303,7 +397,7 @@ def ground(
         if engine == "offline":
             program, parse, parse_notes = _compile_offline_debug(scene, compile_text)
         else:
-            program = _compile_llm(scene, text, llm_config)
+            program = _compile_llm(scene, compile_text, llm_config)
     except GroundingError:
         raise
     except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
@@ -326,9 +420,17 @@ def ground(
             program = program.model_copy(update={"utterance": text})
         if not program.engine:
             program = program.model_copy(update={"engine": engine})
+        if followup is not None and followup.go_first:
+            from .program.ir import GoNearStep
+
+            first = GoNearStep(target=[int(i) for i in followup.go_first], why="the previous target")
+            program = Program(steps=[first, *program.steps], utterance=program.utterance, engine=program.engine,
+                              ignored_words=list(program.ignored_words))
         _run(scene, program, robot_position, result)
         if engine == "offline":
             _verdict(scene, result, parse, parse_notes)
+        if followup is not None and (followup.exclude or followup.restrict):
+            _apply_followup_limits(scene, result, followup)
             if (result.intent is not None and robot_position is not None and result.verdict
                     and result.verdict.get("status") == "ambiguous"):
                 _nearest_to_robot(scene, result, robot_position)

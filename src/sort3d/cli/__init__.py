@@ -8,6 +8,7 @@ own module here and one import line below.
 from __future__ import annotations
 
 from . import (
+    chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
 )
