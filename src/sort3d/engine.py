@@ -168,13 +168,13 @@ def _verdict(scene: Scene, result: _Acc, parse: Any, notes: list[str]) -> None:
     result.verdict = v.to_dict()
 
 
-def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc) -> str | None:
+def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc, embedder: Any = None) -> str | None:
     """An indirect request ("I want to make some toast"): the text to compile instead ("the toaster"),
     or None when the request is not one. When nothing here serves the need the answer is made here:
     ``not_found`` naming what would."""
     from .language.intents import resolve_intent
 
-    m = resolve_intent(text, scene.labels)
+    m = resolve_intent(text, scene.labels, embedder=embedder)
     if m is None:
         return None
     result.intent = m.to_dict()
@@ -340,11 +340,14 @@ def ground(
     llm_config: Any = None,
     robot_position: Any = None,
     context: Any = None,
+    intent_embedder: Any = None,
 ) -> GroundResult:
     """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm").
 
     ``context``: the previous turn's result (a ``GroundResult`` or its dict) for follow-ups such as
-    "no, the other one", "the one by the window", "yes", "and then go to the sofa"."""
+    "no, the other one", "the one by the window", "yes", "and then go to the sofa".
+    ``intent_embedder``: a sentence-embedding callable for indirect requests the need table does not
+    list (``sort3d.language.embedding.load_minilm_embedder()``)."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
@@ -385,7 +388,7 @@ def ground(
             compile_text = followup.text
         else:
             followup = None
-    intent_text = (_intent_answer(scene, compile_text, robot_position, result)
+    intent_text = (_intent_answer(scene, compile_text, robot_position, result, intent_embedder)
                    if engine == "offline" and followup is None else None)
     if intent_text == "":  # an indirect request that nothing here serves
         result.latency_ms = (time.perf_counter() - t0) * 1000.0

@@ -11,6 +11,7 @@ from . import (
     chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
+    indirect,  # noqa: F401  (sort3d bench indirect)
 )
 from .base import app
 
