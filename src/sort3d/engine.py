@@ -432,11 +432,11 @@ def ground(
         _run(scene, program, robot_position, result)
         if engine == "offline":
             _verdict(scene, result, parse, parse_notes)
-        if followup is not None and (followup.exclude or followup.restrict):
-            _apply_followup_limits(scene, result, followup)
             if (result.intent is not None and robot_position is not None and result.verdict
                     and result.verdict.get("status") == "ambiguous"):
                 _nearest_to_robot(scene, result, robot_position)
+        if followup is not None and (followup.exclude or followup.restrict):
+            _apply_followup_limits(scene, result, followup)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
     return result.finish()
 
