@@ -384,3 +384,33 @@ def test_retry_errors_needs_resume(tmp_path, scenes):
     st = _sr3d(tmp_path, [_row("scene0001_00", 0)])
     with pytest.raises(BenchError, match="with --resume"):
         _bench(st, scenes, tmp_path / "out", retry_errors=True)
+
+
+# ----------------------------------------------------------------------------- language
+def test_last_from_the_left_is_the_rightmost():
+    scene = load_demo_scene()
+    first = ground(scene, "the first chair from the left").to_dict()["target_id"]
+    last = ground(scene, "the last chair from the left").to_dict()["target_id"]
+    assert last != first
+    assert last == ground(scene, "the first chair from the right").to_dict()["target_id"]
+
+
+@pytest.mark.parametrize("text", ["the 0th chair", "the -1st chair", "the zeroth chair"])
+def test_impossible_ordinals_are_not_silently_the_first(text):
+    d = ground(load_demo_scene(), text).to_dict()
+    assert d["status"] == "not_found" and "counting starts" in d["mismatches"][0]["detail"]
+
+
+def test_ordinal_past_the_count():
+    d = ground(load_demo_scene(), "the tenth chair from the left").to_dict()
+    assert d["status"] == "not_found" and "only 5 chairs" in d["mismatches"][0]["detail"]
+
+
+def test_broader_word_is_said_and_no_match_is_null():
+    scene = scene_from_dict({"scene_id": "x", "objects": [
+        {"id": 1, "label": "couch", "center": [0, 0, 0.4], "size": [2, 1, 0.8]},
+        {"id": 2, "label": "table", "center": [2, 0, 0.4], "size": [1, 1, 0.8]}]})
+    d = ground(scene, "the chair").to_dict()
+    assert d["label"] == "couch" and any("taken to cover couch" in n for n in d["verdict_notes"])
+    d = ground(scene, "the piano").to_dict()
+    assert d["target_id"] is None and d["status"] == "not_found"

@@ -596,7 +596,10 @@ class _Compiler:
             # others on both sides along the group's main axis
             out = self.b.call("rank_within_group", {"target": target, "relation": "middle"}, rc.why)
             return (out, 0) if out else None
-        if ordinal and ordinal != -1 and idx != "middle":
+        if ordinal == -1 and idx in (0, -1):
+            # "the last chair from the left" is the far end of that ordering: the rightmost
+            idx = -1 if idx == 0 else 0
+        elif ordinal and ordinal > 0 and idx != "middle":
             idx = (ordinal - 1) if idx == 0 else -ordinal
         out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, rc.why)
         return (out, idx) if out else None

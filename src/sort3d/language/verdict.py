@@ -26,6 +26,7 @@ mismatch, described in words. ``target_id`` stays the best guess either way; a r
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -255,6 +256,10 @@ def _discriminates(m: Mention, parse: Parse) -> bool:
 
 
 # ----------------------------------------------------------------------------------- the verdict
+_BAD_ORDINAL = re.compile(r"(?<![\w.])(?:-\s*\d+|0+)\s*(?:st|nd|rd|th)\b|\bzeroth\b|\bminus\s+(?:first|one)\b")
+_ORD_NAMES = {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth", 6: "sixth", 7: "seventh",
+              8: "eighth", 9: "ninth", 10: "tenth"}
+
 _PRONOUNS = {"one", "ones", "it", "its", "it's", "itself", "this", "these", "those", "them", "they", "thing",
              "object", "item"}
 
@@ -296,16 +301,32 @@ def assess(
             + (f" ('{words}' describes no object here)" if words else ""),
         ))
         return Verdict(status="not_found", mismatches=tuple(mismatches))
+    bad_ord = _BAD_ORDINAL.search(utterance.lower())
+    if bad_ord is not None:
+        mismatches.append(Mismatch("target", bad_ord.group(0).strip(), "relation",
+                                   f"there is no '{bad_ord.group(0).strip()}' one: counting starts at the first"))
+        return Verdict(status="not_found", mismatches=tuple(mismatches))
     if answer_id is None:
         head = target.head or "object"
-        if not any("no object labelled" in n for n in compiler_notes):
-            mismatches.append(Mismatch("target", _phrase(target), "class", f"no {head} in this scene"))
+        mismatches.append(Mismatch("target", _phrase(target), "class", f"no {head} in this scene"))
         return Verdict(status="not_found", mismatches=tuple(mismatches))
     ans_row = id_to_row.get(int(answer_id))
     # the target's class as the compiler resolved it (speakers' label variants are the target's own words)
     target_rows = _rows_of(scene, target.head)
     if ans_row is not None and not len(target_rows):
         target_rows = np.flatnonzero([L.normalize(x) == L.normalize(scene.labels[ans_row]) for x in scene.labels])
+
+    # a broader word took another kind of object ("the chair" -> the couch): say so
+    if ans_row is not None and target.head:
+        head_n, lab_n = L.normalize(target.head), L.normalize(scene.labels[ans_row])
+        if head_n != lab_n and not lab_n.endswith(" " + head_n) and not _same_thing(head_n, lab_n):
+            notes.append(f"no {target.head} as such here; '{target.head}' was taken to cover "
+                         f"{scene.labels[ans_row]} {int(scene.ids[ans_row])}")
+    # an ordinal past the number of candidates ("the fifth chair" of three)
+    k = target.ordinal if isinstance(target.ordinal, int) else None
+    if k is not None and k > 0 and len(target_rows) and k > len(target_rows):
+        mismatches.append(Mismatch("target", _phrase(target), "relation",
+                                   f"there are only {len(target_rows)} {target.head}s, no {_ORD_NAMES.get(k, str(k) + 'th')}"))
 
     # 2. the target's colour
     for word in _colour_words(target.attrs):
