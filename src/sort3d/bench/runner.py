@@ -32,7 +32,7 @@ import numpy as np
 
 from sort3d.bench import report
 from sort3d.bench.datasets import DatasetError, Statement, detect_dataset, load_statements
-from sort3d.bench.protocol import CATEGORIES, mean_std, prepare, trial_samples
+from sort3d.bench.protocol import CATEGORIES, SPLIT_CATEGORIES, mean_std, prepare, trial_samples
 from sort3d.scene.limits import check_regular_file
 from sort3d.scene.model import Scene
 
@@ -53,7 +53,7 @@ Grounder = Callable[[Scene, Statement], dict]
 RESULTS = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 RUN_JSON = "run.json"
-_CONFIG_KEYS = ("statements", "scenes", "dataset", "engine", "sample", "seed", "trials", "limit")
+_CONFIG_KEYS = ("statements", "scenes", "dataset", "engine", "sample", "seed", "trials", "limit", "false_statements")
 PREVIOUS = "previous"  # earlier runs in the same --out are kept here, never deleted
 _MAX_CANDIDATES = 10
 
@@ -243,6 +243,9 @@ def _base_record(st: Statement, trial: int, seed: int, index: int) -> dict:
     }
     if st.flags:
         rec["flags"] = dict(st.flags)
+    if st.variant is not None:
+        rec["variant"] = st.variant
+        rec["expect"] = st.expect
     return rec
 
 
@@ -278,7 +281,14 @@ def _fill_from_result(rec: dict, st: Statement, result: Any, wall_ms: float) -> 
         pred = None
         rec["error"] = str(e)
     rec["prediction"] = pred
-    rec["correct"] = pred is not None and pred == int(st.target_id)
+    status = result.get("status")
+    rec["status"] = str(status) if status in ("found", "not_found", "ambiguous") else (
+        "found" if pred is not None else "not_found")
+    if st.expect == "not_found":
+        # a false statement: right only when the engine says the object is not there
+        rec["correct"] = rec["status"] == "not_found"
+    else:
+        rec["correct"] = pred is not None and pred == int(st.target_id)
     if result.get("label") is not None:
         rec["label"] = str(result["label"])
     cands = result.get("candidates")
@@ -395,10 +405,32 @@ def _pct(num: int, den: int) -> float | None:
     return None if den == 0 else round(100.0 * num / den, 4)
 
 
-def _trial_metrics(recs: list[dict]) -> dict:
+def _categories_of(recs: list[dict]) -> tuple[str, ...]:
+    """The protocol categories, plus ScanRefer's unique / multiple when any record has them."""
+    if any(c in (r.get("categories") or []) for r in recs for c in SPLIT_CATEGORIES):
+        return CATEGORIES + SPLIT_CATEGORIES
+    return CATEGORIES
+
+
+def scanrefer_split(st: Statement, scene: Scene, rec: dict) -> None:
+    """ScanRefer: ``unique`` when the target is the only object with its label in the scene, else
+    ``multiple`` (added to the record's categories with the count as ``n_same_class``)."""
+    if st.dataset != "scanrefer":
+        return
+    try:
+        label = scene.label_of(int(st.target_id))
+    except (KeyError, ValueError, IndexError):
+        label = None
+    label = (label or st.target_label).strip().lower()
+    n = sum(1 for lab in scene.labels if str(lab).strip().lower() == label)
+    rec["n_same_class"] = n
+    rec["categories"] = list(rec.get("categories") or []) + ["unique" if n <= 1 else "multiple"]
+
+
+def _trial_metrics(recs: list[dict], cats: tuple[str, ...] = CATEGORIES) -> dict:
     n = len(recs)
     out = {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": {}}
-    for c in CATEGORIES:
+    for c in cats:
         sub = [r for r in recs if c in (r.get("categories") or [])]
         out["categories"][c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
     return out
@@ -410,16 +442,20 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
     # statements whose gold data is broken (e.g. the target id is not in the scene) are reported, not scored
     data_errors = [r for r in recs if r.get("data_error")]
     recs = [r for r in recs if not r.get("data_error")]
+    # false statements (IRef-VLA --false-statements) are scored on their own: detection rates
+    false_recs = [r for r in recs if r.get("variant")]
+    recs = [r for r in recs if not r.get("variant")]
     meta = dict(meta or {})
     trials_present = sorted({int(r.get("trial", 0)) for r in recs})
-    per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t]) for t in trials_present}
+    cats = _categories_of(recs)
+    per_trial = {t: _trial_metrics([r for r in recs if int(r.get("trial", 0)) == t], cats) for t in trials_present}
     acc_mean, acc_std = mean_std([m["accuracy"] for m in per_trial.values()])
     categories, categories_std = {}, {}
-    for c in CATEGORIES:
+    for c in cats:
         m, s = mean_std([pt["categories"][c] for pt in per_trial.values()])
         categories[c] = None if m is None else round(m, 4)
         categories_std[c] = None if s is None else round(s, 4)
-    counts = {c: sum(1 for r in recs if c in (r.get("categories") or [])) for c in CATEGORIES}
+    counts = {c: sum(1 for r in recs if c in (r.get("categories") or [])) for c in cats}
     by_type: dict[str, dict] = {}
     for r in recs:
         t = r.get("reference_type")
@@ -467,6 +503,27 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
         "fallbacks": sum(1 for r in recs if r.get("fallback")),
         "data_errors": len(data_errors),
     }
+    statuses = [r.get("status") for r in recs if r.get("status")]
+    if statuses:
+        right = [r for r in recs if r.get("correct") and r.get("status")]
+        wrong = [r for r in recs if not r.get("correct") and r.get("status") and not r.get("error")]
+        summary["verdict"] = {
+            "status_counts": {k: statuses.count(k) for k in ("found", "not_found", "ambiguous")},
+            "found_rate_of_correct": _pct(sum(1 for r in right if r["status"] == "found"), len(right)),
+            "wrong_by_status": {k: sum(1 for r in wrong if r["status"] == k) for k in ("found", "not_found", "ambiguous")},
+            "false_alarm_rate": _pct(sum(1 for r in recs if r.get("status") not in (None, "found")), len(statuses)),
+        }
+    if false_recs:
+        kinds = sorted({str(r["variant"]) for r in false_recs})
+        summary["false_statements"] = {
+            "n": len(false_recs),
+            "detected": _pct(sum(1 for r in false_recs if r.get("status") == "not_found"), len(false_recs)),
+            "by_kind": {
+                k: {"n": len(sub), "detected": _pct(sum(1 for r in sub if r.get("status") == "not_found"), len(sub))}
+                for k in kinds for sub in [[r for r in false_recs if r["variant"] == k]]
+            },
+            "true_found_rate": _pct(sum(1 for r in recs if r.get("status") == "found"), len(recs)),
+        }
     if data_errors:
         summary["data_error_examples"] = [
             {"id": r.get("id"), "scan_id": r.get("scan_id"), "problem": r["data_error"]} for r in data_errors[:20]
@@ -583,6 +640,7 @@ def run_ground_bench(
     scene_loader: Callable[[Path], Scene] | None = None,
     scene_cache_size: int = 64,
     retry_errors: bool = False,
+    false_statements: bool = False,
     abort_after_errors: int | None = 10,
     fsync_interval_s: float = 0.05,
 ) -> dict:
@@ -620,7 +678,7 @@ def run_ground_bench(
         raise BenchError(f"{scenes}: scenes path not found")
     try:
         dataset = detect_dataset(statements)
-        raw = load_statements(statements, dataset)
+        raw = load_statements(statements, dataset, false_statements=false_statements)
     except DatasetError as e:
         raise BenchError(str(e)) from None
     prepared = prepare(raw)
@@ -647,6 +705,7 @@ def run_ground_bench(
         "seed": seed,
         "trials": trials,
         "limit": limit,
+        "false_statements": bool(false_statements),
     }
     try:
         lock = _lock_output(out)
@@ -746,6 +805,7 @@ def _run_locked(
             rec["data_error"] = f"gold target id {st.target_id} is not an object of scene {st.scan_id}"
             rec["latency_ms"] = 0.0
             return rec
+        scanrefer_split(st, scene, rec)
         t0 = time.perf_counter()
         try:
             result = grounder(scene, st)
