@@ -159,17 +159,33 @@ def test_route_and_not_found_answers(page, demo, demo_file):
     assert page.locator("#answer .status").inner_text().lower() == "not found"
 
 
-def test_verdict_fields_are_shown_when_present(page, demo, tmp_path):
-    scene, answers = demo
-    r = dict(answers[0], status="ambiguous", question="Which chair: the one by the door or by the desk?",
-             options=[{"id": 20, "label": "chair"}, {"id": 22, "label": "chair"}],
-             mismatches=[{"role": "anchor", "phrase": "closet door", "kind": "weak", "detail": "no closet"}])
-    f = write_standalone(tmp_path / "v.html", scene_to_dict(scene), [r])
+def test_verdicts_are_shown(page, tmp_path):
+    """ambiguous (question + options), not_found with a best guess (mismatch + alternatives), from
+    the engine's own verdicts; an old result without verdict fields still shows a status."""
+    scene = load_demo_scene()
+    amb = ground(scene, "the chair").to_dict()
+    nf = ground(scene, "the red chair next to the bed").to_dict()
+    assert amb["status"] == "ambiguous" and nf["status"] == "not_found" and nf["alternatives"]
+    old = {k: v for k, v in ground(scene, REFER).to_dict().items() if k not in ("status", "mismatches", "question", "options", "alternatives")}
+    f = write_standalone(tmp_path / "v.html", scene_to_dict(scene), [amb, nf, old])
     page.goto(f.as_uri())
     st = wait_ready(page)
-    assert st["status"] == "ambiguous"
+    assert st["status"] == "ambiguous" and st["target_id"] == amb["target_id"]
+    opts = [o["id"] for o in amb["options"] if o["id"] != amb["target_id"]]
+    assert st["highlighted"]["candidates"][: len(opts)] == opts
     text = page.locator("#answer").inner_text()
-    assert "Which chair" in text and "closet door" in text and "no closet" in text
+    assert amb["question"] in text
+    assert all(o["description"] in text for o in amb["options"])
+    assert "best guess" in text
+    page.select_option("#answer-select", "1")
+    st = page.evaluate("sort3dView.state()")
+    assert st["status"] == "not_found" and st["target_id"] == nf["target_id"]
+    text = page.locator("#answer").inner_text()
+    assert page.locator("#answer .status").inner_text().lower() == "not found"
+    assert nf["mismatches"][0]["detail"] in text and "alternatives" in text
+    page.select_option("#answer-select", "2")
+    st = page.evaluate("sort3dView.state()")
+    assert st["status"] == "found" and st["target_id"] == old["target_id"]
 
 
 def test_cli_view_on_scannet_and_irefvla(page, tmp_path):

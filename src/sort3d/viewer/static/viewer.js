@@ -103,7 +103,7 @@
 
   function optionIds(r) {
     const out = [];
-    for (const o of Array.isArray(r.options) ? r.options : []) {
+    for (const o of [].concat(Array.isArray(r.options) ? r.options : [], Array.isArray(r.alternatives) ? r.alternatives : [])) {
       if (Number.isInteger(o)) out.push(o);
       else if (o && typeof o === 'object') collectInts(o.id ?? o.ids ?? o.target_id ?? [], out);
     }
@@ -120,7 +120,7 @@
     target = uniq(target);
     anchors = uniq(anchors).filter((i) => !target.includes(i));
     const ranked = (Array.isArray(r.candidates) ? r.candidates : []).map((c) => c && c.id).filter(Number.isInteger);
-    let candidates = uniq(ranked.concat(optionIds(r))).filter((i) => !target.includes(i) && !anchors.includes(i));
+    let candidates = uniq(optionIds(r).concat(ranked)).filter((i) => !target.includes(i) && !anchors.includes(i));
     const expected = Number.isInteger(r.expected_id) ? [r.expected_id] : [];
     return { target, anchors, candidates: candidates.slice(0, 30), expected };
   }
@@ -561,16 +561,22 @@
       const label = (id) => { const b = this.view.byId.get(id); return b ? `${esc(b.label)} ${id}` : `${id} (not in this scene)`; };
       let html = `<div class="utterance">“${esc(r.utterance ?? '')}”</div>`;
       html += `<div class="status ${esc(status)}">${esc(status.replace('_', ' '))}</div>`;
-      if (Number.isInteger(r.target_id)) html += `<div class="answer-line"><span class="sw target"></span>answer: <b>${label(r.target_id)}</b></div>`;
+      const guess = status === 'found' ? 'answer' : 'best guess';  // a robot acts only on found
+      if (Number.isInteger(r.target_id)) html += `<div class="answer-line"><span class="sw target"></span>${guess}: <b>${label(r.target_id)}</b></div>`;
       else if (!(r.steps && r.steps.length)) html += '<div class="answer-line">answer: <b>none</b></div>';
       if (Number.isInteger(r.expected_id)) html += `<div class="answer-line"><span class="sw expected"></span>expected: <b>${label(r.expected_id)}</b>${r.expected_id === r.target_id ? ' (correct)' : ' (benchmark failure)'}</div>`;
-      if (r.question) html += `<div class="question">${esc(r.question)}</div>`;
-      if (Array.isArray(r.options) && r.options.length) {
-        html += '<div class="options">options: ' + r.options.map((o) => esc(typeof o === 'object' && o ? (o.label != null ? `${o.label} ${o.id ?? ''}` : JSON.stringify(o)) : o)).join(' · ') + '</div>';
-      }
       if (Array.isArray(r.mismatches) && r.mismatches.length) {
-        html += '<ul class="mismatches">' + r.mismatches.map((m) => `<li><b>${esc(m.role ?? '')}</b> “${esc(m.phrase ?? '')}”: ${esc(m.kind ?? '')}${m.detail ? ' — ' + esc(m.detail) : ''}</li>`).join('') + '</ul>';
+        html += '<ul class="mismatches">' + r.mismatches.map((m) => `<li><b>${esc(m.role ?? '')}</b> “${esc(m.phrase ?? '')}” (${esc(m.kind ?? '')})${m.detail ? ': ' + esc(m.detail) : ''}</li>`).join('') + '</ul>';
       }
+      if (r.question) html += `<div class="question">${esc(r.question)}</div>`;
+      const choice = (o) => (o && typeof o === 'object'
+        ? `${Number.isInteger(o.id) ? label(o.id) : esc(o.label ?? '')}${o.description ? ': ' + esc(o.description) : ''}`
+        : esc(o));
+      for (const [name, list] of [['options', r.options], ['alternatives', r.alternatives]]) {
+        if (Array.isArray(list) && list.length)
+          html += `<div class="options"><span class="muted">${name}</span><ul>` + list.map((o) => `<li>${choice(o)}</li>`).join('') + '</ul></div>';
+      }
+      for (const n of r.verdict_notes || []) html += `<div class="note">${esc(n)}</div>`;
       for (const e of r.errors || []) html += `<div class="error">${esc(e)}</div>`;
       for (const n of r.notes || []) html += `<div class="note">${esc(n)}</div>`;
       if (r.revision != null && this.revision != null && r.revision !== this.revision)
