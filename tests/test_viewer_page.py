@@ -129,7 +129,7 @@ def test_bench_summary_page_has_charts_and_failure_links():
     assert 'href="viewer/a.html#answer=0"' in page and page.count(">open</a>") == 1
     assert f"Failures ({len(failures)} of 30)" in page
     assert "n/a" in page  # the category without a value
-    assert "near" in page and "46.7%" in page
+    assert "near" in page and "46.7% · n=15" in page
     hist = latency_histogram([r["latency_ms"] for r in recs])
     assert hist.count("<rect") == 25
     assert "no latencies" in latency_histogram([])

@@ -56,7 +56,9 @@ def test_bench_run_writes_summary_html_with_working_links(tmp_path):
                                progress=False)
     assert summary["n"] == 8 and summary["accuracy"] == 50.0
     html = (out / "summary.html").read_text()
-    assert html.count("<svg") == 3 and "Failures (4 of 8)" in html
+    assert html.count("<svg") == 4 and "Failures (4 of 8)" in html  # accuracy x2, latency, verdicts
+    found = summary["verdict"]["status_counts"]["found"]
+    assert re.search(rf'class="l">found</text>.*?class="v">{found} · {summary["verdict"]["wrong_by_status"]["found"]} wrong<', html)
     links = re.findall(r'href="(viewer/[^"#]+)#answer=(\d+)"', html)
     assert len(links) == 4
     assert sorted({p for p, _ in links}) == ["viewer/demo_a.html", "viewer/demo_b.html"]

@@ -170,6 +170,8 @@ def _failure_answer(rec: dict, scene: Any) -> dict:
             base = {**replay, "utterance": rec.get("utterance"), "errors": base["errors"] + replay.get("errors", [])}
         except Exception as e:  # noqa: BLE001 - the record is still shown, with the reason
             base["notes"].append(f"the recorded program could not be replayed: {type(e).__name__}: {e}")
+    if rec.get("status") and not base.get("status"):
+        base["status"] = rec["status"]  # the run's verdict (a replayed program has none)
     base["expected_id"] = rec.get("target_id")
     base["statement_id"] = rec.get("id")
     return base

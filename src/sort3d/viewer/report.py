@@ -30,30 +30,31 @@ def _num(x: Any) -> float | None:
     return float(x) if isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) else None
 
 
-def bar_chart(items: Sequence[tuple[str, float | None, int | None]], title: str, *, unit: str = "%",
+def bar_chart(items: Sequence[tuple[str, float | None, str | None]], title: str, *, value_fmt: str = "{:.1f}%",
               vmax: float = 100.0, width: int = 520) -> str:
-    """Horizontal bars: (label, value, n) per row; value None is drawn as 'n/a'."""
-    row, left, right = 26, 130, 90
+    """Horizontal bars, one row per (label, value, note); value None is drawn as 'n/a'."""
+    row, left, right = 26, 130, 110
     h = 34 + row * max(1, len(items))
     inner = width - left - right
+    vmax = vmax if vmax > 0 else 1.0
     parts = [f'<svg class="chart" xmlns="http://www.w3.org/2000/svg" width="{width}" height="{h}" '
              f'viewBox="0 0 {width} {h}" role="img" aria-label="{_e(title)}">',
              f'<text x="0" y="16" class="t">{_e(title)}</text>']
     for k in (0, 25, 50, 75, 100):
         x = left + inner * k / 100
         parts.append(f'<line x1="{x:.1f}" y1="24" x2="{x:.1f}" y2="{h - 6}" class="g"/>')
-        parts.append(f'<text x="{x:.1f}" y="{h}" class="a">{vmax * k / 100:g}</text>')
-    for i, (label, value, n) in enumerate(items):
+        parts.append(f'<text x="{x:.1f}" y="{h}" class="a">{vmax * k / 100:.4g}</text>')
+    for i, (label, value, note) in enumerate(items):
         y = 28 + i * row
         parts.append(f'<text x="{left - 6}" y="{y + 15}" class="l">{_e(label)}</text>')
         if value is None:
-            parts.append(f'<text x="{left + 4}" y="{y + 15}" class="v">n/a</text>')
+            parts.append(f'<text x="{left + 4}" y="{y + 15}" class="v">n/a{"" if not note else " · " + _e(note)}</text>')
             continue
         w = max(0.0, min(1.0, value / vmax)) * inner
+        shown = value_fmt.format(value) + ("" if not note else f" · {note}")
         parts.append(f'<rect x="{left}" y="{y + 2}" width="{w:.1f}" height="{row - 8}" class="b"><title>'
-                     f'{_e(label)}: {value:.1f}{unit}{"" if n is None else f" (n={n})"}</title></rect>')
-        parts.append(f'<text x="{left + w + 6:.1f}" y="{y + 15}" class="v">{value:.1f}{unit}'
-                     f'{"" if n is None else f"  n={n}"}</text>')
+                     f'{_e(label)}: {_e(shown)}</title></rect>')
+        parts.append(f'<text x="{left + w + 6:.1f}" y="{y + 15}" class="v">{_e(shown)}</text>')
     parts.append("</svg>")
     return "".join(parts)
 
@@ -115,10 +116,14 @@ def bench_summary_html(summary: Mapping[str, Any], records: Sequence[Mapping[str
     recs = [r for r in records if isinstance(r, Mapping)]
     cats = summary.get("categories") or {}
     counts = summary.get("counts") or {}
+    def n_note(n: Any) -> str | None:
+        return None if n is None else f"n={n}"
+
     cat_items = [(name, _num(summary.get("accuracy")) if key is None else _num(cats.get(key)),
-                  summary.get("n") if key is None else counts.get(key)) for name, key in CATEGORIES]
+                  n_note(summary.get("n") if key is None else counts.get(key))) for name, key in CATEGORIES]
     by_type = summary.get("by_reference_type") or {}
-    type_items = [(str(t), _num(d.get("accuracy")), d.get("n")) for t, d in by_type.items() if isinstance(d, Mapping)]
+    type_items = [(str(t), _num(d.get("accuracy")), n_note(d.get("n"))) for t, d in by_type.items()
+                  if isinstance(d, Mapping)]
     head = title or f"Grounding benchmark: {summary.get('engine')} on {summary.get('dataset')}"
     lat = summary.get("latency_ms") or {}
     out = [
@@ -135,12 +140,19 @@ def bench_summary_html(summary: Mapping[str, Any], records: Sequence[Mapping[str
     if type_items:
         out.append(bar_chart(type_items, "Accuracy by reference type (%)"))
     out.append(latency_histogram([r.get("latency_ms") for r in recs]))
+    verdict = summary.get("verdict") or {}
+    by_status = verdict.get("status_counts") if isinstance(verdict, Mapping) else None
+    if isinstance(by_status, Mapping) and by_status:
+        wrong = verdict.get("wrong_by_status") or {}
+        vals = {str(k): int(v) for k, v in by_status.items() if isinstance(v, int) and not isinstance(v, bool)}
+        out.append(bar_chart([(k, float(v), f"{wrong.get(k, 0)} wrong" if wrong else None) for k, v in vals.items()],
+                             "Verdicts (statements)", value_fmt="{:.0f}", vmax=float(max([1, *vals.values()]))))
     out.append("</div>")
     failures = [r for r in recs if not r.get("correct")]
     out.append(f"<h2>Failures ({len(failures)} of {len(recs)})</h2>")
     if failures:
         out.append("<table><tr><th>#</th><th>statement</th><th>scene</th><th>utterance</th><th>expected</th>"
-                   "<th>predicted</th><th>type</th><th>problem</th><th>viewer</th></tr>")
+                   "<th>predicted</th><th>verdict</th><th>type</th><th>problem</th><th>viewer</th></tr>")
         for k, r in enumerate(failures[:MAX_FAILURES_LISTED]):
             href = links.get(record_key(r))
             problem = r.get("error") or "; ".join(str(e) for e in (r.get("engine_errors") or [])[:2])
@@ -150,6 +162,7 @@ def bench_summary_html(summary: Mapping[str, Any], records: Sequence[Mapping[str
                 f"<td class='u'>{_e(r.get('utterance'))}</td>"
                 f"<td>{_e(r.get('target_label') or '')} {_e(r.get('target_id'))}</td>"
                 f"<td>{'none' if pred is None else _e(r.get('label') or '') + ' ' + _e(pred)}</td>"
+                f"<td>{_e(r.get('status') or '')}</td>"
                 f"<td>{_e(r.get('reference_type') or ', '.join(r.get('categories') or []))}</td>"
                 f"<td class='err'>{_e(problem)}</td>"
                 f"<td>{f'<a href={chr(34)}{_e(href)}{chr(34)}>open</a>' if href else '–'}</td></tr>"
