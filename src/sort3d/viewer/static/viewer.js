@@ -429,7 +429,10 @@
         const p = new THREE.Vector3(w.x, w.y, z);
         pts.push(p);
         const yaw = isNum(w.yaw) ? w.yaw : 0;
-        const arrow = new THREE.ArrowHelper(new THREE.Vector3(Math.cos(yaw), Math.sin(yaw), 0), p, 0.75, COLOR.route, 0.3, 0.24);
+        // a waypoint's own status: ok green, unusable red, usable with a caveat amber
+        const st = String(s.status || (w.status ?? 'ok'));
+        const col = st === 'ok' ? COLOR.route : /unreachable|no_free_space|error/.test(st) ? 0xd32f2f : 0xe0a000;
+        const arrow = new THREE.ArrowHelper(new THREE.Vector3(Math.cos(yaw), Math.sin(yaw), 0), p, 0.75, col, 0.3, 0.24);
         arrow.renderOrder = 12;
         arrow.traverse((o) => { if (o.material) { o.material.depthTest = false; o.material.transparent = true; } });
         g.add(arrow);
