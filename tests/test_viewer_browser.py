@@ -135,6 +135,11 @@ def test_trace_step_click_changes_the_highlight(page, demo, demo_file):
     page.keyboard.press("Enter")
     assert page.evaluate("sort3dView.state().selected_step") == 1
     assert page.evaluate("sort3dView.state().highlighted.target") == answers[0]["trace"][1]["ids"][:1]
+    page.goto(demo_file.as_uri() + "#answer=1&step=2")  # a link to one step of one answer
+    page.reload()
+    st = wait_ready(page)
+    assert st["answer_index"] == 1 and st["selected_step"] == 2
+    assert st["highlighted"]["target"] == answers[1]["trace"][2]["ids"][:1]
 
 
 def test_route_and_not_found_answers(page, demo, demo_file):
