@@ -18,6 +18,7 @@ from sort3d.scene.io import load_demo_scene, scene_to_dict
 from sort3d.viewer import write_standalone
 from sort3d.viewer.timing import launch_chromium
 
+ROBOT = [1.0, 1.0]  # the route starts here
 SHOTS = {
     "viewer_refer.png": "the chair closest to the closet door",
     "viewer_route.png": "go to the table next to the bookshelf, then to the chair next to the plant",
@@ -26,10 +27,10 @@ SHOTS = {
 
 def main(out: Path) -> None:
     scene = load_demo_scene()
-    answers = [ground(scene, u).to_dict() for u in SHOTS.values()]
+    answers = [ground(scene, u, robot_position=ROBOT).to_dict() for u in SHOTS.values()]
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
-        page_file = write_standalone(Path(tmp) / "demo.html", scene_to_dict(scene), answers)
+        page_file = write_standalone(Path(tmp) / "demo.html", scene_to_dict(scene), answers, robot_pose=ROBOT)
         browser = launch_chromium(p)
         try:
             for k, name in enumerate(SHOTS):

@@ -421,8 +421,15 @@
       const g = new THREE.Group();
       const z = this.floorZ + 0.06;
       const pts = [];
-      if (start && isNum(start.x) && isNum(start.y)) pts.push(new THREE.Vector3(start.x, start.y, z));
       this.waypoints = [];
+      if (start && isNum(start.x) && isNum(start.y)) {  // the robot: a square marker where the route starts
+        const p0 = new THREE.Vector3(start.x, start.y, z);
+        pts.push(p0);
+        const m = new THREE.Mesh(new THREE.BoxGeometry(0.3, 0.3, 0.02), new THREE.MeshBasicMaterial({ color: 0x1d2330, depthTest: false, transparent: true }));
+        m.position.copy(p0); m.rotation.z = isNum(start.yaw) ? start.yaw : 0; m.renderOrder = 12;
+        g.add(m);
+        this.waypoints.push({ k: 'robot', p: p0, status: 'start' });
+      }
       (steps || []).forEach((s, k) => {
         const w = s && s.waypoint;
         if (!w || !isNum(w.x) || !isNum(w.y)) return;
