@@ -21,12 +21,16 @@ REFER = "the chair closest to the closet door"
 
 
 def _service_app():
+    import importlib.util
+
+    if importlib.util.find_spec("sort3d.service") is None:
+        pytest.skip("this checkout has no sort3d.service package (the service branch)")
     try:
         import uvicorn  # noqa: F401
         from sort3d.service.app import ServiceConfig, create_app
         from sort3d.service.store import MemoryStore
     except ImportError as e:
-        pytest.skip(f"the service is not available here ({e}); pip install 'sort3d[service]'")
+        pytest.skip(f"the service extra is not installed ({e}): pip install 'sort3d[service]'")
     return create_app(ServiceConfig(), MemoryStore())
 
 
