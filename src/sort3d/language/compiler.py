@@ -26,7 +26,9 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from ..program.interpreter import Interpreter, StepError, StepSkipped
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..toolbox.registry import all_tools
 from .lexicon import ROOM_WORDS, attribute_accepted
 from .nouns import NounIndex, noun_index
 from .parser import Mention, Mod, Parse, View, chunk, parse_chunks, tokenize
@@ -43,16 +45,6 @@ _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "foo
                 "largest_face": "largest_face"}
 
 
-def _toolbox():
-    try:
-        from ..toolbox import registry
-
-        registry._ensure_loaded()
-        return registry
-    except Exception:  # toolbox not importable: compile without compile-time evaluation
-        return None
-
-
 class _Ctx:
     def __init__(self, scene, index: NounIndex, parse: Parse, embedder):
         self.scene = scene
@@ -60,12 +52,12 @@ class _Ctx:
         self.parse = parse
         self.embedder = embedder
         self.steps: list[Any] = []
-        self.values: dict[str, list[int] | None] = {}
-        self.holds: dict[str, int | None] = {}
+        # compile-time evaluation: the program's own interpreter binds each call step as it is emitted
+        self.interp = Interpreter(scene)
         self.nvar = 0
         self.notes: list[str] = []
         self.ignored: list[str] = []
-        self.registry = _toolbox()
+        self.tools = set(all_tools())
         self.last_anchor_ref: Any = None
         self.view_args: dict[str, Any] = {}
         self.front_of_ref: Any = None
@@ -78,12 +70,18 @@ class _Ctx:
         self.nvar += 1
         return f"s{self.nvar}"
 
+    def value(self, var: str) -> list[int] | None:
+        """The ids a call step produced at compile time (None: not evaluated, or it failed)."""
+        return self.interp.value(VarRef(var=var))
+
+    def n_hold(self, var: str) -> int | None:
+        """How many of them the relation holds for (None: unknown)."""
+        b = self.interp.bindings.get(var)
+        return None if b is None or b.failed or not b.holds else sum(b.holds)
+
     def ids_of(self, ref: Any) -> list[int] | None:
         if isinstance(ref, VarRef):
-            v = self.values.get(ref.var)
-            if v is None:
-                return None
-            return v if ref.take is None else v[: ref.take]
+            return self.interp.value(ref)
         if isinstance(ref, list):
             return [int(x) for x in ref]
         if isinstance(ref, str):
@@ -92,49 +90,38 @@ class _Ctx:
         return None
 
     def call(self, tool: str, args: dict[str, Any], why: str, force: bool = False) -> str | None:
-        """Append a call step; evaluate it now when the toolbox is there. None when it cannot run
-        (unless ``force``: then the step is kept so that the executor reports the error)."""
+        """Append a call step, evaluated now by the interpreter. None when it cannot run (unless
+        ``force``: then the step is kept so that the executor reports the error)."""
         out = self.new_var()
-        if self.registry is not None and tool in self.registry.TOOLS:
-            concrete: dict[str, Any] = {}
-            for k, v in args.items():
-                if isinstance(v, VarRef):
-                    ids = self.ids_of(v)
-                    if ids is None:
-                        concrete = None  # type: ignore[assignment]
-                        break
-                    concrete[k] = ids
-                else:
-                    concrete[k] = v
-            if concrete is not None:
-                try:
-                    res = self.registry.call_tool(self.scene, tool, concrete)
-                except ValueError as e:  # ToolError: this step would fail at run time too
+        if tool in self.tools:
+            try:
+                self.interp.call(tool, args, out)
+            except StepSkipped:
+                pass  # depends on a step that could not be evaluated: keep it, unevaluated
+            except StepError as e:
+                internal = e.kind == "internal" and not isinstance(e.cause, ValueError)
+                if internal:  # a tool bug must not break compilation
+                    self.notes.append(f"{tool} failed at compile time: {type(e.cause).__name__}")
+                elif e.kind in ("tool", "internal"):  # a ValueError: this step would fail at run time too
+                    msg = e.tool_message
                     if force:
-                        self.notes.append(f"{tool} ({why}) will fail: {e}")
-                        self.values[out] = None
+                        self.notes.append(f"{tool} ({why}) will fail: {msg}")
                         self.steps.append(CallStep(tool=tool, args=args, out=out, why=why))
                         return out
                     view_keys = [k for k in ("facing", "standing_at") if k in args]
-                    if view_keys and any(k in str(e) for k in view_keys):
+                    if view_keys and any(k in msg for k in view_keys):
                         # the viewpoint object is one of the candidates ("facing the chairs, the chair on
                         # the left"): run without it
                         self.nvar -= 1
-                        self.notes.append(f"{tool}: viewpoint dropped ({e})")
+                        self.notes.append(f"{tool}: viewpoint dropped ({msg})")
                         rest = {k: v for k, v in args.items() if k not in view_keys}
                         if rest.get("frame") == "viewer":
                             rest.pop("frame")
                         return self.call(tool, rest, why)
-                    self.notes.append(f"dropped {tool} ({why}): {e}")
+                    self.notes.append(f"dropped {tool} ({why}): {msg}")
                     self.nvar -= 1
                     return None
-                except Exception as e:  # a tool bug must not break compilation
-                    self.notes.append(f"{tool} failed at compile time: {type(e).__name__}")
-                    self.values[out] = None
-                else:
-                    self.values[out] = [int(i) for i in res.ids]
-                    h = [bool(e.get("holds")) for e in res.evidence if isinstance(e, dict) and "holds" in e]
-                    self.holds[out] = sum(h) if h else None
+                # kind "reference": an unbound variable; keep the step unevaluated
         self.steps.append(CallStep(tool=tool, args=args, out=out, why=why))
         return out
 
@@ -229,7 +216,7 @@ def _compile_navigation(ctx: _Ctx, parse: Parse) -> None:
         if index == 0:
             ctx.steps.append(GoNearStep(target=VarRef(var=var, take=1), why=" ".join(cmd.target.words) or "go"))
         else:
-            ids = ctx.values.get(var)
+            ids = ctx.value(var)
             if ids:
                 ctx.steps.append(GoNearStep(target=[_index_into(ids, index)], why=" ".join(cmd.target.words)))
             else:
@@ -335,10 +322,10 @@ def _anchor_ref(ctx: _Ctx, m: Mention, host: Mention | None = None) -> Any:
         ref = r.ref
     else:
         var, index = res
-        ids = ctx.values.get(var)
+        ids = ctx.value(var)
         plural = m.plural and not (m.sup or m.ordinal)
         if plural:
-            h = ctx.holds.get(var)
+            h = ctx.n_hold(var)
             ref = VarRef(var=var, take=h if h else None)
         elif index == 0:
             ref = VarRef(var=var, take=1)
@@ -434,7 +421,7 @@ def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | st
         if got is None:
             continue
         var, _idx = got
-        h = ctx.holds.get(var)
+        h = ctx.n_hold(var)
         n_now = ctx.count(cur)
         if n_now is not None and n_now <= 1:
             continue  # nothing left to exclude from
@@ -452,7 +439,7 @@ def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | st
                        "not " + " ".join(m.neg_attrs))
         n_now = ctx.count(cur) or 0
         if out is not None and n_now > 1:
-            h = ctx.holds.get(out) or 1
+            h = ctx.n_hold(out) or 1
             h = min(h, n_now - 1)
             out2 = ctx.call("exclude", {"target": cur, "remove": VarRef(var=out, take=h)},
                             "not " + " ".join(m.neg_attrs))
@@ -477,7 +464,7 @@ def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | st
         if out is not None:
             if primary is None:
                 return out, 0
-            h = ctx.holds.get(out)
+            h = ctx.n_hold(out)
             n_now = ctx.count(cur)
             if h is None and n_now:
                 h = max(1, math.ceil(n_now / 2))
@@ -493,14 +480,14 @@ def _compile_np_inner(ctx: _Ctx, m: Mention, final: bool) -> tuple[str, int | st
             continue
         var, idx = got
         n_now = ctx.count(cur)
-        h = ctx.holds.get(var)
+        h = ctx.n_hold(var)
         if h == 0:
             continue  # the relation holds for no candidate: ignore it (soft)
         if not h:
             h = max(1, math.ceil(n_now / 2)) if n_now else None
         if idx not in (0, None):
             # an ordering read from the end ("on the right"): keep the other end
-            ids = ctx.values.get(var)
+            ids = ctx.value(var)
             if ids and h:
                 keep = ids[-h:] if idx != "middle" else ids[max(0, (len(ids) - h) // 2):][:h]
                 cur = keep
@@ -635,7 +622,7 @@ def _relation_step(ctx: _Ctx, mod: Mod, target: Any, host: Mention) -> tuple[str
                 got = _anchored(ctx, kind, spec, cur, ref, None, why, None)
                 if got is None:
                     continue
-                h = ctx.holds.get(got[0])
+                h = ctx.n_hold(got[0])
                 n_now = ctx.count(cur)
                 if not h and n_now:
                     h = max(1, math.ceil(n_now / 2))
