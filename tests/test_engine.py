@@ -222,12 +222,12 @@ def test_explain_lists_steps_numbers_and_answer(scene, fake_compiler):
 def test_run_program_directly(scene):
     p = Program(steps=[GoNearStep(target=[4])])
     r = run_program(scene, p)
-    assert r.steps[0]["ids"] == [4] and r.steps[0]["status"] == "ok"
+    assert r.steps[0].ids == [4] and r.steps[0].status == "ok"
     # unreachable targets surface in errors with a reason
     objs = OBJS + [{"id": 9, "label": "box", "center": [30.0, 30.0, 0.2], "size": [0.3, 0.3, 0.3]}]
     sc = make_scene("far", objs, free_space=_grid_free(OBJS))
     r = run_program(sc, Program(steps=[GoNearStep(target=[9])]))
-    assert r.steps[0]["status"] == "unreachable" and "unreachable" in r.errors[0]
+    assert r.steps[0].status == "unreachable" and "unreachable" in r.errors[0]
 
 
 def test_real_tools_integration(scene):
@@ -245,14 +245,19 @@ def test_real_tools_integration(scene):
     assert r.errors == [] and r.target_id == 2
 
 
-def test_result_is_plain_json_dict_with_attributes(scene, fake_compiler):
+def test_result_is_typed_with_a_plain_json_dict(scene, fake_compiler):
     r = ground(scene, "the chair near the table")
-    assert isinstance(r, dict)
-    back = json.loads(json.dumps(r))
-    assert back["target_id"] == r.target_id == r["target_id"] == 2
-    assert r.steps == [] and not r.is_navigation
+    assert isinstance(r, GroundResult) and not isinstance(r, dict)
+    back = json.loads(json.dumps(r.to_dict()))
+    assert back["target_id"] == r.target_id == 2
+    assert r.steps == [] and not r.is_navigation and "steps" not in back
+    assert r.candidates[0].id == 2 and back["candidates"][0]["id"] == 2
+    # the verdict fields are optional: absent from the JSON until set
+    assert r.status is None and not {"status", "mismatches", "alternatives", "question", "options"} & set(back)
+    r.status, r.question = "ambiguous", "which one?"
+    assert r.to_dict()["status"] == "ambiguous" and r.to_dict()["question"] == "which one?"
     with pytest.raises(AttributeError):
-        r.no_such_key  # noqa: B018
+        r.no_such_key  # type: ignore[attr-defined]  # noqa: B018
 
 
 def test_llm_grounding_object_with_meta(scene, monkeypatch):
@@ -269,9 +274,11 @@ def test_llm_grounding_object_with_meta(scene, monkeypatch):
     mod.ground_llm = ground_llm
     monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
     r = ground(scene, "go to the table", engine="llm")
-    assert r["llm"]["usage"]["prompt_tokens"] == 10
-    assert r["usage"] == {"prompt_tokens": 10} and r["fallback"] is False  # hoisted for the benchmark
-    assert r.steps[0]["ids"] == [4] and r.steps[0]["waypoint"]["status"] == "ok"
+    d = r.to_dict()
+    assert r.llm is not None and r.llm["usage"]["prompt_tokens"] == 10
+    assert d["usage"] == {"prompt_tokens": 10} and d["fallback"] is False  # hoisted for the benchmark
+    assert r.steps[0].ids == [4] and r.steps[0].waypoint is not None and r.steps[0].waypoint.status == "ok"
+    assert d["steps"][0]["waypoint"]["status"] == "ok"
 
 
 def test_empty_program_is_reported(scene, monkeypatch):
@@ -299,6 +306,6 @@ def test_real_offline_compiler_on_demo_scene():
         dist = [np.linalg.norm(sc.centers[k, :2] - sc.centers[door[0], :2]) for k in chairs]
         assert np.linalg.norm(d[:2] - sc.centers[door[0], :2]) <= sorted(dist)[1]
     nav = ground(sc, "go to the table next to the bookshelf, then to the chair next to the plant")
-    assert [s["command"] for s in nav.steps] == ["go_near", "go_near"]
-    assert all(s["status"] in {"ok", "too_close", "far"} for s in nav.steps)
+    assert [s.command for s in nav.steps] == ["go_near", "go_near"]
+    assert all(s.status in {"ok", "too_close", "far"} for s in nav.steps)
     assert "route 2" in explain(nav)

@@ -16,50 +16,125 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from .errors import Sort3DError
 from .program.executor import ExecutionResult, execute
+from .program.interpreter import Candidate
 from .program.ir import Program
-from .program.trace import format_trace, json_safe
+from .program.trace import StepTrace, format_trace, json_safe
 from .scene.model import Scene
 
 MAX_UTTERANCE_CHARS = 2000
 ENGINES = ("offline", "llm")
 
 
-class GroundingError(ValueError):
+class GroundingError(Sort3DError):
     """A grounding request cannot be served (bad input, unknown engine, missing optional dependency)."""
 
 
 @dataclass
-class _Acc:
-    """The pieces of a result while it is being built."""
+class Waypoint:
+    """Where the robot should stand for one navigation command (``sort3d.navigation`` computes it).
+
+    ``x, y, z, yaw`` are ``None`` when no waypoint could be chosen (``status`` says why: ok |
+    unreachable | no_free_space | ...; ``reason`` explains). ``extra``: the planner's other figures
+    (target ids, clearance, free-space source, ...), kept in order in ``to_dict()``.
+    """
+
+    status: str
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    yaw: float | None = None
+    distance_to_target: float | None = None
+    reason: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Waypoint:
+        known = ("x", "y", "z", "yaw", "distance_to_target", "status", "reason")
+        return cls(**{k: d[k] for k in known if k in d}, extra={k: v for k, v in d.items() if k not in known})
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"x": self.x, "y": self.y, "z": self.z, "yaw": self.yaw,
+                               "distance_to_target": self.distance_to_target, "status": self.status}
+        if self.reason is not None:
+            out["reason"] = self.reason
+        out.update(self.extra)
+        return json_safe(out)
+
+
+@dataclass
+class NavStep:
+    """One navigation command of the result, with its waypoint (``None`` when planning failed)."""
+
+    command: str  # go_near | go_between
+    ids: list[int]
+    labels: list[str]
+    step: int
+    why: str
+    waypoint: Waypoint | None
+    status: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"command": self.command, "ids": list(self.ids), "labels": list(self.labels), "step": self.step,
+                "why": self.why, "waypoint": None if self.waypoint is None else self.waypoint.to_dict(),
+                "status": self.status}
+
+
+# verdict fields a later issue fills in; each is left out of to_dict() while unset
+VERDICT_FIELDS = ("status", "mismatches", "alternatives", "question", "options")
+# the LLM figures the benchmark reads, copied to the top level of to_dict()
+LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")
+
+
+@dataclass
+class GroundResult:
+    """The answer to one grounding request. ``to_dict()`` is the JSON of ``sort3d ground``.
+
+    JSON keys, in order: utterance, scene_id, engine, target_id, label, candidates, program, trace,
+    ignored_words, errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage,
+    cost, fallback, ...) and its hoisted ``usage``, ``cost_usd``, ``fallback``, ``filtered_ids`` for
+    the LLM engine; the verdict fields ``status``, ``mismatches``, ``alternatives``, ``question``,
+    ``options`` when set.
+    """
 
     utterance: str
     scene_id: str
     engine: str
     target_id: int | None = None
     label: str | None = None
-    candidates: list[dict[str, Any]] = field(default_factory=list)
+    candidates: list[Candidate] = field(default_factory=list)
     program: dict[str, Any] | None = None
-    trace: list[dict[str, Any]] = field(default_factory=list)
+    trace: list[StepTrace] = field(default_factory=list)
     ignored_words: list[str] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
-    steps: list[dict[str, Any]] = field(default_factory=list)
     latency_ms: float = 0.0
     timing_ms: dict[str, float] = field(default_factory=dict)
+    steps: list[NavStep] = field(default_factory=list)
     llm: dict[str, Any] | None = None
-    labels: dict[int, str] = field(default_factory=dict)
+    labels: dict[int, str] = field(default_factory=dict)  # id -> label, for explain()
+    # verdict (a later issue): found | not_found | ambiguous, and what backs it
+    status: str | None = None
+    mismatches: list[dict[str, Any]] | None = None
+    alternatives: list[dict[str, Any]] | None = None
+    question: str | None = None
+    options: list[dict[str, Any]] | None = None
 
-    def finish(self) -> GroundResult:
+    @property
+    def is_navigation(self) -> bool:
+        return bool(self.steps)
+
+    def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "utterance": self.utterance,
             "scene_id": self.scene_id,
             "engine": self.engine,
             "target_id": self.target_id,
             "label": self.label,
-            "candidates": json_safe(self.candidates),
+            "candidates": json_safe([c.to_dict() for c in self.candidates]),
             "program": json_safe(self.program),
-            "trace": json_safe(self.trace),
+            "trace": json_safe([t.to_dict() for t in self.trace]),
             "ignored_words": list(self.ignored_words),
             "errors": list(self.errors),
             "notes": list(self.notes),
@@ -67,42 +142,17 @@ class _Acc:
             "timing_ms": {k: round(float(v), 3) for k, v in self.timing_ms.items()},
         }
         if self.steps:
-            d["steps"] = json_safe(self.steps)
+            d["steps"] = [s.to_dict() for s in self.steps]
         if self.llm is not None:
             d["llm"] = json_safe(self.llm)
-            # the figures the benchmark reads, at the top level
-            for key in ("usage", "cost_usd", "fallback", "filtered_ids"):
+            for key in LLM_TOP_LEVEL:
                 if key in self.llm:
                     d[key] = json_safe(self.llm[key])
-        return GroundResult(d, labels=self.labels)
-
-
-class GroundResult(dict):
-    """The JSON object of ``sort3d ground`` (a plain dict: ``json.dumps(result)`` works).
-
-    Keys: utterance, scene_id, engine, target_id, label, candidates, program, trace, ignored_words,
-    errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage, cost, fallback)
-    for the LLM engine. The keys are also readable as attributes (``result.target_id``).
-    """
-
-    def __init__(self, data: dict[str, Any], labels: dict[int, str] | None = None) -> None:
-        super().__init__(data)
-        self.labels = dict(labels or {})  # id -> label, for explain()
-
-    def __getattr__(self, name: str) -> Any:
-        try:
-            return self[name]
-        except KeyError:
-            if name == "steps":
-                return []
-            raise AttributeError(name) from None
-
-    @property
-    def is_navigation(self) -> bool:
-        return bool(self.get("steps"))
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(self)
+        for key in VERDICT_FIELDS:
+            v = getattr(self, key)
+            if v is not None:
+                d[key] = json_safe(v)
+        return d
 
 
 def _check_utterance(utterance: Any) -> tuple[str, list[str]]:
@@ -144,21 +194,21 @@ def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -
     if not isinstance(program, Program):
         raise GroundingError(f"run_program() needs a Program, got {type(program).__name__}")
     t0 = time.perf_counter()
-    acc = _Acc(utterance=program.utterance, scene_id=scene.scene_id, engine=program.engine or "program")
+    acc = GroundResult(utterance=program.utterance, scene_id=scene.scene_id, engine=program.engine or "program")
     _run(scene, program, robot_position, acc)
     acc.latency_ms = (time.perf_counter() - t0) * 1000.0
-    return acc.finish()
+    return acc
 
 
-def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> None:
+def _run(scene: Scene, program: Program, robot_position: Any, result: GroundResult) -> None:
     t0 = time.perf_counter()
     ex: ExecutionResult = execute(program, scene)
     result.timing_ms["execute"] = (time.perf_counter() - t0) * 1000.0
     result.program = ex.program
     result.target_id = ex.target_id
     result.label = ex.label
-    result.candidates = [c.to_dict() for c in ex.candidates]
-    result.trace = [t.to_dict() for t in ex.trace]
+    result.candidates = list(ex.candidates)
+    result.trace = list(ex.trace)
     result.errors.extend(ex.errors)
     result.notes.extend(ex.notes)
     result.ignored_words = list(program.ignored_words)
@@ -173,17 +223,18 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> N
             result.errors.append(f"navigation: {e}")
             wps = [None] * len(commands)
         steps = []
-        for cmd, wp in zip(commands, wps, strict=True):
-            status = wp["status"] if wp else "error"
-            steps.append({**cmd, "waypoint": wp, "status": status})
+        for cmd, wpd in zip(ex.steps, wps, strict=True):
+            wp = Waypoint.from_dict(wpd) if wpd else None
+            status = wp.status if wp else "error"
+            steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
             if wp and status in ("unreachable", "no_free_space"):
-                result.errors.append(f"{cmd['command']} {cmd['ids']}: {status}: {wp.get('reason', '')}")
+                result.errors.append(f"{cmd.command} {cmd.ids}: {status}: {wp.reason or ''}")
         result.steps = steps
         result.timing_ms["navigation"] = (time.perf_counter() - t1) * 1000.0
-    ids = set()
+    ids: set[int] = set()
     for t in result.trace:
-        ids.update(int(i) for i in t.get("ids") or [])
-    ids.update(int(c["id"]) for c in result.candidates[:20])
+        ids.update(int(i) for i in t.ids)
+    ids.update(int(c.id) for c in result.candidates[:20])
     result.labels = {i: scene.label_of(i) for i in ids if scene.has_id(i)}
     if not program.steps:
         shown = [w if len(w) <= 40 else w[:37] + "..." for w in program.ignored_words[:8]]
@@ -213,11 +264,11 @@ def ground(
             _parse_position(robot_position)
         except NavigationError as e:
             raise GroundingError(str(e)) from None
-    result = _Acc(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)
+    result = GroundResult(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)
     if scene.n == 0:
         result.errors.append(f"scene {scene.scene_id} has no objects")
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
-        return result.finish()
+        return result
     tc = time.perf_counter()
     program: Any = None
     try:
@@ -246,14 +297,14 @@ def ground(
             program = program.model_copy(update={"engine": engine})
         _run(scene, program, robot_position, result)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
-    return result.finish()
+    return result
 
 
 def explain(result: GroundResult | dict[str, Any]) -> str:
     """A readable multi-line account of how the answer was reached (``sort3d ground --explain``)."""
     if isinstance(result, GroundResult):
         labels = dict(result.labels)
-        d: dict[str, Any] = result
+        d: dict[str, Any] = result.to_dict()
     elif isinstance(result, dict):
         d = result
         labels = {int(c["id"]): c.get("label") for c in d.get("candidates") or [] if "id" in c}

@@ -228,17 +228,17 @@ _RESULT_KEYS = ("target_id", "label", "candidates", "program", "errors", "latenc
 
 
 def as_result_dict(result: Any) -> Any:
-    """The engine-API dict of a grounder result: a dict as is; a result object (e.g. the engine's
-    ``GroundResult``) by its attributes, without serialising its trace; else unchanged."""
+    """The engine-API dict of a grounder result: a dict as is; a result object with ``to_dict()`` (the
+    engine's ``GroundResult``) by it; another dataclass by its attributes; else unchanged."""
     if isinstance(result, dict) or result is None:
         return result
-    if dataclasses.is_dataclass(result) and not isinstance(result, type):
-        return {k: getattr(result, k) for k in _RESULT_KEYS if hasattr(result, k)}
     to_dict = getattr(result, "to_dict", None)
     if callable(to_dict):
         d = to_dict()
         if isinstance(d, dict):
             return d
+    if dataclasses.is_dataclass(result) and not isinstance(result, type):
+        return {k: getattr(result, k) for k in _RESULT_KEYS if hasattr(result, k)}
     return result
 
 

@@ -79,12 +79,13 @@ def ground(
         result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)
     except GroundingError as e:
         _fail(str(e))
-    if not llm_transcript and isinstance(result.get("llm"), dict):
-        result["llm"].pop("transcript", None)
+    d = result.to_dict()
+    if not llm_transcript and isinstance(d.get("llm"), dict):
+        d["llm"].pop("transcript", None)
     if explain:
         console.print(explain_fn(result), highlight=False, markup=False)
     else:
-        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+        sys.stdout.write(json.dumps(d, indent=2) + "\n")
 
 
 @app.command()
@@ -114,7 +115,7 @@ def demo(
     for s in sentences:
         res = ground_fn(scene, s, engine="offline")
         if json_out:
-            sys.stdout.write(json.dumps(res) + "\n")
+            sys.stdout.write(json.dumps(res.to_dict()) + "\n")
             continue
         console.rule(f"[bold cyan]{s}")
         console.print(explain_fn(res), highlight=False, markup=False)

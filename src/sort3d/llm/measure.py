@@ -51,7 +51,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
 
     def grounder(scene, st):
         g = ground_llm(scene, st.utterance, cfg)
-        r = dict(run_program(scene, g.program))
+        r = run_program(scene, g.program).to_dict()
         m = g.meta
         picked = None if m["fallback"] else r.get("target_id")
         llm_only.append(picked is not None and picked == st.target_id)
