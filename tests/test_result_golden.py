@@ -1,7 +1,8 @@
 """``GroundResult.to_dict()`` is the JSON contract: compare it with output recorded from the original code.
 
 ``tests/golden/demo_ground.json`` was written by ``tests/golden/make_golden.py`` run against the code
-before the core refactor (issue 7); timings are left out because they vary run to run.
+before the core refactor (issue 7: main with the verdicts and dialogue of issue 9, before the typed
+results were merged in); timings are left out because they vary run to run.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def demo():
     return load_demo_scene()
 
 
-OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm"]
+OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm" and "context_of" not in g]
+DIALOGUE = [g for g in GOLDEN if "context_of" in g]
 
 
 @pytest.mark.parametrize("case", OFFLINE, ids=[g["utterance"][:40] for g in OFFLINE])
@@ -43,8 +45,19 @@ def test_offline_ground_matches_recorded_json(demo, case):
     d = ground(demo, case["utterance"], robot_position=case["robot_position"]).to_dict()
     assert list(d) == case["keys"]  # same keys, same order
     assert scrub(d) == case["result"]
-    assert set(d["timing_ms"]) >= {"compile", "execute"}
+    if d["program"] is not None:
+        assert set(d["timing_ms"]) >= {"compile", "execute"}
     json.dumps(d)  # plain JSON
+
+
+@pytest.mark.parametrize("case", DIALOGUE, ids=[g["utterance"][:40] for g in DIALOGUE])
+def test_follow_up_matches_recorded_json(demo, case):
+    prev = ground(demo, case["context_of"])
+    d = ground(demo, case["utterance"], context=prev.to_dict()).to_dict()
+    assert list(d) == case["keys"]
+    assert scrub(d) == case["result"]
+    # a GroundResult is accepted as the context as well as its dict
+    assert scrub(ground(demo, case["utterance"], context=prev).to_dict()) == case["result"]
 
 
 def test_hand_written_program_matches_recorded_json(demo):

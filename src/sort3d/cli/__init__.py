@@ -7,7 +7,12 @@ own module here and one import line below.
 
 from __future__ import annotations
 
-from . import core  # noqa: F401  (registers the core commands)
+from . import (
+    chat,  # noqa: F401  (sort3d chat)
+    core,  # noqa: F401  (registers the core commands)
+    fuzz,  # noqa: F401  (sort3d bench fuzz)
+    indirect,  # noqa: F401  (sort3d bench indirect)
+)
 from .base import app
 
 

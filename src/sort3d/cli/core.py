@@ -33,6 +33,7 @@ from .base import (
     bench_app,
     console,
 )
+from .text import printable, safe
 
 
 @app.command()
@@ -83,7 +84,7 @@ def ground(
     if not llm_transcript and isinstance(d.get("llm"), dict):
         d["llm"].pop("transcript", None)
     if explain:
-        console.print(explain_fn(result), highlight=False, markup=False)
+        console.print(printable(explain_fn(result), 10**6), highlight=False, markup=False)
     else:
         sys.stdout.write(json.dumps(d, indent=2) + "\n")
 
@@ -109,7 +110,7 @@ def demo(
         "go between the sofa and the tv",
     ]
     if not json_out:
-        console.print(f"[bold]sort3d demo[/] — scene {scene.scene_id!r}: {scene.n} objects, "
+        console.print(f"[bold]sort3d demo[/] — scene {safe(repr(scene.scene_id))}: {scene.n} objects, "
                       f"{0 if scene.free_space is None else len(scene.free_space)} free-space points "
                       f"({scene.free_space_source}); engine: offline\n")
     for s in sentences:
@@ -117,8 +118,8 @@ def demo(
         if json_out:
             sys.stdout.write(json.dumps(res.to_dict()) + "\n")
             continue
-        console.rule(f"[bold cyan]{s}")
-        console.print(explain_fn(res), highlight=False, markup=False)
+        console.rule(f"[bold cyan]{safe(s)}")
+        console.print(printable(explain_fn(res), 10**6), highlight=False, markup=False)
         console.print()
 
 
@@ -132,6 +133,8 @@ def bench_ground(
     seed: Annotated[int, typer.Option("--seed", help="Sampling seed (trial k uses seed+k).")] = 0,
     trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
+    retry_errors: Annotated[bool, typer.Option("--retry-errors", help="With --resume: run again the statements whose record is an error.")] = False,
+    false_statements: Annotated[bool, typer.Option("--false-statements", help="IRef-VLA: also run each statement's false variants (wrong colour / class of target or anchor); the summary reports how often each is detected as not found.")] = False,
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
     concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
@@ -166,7 +169,8 @@ def bench_ground(
     try:
         summary = run_ground_bench(
             statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
-            seed=seed, trials=trials, resume=resume, limit=limit, progress=not no_progress,
+            seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
+            false_statements=false_statements,
             concurrency=concurrency or 1,
         )
     except BenchInputError as e:
@@ -220,7 +224,7 @@ def bench_speed(
 
 
 def _print_summary(summary: dict, out: Path) -> None:
-    t = Table(title=f"{summary.get('dataset', '')} — n={summary['n']}")
+    t = Table(title=f"{safe(summary.get('dataset', ''))} — n={summary['n']}")
     t.add_column("metric")
     t.add_column("value", justify="right")
 
@@ -234,12 +238,26 @@ def _print_summary(summary: dict, out: Path) -> None:
     for k, v in (summary.get("categories") or {}).items():
         t.add_row(f"  {k} %", fmt(v))
     for k, v in sorted((summary.get("by_reference_type") or {}).items()):
-        t.add_row(f"  {k} (n={v['n']}) %", fmt(v["accuracy"]))
+        t.add_row(f"  {safe(k, 80)} (n={v['n']}) %", fmt(v["accuracy"]))
+    for key, name in (("errors", "errors"), ("data_errors", "data errors (not scored)")):
+        if summary.get(key):
+            t.add_row(name, str(summary[key]))
+    v = summary.get("verdict")
+    if v:
+        c = v["status_counts"]
+        t.add_row("status found / not found / ambiguous", f"{c['found']} / {c['not_found']} / {c['ambiguous']}")
+        t.add_row("  correct answers 'found' %", fmt(v.get("found_rate_of_correct")))
+    fs = summary.get("false_statements")
+    if fs:
+        t.add_row(f"false statements detected (n={fs['n']}) %", fmt(fs["detected"]))
+        for k, row in fs["by_kind"].items():
+            t.add_row(f"  {k} (n={row['n']}) %", fmt(row["detected"]))
+        t.add_row("  true statements 'found' %", fmt(fs["true_found_rate"]))
     lat = summary.get("latency_ms")
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
     console.print(t)
-    console.print(f"wrote {out / 'summary.json'}")
+    console.print(f"wrote {safe(out / 'summary.json')}")
 
 
 @app.command()
@@ -271,9 +289,9 @@ def scene_info(
     from collections import Counter
 
     counts = Counter(sc.labels)
-    console.print(f"scene [bold]{sc.scene_id}[/] ({sc.dataset}): {sc.n} objects, "
+    console.print(f"scene [bold]{safe(sc.scene_id)}[/] ({safe(sc.dataset)}): {sc.n} objects, "
                   f"{len(counts)} labels, {sum(sc.has_obb)} oriented boxes, "
                   f"{int((~__import__('numpy').isnan(sc.fronts[:, 0])).sum())} known fronts")
     fs = 0 if sc.free_space is None else len(sc.free_space)
     console.print(f"free space: {fs} points ({sc.free_space_source}); regions: {len(sc.regions)}")
-    console.print(", ".join(f"{k} x{v}" for k, v in counts.most_common()))
+    console.print(", ".join(f"{safe(k, 80)} x{v}" for k, v in counts.most_common()))
