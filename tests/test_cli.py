@@ -176,3 +176,37 @@ def test_ground_irefvla_folder():
     folder = SHARED / "irefvla" / "ARKitScenes" / "47204840"
     out = _json(runner.invoke(app, ["ground", "--scene", str(folder), "the table closest to the sofa"]))
     assert out["label"] == "table"
+
+
+# ------------------------------------------------------------------ core refactor (issue 7)
+def _option_names(command: str) -> list[str]:
+    import typer.main
+
+    group = typer.main.get_command(app)
+    cmd = group
+    for part in command.split():
+        cmd = cmd.commands[part]  # type: ignore[attr-defined]
+    return sorted(o for p in cmd.params for o in p.opts if o.startswith("--llm"))
+
+
+def test_llm_options_are_the_same_on_every_llm_command():
+    ground_opts = _option_names("ground")
+    assert len(ground_opts) == 14  # --llm-config, 12 settings, --llm-transcript (ground only)
+    assert [o for o in ground_opts if o != "--llm-transcript"] == _option_names("bench ground") \
+        == _option_names("bench llm-only")
+
+
+def test_domain_errors_map_to_one_exit_code_and_message(tmp_path):
+    bad = tmp_path / "statements.csv"
+    bad.write_text("not,a,referit3d,file\n1,2,3,4\n")
+    r = runner.invoke(app, ["bench", "ground", "--statements", str(bad), "--scenes", str(tmp_path),
+                            "--out", str(tmp_path / "out"), "--no-progress"])
+    assert r.exit_code == 2 and "error:" in r.output and "Traceback" not in r.output
+
+
+def test_bench_prompt_size_is_a_bench_command(tmp_path):
+    r = runner.invoke(app, ["bench", "prompt-size", "--statements", str(tmp_path / "missing.csv"),
+                            "--scenes", str(tmp_path)])
+    assert r.exit_code == 2 and "does not exist" in r.output
+    r = runner.invoke(app, ["bench", "--help"])
+    assert "prompt-size" in r.output and "llm-only" in r.output

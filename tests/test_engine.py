@@ -179,7 +179,7 @@ def test_llm_engine_shares_executor(scene, monkeypatch):
     mod = types.ModuleType("sort3d.llm.agent")
     seen = {}
 
-    def ground_llm(scene_, utterance, config):
+    def ground_llm(scene_, utterance, config, **kw):
         seen["config"] = config
         return Program(
             steps=[
@@ -196,7 +196,7 @@ def test_llm_engine_shares_executor(scene, monkeypatch):
     assert r.target_id == 2  # door at (0.2, 3.5): chair 1 (2.6 m) then chair 2 (4.7 m)
     assert r.program["utterance"] == "the second chair from the door"
 
-    def failing(scene_, utterance, config):
+    def failing(scene_, utterance, config, **kw):
         raise ConnectionError("server down")
 
     mod.ground_llm = failing
@@ -269,7 +269,7 @@ def test_llm_grounding_object_with_meta(scene, monkeypatch):
         def __init__(self, program, meta):
             self.program, self.meta = program, meta
 
-    def ground_llm(scene_, utterance, config):
+    def ground_llm(scene_, utterance, config, **kw):
         p = Program(steps=[GoNearStep(target=[4])], utterance=utterance, engine="llm")
         return Grounding(p, {"fallback": False, "usage": {"prompt_tokens": 10}, "cost_usd": 0.0})
 

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from sort3d.engine import offline_fallback
 from sort3d.llm.agent import (
     EXAMPLE_REFER,
     build_messages,
@@ -47,7 +48,7 @@ def cfg(**kw):
 
 def run(scene, script, utterance="the chair closest to the door", **kw):
     p = ScriptedProvider(script, config=cfg(**kw))
-    return ground_llm(scene, utterance, provider=p), p
+    return ground_llm(scene, utterance, provider=p, fallback=offline_fallback), p
 
 
 def test_normal_sequence_records_program(scene):
@@ -315,6 +316,12 @@ def test_tool_subset_setting(scene):
 def test_empty_utterance_rejected(scene):
     with pytest.raises(ValueError, match="empty"):
         ground_llm(scene, "  ", provider=ScriptedProvider([]))
+
+
+def test_without_a_fallback_the_agent_names_the_first_matching_object(scene):
+    g = ground_llm(scene, "the lamp by the window", provider=ScriptedProvider([ProviderError("HTTP 401", 401)]))
+    assert g.meta["fallback"] is True and "no offline compiler given" in g.meta["fallback_engine"]
+    assert g.program.steps == [PickStep(source=[4], why="label fallback")]
 
 
 def test_fallback_when_offline_compiler_fails(scene, monkeypatch):

@@ -74,7 +74,7 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
         def __init__(self, program, meta):
             self.program, self.meta = program, meta
 
-    def ground_llm(scene_, utterance, config):
+    def ground_llm(scene_, utterance, config, **kw):
         steps = [CallStep(tool="order_by_distance", args={"target": "chair", "anchor": "closet door"}, out="s1",
                           why="closest"), PickStep(source=var("s1"))] if "chair" in utterance \
             else [GoNearStep(target=[19])]

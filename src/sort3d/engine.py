@@ -331,12 +331,19 @@ def _apply_followup_limits(scene: Scene, result: GroundResult, fu: Any) -> None:
         result.verdict = {"status": "found", "mismatches": []}
 
 
+def offline_fallback(scene: Scene, utterance: str) -> Program:
+    """The LLM engine's fallback when the model gives no answer: the offline compiler's program.
+
+    The engine makes this decision (``sort3d.llm`` does not import ``sort3d.language``)."""
+    return _compile_offline(scene, utterance)
+
+
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
     try:
         from .llm.agent import ground_llm
     except ImportError as e:
         raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
-    return ground_llm(scene, utterance, llm_config)
+    return ground_llm(scene, utterance, llm_config, fallback=offline_fallback)
 
 
 def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
@@ -417,10 +424,10 @@ def ground(
         raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     text, notes = _check_utterance(utterance)
     if robot_position is not None:
-        from .navigation.waypoints import NavigationError, _parse_position
+        from .navigation.waypoints import NavigationError, parse_position
 
         try:
-            _parse_position(robot_position)
+            parse_position(robot_position)
         except NavigationError as e:
             raise GroundingError(str(e)) from None
     result = GroundResult(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)

@@ -31,6 +31,8 @@ from typing import Any
 
 from sort3d.scene.limits import check_regular_file, loads_json
 
+from ..errors import Sort3DError
+
 __all__ = [
     "DatasetError",
     "Statement",
@@ -49,7 +51,7 @@ SR3D_REQUIRED = ("scan_id", "target_id", "utterance", "stimulus_id", "instance_t
                  "reference_type", "anchor_ids", "distractor_ids")
 
 
-class DatasetError(ValueError):
+class DatasetError(Sort3DError):
     """A statements file is missing, malformed or inconsistent (message names file and field)."""
 
 

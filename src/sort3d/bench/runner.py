@@ -34,6 +34,8 @@ from sort3d.bench.protocol import CATEGORIES, SPLIT_CATEGORIES, mean_std, prepar
 from sort3d.scene.limits import check_regular_file
 from sort3d.scene.model import Scene
 
+from ..errors import Sort3DError
+
 __all__ = [
     "BenchError",
     "BenchInputError",
@@ -56,7 +58,7 @@ PREVIOUS = "previous"  # earlier runs in the same --out are kept here, never del
 _MAX_CANDIDATES = 10
 
 
-class BenchError(ValueError):
+class BenchError(Sort3DError):
     """A benchmark cannot start or resume (bad arguments, missing inputs, inconsistent outputs)."""
 
 

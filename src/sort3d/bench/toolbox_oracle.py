@@ -28,11 +28,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import Sort3DError
 from ..scene.model import Scene
 from ..toolbox.registry import ToolError, call_tool
 
 
-class ToolboxBenchError(ValueError):
+class ToolboxBenchError(Sort3DError):
     """A bench input is missing or malformed; the message names the file and the problem."""
 
 

@@ -12,6 +12,7 @@ from . import (
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
     indirect,  # noqa: F401  (sort3d bench indirect)
+    measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
 )
 from .base import app
 

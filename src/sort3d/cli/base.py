@@ -4,15 +4,52 @@ the LLM options. Command modules (``core.py`` and one module per feature) regist
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, NoReturn, get_type_hints
 
 import typer
 from rich.console import Console
 
+from ..errors import Sort3DError
 from .text import safe
 
-app = typer.Typer(
+
+class _App(typer.Typer):
+    """A typer app whose commands map domain errors to messages and exit codes in one place."""
+
+    def command(self, *args: Any, **kwargs: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+        register = super().command(*args, **kwargs)
+
+        def deco(fn: Callable[..., Any]) -> Callable[..., Any]:
+            @functools.wraps(fn)
+            def guarded(*a: Any, **kw: Any) -> Any:
+                try:
+                    return fn(*a, **kw)
+                except Sort3DError as e:
+                    fail_with(e)
+
+            register(guarded)
+            return fn
+
+        return deco
+
+
+def exit_code_for(e: BaseException) -> int:
+    """The exit code of an error: a domain error's own ``exit_code`` (2: bad input), else 1."""
+    return int(getattr(e, "exit_code", 2)) if isinstance(e, Sort3DError) else 1
+
+
+def fail_with(e: BaseException) -> NoReturn:
+    """Report an error as ``error: message`` on stderr and exit with its code (the one mapping)."""
+    _fail(str(e), exit_code_for(e))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+app = _App(
     name="sort3d",
     help="Zero-shot 3D referential grounding for robots: find the object a sentence refers to, "
     "explain why, and produce navigation waypoints. Offline by default (no model, no GPU).",
@@ -20,7 +57,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-bench_app = typer.Typer(help="Benchmarks: grounding accuracy, toolbox oracle accuracy, tool speed.",
+bench_app = _App(help="Benchmarks: grounding accuracy, toolbox oracle accuracy, tool speed.",
                         no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
 
@@ -29,7 +66,7 @@ console = Console(highlight=False)
 err_console = Console(stderr=True, soft_wrap=True, highlight=False)
 
 
-def _fail(msg: str, code: int = 2) -> None:
+def _fail(msg: str, code: int = 2) -> NoReturn:
     """Print ``error: msg`` on stderr and exit; ``msg`` is shown literally (never read as markup)."""
     err_console.print(f"[bold red]error:[/] {safe(msg, 2000)}")
     raise typer.Exit(code)
@@ -65,8 +102,9 @@ LLM_FLAGS = {
 }
 
 
-def _llm_config(engine: str, llm_config: Path | None, flags: dict):
-    """Build the LLM settings from the config file, SORT3D_LLM_* variables and the --llm-* flags."""
+def _llm_config(engine: str, llm_config: Path | None, flags: dict, extra: dict | None = None):
+    """Build the LLM settings from the config file, SORT3D_LLM_* variables, the --llm-* flags and
+    ``extra`` settings (LLMConfig field -> value, e.g. from ``--set key=value``)."""
     if engine != "llm":
         return None
     try:
@@ -74,6 +112,7 @@ def _llm_config(engine: str, llm_config: Path | None, flags: dict):
     except ImportError as e:  # pragma: no cover - depends on the extra
         _fail(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})")
     overrides = {LLM_FLAGS[k][0]: v for k, v in flags.items() if v is not None}
+    overrides.update(extra or {})
     if "cache_path" in overrides:
         overrides["cache_path"] = str(overrides["cache_path"])
     try:
@@ -84,21 +123,48 @@ def _llm_config(engine: str, llm_config: Path | None, flags: dict):
 
 EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
 LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
-LBaseUrl = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_base_url"][1])]
-LModel = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_model"][1])]
-LKeyEnv = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_api_key_env"][1])]
-LTemp = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_temperature"][1])]
-LSeed = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_seed"][1])]
-LSteps = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_steps"][1])]
-LTimeout = Annotated[float | None, typer.Option(help=LLM_FLAGS["llm_timeout"][1])]
-LRetries = Annotated[int | None, typer.Option(help=LLM_FLAGS["llm_max_retries"][1])]
-LToolMode = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_tool_mode"][1])]
-LCache = Annotated[Path | None, typer.Option(help=LLM_FLAGS["llm_cache"][1])]
-LFilter = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_filter"][1])]
-LTask = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_task"][1])]
+
+# the 13 LLM options, defined once: --llm-config plus one --llm-* flag per LLM_FLAGS entry
+_LLM_OPTION_TYPES: dict[str, Any] = {
+    "llm_config": LLMConfigOpt,
+    "llm_base_url": str | None, "llm_model": str | None, "llm_api_key_env": str | None,
+    "llm_temperature": float | None, "llm_seed": int | None, "llm_max_steps": int | None,
+    "llm_timeout": float | None, "llm_max_retries": int | None, "llm_tool_mode": str | None,
+    "llm_cache": Path | None, "llm_filter": str | None, "llm_task": str | None,
+}
 
 
-def _flags(scope: dict) -> dict:
-    return {k: scope[k] for k in LLM_FLAGS}
+@dataclass(frozen=True)
+class LLMOptions:
+    """The values of the LLM options of one command (``None`` = not given)."""
+
+    config: Path | None = None
+    flags: dict[str, Any] = field(default_factory=dict)  # LLM_FLAGS name -> value
+
+    def settings(self, engine: str = "llm", extra: dict[str, Any] | None = None) -> Any:
+        """The LLMConfig (file + SORT3D_LLM_* + flags + ``extra``), or None for another engine; exits
+        on bad settings."""
+        return _llm_config(engine, self.config, self.flags, extra)
 
 
+def llm_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add the 13 LLM options to a typer command; the command receives them as ``llm: LLMOptions``."""
+    sig = inspect.signature(fn, eval_str=True)
+    hints = get_type_hints(fn, include_extras=True)
+    own = [p for name, p in sig.parameters.items() if name != "llm"]
+    added = []
+    for name, tp in _LLM_OPTION_TYPES.items():
+        ann = tp if name == "llm_config" else Annotated[tp, typer.Option(help=LLM_FLAGS[name][1])]
+        added.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=ann))
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        cfg = kwargs.pop("llm_config", None)
+        flags = {k: kwargs.pop(k, None) for k in LLM_FLAGS}
+        return fn(*args, llm=LLMOptions(cfg, flags), **kwargs)
+
+    params = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own] + added
+    wrapper.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {**{k: v for k, v in hints.items() if k != "llm"},
+                               **{p.name: p.annotation for p in added}}
+    return wrapper

@@ -12,62 +12,37 @@ from rich.table import Table
 
 from .base import (
     EngineOpt,
-    LBaseUrl,
-    LCache,
-    LFilter,
-    LKeyEnv,
-    LLMConfigOpt,
-    LModel,
-    LRetries,
-    LSeed,
-    LSteps,
-    LTask,
-    LTemp,
-    LTimeout,
-    LToolMode,
+    LLMOptions,
     _fail,
-    _flags,
-    _llm_config,
     _load_scene,
     app,
     bench_app,
     console,
+    llm_options,
 )
 from .text import printable, safe
 
 
 @app.command()
+@llm_options
 def ground(
     utterance: Annotated[str, typer.Argument(help="The sentence, e.g. \"the chair closest to the closet door\".")],
     scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
     explain: Annotated[bool, typer.Option("--explain", help="Print a readable reasoning trace instead of JSON.")] = False,
     engine: EngineOpt = "offline",
-    llm_config: LLMConfigOpt = None,
-    llm_base_url: LBaseUrl = None,
-    llm_model: LModel = None,
-    llm_api_key_env: LKeyEnv = None,
-    llm_temperature: LTemp = None,
-    llm_seed: LSeed = None,
-    llm_max_steps: LSteps = None,
-    llm_timeout: LTimeout = None,
-    llm_max_retries: LRetries = None,
-    llm_tool_mode: LToolMode = None,
-    llm_cache: LCache = None,
-    llm_filter: LFilter = None,
-    llm_task: LTask = None,
+    llm: LLMOptions = LLMOptions(),
     llm_transcript: Annotated[bool, typer.Option("--llm-transcript", help="Keep the whole LLM conversation in the JSON output.")] = False,
     robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' for reachability of waypoints.")] = None,
 ) -> None:
     """Ground one sentence in a scene: prints one JSON object (target_id, label, candidates, program,
     trace, and for navigation `steps` with waypoints)."""
-    from ..engine import GroundingError
     from ..engine import explain as explain_fn
     from ..engine import ground as ground_fn
 
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
     sc = _load_scene(scene)
-    cfg = _llm_config(engine, llm_config, _flags(locals()))
+    cfg = llm.settings(engine)
     robot_pos = None
     if robot:
         try:
@@ -76,10 +51,7 @@ def ground(
                 raise ValueError
         except ValueError:
             _fail(f"--robot must be 'x,y', got {robot!r}")
-    try:
-        result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)
-    except GroundingError as e:
-        _fail(str(e))
+    result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)  # errors: base.py
     d = result.to_dict()
     if not llm_transcript and isinstance(d.get("llm"), dict):
         d["llm"].pop("transcript", None)
@@ -124,6 +96,7 @@ def demo(
 
 
 @bench_app.command("ground")
+@llm_options
 def bench_ground(
     statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D) or IRef-VLA *_referential_statements.json.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md.")],
@@ -138,23 +111,11 @@ def bench_ground(
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
     concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
-    llm_config: LLMConfigOpt = None,
-    llm_base_url: LBaseUrl = None,
-    llm_model: LModel = None,
-    llm_api_key_env: LKeyEnv = None,
-    llm_temperature: LTemp = None,
-    llm_seed: LSeed = None,
-    llm_max_steps: LSteps = None,
-    llm_timeout: LTimeout = None,
-    llm_max_retries: LRetries = None,
-    llm_tool_mode: LToolMode = None,
-    llm_cache: LCache = None,
-    llm_filter: LFilter = None,
-    llm_task: LTask = None,
+    llm: LLMOptions = LLMOptions(),
 ) -> None:
     """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
     view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
-    from ..bench.runner import BenchInputError, default_grounder, run_ground_bench
+    from ..bench.runner import default_grounder, run_ground_bench
 
     if engine not in ("offline", "llm"):
         _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
@@ -163,18 +124,16 @@ def bench_ground(
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
         if not p.exists():
             _fail(f"{what} {str(p)!r} does not exist")
-    cfg = _llm_config(engine, llm_config, _flags(locals()))
+    cfg = llm.settings(engine)
     if concurrency is None:
         concurrency = getattr(cfg, "concurrency", 1) if cfg is not None else 1
-    try:
-        summary = run_ground_bench(
-            statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
-            seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
-            false_statements=false_statements,
-            concurrency=concurrency or 1,
-        )
-    except BenchInputError as e:
-        _fail(str(e))
+    # a BenchInputError (a Sort3DError) is reported by the app (cli/base.py)
+    summary = run_ground_bench(
+        statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
+        seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
+        false_statements=false_statements,
+        concurrency=concurrency or 1,
+    )
     _print_summary(summary, out)
 
 

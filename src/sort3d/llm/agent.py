@@ -15,8 +15,8 @@ Protocol per statement:
    to the model as the tool reply so it can retry; the run ends only on a successful final call;
 4. the successful toolbox calls become ``CallStep`` s1, s2, ...; the final call becomes a ``PickStep``
    with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s;
-5. no final call within the bound, or the server unreachable after retries -> the offline compiler's
-   program, ``meta["fallback"] = True``.
+5. no final call within the bound, or the server unreachable after retries -> the caller's fallback
+   program (the engine passes the offline compiler), ``meta["fallback"] = True``.
 
 Tool protocols: "native" (OpenAI tool calls), "json_schema" / "json_object" (the model answers each
 turn with ``{"tool": name, "arguments": {...}}``, constrained by ``response_format``). "auto" starts
@@ -30,6 +30,7 @@ import json
 import os
 import re
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -505,16 +506,18 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
 
 
 # ------------------------------------------------------------------------------------ fallback
-def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str]) -> tuple[Program, str]:
-    """The offline compiler's program; if it is unavailable or fails, the first object the phrases name."""
-    try:
-        from ..language.compiler import compile_utterance
-    except ImportError as e:
-        note = f"offline compiler unavailable ({e})"
+Fallback = Callable[[Scene, str], Program]
+
+
+def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str],
+                      fallback: Fallback | None) -> tuple[Program, str]:
+    """The caller's fallback program (``sort3d.engine`` passes the offline compiler); if there is none
+    or it fails, the first object the phrases name."""
+    if fallback is None:
+        note = "no offline compiler given"
     else:
         try:
-            out = compile_utterance(utterance, scene)
-            prog = getattr(out, "program", out)
+            prog = fallback(scene, utterance)
             if isinstance(prog, Program):
                 return prog, "offline compiler"
             note = f"offline compiler returned {type(prog).__name__}"
@@ -558,8 +561,13 @@ def as_config(config: Any) -> LLMConfig:
 
 
 def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os.PathLike | None = None, *,
-               provider: Provider | None = None, task: str | None = None) -> LLMGrounding:
+               provider: Provider | None = None, task: str | None = None,
+               fallback: Fallback | None = None) -> LLMGrounding:
     """Ground one utterance with the LLM agent. Never raises for model/server problems: falls back.
+
+    ``fallback(scene, utterance) -> Program``: the program to use when the model gives no answer
+    (``sort3d.engine`` passes its offline compiler; ``llm`` itself never imports ``language``); when it
+    is missing or fails, the first object the filter's phrases name.
 
     Raises ValueError (LLMConfigError) for invalid inputs: empty utterance, bad task name, bad settings.
     """
@@ -592,7 +600,7 @@ def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os
         meta["fallback_reason"] = f"model unavailable: {e}"
     meta.update(flt.to_meta())
     if program is None:
-        program, how = _fallback_program(scene, utterance, task, flt.phrases)
+        program, how = _fallback_program(scene, utterance, task, flt.phrases, fallback)
         meta["fallback"] = True
         meta["fallback_engine"] = how
     meta["usage"] = usage.to_dict()

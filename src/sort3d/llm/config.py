@@ -38,10 +38,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from ..errors import Sort3DError
+
 ToolMode = Literal["native", "json_schema", "json_object", "auto"]
 
 
-class LLMConfigError(ValueError):
+class LLMConfigError(Sort3DError):
     """A setting is missing or invalid; the message names it."""
 
 

@@ -9,10 +9,12 @@ import json
 import re
 from typing import Any
 
+from ..errors import Sort3DError
+
 _FENCE = re.compile(r"^\s*```(?:json|JSON)?\s*(.*?)\s*```\s*$", re.S)
 
 
-class JSONReplyError(ValueError):
+class JSONReplyError(Sort3DError):
     pass
 
 

@@ -35,6 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from ..errors import Sort3DError
 from ..scene.limits import MAX_COORD_M
 from ..scene.model import Scene
 
@@ -53,7 +54,7 @@ ROBOT_WEIGHT = 0.05  # cost per metre of distance from the robot (prefers the ne
 OPEN_WEIGHT = 1.5  # cost (m) of a point with no free space around it vs a fully open one
 
 
-class NavigationError(ValueError):
+class NavigationError(Sort3DError):
     """A navigation request is malformed (unknown id, bad position)."""
 
 
@@ -165,7 +166,7 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
     return g or None
 
 
-def _parse_position(robot_position: Any) -> np.ndarray | None:
+def parse_position(robot_position: Any) -> np.ndarray | None:
     if robot_position is None:
         return None
     try:
@@ -271,7 +272,7 @@ def go_near(
     if not (0 <= lo <= hi):
         raise NavigationError(f"standoff must be (min, max) with 0 <= min <= max, got {standoff!r}")
     center, size, heading, zmin, zmax = _box(scene, obj_id)
-    start = _parse_position(robot_position)
+    start = parse_position(robot_position)
     label = scene.label_of(int(obj_id))
     what = f"{label} {int(obj_id)}"
     g = free_space_graph(scene)
@@ -354,7 +355,7 @@ def go_between(
         raise NavigationError(f"go_between needs two different objects, got {a} twice")
     ca, sa, ha, za0, za1 = _box(scene, a)
     cb, sb, hb, zb0, zb1 = _box(scene, b)
-    start = _parse_position(robot_position)
+    start = parse_position(robot_position)
     what = f"{scene.label_of(int(a))} {int(a)} and {scene.label_of(int(b))} {int(b)}"
     g = free_space_graph(scene)
     if g is None:
@@ -439,7 +440,7 @@ def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: 
     Each leg starts where the previous one ended (the first from ``robot_position`` when given), so
     reachability is chained along the route.
     """
-    pos = _parse_position(robot_position)
+    pos = parse_position(robot_position)
     out = []
     for cmd in commands:
         name, ids = cmd.get("command"), list(cmd.get("ids") or [])

@@ -32,6 +32,7 @@ import re
 
 import numpy as np
 
+from ..errors import Sort3DError
 from .labels import normalize
 from .model import Scene
 
@@ -39,7 +40,7 @@ MATCH = 0.6  # a word "holds" for an object when its score reaches this
 UNKNOWN = 0.3  # score when the evidence is missing (no colour, no caption)
 
 
-class UnknownAttributeError(ValueError):
+class UnknownAttributeError(Sort3DError):
     """An attribute word that this module does not understand."""
 
 

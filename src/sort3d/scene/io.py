@@ -19,10 +19,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ..errors import Sort3DError
 from .model import Scene
 
 
-class SceneFormatError(ValueError):
+class SceneFormatError(Sort3DError):
     """A scene file or dict is malformed; the message names the source and the field."""
 
 
