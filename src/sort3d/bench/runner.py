@@ -34,6 +34,8 @@ from sort3d.bench.protocol import CATEGORIES, SPLIT_CATEGORIES, mean_std, prepar
 from sort3d.scene.limits import check_regular_file
 from sort3d.scene.model import Scene
 
+from ..errors import Sort3DError
+
 __all__ = [
     "BenchError",
     "BenchInputError",
@@ -56,7 +58,7 @@ PREVIOUS = "previous"  # earlier runs in the same --out are kept here, never del
 _MAX_CANDIDATES = 10
 
 
-class BenchError(ValueError):
+class BenchError(Sort3DError):
     """A benchmark cannot start or resume (bad arguments, missing inputs, inconsistent outputs)."""
 
 
@@ -252,17 +254,17 @@ _RESULT_KEYS = ("target_id", "label", "candidates", "program", "errors", "latenc
 
 
 def as_result_dict(result: Any) -> Any:
-    """The engine-API dict of a grounder result: a dict as is; a result object (e.g. the engine's
-    ``GroundResult``) by its attributes, without serialising its trace; else unchanged."""
+    """The engine-API dict of a grounder result: a dict as is; a result object with ``to_dict()`` (the
+    engine's ``GroundResult``) by it; another dataclass by its attributes; else unchanged."""
     if isinstance(result, dict) or result is None:
         return result
-    if dataclasses.is_dataclass(result) and not isinstance(result, type):
-        return {k: getattr(result, k) for k in _RESULT_KEYS if hasattr(result, k)}
     to_dict = getattr(result, "to_dict", None)
     if callable(to_dict):
         d = to_dict()
         if isinstance(d, dict):
             return d
+    if dataclasses.is_dataclass(result) and not isinstance(result, type):
+        return {k: getattr(result, k) for k in _RESULT_KEYS if hasattr(result, k)}
     return result
 
 
