@@ -10,14 +10,14 @@ import typer
 
 from .base import (
     EngineOpt,
-    LLMConfigOpt,
+    LLMOptions,
     _fail,
-    _llm_config,
     _load_scene,
     app,
     bench_app,
     console,
     err_console,
+    llm_options,
 )
 from .text import safe
 
@@ -35,12 +35,13 @@ def _parse_robot(robot: str | None) -> list[float] | None:
 
 
 @app.command()
+@llm_options
 def view(
     utterances: Annotated[list[str] | None, typer.Argument(help="Requests to ground and show (none: just the scene).")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="Native scene JSON or IRef-VLA folder (default: the demo scene).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="The HTML file to write.")] = Path("sort3d_view.html"),
     engine: EngineOpt = "offline",
-    llm_config: LLMConfigOpt = None,
+    llm: LLMOptions = LLMOptions(),
     robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' (route start, reachability).")] = None,
     results: Annotated[Path | None, typer.Option("--results", help="A JSON file with result dicts (one or a list) to show, before any requests grounded here.")] = None,
     title: Annotated[str | None, typer.Option("--title", help="Page title.")] = None,
@@ -63,7 +64,9 @@ def view(
         answers = data if isinstance(data, list) else [data]
         if not all(isinstance(a, dict) for a in answers):
             _fail(f"{results}: expected a result dict or a list of result dicts")
-    cfg = _llm_config(engine, llm_config, {}) if utterances else None
+    if engine not in ("offline", "llm"):
+        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    cfg = llm.settings(engine) if utterances else None
     for u in utterances or []:
         try:
             answers.append(ground_fn(sc, u, engine=engine, llm_config=cfg, robot_position=robot_pos).to_dict())

@@ -12,9 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..program.interpreter import Interpreter, StepError, StepSkipped
 from ..program.ir import CallStep, Program, VarRef
 from ..scene.model import Scene
-from ..toolbox.registry import ToolResult, all_tools, call_tool
+from ..toolbox.registry import ToolResult, all_tools
 from .nouns import NounIndex
 
 Ref = VarRef | list[int] | str
@@ -29,8 +30,7 @@ class Evaluated:
 
 
 def _holds_count(res: ToolResult) -> int | None:
-    h = [bool(e.get("holds")) for e in res.evidence if isinstance(e, dict) and "holds" in e]
-    return sum(h) if h else None
+    return sum(res.holds) if res.holds else None
 
 
 @dataclass
@@ -41,6 +41,11 @@ class ProgramBuilder:
     notes: list[str] = field(default_factory=list)
     values: dict[str, Evaluated | None] = field(default_factory=dict)
     nvar: int = 0
+    # runs the calls at compile time (sort3d.program.interpreter: the one tool-calling path)
+    interp: Interpreter = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.interp = Interpreter(self.scene)
 
     # -------------------------------------------------------------- references
     def ids_of(self, ref: Any) -> list[int] | None:
@@ -102,12 +107,15 @@ class ProgramBuilder:
         if concrete is None:
             return self._emit(tool, args, why, None)
         try:
-            res = call_tool(self.scene, tool, concrete)
-        except ValueError as e:  # ToolError: this step would fail at run time too
-            return self._on_tool_error(tool, args, why, force, e)
-        except Exception as e:  # a tool bug must not break compilation
-            self.notes.append(f"{tool} failed at compile time: {type(e).__name__}")
+            res = self.interp.call(tool, concrete)
+        except StepSkipped:
             return self._emit(tool, args, why, None)
+        except StepError as e:
+            if e.kind == "internal" and not isinstance(e.cause, ValueError):  # a tool bug must not break compilation
+                self.notes.append(f"{tool} failed at compile time: {type(e.cause).__name__}")
+                return self._emit(tool, args, why, None)
+            # the tool rejected its arguments: this step would fail at run time too
+            return self._on_tool_error(tool, args, why, force, ValueError(e.tool_message))
         return self._emit(tool, args, why, Evaluated(tuple(int(i) for i in res.ids), _holds_count(res)))
 
     def _on_tool_error(self, tool: str, args: dict[str, Any], why: str, force: bool, e: ValueError) -> str | None:

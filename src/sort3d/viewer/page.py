@@ -17,13 +17,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from ..errors import Sort3DError
+
 STATIC = Path(__file__).with_name("static")
 ASSETS = ("three.bundle.min.js", "viewer.js", "viewer.css")
 # a standalone file keeps at most this many free-space points (evenly thinned; the page only draws them)
 MAX_FREE_POINTS = 20000
 
 
-class ViewerError(ValueError):
+class ViewerError(Sort3DError):
     """The viewer was given something it cannot draw (the message names the problem)."""
 
 
