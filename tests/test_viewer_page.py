@@ -31,8 +31,9 @@ def _data(page: str) -> dict:
 
 def test_standalone_is_self_contained():
     scene = load_demo_scene()
-    r = ground(scene, "the chair closest to the closet door")
-    page = standalone_html(scene_to_dict(scene), [r])
+    res = ground(scene, "the chair closest to the closet door")
+    page = standalone_html(scene_to_dict(scene), [res])  # a result object is converted with to_dict()
+    r = res.to_dict()
     assert not re.search(r'<script[^>]+src=|<link[^>]+href=|https?://(?!www\.w3\.org/)', page), \
         "a standalone page references nothing outside itself"
     assert "OrbitControls" in page and "sort3dView" in page
