@@ -1,0 +1,267 @@
+"""The ``sort3d`` ROS 2 node (rclpy): topics in and out, parameters; the logic is ``sort3d.ros.core``.
+
+This module imports rclpy and the message packages at import time: import it lazily (the CLI does,
+with an install hint when the ``ros`` extra is missing). See docs/ros.md for topics and parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..scene.io import SceneFormatError
+from .convert import MarkerData, PoseData
+from .core import GroundingCore, Reply, Settings, summary
+
+NODE_NAME = "sort3d"
+TOPICS = {
+    # role -> default name (remap with --ros-args -r <default>:=<yours>)
+    "scene_json": "/sort3d/scene_json",
+    "objects": "/sort3d/objects",
+    "query": "/sort3d/query",
+    "robot_pose": "/sort3d/robot_pose",
+    "result": "/sort3d/result",
+    "goal_pose": "/goal_pose",
+    "route": "/sort3d/route",
+    "markers": "/sort3d/markers",
+}
+LLM_PARAMS = {
+    # parameter -> LLMConfig field (strings; "" = not set, so the config file / environment decide)
+    "llm_base_url": "base_url",
+    "llm_model": "model",
+    "llm_api_key_env": "api_key_env",
+    "llm_temperature": "temperature",
+    "llm_seed": "seed",
+    "llm_max_steps": "max_agent_steps",
+    "llm_timeout": "timeout",
+    "llm_max_retries": "max_retries",
+    "llm_tool_mode": "tool_mode",
+    "llm_cache": "cache_path",
+    "llm_filter": "filter",
+    "llm_task": "task",
+}
+PARAM_DEFAULTS: dict[str, Any] = {
+    "engine": "offline",
+    "frame_id": "map",
+    "standoff_min": 0.4,
+    "standoff_max": 0.8,
+    "non_yaw_rotation": "flatten",
+    "scene_id": "ros_map",
+    "scene_file": "",
+    "llm_config": "",
+    **{k: "" for k in LLM_PARAMS},
+}
+
+MAP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NodeSetupError(ValueError):
+    """A parameter is invalid (the message names it)."""
+
+
+def marker_from_msg(m: Any) -> MarkerData:
+    p, q, s, c = m.pose.position, m.pose.orientation, m.scale, m.color
+    return MarkerData(
+        id=int(m.id), ns=str(m.ns), type=int(m.type), action=int(m.action), frame_id=str(m.header.frame_id),
+        position=(p.x, p.y, p.z), orientation=(q.x, q.y, q.z, q.w), scale=(s.x, s.y, s.z),
+        color=(c.r, c.g, c.b, c.a), text=str(m.text),
+    )
+
+
+def marker_to_msg(md: MarkerData, stamp: Any) -> Any:
+    m = Marker()
+    m.header.frame_id = md.frame_id
+    m.header.stamp = stamp
+    m.ns, m.id, m.type, m.action, m.text = md.ns, int(md.id), int(md.type), int(md.action), md.text
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in md.position)
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in md.orientation)
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in md.scale)
+    m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in md.color)
+    return m
+
+
+def pose_to_msg(p: PoseData, frame_id: str, stamp: Any) -> Any:
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = p.x, p.y, p.z
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = p.quaternion
+    return msg
+
+
+class Sort3dNode(Node):
+    """Subscribes to the map, the robot pose and queries; publishes results, goals, routes, markers."""
+
+    def __init__(self, *, defaults: dict[str, Any] | None = None, **node_kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        values = dict(PARAM_DEFAULTS)
+        values.update({k: v for k, v in (defaults or {}).items() if v is not None})
+        unknown = sorted(set(values) - set(PARAM_DEFAULTS))
+        if unknown:
+            raise NodeSetupError(f"unknown sort3d node parameter(s): {', '.join(unknown)}")
+        params = {k: self.declare_parameter(k, v).value for k, v in values.items()}
+        try:
+            settings = Settings(
+                engine=str(params["engine"]), frame_id=str(params["frame_id"]),
+                standoff_min=float(params["standoff_min"]), standoff_max=float(params["standoff_max"]),
+                non_yaw_rotation=str(params["non_yaw_rotation"]), scene_id=str(params["scene_id"]),
+                llm_config=self._llm_config(params),
+            )
+            self.core = GroundingCore(settings)
+        except (ValueError, OSError) as e:
+            raise NodeSetupError(f"bad parameter: {e}") from None
+        if params["scene_file"]:
+            self._load_scene_file(str(params["scene_file"]))
+        self.frame_id = settings.frame_id
+        self.pub_result = self.create_publisher(String, TOPICS["result"], 10)
+        self.pub_goal = self.create_publisher(PoseStamped, TOPICS["goal_pose"], 10)
+        self.pub_route = self.create_publisher(PathMsg, TOPICS["route"], LATCHED_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, TOPICS["markers"], LATCHED_QOS)
+        self.create_subscription(String, TOPICS["scene_json"], self.on_scene_json, MAP_QOS)
+        self.create_subscription(MarkerArray, TOPICS["objects"], self.on_objects, MAP_QOS)
+        self.create_subscription(String, TOPICS["query"], self.on_query, 10)
+        self.create_subscription(PoseStamped, TOPICS["robot_pose"], self.on_robot_pose, 10)
+        self.get_logger().info(
+            f"sort3d ready: engine {settings.engine}, frame {settings.frame_id}, "
+            f"queries on {self.resolve_topic_name(TOPICS['query'])}, map on "
+            f"{self.resolve_topic_name(TOPICS['objects'])} / {self.resolve_topic_name(TOPICS['scene_json'])}"
+            + (f", {self.core.n_objects} objects from {params['scene_file']}" if params["scene_file"] else "")
+        )
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _llm_config(params: dict[str, Any]) -> Any:
+        if params["engine"] != "llm":
+            return None
+        try:
+            from ..llm.config import load_config
+        except ImportError as e:  # pragma: no cover - depends on the extra
+            raise NodeSetupError(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})") from None
+        overrides = {field: params[k] for k, field in LLM_PARAMS.items() if str(params[k]).strip()}
+        return load_config(params["llm_config"] or None, overrides=overrides)
+
+    def _load_scene_file(self, path: str) -> None:
+        from ..scene.io import load_scene
+
+        try:
+            scene = load_scene(path)
+        except (SceneFormatError, OSError) as e:
+            raise NodeSetupError(f"scene_file: {e}") from None
+        from ..scene.io import scene_to_dict
+
+        self.core.set_scene_doc(scene_to_dict(scene), source=path)
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_result(self, result: dict[str, Any]) -> None:
+        self.pub_result.publish(String(data=json.dumps(result, allow_nan=False, default=str)))
+
+    def _publish_error(self, message: str, source: str, utterance: str = "") -> None:
+        self.get_logger().error(f"{source}: {message}")
+        self._publish_result(self.core.error(message, utterance=utterance, source=source))
+
+    def publish_reply(self, reply: Reply) -> None:
+        stamp = self.get_clock().now().to_msg()
+        if reply.goal is not None:  # first: the round trip the robot waits for
+            self.pub_goal.publish(pose_to_msg(reply.goal, self.frame_id, stamp))
+        path = PathMsg()
+        path.header.frame_id = self.frame_id
+        path.header.stamp = stamp
+        poses = reply.route or ([reply.goal] if reply.goal is not None else [])
+        path.poses = [pose_to_msg(p, self.frame_id, stamp) for p in poses]
+        self.pub_route.publish(path)
+        arr = MarkerArray()
+        arr.markers = [marker_to_msg(m, stamp) for m in reply.markers]
+        self.pub_markers.publish(arr)
+        self._publish_result(reply.result)
+
+    # ------------------------------------------------------------------ callbacks
+    def on_scene_json(self, msg: Any) -> None:
+        src = self.resolve_topic_name(TOPICS["scene_json"])
+        try:
+            self.core.set_scene_json(msg.data, source=src)
+        except SceneFormatError as e:
+            self._publish_error(str(e), src)
+            return
+        except Exception as e:  # never let one message take the node down
+            self._publish_error(f"internal error: {type(e).__name__}: {e}", src)
+            return
+        self.get_logger().info(f"map from {src}: {self.core.n_objects} objects, revision {self.core.revision}")
+
+    def on_objects(self, msg: Any) -> None:
+        src = self.resolve_topic_name(TOPICS["objects"])
+        try:
+            up = self.core.apply_markers([marker_from_msg(m) for m in msg.markers])
+        except Exception as e:
+            self._publish_error(f"internal error: {type(e).__name__}: {e}", src)
+            return
+        for w in up.warnings:
+            self.get_logger().warning(w)
+        if up.errors:
+            more = f" (+{len(up.errors) - 5} more)" if len(up.errors) > 5 else ""
+            self._publish_error("; ".join(up.errors[:5]) + more, src)
+        self.get_logger().info(
+            f"map from {src}: +{len(up.upsert)} / -{len(up.delete)} objects, {self.core.n_objects} in the map, "
+            f"revision {self.core.revision}" + (f", {up.ignored} non-CUBE markers ignored" if up.ignored else "")
+        )
+
+    def on_query(self, msg: Any) -> None:
+        src = self.resolve_topic_name(TOPICS["query"])
+        text = str(msg.data)
+        try:
+            reply = self.core.answer(text)
+            r = reply.result
+            if r.get("errors"):
+                self.get_logger().warning(summary(r))
+            else:
+                self.get_logger().info(summary(r))
+            self.publish_reply(reply)
+        except Exception as e:  # never let one query take the node down
+            self._publish_error(f"internal error: {type(e).__name__}: {e}", src, utterance=text)
+
+    def on_robot_pose(self, msg: Any) -> None:
+        frame = str(msg.header.frame_id).lstrip("/")
+        if frame and frame != self.frame_id.lstrip("/"):
+            self.get_logger().warning(
+                f"robot pose in frame {frame!r} ignored: the node works in {self.frame_id!r} (no tf)",
+                throttle_duration_sec=10.0,
+            )
+            return
+        p = msg.pose.position
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
+            self.get_logger().warning("robot pose with a non-finite position ignored", throttle_duration_sec=10.0)
+            return
+        self.core.set_robot_pose(p.x, p.y, p.z)
+
+
+def run(ros_args: list[str] | None = None, defaults: dict[str, Any] | None = None) -> int:
+    """Start the node and spin until Ctrl-C / SIGTERM. ``ros_args``: e.g. ``["--ros-args", "-p",
+    "engine:=llm", "-r", "/sort3d/query:=/speech"]``. Returns the exit code."""
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=["sort3d", *(ros_args or [])])
+    node = None
+    try:
+        node = Sort3dNode(defaults=defaults)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+__all__ = ["NODE_NAME", "PARAM_DEFAULTS", "TOPICS", "NodeSetupError", "Sort3dNode", "run"]

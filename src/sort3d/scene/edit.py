@@ -1,0 +1,89 @@
+"""Incremental edits of a native scene document (a robot's map growing as it sees more of the room).
+
+``apply_object_patch(doc, upsert, delete)`` returns a *new* native scene document: the objects whose
+ids are in ``delete`` are removed, and every object of ``upsert`` replaces the object with the same id
+(keeping its position in the list) or is appended. The input document is not modified. The result
+is validated through the native loader, so a bad object raises ``SceneFormatError`` naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from .io import SceneFormatError
+
+
+def _int_id(v: Any, where: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | float) or (isinstance(v, float) and not v.is_integer()):
+        raise SceneFormatError(f"{where}: id must be an integer, got {type(v).__name__} {v!r}")
+    return int(v)
+
+
+def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict:
+    """A new native scene document with ``delete`` ids removed and ``upsert`` objects put in.
+
+    - ``upsert``: native object dicts (the ``objects[]`` entries of docs/formats.md); an object with
+      the id of an existing one replaces it, a new id is appended. Two upserts with one id are an error.
+    - ``delete``: object ids; an id not in the document is an error naming it (deleted before the
+      upserts, so the same id in both means "replace").
+    - Raises ``SceneFormatError`` (a ``ValueError``) naming the problem; the result is validated by
+      ``sort3d.scene.io.scene_from_dict``.
+    """
+    if not isinstance(doc, dict):
+        raise SceneFormatError(f"patch: the scene must be a JSON object, got {type(doc).__name__}")
+    objects = doc.get("objects")
+    if not isinstance(objects, list):
+        raise SceneFormatError("patch: the scene has no 'objects' list")
+    if not isinstance(upsert, list):
+        raise SceneFormatError(f"patch: upsert must be a list of objects, got {type(upsert).__name__}")
+    if not isinstance(delete, list):
+        raise SceneFormatError(f"patch: delete must be a list of ids, got {type(delete).__name__}")
+
+    existing: dict[int, int] = {}
+    for k, o in enumerate(objects):
+        if isinstance(o, dict) and "id" in o:
+            existing.setdefault(_int_id(o["id"], f"objects[{k}]"), k)
+    del_ids = [_int_id(v, f"delete[{k}]") for k, v in enumerate(delete)]
+    unknown = sorted({i for i in del_ids if i not in existing})
+    if unknown:
+        raise SceneFormatError(f"patch: cannot delete unknown object id(s) {unknown}")
+
+    seen: dict[int, int] = {}
+    for k, o in enumerate(upsert):
+        if not isinstance(o, dict):
+            raise SceneFormatError(f"patch: upsert[{k}] must be a JSON object, got {type(o).__name__}")
+        if "id" not in o:
+            raise SceneFormatError(f"patch: upsert[{k}]: missing field 'id'")
+        oid = _int_id(o["id"], f"patch: upsert[{k}]")
+        if oid in seen:
+            raise SceneFormatError(f"patch: upsert[{k}]: duplicate object id {oid} (also upsert[{seen[oid]}])")
+        seen[oid] = k
+
+    gone = set(del_ids)
+    new_objects: list[Any] = []
+    placed: set[int] = set()
+    for o in objects:
+        oid = int(o["id"]) if isinstance(o, dict) and "id" in o else None
+        if oid is not None and oid in gone and oid not in seen:
+            continue
+        if oid is not None and oid in seen:
+            if oid in placed:
+                continue
+            new_objects.append(copy.deepcopy(upsert[seen[oid]]))
+            placed.add(oid)
+        else:
+            new_objects.append(copy.deepcopy(o))
+    for oid, k in seen.items():
+        if oid not in placed:
+            new_objects.append(copy.deepcopy(upsert[k]))
+
+    out = {key: copy.deepcopy(v) for key, v in doc.items() if key != "objects"}
+    out["objects"] = new_objects
+    from .io import scene_from_dict
+
+    scene_from_dict(out, source="patch", estimate_free=False)  # validation only
+    return out
+
+
+__all__ = ["apply_object_patch"]
