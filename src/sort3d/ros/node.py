@@ -101,6 +101,13 @@ def pose_to_msg(p: PoseData, frame_id: str, stamp: Any) -> Any:
     return msg
 
 
+def _number(params: dict[str, Any], name: str) -> float:
+    v = params[name]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise NodeSetupError(f"parameter {name} must be a number, got {v!r}")
+    return float(v)
+
+
 class Sort3dNode(Node):
     """Subscribes to the map, the robot pose and queries; publishes results, goals, routes, markers."""
 
@@ -111,11 +118,14 @@ class Sort3dNode(Node):
         unknown = sorted(set(values) - set(PARAM_DEFAULTS))
         if unknown:
             raise NodeSetupError(f"unknown sort3d node parameter(s): {', '.join(unknown)}")
-        params = {k: self.declare_parameter(k, v).value for k, v in values.items()}
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        dyn = ParameterDescriptor(dynamic_typing=True)  # `-p standoff_min:=1` (an integer) must work too
+        params = {k: self.declare_parameter(k, v, dyn).value for k, v in values.items()}
         try:
             settings = Settings(
                 engine=str(params["engine"]), frame_id=str(params["frame_id"]),
-                standoff_min=float(params["standoff_min"]), standoff_max=float(params["standoff_max"]),
+                standoff_min=_number(params, "standoff_min"), standoff_max=_number(params, "standoff_max"),
                 non_yaw_rotation=str(params["non_yaw_rotation"]), scene_id=str(params["scene_id"]),
                 llm_config=self._llm_config(params),
             )
@@ -168,7 +178,7 @@ class Sort3dNode(Node):
         self.pub_result.publish(String(data=json.dumps(result, allow_nan=False, default=str)))
 
     def _publish_error(self, message: str, source: str, utterance: str = "") -> None:
-        self.get_logger().error(f"{source}: {message}")
+        self.get_logger().error(message if message.startswith(source) else f"{source}: {message}")
         self._publish_result(self.core.error(message, utterance=utterance, source=source))
 
     def publish_reply(self, reply: Reply) -> None:
