@@ -21,6 +21,9 @@ from typing import Any
 
 import pytest
 
+from sort3d.ros.convert import quaternion_to_rpy, scene_to_markers
+from sort3d.scene.io import load_demo_scene, scene_to_dict
+
 REQUIRED = bool(os.environ.get("SORT3D_REQUIRE_ROS"))
 # the message classes check field types only with this set (read when they are imported): without it
 # an int assigned to a float64 field is silently sent as garbage (2 -> 5e-324)
@@ -35,9 +38,6 @@ except ImportError as e:  # pragma: no cover - depends on the extra
     if REQUIRED:
         raise ImportError(f"SORT3D_REQUIRE_ROS is set but the ROS 2 packages are missing: {e}") from e
     pytest.skip(f"rclpy / ROS 2 messages not installed (pip install 'sort3d[ros]'): {e}", allow_module_level=True)
-
-from sort3d.ros.convert import quaternion_to_rpy, scene_to_markers
-from sort3d.scene.io import load_demo_scene, scene_to_dict
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 DOMAIN = str(1 + os.getpid() % 100)
