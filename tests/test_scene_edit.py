@@ -38,9 +38,21 @@ def test_upsert_replaces_in_place_and_appends():
     assert scene_from_dict(new, estimate_free=False).label_of(9) == "plant"
 
 
-def test_delete_and_replace_same_id():
-    new = apply_object_patch(_doc(), [{"id": 3, "label": "vase", "center": [2, 0, 0.2], "size": [0.2, 0.2, 0.4]}], [1, 3])
+def test_delete_and_upsert_of_one_id_is_an_error():
+    new = apply_object_patch(_doc(), [{"id": 3, "label": "vase", "center": [2, 0, 0.2], "size": [0.2, 0.2, 0.4]}], [1])
     assert [(o["id"], o["label"]) for o in new["objects"]] == [(2, "chair"), (3, "vase")]
+    with pytest.raises(SceneFormatError, match=r"\[3\] are both upserted and deleted"):
+        apply_object_patch(_doc(), [{"id": 3, "label": "vase", "center": [2, 0, 0.2], "size": [0.2, 0.2, 0.4]}], [3])
+
+
+def test_estimated_free_space_is_dropped_file_free_space_kept():
+    free = [[0.0, 1.0, 0.0], [0.5, 1.0, 0.0]]
+    est = {**_doc(), "free_space": free, "free_space_source": "estimated"}
+    new = apply_object_patch(est, [], [3])
+    assert "free_space" not in new and "free_space_source" not in new
+    assert apply_object_patch(est, [], [])["free_space"] == free  # no change, nothing dropped
+    kept = apply_object_patch({**_doc(), "free_space": free, "free_space_source": "file"}, [], [3])
+    assert kept["free_space"] == free and kept["free_space_source"] == "file"
 
 
 def test_unknown_delete_ids_are_named():

@@ -49,7 +49,7 @@ def make_queries(scene: Scene, n: int) -> list[str]:
     if len(labels) < 2:
         raise ValueError(f"scene {scene.scene_id} has fewer than 2 non-structural object classes")
     templates = ("the {a} closest to the {b}", "go to the {a}", "the {a} next to the {b}", "go to the {a} then to the {b}")
-    out = []
+    out: list[str] = []
     k = 0
     while len(out) < n:
         a = labels[k % len(labels)]
@@ -173,11 +173,11 @@ def run_ros_bench(
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
+        for name, val in old.items():
+            if val is None:
+                os.environ.pop(name, None)
             else:
-                os.environ[k] = v
+                os.environ[name] = val
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:

@@ -292,8 +292,7 @@ def anchor_ids(result: dict[str, Any]) -> list[int]:
             for key, v in ev.items():
                 if "anchor" in key and key.endswith(("_id", "_ids")):
                     found.extend(_int_ids(v))
-    seen: set[int] = set()
-    return [i for i in found if not (i in seen or seen.add(i)) and i not in targets]
+    return [i for i in dict.fromkeys(found) if i not in targets]
 
 
 COLORS = {
@@ -353,10 +352,10 @@ def result_markers(result: dict[str, Any], scene: Scene | None, *, frame_id: str
     shown = {target, *step_ids}
     n_c = 0
     for c in result.get("candidates") or []:
-        i = c.get("id") if isinstance(c, dict) else None
-        if not isinstance(i, int) or i in shown or not scene.has_id(i) or n_c >= max_candidates:
+        cid = c.get("id") if isinstance(c, dict) else None
+        if not isinstance(cid, int) or cid in shown or not scene.has_id(cid) or n_c >= max_candidates:
             continue
-        out.append(_box_marker(scene, i, "sort3d/candidates", i, COLORS["candidate"], frame_id))
+        out.append(_box_marker(scene, cid, "sort3d/candidates", cid, COLORS["candidate"], frame_id))
         n_c += 1
     for k, (text, i) in enumerate(labelled):
         j = scene.index_of(i)

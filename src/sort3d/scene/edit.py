@@ -2,8 +2,11 @@
 
 ``apply_object_patch(doc, upsert, delete)`` returns a *new* native scene document: the objects whose
 ids are in ``delete`` are removed, and every object of ``upsert`` replaces the object with the same id
-(keeping its position in the list) or is appended. The input document is not modified. The result
-is validated through the native loader, so a bad object raises ``SceneFormatError`` naming it.
+(keeping its position in the list) or is appended. The input document is not modified. An id may
+not be both upserted and deleted in one patch. A free space that was *estimated* from the objects
+(``free_space_source == "estimated"``) is dropped when the objects change (it is re-estimated when the
+scene is loaded); a free space from a file is kept. The result is validated through the native
+loader, so a bad object raises ``SceneFormatError`` naming it.
 """
 
 from __future__ import annotations
@@ -25,8 +28,7 @@ def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict
 
     - ``upsert``: native object dicts (the ``objects[]`` entries of docs/formats.md); an object with
       the id of an existing one replaces it, a new id is appended. Two upserts with one id are an error.
-    - ``delete``: object ids; an id not in the document is an error naming it (deleted before the
-      upserts, so the same id in both means "replace").
+    - ``delete``: object ids; an id not in the document, or also in ``upsert``, is an error naming it.
     - Raises ``SceneFormatError`` (a ``ValueError``) naming the problem; the result is validated by
       ``sort3d.scene.io.scene_from_dict``.
     """
@@ -60,18 +62,22 @@ def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict
             raise SceneFormatError(f"patch: upsert[{k}]: duplicate object id {oid} (also upsert[{seen[oid]}])")
         seen[oid] = k
 
+    both = sorted(set(del_ids) & set(seen))
+    if both:
+        raise SceneFormatError(f"patch: object id(s) {both} are both upserted and deleted")
+
     gone = set(del_ids)
     new_objects: list[Any] = []
     placed: set[int] = set()
     for o in objects:
-        oid = int(o["id"]) if isinstance(o, dict) and "id" in o else None
-        if oid is not None and oid in gone and oid not in seen:
+        cur = int(o["id"]) if isinstance(o, dict) and "id" in o else None
+        if cur is not None and cur in gone:
             continue
-        if oid is not None and oid in seen:
-            if oid in placed:
+        if cur is not None and cur in seen:
+            if cur in placed:
                 continue
-            new_objects.append(copy.deepcopy(upsert[seen[oid]]))
-            placed.add(oid)
+            new_objects.append(copy.deepcopy(upsert[seen[cur]]))
+            placed.add(cur)
         else:
             new_objects.append(copy.deepcopy(o))
     for oid, k in seen.items():
@@ -80,6 +86,9 @@ def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict
 
     out = {key: copy.deepcopy(v) for key, v in doc.items() if key != "objects"}
     out["objects"] = new_objects
+    if (upsert or delete) and out.get("free_space_source") == "estimated":
+        out.pop("free_space", None)
+        out.pop("free_space_source", None)
     from .io import scene_from_dict
 
     scene_from_dict(out, source="patch", estimate_free=False)  # validation only
