@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from . import (
     core,  # noqa: F401  (registers the core commands)
+    fuzz,  # noqa: F401  (sort3d bench fuzz)
     ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
 )
 from .base import app
