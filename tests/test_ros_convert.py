@@ -183,6 +183,10 @@ def test_bad_input_keeps_the_map():
     up = core.apply_markers([MarkerData(id=9, scale=(1, 1, 1)), cube(6, "plant", 1, 6)])
     assert len(up.errors) == 1 and "no label" in up.errors[0]
     assert core.n_objects == 6  # the good marker still applied
+    # a marker the native loader rejects (a label over its length limit) is named; the rest apply
+    up = core.apply_markers([cube(7, "x" * 5000, 1, 1), cube(8, "vase", 2, 6)])
+    assert len(up.errors) == 1 and "marker 7" in up.errors[0] and "label" in up.errors[0]
+    assert core.n_objects == 7 and core.revision == 3
     r = core.answer("   ")
     assert "empty" in r.result["errors"][0] and r.goal is None
 

@@ -141,9 +141,23 @@ class GroundingCore:
             return up
         try:
             new = apply_object_patch(base, up.upsert, up.delete)
-        except SceneFormatError as e:
-            up.errors.append(str(e))
-            return up
+        except SceneFormatError:
+            # find the objects the native loader rejects (label too long, coordinate out of range ...),
+            # report them, apply the others
+            good = []
+            for obj in up.upsert:
+                try:
+                    scene_from_dict({"objects": [obj]}, source=f"marker {obj.get('id')}", estimate_free=False)
+                    good.append(obj)
+                except SceneFormatError as e:
+                    up.errors.append(str(e))
+            up.upsert = good
+            try:
+                new = apply_object_patch(base, up.upsert, up.delete)
+            except SceneFormatError as e:
+                up.errors.append(str(e))
+                up.upsert, up.delete = [], []
+                return up
         self._commit(new)
         return up
 
