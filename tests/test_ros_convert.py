@@ -261,3 +261,21 @@ def test_verdict_fields_gate_the_goal_and_show_in_the_summary():
     scene = load_demo_scene()
     assert any(m.text == amb["question"] for m in result_markers(amb, scene))
     assert goal_pose({**base, "status": "not_found"}) is None
+
+
+def test_bench_queries_are_deterministic_and_use_scene_classes():
+    from sort3d.ros.bench import STRUCTURE, make_queries, resolve_scene
+
+    scene, desc = resolve_scene(None)
+    assert scene.n > 0 and desc
+    q = make_queries(scene, 40)
+    assert len(q) == 40 and q == make_queries(scene, 40)
+    assert sum(s.startswith("go to") for s in q) == 20
+    labels = set(scene.labels) - STRUCTURE
+    assert all(any(lab in s for lab in labels) for s in q)
+    assert not any(f"the {w} " in s + " " for s in q for w in ("wall", "floor", "ceiling"))
+    tiny = Scene(scene_id="t", ids=np.array([1]), labels=["chair"], aabb_min=np.zeros((1, 3)), aabb_max=np.ones((1, 3)),
+                 obb_center=np.full((1, 3), 0.5), obb_size=np.ones((1, 3)), obb_heading=np.zeros(1),
+                 has_obb=np.zeros(1, bool), colors=np.full((1, 3), np.nan), fronts=np.full((1, 2), np.nan))
+    with pytest.raises(ValueError, match="fewer than 2"):
+        make_queries(tiny, 5)

@@ -257,19 +257,18 @@ def test_bad_input_is_an_error_result_and_the_node_keeps_running(harness: Harnes
 
 
 def test_remapped_topics_and_parameters(ros_context: Any):
-    h = None
     from sort3d.ros.node import Sort3dNode
 
     node = Sort3dNode(context=ros_context, defaults={"frame_id": "odom"},
                       cli_args=["--ros-args", "-r", "/sort3d/query:=/robot/ask", "-p", "standoff_min:=1",
                                 "-p", "standoff_max:=1.5"])
     try:
+        assert node.get_name() == "sort3d"
         assert node.frame_id == "odom" and node.core.settings.standoff_min == 1.0
         topics = {s.topic_name for s in node.subscriptions}
         assert "/robot/ask" in topics and "/sort3d/query" not in topics
     finally:
         node.destroy_node()
-    del h
 
 
 def _cli_env() -> dict[str, str]:
@@ -353,3 +352,15 @@ def test_markers_from_scene_round_trip_over_ros(harness: Harness):
 
     assert r["target_id"] == ground(h.node.core.scene(), "the chair next to the table")["target_id"]
     assert h.node.core.scene().labels == scene.labels
+
+
+def test_bench_ros_runs_end_to_end(tmp_path: Path):
+    """`sort3d bench ros` machinery (node process, map over scene_json, timed queries); figures are not
+    asserted here (they come from the benchmark command, docs/results.md)."""
+    out = tmp_path / "bench.json"
+    p = subprocess.run([sys.executable, "-m", "sort3d", "bench", "ros", "--queries", "6", "--warmup", "1",
+                        "--out", str(out)], env=_cli_env(), capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    res = json.loads(out.read_text())
+    assert res["queries"] == 6 and res["timeouts"] == 0 and res["goals"] + res["no_goal"] == 6
+    assert res["goals"] >= 1 and res["goal_p50_ms"] > 0 and res["goal_p95_ms"] >= res["goal_p50_ms"]
