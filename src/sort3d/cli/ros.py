@@ -96,6 +96,7 @@ def bench_ros(
     engine: Annotated[str, typer.Option("--engine", help="Engine of the node: offline | llm.")] = "offline",
     timeout: Annotated[float, typer.Option("--timeout", help="Seconds to wait for the node / an answer.")] = 30.0,
     out: Annotated[Path | None, typer.Option("--out", help="Write the figures as JSON here.")] = None,
+    domain_id: Annotated[int | None, typer.Option("--domain-id", min=0, max=232, help="ROS_DOMAIN_ID of the run (default: a private one from the process id, 1-100).")] = None,
 ) -> None:
     """ROS 2 round trip: query published on /sort3d/query -> /goal_pose received (p50 / p95), against
     a `sort3d ros` node in its own process over loopback."""
@@ -107,7 +108,7 @@ def bench_ros(
         _fail(f"{ROS_HINT} ({e})")
     try:
         res = run_ros_bench(str(scene) if scene else None, n_queries=queries, engine=engine, timeout=timeout,
-                            warmup=warmup)
+                            warmup=warmup, domain_id=domain_id)
     except (RuntimeError, ValueError, OSError) as e:
         _fail(str(e))
     t = Table(title=f"ROS 2 round trip — {res['scene_id']} ({res['n_objects']} objects), engine {res['engine']}, "
