@@ -120,6 +120,9 @@ def test_markers_to_update_actions():
     assert up.delete == [1, 2] and up.upsert == []
     up = markers_to_update([MarkerData(id=0, action=DELETEALL), cube(1, "bed", 0, 0)], current)
     assert up.delete == [2, 3] and [o["label"] for o in up.upsert] == ["bed"]
+    # objects from scene_json have no namespace: DELETE by id in any namespace removes them
+    up = markers_to_update([MarkerData(id=1, ns="objects", action=DELETE)], {1: "", 2: ""})
+    assert up.delete == [1] and up.warnings == []
     # an ADD then a DELETE of the same id in one array: nothing is added
     up = markers_to_update([cube(9, "cup", 0, 0), MarkerData(id=9, action=DELETE)], {})
     assert up.upsert == [] and up.delete == []

@@ -175,7 +175,8 @@ def markers_to_update(
                 pending.pop(i, None)
             continue
         if m.action == DELETE:
-            if m.id in state and (not m.ns or state[m.id] == m.ns):
+            # an object from scene_json (no namespace) is deleted by its id in any namespace
+            if m.id in state and (not m.ns or not state[m.id] or state[m.id] == m.ns):
                 state.pop(m.id)
                 pending.pop(m.id, None)
             else:
