@@ -282,3 +282,37 @@ def test_bench_queries_are_deterministic_and_use_scene_classes():
                  has_obb=np.zeros(1, bool), colors=np.full((1, 3), np.nan), fronts=np.full((1, 2), np.nan))
     with pytest.raises(ValueError, match="fewer than 2"):
         make_queries(tiny, 5)
+
+
+_num = st.one_of(st.floats(-20, 20), st.sampled_from([math.nan, math.inf, -1.0, 0.0]))
+_markers = st.builds(
+    MarkerData,
+    id=st.integers(-2, 6),
+    ns=st.sampled_from(["", "objects", "other"]),
+    type=st.sampled_from([CUBE, CUBE, CUBE, TEXT_VIEW_FACING, ARROW]),
+    action=st.sampled_from([0, 0, 0, DELETE, DELETEALL, 5]),
+    frame_id=st.sampled_from(["", "map", "odom"]),
+    position=st.tuples(_num, _num, _num),
+    orientation=st.sampled_from([(0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0), (0.3, 0.0, 0.2, 0.9), (0.0, 0.0, 1.0, 0.0)]),
+    scale=st.tuples(_num, _num, _num),
+    color=st.tuples(st.floats(0, 1), st.floats(0, 1), st.floats(0, 1), st.floats(0, 1)),
+    text=st.sampled_from(["", "chair", "table", "x" * 300]),
+)
+
+
+@given(st.lists(st.lists(_markers, max_size=8), min_size=1, max_size=5))
+def test_marker_streams_never_break_the_map(arrays):
+    """Any sequence of MarkerArrays (good, bad, deleting) leaves a valid map and named errors."""
+    core = GroundingCore()
+    for arr in arrays:
+        before = core.revision
+        had = {o["id"] for o in core.doc["objects"]} if core.doc else set()
+        up = core.apply_markers(arr)
+        assert all(isinstance(e, str) and "marker" in e for e in up.errors)
+        assert core.revision in (before, before + 1)
+        ids = [o["id"] for o in core.doc["objects"]] if core.doc else []
+        assert len(ids) == len(set(ids))
+        scene = core.scene()
+        assert scene is not None and sorted(int(i) for i in scene.ids) == sorted(ids)
+        added = {m.id for m in arr if m.type == CUBE and m.action == 0}
+        assert set(ids) <= had | added  # nothing appears from nowhere
