@@ -41,6 +41,9 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 DOMAIN = str(1 + os.getpid() % 100)
+# every topic of a test session under its own prefix too, so two sessions that drew the same domain
+# id (e.g. two checkouts tested at once) cannot talk to each other
+P = f"/t{os.getpid()}"
 
 
 @pytest.fixture(scope="module")
@@ -88,9 +91,10 @@ class Harness:
     def __init__(self, ctx: Any, **node_kwargs: Any) -> None:
         from rclpy.executors import SingleThreadedExecutor
 
-        from sort3d.ros.node import LATCHED_QOS, Sort3dNode
+        from sort3d.ros.node import LATCHED_QOS, TOPICS, Sort3dNode
 
-        self.node = Sort3dNode(context=ctx, **node_kwargs)
+        remaps = [a for t in TOPICS.values() for a in ("-r", f"{t}:={P}{t}")]
+        self.node = Sort3dNode(context=ctx, cli_args=["--ros-args", *remaps], **node_kwargs)
         self.t = rclpy.create_node("sort3d_test", context=ctx)
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
@@ -100,15 +104,15 @@ class Harness:
         self.routes: list[Any] = []
         self.markers: list[Any] = []
         self.subs = [
-            self.t.create_subscription(String, "/sort3d/result", lambda m: self.results.append(json.loads(m.data)), 10),
-            self.t.create_subscription(PoseStamped, "/goal_pose", self.goals.append, 10),
-            self.t.create_subscription(PathMsg, "/sort3d/route", self.routes.append, LATCHED_QOS),
-            self.t.create_subscription(MarkerArray, "/sort3d/markers", self.markers.append, LATCHED_QOS),
+            self.t.create_subscription(String, P + "/sort3d/result", lambda m: self.results.append(json.loads(m.data)), 10),
+            self.t.create_subscription(PoseStamped, P + "/goal_pose", self.goals.append, 10),
+            self.t.create_subscription(PathMsg, P + "/sort3d/route", self.routes.append, LATCHED_QOS),
+            self.t.create_subscription(MarkerArray, P + "/sort3d/markers", self.markers.append, LATCHED_QOS),
         ]
-        self.pub_query = self.t.create_publisher(String, "/sort3d/query", 10)
-        self.pub_objects = self.t.create_publisher(MarkerArray, "/sort3d/objects", 10)
-        self.pub_scene = self.t.create_publisher(String, "/sort3d/scene_json", 10)
-        self.pub_pose = self.t.create_publisher(PoseStamped, "/sort3d/robot_pose", 10)
+        self.pub_query = self.t.create_publisher(String, P + "/sort3d/query", 10)
+        self.pub_objects = self.t.create_publisher(MarkerArray, P + "/sort3d/objects", 10)
+        self.pub_scene = self.t.create_publisher(String, P + "/sort3d/scene_json", 10)
+        self.pub_pose = self.t.create_publisher(PoseStamped, P + "/sort3d/robot_pose", 10)
         pubs = [self.pub_query, self.pub_objects, self.pub_scene, self.pub_pose]
         # both ends matched, so reliable messages are not lost while discovery completes
         assert self.spin_until(
@@ -241,7 +245,7 @@ def test_bad_input_is_an_error_result_and_the_node_keeps_running(harness: Harnes
     h.pub_scene.publish(String(data="{this is not json"))
     assert h.spin_until(lambda: bool(h.results))
     r = h.results[-1]
-    assert r["target_id"] is None and "not valid JSON" in r["errors"][0] and r["source"] == "/sort3d/scene_json"
+    assert r["target_id"] is None and "not valid JSON" in r["errors"][0] and r["source"] == P + "/sort3d/scene_json"
     bad = MarkerArray()
     bad.markers = [_marker(1, "", 0, 0, ns=""), _marker(2, "box", 1, 1, frame="odom"), _marker(3, "chair", 2, 2)]
     n = len(h.results)
@@ -282,7 +286,8 @@ def test_cli_node_process_with_remapping(ros_context: Any, tmp_path: Path):
     scene_file.write_text(json.dumps(scene_to_dict(load_demo_scene())))
     proc = subprocess.Popen(
         [sys.executable, "-m", "sort3d", "ros", "--scene", str(scene_file), "--ros-args",
-         "-r", "/sort3d/query:=/robot/ask", "-r", "/goal_pose:=/robot/goal", "-p", "frame_id:=odom"],
+         "-r", f"/sort3d/query:={P}/robot/ask", "-r", f"/goal_pose:={P}/robot/goal",
+         "-r", f"/sort3d/result:={P}/sort3d/result", "-p", "frame_id:=odom"],
         env=_cli_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     t = rclpy.create_node("sort3d_cli_test", context=ros_context)
@@ -292,9 +297,9 @@ def test_cli_node_process_with_remapping(ros_context: Any, tmp_path: Path):
     ex.add_node(t)
     goals: list[Any] = []
     results: list[dict[str, Any]] = []
-    t.create_subscription(PoseStamped, "/robot/goal", goals.append, 10)
-    t.create_subscription(String, "/sort3d/result", lambda m: results.append(json.loads(m.data)), 10)
-    pub = t.create_publisher(String, "/robot/ask", 10)
+    t.create_subscription(PoseStamped, P + "/robot/goal", goals.append, 10)
+    t.create_subscription(String, P + "/sort3d/result", lambda m: results.append(json.loads(m.data)), 10)
+    pub = t.create_publisher(String, P + "/robot/ask", 10)
     try:
         end = time.monotonic() + 40
         while not (results and goals) and time.monotonic() < end and proc.poll() is None:
