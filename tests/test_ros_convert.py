@@ -316,3 +316,16 @@ def test_marker_streams_never_break_the_map(arrays):
         assert scene is not None and sorted(int(i) for i in scene.ids) == sorted(ids)
         added = {m.id for m in arr if m.type == CUBE and m.action == 0}
         assert set(ids) <= had | added  # nothing appears from nowhere
+
+
+def test_parse_query_text_and_json():
+    from sort3d.ros.core import parse_query
+
+    assert parse_query("the chair") == ("the chair", None)
+    assert parse_query('{"utterance": "the chair", "request_id": "r1"}') == ("the chair", "r1")
+    assert parse_query('{"utterance": "go to the bed", "request_id": 7}') == ("go to the bed", 7)
+    for bad, match in [('{"utterance": 3}', "must be a string"), ("{oops", "not valid"),
+                       ('{"utterance": "x", "engine": "llm"}', "unknown field"), ('{"request_id": true, "utterance": "x"}', "request_id"),
+                       ('{"utterance": "x", "request_id": "' + "a" * 300 + '"}', "more than 200")]:
+        with pytest.raises(ValueError, match=match):
+            parse_query(bad)

@@ -256,6 +256,12 @@ def test_bad_input_is_an_error_result_and_the_node_keeps_running(harness: Harnes
     assert h.node.core.n_objects == 1  # the good chair was applied
     h.pub_scene.publish(String(data=json.dumps({"objects": [{"id": 1, "label": "x"}]})))
     assert h.spin_until(lambda: "missing box" in " ".join(h.results[-1]["errors"]))
+    n = len(h.results)
+    h.pub_query.publish(String(data='{"utterance": 5}'))
+    assert h.spin_until(lambda: len(h.results) > n)
+    assert "utterance must be a string" in h.results[-1]["errors"][0]
+    r = h.ask('{"utterance": "the chair", "request_id": "req-42"}', expect_goal=False)
+    assert r["request_id"] == "req-42" and r["utterance"] == "the chair" and r["target_id"] == 3
     r = h.ask("the chair", expect_goal=False)  # one chair, no floor: no free space for a goal
     assert r["target_id"] == 3 and any("no_free_space" in e for e in r["errors"])
 

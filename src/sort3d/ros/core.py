@@ -227,6 +227,36 @@ class GroundingCore:
         return reply
 
 
+MAX_REQUEST_ID_CHARS = 200
+
+
+def parse_query(text: str) -> tuple[str, str | int | None]:
+    """The utterance and request id of a query message: plain text, or a JSON object
+    ``{"utterance": "...", "request_id": "..."}`` whose id is echoed in the result. ValueError names the
+    problem of a malformed JSON query."""
+    stripped = text.strip()
+    if not stripped.startswith("{"):
+        return text, None
+    try:
+        d = json.loads(stripped)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"the query looks like JSON but is not valid ({e.msg} at column {e.colno})") from None
+    if not isinstance(d, dict):
+        raise ValueError("a JSON query must be an object with an 'utterance'")
+    unknown = sorted(set(d) - {"utterance", "request_id"})
+    if unknown:
+        raise ValueError(f"unknown field(s) in the JSON query: {', '.join(unknown)} (use utterance, request_id)")
+    utt = d.get("utterance")
+    if not isinstance(utt, str):
+        raise ValueError(f"the JSON query's utterance must be a string, got {type(utt).__name__}")
+    rid = d.get("request_id")
+    if rid is not None and (isinstance(rid, bool) or not isinstance(rid, str | int)):
+        raise ValueError(f"request_id must be a string or an integer, got {type(rid).__name__}")
+    if isinstance(rid, str) and len(rid) > MAX_REQUEST_ID_CHARS:
+        raise ValueError(f"request_id has {len(rid)} characters, more than {MAX_REQUEST_ID_CHARS}")
+    return utt, rid
+
+
 def summary(result: dict[str, Any]) -> str:
     """One log line for a result, with the verdict fields when present."""
     parts = [repr(result.get("utterance"))]
@@ -253,4 +283,4 @@ def summary(result: dict[str, Any]) -> str:
     return "  ".join(parts)
 
 
-__all__ = ["DEFAULT_STANDOFF", "GroundingCore", "Reply", "Settings", "error_result", "summary"]
+__all__ = ["DEFAULT_STANDOFF", "GroundingCore", "Reply", "Settings", "error_result", "parse_query", "summary"]

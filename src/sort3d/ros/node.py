@@ -20,7 +20,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..scene.io import SceneFormatError
 from .convert import MarkerData, PoseData
-from .core import GroundingCore, Reply, Settings, summary
+from .core import GroundingCore, Reply, Settings, parse_query, summary
 
 NODE_NAME = "sort3d"
 TOPICS = {
@@ -230,8 +230,15 @@ class Sort3dNode(Node):
         src = self.resolve_topic_name(TOPICS["query"])
         text = str(msg.data)
         try:
-            reply = self.core.answer(text)
+            try:
+                utterance, request_id = parse_query(text)
+            except ValueError as e:
+                self._publish_error(str(e), src, utterance=text[:200])
+                return
+            reply = self.core.answer(utterance)
             r = reply.result
+            if request_id is not None:
+                r["request_id"] = request_id
             if r.get("errors"):
                 self.get_logger().warning(summary(r))
             else:
