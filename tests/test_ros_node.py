@@ -161,6 +161,8 @@ def test_query_before_map_then_marker_map_with_incremental_updates(harness: Harn
     r = h.ask("the chair closest to the lamp", expect_goal=False)
     assert r["target_id"] is None and "no map yet" in r["errors"][0] and r["revision"] == 0
     assert h.goals == []
+    assert h.spin_until(lambda: bool(h.markers) and bool(h.routes))
+    assert [m.action for m in h.markers[-1].markers] == [Marker.DELETEALL] and h.routes[-1].poses == []
 
     h.send(h.pub_objects, _room(), revision=1)
     table = h.node.core.doc["objects"][1]  # the box arrives intact

@@ -19,7 +19,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..scene.io import SceneFormatError
-from .convert import MarkerData, PoseData
+from .convert import DELETEALL, MarkerData, PoseData
 from .core import GroundingCore, Reply, Settings, parse_query, summary
 
 NODE_NAME = "sort3d"
@@ -192,7 +192,9 @@ class Sort3dNode(Node):
         path.poses = [pose_to_msg(p, self.frame_id, stamp) for p in poses]
         self.pub_route.publish(path)
         arr = MarkerArray()
-        arr.markers = [marker_to_msg(m, stamp) for m in reply.markers]
+        # no markers (a failed request): still clear the previous answer's
+        markers = reply.markers or [MarkerData(id=0, action=DELETEALL, frame_id=self.frame_id)]
+        arr.markers = [marker_to_msg(m, stamp) for m in markers]
         self.pub_markers.publish(arr)
         self._publish_result(reply.result)
 
