@@ -36,7 +36,7 @@ from .base import (
     "ros",
     context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
     epilog="ROS arguments go after --ros-args, e.g. `sort3d ros --ros-args -p engine:=llm -p frame_id:=odom "
-    "-r /sort3d/query:=/speech/text -r __ns:=/robot1`; they override the options above. Topics: "
+    "-r /sort3d/query:=/speech/text -r /goal_pose:=/robot1/goal_pose`; they override the options above. Topics: "
     "subscribes /sort3d/scene_json, /sort3d/objects, /sort3d/query, /sort3d/robot_pose; publishes "
     "/sort3d/result, /goal_pose, /sort3d/route, /sort3d/markers (see docs/ros.md).",
 )
