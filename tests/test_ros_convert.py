@@ -228,7 +228,8 @@ def test_markers_show_target_anchor_candidates():
     assert by_ns["sort3d/anchors"] == {1}
     assert by_ns["sort3d/candidates"] == {3}
     texts = [m.text for m in r.markers if m.type == TEXT_VIEW_FACING]
-    assert "chair 2" in texts and "anchor: table 1" in texts
+    assert "anchor: table 1" in texts
+    assert "chair 2" in texts or "chair 2 (found)" in texts  # the verdict status when the engine gives one
 
 
 def test_standoff_parameter_moves_the_goal():
@@ -329,3 +330,19 @@ def test_parse_query_text_and_json():
                        ('{"utterance": "x", "request_id": "' + "a" * 300 + '"}', "more than 200")]:
         with pytest.raises(ValueError, match=match):
             parse_query(bad)
+
+
+def test_engine_verdicts_ambiguous_and_not_found_give_no_goal():
+    core = GroundingCore()
+    core.apply_markers(room())
+    r = core.answer("the chair")  # two chairs
+    if "status" not in r.result:
+        pytest.skip("this engine gives no verdict fields")
+    assert r.result["status"] == "ambiguous" and r.goal is None and r.route == []
+    q = r.result["question"]
+    assert isinstance(q, str) and q and any(m.text == q for m in r.markers)
+    assert "question" in summary(r.result)
+    r = core.answer("the sofa")
+    assert r.result["status"] == "not_found" and r.goal is None
+    r = core.answer("the chair closest to the lamp")
+    assert r.result["status"] == "found" and r.goal is not None

@@ -131,12 +131,16 @@ class Harness:
         return True
 
     def ask(self, text: str, expect_goal: bool = True) -> dict[str, Any]:
-        n_res, n_goal = len(self.results), len(self.goals)
+        n_res, n_goal, n_route, n_mark = len(self.results), len(self.goals), len(self.routes), len(self.markers)
         self.pub_query.publish(String(data=text))
         assert self.spin_until(lambda: len(self.results) > n_res), f"no result for {text!r}"
+        # every query publishes a route and markers (possibly empty / only a DELETEALL)
+        assert self.spin_until(lambda: len(self.routes) > n_route and len(self.markers) > n_mark)
         if expect_goal:
             assert self.spin_until(lambda: len(self.goals) > n_goal), f"no goal pose for {text!r}"
-        self.spin_until(lambda: False, timeout=0.05)  # let the route / markers arrive
+        else:
+            self.spin_until(lambda: False, timeout=0.05)
+            assert len(self.goals) == n_goal, f"a goal pose for {text!r}"
         return self.results[-1]
 
     def send(self, pub: Any, msg: Any, revision: int) -> None:
@@ -161,7 +165,6 @@ def test_query_before_map_then_marker_map_with_incremental_updates(harness: Harn
     r = h.ask("the chair closest to the lamp", expect_goal=False)
     assert r["target_id"] is None and "no map yet" in r["errors"][0] and r["revision"] == 0
     assert h.goals == []
-    assert h.spin_until(lambda: bool(h.markers) and bool(h.routes))
     assert [m.action for m in h.markers[-1].markers] == [Marker.DELETEALL] and h.routes[-1].poses == []
 
     h.send(h.pub_objects, _room(), revision=1)
@@ -182,6 +185,12 @@ def test_query_before_map_then_marker_map_with_incremental_updates(harness: Harn
     assert ma[0].action == Marker.DELETEALL  # stale markers of the previous answer go first
     assert [m.id for m in ma if m.ns == "sort3d/target"] == [3]
     assert any(m.type == Marker.ARROW and m.ns == "sort3d/waypoints" for m in ma)
+
+    r = h.ask("the chair", expect_goal=False)  # two chairs: with the engine's verdict, a question, no goal
+    if "status" in r:
+        assert r["status"] == "ambiguous" and r["question"]
+        assert h.routes[-1].poses == []
+        assert any(m.text == r["question"] for m in h.markers[-1].markers)
 
     # ADD a chair next to the lamp: the answer changes
     add = MarkerArray()
@@ -204,7 +213,7 @@ def test_query_before_map_then_marker_map_with_incremental_updates(harness: Harn
                        _marker(9, "sofa", 3, 3, 2.0, 0.9, 0.8)]
     h.send(h.pub_objects, refresh, revision=4)
     assert sorted(int(i) for i in h.node.core.scene().ids) == [0, 9]
-    r = h.ask("the sofa", expect_goal=False)
+    r = h.ask("the sofa")
     assert r["target_id"] == 9 and r["revision"] == 4
 
 
