@@ -109,6 +109,8 @@ def bench_ros(
     try:
         res = run_ros_bench(str(scene) if scene else None, n_queries=queries, engine=engine, timeout=timeout,
                             warmup=warmup, domain_id=domain_id)
+    except ImportError as e:  # rclpy is imported when the benchmark starts
+        _fail(f"{ROS_HINT} ({e})")
     except (RuntimeError, ValueError, OSError) as e:
         _fail(str(e))
     t = Table(title=f"ROS 2 round trip — {res['scene_id']} ({res['n_objects']} objects), engine {res['engine']}, "
