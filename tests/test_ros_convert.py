@@ -346,3 +346,20 @@ def test_engine_verdicts_ambiguous_and_not_found_give_no_goal():
     assert r.result["status"] == "not_found" and r.goal is None
     r = core.answer("the chair closest to the lamp")
     assert r.result["status"] == "found" and r.goal is not None
+
+
+@pytest.mark.parametrize("cmd", [["ros"], ["bench", "ros", "--queries", "2"]])
+def test_cli_without_rclpy_gives_the_install_hint(tmp_path, cmd):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    fake = tmp_path / "rclpy"
+    fake.mkdir()
+    (fake / "__init__.py").write_text('raise ImportError("No module named rclpy")\n')
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{src}")
+    p = subprocess.run([sys.executable, "-m", "sort3d", *cmd], env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert "pip install 'sort3d[ros]'" in p.stderr and "Traceback" not in p.stderr
