@@ -372,7 +372,7 @@ def test_markers_from_scene_round_trip_over_ros(harness: Harness):
     r = h.ask("the chair next to the table")
     from sort3d.engine import ground
 
-    assert r["target_id"] == ground(h.node.core.scene(), "the chair next to the table")["target_id"]
+    assert r["target_id"] == ground(h.node.core.scene(), "the chair next to the table").to_dict()["target_id"]
     assert h.node.core.scene().labels == scene.labels
 
 

@@ -10,26 +10,7 @@ import typer
 from rich.table import Table
 
 from ..ros import ROS_HINT
-from .base import (
-    LBaseUrl,
-    LCache,
-    LFilter,
-    LKeyEnv,
-    LLMConfigOpt,
-    LModel,
-    LRetries,
-    LSeed,
-    LSteps,
-    LTask,
-    LTemp,
-    LTimeout,
-    LToolMode,
-    _fail,
-    _flags,
-    app,
-    bench_app,
-    console,
-)
+from .base import LLMOptions, _fail, app, bench_app, console, llm_options
 
 
 @app.command(
@@ -40,6 +21,7 @@ from .base import (
     "subscribes /sort3d/scene_json, /sort3d/objects, /sort3d/query, /sort3d/robot_pose; publishes "
     "/sort3d/result, /goal_pose, /sort3d/route, /sort3d/markers (see docs/ros.md).",
 )
+@llm_options
 def ros(
     ctx: typer.Context,
     scene: Annotated[Path | None, typer.Option("--scene", help="Initial map: a native scene JSON or IRef-VLA folder (parameter scene_file).")] = None,
@@ -48,19 +30,7 @@ def ros(
     standoff_min: Annotated[float, typer.Option(help="Closest approach to a target, m (parameter standoff_min).")] = 0.4,
     standoff_max: Annotated[float, typer.Option(help="Farthest approach to a target, m (parameter standoff_max).")] = 0.8,
     non_yaw_rotation: Annotated[str, typer.Option(help="Tilted CUBE markers: flatten (keep yaw, warn) | reject.")] = "flatten",
-    llm_config: LLMConfigOpt = None,
-    llm_base_url: LBaseUrl = None,
-    llm_model: LModel = None,
-    llm_api_key_env: LKeyEnv = None,
-    llm_temperature: LTemp = None,
-    llm_seed: LSeed = None,
-    llm_max_steps: LSteps = None,
-    llm_timeout: LTimeout = None,
-    llm_max_retries: LRetries = None,
-    llm_tool_mode: LToolMode = None,
-    llm_cache: LCache = None,
-    llm_filter: LFilter = None,
-    llm_task: LTask = None,
+    llm: LLMOptions = LLMOptions(),
 ) -> None:
     """Run the `sort3d` ROS 2 node: ground requests from a topic on the robot's live object map and
     publish the answer, a Nav2 goal pose, the route and RViz markers."""
@@ -76,9 +46,9 @@ def ros(
     defaults: dict[str, object] = {
         "engine": engine, "frame_id": frame_id, "standoff_min": float(standoff_min),
         "standoff_max": float(standoff_max), "non_yaw_rotation": non_yaw_rotation,
-        "scene_file": str(scene) if scene else "", "llm_config": str(llm_config) if llm_config else "",
+        "scene_file": str(scene) if scene else "", "llm_config": str(llm.config) if llm.config else "",
     }
-    defaults.update({k: str(v) for k, v in _flags(locals()).items() if v is not None})
+    defaults.update({k: str(v) for k, v in llm.flags.items() if v is not None})
     try:
         code = run(extra, defaults=defaults)
     except NodeSetupError as e:

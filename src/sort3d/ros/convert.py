@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import Sort3DError
 from ..scene.model import Scene
 
 # visualization_msgs/Marker constants (the message definition's values)
@@ -34,7 +35,7 @@ NON_YAW_POLICIES = ("flatten", "reject")
 MARKER_NS_KEY = "marker_ns"  # extra key kept on map objects (the native loader ignores unknown keys)
 
 
-class MarkerError(ValueError):
+class MarkerError(Sort3DError):
     """A marker cannot be turned into an object; the message names the marker."""
 
 

@@ -18,6 +18,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..errors import Sort3DError
 from ..scene.io import SceneFormatError
 from .convert import DELETEALL, MarkerData, PoseData
 from .core import GroundingCore, Reply, Settings, parse_query, summary
@@ -65,7 +66,7 @@ MAP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durabilit
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-class NodeSetupError(ValueError):
+class NodeSetupError(Sort3DError):
     """A parameter is invalid (the message names it)."""
 
 
