@@ -13,6 +13,7 @@ from . import (
     fuzz,  # noqa: F401  (sort3d bench fuzz)
     indirect,  # noqa: F401  (sort3d bench indirect)
     measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
+    ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
 )
 from .base import app
 
