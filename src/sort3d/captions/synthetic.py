@@ -1,0 +1,221 @@
+"""Synthetic posed frames with exact answers: coloured boxes in a room, ray-cast from known poses.
+
+Used by the tests and by ``sort3d bench caption``. ``render`` ray-casts every pixel against the
+oriented boxes (and the inside of the room box) and returns colour, depth (z for pinhole, range for
+equirectangular) and the id of the box seen at each pixel, so visibility, occlusion and colours have
+exact ground truth. Faces are shaded by orientation (top 1.0, sides 0.93 / 0.97, bottom 0.85) and a
+little seeded noise is added.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..scene.model import Scene, make_scene
+from .boxes import box_axes, ray_box_hits
+from .camera import Camera, look_at
+from .errors import missing_extra
+
+# painted colours: palette prototypes of sort3d.scene.attributes (the painted name is the expected answer)
+PAINTS: dict[str, tuple[int, int, int]] = {
+    "red": (200, 35, 35),
+    "green": (60, 150, 60),
+    "blue": (45, 90, 200),
+    "yellow": (235, 215, 50),
+    "orange": (235, 130, 40),
+    "purple": (125, 55, 150),
+    "pink": (240, 150, 185),
+    "white": (245, 245, 242),
+    "black": (22, 22, 24),
+    "gray": (128, 128, 128),
+    "brown": (130, 85, 50),
+    "beige": (222, 204, 172),
+}
+LABELS = ("chair", "table", "box", "cabinet", "stool", "bin", "crate", "shelf", "ottoman", "nightstand")
+ROOM_COLORS = {"floor": (150, 150, 155), "wall": (225, 228, 230), "ceiling": (245, 245, 242)}
+_SHADE = np.array([0.93, 0.93, 0.97, 0.97, 1.0, 0.85])  # +x, -x, +y, -y, +z, -z
+
+
+@dataclass
+class Rendered:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) metres (z for pinhole, range for equirectangular); 0 = nothing hit
+    ids: np.ndarray  # (H, W) box index seen at each pixel, -1 = room / nothing
+
+
+def _hit_face(local: np.ndarray, half: np.ndarray) -> np.ndarray:
+    r = np.abs(local) / np.maximum(half, 1e-9)
+    ax = np.argmax(r, axis=-1)
+    sg = np.take_along_axis(local, ax[..., None], axis=-1)[..., 0] < 0
+    return ax * 2 + sg.astype(np.int64)  # 0 +x, 1 -x, 2 +y, 3 -y, 4 +z, 5 -z
+
+
+def render(
+    camera: Camera,
+    pose: np.ndarray,
+    centers: np.ndarray,
+    sizes: np.ndarray,
+    headings: np.ndarray,
+    colors: np.ndarray,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
+    noise: float = 2.0,
+    seed: int = 0,
+    chunk: int = 8192,
+) -> Rendered:
+    """Ray-cast one frame (see the module doc)."""
+    H, W = camera.height, camera.width
+    rr, cc = np.meshgrid(np.arange(H), np.arange(W), indexing="ij")
+    rays = camera.pixel_rays(rr.reshape(-1), cc.reshape(-1))
+    R, C = pose[:3, :3], pose[:3, 3]
+    dirs = rays @ R.T
+    centers = np.asarray(centers, float).reshape(-1, 3)
+    sizes = np.asarray(sizes, float).reshape(-1, 3)
+    headings = np.asarray(headings, float).reshape(-1)
+    colors = np.asarray(colors, float).reshape(-1, 3)
+    P = len(dirs)
+    t_best = np.full(P, np.inf)
+    idx = np.full(P, -1, dtype=np.int64)
+    if len(centers):
+        for s in range(0, P, chunk):
+            t = ray_box_hits(C, dirs[s:s + chunk], centers, sizes, headings)
+            k = np.argmin(t, axis=1)
+            tb = t[np.arange(len(k)), k]
+            t_best[s:s + chunk] = tb
+            idx[s:s + chunk] = np.where(np.isfinite(tb), k, -1)
+    rgb = np.zeros((P, 3))
+    hit = idx >= 0
+    if hit.any():
+        k = idx[hit]
+        pts = C + dirs[hit] * t_best[hit, None]
+        Rk = box_axes(headings[k])
+        local = np.einsum("pji,pj->pi", Rk, pts - centers[k])
+        face = _hit_face(local, sizes[k] / 2)
+        rgb[hit] = colors[k] * _SHADE[face][:, None]
+    if room is not None:
+        lo, hi = (np.asarray(a, float) for a in room)
+        miss = ~hit
+        if miss.any():
+            t_room = ray_box_hits(C, dirs[miss], ((lo + hi) / 2)[None], (hi - lo)[None], np.zeros(1), inside=True)[:, 0]
+            pts = C + dirs[miss] * np.where(np.isfinite(t_room), t_room, 0.0)[:, None]
+            face = _hit_face(pts - (lo + hi) / 2, (hi - lo) / 2)
+            col = np.where(
+                (face == 5)[:, None], ROOM_COLORS["floor"], np.where((face == 4)[:, None], ROOM_COLORS["ceiling"], ROOM_COLORS["wall"])
+            )
+            rgb[miss] = col
+            t_best[miss] = t_room
+    if noise > 0:
+        rgb += np.random.default_rng(seed).normal(0.0, noise, rgb.shape)
+    depth = np.where(np.isfinite(t_best), t_best, 0.0)
+    return Rendered(
+        rgb=np.clip(np.round(rgb), 0, 255).astype(np.uint8).reshape(H, W, 3),
+        depth=depth.reshape(H, W),
+        ids=idx.reshape(H, W),
+    )
+
+
+def synthetic_scene(n_objects: int = 12, seed: int = 0, room: tuple[float, float, float] = (8.0, 6.0, 3.0)) -> tuple[Scene, list[str]]:
+    """A room with ``n_objects`` non-overlapping painted boxes on the floor (some rotated).
+    Returns the scene (no colours, captions or colour names: those are what the captioner must find)
+    and the painted colour name of each object."""
+    rng = np.random.default_rng(seed)
+    names = list(PAINTS)
+    placed: list[tuple[float, float, float]] = []
+    objs = []
+    painted = []
+    tries = 0
+    while len(objs) < n_objects and tries < 20000:
+        tries += 1
+        l, w = rng.uniform(0.3, 0.9, 2)
+        h = rng.uniform(0.3, 1.2)
+        r = 0.5 * float(np.hypot(l, w))
+        x = rng.uniform(r + 0.1, room[0] - r - 0.1)
+        y = rng.uniform(r + 0.1, room[1] - r - 0.1)
+        if any(np.hypot(x - a, y - b) < r + c + 0.15 for a, b, c in placed):
+            continue
+        placed.append((x, y, r))
+        k = len(objs)
+        paint = names[k % len(names)] if k < len(names) else names[int(rng.integers(len(names)))]
+        o = {"id": k + 1, "label": LABELS[k % len(LABELS)], "center": [x, y, h / 2], "size": [l, w, h]}
+        if k % 3 == 1:
+            o["heading"] = float(rng.uniform(-np.pi, np.pi))
+        objs.append(o)
+        painted.append(paint)
+    if len(objs) < n_objects:
+        raise ValueError(f"cannot place {n_objects} objects in a {room[0]}x{room[1]} m room")
+    return make_scene(f"synthetic_{seed}", objs), painted
+
+
+def room_bounds(room: tuple[float, float, float] = (8.0, 6.0, 3.0)) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(3), np.array(room, float)
+
+
+def orbit_poses(
+    scene: Scene, n_frames: int, seed: int = 0, room: tuple[float, float, float] = (8.0, 6.0, 3.0), model: str = "pinhole"
+) -> np.ndarray:
+    """Camera-to-world poses: cameras at 1.2-1.8 m inside the room; pinhole cameras look at a random
+    object (with a small random offset), equirectangular ones look horizontally in a random direction."""
+    rng = np.random.default_rng(seed + 1000)
+    poses = []
+    for _ in range(n_frames):
+        for _try in range(100):
+            eye = np.array([rng.uniform(0.4, room[0] - 0.4), rng.uniform(0.4, room[1] - 0.4), rng.uniform(1.2, 1.8)])
+            lo, hi = scene.aabb_min - 0.2, scene.aabb_max + 0.2
+            if not ((eye >= lo) & (eye <= hi)).all(axis=1).any():
+                break
+        if model == "pinhole" and scene.n:
+            k = int(rng.integers(scene.n))
+            target = scene.obb_center[k] + rng.normal(0, 0.3, 3)
+        else:
+            a = rng.uniform(-np.pi, np.pi)
+            target = eye + np.array([np.cos(a), np.sin(a), 0.0])
+        poses.append(look_at(eye, target))
+    return np.stack(poses)
+
+
+def pinhole_camera(width: int = 320, height: int = 240, fov_deg: float = 70.0) -> Camera:
+    f = width / 2 / np.tan(np.radians(fov_deg) / 2)
+    return Camera("pinhole", width, height, np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]]))
+
+
+def write_frames(
+    root: str | Path,
+    scene: Scene,
+    colors: np.ndarray,
+    camera: Camera,
+    poses: np.ndarray,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
+    depth: bool = True,
+    camera_json: bool = True,
+    jpeg_quality: int = 92,
+    noise: float = 2.0,
+) -> list[Rendered]:
+    """Render and write a frames folder in the ScanNet export layout (see ``frames.py``)."""
+    try:
+        from PIL import Image
+    except ImportError as e:
+        raise missing_extra("images", "writing synthetic frames", e) from None
+    root = Path(root)
+    for sub in ("color", "pose", "intrinsic") + (("depth",) if depth else ()):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    if camera.model == "pinhole":
+        assert camera.K is not None
+        K4 = np.eye(4)
+        K4[:3, :3] = camera.K
+        np.savetxt(root / "intrinsic" / "intrinsic_color.txt", K4, fmt="%.6f")
+        np.savetxt(root / "intrinsic" / "intrinsic_depth.txt", K4, fmt="%.6f")
+    if camera_json:
+        (root / "camera.json").write_text(json.dumps({"model": camera.model, "depth_scale": 1000}), encoding="utf-8")
+    out = []
+    for i, T in enumerate(poses):
+        r = render(camera, T, scene.obb_center, scene.obb_size, scene.obb_heading, colors, room=room, noise=noise, seed=i)
+        Image.fromarray(r.rgb).save(root / "color" / f"{i}.jpg", quality=jpeg_quality)
+        if depth:
+            mm = np.clip(np.round(r.depth * 1000.0), 0, 65535).astype(np.uint16)
+            Image.fromarray(mm).save(root / "depth" / f"{i}.png")
+        np.savetxt(root / "pose" / f"{i}.txt", T, fmt="%.8f")
+        out.append(r)
+    return out
