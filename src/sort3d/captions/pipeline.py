@@ -46,7 +46,7 @@ class VLMLike(Protocol):
 class CaptionOptions:
     k: int = 3  # best views kept per object
     clip_candidates: int = 8  # geometric best views re-ranked by CLIP
-    samples: int = 5  # surface samples per face side
+    samples: int = 7  # surface samples per face side
     min_visible: float = 0.2
     min_pixels: int = 16
     overwrite: bool = True  # re-caption objects that already have a caption

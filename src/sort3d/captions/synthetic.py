@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..scene.model import Scene, make_scene
-from .boxes import box_axes, ray_box_hits
-from .camera import Camera, look_at
+from .boxes import box_axes, box_corners, face_samples, ray_box_hits
+from .camera import NEAR, Camera, look_at, world_to_camera
 from .errors import missing_extra
 
 # painted colours: palette prototypes of sort3d.scene.attributes (the painted name is the expected answer)
@@ -54,6 +54,54 @@ def _hit_face(local: np.ndarray, half: np.ndarray) -> np.ndarray:
     return ax * 2 + sg.astype(np.int64)  # 0 +x, 1 -x, 2 +y, 3 -y, 4 +z, 5 -z
 
 
+def _screen_windows(
+    camera: Camera, pose: np.ndarray, centers: np.ndarray, sizes: np.ndarray, headings: np.ndarray
+) -> list[tuple[int, int, int, int]]:
+    """Pixel windows (r0, r1, c0, c1; columns may exceed W for wrapped frames) that contain each box's
+    projection; the whole image when the projection cannot be bounded (a box behind / around the camera)."""
+    H, W = camera.height, camera.width
+    full = (0, H, 0, W)
+    if not len(centers):
+        return []
+    pts, _, _, _ = face_samples(centers, sizes, headings, 7)
+    pc = world_to_camera(pts.reshape(-1, 3), pose)
+    u, v, _, ok = camera.project(pc)
+    n = len(centers)
+    u, v, ok = u.reshape(n, -1), v.reshape(n, -1), ok.reshape(n, -1)
+    out: list[tuple[int, int, int, int]] = []
+    pad = 2 + int(0.02 * H)
+    for k in range(n):
+        if not ok[k].any():  # entirely behind the camera
+            out.append((0, 0, 0, 0))
+            continue
+        if not ok[k].all():  # straddles the near plane: bound the part in front (exact for a convex box)
+            cc = world_to_camera(box_corners(centers[k:k + 1], sizes[k:k + 1], headings[k:k + 1])[0], pose)
+            keep = [cc[i] for i in range(8) if cc[i, 2] > NEAR]
+            for i in range(8):
+                for j in range(8):
+                    if bin(i ^ j).count("1") == 1 and cc[i, 2] > NEAR >= cc[j, 2]:
+                        a = (cc[i, 2] - 2 * NEAR) / (cc[i, 2] - cc[j, 2])
+                        keep.append(cc[i] + min(a, 1.0) * (cc[j] - cc[i]))
+            uu, vv, _, _ = camera.project(np.array(keep))
+            c0, c1 = max(0, int(np.floor(uu.min())) - pad), min(W, int(np.ceil(uu.max())) + pad)
+            r0, r1 = max(0, int(np.floor(vv.min())) - pad), min(H, int(np.ceil(vv.max())) + pad)
+            out.append((r0, r1, c0, c1))
+            continue
+        uk = u[k]
+        if camera.wraps:
+            uc = uk[0]
+            uk = uc + (uk - uc + W / 2) % W - W / 2
+            if uk.max() - uk.min() > W / 2:
+                out.append(full)
+                continue
+            c0, c1 = int(np.floor(uk.min())) - pad, int(np.ceil(uk.max())) + pad
+        else:
+            c0, c1 = max(0, int(np.floor(uk.min())) - pad), min(W, int(np.ceil(uk.max())) + pad)
+        r0, r1 = max(0, int(np.floor(v[k].min())) - pad), min(H, int(np.ceil(v[k].max())) + pad)
+        out.append((r0, r1, c0, c1))
+    return out
+
+
 def render(
     camera: Camera,
     pose: np.ndarray,
@@ -79,13 +127,23 @@ def render(
     P = len(dirs)
     t_best = np.full(P, np.inf)
     idx = np.full(P, -1, dtype=np.int64)
-    if len(centers):
-        for s in range(0, P, chunk):
-            t = ray_box_hits(C, dirs[s:s + chunk], centers, sizes, headings)
-            k = np.argmin(t, axis=1)
-            tb = t[np.arange(len(k)), k]
-            t_best[s:s + chunk] = tb
-            idx[s:s + chunk] = np.where(np.isfinite(tb), k, -1)
+    flat_t = t_best.reshape(H, W)
+    flat_i = idx.reshape(H, W)
+    dirs_img = dirs.reshape(H, W, 3)
+    for k, win in enumerate(_screen_windows(camera, pose, centers, sizes, headings)):
+        r0, r1, c0, c1 = win
+        if r1 <= r0 or c1 <= c0:
+            continue
+        cols = np.arange(c0, c1) % W
+        sub = dirs_img[r0:r1][:, cols].reshape(-1, 3)
+        for s in range(0, len(sub), chunk):
+            t = ray_box_hits(C, sub[s:s + chunk], centers[k:k + 1], sizes[k:k + 1], headings[k:k + 1])[:, 0]
+            rr_, cc_ = np.divmod(np.arange(s, s + len(t)), c1 - c0)
+            rr_ += r0
+            cc_ = cols[cc_]
+            closer = t < flat_t[rr_, cc_]
+            flat_t[rr_[closer], cc_[closer]] = t[closer]
+            flat_i[rr_[closer], cc_[closer]] = k
     rgb = np.zeros((P, 3))
     hit = idx >= 0
     if hit.any():
@@ -117,10 +175,19 @@ def render(
     )
 
 
-def synthetic_scene(n_objects: int = 12, seed: int = 0, room: tuple[float, float, float] = (8.0, 6.0, 3.0)) -> tuple[Scene, list[str]]:
-    """A room with ``n_objects`` non-overlapping painted boxes on the floor (some rotated).
-    Returns the scene (no colours, captions or colour names: those are what the captioner must find)
-    and the painted colour name of each object."""
+def room_for(n_objects: int) -> tuple[float, float, float]:
+    """A 4:3 room with about 1.5 m^2 of floor per object (at least 8 x 6 m), 3 m high."""
+    a = max(48.0, 1.5 * n_objects)
+    return (round(float(np.sqrt(a * 4 / 3)), 2), round(float(np.sqrt(a * 3 / 4)), 2), 3.0)
+
+
+def synthetic_scene(
+    n_objects: int = 12, seed: int = 0, room: tuple[float, float, float] | None = None
+) -> tuple[Scene, list[str], tuple[float, float, float]]:
+    """A room with ``n_objects`` non-overlapping painted boxes on the floor (every third rotated).
+    Returns the scene (no colours, captions or colour names: those are what the captioner must find),
+    the painted colour name of each object, and the room size."""
+    room = room or room_for(n_objects)
     rng = np.random.default_rng(seed)
     names = list(PAINTS)
     placed: list[tuple[float, float, float]] = []
@@ -146,15 +213,15 @@ def synthetic_scene(n_objects: int = 12, seed: int = 0, room: tuple[float, float
         painted.append(paint)
     if len(objs) < n_objects:
         raise ValueError(f"cannot place {n_objects} objects in a {room[0]}x{room[1]} m room")
-    return make_scene(f"synthetic_{seed}", objs), painted
+    return make_scene(f"synthetic_{seed}", objs), painted, room
 
 
-def room_bounds(room: tuple[float, float, float] = (8.0, 6.0, 3.0)) -> tuple[np.ndarray, np.ndarray]:
+def room_bounds(room: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(3), np.array(room, float)
 
 
 def orbit_poses(
-    scene: Scene, n_frames: int, seed: int = 0, room: tuple[float, float, float] = (8.0, 6.0, 3.0), model: str = "pinhole"
+    scene: Scene, n_frames: int, room: tuple[float, float, float], seed: int = 0, model: str = "pinhole"
 ) -> np.ndarray:
     """Camera-to-world poses: cameras at 1.2-1.8 m inside the room; pinhole cameras look at a random
     object (with a small random offset), equirectangular ones look horizontally in a random direction."""

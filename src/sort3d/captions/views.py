@@ -2,9 +2,9 @@
 
 For every object and frame (vectorised over objects and surface samples, one frame at a time):
 
-- the oriented box's faces that face the camera are sampled on a 5 x 5 grid (edges included); each
-  sample carries the weight (face area x cos(view angle)) / samples, so the weights approximate the
-  box's projected area;
+- the oriented box's faces that face the camera are sampled on a 7 x 7 grid (edges included); each
+  sample carries its share of the projected area: (face area / samples) x cos(view angle) x the image
+  area per unit solid angle (pinhole: ``d / z^3``; equirectangular: ``1 / (d^2 cos(latitude))``);
 - ``in_image``: weighted share of samples in front of the camera and inside the image;
 - ``unoccluded``: weighted share not hidden where a depth measurement exists (a sample is hidden when
   the depth image is closer than the sample by more than ``0.04 m + 2 %`` of its depth; samples
@@ -14,7 +14,7 @@ For every object and frame (vectorised over objects and surface samples, one fra
   (equirectangular: columns unwrapped around the object's centre, so x0 may be < 0 or x1 > W);
 - ``area``: bbox area / image area; ``center_dist``: bbox centre to image centre / half diagonal
   (equirectangular: vertical offset only, columns wrap);
-- geometric ``score = visible x min(1, area / 0.05) ** 0.5 x (1 - 0.5 center_dist)``, 0 when
+- geometric ``score = visible x area / (area + 0.05) x (1 - 0.5 center_dist)``, 0 when
   ``visible < min_visible`` or the bbox is smaller than ``min_pixels`` on a side.
 
 Crops come at three zoom levels: ``tight`` (the bbox), ``context`` (+25 % of its size on each side),
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .boxes import face_samples, inside_box, ray_box_hits
-from .camera import Camera, world_to_camera
+from .camera import NEAR, Camera, world_to_camera
 from .frames import FrameSet
 
 LEVELS = ("tight", "context", "wide")
@@ -65,7 +65,7 @@ def view_stats(
     sizes: np.ndarray,
     headings: np.ndarray,
     rows: np.ndarray | None = None,
-    samples: int = 5,
+    samples: int = 7,
     min_visible: float = 0.2,
     min_pixels: int = 16,
 ) -> ViewStats:
@@ -83,13 +83,21 @@ def view_stats(
         T = frames.poses[f]
         C = T[:3, 3]
         to_cam = fcent - C  # (N, 6, 3)
-        dist_f = np.linalg.norm(to_cam, axis=-1)
-        cosang = -(normals * to_cam).sum(-1) / np.maximum(dist_f, 1e-9)
-        w_face = np.where(cosang > 0, areas * cosang, 0.0) / S  # (N, 6)
-        w = np.broadcast_to(w_face[:, :, None], (N, 6, S)).reshape(N, -1)
+        facing = -(normals * to_cam).sum(-1) > 0  # (N, 6) faces turned towards the camera
         pc = world_to_camera(flat, T)
         u, v, d, ok = cam.project(pc)
         u, v, d, ok = (a.reshape(N, -1) for a in (u, v, d, ok))
+        # weight = the sample's share of the projected area (image area per unit surface area)
+        rel = (C - pts).reshape(N, 6, S, 3)
+        rng = np.maximum(np.linalg.norm(rel, axis=-1), 1e-6)
+        cos_i = np.clip((normals[:, :, None, :] * rel).sum(-1) / rng, 0.0, None)
+        pcs = pc.reshape(N, 6, S, 3)
+        if cam.wraps:
+            coslat = np.maximum(np.hypot(pcs[..., 0], pcs[..., 2]) / rng, 0.05)
+            dens = 1.0 / (rng ** 2 * coslat)
+        else:
+            dens = rng / np.maximum(pcs[..., 2], NEAR) ** 3
+        w = ((areas / S)[:, :, None] * cos_i * dens * facing[:, :, None]).reshape(N, -1)
         if cam.wraps:
             uc, _, _, _ = cam.project(world_to_camera(np.asarray(centers, float), T))
             u = uc[:, None] + (u - uc[:, None] + W / 2) % W - W / 2
@@ -146,7 +154,7 @@ def view_stats(
         small[:, f] = (bw < min_pixels) | (bh < min_pixels) | ~has
     score = (
         out["visible"]
-        * np.minimum(1.0, out["area"] / AREA_TARGET) ** 0.5
+        * out["area"] / (out["area"] + AREA_TARGET)
         * (1.0 - 0.5 * out["center_dist"])
     )
     score = np.where((out["visible"] >= min_visible) & ~small, score, 0.0)

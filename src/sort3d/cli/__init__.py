@@ -7,6 +7,7 @@ own module here and one import line below.
 
 from __future__ import annotations
 
+from . import caption  # noqa: F401  (sort3d caption, sort3d bench caption)
 from . import core  # noqa: F401  (registers the core commands)
 from .base import app
 

@@ -1,0 +1,135 @@
+"""``sort3d caption`` (captions and colour names from posed frames) and ``sort3d bench caption``."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .base import _fail, _load_scene, app, bench_app, console, err_console
+
+
+def _parse_ids(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    out = []
+    for part in text.replace(" ", "").split(","):
+        if not part:
+            continue
+        try:
+            out.append(int(part))
+        except ValueError:
+            _fail(f"--objects must be comma-separated integer ids, got {part!r}")
+    if not out:
+        _fail("--objects is empty")
+    return out
+
+
+@app.command("caption")
+def caption(
+    scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
+    frames: Annotated[Path, typer.Option("--frames", help="Frames folder: color/<i>.jpg, depth/<i>.png, pose/<i>.txt, intrinsic/ (docs/captions.md).")],
+    out: Annotated[Path, typer.Option("--out", help="Output scene JSON with caption and color_names filled in.")],
+    camera: Annotated[str | None, typer.Option("--camera", help="pinhole | equirectangular (default: camera.json, else pinhole).")] = None,
+    depth_scale: Annotated[float | None, typer.Option("--depth-scale", help="Depth units per metre (default: camera.json, else 1000 = millimetres).")] = None,
+    objects: Annotated[str | None, typer.Option("--objects", help="Comma-separated object ids to caption (default: all).")] = None,
+    k: Annotated[int, typer.Option("--k", help="Best views kept per object.")] = 3,
+    stride: Annotated[int, typer.Option("--stride", help="Use every n-th frame.")] = 1,
+    clip_model: Annotated[str | None, typer.Option("--clip-model", help="open_clip architecture for best-view scoring, e.g. ViT-H-14-378-quickgelu (DFN5B).")] = None,
+    clip_weights: Annotated[Path | None, typer.Option("--clip-weights", help="Local CLIP weights file (never downloaded).")] = None,
+    vlm_base_url: Annotated[str | None, typer.Option("--vlm-base-url", help="OpenAI-compatible server for VLM captions, e.g. http://127.0.0.1:8000/v1 (default: offline captioner).")] = None,
+    vlm_model: Annotated[str | None, typer.Option("--vlm-model", help="VLM name on the server, e.g. Qwen/Qwen2.5-VL-3B-Instruct-AWQ.")] = None,
+    vlm_api_key_env: Annotated[str, typer.Option("--vlm-api-key-env", help="Environment variable with the API key (optional for local servers).")] = "OPENAI_API_KEY",
+    vlm_concurrency: Annotated[int, typer.Option("--vlm-concurrency", help="Concurrent VLM requests.")] = 4,
+    vlm_batch_size: Annotated[int, typer.Option("--vlm-batch-size", help="Requests per batch.")] = 16,
+    vlm_timeout: Annotated[float, typer.Option("--vlm-timeout", help="Request timeout in seconds.")] = 60.0,
+    vlm_cache: Annotated[Path | None, typer.Option("--vlm-cache", help="sqlite caption cache (key: crop hash + model).")] = None,
+    crops: Annotated[Path | None, typer.Option("--crops", help="Write the chosen crops (3 zoom levels per view) and caption.json per object here.")] = None,
+    report: Annotated[Path | None, typer.Option("--report", help="Write the per-object report (views, scores, colours, timings) as JSON.")] = None,
+    keep_existing: Annotated[bool, typer.Option("--keep-existing", help="Do not replace captions already in the scene.")] = False,
+) -> None:
+    """Caption objects from posed frames: best views, crops, colours (offline) or a VLM; writes the scene."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..captions.errors import CaptionError
+    from ..captions.frames import load_frames
+    from ..captions.pipeline import CaptionOptions, caption_scene
+    from ..scene.io_native import save_native
+
+    ids = _parse_ids(objects)
+    if (vlm_base_url is None) != (vlm_model is None):
+        _fail("--vlm-base-url and --vlm-model go together")
+    if (clip_model is None) != (clip_weights is None):
+        _fail("--clip-model and --clip-weights go together (weights are never downloaded)")
+    sc = _load_scene(scene)
+    try:
+        fs = load_frames(frames, camera=camera, depth_scale=depth_scale, stride=stride)
+        opts = CaptionOptions(k=k, overwrite=not keep_existing)
+        clip = None
+        if clip_model is not None:
+            from ..captions.clip import ClipScorer
+
+            clip = ClipScorer(clip_model, clip_weights)
+        vlm = None
+        if vlm_base_url is not None and vlm_model is not None:
+            from ..captions.vlm import VLMCaptioner, VLMConfig
+
+            vlm = VLMCaptioner(VLMConfig(
+                base_url=vlm_base_url, model=vlm_model, api_key=os.environ.get(vlm_api_key_env),
+                concurrency=vlm_concurrency, batch_size=vlm_batch_size, timeout=vlm_timeout,
+                cache_path=None if vlm_cache is None else str(vlm_cache),
+            ))
+        total = len(ids) if ids is not None else sc.n
+        with Progress(TextColumn("captioning"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err_console, transient=True) as bar:
+            task = bar.add_task("caption", total=total)
+            new, rep = caption_scene(sc, fs, ids, vlm=vlm, clip=clip, options=opts, crops_dir=crops,
+                                     progress=lambda n: bar.advance(task, n))
+    except CaptionError as e:
+        _fail(str(e))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        save_native(new, out)
+        if report is not None:
+            report.parent.mkdir(parents=True, exist_ok=True)
+            report.write_text(json.dumps(rep, indent=1), encoding="utf-8")
+    except OSError as e:
+        _fail(f"cannot write {out}: {e}")
+    missing = [o["id"] for o in rep["objects"] if o["caption"] is None]
+    summary = {"out": str(out), "frames": rep["frames"], "camera": rep["camera"], "captioned": rep["captioned"],
+               "not_visible": missing, "skipped_frames": len(rep["skipped_frames"]), "timings_s": rep["timings_s"]}
+    console.print_json(json.dumps(summary))
+
+
+@bench_app.command("caption")
+def bench_caption(
+    objects: Annotated[int, typer.Option("--objects", help="Objects per synthetic scene.")] = 20,
+    frames: Annotated[int, typer.Option("--frames", help="Frames per scene.")] = 60,
+    scenes: Annotated[int, typer.Option("--scenes", help="Synthetic scenes (seeds 0..n-1).")] = 5,
+    camera: Annotated[str, typer.Option("--camera", help="pinhole | equirectangular")] = "pinhole",
+    width: Annotated[int, typer.Option("--width", help="Image width (equirectangular: 2 x height).")] = 320,
+    height: Annotated[int, typer.Option("--height", help="Image height.")] = 240,
+    no_depth: Annotated[bool, typer.Option("--no-depth", help="Render no depth (silhouette masks, no occlusion test).")] = False,
+    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames (default: a temporary folder).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Write summary.json here.")] = None,
+) -> None:
+    """Offline captioner on synthetic painted scenes: colour agreement and time per object / frame."""
+    from ..captions.bench import run_caption_bench
+
+    if camera not in ("pinhole", "equirectangular"):
+        _fail(f"--camera must be pinhole or equirectangular, got {camera!r}")
+    if min(objects, frames, scenes, width, height) < 1:
+        _fail("--objects, --frames, --scenes, --width and --height must be positive")
+    try:
+        summary = run_caption_bench(n_objects=objects, n_frames=frames, n_scenes=scenes, camera=camera, width=width,
+                                    height=height, depth=not no_depth, work=work,
+                                    log=lambda m: err_console.print(m))
+    except ValueError as e:
+        _fail(str(e))
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    console.print_json(json.dumps({k: v for k, v in summary.items() if k != "per_scene"}))
