@@ -259,8 +259,11 @@ def write_frames(
     camera_json: bool = True,
     jpeg_quality: int = 92,
     noise: float = 2.0,
+    geometry: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> list[Rendered]:
-    """Render and write a frames folder in the ScanNet export layout (see ``frames.py``)."""
+    """Render and write a frames folder in the ScanNet export layout (see ``frames.py``).
+    ``geometry`` = (centres, sizes, headings, colours) renders other boxes than the scene's (e.g. a
+    two-colour object made of two boxes inside one scene box)."""
     try:
         from PIL import Image
     except ImportError as e:
@@ -278,7 +281,8 @@ def write_frames(
         (root / "camera.json").write_text(json.dumps({"model": camera.model, "depth_scale": 1000}), encoding="utf-8")
     out = []
     for i, T in enumerate(poses):
-        r = render(camera, T, scene.obb_center, scene.obb_size, scene.obb_heading, colors, room=room, noise=noise, seed=i)
+        geo = geometry or (scene.obb_center, scene.obb_size, scene.obb_heading, colors)
+        r = render(camera, T, *geo, room=room, noise=noise, seed=i)
         Image.fromarray(r.rgb).save(root / "color" / f"{i}.jpg", quality=jpeg_quality)
         if depth:
             mm = np.clip(np.round(r.depth * 1000.0), 0, 65535).astype(np.uint16)
