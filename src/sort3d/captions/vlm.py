@@ -51,10 +51,10 @@ def clean_caption(text: Any, label: str) -> str:
     t = re.sub(r"<think>.*?</think>", " ", text, flags=re.S)
     t = t.replace("*", " ").replace("`", " ").strip().strip("\"'").strip()
     t = " ".join(t.split())
-    m = re.match(r"(.+?[.!?])(\s|$)", t)
+    m = re.match(r"(.+?[.!?])[\"']?(\s|$)", t)
     if m:
         t = m.group(1)
-    t = t[:MAX_CAPTION_CHARS].strip()
+    t = t[:MAX_CAPTION_CHARS].strip().strip("\"'").strip()
     if not t:
         raise CaptionError(f"the VLM returned an empty caption for the {label}")
     return t

@@ -1,0 +1,200 @@
+"""The VLM path against a local OpenAI-compatible server started here (no real VLM is run): the
+server answers with a caption computed from the crop's pixels."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import re
+import threading
+import time
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from captions_support import painted_frames
+from PIL import Image
+
+from sort3d.captions.errors import CaptionError
+from sort3d.captions.frames import load_frames
+from sort3d.captions.pipeline import caption_scene
+from sort3d.captions.vlm import VLMCaptioner, VLMConfig, clean_caption
+from sort3d.scene.attributes import color_name
+
+
+class FakeVLM:
+    """State shared with the handler: requests seen, failures to inject, concurrency reached."""
+
+    def __init__(self) -> None:
+        self.requests: list[dict[str, Any]] = []
+        self.fail: list[int] = []  # HTTP statuses to answer with, one per request, before normal answers
+        self.delay = 0.0
+        self.active = 0
+        self.max_active = 0
+        self.raw: bytes | None = None
+        self.lock = threading.Lock()
+
+
+def _caption_from_pixels(payload: dict[str, Any]) -> str:
+    user = payload["messages"][1]["content"]
+    text = next(p["text"] for p in user if p["type"] == "text")
+    url = next(p["image_url"]["url"] for p in user if p["type"] == "image_url")
+    label = re.search(r"Describe the (.+?) in this image", text).group(1)
+    assert url.startswith("data:image/jpeg;base64,")
+    img = np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGB"))
+    h, w = img.shape[:2]
+    centre = img[int(0.4 * h): max(int(0.6 * h), int(0.4 * h) + 1), int(0.4 * w): max(int(0.6 * w), int(0.4 * w) + 1)]
+    name = color_name(np.median(centre.reshape(-1, 3), axis=0))
+    return f"**The {label} is {name}, plastic, boxy.** It has four corners."
+
+
+@pytest.fixture()
+def server() -> Iterator[tuple[str, FakeVLM]]:
+    state = FakeVLM()
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args: Any) -> None:
+            pass
+
+        def do_POST(self) -> None:
+            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+            with state.lock:
+                state.requests.append({"path": self.path, "body": body, "auth": self.headers.get("Authorization")})
+                state.active += 1
+                state.max_active = max(state.max_active, state.active)
+                status = state.fail.pop(0) if state.fail else 200
+            try:
+                time.sleep(state.delay)
+                if status != 200:
+                    self.send_response(status)
+                    self.end_headers()
+                    self.wfile.write(b'{"error": "injected"}')
+                    return
+                if state.raw is not None:
+                    out = state.raw
+                else:
+                    out = json.dumps({"choices": [{"message": {"role": "assistant",
+                                                               "content": _caption_from_pixels(body)}}]}).encode()
+                self.send_response(200)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(out)))
+                self.end_headers()
+                self.wfile.write(out)
+            finally:
+                with state.lock:
+                    state.active -= 1
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    th = threading.Thread(target=httpd.serve_forever, daemon=True)
+    th.start()
+    try:
+        yield f"http://127.0.0.1:{httpd.server_address[1]}/v1", state
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+        th.join(5)
+
+
+@pytest.fixture(scope="module")
+def painted(tmp_path_factory):
+    root = tmp_path_factory.mktemp("vlm") / "frames"
+    scene, names, colors, cam, poses, rendered = painted_frames(root, 10, 12, seed=4)
+    return scene, names, load_frames(root)
+
+
+def test_vlm_captions_and_colour_names(server, painted, tmp_path: Path) -> None:
+    url, state = server
+    scene, names, fs = painted
+    vlm = VLMCaptioner(VLMConfig(base_url=url, model="fake-vl", api_key="k", cache_path=str(tmp_path / "c.sqlite")))
+    new, rep = caption_scene(scene, fs, vlm=vlm)
+    done = [o for o in rep["objects"] if o["caption"]]
+    assert done and len(state.requests) == len(done)
+    r0 = state.requests[0]
+    assert r0["path"] == "/v1/chat/completions" and r0["auth"] == "Bearer k"
+    assert r0["body"]["model"] == "fake-vl"
+    assert "colour, material, shape" in r0["body"]["messages"][1]["content"][0]["text"]
+    right = 0
+    for o in done:
+        k = scene.index_of(o["id"])
+        assert o["backend"] == "vlm"
+        assert re.fullmatch(rf"The {scene.labels[k]} is [a-z ]+, plastic, boxy\.", o["caption"])  # first sentence only
+        assert new.captions[k] == o["caption"]
+        right += o["color_names"][:1] == [names[k]]
+    assert right >= 0.9 * len(done)
+    # second run: every caption from the cache, no request
+    n = len(state.requests)
+    vlm2 = VLMCaptioner(VLMConfig(base_url=url, model="fake-vl", cache_path=str(tmp_path / "c.sqlite")))
+    new2, rep2 = caption_scene(scene, fs, vlm=vlm2)
+    assert len(state.requests) == n and vlm2.requests == 0
+    assert new2.captions == new.captions and all(o["colors"]["cached"] for o in rep2["objects"] if o["caption"])
+    # another model name is another cache key
+    vlm3 = VLMCaptioner(VLMConfig(base_url=url, model="other-vl", cache_path=str(tmp_path / "c.sqlite")))
+    caption_scene(scene, fs, [int(done[0]["id"])], vlm=vlm3)
+    assert len(state.requests) == n + 1
+
+
+def test_vlm_requests_run_concurrently(server, painted) -> None:
+    url, state = server
+    state.delay = 0.2
+    scene, _, fs = painted
+    vlm = VLMCaptioner(VLMConfig(base_url=url, model="m", concurrency=4, batch_size=8))
+    caption_scene(scene, fs, vlm=vlm)
+    assert state.max_active >= 2
+
+
+def test_vlm_retries_then_succeeds(server) -> None:
+    url, state = server
+    state.fail = [503, 429]
+    vlm = VLMCaptioner(VLMConfig(base_url=url, model="m", max_retries=2))
+    crop = np.full((20, 20, 3), (200, 35, 35), np.uint8)
+    assert vlm.caption_one("box", crop)["caption"] == "The box is red, plastic, boxy."
+    assert len(state.requests) == 3
+
+
+@pytest.mark.parametrize(("fail", "match"), [([400], "HTTP 400"), ([500, 500, 500], "HTTP 500")])
+def test_vlm_http_errors_are_clear(server, fail, match) -> None:
+    url, state = server
+    state.fail = list(fail)
+    vlm = VLMCaptioner(VLMConfig(base_url=url, model="m", max_retries=2))
+    with pytest.raises(CaptionError, match=match):
+        vlm.caption_one("box", np.zeros((8, 8, 3), np.uint8))
+
+
+@pytest.mark.parametrize(("raw", "match"), [(b"not json", "did not answer with JSON"), (b'{"choices": []}', "no choices"),
+                                            (b'{"choices": [{"message": {"content": "  "}}]}', "empty caption")])
+def test_vlm_bad_answers(server, raw, match) -> None:
+    url, state = server
+    state.raw = raw
+    with pytest.raises(CaptionError, match=match):
+        VLMCaptioner(VLMConfig(base_url=url, model="m")).caption_one("box", np.zeros((8, 8, 3), np.uint8))
+
+
+def test_vlm_unreachable() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    vlm = VLMCaptioner(VLMConfig(base_url=f"http://127.0.0.1:{port}/v1", model="m", max_retries=0, timeout=2))
+    with pytest.raises(CaptionError, match="cannot reach the VLM server"):
+        vlm.caption_one("box", np.zeros((8, 8, 3), np.uint8))
+
+
+def test_vlm_config_validation() -> None:
+    with pytest.raises(CaptionError, match="http"):
+        VLMConfig(base_url="127.0.0.1:8000", model="m")
+    with pytest.raises(CaptionError, match="model name is empty"):
+        VLMConfig(base_url="http://x", model=" ")
+    with pytest.raises(CaptionError, match="concurrency"):
+        VLMConfig(base_url="http://x", model="m", concurrency=0)
+
+
+def test_clean_caption() -> None:
+    assert clean_caption('"The chair is black, leather." Extra.', "chair") == "The chair is black, leather."
+    assert clean_caption("<think>hmm</think>The cup is red", "cup") == "The cup is red"
+    with pytest.raises(CaptionError):
+        clean_caption(None, "cup")
