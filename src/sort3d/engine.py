@@ -197,14 +197,20 @@ def ground(
     *,
     llm_config: Any = None,
     robot_position: Any = None,
+    captioner: Any = None,
 ) -> GroundResult:
-    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm")."""
+    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm").
+
+    ``captioner``: optional lazy captioner (``sort3d.captions.LazyCaptioner``); its
+    ``prepare(scene, utterance)`` captions, once, the objects the request names before grounding."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
     if engine not in ENGINES:
         raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     text, notes = _check_utterance(utterance)
+    if captioner is not None:
+        scene = captioner.prepare(scene, text)
     if robot_position is not None:
         from .navigation.waypoints import NavigationError, _parse_position
 
