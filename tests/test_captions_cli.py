@@ -6,9 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-from captions_support import painted_frames
 from typer.testing import CliRunner
 
+from captions_support import painted_frames
 from sort3d.cli import app
 from sort3d.scene.io_native import load_native, save_native
 

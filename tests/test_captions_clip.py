@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captions_support import painted_frames
 
+from captions_support import painted_frames
+from sort3d.captions.clip import ClipScorer
 from sort3d.captions.errors import CaptionError
 from sort3d.captions.frames import load_frames
 from sort3d.captions.pipeline import caption_scene
@@ -28,7 +29,6 @@ except ImportError as e:  # pragma: no cover - depends on the environment
         raise RuntimeError(f"SORT3D_REQUIRE_CLIP=1 but open_clip / torch cannot be imported: {e}") from e
     pytest.skip(f"the clip extra is not installed ({e}); pip install 'sort3d[clip]'", allow_module_level=True)
 
-from sort3d.captions.clip import ClipScorer
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captions_support import occlusion_poses, occlusion_scene
 from PIL import Image
 
+from captions_support import occlusion_poses, occlusion_scene
 from sort3d.captions.errors import CaptionError
 from sort3d.captions.frames import load_frames
 from sort3d.captions.synthetic import pinhole_camera, write_frames

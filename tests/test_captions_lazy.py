@@ -6,8 +6,8 @@ import threading
 
 import numpy as np
 import pytest
-from captions_support import painted_frames
 
+from captions_support import painted_frames
 from sort3d.captions import LazyCaptioner, load_frames
 from sort3d.captions.pipeline import ids_in_utterance
 from sort3d.engine import ground

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captions_support import painted_frames
 
+from captions_support import painted_frames
 from sort3d.captions.camera import look_at
 from sort3d.captions.colors import base_name, box_words, dominant_colors, offline_caption
 from sort3d.captions.errors import CaptionError

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captions_support import occlusion_poses, occlusion_scene, painted_frames
 
+from captions_support import occlusion_poses, occlusion_scene, painted_frames
 from sort3d.captions.boxes import scene_boxes
 from sort3d.captions.camera import Camera, look_at
 from sort3d.captions.frames import load_frames

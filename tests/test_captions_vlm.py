@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from captions_support import painted_frames
 from PIL import Image
 
+from captions_support import painted_frames
 from sort3d.captions.errors import CaptionError
 from sort3d.captions.frames import load_frames
 from sort3d.captions.pipeline import caption_scene

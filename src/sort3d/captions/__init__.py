@@ -9,7 +9,14 @@ See ``docs/captions.md``. Heavy dependencies (Pillow, torch / open_clip) are imp
 
 from .errors import CaptionError
 from .frames import FrameSet, load_frames
-from .pipeline import CaptionOptions, LazyCaptioner, ObjectCaption, apply_captions, caption_objects, caption_scene
+from .pipeline import (
+    CaptionOptions,
+    LazyCaptioner,
+    ObjectCaption,
+    apply_captions,
+    caption_objects,
+    caption_scene,
+)
 
 __all__ = [
     "CaptionError",

@@ -162,7 +162,8 @@ def caption_objects(
             f = v["_f"]
             m, dep = object_mask(frames, f, stats.bbox[i, f], centers[i], sizes[i], float(headings[i]))
             used_depth |= dep
-            img = cut(frames.color(f), tuple(int(x) for x in stats.bbox[i, f]), frames.camera.wraps)
+            bx = stats.bbox[i, f]
+            img = cut(frames.color(f), (int(bx[0]), int(bx[1]), int(bx[2]), int(bx[3])), frames.camera.wraps)
             if m.size and img.shape[:2] == m.shape:
                 pix.append(img[m])
         pixels = np.concatenate(pix) if pix else np.zeros((0, 3))
@@ -183,9 +184,9 @@ def caption_objects(
             d.mkdir(parents=True, exist_ok=True)
             from .vlm import encode_jpeg
 
-            for r, v in enumerate(views):
+            for rank, v in enumerate(views):
                 for lvl, c in zip(LEVELS, crops(frames, v["_f"], stats.bbox[i, v["_f"]]), strict=True):
-                    (d / f"view{r}_frame{v['frame']}_{lvl}.jpg").write_bytes(encode_jpeg(c))
+                    (d / f"view{rank}_frame{v['frame']}_{lvl}.jpg").write_bytes(encode_jpeg(c))
         res.views = [{k: x for k, x in v.items() if k != "_f"} for v in views]
         results.append(res)
         if progress is not None and vlm is None:

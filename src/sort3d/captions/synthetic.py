@@ -147,12 +147,12 @@ def render(
     rgb = np.zeros((P, 3))
     hit = idx >= 0
     if hit.any():
-        k = idx[hit]
+        kk = idx[hit]
         pts = C + dirs[hit] * t_best[hit, None]
-        Rk = box_axes(headings[k])
-        local = np.einsum("pji,pj->pi", Rk, pts - centers[k])
-        face = _hit_face(local, sizes[k] / 2)
-        rgb[hit] = colors[k] * _SHADE[face][:, None]
+        Rk = box_axes(headings[kk])
+        local = np.einsum("pji,pj->pi", Rk, pts - centers[kk])
+        face = _hit_face(local, sizes[kk] / 2)
+        rgb[hit] = colors[kk] * _SHADE[face][:, None]
     if room is not None:
         lo, hi = (np.asarray(a, float) for a in room)
         miss = ~hit
@@ -191,14 +191,14 @@ def synthetic_scene(
     rng = np.random.default_rng(seed)
     names = list(PAINTS)
     placed: list[tuple[float, float, float]] = []
-    objs = []
-    painted = []
+    objs: list[dict] = []
+    painted: list[str] = []
     tries = 0
     while len(objs) < n_objects and tries < 20000:
         tries += 1
-        l, w = rng.uniform(0.3, 0.9, 2)
+        ln, w = rng.uniform(0.3, 0.9, 2)
         h = rng.uniform(0.3, 1.2)
-        r = 0.5 * float(np.hypot(l, w))
+        r = 0.5 * float(np.hypot(ln, w))
         x = rng.uniform(r + 0.1, room[0] - r - 0.1)
         y = rng.uniform(r + 0.1, room[1] - r - 0.1)
         if any(np.hypot(x - a, y - b) < r + c + 0.15 for a, b, c in placed):
@@ -206,7 +206,7 @@ def synthetic_scene(
         placed.append((x, y, r))
         k = len(objs)
         paint = names[k % len(names)] if k < len(names) else names[int(rng.integers(len(names)))]
-        o = {"id": k + 1, "label": LABELS[k % len(LABELS)], "center": [x, y, h / 2], "size": [l, w, h]}
+        o = {"id": k + 1, "label": LABELS[k % len(LABELS)], "center": [x, y, h / 2], "size": [ln, w, h]}
         if k % 3 == 1:
             o["heading"] = float(rng.uniform(-np.pi, np.pi))
         objs.append(o)

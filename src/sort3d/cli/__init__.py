@@ -7,8 +7,10 @@ own module here and one import line below.
 
 from __future__ import annotations
 
-from . import caption  # noqa: F401  (sort3d caption, sort3d bench caption)
-from . import core  # noqa: F401  (registers the core commands)
+from . import (
+    caption,  # noqa: F401  (sort3d caption, sort3d bench caption)
+    core,  # noqa: F401  (registers the core commands)
+)
 from .base import app
 
 
