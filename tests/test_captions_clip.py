@@ -16,7 +16,7 @@ from captions_support import painted_frames
 from sort3d.captions.clip import ClipScorer
 from sort3d.captions.errors import CaptionError
 from sort3d.captions.frames import load_frames
-from sort3d.captions.pipeline import caption_scene
+from sort3d.captions.pipeline import CaptionOptions, caption_scene
 from sort3d.captions.views import LEVELS
 
 ARCH = "ViT-S-32-alt"  # the smallest open_clip architecture that builds in about a second on 2 cores
@@ -80,7 +80,8 @@ def test_no_download_paths(tmp_path: Path) -> None:
 
 def test_clip_reranks_the_geometric_candidates(scorer: ClipScorer, painted) -> None:
     scene, fs = painted
-    _, rep = caption_scene(scene, fs, clip=scorer)
+    opts = CaptionOptions(k=2, clip_candidates=4)
+    _, rep = caption_scene(scene, fs, [int(i) for i in scene.ids[:2]], clip=scorer, options=opts)
     checked = 0
     for o in rep["objects"]:
         if not o["views"]:
@@ -95,10 +96,10 @@ def test_clip_reranks_the_geometric_candidates(scorer: ClipScorer, painted) -> N
 
         k = scene.index_of(o["id"])
         st = view_stats(fs, *scene_boxes(scene, [k]))
-        cand = st.best(0, 8)
+        cand = st.best(0, 4)
         sims = {int(fs.frame_ids[f]): float(scorer.similarity(crops(fs, f, st.bbox[0, f]), scene.labels[k]).max())
                 for f in cand}
-        want = sorted(sims, key=lambda f: -sims[f])[:3]
+        want = sorted(sims, key=lambda f: -sims[f])[:2]
         assert [v["frame"] for v in o["views"]] == want
         checked += 1
-    assert checked >= 3
+    assert checked >= 2

@@ -54,7 +54,8 @@ def test_visible_fraction_matches_rendered_pixels(tmp_path: Path, model: str) ->
     scene, painted, colors, cam, poses, rendered = painted_frames(tmp_path / "f", 10, 8, model=model, seed=2)
     fs = load_frames(tmp_path / "f")
     st = view_stats(fs, *scene_boxes(scene))
-    # the whole projection, also outside the image: the same camera on a 3x larger canvas
+    # the whole projection, also outside the image: the same camera on a 3x larger canvas whose
+    # centre is the real image
     if model == "pinhole":
         K = cam.K.copy()
         K[0, 2] += cam.width
@@ -66,8 +67,9 @@ def test_visible_fraction_matches_rendered_pixels(tmp_path: Path, model: str) ->
     for f, r in enumerate(rendered):
         for k in range(scene.n):
             one = (scene.obb_center[k:k + 1], scene.obb_size[k:k + 1], scene.obb_heading[k:k + 1], colors[k:k + 1])
-            alone = render(cam, poses[f], *one, noise=0).ids == 0
-            whole = (render(big, poses[f], *one, noise=0).ids == 0).sum()
+            canvas = render(big, poses[f], *one, noise=0).ids == 0
+            alone = canvas[cam.height:2 * cam.height, cam.width:2 * cam.width] if model == "pinhole" else canvas
+            whole = canvas.sum()
             if whole < 300:
                 continue
             truth = (r.ids == k).sum() / whole
