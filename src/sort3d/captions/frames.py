@@ -114,7 +114,7 @@ class FrameSet:
     depth_paths: list[Path | None]
     depth_scale: float = 1000.0
     skipped: list[str] = field(default_factory=list)
-    cache_size: int = 64
+    cache_size: int = 16
 
     def __post_init__(self) -> None:
         self._colors = _LRU(self.cache_size)
