@@ -90,6 +90,8 @@ def caption(
                                      progress=lambda n: bar.advance(task, n))
     except CaptionError as e:
         _fail(str(e))
+    except OSError as e:  # e.g. the --crops folder cannot be written
+        _fail(f"cannot write: {e}")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         save_native(new, out)
