@@ -10,6 +10,7 @@ from __future__ import annotations
 from . import (
     caption,  # noqa: F401  (sort3d caption, sort3d bench caption)
     core,  # noqa: F401  (registers the core commands)
+    fuzz,  # noqa: F401  (sort3d bench fuzz)
 )
 from .base import app
 
