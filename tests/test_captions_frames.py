@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from captions_support import occlusion_poses, occlusion_scene
@@ -115,3 +117,17 @@ def test_all_poses_invalid(good: Path, tmp_path: Path) -> None:
         (d / "pose" / f"{i}.txt").write_text("nan nan nan nan\n" * 4)
     with pytest.raises(CaptionError, match="no usable frames"):
         load_frames(d)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=st.text(max_size=120), which=st.sampled_from(["pose/0.txt", "intrinsic/intrinsic_color.txt", "camera.json"]))
+def test_garbage_files_give_clear_errors(good: Path, tmp_path_factory, text: str, which: str) -> None:
+    d = tmp_path_factory.mktemp("fuzz") / "f"
+    shutil.copytree(good, d)
+    (d / which).write_text(text, encoding="utf-8")
+    try:
+        fs = load_frames(d)
+    except CaptionError as e:
+        assert str(e)  # a message, never another exception type
+    else:
+        assert len(fs) >= 2

@@ -1,14 +1,18 @@
 """``sort3d bench caption``: the offline captioner on synthetic painted scenes.
 
 For each seed: a room with ``n_objects`` painted boxes, ``n_frames`` rendered frames (colour JPEG,
-uint16 depth, poses; rendering is setup and not timed), then ``caption_scene`` (timed, offline
-backend, no CLIP). Agreement = share of objects whose first colour name is the painted colour.
+uint16 depth, poses; rendering is setup and not timed; with ``work`` the frames are kept and reused
+by a later run with the same settings), then ``caption_scene`` (timed: wall clock and process CPU
+time, offline backend, no CLIP). Agreement = share of objects whose first colour name is the
+painted colour.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+import shutil
 import tempfile
 import time
 from collections.abc import Callable
@@ -43,20 +47,31 @@ def run_caption_bench(
     agree = total = 0
     t_caption = 0.0
     t_views = 0.0
+    cpu = 0.0
     try:
         for seed in range(n_scenes):
             scene, painted, room = synthetic_scene(n_objects, seed)
             cam = pinhole_camera(width, height) if camera == "pinhole" else Camera("equirectangular", 2 * height, height)
             poses = orbit_poses(scene, n_frames, room, seed=seed, model=camera)
             d = root / f"scene_{seed}"
+            spec = {"objects": n_objects, "frames": n_frames, "camera": cam.to_dict(), "depth": depth, "seed": seed}
             t0 = time.perf_counter()
-            write_frames(d, scene, np.array([PAINTS[p] for p in painted], float), cam, poses,
-                         room=room_bounds(room), depth=depth)
-            t_render = time.perf_counter() - t0
+            stamp = d / "bench_spec.json"
+            if stamp.exists() and json.loads(stamp.read_text(encoding="utf-8")) == spec:
+                t_render = 0.0  # frames of a previous run with the same settings (--work)
+            else:
+                if d.exists():
+                    shutil.rmtree(d)
+                write_frames(d, scene, np.array([PAINTS[p] for p in painted], float), cam, poses,
+                             room=room_bounds(room), depth=depth)
+                stamp.write_text(json.dumps(spec), encoding="utf-8")
+                t_render = time.perf_counter() - t0
             fs = load_frames(d)
             t1 = time.perf_counter()
+            c1 = time.process_time()
             _, rep = caption_scene(scene, fs)
             dt = time.perf_counter() - t1
+            cpu += time.process_time() - c1
             hits = [bool(o["color_names"][:1] == [p]) for o, p in zip(rep["objects"], painted, strict=True)]
             agree += sum(hits)
             total += len(hits)
@@ -67,6 +82,7 @@ def run_caption_bench(
                 for o, p, h in zip(rep["objects"], painted, hits, strict=True) if not h
             ]
             per_scene.append({"seed": seed, "agreement": round(sum(hits) / len(hits), 4), "caption_s": round(dt, 3),
+                              "views_s": rep["timings_s"]["views_s"],
                               "render_s": round(t_render, 2), "misses": misses})
             if log:
                 log(f"scene {seed}: {sum(hits)}/{len(hits)} colours right, {dt:.2f} s to caption "
@@ -84,10 +100,13 @@ def run_caption_bench(
         "color_agreement": round(agree / max(total, 1), 4),
         "objects": total,
         "caption_s_per_scene": round(t_caption / n_scenes, 3),
+        "caption_cpu_s_per_scene": round(cpu / n_scenes, 3),
+        "ms_cpu_per_object": round(1000 * cpu / max(total, 1), 2),
         "ms_per_object": round(1000 * t_caption / max(total, 1), 2),
         "ms_per_frame_visibility": round(1000 * t_views / (n_scenes * n_frames), 3),
         "ms_per_frame": round(1000 * t_caption / (n_scenes * n_frames), 3),
         "cores": os.cpu_count(),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
         "python": platform.python_version(),
         "per_scene": per_scene,
     }

@@ -77,6 +77,8 @@ def _check_pose(T: np.ndarray, path: Path) -> bool:
 def _intrinsic(path: Path) -> np.ndarray:
     M = read_matrix(path, ((4, 4), (3, 3)), "intrinsic matrix")
     K = M[:3, :3]
+    if not np.isfinite(K).all():
+        raise CaptionError(f"{path}: intrinsic matrix has non-finite values")
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]):
         raise CaptionError(f"{path}: not an intrinsic matrix (need fx, fy > 0 and last row 0 0 1)")
     return K

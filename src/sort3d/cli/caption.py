@@ -115,7 +115,7 @@ def bench_caption(
     width: Annotated[int, typer.Option("--width", help="Image width (equirectangular: 2 x height).")] = 320,
     height: Annotated[int, typer.Option("--height", help="Image height.")] = 240,
     no_depth: Annotated[bool, typer.Option("--no-depth", help="Render no depth (silhouette masks, no occlusion test).")] = False,
-    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames (default: a temporary folder).")] = None,
+    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames, kept and reused by a later run with the same settings (default: a temporary folder).")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write summary.json here.")] = None,
 ) -> None:
     """Offline captioner on synthetic painted scenes: colour agreement and time per object / frame."""
