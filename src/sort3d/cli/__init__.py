@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from . import (
     caption,  # noqa: F401  (sort3d caption, sort3d bench caption)
+    chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
+    indirect,  # noqa: F401  (sort3d bench indirect)
 )
 from .base import app
 
