@@ -15,8 +15,8 @@ Protocol per statement:
    to the model as the tool reply so it can retry; the run ends only on a successful final call;
 4. the successful toolbox calls become ``CallStep`` s1, s2, ...; the final call becomes a ``PickStep``
    with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s;
-5. no final call within the bound, or the server unreachable after retries -> the offline compiler's
-   program, ``meta["fallback"] = True``.
+5. no final call within the bound, or the server unreachable after retries -> the caller's fallback
+   program (the engine passes the offline compiler), ``meta["fallback"] = True``.
 
 Tool protocols: "native" (OpenAI tool calls), "json_schema" / "json_object" (the model answers each
 turn with ``{"tool": name, "arguments": {...}}``, constrained by ``response_format``). "auto" starts
@@ -30,6 +30,7 @@ import json
 import os
 import re
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -37,9 +38,10 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..program.interpreter import Interpreter, StepError
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
 from ..scene.model import Scene, make_scene
-from ..toolbox.registry import ToolError, ToolResult, all_tools, call_tool
+from ..toolbox.registry import ToolResult, all_tools
 from .config import LLMConfig, load_config
 from .filter import FilterResult, filter_objects, load_prompt, recall_net
 from .jsonparse import JSONReplyError, parse_json_reply
@@ -175,7 +177,7 @@ def render_objects(scene: Scene, ids: list[int]) -> str:
 def render_result(res: ToolResult) -> str:
     """What the model sees from a toolbox call: ranked ids, the ids that hold, and the tool's message."""
     ids = [int(i) for i in res.ids]
-    holds = [int(i) for i, ev in zip(res.ids, res.evidence, strict=False) if isinstance(ev, dict) and ev.get("holds")]
+    holds = [int(i) for i, h in zip(res.ids, res.holds or [], strict=False) if h]
     out: dict[str, Any] = {"ids": ids[:MAX_RESULT_IDS]}
     if len(ids) > MAX_RESULT_IDS:
         out["more"] = len(ids) - MAX_RESULT_IDS
@@ -228,7 +230,7 @@ def example_trace(task: str) -> list[ExampleTurn]:
     tool = "order_by_distance" if "order_by_distance" in all_tools() else "find_near"
     if tool == "find_near":
         args = {"target": "office chair", "anchor": "door"}
-    res = call_tool(scene, tool, args)
+    res = Interpreter(scene).call(tool, args)
     turns.append(ExampleTurn(tool, args, render_result(res)))
     best = res.ids[0]
     if task == "navigate":
@@ -350,6 +352,7 @@ class _Run:
     errors: list[str] = field(default_factory=list)
     done: bool = False
     offered: set[str] | None = None  # tool names offered to the model (None = every registered tool)
+    interp: Interpreter | None = None  # runs the model's tool calls (one per run)
 
     def handle(self, name: str, raw_args: str | dict) -> str:
         """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
@@ -383,11 +386,13 @@ class _Run:
         bad = sorted({i for i in _ids_in(args) if i not in self.allowed})
         if bad:
             return self._err(f"error: object id(s) {bad} are not in the object list; use listed ids or labels")
-        try:
-            res = call_tool(self.scene, name, args)
-        except ToolError as e:
-            return self._err(f"error: {e}")
+        if self.interp is None:
+            self.interp = Interpreter(self.scene)
         out = f"s{sum(isinstance(s, CallStep) for s in self.steps) + 1}"
+        try:
+            res = self.interp.call(name, args, out)
+        except StepError as e:
+            return self._err(f"error: {e}")
         self.steps.append(CallStep(tool=name, args=args, out=out, why=self.note))
         self.allowed.update(int(i) for i in res.ids)
         return render_result(res)
@@ -501,16 +506,18 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
 
 
 # ------------------------------------------------------------------------------------ fallback
-def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str]) -> tuple[Program, str]:
-    """The offline compiler's program; if it is unavailable or fails, the first object the phrases name."""
-    try:
-        from ..language.compiler import compile_utterance
-    except ImportError as e:
-        note = f"offline compiler unavailable ({e})"
+Fallback = Callable[[Scene, str], Program]
+
+
+def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str],
+                      fallback: Fallback | None) -> tuple[Program, str]:
+    """The caller's fallback program (``sort3d.engine`` passes the offline compiler); if there is none
+    or it fails, the first object the phrases name."""
+    if fallback is None:
+        note = "no offline compiler given"
     else:
         try:
-            out = compile_utterance(utterance, scene)
-            prog = getattr(out, "program", out)
+            prog = fallback(scene, utterance)
             if isinstance(prog, Program):
                 return prog, "offline compiler"
             note = f"offline compiler returned {type(prog).__name__}"
@@ -554,8 +561,13 @@ def as_config(config: Any) -> LLMConfig:
 
 
 def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os.PathLike | None = None, *,
-               provider: Provider | None = None, task: str | None = None) -> LLMGrounding:
+               provider: Provider | None = None, task: str | None = None,
+               fallback: Fallback | None = None) -> LLMGrounding:
     """Ground one utterance with the LLM agent. Never raises for model/server problems: falls back.
+
+    ``fallback(scene, utterance) -> Program``: the program to use when the model gives no answer
+    (``sort3d.engine`` passes its offline compiler; ``llm`` itself never imports ``language``); when it
+    is missing or fails, the first object the filter's phrases name.
 
     Raises ValueError (LLMConfigError) for invalid inputs: empty utterance, bad task name, bad settings.
     """
@@ -588,7 +600,7 @@ def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os
         meta["fallback_reason"] = f"model unavailable: {e}"
     meta.update(flt.to_meta())
     if program is None:
-        program, how = _fallback_program(scene, utterance, task, flt.phrases)
+        program, how = _fallback_program(scene, utterance, task, flt.phrases, fallback)
         meta["fallback"] = True
         meta["fallback_engine"] = how
     meta["usage"] = usage.to_dict()
