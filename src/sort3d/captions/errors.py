@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from ..errors import Sort3DError
 
-class CaptionError(ValueError):
+
+class CaptionError(Sort3DError):
     """A captioning request cannot be served; the message names the file / setting and the problem."""
 
 
