@@ -198,3 +198,28 @@ def test_clean_caption() -> None:
     assert clean_caption("<think>hmm</think>The cup is red", "cup") == "The cup is red"
     with pytest.raises(CaptionError):
         clean_caption(None, "cup")
+
+
+def test_cli_vlm_flags(server, painted, tmp_path: Path, monkeypatch) -> None:
+    from typer.testing import CliRunner
+
+    from sort3d.cli import app
+    from sort3d.scene.io_native import load_native, save_native
+
+    url, state = server
+    scene, names, fs = painted
+    save_native(scene, tmp_path / "s.json")
+    monkeypatch.setenv("MY_VLM_KEY", "secret")
+    args = ["caption", "--scene", str(tmp_path / "s.json"), "--frames", str(fs.root), "--out", str(tmp_path / "o.json"),
+            "--vlm-base-url", url, "--vlm-model", "fake-vl", "--vlm-api-key-env", "MY_VLM_KEY",
+            "--vlm-cache", str(tmp_path / "c.sqlite"), "--vlm-concurrency", "2", "--objects", str(int(scene.ids[0]))]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert len(state.requests) == 1 and state.requests[0]["auth"] == "Bearer secret"
+    out = load_native(tmp_path / "o.json", estimate_free=False)
+    assert out.captions[0].endswith(", plastic, boxy.")
+    r2 = CliRunner().invoke(app, args)
+    assert r2.exit_code == 0 and len(state.requests) == 1  # cached
+    state.fail = [401]
+    r3 = CliRunner().invoke(app, [*args[:-2], "--objects", str(int(scene.ids[1]))])
+    assert r3.exit_code == 2 and "HTTP 401" in r3.output
