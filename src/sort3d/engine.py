@@ -410,19 +410,24 @@ def ground(
     robot_position: Any = None,
     context: Any = None,
     intent_embedder: Any = None,
+    captioner: Any = None,
 ) -> GroundResult:
     """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm").
 
     ``context``: the previous turn's result (a ``GroundResult`` or its dict) for follow-ups such as
     "no, the other one", "the one by the window", "yes", "and then go to the sofa".
     ``intent_embedder``: a sentence-embedding callable for indirect requests the need table does not
-    list (``sort3d.language.embedding.load_minilm_embedder()``)."""
+    list (``sort3d.language.embedding.load_minilm_embedder()``).
+    ``captioner``: optional lazy captioner (``sort3d.captions.LazyCaptioner``); its
+    ``prepare(scene, utterance)`` captions, once, the objects the request names before grounding."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
     if engine not in ENGINES:
         raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     text, notes = _check_utterance(utterance)
+    if captioner is not None:
+        scene = captioner.prepare(scene, text)
     if robot_position is not None:
         from .navigation.waypoints import NavigationError, parse_position
 
