@@ -175,33 +175,49 @@ def test_llm_engine_missing_is_clear(scene, monkeypatch):
         ground(scene, "the chair near the table", engine="llm")
 
 
-def test_llm_engine_shares_executor(scene, monkeypatch):
-    mod = types.ModuleType("sort3d.llm.agent")
-    seen = {}
+def _fake_agent(monkeypatch, make_run):
+    """A stand-in ``sort3d.llm.agent`` whose ground_llm returns the typed run record ``make_run`` builds."""
+    from sort3d.llm.agent import LLMRun
 
-    def ground_llm(scene_, utterance, config):
-        seen["config"] = config
-        return Program(
-            steps=[
-                CallStep(tool="test_only_engine_closest", args={"target": "chair", "anchor": "door"}, out="s1"),
-                PickStep(source=var("s1"), index=1),
-            ]
-        )
+    mod = types.ModuleType("sort3d.llm.agent")
+    seen: dict = {}
+
+    def ground_llm(scene_, utterance, config, **kw):
+        seen.update(config=config, **kw)
+        return make_run(LLMRun, utterance)
 
     mod.ground_llm = ground_llm
     monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
+    return seen
+
+
+def test_llm_engine_shares_executor(scene, monkeypatch):
+    prog = Program(steps=[
+        CallStep(tool="test_only_engine_closest", args={"target": "chair", "anchor": "door"}, out="s1"),
+        PickStep(source=var("s1"), index=1),
+    ])
+    seen = _fake_agent(monkeypatch, lambda R, u: R(program=prog, model="m", task="refer"))
     r = ground(scene, "the second chair from the door", engine="llm", llm_config={"model": "x"})
-    assert seen["config"] == {"model": "x"}
+    assert seen["config"] == {"model": "x"} and callable(seen["tool_hint"])
     assert r.engine == "llm" and r.program["engine"] == "llm"
     assert r.target_id == 2  # door at (0.2, 3.5): chair 1 (2.6 m) then chair 2 (4.7 m)
     assert r.program["utterance"] == "the second chair from the door"
 
-    def failing(scene_, utterance, config):
+    def failing(scene_, utterance, config, **kw):
         raise ConnectionError("server down")
 
-    mod.ground_llm = failing
+    sys.modules["sort3d.llm.agent"].ground_llm = failing
     r = ground(scene, "the chair near the door", engine="llm")
     assert r.target_id is None and "ConnectionError: server down" in r.errors[0]
+
+
+def test_llm_without_program_falls_back_in_the_engine(scene, monkeypatch, fake_compiler):
+    _fake_agent(monkeypatch, lambda R, u: R(program=None, model="m", task="refer", fallback_reason="timeout",
+                                             fallback_detail="model unavailable: timeout after 60 s"))
+    r = ground(scene, "the chair near the table", engine="llm")
+    assert r["fallback"] is True and r["fallback_reason"] == "timeout"
+    assert r["llm"]["fallback_engine"] == "offline compiler" and r.target_id is not None
+    assert r["filtered_ids"] is None  # the filter never ran
 
 
 def test_explain_lists_steps_numbers_and_answer(scene, fake_compiler):
@@ -256,21 +272,16 @@ def test_result_is_plain_json_dict_with_attributes(scene, fake_compiler):
 
 
 def test_llm_grounding_object_with_meta(scene, monkeypatch):
-    mod = types.ModuleType("sort3d.llm.agent")
+    from sort3d.llm.provider import Usage
 
-    class Grounding:
-        def __init__(self, program, meta):
-            self.program, self.meta = program, meta
+    def make(R, u):
+        p = Program(steps=[GoNearStep(target=[4])], utterance=u, engine="llm")
+        return R(program=p, model="m", task="navigate", usage=Usage(prompt_tokens=10), cost_usd=0.0)
 
-    def ground_llm(scene_, utterance, config):
-        p = Program(steps=[GoNearStep(target=[4])], utterance=utterance, engine="llm")
-        return Grounding(p, {"fallback": False, "usage": {"prompt_tokens": 10}, "cost_usd": 0.0})
-
-    mod.ground_llm = ground_llm
-    monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
+    _fake_agent(monkeypatch, make)
     r = ground(scene, "go to the table", engine="llm")
     assert r["llm"]["usage"]["prompt_tokens"] == 10
-    assert r["usage"] == {"prompt_tokens": 10} and r["fallback"] is False  # hoisted for the benchmark
+    assert r["usage"]["prompt_tokens"] == 10 and r["fallback"] is False  # hoisted for the benchmark
     assert r.steps[0]["ids"] == [4] and r.steps[0]["waypoint"]["status"] == "ok"
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from sort3d.llm.agent import (
     EXAMPLE_REFER,
+    LLMRun,
     build_messages,
     detect_task,
     example_scene,
@@ -145,11 +146,11 @@ def test_invalid_ids_rejected_with_retry(scene):
 
 def test_never_picks_hits_step_bound_and_falls_back(scene):
     g, p = run(scene, FILTER_OK + [("tool", "notepad", {"thoughts": "hmm"})] * 3, max_agent_steps=3)
-    assert g.meta["fallback"] is True
-    assert "within 3 steps" in g.meta["fallback_reason"]
-    assert g.meta["steps_used"] == 3
+    assert isinstance(g, LLMRun) and g.meta["fallback"] is True
+    assert g.fallback_reason == "step_limit" and "within 3 steps" in g.fallback_detail
+    assert g.steps_used == 3
     assert len(p.requests) == 2 + 3
-    assert isinstance(g.program, Program) and g.program.steps  # the offline engine's program
+    assert g.program is None  # the engine, not the agent, answers with the offline compiler
 
 
 def test_text_reply_without_call_gets_reminder(scene):
@@ -176,8 +177,8 @@ def test_python_literal_is_not_evaluated(scene):
 def test_server_errors_retry_then_fallback(scene):
     script = [TransientError("HTTP 503", 503)] * 3
     g, p = run(scene, script, max_retries=2)
-    assert g.meta["fallback"] is True
-    assert "model unavailable" in g.meta["fallback_reason"] and "3 attempt" in g.meta["fallback_reason"]
+    assert g.meta["fallback"] is True and g.fallback_reason == "server_error"
+    assert "model unavailable" in g.fallback_detail and "3 attempt" in g.fallback_detail
     assert len(p.requests) == 3 and p.usage.retries == 3 and g.meta["usage"]["retries"] == 3
 
 
@@ -190,7 +191,8 @@ def test_timeout_then_success(scene):
 
 def test_non_retryable_error_falls_back_at_once(scene):
     g, p = run(scene, [ProviderError("HTTP 401: bad key", 401)])
-    assert g.meta["fallback"] is True and len(p.requests) == 1
+    assert g.meta["fallback"] is True and len(p.requests) == 1 and g.fallback_reason == "auth"
+    assert g.filter is None and g.meta["filtered_ids"] is None  # the filter never ran: no recall counted
 
 
 def test_json_object_mode(scene):
@@ -237,7 +239,8 @@ def test_auto_mode_steps_down_when_tools_unsupported(scene):
 def test_fixed_mode_unsupported_falls_back(scene):
     g, p = run(scene, FILTER_OK + [UnsupportedFeature("no json_schema", "response_format json_schema", 500)],
                tool_mode="json_schema")
-    assert g.meta["fallback"] is True and "does not support tool mode" in g.meta["fallback_reason"]
+    assert g.meta["fallback"] is True and g.fallback_reason == "unsupported"
+    assert "does not support tool mode" in g.fallback_detail
 
 
 def test_navigation_command_robot(scene):
@@ -317,15 +320,3 @@ def test_empty_utterance_rejected(scene):
         ground_llm(scene, "  ", provider=ScriptedProvider([]))
 
 
-def test_fallback_when_offline_compiler_fails(scene, monkeypatch):
-    import sort3d.language.compiler as comp
-
-    def boom(utterance, scene):
-        raise ValueError("cannot parse")
-
-    monkeypatch.setattr(comp, "compile_utterance", boom)
-    g, _ = run(scene, [ProviderError("HTTP 401", 401)], utterance="the lamp by the window")
-    assert g.meta["fallback"] is True and "offline compiler failed: cannot parse" in g.meta["fallback_engine"]
-    assert g.program.steps == [PickStep(source=[4], why="label fallback")]
-    g, _ = run(scene, [ProviderError("HTTP 401", 401)], utterance="go to the window")
-    assert g.program.steps == [GoNearStep(target=[5], why="label fallback")]

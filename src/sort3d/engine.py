@@ -12,6 +12,7 @@ answers with ``target_id: null`` and a message in ``errors``.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,7 +23,9 @@ from .program.trace import format_trace, json_safe
 from .scene.model import Scene
 
 MAX_UTTERANCE_CHARS = 2000
-ENGINES = ("offline", "llm")
+ENGINES = ("offline", "llm", "hybrid")
+# hybrid: the offline answer stands when the best candidate leads the runner-up by at least this score
+HYBRID_MARGIN = 0.05
 
 
 class GroundingError(ValueError):
@@ -48,6 +51,7 @@ class _Acc:
     latency_ms: float = 0.0
     timing_ms: dict[str, float] = field(default_factory=dict)
     llm: dict[str, Any] | None = None
+    hybrid: dict[str, Any] | None = None
     labels: dict[int, str] = field(default_factory=dict)
 
     def finish(self) -> GroundResult:
@@ -71,9 +75,11 @@ class _Acc:
         if self.llm is not None:
             d["llm"] = json_safe(self.llm)
             # the figures the benchmark reads, at the top level
-            for key in ("usage", "cost_usd", "fallback", "filtered_ids"):
+            for key in ("usage", "cost_usd", "fallback", "fallback_reason", "filtered_ids"):
                 if key in self.llm:
                     d[key] = json_safe(self.llm[key])
+        if self.hybrid is not None:
+            d["hybrid"] = json_safe(self.hybrid)
         return GroundResult(d, labels=self.labels)
 
 
@@ -129,12 +135,61 @@ def _compile_offline(scene: Scene, utterance: str) -> Program:
     return compile_utterance(utterance, scene)
 
 
-def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
+def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | None = None,
+                 draft_ids: list[int] | None = None) -> tuple[Program | None, dict[str, Any], list[str]]:
+    """The LLM path: the agent's run record, then (when the model gave no program) the offline fallback.
+
+    Returns (program, the ``llm`` block of the result, errors). The fallback decision lives here, not in
+    ``sort3d.llm``: a run record without a program is answered by the offline compiler and the block
+    keeps the record's ``fallback_reason``.
+    """
     try:
         from .llm.agent import ground_llm
+        from .llm.config import LLMConfigError
     except ImportError as e:
         raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
-    return ground_llm(scene, utterance, llm_config)
+    offline = _OfflineOnce(scene, utterance)
+    try:
+        run = ground_llm(scene, utterance, llm_config, tool_hint=offline.tools, draft=draft,
+                         draft_ids=draft_ids or [])
+    except LLMConfigError as e:
+        raise GroundingError(f"LLM configuration: {e}") from None
+    meta = run.to_meta()
+    if run.program is not None:
+        return run.program, meta, []
+    program, err = offline.program()
+    meta["fallback_engine"] = "offline compiler" if program is not None else "none"
+    return program, meta, [] if err is None else [err]
+
+
+class _OfflineOnce:
+    """The offline compiler's program for one utterance, compiled at most once: it names the tools the
+    sentence needs (the LLM's per-request tool subset) and is the fallback answer."""
+
+    def __init__(self, scene: Scene, utterance: str) -> None:
+        self.scene, self.utterance = scene, utterance
+        self._done = False
+        self._program: Program | None = None
+        self._error: str | None = None
+
+    def program(self) -> tuple[Program | None, str | None]:
+        if not self._done:
+            self._done = True
+            try:
+                self._program = _compile_offline(self.scene, self.utterance)
+            except GroundingError as e:
+                self._error = str(e)
+            except ValueError as e:
+                self._error = f"could not build a program: {e}"
+        return self._program, self._error
+
+    def tools(self, scene: Scene, utterance: str) -> list[str] | None:
+        prog, _ = self.program()
+        if prog is None:
+            return None
+        from .program.ir import CallStep
+
+        return sorted({s.tool for s in prog.steps if isinstance(s, CallStep)})
 
 
 def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
@@ -198,7 +253,8 @@ def ground(
     llm_config: Any = None,
     robot_position: Any = None,
 ) -> GroundResult:
-    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm")."""
+    """Ground ``utterance`` in ``scene`` with the chosen engine: "offline", "llm", or "hybrid" (offline
+    first; the LLM, given the offline program as a draft, only when that answer is not confident)."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
@@ -219,8 +275,16 @@ def ground(
         return result.finish()
     tc = time.perf_counter()
     program: Any = None
+    if engine == "hybrid":
+        _ground_hybrid(scene, text, llm_config, robot_position, result, tc)
+        result.latency_ms = (time.perf_counter() - t0) * 1000.0
+        return result.finish()
     try:
-        program = _compile_offline(scene, text) if engine == "offline" else _compile_llm(scene, text, llm_config)
+        if engine == "offline":
+            program = _compile_offline(scene, text)
+        else:
+            program, result.llm, errs = _compile_llm(scene, text, llm_config)
+            result.errors.extend(errs)
     except GroundingError:
         raise
     except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
@@ -228,24 +292,90 @@ def ground(
     except Exception as e:
         if engine == "offline":
             raise
-        # the LLM path talks to a server: connection / auth / rate-limit errors are answers, not crashes
+        # the agent reports server problems in its run record; anything else is a bug worth showing
         result.errors.append(f"the LLM engine failed: {type(e).__name__}: {e}")
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
-    if program is not None and not isinstance(program, Program) and isinstance(getattr(program, "program", None), Program):
-        # the LLM agent returns the program with its metadata (usage, cost, fallback, transcript)
-        meta = getattr(program, "meta", None)
-        result.llm = dict(meta) if isinstance(meta, dict) else None
-        program = program.program
     if program is not None:
-        if not isinstance(program, Program):
-            raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
-        if not program.utterance:
-            program = program.model_copy(update={"utterance": text})
-        if not program.engine:
-            program = program.model_copy(update={"engine": engine})
-        _run(scene, program, robot_position, result)
+        _run_compiled(scene, program, text, engine, robot_position, result)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
     return result.finish()
+
+
+def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: _Acc) -> None:
+    if not isinstance(program, Program):
+        raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
+    if not program.utterance:
+        program = program.model_copy(update={"utterance": text})
+    if not program.engine:
+        program = program.model_copy(update={"engine": engine})
+    _run(scene, program, robot_position, result)
+
+
+def _offline_verdict(program: Program, result: _Acc) -> str | None:
+    """Why an offline answer is not confident enough to stand alone (None = it is)."""
+    if program.ignored_words:
+        return "words not used: " + ", ".join(program.ignored_words[:6])
+    if result.errors:
+        return "the program reported errors"
+    if result.steps:
+        return None if all(s.get("ids") for s in result.steps) else "a navigation step has no object"
+    if result.target_id is None:
+        return "no answer"
+    status = getattr(result, "status", None)
+    if status not in (None, "found"):
+        return f"verdict {status}"
+    scores = [c.get("score") for c in result.candidates[:2]]
+    if len(scores) == 2 and all(isinstance(x, int | float) for x in scores) and scores[0] - scores[1] < HYBRID_MARGIN:
+        return f"the runner-up is within {HYBRID_MARGIN:g} of the best candidate"
+    return None
+
+
+def _draft_text(result: _Acc) -> tuple[str, list[int]]:
+    """The offline program and its evidence as a compact draft for the LLM, and the ids it mentions."""
+    lines, ids = [], set()
+    for t in result.trace:
+        got = [int(i) for i in (t.get("ids") or [])][:8]
+        ids.update(got)
+        call = t.get("tool") or t.get("kind") or t.get("op") or "step"
+        args = {k: v for k, v in (t.get("args") or {}).items() if v is not None}
+        lines.append(f"{t.get('out') or call}: {call}({json.dumps(args, separators=(',', ':'), default=str)}) "
+                     f"-> {got}" + (f" error: {t['error']}" if t.get("error") else ""))
+    if result.target_id is not None:
+        ids.add(int(result.target_id))
+        cands = ", ".join(f"{c['id']} ({c.get('score')})" for c in result.candidates[:3] if "id" in c)
+        lines.append(f"answer: {result.target_id} ({result.label}); best candidates: {cands}")
+    for st in result.steps:
+        ids.update(int(i) for i in st.get("ids") or [])
+        lines.append(f"route: {st.get('command')} {st.get('ids')}")
+    return "\n".join(lines), sorted(ids)
+
+
+def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any, result: _Acc, tc: float) -> None:
+    """Offline first; the LLM only when the offline answer is not confident (with it as a draft)."""
+    try:
+        program = _compile_offline(scene, text)
+    except ValueError as e:
+        program, why = None, f"could not build a program: {e}"
+    offline = _Acc(utterance=text, scene_id=scene.scene_id, engine="offline")
+    if program is not None:
+        _run_compiled(scene, program, text, "offline", robot_position, offline)
+        why = _offline_verdict(program, offline)
+    if program is not None and why is None:
+        for name in ("target_id", "label", "candidates", "program", "trace", "ignored_words", "steps", "labels"):
+            setattr(result, name, getattr(offline, name))
+        result.errors.extend(offline.errors)
+        result.notes.extend(offline.notes)
+        result.timing_ms.update(offline.timing_ms)
+        result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
+        result.hybrid = {"escalated": False}
+        return
+    draft, ids = _draft_text(offline) if program is not None else ("", [])
+    llm_program, result.llm, errs = _compile_llm(scene, text, llm_config, draft=draft or None, draft_ids=ids)
+    result.errors.extend(errs)
+    result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
+    result.hybrid = {"escalated": True, "why": why}
+    if llm_program is not None:
+        _run_compiled(scene, llm_program, text, "hybrid", robot_position, result)
 
 
 def explain(result: GroundResult | dict[str, Any]) -> str:

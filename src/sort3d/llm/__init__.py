@@ -6,11 +6,11 @@ package is only imported when a request is actually sent (install with ``pip ins
 
 from .config import LLMConfig, LLMConfigError, load_config
 
-__all__ = ["LLMConfig", "LLMConfigError", "load_config", "ground_llm", "LLMGrounding"]
+__all__ = ["LLMConfig", "LLMConfigError", "load_config", "ground_llm", "LLMGrounding", "LLMRun"]
 
 
-def __getattr__(name):
-    if name in ("ground_llm", "LLMGrounding"):
+def __getattr__(name: str) -> object:
+    if name in ("ground_llm", "LLMGrounding", "LLMRun"):
         from . import agent
 
         return getattr(agent, name)

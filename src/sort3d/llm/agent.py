@@ -1,7 +1,10 @@
 """The LLM grounding agent (the SORT3D method): filter the scene, then let the model call our toolbox.
 
-``ground_llm(scene, utterance, config) -> LLMGrounding`` with ``.program`` (our Program IR, replayed
-by ``sort3d.program.executor``) and ``.meta`` (usage, cost, fallback, filtered ids, transcript...).
+``ground_llm(scene, utterance, config) -> LLMRun``: the typed run record with ``.program`` (our Program
+IR, replayed by ``sort3d.program.executor``, or None when the model gave no answer), usage, cost,
+transcript, filter result and ``fallback_reason``. The offline fallback is not decided here: the
+engine (``sort3d.engine``) answers with the offline compiler when ``program`` is None, so ``sort3d.llm``
+never imports ``sort3d.language``.
 
 Protocol per statement:
 
@@ -15,8 +18,8 @@ Protocol per statement:
    to the model as the tool reply so it can retry; the run ends only on a successful final call;
 4. the successful toolbox calls become ``CallStep`` s1, s2, ...; the final call becomes a ``PickStep``
    with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s;
-5. no final call within the bound, or the server unreachable after retries -> the offline compiler's
-   program, ``meta["fallback"] = True``.
+5. no final call within the bound, or the server unreachable after retries -> ``program=None`` with
+   ``fallback_reason`` (step_limit, timeout, connection, auth, ...).
 
 Tool protocols: "native" (OpenAI tool calls), "json_schema" / "json_object" (the model answers each
 turn with ``{"tool": name, "arguments": {...}}``, constrained by ``response_format``). "auto" starts
@@ -30,6 +33,7 @@ import json
 import os
 import re
 import threading
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -41,9 +45,18 @@ from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
 from ..scene.model import Scene, make_scene
 from ..toolbox.registry import ToolError, ToolResult, all_tools, call_tool
 from .config import LLMConfig, load_config
-from .filter import FilterResult, filter_objects, load_prompt, recall_net
+from .filter import FilterResult, filter_objects, load_prompt
 from .jsonparse import JSONReplyError, parse_json_reply
-from .provider import Provider, ProviderError, ToolCall, UnsupportedFeature, Usage, make_provider
+from .provider import (
+    REASONS,
+    ChatResponse,
+    Provider,
+    ProviderError,
+    ToolCall,
+    UnsupportedFeature,
+    Usage,
+    make_provider,
+)
 
 MAX_RESULT_IDS = 10
 MAX_CAPTION_CHARS = 120
@@ -95,17 +108,55 @@ def _meta_tool(name: str) -> dict:
                                              "parameters": _strip_titles(model.model_json_schema())}}
 
 
-def _first_sentence(text: str) -> str:
-    m = re.search(r"[.;:](\s|$)", text)
-    return text[: m.start() + 1] if m else text
+def _first_sentence(text: str, limit: int = 160) -> str:
+    m = re.search(r"(?<!e\.g)(?<!i\.e)\.(\s|$)", text)
+    out = text[: m.start() + 1] if m else text
+    if len(out) > limit:
+        cut = out[:limit]
+        out = cut[: cut.rfind(" ")] + "..." if " " in cut else cut
+    return out
 
 
-def tool_definitions(final_tool: str, style: str = "full", only: list[str] | None = None) -> list[dict]:
+def _compact_schema(schema: Any) -> Any:
+    """A shorter equivalent argument schema: no argument descriptions, no ``default: null``,
+    ``anyOf [string, array of int (, null)]`` as one ``type`` list (what an optional label-or-ids
+    reference is), no ``additionalProperties`` (the JSON-mode response schema adds it back)."""
+    if isinstance(schema, list):
+        return [_compact_schema(v) for v in schema]
+    if not isinstance(schema, dict):
+        return schema
+    out: dict[str, Any] = {}
+    for k, v in schema.items():
+        if k in ("description", "additionalProperties"):  # "properties" (argument names) is handled below
+            continue
+        if k == "default" and v is None:
+            continue
+        if k == "properties" and isinstance(v, dict):
+            out[k] = {name: _compact_schema(p) for name, p in v.items()}
+            continue
+        out[k] = _compact_schema(v)
+    branches = out.get("anyOf")
+    if isinstance(branches, list):
+        non_null = [b for b in branches if b != {"type": "null"}]
+        types = [b.get("type") for b in non_null if isinstance(b, dict)]
+        if len(non_null) == 1:
+            out.pop("anyOf")
+            out.update(non_null[0])
+        elif sorted(map(str, types)) == ["array", "string"] and all(
+                set(b) <= {"type", "items"} for b in non_null):
+            items = next(b["items"] for b in non_null if b.get("type") == "array")
+            out.pop("anyOf")
+            out.update({"type": ["string", "array"], "items": items})
+    return out
+
+
+def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | None = None) -> list[dict]:
     """OpenAI tool schemas: the registry's tools, ``notepad`` and the final tool.
 
-    Argument descriptions repeated in three or more tools (the object-reference docs, which the system
-    prompt explains once) are dropped. ``style="compact"`` also cuts each tool description to its first
-    sentence (for small local models with short contexts). ``only`` restricts the toolbox tools offered.
+    ``style="full"``: the registry's descriptions; argument descriptions repeated in three or more tools
+    (the object-reference docs, which the system prompt explains once) are dropped. ``"compact"`` (the
+    default): each tool description cut to its first sentence and the argument schemas shortened by
+    ``_compact_schema``. ``only`` restricts the toolbox tools offered (order kept: sorted by name).
     """
     registry = all_tools()
     if only is not None:
@@ -119,18 +170,25 @@ def tool_definitions(final_tool: str, style: str = "full", only: list[str] | Non
         t = spec.openai_tool()
         t["function"]["parameters"] = _strip_titles(t["function"]["parameters"])
         tools.append(t)
-    counts: dict[str, int] = {}
-    for t in tools:
-        for v in t["function"]["parameters"].get("properties", {}).values():
-            if isinstance(v, dict) and "description" in v:
-                counts[v["description"]] = counts.get(v["description"], 0) + 1
-    for t in tools:
-        for v in t["function"]["parameters"].get("properties", {}).values():
-            if isinstance(v, dict) and counts.get(v.get("description", ""), 0) >= 3:
-                v.pop("description")
-        if style == "compact":
+    if style == "compact":
+        for t in tools:
             t["function"]["description"] = _first_sentence(t["function"]["description"])
-    return tools + [_meta_tool("notepad"), _meta_tool(final_tool)]
+            t["function"]["parameters"] = _compact_schema(t["function"]["parameters"])
+    else:
+        counts: dict[str, int] = {}
+        for t in tools:
+            for v in t["function"]["parameters"].get("properties", {}).values():
+                if isinstance(v, dict) and "description" in v:
+                    counts[v["description"]] = counts.get(v["description"], 0) + 1
+        for t in tools:
+            for v in t["function"]["parameters"].get("properties", {}).values():
+                if isinstance(v, dict) and counts.get(v.get("description", ""), 0) >= 3:
+                    v.pop("description")
+    meta = [_meta_tool("notepad"), _meta_tool(final_tool)]
+    if style == "compact":
+        for t in meta:
+            t["function"]["parameters"] = _compact_schema(t["function"]["parameters"])
+    return tools + meta
 
 
 # ------------------------------------------------------------------------------------ task
@@ -168,7 +226,31 @@ def object_rows(scene: Scene, ids: list[int]) -> list[dict[str, Any]]:
     return rows
 
 
-def render_objects(scene: Scene, ids: list[int]) -> str:
+def _num(v: float) -> float | int:
+    r = round(float(v), 2)
+    return int(r) if r.is_integer() else r
+
+
+ROWS_HEADER = "[id, label, x, y, z, dx, dy, dz] (centre and size in m; optional \"front fx fy\", caption)"
+
+
+def object_array_rows(scene: Scene, ids: list[int]) -> list[list[Any]]:
+    """The compact form: ``[id, label, x, y, z, dx, dy, dz]`` plus optional ``"front fx fy"`` and caption."""
+    rows = []
+    for r in object_rows(scene, ids):
+        row: list[Any] = [r["id"], r["label"], *(_num(v) for v in r["center"]), *(_num(v) for v in r["size"])]
+        if "front" in r:
+            row.append("front " + " ".join(str(_num(v)) for v in r["front"]))
+        if "caption" in r:
+            row.append(r["caption"])
+        rows.append(row)
+    return rows
+
+
+def render_objects(scene: Scene, ids: list[int], fmt: str = "json") -> str:
+    """The object list: ``json`` (one object per row with keys) or ``rows`` (arrays, see ROWS_HEADER)."""
+    if fmt == "rows":
+        return json.dumps(object_array_rows(scene, ids), separators=(",", ":"), ensure_ascii=False)
     return json.dumps(object_rows(scene, ids), separators=(",", ":"), ensure_ascii=False)
 
 
@@ -255,8 +337,13 @@ def _final_reply(name: str, args: dict) -> str:
 
 
 # ------------------------------------------------------------------------------------ messages
-def _user_task(scene: Scene, ids: list[int], utterance: str) -> str:
-    return f"Objects: {render_objects(scene, ids)}\nInstruction: {utterance}"
+def _user_task(scene: Scene, ids: list[int], utterance: str, fmt: str = "json", draft: str | None = None) -> str:
+    head = f"Objects {ROWS_HEADER}: " if fmt == "rows" else "Objects: "
+    text = f"{head}{render_objects(scene, ids, fmt)}\nInstruction: {utterance}"
+    if draft:
+        text += ("\nDraft from the offline parser (check it against the instruction; confirm its answer with "
+                 f"the final tool or correct it with the tools):\n{draft}")
+    return text
 
 
 def _json_tool_list(tools: list[dict]) -> str:
@@ -269,21 +356,28 @@ def _json_tool_list(tools: list[dict]) -> str:
 
 
 def build_messages(scene: Scene, ids: list[int], utterance: str, task: str, mode: str,
-                   tools: list[dict], example: bool = True) -> list[dict[str, Any]]:
-    """System prompt, the in-context example (as real turns of the chosen protocol), the task."""
+                   tools: list[dict], example: bool = True, fmt: str = "json",
+                   draft: str | None = None) -> list[dict[str, Any]]:
+    """System prompt, the in-context example (as real turns of the chosen protocol), the task.
+
+    ``fmt`` is the object-list format (``json`` or ``rows``); ``draft`` an offline program to confirm
+    or correct (hybrid engine).
+    """
     system = load_prompt("agent_navigate.md" if task == "navigate" else "agent_refer.md")
     if mode != "native":
         system += "\n\n" + load_prompt("json_protocol.md") + "\n" + _json_tool_list(tools)
     msgs: list[dict[str, Any]] = [{"role": "system", "content": system}]
     if not example:
-        msgs.append({"role": "user", "content": _user_task(scene, ids, utterance)})
+        msgs.append({"role": "user", "content": _user_task(scene, ids, utterance, fmt, draft)})
         return msgs
     ex = example_scene()
     ex_utt = EXAMPLE_NAVIGATE if task == "navigate" else EXAMPLE_REFER
-    msgs.append({"role": "user", "content": "Worked example.\n" + _user_task(ex, [int(i) for i in ex.ids], ex_utt)})
+    msgs.append({"role": "user",
+                 "content": "Worked example.\n" + _user_task(ex, [int(i) for i in ex.ids], ex_utt, fmt)})
     for k, (name, args_json, reply) in enumerate(_example_trace_cached(task)):
         _append_call(msgs, mode, f"example_{k + 1}", name, args_json, reply)
-    msgs.append({"role": "user", "content": "End of the example; a new scene follows.\n" + _user_task(scene, ids, utterance)})
+    msgs.append({"role": "user", "content": "End of the example; a new scene follows.\n"
+                 + _user_task(scene, ids, utterance, fmt, draft)})
     return msgs
 
 
@@ -315,6 +409,7 @@ def tool_call_schema(tools: list[dict], strict_args: bool = True) -> dict:
         params = json.loads(json.dumps(t["function"]["parameters"]))
         for k, v in params.pop("$defs", {}).items():
             defs[k] = v
+        params["additionalProperties"] = False  # no invented argument names
         variants.append({"type": "object", "properties": {"tool": {"const": t["function"]["name"]},
                                                           "arguments": params},
                          "required": ["tool", "arguments"], "additionalProperties": False})
@@ -333,10 +428,57 @@ def _response_format(mode: str, schema: dict) -> dict | None:
 
 
 # ------------------------------------------------------------------------------------ result
+FALLBACK_REASONS = ("step_limit",) + REASONS  # why the model gave no program (see provider.REASONS)
+
+
 @dataclass
-class LLMGrounding:
-    program: Program
-    meta: dict[str, Any] = field(default_factory=dict)
+class LLMRun:
+    """The typed record of one agent run.
+
+    ``program`` is the model's program, or None when the model gave no answer: then ``fallback_reason``
+    (one of ``FALLBACK_REASONS``) says why and ``fallback_detail`` gives the message; the caller
+    (``sort3d.engine``) decides what to answer instead. ``filter`` is None when the filter did not run
+    to the end (the server failed first), so its recall is not counted.
+    """
+
+    program: Program | None
+    model: str
+    task: str
+    tool_mode: str | None = None
+    usage: Usage = field(default_factory=Usage)
+    cost_usd: float | None = None
+    transcript: list[dict[str, Any]] = field(default_factory=list)
+    fallback_reason: str | None = None
+    fallback_detail: str | None = None
+    filter: FilterResult | None = None
+    steps_used: int = 0
+    tool_errors: list[str] = field(default_factory=list)
+    finals: list[dict[str, Any]] = field(default_factory=list)
+    tools_offered: list[str] = field(default_factory=list)
+
+    @property
+    def answered(self) -> bool:
+        return self.program is not None
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON form (the ``llm`` block of a grounding result)."""
+        meta: dict[str, Any] = {
+            "model": self.model, "task": self.task, "tool_mode": self.tool_mode,
+            "usage": self.usage.to_dict(), "cost_usd": self.cost_usd,
+            "fallback": self.program is None, "fallback_reason": self.fallback_reason,
+            "fallback_detail": self.fallback_detail, "steps_used": self.steps_used,
+            "tool_errors": list(self.tool_errors), "finals": list(self.finals),
+            "tools_offered": list(self.tools_offered), "transcript": self.transcript,
+        }
+        if self.filter is not None:
+            meta.update(self.filter.to_meta())
+        else:
+            meta["filtered_ids"] = None
+        return meta
+
+    @property
+    def meta(self) -> dict[str, Any]:
+        return self.to_meta()
 
 
 @dataclass
@@ -380,7 +522,12 @@ class _Run:
         tools = set(all_tools()) if self.offered is None else self.offered - set(META_TOOLS)
         if name not in tools:
             return self._err(f"error: unknown tool {name!r}; available: {', '.join(sorted(tools))}, notepad, {final}")
-        bad = sorted({i for i in _ids_in(args) if i not in self.allowed})
+        # validate (and coerce: "4" -> 4, 4.0 -> 4) first, then check the ids the tool will really use
+        try:
+            parsed_args = all_tools()[name].args_model.model_validate(args)
+        except ValidationError as e:
+            return self._err(f"error: invalid arguments for {name}: {_problems(e)}")
+        bad = sorted({i for i in _ids_in(parsed_args.model_dump()) if i not in self.allowed})
         if bad:
             return self._err(f"error: object id(s) {bad} are not in the object list; use listed ids or labels")
         try:
@@ -404,7 +551,8 @@ class _Run:
             self.steps.append(PickStep(source=[oid], index=0, why=self.note))
             self.finals.append({"tool": name, "object_id": oid})
         else:
-            new = []
+            assert isinstance(parsed, CommandArgs)
+            new: list[Any] = []
             for c in parsed.commands:
                 need = 1 if c.action == "go_near" else 2
                 if len(c.ids) != need:
@@ -425,10 +573,20 @@ def _problems(e: ValidationError) -> str:
 
 
 def _ids_in(args: dict) -> list[int]:
-    out = []
-    for v in args.values():
-        if isinstance(v, list):
-            out.extend(int(x) for x in v if isinstance(x, int) and not isinstance(x, bool))
+    """Every id in the (validated) arguments: ints inside lists, at any depth."""
+    out: list[int] = []
+
+    def walk(v: Any, in_list: bool) -> None:
+        if isinstance(v, dict):
+            for x in v.values():
+                walk(x, False)
+        elif isinstance(v, list | tuple):
+            for x in v:
+                walk(x, True)
+        elif in_list and isinstance(v, int) and not isinstance(v, bool):
+            out.append(int(v))
+
+    walk(args, False)
     return out
 
 
@@ -443,28 +601,60 @@ def _calls_from_text(content: str | None) -> list[ToolCall]:
     return [ToolCall(id="text_call", name=name, arguments=raw)]
 
 
-_NEXT_MODE = {"native": "json_schema", "json_schema": "json_object", "json_object": None}
+def _empty(resp: ChatResponse) -> bool:
+    return not resp.tool_calls and not (resp.content or "").strip()
+
+
+@dataclass
+class AgentOutcome:
+    run: _Run
+    transcript: list[dict[str, Any]]
+    turns: int
+    mode: str
+
+
+def offered_tools(config: LLMConfig, hint: Iterable[str] | None) -> list[str] | None:
+    """The toolbox tools to offer: the ``tools`` setting, narrowed per request to the tools the
+    sentence's relations need (``hint``, from the offline parser via the engine) plus ``order_by_distance``
+    (the worked example's tool, and the general-purpose ranking). None = every registered tool."""
+    base = config.tools
+    if hint is None or not config.tool_subset:
+        return base
+    want = {t for t in hint if t in all_tools()}
+    want.add("order_by_distance")
+    if base is not None:
+        want &= set(base)
+        if not want:
+            return base
+    return sorted(want)
 
 
 def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], task: str,
-              usage: Usage) -> tuple[_Run, list[dict], int, str]:
-    """The tool loop. Returns (run state, transcript, model turns used, tool mode used)."""
+              usage: Usage, *, tools_only: list[str] | None = None, draft: str | None = None,
+              example: bool | None = None) -> AgentOutcome:
+    """The tool loop. The tool mode is read once from the provider; when the server rejects it (or, in
+    ``auto``, accepts ``tools`` but answers with nothing), ``provider.step_down`` negotiates the next
+    one under the provider's lock and the statement restarts in that mode."""
+    cfg = provider.config
     final = "command_robot" if task == "navigate" else "pick_object"
-    tools = tool_definitions(final, provider.config.tool_schema, provider.config.tools)
+    tools = tool_definitions(final, cfg.tool_schema, tools_only if tools_only is not None else cfg.tools)
     offered = {t["function"]["name"] for t in tools}
-    call_schema = tool_call_schema(tools, provider.config.strict_json_args)
-    max_steps = provider.config.max_agent_steps
+    call_schema = tool_call_schema(tools, cfg.strict_json_args)
+    use_example = cfg.example if example is None else example
     mode_notes: list[str] = []
+    mode = provider.tool_mode
     while True:
-        mode = provider.tool_mode
         run = _Run(scene=scene, task=task, allowed=set(ids), errors=list(mode_notes), offered=offered)
-        msgs = build_messages(scene, ids, utterance, task, mode, tools, provider.config.example)
+        msgs = build_messages(scene, ids, utterance, task, mode, tools, use_example, cfg.object_format, draft)
         turns = 0
         try:
-            while turns < max_steps and not run.done:
+            while turns < cfg.max_agent_steps and not run.done:
                 turns += 1
                 if mode == "native":
                     resp = provider.chat(msgs, tools=tools, tool_choice="auto", usage=usage)
+                    if turns == 1 and cfg.tool_mode == "auto" and _empty(resp):
+                        raise UnsupportedFeature("the server accepted tools but answered with an empty message",
+                                                 "tools (empty reply)")
                 else:
                     resp = provider.chat(msgs, response_format=_response_format(mode, call_schema), usage=usage)
                 calls = list(resp.tool_calls)
@@ -491,38 +681,14 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
                 reply = run.handle(c.name, c.arguments)
                 msgs.append({"role": "user", "content": f"Result of {c.name}: {reply}"})
         except UnsupportedFeature as e:
-            nxt = _NEXT_MODE.get(mode)
-            if provider.config.tool_mode != "auto" or nxt is None:
-                raise ProviderError(f"the server does not support tool mode {mode!r}: {e}") from None
-            provider.tool_mode = nxt
+            nxt = provider.step_down(mode)
+            if nxt is None:
+                raise ProviderError(f"the server does not support tool mode {mode!r}: {e}",
+                                    e.status, reason="unsupported") from None
             mode_notes.append(f"tool mode {mode} unsupported ({e.feature}); switched to {nxt}")
+            mode = nxt
             continue
-        return run, msgs, turns, mode
-
-
-# ------------------------------------------------------------------------------------ fallback
-def _fallback_program(scene: Scene, utterance: str, task: str, phrases: list[str]) -> tuple[Program, str]:
-    """The offline compiler's program; if it is unavailable or fails, the first object the phrases name."""
-    try:
-        from ..language.compiler import compile_utterance
-    except ImportError as e:
-        note = f"offline compiler unavailable ({e})"
-    else:
-        try:
-            out = compile_utterance(utterance, scene)
-            prog = getattr(out, "program", out)
-            if isinstance(prog, Program):
-                return prog, "offline compiler"
-            note = f"offline compiler returned {type(prog).__name__}"
-        except Exception as e:  # the compiler's own error: fall through to the label fallback
-            note = f"offline compiler failed: {e}"
-    rows = np.flatnonzero(recall_net(scene, phrases, utterance)) if scene.n else np.array([], int)
-    if scene.n == 0:
-        return Program(steps=[], utterance=utterance, engine="offline"), note + "; empty scene"
-    oid = int(scene.ids[rows[0]] if len(rows) else scene.ids[0])
-    step = GoNearStep(target=[oid], why="label fallback") if task == "navigate" else PickStep(
-        source=[oid], why="label fallback")
-    return Program(steps=[step], utterance=utterance, engine="offline"), note + "; first object matching a phrase"
+        return AgentOutcome(run, msgs, turns, mode)
 
 
 # ------------------------------------------------------------------------------------ entry point
@@ -553,44 +719,62 @@ def as_config(config: Any) -> LLMConfig:
     raise ValueError(f"llm config must be an LLMConfig, a dict or a TOML path, got {type(config).__name__}")
 
 
-def ground_llm(scene: Scene, utterance: str, config: LLMConfig | dict | str | os.PathLike | None = None, *,
-               provider: Provider | None = None, task: str | None = None) -> LLMGrounding:
-    """Ground one utterance with the LLM agent. Never raises for model/server problems: falls back.
+ToolHint = Callable[[Scene, str], Iterable[str] | None]
 
-    Raises ValueError (LLMConfigError) for invalid inputs: empty utterance, bad task name, bad settings.
+
+def ground_llm(scene: Scene, utterance: str,
+               config: LLMConfig | Provider | dict | str | os.PathLike | None = None, *,
+               provider: Provider | None = None, task: str | None = None, tool_hint: ToolHint | None = None,
+               draft: str | None = None, draft_ids: Iterable[int] = ()) -> LLMRun:
+    """Ground one utterance with the LLM agent; returns the typed run record.
+
+    Never raises for model/server problems: the record then has ``program=None`` and a
+    ``fallback_reason``. Raises ValueError (LLMConfigError) for invalid inputs: empty utterance, bad task
+    name, bad settings, no API key for a hosted endpoint.
+
+    ``config`` may also be a ready ``Provider`` (e.g. ``sort3d.llm.testing.ScriptedProvider``).
+    ``tool_hint(scene, utterance)`` names the toolbox tools the sentence needs (the engine passes one
+    built on the offline parser); with the ``tool_subset`` setting only those (plus the final tools)
+    are offered. ``draft`` (hybrid engine): a compiled offline program with its evidence, shown for the
+    model to confirm or correct; then the filter is the recall net plus ``draft_ids`` (no filter
+    queries) and the worked example is left out.
     """
     if not isinstance(utterance, str) or not utterance.strip():
         raise ValueError("utterance is empty")
     if provider is None:
-        provider = get_provider(as_config(config))
+        provider = config if isinstance(config, Provider) else get_provider(as_config(config))
     cfg = provider.config
+    cfg.api_key()  # a missing key is a configuration error, not a per-statement fallback
     task = task or cfg.task
     if task == "auto":
         task = detect_task(utterance)
     if task not in ("refer", "navigate"):
         raise ValueError(f"unknown task {task!r}; use refer, navigate or auto")
     usage = Usage()
-    meta: dict[str, Any] = {"model": provider.model, "task": task, "fallback": False, "fallback_reason": None,
-                            "steps_used": 0, "transcript": [], "tool_errors": []}
-    flt = FilterResult(ids=[])
-    program: Program | None = None
+    rec = LLMRun(program=None, model=provider.model, task=task, usage=usage)
     try:
-        flt = filter_objects(provider, scene, utterance, cfg.filter, usage)
-        run, transcript, turns, mode = run_agent(provider, scene, utterance, flt.ids, task, usage)
-        meta.update(steps_used=turns, transcript=transcript, tool_errors=run.errors, tool_mode=mode,
-                    finals=run.finals)
-        if run.done:
-            program = Program(steps=run.steps, utterance=utterance, engine="llm")
+        only = offered_tools(cfg, tool_hint(scene, utterance) if tool_hint is not None else None)
+        flt = filter_objects(provider, scene, utterance, "labels" if draft else cfg.filter, usage)
+        if draft:
+            extra = [int(i) for i in draft_ids if scene.has_id(int(i))]
+            flt.ids = sorted(set(flt.ids) | set(extra))
+        rec.filter = flt
+        out = run_agent(provider, scene, utterance, flt.ids, task, usage, tools_only=only, draft=draft,
+                        example=False if draft else None)
+        rec.steps_used, rec.transcript, rec.tool_mode = out.turns, out.transcript, out.mode
+        rec.tool_errors, rec.finals = out.run.errors, out.run.finals
+        rec.tools_offered = sorted(only) if only is not None else sorted(all_tools())
+        if out.run.done:
+            rec.program = Program(steps=out.run.steps, utterance=utterance, engine="llm")
         else:
-            meta["fallback_reason"] = f"no {('command_robot' if task == 'navigate' else 'pick_object')} call " \
-                                      f"within {cfg.max_agent_steps} steps"
+            rec.fallback_reason = "step_limit"
+            rec.fallback_detail = (f"no {('command_robot' if task == 'navigate' else 'pick_object')} call "
+                                   f"within {cfg.max_agent_steps} steps")
     except ProviderError as e:
-        meta["fallback_reason"] = f"model unavailable: {e}"
-    meta.update(flt.to_meta())
-    if program is None:
-        program, how = _fallback_program(scene, utterance, task, flt.phrases)
-        meta["fallback"] = True
-        meta["fallback_engine"] = how
-    meta["usage"] = usage.to_dict()
-    meta["cost_usd"] = provider.cost_usd(usage)
-    return LLMGrounding(program=program, meta=meta)
+        rec.fallback_reason = e.reason if e.reason in REASONS else "invalid_reply"
+        rec.fallback_detail = f"model unavailable: {provider.redact(str(e))}"
+    rec.cost_usd = provider.cost_usd(usage)
+    return rec
+
+
+LLMGrounding = LLMRun  # the former name

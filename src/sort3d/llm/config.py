@@ -31,14 +31,33 @@ SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated
 
 from __future__ import annotations
 
+import ipaddress
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 ToolMode = Literal["native", "json_schema", "json_object", "auto"]
+_ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,127}")
+LOCAL_TIMEOUT = 600.0  # a CPU-only local server can need minutes for one long request
+HOSTED_TIMEOUT = 60.0
+HOSTED_CONCURRENCY = 4
+
+
+def is_loopback_url(url: str | None) -> bool:
+    if not url:
+        return False
+    host = (urlsplit(url if "//" in url else "//" + url).hostname or "").lower()
+    if host in ("localhost", "::1", "0.0.0.0") or host.endswith(".localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 class LLMConfigError(ValueError):
@@ -54,17 +73,19 @@ class LLMConfig(BaseModel):
     temperature: float = Field(default=0.0, ge=0.0, le=2.0)
     seed: int | None = 0
     max_agent_steps: int = Field(default=12, ge=1, le=100)
-    timeout: float = Field(default=60.0, gt=0)
+    timeout: float = Field(default=HOSTED_TIMEOUT, gt=0)  # load_config: LOCAL_TIMEOUT for a loopback URL
     max_retries: int = Field(default=4, ge=0, le=20)
     backoff_base: float = Field(default=1.0, ge=0.0)  # seconds; delay = base * 2**attempt
-    concurrency: int = Field(default=4, ge=1, le=256)
+    concurrency: int = Field(default=HOSTED_CONCURRENCY, ge=1, le=256)  # load_config: 1 for a loopback URL
     tool_mode: ToolMode = "auto"
     cache_path: str | None = None  # None / "" = no cache
     filter: Literal["llm", "labels", "none"] = "llm"
     task: Literal["auto", "refer", "navigate"] = "auto"
     max_tokens: int = Field(default=512, ge=16, le=32768)
-    tool_schema: Literal["full", "compact"] = "full"  # compact: one-sentence tool descriptions
+    tool_schema: Literal["full", "compact"] = "compact"  # compact: one-sentence descriptions, short schemas
     tools: list[str] | None = None  # offer only these toolbox tools (None = all registered tools)
+    tool_subset: bool = True  # per request, only the tools the sentence's relations need (+ final tools)
+    object_format: Literal["rows", "json"] = "rows"  # rows: one compact array per object
     example: bool = True  # include the in-context worked example
     strict_json_args: bool = True  # JSON modes: constrain each tool's arguments to its own schema
     prices: dict[str, tuple[float, float]] = Field(default_factory=dict)  # USD / 1M tokens (prompt, completion)
@@ -75,6 +96,50 @@ class LLMConfig(BaseModel):
         if v is None or not str(v).strip():
             return None
         return str(v).strip()
+
+    @field_validator("api_key_env")
+    @classmethod
+    def _is_variable_name(cls, v: str) -> str:
+        # never echo the value: it may be a key pasted where the variable's name belongs
+        if not _ENV_NAME.fullmatch(v or ""):
+            raise ValueError("must be the NAME of an environment variable (letters, digits, _), e.g. "
+                             "OPENAI_API_KEY; the value given is not a variable name (it is not shown, in case "
+                             "it is a key)")
+        return v
+
+    @field_validator("tools")
+    @classmethod
+    def _known_tools(cls, v: list[str] | None) -> list[str] | None:
+        if v is None:
+            return None
+        from ..toolbox.registry import all_tools
+
+        known = all_tools()
+        unknown = sorted({t for t in v if t not in known})
+        if unknown:
+            raise ValueError(f"unknown tool(s) {unknown}; available: {', '.join(sorted(known))}")
+        if not v:
+            raise ValueError("the list is empty; leave the setting out to offer every tool")
+        return list(dict.fromkeys(v))
+
+    def is_local(self) -> bool:
+        """True when base_url points at this machine (llama.cpp, Ollama, LM Studio, vLLM on loopback)."""
+        return is_loopback_url(self.base_url)
+
+    def answer_settings(self) -> dict[str, Any]:
+        """The settings that can change answers (a resumed benchmark run must use the same ones)."""
+        from .prompts_version import prompt_version
+
+        keys = ("base_url", "model", "tool_mode", "tools", "tool_schema", "object_format", "tool_subset",
+                "filter", "task", "max_agent_steps", "temperature", "seed", "max_tokens", "example",
+                "strict_json_args")
+        d = {k: getattr(self, k) for k in keys}
+        d["prompt_version"] = prompt_version()
+        return d
+
+    def api_key_value(self) -> str:
+        """The key from the environment, or "" (never raises; for redaction)."""
+        return os.environ.get(self.api_key_env, "")
 
     def api_key(self) -> str:
         """The key from the environment variable named by ``api_key_env``.
@@ -164,6 +229,11 @@ def load_config(
         merged["tools"] = [t.strip() for t in merged["tools"].split(",") if t.strip()] or None
     if merged.get("seed") in ("", "none", "None", "null"):
         merged["seed"] = None
+    # a local server (loopback URL) serves one request at a time on a CPU: by default one statement in
+    # flight and a long timeout; hosted APIs keep parallel requests and the short timeout
+    if is_loopback_url(merged.get("base_url") if isinstance(merged.get("base_url"), str) else None):
+        merged.setdefault("concurrency", 1)
+        merged.setdefault("timeout", LOCAL_TIMEOUT)
     try:
         return LLMConfig.model_validate(merged)
     except ValidationError as e:

@@ -17,6 +17,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from pydantic import BaseModel
+
 from .cache import RequestCache, request_key
 from .config import LLMConfig
 from .pricing import count_message_tokens, count_text_tokens, estimate_cost
@@ -24,12 +26,23 @@ from .pricing import count_message_tokens, count_text_tokens, estimate_cost
 INSTALL_HINT = "the LLM engine needs the openai package: pip install 'sort3d[llm]'  (or: pip install openai)"
 
 
-class ProviderError(RuntimeError):
-    """The model could not be queried (bad request, auth, or retries exhausted)."""
+# Why a request failed, as recorded in fallback records and counted in bench summaries.
+REASONS = ("timeout", "connection", "auth", "not_found", "rate_limit", "server_error", "invalid_reply",
+           "bad_request", "unsupported", "config", "cancelled")
+# reasons that mean "the provider is misconfigured or down", not "the model answered badly"
+PROVIDER_REASONS = frozenset(REASONS) - {"unsupported"}
 
-    def __init__(self, message: str, status: int | None = None):
+
+class ProviderError(RuntimeError):
+    """The model could not be queried (bad request, auth, or retries exhausted).
+
+    ``reason`` is one of ``REASONS``; ``status`` the HTTP status when there was one.
+    """
+
+    def __init__(self, message: str, status: int | None = None, reason: str | None = None):
         super().__init__(message)
         self.status = status
+        self.reason = reason or _reason_for_status(status)
 
 
 class TransientError(ProviderError):
@@ -40,8 +53,28 @@ class UnsupportedFeature(ProviderError):
     """The server rejected a request feature (tools, tool_choice, response_format type)."""
 
     def __init__(self, message: str, feature: str, status: int | None = None):
-        super().__init__(message, status)
+        super().__init__(message, status, reason="unsupported")
         self.feature = feature
+
+
+class PreflightError(ProviderError):
+    """The configured server cannot be used at all (no key, wrong key, wrong URL or model, not running)."""
+
+
+def _reason_for_status(status: int | None) -> str:
+    if status in (401, 403):
+        return "auth"
+    if status == 404:
+        return "not_found"
+    if status == 429:
+        return "rate_limit"
+    if status == 408:
+        return "timeout"
+    if status is not None and status >= 500:
+        return "server_error"
+    if status is not None:
+        return "bad_request"
+    return "invalid_reply"
 
 
 @dataclass
@@ -106,8 +139,37 @@ class Provider:
         self._sleep = sleep
         self._lock = threading.Lock()
         self.usage = Usage()
-        # the tool protocol in use; "auto" starts native and is downgraded on UnsupportedFeature
-        self.tool_mode = "native" if self.config.tool_mode == "auto" else self.config.tool_mode
+        # the negotiated tool protocol: "auto" starts native and is stepped down (under the lock, by
+        # ``step_down``) when the server rejects a feature; statements read it once, never assign it
+        self._tool_mode = "native" if self.config.tool_mode == "auto" else self.config.tool_mode
+
+    @property
+    def tool_mode(self) -> str:
+        """The tool protocol later statements start with (the provider's negotiated state)."""
+        with self._lock:
+            return self._tool_mode
+
+    def step_down(self, failed: str) -> str | None:
+        """Record that the server rejected tool mode ``failed``; return the mode to use instead.
+
+        Compare-and-set under the lock: when another statement already stepped down past ``failed``
+        the provider keeps its (lower) mode and that mode is returned; None when nothing is left or the
+        configured mode is fixed (not "auto").
+        """
+        if self.config.tool_mode != "auto":
+            return None
+        with self._lock:
+            if _MODE_RANK[self._tool_mode] > _MODE_RANK[failed]:
+                return self._tool_mode
+            nxt = NEXT_MODE.get(failed)
+            if nxt is not None:
+                self._tool_mode = nxt
+            return nxt
+
+    def redact(self, text: str) -> str:
+        """``text`` with the API key (if any) replaced by ***."""
+        key = self.config.api_key_value()
+        return text.replace(key, "***") if key and len(key) >= 6 else text
 
     # -- to implement -------------------------------------------------------------------------
     def _complete(self, request: dict[str, Any]) -> ChatResponse:  # pragma: no cover - abstract
@@ -181,7 +243,37 @@ class Provider:
                     usage.retries += 1
                 if k + 1 < attempts:
                     self._sleep(self.config.backoff_base * (2**k))
-        raise ProviderError(f"model request failed after {attempts} attempt(s): {last}", getattr(last, "status", None))
+            except UnsupportedFeature:
+                raise
+            except ProviderError as e:
+                raise ProviderError(self.redact(str(e)), e.status, e.reason) from None
+        assert last is not None
+        raise ProviderError(self.redact(f"model request failed after {attempts} attempt(s): {last}"),
+                            last.status, last.reason)
+
+    def preflight(self) -> None:
+        """One cheap uncached request (a 1-token completion) to check the key, URL, model and server.
+
+        Raises ``PreflightError`` (with ``reason``: config, auth, not_found, connection, invalid_reply,
+        timeout, server_error...) when the run cannot work; a server that merely rejects the tiny request
+        (HTTP 400/422) passes, since real requests differ.
+        """
+        try:
+            self.config.api_key()
+        except ValueError as e:
+            raise PreflightError(str(e), reason="config") from None
+        request = {"model": self.model, "messages": [{"role": "user", "content": "Reply with OK."}],
+                   "max_tokens": 1, "temperature": 0.0}
+        try:
+            self._complete(request)
+        except UnsupportedFeature:
+            return
+        except ProviderError as e:
+            if e.reason == "bad_request":
+                return
+            where = self.config.base_url or "the OpenAI API"
+            raise PreflightError(self.redact(f"preflight request to {where} (model {self.model!r}) failed: {e}"),
+                                 e.status, e.reason) from None
 
 
 class OpenAIProvider(Provider):
@@ -220,9 +312,10 @@ class OpenAIProvider(Provider):
         try:
             r = client.chat.completions.create(**req, **({"extra_body": extra_body} if extra_body else {}))
         except openai.APITimeoutError as e:
-            raise TransientError(f"timeout after {self.config.timeout:g} s ({e})") from None
+            raise TransientError(f"timeout after {self.config.timeout:g} s ({e})", reason="timeout") from None
         except openai.APIConnectionError as e:
-            raise TransientError(f"cannot connect to {self.config.base_url or 'the OpenAI API'} ({e})") from None
+            raise TransientError(f"cannot connect to {self.config.base_url or 'the OpenAI API'} ({e})",
+                                 reason="connection") from None
         except openai.RateLimitError as e:
             raise TransientError(f"rate limited (HTTP 429): {_short(e)}", 429) from None
         except openai.APIStatusError as e:
@@ -231,30 +324,68 @@ class OpenAIProvider(Provider):
             feature = _unsupported_feature(text, request)
             if feature and status in (400, 404, 415, 422, 500, 501):
                 raise UnsupportedFeature(f"server rejected {feature} (HTTP {status}): {text}", feature, status) from None
+            if status in (401, 403):
+                raise ProviderError(f"the server refused the API key (HTTP {status}): {text}; check the key in "
+                                    f"the variable {self.config.api_key_env}", status) from None
+            if status == 404:
+                raise ProviderError(f"not found (HTTP 404): {text}; check the base URL "
+                                    f"({self.config.base_url or 'OpenAI default'}) and the model name "
+                                    f"{self.model!r}", status) from None
             if status >= 500 and "validation error" in text.lower():
                 # llama-cpp-python reports request validation failures as HTTP 500: not transient
-                raise ProviderError(f"request rejected by the server (HTTP {status}): {text}", status) from None
+                raise ProviderError(f"request rejected by the server (HTTP {status}): {text}", status,
+                                    reason="bad_request") from None
             if status >= 500 or status == 408:
                 raise TransientError(f"server error HTTP {status}: {text}", status) from None
             raise ProviderError(f"request rejected, HTTP {status}: {text}", status) from None
-        if not r.choices:
-            raise TransientError("the server returned no choices")
-        ch = r.choices[0]
+        except openai.APIResponseValidationError as e:
+            raise ProviderError(f"the reply is not an OpenAI chat completion: {_short(e)}",
+                                reason="invalid_reply") from None
+        return _parse_completion(r)
+
+
+def _parse_completion(r: Any) -> ChatResponse:
+    """A ChatResponse from the SDK's object; a reply that is not a chat completion (an HTML page, JSON
+    without ``choices``) raises ProviderError(reason="invalid_reply") with what was received."""
+    choices = getattr(r, "choices", None)
+    if not isinstance(choices, list) or not choices:
+        if isinstance(r, str | bytes):
+            what = "text: " + " ".join((r.decode("utf-8", "replace") if isinstance(r, bytes) else r).split())[:120]
+        elif isinstance(r, BaseModel | dict):
+            d = r.model_dump() if isinstance(r, BaseModel) else r
+            keys = [k for k, v in d.items() if v is not None]
+            what = f"JSON with keys {keys[:8]} and no 'choices'"
+        else:
+            what = type(r).__name__
+        raise ProviderError(f"the server's reply is not an OpenAI chat completion ({what}); is the base URL the "
+                            "/v1 endpoint of an OpenAI-compatible server?", reason="invalid_reply")
+    try:
+        ch = choices[0]
         msg = ch.message
         calls = []
         for k, tc in enumerate(msg.tool_calls or []):
             fn = getattr(tc, "function", None)
             if fn is None:
                 continue
-            calls.append(ToolCall(id=tc.id or f"call_{k}", name=fn.name or "", arguments=fn.arguments or ""))
-        u = r.usage
+            calls.append(ToolCall(id=tc.id or f"call_{k}", name=str(fn.name or ""), arguments=str(fn.arguments or "")))
+        content = msg.content
+        if content is not None and not isinstance(content, str):
+            content = str(content)
+        u = getattr(r, "usage", None)
         return ChatResponse(
-            content=msg.content,
+            content=content,
             tool_calls=calls,
             prompt_tokens=int(getattr(u, "prompt_tokens", 0) or 0) if u else 0,
             completion_tokens=int(getattr(u, "completion_tokens", 0) or 0) if u else 0,
-            finish_reason=ch.finish_reason,
+            finish_reason=getattr(ch, "finish_reason", None),
         )
+    except (AttributeError, TypeError, ValueError) as e:
+        raise ProviderError(f"the server's reply is not a well-formed chat completion ({e})",
+                            reason="invalid_reply") from None
+
+
+NEXT_MODE = {"native": "json_schema", "json_schema": "json_object", "json_object": None}
+_MODE_RANK = {"native": 0, "json_schema": 1, "json_object": 2}
 
 
 def _short(e: Exception, n: int = 300) -> str:
