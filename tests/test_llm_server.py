@@ -20,9 +20,9 @@ import urllib.request
 
 import pytest
 
-from sort3d.llm.agent import LLMGrounding, ground_llm
+from sort3d.llm.agent import LLMRun, ground_llm
 from sort3d.llm.config import LLMConfig
-from sort3d.llm.provider import OpenAIProvider, UnsupportedFeature
+from sort3d.llm.provider import OpenAIProvider, PreflightError, UnsupportedFeature
 from sort3d.program.ir import Program
 from sort3d.scene.model import make_scene
 
@@ -162,7 +162,7 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
     cache = str(tmp_path / "cache.sqlite")
     p = OpenAIProvider(_cfg(url, model, tool_mode=mode, cache_path=cache))
     g = ground_llm(scene, "the chair closest to the door", provider=p)
-    assert isinstance(g, LLMGrounding) and isinstance(g.program, Program)
+    assert isinstance(g, LLMRun) and (g.program is None) == g.meta["fallback"]
     m = g.meta
     assert m["tool_mode"] == mode and m["steps_used"] == 1
     assert m["usage"]["requests"] == 1 and m["usage"]["prompt_tokens"] > 200 and not m["usage"]["estimated"]
@@ -171,9 +171,10 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
     assistant = [x for x in m["transcript"] if x["role"] == "assistant"][-1]
     assert assistant.get("tool_calls") or assistant.get("content") is not None
     if m["fallback"]:
-        assert m["fallback_reason"] == "no pick_object call within 1 steps"
+        assert m["fallback_reason"] == "step_limit" and m["fallback_detail"] == "no pick_object call within 1 steps"
         assert m["tool_errors"] or m["finals"] == []
     else:
+        assert isinstance(g.program, Program)
         assert g.program.engine == "llm" and g.program.steps[-1].source[0] in (1, 2, 3)
     # a rerun is served from the cache: no request reaches the server, same numbers
     p2 = OpenAIProvider(_cfg(url, model, tool_mode=mode, cache_path=cache))
@@ -186,4 +187,22 @@ def test_server_down_falls_back(scene):
     port = _free_port()
     p = OpenAIProvider(_cfg(f"http://127.0.0.1:{port}/v1", "none", max_retries=1, backoff_base=0))
     g = ground_llm(scene, "the chair closest to the door", provider=p)
-    assert g.meta["fallback"] is True and "cannot connect" in g.meta["fallback_reason"]
+    assert g.meta["fallback"] is True and g.fallback_reason == "connection"
+    assert "cannot connect" in g.fallback_detail
+
+
+def test_preflight_against_the_real_server(server):
+    url, model, _ = server
+    OpenAIProvider(_cfg(url, model)).preflight()  # the right URL passes
+    root = url[: -len("/v1")]  # a base URL without /v1: the server answers 404
+    with pytest.raises(PreflightError) as ei:
+        OpenAIProvider(_cfg(root, model)).preflight()
+    assert ei.value.reason == "not_found" and "check the base URL" in str(ei.value)
+
+
+def test_timeout_fallback_reason_from_the_real_server(server, scene):
+    url, model, _ = server
+    p = OpenAIProvider(_cfg(url, model, timeout=0.001, max_retries=0))
+    g = ground_llm(scene, "the chair closest to the door", provider=p)
+    assert g.program is None and g.fallback_reason == "timeout" and "timeout after" in g.fallback_detail
+    assert g.meta["filtered_ids"] == [1, 2, 3]  # the recall-net filter ran (no model query) before the agent

@@ -69,13 +69,27 @@ def summary_markdown(summary: dict) -> str:
         f"- errors: {summary.get('errors', 0)} (engine-reported: {summary.get('engine_errors', 0)}), "
         f"fallbacks: {summary.get('fallbacks', 0)}",
     ]
+    if "accuracy_model" in summary:
+        by = summary.get("fallbacks_by_reason") or {}
+        extra.append(f"- accuracy_model (statements the model itself answered, n={summary.get('n_model', 0)}): "
+                     f"{_fmt(summary.get('accuracy_model'))} %; fallbacks by reason: "
+                     + (", ".join(f"{k} {v}" for k, v in by.items()) or "none")
+                     + f"; provider failures: {summary.get('provider_failures', 0)}")
+    if "escalated_share" in summary:
+        extra.append(f"- escalated to the LLM (hybrid): {summary['escalated']} ({_fmt(summary['escalated_share'])} %)")
     if summary.get("filter_recall") is not None:
-        extra.append(f"- filter recall (target kept by the object filter): {_fmt(summary['filter_recall'])} %")
+        extra.append(f"- filter recall (target kept by the object filter, over the {summary.get('filter_n')} "
+                     f"statements where it ran): {_fmt(summary['filter_recall'])} %")
     if summary.get("tokens"):
         t = summary["tokens"]
         extra.append(f"- tokens: prompt {t['prompt']}, completion {t['completion']}, total {t['total']}")
+        per = summary.get("tokens_per_statement")
+        if per:
+            extra.append(f"- tokens per statement: mean {per['mean']:.0f}, p95 {per['p95']:.0f}")
     if summary.get("cost_usd") is not None:
         extra.append(f"- cost: ${summary['cost_usd']:.4f}")
+    elif summary.get("tokens"):
+        extra.append("- cost: unknown (no price for this model)")
     if summary.get("wall_time_s") is not None:
         extra.append(f"- wall time: {summary['wall_time_s']:.1f} s")
     per_trial = summary.get("per_trial") or []

@@ -18,11 +18,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import queue
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +50,7 @@ Grounder = Callable[[Scene, Statement], dict]
 RESULTS = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 RUN_JSON = "run.json"
-_CONFIG_KEYS = ("statements", "dataset", "engine", "sample", "seed", "trials")
+_CONFIG_KEYS = ("statements", "dataset", "engine", "sample", "seed", "trials", "engine_settings")
 _MAX_CANDIDATES = 10
 
 
@@ -278,7 +278,20 @@ def _fill_from_result(rec: dict, st: Statement, result: Any, wall_ms: float) -> 
         rec["model"] = str(llm["model"])
     if "fallback" in result:
         rec["fallback"] = bool(result["fallback"])
-    filtered = result.get("filtered_ids")
+        if rec["fallback"]:
+            # every fallback keeps its reason (timeout, step_limit, auth, connection, invalid_reply, ...)
+            reason = result.get("fallback_reason")
+            if reason is None and isinstance(llm, dict):
+                reason = llm.get("fallback_reason")
+            rec["fallback_reason"] = str(reason) if reason else "unknown"
+            if isinstance(llm, dict) and llm.get("fallback_detail"):
+                rec["fallback_detail"] = str(llm["fallback_detail"])[:500]
+    hybrid = result.get("hybrid")
+    if isinstance(hybrid, dict):
+        rec["escalated"] = bool(hybrid.get("escalated"))
+        if hybrid.get("why"):
+            rec["escalation_why"] = str(hybrid["why"])[:200]
+    filtered = result.get("filtered_ids")  # None when the filter did not run: not counted in its recall
     if filtered is not None:
         try:
             ids = {int(i) for i in filtered}
@@ -437,6 +450,22 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
         "engine_errors": sum(1 for r in recs if r.get("engine_errors")),
         "fallbacks": sum(1 for r in recs if r.get("fallback")),
     }
+    model_recs = [r for r in recs if "fallback" in r]
+    if model_recs:  # an LLM-backed engine: what the model answered vs. what the fallback answered
+        own = [r for r in model_recs if not r.get("fallback")]
+        summary["n_model"] = len(own)
+        summary["accuracy_model"] = _pct(sum(1 for r in own if r.get("correct")), len(own))
+        by_reason: dict[str, int] = {}
+        for r in model_recs:
+            if r.get("fallback"):
+                key = str(r.get("fallback_reason") or "unknown")
+                by_reason[key] = by_reason.get(key, 0) + 1
+        summary["fallbacks_by_reason"] = dict(sorted(by_reason.items()))
+        summary["provider_failures"] = sum(1 for r in recs if _provider_failure(r))
+    esc = [r for r in recs if "escalated" in r]
+    if esc:
+        summary["escalated"] = sum(1 for r in esc if r["escalated"])
+        summary["escalated_share"] = _pct(summary["escalated"], len(esc))
     if len(per_trial) > 1:
         summary["categories_std"] = categories_std
         summary["per_trial"] = [
@@ -463,6 +492,11 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
     if usages:
         pt, ct = int(total("prompt_tokens")), int(total("completion_tokens"))
         summary["tokens"] = {"prompt": pt, "completion": ct, "total": pt + ct}
+        per = np.array([float(u.get("prompt_tokens") or 0) + float(u.get("completion_tokens") or 0) for u in usages])
+        if esc:  # hybrid: statements answered offline cost 0 tokens
+            per = np.concatenate([per, np.zeros(max(0, len(recs) - len(usages)))])
+        summary["tokens_per_statement"] = {"mean": round(float(per.mean()), 1),
+                                           "p95": round(float(np.percentile(per, 95)), 1)}
         for key in ("requests", "cached_requests"):
             if any(key in u for u in usages):
                 summary["tokens"][key] = int(total(key))
@@ -480,6 +514,15 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
         summary["models"] = models
     summary.update(meta)
     return summary
+
+
+def _provider_failure(rec: dict) -> bool:
+    """A fallback caused by the provider (server down, key refused, bad reply...), not by the model."""
+    if not rec.get("fallback"):
+        return False
+    from sort3d.llm.provider import PROVIDER_REASONS
+
+    return str(rec.get("fallback_reason")) in PROVIDER_REASONS
 
 
 # ---------------------------------------------------------------------------------- the run
@@ -532,8 +575,11 @@ def run_ground_bench(
     scene_loader: Callable[[Path], Scene] | None = None,
     scene_cache_size: int = 64,
     retry_errors: bool = False,
+    retry_fallbacks: bool = False,
     abort_after_errors: int | None = 10,
     fsync_interval_s: float = 0.05,
+    engine_settings: dict | None = None,
+    interrupt_grace_s: float = 2.0,
 ) -> dict:
     """Run the grounding benchmark and return the summary dict (also written to ``out``).
 
@@ -541,11 +587,15 @@ def run_ground_bench(
     ``resume`` skips (statement id, trial) pairs already in ``out/results.jsonl``; without it an
     existing results file is moved to ``results.jsonl.bak`` and the run starts afresh. With
     ``retry_errors`` a resume also re-runs the statements whose record has an ``error`` (their old
-    lines are removed first). ``abort_after_errors=N`` stops the run with a BenchError when the first
-    N statements of this invocation all fail (a missing engine, a wrong scenes folder), so a whole
-    benchmark is not burnt on one setup problem; ``None`` disables the check. Each result line is
-    flushed before the next statement starts; ``fsync_interval_s`` bounds how often it is also fsynced
-    (0 = after every line).
+    lines are removed first); ``retry_fallbacks`` does the same for records the engine answered with
+    its fallback. ``abort_after_errors=N`` stops the run with a BenchError when the first N statements
+    of this invocation all fail (an error, or a fallback caused by the provider: server down, key
+    refused...), so a whole benchmark is not burnt on one setup problem; ``None`` disables the check.
+    Each result line is flushed before the next statement starts; ``fsync_interval_s`` bounds how often
+    it is also fsynced (0 = after every line). ``engine_settings`` (e.g. the LLM settings that change
+    answers) is part of the run configuration: a resume with different ones is refused.
+    On Ctrl-C no new statement starts, statements in flight get ``interrupt_grace_s`` seconds to
+    finish, every finished result is written with the summary, and KeyboardInterrupt propagates.
     """
     t_start = time.perf_counter()
     _validate_args(sample, seed, trials, limit, concurrency, abort_after_errors)
@@ -593,13 +643,14 @@ def run_ground_bench(
         "seed": seed,
         "trials": trials,
         "limit": limit,
+        "engine_settings": _jsonable(engine_settings) if engine_settings is not None else None,
     }
     lock = _lock_output(out)
     try:
         return _run_locked(
-            out, config, resume, retry_errors, tasks, loader, scene_cache_size, scenes, grounder, engine_name,
-            progress, concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample,
-            seed, trials, limit, t_start,
+            out, config, resume, (retry_errors, retry_fallbacks), tasks, loader, scene_cache_size, scenes,
+            grounder, engine_name, progress, concurrency, abort_after_errors, fsync_interval_s, statements,
+            dataset, prepared, sample, seed, trials, limit, t_start, interrupt_grace_s,
         )
     finally:
         lock.close()
@@ -621,18 +672,23 @@ def _lock_output(out: Path):
     return fh
 
 
+def _retry_this(rec: dict, retry_errors: bool, retry_fallbacks: bool) -> bool:
+    return (retry_errors and bool(rec.get("error"))) or (retry_fallbacks and bool(rec.get("fallback")))
+
+
 def _run_locked(
-    out, config, resume, retry_errors, tasks, loader, scene_cache_size, scenes, grounder, engine_name, progress,
+    out, config, resume, retry, tasks, loader, scene_cache_size, scenes, grounder, engine_name, progress,
     concurrency, abort_after_errors, fsync_interval_s, statements, dataset, prepared, sample, seed, trials, limit,
-    t_start,
+    t_start, interrupt_grace_s,
 ) -> dict:
+    retry_errors, retry_fallbacks = retry
     _check_config(out, config, resume)
     results_path = out / RESULTS
     existing: list[dict] = []
     if resume:
         existing = read_results(results_path, repair=True)
-        if retry_errors and any(r.get("error") for r in existing):
-            existing = [r for r in existing if not r.get("error")]
+        if any(_retry_this(r, retry_errors, retry_fallbacks) for r in existing):
+            existing = [r for r in existing if not _retry_this(r, retry_errors, retry_fallbacks)]
             tmp = results_path.with_name(RESULTS + ".tmp")
             with tmp.open("w", encoding="utf-8") as fh:
                 for r in existing:
@@ -655,17 +711,23 @@ def _run_locked(
     writer = _Writer(results_path, append=resume, fsync_interval_s=fsync_interval_s)
     new_records: list[dict] = []
 
+    def failed(r: dict) -> bool:
+        return bool(r.get("error")) or _provider_failure(r)
+
     def record(rec: dict) -> None:
         writer.write(rec)
         new_records.append(rec)
         if bar:
             bar.advance(rec)
-        if abort_after_errors and len(new_records) == abort_after_errors and all(
-            r.get("error") for r in new_records
-        ):
+        if abort_after_errors and len(new_records) == abort_after_errors and all(failed(r) for r in new_records):
+            last = rec.get("error") or (f"fallback ({rec.get('fallback_reason')}): "
+                                        f"{rec.get('fallback_detail') or 'the provider failed'}")
+            flags = "--resume --retry-errors" + (" --retry-fallbacks" if any(
+                r.get("fallback") for r in new_records) else "")
             raise BenchError(
-                f"aborting: the first {abort_after_errors} statements all failed "
-                f"(last error: {rec['error']}); fix the setup and rerun with resume and retry_errors"
+                f"aborting: the first {abort_after_errors} statements all failed (last: {last}); fix the setup "
+                f"and rerun with {flags} (run_ground_bench: resume=True, retry_errors=True"
+                + (", retry_fallbacks=True" if "fallbacks" in flags else "") + ")"
             )
 
     def run_one(task: tuple[int, int, int, Statement]) -> dict:
@@ -694,26 +756,7 @@ def _run_locked(
             for task in todo:
                 record(run_one(task))
         else:
-            with ThreadPoolExecutor(max_workers=concurrency) as pool:
-                it = iter(todo)
-                pending = set()
-                try:
-                    for task in it:
-                        pending.add(pool.submit(run_one, task))
-                        if len(pending) >= 2 * concurrency:
-                            break
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for f in finished:
-                            record(f.result())
-                        for task in it:
-                            pending.add(pool.submit(run_one, task))
-                            if len(pending) >= 2 * concurrency:
-                                break
-                except BaseException:
-                    for f in pending:
-                        f.cancel()
-                    raise
+            _run_parallel(todo, run_one, record, concurrency, interrupt_grace_s)
         complete = True
     finally:
         writer.close()
@@ -743,6 +786,73 @@ def _run_locked(
         summary = summarize(all_records, meta)
         report.write_summary(summary, out)
     return summary
+
+
+def _run_parallel(todo: list, run_one: Callable[[Any], dict], record: Callable[[dict], None], concurrency: int,
+                  grace_s: float) -> None:
+    """Run ``todo`` on ``concurrency`` daemon worker threads; ``record`` runs in this thread.
+
+    Daemon threads (not a ThreadPoolExecutor, whose exit joins every worker) let Ctrl-C end the run
+    promptly: workers take no new task once stopped, finished results are recorded, statements in
+    flight get ``grace_s`` seconds, and whatever is still waiting on a slow server is abandoned.
+    """
+    tasks: queue.Queue = queue.Queue()
+    for t in todo:
+        tasks.put(t)
+    done: queue.Queue = queue.Queue()
+    stop = threading.Event()
+    busy = [0]
+    busy_lock = threading.Lock()
+
+    def worker() -> None:
+        while not stop.is_set():
+            try:
+                task = tasks.get_nowait()
+            except queue.Empty:
+                return
+            with busy_lock:
+                busy[0] += 1
+            try:
+                done.put(("ok", run_one(task)))
+            except BaseException as e:  # noqa: BLE001 - handed to the main thread
+                done.put(("exc", e))
+            finally:
+                with busy_lock:
+                    busy[0] -= 1
+
+    threads = [threading.Thread(target=worker, daemon=True, name=f"bench-{k}") for k in range(concurrency)]
+    for th in threads:
+        th.start()
+    remaining = len(todo)
+    try:
+        while remaining:
+            try:
+                kind, item = done.get(timeout=0.1)
+            except queue.Empty:
+                if not any(th.is_alive() for th in threads) and done.empty():
+                    break
+                continue
+            remaining -= 1
+            if kind == "exc":
+                raise item
+            record(item)
+    except BaseException:
+        stop.set()
+        deadline = time.monotonic() + max(0.0, grace_s)
+        while time.monotonic() < deadline:
+            try:
+                kind, item = done.get(timeout=0.05)
+            except queue.Empty:
+                with busy_lock:
+                    if busy[0] == 0 and done.empty():
+                        break
+                continue
+            if kind == "ok":
+                try:
+                    record(item)
+                except BenchError:
+                    pass
+        raise
 
 
 class _Progress:

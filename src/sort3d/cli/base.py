@@ -63,7 +63,7 @@ LLM_FLAGS = {
 
 def _llm_config(engine: str, llm_config: Path | None, flags: dict):
     """Build the LLM settings from the config file, SORT3D_LLM_* variables and the --llm-* flags."""
-    if engine != "llm":
+    if engine not in ("llm", "hybrid"):
         return None
     try:
         from ..llm.config import load_config
@@ -78,7 +78,8 @@ def _llm_config(engine: str, llm_config: Path | None, flags: dict):
         _fail(f"bad LLM configuration: {e}")
 
 
-EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
+EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model), 'llm', "
+                                        "or 'hybrid' (offline; the LLM only when that answer is not confident).")]
 LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
 LBaseUrl = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_base_url"][1])]
 LModel = Annotated[str | None, typer.Option(help=LLM_FLAGS["llm_model"][1])]

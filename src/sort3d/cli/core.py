@@ -63,8 +63,8 @@ def ground(
     from ..engine import explain as explain_fn
     from ..engine import ground as ground_fn
 
-    if engine not in ("offline", "llm"):
-        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    if engine not in ("offline", "llm", "hybrid"):
+        _fail(f"unknown engine {engine!r}; use 'offline', 'llm' or 'hybrid'")
     sc = _load_scene(scene)
     cfg = _llm_config(engine, llm_config, _flags(locals()))
     robot_pos = None
@@ -132,7 +132,9 @@ def bench_ground(
     trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
-    concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
+    concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine; default 1 for a loopback server, 4 for hosted APIs).")] = None,
+    retry_errors: Annotated[bool, typer.Option("--retry-errors", help="With --resume: re-run the statements whose record has an error.")] = False,
+    retry_fallbacks: Annotated[bool, typer.Option("--retry-fallbacks", help="With --resume: re-run the statements the LLM engine answered with its fallback.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     llm_config: LLMConfigOpt = None,
     llm_base_url: LBaseUrl = None,
@@ -152,8 +154,10 @@ def bench_ground(
     view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
     from ..bench.runner import BenchInputError, default_grounder, run_ground_bench
 
-    if engine not in ("offline", "llm"):
-        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    if engine not in ("offline", "llm", "hybrid"):
+        _fail(f"unknown engine {engine!r}; use 'offline', 'llm' or 'hybrid'")
+    if (retry_errors or retry_fallbacks) and not resume:
+        _fail("--retry-errors / --retry-fallbacks re-run records of an earlier run: add --resume")
     if scenes is None:
         scenes = statements.parent
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
@@ -162,15 +166,23 @@ def bench_ground(
     cfg = _llm_config(engine, llm_config, _flags(locals()))
     if concurrency is None:
         concurrency = getattr(cfg, "concurrency", 1) if cfg is not None else 1
+    if cfg is not None:
+        from . import llm as llm_cli
+
+        llm_cli.preflight(cfg)
     try:
         summary = run_ground_bench(
             statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
             seed=seed, trials=trials, resume=resume, limit=limit, progress=not no_progress,
-            concurrency=concurrency or 1,
+            concurrency=concurrency or 1, retry_errors=retry_errors, retry_fallbacks=retry_fallbacks,
+            engine_settings=cfg.answer_settings() if cfg is not None else None,
         )
     except BenchInputError as e:
         _fail(str(e))
     _print_summary(summary, out)
+    if cfg is not None and llm_cli.provider_failed(summary):
+        llm_cli.warn_provider_failed(summary)
+        raise typer.Exit(llm_cli.EXIT_PROVIDER_FAILED)
 
 
 @bench_app.command("toolbox")
@@ -237,6 +249,10 @@ def _print_summary(summary: dict, out: Path) -> None:
     lat = summary.get("latency_ms")
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
+    from .llm import summary_rows
+
+    for name, value in summary_rows(summary):
+        t.add_row(name, value)
     console.print(t)
     console.print(f"wrote {out / 'summary.json'}")
 
