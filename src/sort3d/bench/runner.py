@@ -814,7 +814,8 @@ def _run_parallel(todo: list, run_one: Callable[[Any], dict], record: Callable[[
                 busy[0] += 1
             try:
                 done.put(("ok", run_one(task)))
-            except BaseException as e:  # noqa: BLE001 - handed to the main thread
+            except BaseException as e:  # noqa: BLE001 - handed to the main thread, which stops the run
+                stop.set()
                 done.put(("exc", e))
             finally:
                 with busy_lock:
