@@ -305,10 +305,11 @@ def test_resume_with_other_llm_settings_is_refused(tmp_path):
                     cfg(model="model-a", tools=["find_near"])):
         with pytest.raises(BenchError, match="configuration changed.*engine_settings"):
             run_ground_bench(path, scenes, out, llm_like(lambda k: (True, None, True)), engine_name="llm",
-                             progress=False, resume=True, engine_settings=changed.answer_settings())
+                             progress=False, resume=True, limit=3, engine_settings=changed.answer_settings())
     s = run_ground_bench(path, scenes, out, llm_like(lambda k: (True, None, True)), engine_name="llm",
-                         progress=False, resume=True, engine_settings=cfg(model="model-a", timeout=5).answer_settings())
-    assert s["n"] == 12  # the timeout does not change answers
+                         progress=False, resume=True, limit=3,
+                         engine_settings=cfg(model="model-a", timeout=5).answer_settings())
+    assert s["n"] == 3 and s["resumed"] == 3  # the timeout does not change answers
     assert "prompt_version" in a and a["prompt_version"].startswith("p")
 
 
