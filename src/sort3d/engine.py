@@ -350,17 +350,49 @@ def _draft_text(result: _Acc) -> tuple[str, list[int]]:
     return "\n".join(lines), sorted(ids)
 
 
+@dataclass
+class HybridTriage:
+    """The hybrid engine's offline step for one utterance: the compiled program, its result, and why it
+    is not confident enough (``why`` None = answer offline), with the draft the LLM would be shown."""
+
+    program: Program | None
+    offline: _Acc
+    why: str | None
+    draft: str = ""
+    draft_ids: list[int] = field(default_factory=list)
+
+    @property
+    def escalate(self) -> bool:
+        return self.why is not None
+
+
+def hybrid_triage(scene: Scene, utterance: str, robot_position: Any = None) -> HybridTriage:
+    """Compile and run ``utterance`` offline and decide whether the hybrid engine asks the LLM."""
+    text, _ = _check_utterance(utterance)
+    offline = _Acc(utterance=text, scene_id=scene.scene_id, engine="offline")
+    try:
+        program: Program | None = _compile_offline(scene, text)
+    except ValueError as e:
+        return HybridTriage(None, offline, f"could not build a program: {e}")
+    _run_compiled(scene, program, text, "offline", robot_position, offline)
+    why = _offline_verdict(program, offline)
+    if why is None:
+        return HybridTriage(program, offline, None)
+    draft, ids = _draft_text(offline)
+    return HybridTriage(program, offline, why, draft, ids)
+
+
+def llm_tool_hint(scene: Scene, utterance: str) -> list[str] | None:
+    """The toolbox tools the offline parser's program for ``utterance`` calls (None if it fails): the
+    LLM agent's per-request tool subset."""
+    return _OfflineOnce(scene, utterance).tools(scene, utterance)
+
+
 def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any, result: _Acc, tc: float) -> None:
     """Offline first; the LLM only when the offline answer is not confident (with it as a draft)."""
-    try:
-        program = _compile_offline(scene, text)
-    except ValueError as e:
-        program, why = None, f"could not build a program: {e}"
-    offline = _Acc(utterance=text, scene_id=scene.scene_id, engine="offline")
-    if program is not None:
-        _run_compiled(scene, program, text, "offline", robot_position, offline)
-        why = _offline_verdict(program, offline)
-    if program is not None and why is None:
+    tri = hybrid_triage(scene, text, robot_position)
+    if not tri.escalate:
+        offline = tri.offline
         for name in ("target_id", "label", "candidates", "program", "trace", "ignored_words", "steps", "labels"):
             setattr(result, name, getattr(offline, name))
         result.errors.extend(offline.errors)
@@ -369,11 +401,11 @@ def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any
         result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
         result.hybrid = {"escalated": False}
         return
-    draft, ids = _draft_text(offline) if program is not None else ("", [])
-    llm_program, result.llm, errs = _compile_llm(scene, text, llm_config, draft=draft or None, draft_ids=ids)
+    llm_program, result.llm, errs = _compile_llm(scene, text, llm_config, draft=tri.draft or None,
+                                                 draft_ids=tri.draft_ids)
     result.errors.extend(errs)
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
-    result.hybrid = {"escalated": True, "why": why}
+    result.hybrid = {"escalated": True, "why": tri.why}
     if llm_program is not None:
         _run_compiled(scene, llm_program, text, "hybrid", robot_position, result)
 

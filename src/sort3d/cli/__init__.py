@@ -10,6 +10,7 @@ from __future__ import annotations
 from . import (
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
+    llm,  # noqa: F401  (sort3d bench prompt-size; LLM helpers for bench ground)
 )
 from .base import app
 

@@ -1,11 +1,43 @@
-"""LLM pieces of the command line: the preflight check before a benchmark run, the LLM rows of the
-printed summary, and the exit code of a run the provider failed."""
+"""LLM pieces of the command line: ``sort3d bench prompt-size``, the preflight check before a
+benchmark run, the LLM rows of the printed summary, and the exit code of a run the provider failed."""
 
 from __future__ import annotations
 
-from typing import Any
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
 
-from .base import _fail, err_console
+import typer
+
+from .base import _fail, bench_app, err_console
+
+
+@bench_app.command("prompt-size")
+def bench_prompt_size(
+    statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D).")],
+    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json).")],
+    n: Annotated[int, typer.Option("--n", help="The first N statements that pass correct_guess and mentions_target_class.")] = 100,
+    out: Annotated[Path | None, typer.Option("--out", help="Also write the figures as JSON here.")] = None,
+) -> None:
+    """Tokens (tiktoken cl100k) of the LLM agent's first request: the wave-1 request with every object
+    (reference), the wave-1 request, today's request, and the hybrid engine's; no model needed."""
+    from ..bench.prompt_size import prompt_size
+
+    for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
+        if not p.exists():
+            _fail(f"{what} {str(p)!r} does not exist")
+    if n < 1:
+        _fail("--n must be at least 1")
+    try:
+        res = prompt_size(statements, scenes, n)
+    except (ValueError, OSError) as e:
+        _fail(str(e))
+    text = json.dumps(res, indent=1)
+    sys.stdout.write(text + "\n")
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + "\n", encoding="utf-8")
 
 # exit code of `sort3d bench ground` when most statements fell back because the provider failed
 EXIT_PROVIDER_FAILED = 3
