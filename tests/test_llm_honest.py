@@ -527,3 +527,16 @@ def test_server_script_cleans_up_when_start_fails(tmp_path):
     assert not (tmp_path / "pid").exists()
     res = subprocess.run(["bash", str(script), "status"], env=env, capture_output=True, text=True, timeout=10)
     assert res.returncode == 1 and "not running" in res.stdout
+
+
+def test_prompt_size_command_reports_old_and_new(tmp_path):
+    path, scenes = _sr3d(tmp_path, n=4)
+    res = CliRunner().invoke(app, ["bench", "prompt-size", "--statements", str(path), "--scenes", str(scenes),
+                                   "--n", "3", "--out", str(tmp_path / "ps.json")])
+    assert res.exit_code == 0, res.output
+    d = json.loads((tmp_path / "ps.json").read_text())
+    fr = d["first_request"]
+    assert d["statements"] == 3
+    assert fr["new"]["mean"] < fr["old"]["mean"] <= fr["reference"]["mean"]
+    assert d["new_vs_reference_pct"] == pytest.approx(100 * fr["new"]["mean"] / fr["reference"]["mean"], abs=0.1)
+    assert fr["old"]["total"] == pytest.approx(3 * fr["old"]["mean"], abs=2)

@@ -19,11 +19,25 @@ The object filter is the recall net only (``filter = "labels"``): the model quer
 from __future__ import annotations
 
 import json
+import math
 import statistics
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+
+def sort3d_style_rows(scene: Any) -> str:
+    """SORT3D's object list for every object: [rel_id, name, caption, gx, gy, gz, largest_face] via str()
+    (decimetre grid cells, y negated, raw largest-face floats)."""
+    ox, oy = float(scene.aabb_min[:, 0].min()), float((-scene.aabb_max[:, 1]).min())
+    rows = []
+    for k in range(scene.n):
+        c, s = scene.aabb_center[k], scene.aabb_size[k]
+        face = float(max(s[0] * s[1], s[0] * s[2], s[1] * s[2]))
+        rows.append([k, scene.labels[k], scene.captions[k] or scene.labels[k], int(math.floor((c[0] - ox) / 0.1)),
+                     int(math.floor((-c[1] - oy) / 0.1)), int(math.floor(c[2] / 0.1)), face])
+    return str(rows)
 
 
 def _stats(values: list[float]) -> dict[str, float]:
@@ -35,7 +49,7 @@ def _stats(values: list[float]) -> dict[str, float]:
 def prompt_size(statements: Path, scenes: Path, n: int = 100) -> dict[str, Any]:
     """The figures described in the module docstring, as a dict (tokens per statement and per run)."""
     from ..engine import hybrid_triage, llm_tool_hint
-    from ..llm.agent import build_messages, offered_tools, tool_definitions
+    from ..llm.agent import build_messages, offered_tools, render_objects, tool_definitions
     from ..llm.config import LLMConfig
     from ..llm.filter import filter_objects, load_prompt, scene_label_dict
     from ..llm.pricing import count_message_tokens, count_text_tokens, tokenizer_name
@@ -50,7 +64,8 @@ def prompt_size(statements: Path, scenes: Path, n: int = 100) -> dict[str, Any]:
     full_all = tool_definitions("pick_object", "full")
     scenes_cache: dict[str, Any] = {}
     rec: dict[str, list[float]] = {k: [] for k in ("reference", "old", "new", "hybrid", "hybrid_escalated",
-                                                    "filter_queries", "new_tools", "kept", "all", "recall")}
+                                                    "filter_queries", "new_tools", "kept", "all", "recall",
+                                                    "list_sort3d", "list_json", "list_rows")}
     escalated = 0
     for st in sts:
         if st.scan_id not in scenes_cache:
@@ -83,6 +98,9 @@ def prompt_size(statements: Path, scenes: Path, n: int = 100) -> dict[str, Any]:
                   {"role": "user", "content": f"Instruction: {st.utterance}\nMentioned: []\nObjects: "
                                               + json.dumps(scene_label_dict(sc), separators=(",", ":"))}]
         rec["filter_queries"].append(count_message_tokens(extract, None) + count_message_tokens(select, None))
+        rec["list_sort3d"].append(count_text_tokens(sort3d_style_rows(sc)))
+        rec["list_json"].append(count_text_tokens(render_objects(sc, flt.ids, "json")))
+        rec["list_rows"].append(count_text_tokens(render_objects(sc, flt.ids, "rows")))
         rec["kept"].append(len(flt.ids))
         rec["all"].append(sc.n)
         rec["recall"].append(float(st.target_id in flt.ids))
@@ -95,6 +113,10 @@ def prompt_size(statements: Path, scenes: Path, n: int = 100) -> dict[str, Any]:
         "tool_schema_tokens": {"full_all_tools": count_text_tokens(json.dumps(full_all, separators=(",", ":"))),
                                "compact_all_tools": count_text_tokens(json.dumps(
                                    tool_definitions("pick_object", "compact"), separators=(",", ":")))},
+        "object_list_tokens_mean": {
+            "sort3d_style_all_objects": round(statistics.mean(rec["list_sort3d"]), 1),
+            "json_filtered": round(statistics.mean(rec["list_json"]), 1),
+            "rows_filtered": round(statistics.mean(rec["list_rows"]), 1)},
         "tools_offered_new_mean": round(statistics.mean(rec["new_tools"]), 1),
         "first_request": {k: _stats(rec[k]) for k in ("reference", "old", "new", "hybrid")},
         "new_vs_reference_pct": round(100 * statistics.mean(rec["new"]) / ref, 1),

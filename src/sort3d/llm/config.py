@@ -16,8 +16,10 @@ Config file (``--llm-config path.toml``), all keys optional, either at top level
     filter = "llm"                    # llm | labels | none
     task = "auto"                     # auto | refer | navigate
     max_tokens = 512
-    tool_schema = "full"              # full | compact (one-sentence tool descriptions, small models)
+    tool_schema = "compact"           # compact (default) | full (the registry's long descriptions)
     tools = ["find_near", "order_by_distance"]   # optional: offer only these toolbox tools
+    tool_subset = true                # per request, only the tools the engine's hint names
+    object_format = "rows"            # rows (compact arrays) | json (one keyed object per row)
     example = true                    # include the worked in-context example
     strict_json_args = true           # JSON modes: per-tool argument schemas in the response format
     [llm.prices]                      # USD per 1M tokens: [prompt, completion]
@@ -26,7 +28,10 @@ Config file (``--llm-config path.toml``), all keys optional, either at top level
 Environment: SORT3D_LLM_BASE_URL, SORT3D_LLM_MODEL, SORT3D_LLM_API_KEY_ENV, SORT3D_LLM_TEMPERATURE,
 SORT3D_LLM_SEED, SORT3D_LLM_MAX_STEPS, SORT3D_LLM_TIMEOUT, SORT3D_LLM_MAX_RETRIES,
 SORT3D_LLM_CONCURRENCY, SORT3D_LLM_TOOL_MODE, SORT3D_LLM_CACHE, SORT3D_LLM_FILTER, SORT3D_LLM_TASK,
-SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated), SORT3D_LLM_EXAMPLE (true/false), SORT3D_LLM_STRICT_JSON_ARGS, SORT3D_LLM_CONFIG (path of the TOML file).
+SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated), SORT3D_LLM_EXAMPLE
+(true/false), SORT3D_LLM_STRICT_JSON_ARGS, SORT3D_LLM_TOOL_SUBSET, SORT3D_LLM_OBJECT_FORMAT,
+SORT3D_LLM_CONFIG (path of the TOML file). A loopback base_url defaults to concurrency 1 and a 600 s
+timeout (a local CPU server); hosted APIs keep 4 and 60 s.
 """
 
 from __future__ import annotations
@@ -180,6 +185,8 @@ _ENV = {
     "SORT3D_LLM_TOOLS": "tools",
     "SORT3D_LLM_EXAMPLE": "example",
     "SORT3D_LLM_STRICT_JSON_ARGS": "strict_json_args",
+    "SORT3D_LLM_TOOL_SUBSET": "tool_subset",
+    "SORT3D_LLM_OBJECT_FORMAT": "object_format",
 }
 
 
