@@ -325,7 +325,8 @@ def _offline_verdict(program: Program, result: _Acc) -> str | None:
     if status not in (None, "found"):
         return f"verdict {status}"
     scores = [c.get("score") for c in result.candidates[:2]]
-    if len(scores) == 2 and all(isinstance(x, int | float) for x in scores) and scores[0] - scores[1] < HYBRID_MARGIN:
+    nums = [float(x) for x in scores if isinstance(x, int | float)]
+    if len(nums) == 2 and nums[0] - nums[1] < HYBRID_MARGIN:
         return f"the runner-up is within {HYBRID_MARGIN:g} of the best candidate"
     return None
 
@@ -371,7 +372,7 @@ def hybrid_triage(scene: Scene, utterance: str, robot_position: Any = None) -> H
     text, _ = _check_utterance(utterance)
     offline = _Acc(utterance=text, scene_id=scene.scene_id, engine="offline")
     try:
-        program: Program | None = _compile_offline(scene, text)
+        program = _compile_offline(scene, text)
     except ValueError as e:
         return HybridTriage(None, offline, f"could not build a program: {e}")
     _run_compiled(scene, program, text, "offline", robot_position, offline)

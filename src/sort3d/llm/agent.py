@@ -513,7 +513,7 @@ class _Run:
                 parsed = model.model_validate(args)
             except ValidationError as e:
                 return self._err(f"error: invalid arguments for {name}: {_problems(e)}")
-            if name == "notepad":
+            if isinstance(parsed, NotepadArgs):
                 self.note = parsed.thoughts.strip()[:300]
                 return _notepad_reply()
             return self._final(name, parsed)

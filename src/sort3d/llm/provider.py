@@ -141,7 +141,7 @@ class Provider:
         self.usage = Usage()
         # the negotiated tool protocol: "auto" starts native and is stepped down (under the lock, by
         # ``step_down``) when the server rejects a feature; statements read it once, never assign it
-        self._tool_mode = "native" if self.config.tool_mode == "auto" else self.config.tool_mode
+        self._tool_mode: str = "native" if self.config.tool_mode == "auto" else self.config.tool_mode
 
     @property
     def tool_mode(self) -> str:
