@@ -540,3 +540,15 @@ def test_prompt_size_command_reports_old_and_new(tmp_path):
     assert fr["new"]["mean"] < fr["old"]["mean"] <= fr["reference"]["mean"]
     assert d["new_vs_reference_pct"] == pytest.approx(100 * fr["new"]["mean"] / fr["reference"]["mean"], abs=0.1)
     assert fr["old"]["total"] == pytest.approx(3 * fr["old"]["mean"], abs=2)
+
+
+def test_cli_ground_hybrid_answers_offline_without_a_server(tmp_path):
+    scene_file = tmp_path / "s.json"
+    scene_file.write_text(json.dumps({"scene_id": "s", "objects": [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.5, 0.5, 0.8]},
+        {"id": 2, "label": "lamp", "center": [2, 0, 0.8], "size": [0.3, 0.3, 1.6]}]}))
+    res = CliRunner().invoke(app, ["ground", "the lamp", "--scene", str(scene_file), "--engine", "hybrid",
+                                   "--llm-base-url", f"http://127.0.0.1:{free_port()}/v1", "--llm-model", "m"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["target_id"] == 2 and d["engine"] == "hybrid" and d["hybrid"] == {"escalated": False}

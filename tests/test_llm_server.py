@@ -206,3 +206,33 @@ def test_timeout_fallback_reason_from_the_real_server(server, scene):
     g = ground_llm(scene, "the chair closest to the door", provider=p)
     assert g.program is None and g.fallback_reason == "timeout" and "timeout after" in g.fallback_detail
     assert g.meta["filtered_ids"] == [1, 2, 3]  # the recall-net filter ran (no model query) before the agent
+
+
+def test_server_script_with_a_key_and_a_refused_preflight(tmp_path):
+    """scripts/llm_server.sh starts a key-protected server, its readiness check sends the key; a client
+    without the key fails the preflight with reason "auth"; stop removes the pid file."""
+    if EXTERNAL:
+        pytest.skip("uses the local llama-cpp-python server")
+    if importlib.util.find_spec("llama_cpp") is None:
+        _unavailable("llama_cpp is not importable: pip install 'sort3d[llm-server]'")
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "llm_server.sh"
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, "SORT3D_LLM_SERVER_DIR": str(tmp_path), "PYTHON": sys.executable,
+           "PYTHONPATH": str(src), "SORT3D_LLM_SERVER_WAIT": "180"}
+    port = _free_port()
+    key = "test-key-0123456789"
+    try:
+        res = subprocess.run(["bash", str(script), "start", str(port), "--api_key", key, "--n_ctx", "512",
+                              "--n_threads", "1"], env=env, capture_output=True, text=True, timeout=240)
+        assert res.returncode == 0, res.stderr
+        url = res.stdout.strip().splitlines()[-1]
+        assert url == f"http://127.0.0.1:{port}/v1" and (tmp_path / "pid").exists()
+        with pytest.raises(PreflightError) as ei:
+            OpenAIProvider(LLMConfig(base_url=url, model="m", api_key_env="SORT3D_TEST_NO_KEY", max_retries=0,
+                                     timeout=120)).preflight()
+        assert ei.value.reason == "auth" and ei.value.status == 401
+    finally:
+        res = subprocess.run(["bash", str(script), "stop"], env=env, capture_output=True, text=True, timeout=60)
+    assert "stopped" in res.stdout and not (tmp_path / "pid").exists()
