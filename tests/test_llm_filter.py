@@ -93,8 +93,8 @@ def test_parse_json_reply():
 
 
 def test_filtered_prompt_smaller_than_sort3d_style_full_list():
-    from sort3d.llm.agent import render_objects
     from sort3d.bench.prompt_size import sort3d_style_rows
+    from sort3d.llm.agent import render_objects
     from sort3d.llm.pricing import count_text_tokens
 
     objs = [dict(id=k, label=["chair", "table", "lamp", "shelf", "box"][k % 5], center=[k * 0.37, -k * 0.21, 0.5],
