@@ -343,7 +343,8 @@ def _draft_text(result: _Acc) -> tuple[str, list[int]]:
                      f"-> {got}" + (f" error: {t['error']}" if t.get("error") else ""))
     if result.target_id is not None:
         ids.add(int(result.target_id))
-        cands = ", ".join(f"{c['id']} ({c.get('score')})" for c in result.candidates[:3] if "id" in c)
+        cands = ", ".join(f"{c['id']} ({c['score']:.3f})" if isinstance(c.get("score"), int | float)
+                          else str(c["id"]) for c in result.candidates[:3] if "id" in c)
         lines.append(f"answer: {result.target_id} ({result.label}); best candidates: {cands}")
     for st in result.steps:
         ids.update(int(i) for i in st.get("ids") or [])

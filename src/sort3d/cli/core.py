@@ -82,6 +82,10 @@ def ground(
         _fail(str(e))
     if not llm_transcript and isinstance(result.get("llm"), dict):
         result["llm"].pop("transcript", None)
+    if cfg is not None:
+        from .llm import warn_fallback
+
+        warn_fallback(result)
     if explain:
         console.print(printable(explain_fn(result), 10**6), highlight=False, markup=False)
     else:

@@ -91,3 +91,14 @@ def warn_provider_failed(summary: dict) -> None:
                       f"fell back because the LLM provider failed ({summary.get('fallbacks_by_reason')}); "
                       "the accuracy above is the fallback's, not the model's. Fix the server, then rerun with "
                       "--resume --retry-fallbacks.")
+
+
+def warn_fallback(result: dict) -> None:
+    """``sort3d ground``: say on stderr when the answer is the offline fallback because the provider failed."""
+    from ..llm.provider import PROVIDER_REASONS
+
+    reason = result.get("fallback_reason")
+    if result.get("fallback") and reason in PROVIDER_REASONS:
+        detail = (result.get("llm") or {}).get("fallback_detail") or ""
+        err_console.print(f"[bold yellow]warning:[/] the LLM provider failed ({reason}): {detail}; "
+                          "this answer is the offline compiler's")
