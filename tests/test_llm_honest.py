@@ -169,8 +169,8 @@ def test_every_fallback_record_keeps_its_reason(scene):
         assert run.program is None and run.fallback_reason == reason, reason
         r = ground(scene, "the chair closest to the door", engine="llm",
                    llm_config=ScriptedProvider(list(script), config=cfg()))
-        assert r["fallback"] is True and r["fallback_reason"] == reason
-        assert r["llm"]["fallback_engine"] == "offline compiler" and r.target_id in (1, 2)
+        assert r.to_dict()["fallback"] is True and r.to_dict()["llm"]["fallback_reason"] == reason
+        assert r.to_dict()["llm"]["fallback_engine"] == "offline compiler" and r.target_id in (1, 2)
 
 
 def test_a_key_where_the_variable_name_belongs_is_never_echoed(tmp_path, monkeypatch):
@@ -494,25 +494,25 @@ def test_rows_object_list_is_compact_and_complete(scene):
 def test_hybrid_answers_confident_statements_offline(scene):
     p = ScriptedProvider([], config=cfg())
     r = ground(scene, "the lamp", engine="hybrid", llm_config=p)
-    assert r.target_id == 4 and r["hybrid"] == {"escalated": False} and p.requests == []
+    assert r.target_id == 4 and r.to_dict()["hybrid"] == {"escalated": False} and p.requests == []
     assert "llm" not in r.to_dict()
 
 
 def test_hybrid_escalates_with_the_offline_draft(scene):
     p = ScriptedProvider([("tool", "pick_object", {"object_id": 1})], config=cfg())
     r = ground(scene, "the chair by the flibbertigibbet", engine="hybrid", llm_config=p)
-    assert r["hybrid"]["escalated"] is True and "flibbertigibbet" in r["hybrid"]["why"]
+    assert r.to_dict()["hybrid"]["escalated"] is True and "flibbertigibbet" in r.to_dict()["hybrid"]["why"]
     assert len(p.requests) == 1  # no filter queries, no worked example: one small request
     user = p.requests[0]["messages"][-1]["content"]
     assert "Draft from the offline parser" in user and "answer:" in user
     assert [m["role"] for m in p.requests[0]["messages"]] == ["system", "user"]
-    assert r.target_id == 1 and r["fallback"] is False and r.engine == "hybrid"
+    assert r.target_id == 1 and r.to_dict()["fallback"] is False and r.engine == "hybrid"
 
 
 def test_hybrid_escalation_that_fails_falls_back_to_the_offline_answer(scene):
     p = ScriptedProvider([ProviderError("HTTP 401", 401)], config=cfg())
     r = ground(scene, "the chair by the flibbertigibbet", engine="hybrid", llm_config=p)
-    assert r["fallback"] is True and r["fallback_reason"] == "auth" and r.target_id in (1, 2)
+    assert r.to_dict()["fallback"] is True and r.to_dict()["llm"]["fallback_reason"] == "auth" and r.target_id in (1, 2)
 
 
 def test_server_script_cleans_up_when_start_fails(tmp_path):

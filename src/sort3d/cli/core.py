@@ -80,16 +80,17 @@ def ground(
         result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)
     except GroundingError as e:
         _fail(str(e))
-    if not llm_transcript and isinstance(result.get("llm"), dict):
-        result["llm"].pop("transcript", None)
+    d = result.to_dict()
+    if not llm_transcript and isinstance(d.get("llm"), dict):
+        d["llm"].pop("transcript", None)
     if cfg is not None:
         from .llm import warn_fallback
 
-        warn_fallback(result)
+        warn_fallback(d)
     if explain:
         console.print(printable(explain_fn(result), 10**6), highlight=False, markup=False)
     else:
-        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+        sys.stdout.write(json.dumps(d, indent=2) + "\n")
 
 
 @app.command()
@@ -119,7 +120,7 @@ def demo(
     for s in sentences:
         res = ground_fn(scene, s, engine="offline")
         if json_out:
-            sys.stdout.write(json.dumps(res) + "\n")
+            sys.stdout.write(json.dumps(res.to_dict()) + "\n")
             continue
         console.rule(f"[bold cyan]{safe(s)}")
         console.print(printable(explain_fn(res), 10**6), highlight=False, markup=False)
