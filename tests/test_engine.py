@@ -268,10 +268,12 @@ def test_result_is_typed_with_a_plain_json_dict(scene, fake_compiler):
     assert back["target_id"] == r.target_id == 2
     assert r.steps == [] and not r.is_navigation and "steps" not in back
     assert r.candidates[0].id == 2 and back["candidates"][0]["id"] == 2
-    # the verdict fields are optional: absent from the JSON until set
-    assert r.status is None and not {"status", "mismatches", "alternatives", "question", "options"} & set(back)
-    r.status, r.question = "ambiguous", "which one?"
-    assert r.to_dict()["status"] == "ambiguous" and r.to_dict()["question"] == "which one?"
+    # the verdict fields are read from the verdict, and absent from the JSON while it is unset
+    assert r.status == back["status"] == "found" and r.question is None and "question" not in back
+    r.verdict = None
+    assert r.status is None and not {"status", "mismatches", "alternatives", "question", "options"} & set(r.to_dict())
+    r.verdict = {"status": "ambiguous", "mismatches": [], "question": "which one?", "options": []}
+    assert r.to_dict()["status"] == "ambiguous" and r.question == r.to_dict()["question"] == "which one?"
     with pytest.raises(AttributeError):
         r.no_such_key  # type: ignore[attr-defined]  # noqa: B018
 

@@ -8,9 +8,12 @@ own module here and one import line below.
 from __future__ import annotations
 
 from . import (
+    chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
+    indirect,  # noqa: F401  (sort3d bench indirect)
     llm,  # noqa: F401  (sort3d bench prompt-size; LLM helpers for bench ground)
+    measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
 )
 from .base import app
 

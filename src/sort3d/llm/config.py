@@ -46,6 +46,8 @@ from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from ..errors import Sort3DError
+
 ToolMode = Literal["native", "json_schema", "json_object", "auto"]
 _ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,127}")
 LOCAL_TIMEOUT = 600.0  # a CPU-only local server can need minutes for one long request
@@ -65,7 +67,7 @@ def is_loopback_url(url: str | None) -> bool:
         return False
 
 
-class LLMConfigError(ValueError):
+class LLMConfigError(Sort3DError):
     """A setting is missing or invalid; the message names it."""
 
 
