@@ -13,7 +13,8 @@ from . import (
     fuzz,  # noqa: F401  (sort3d bench fuzz)
     indirect,  # noqa: F401  (sort3d bench indirect)
     llm,  # noqa: F401  (sort3d bench prompt-size; LLM helpers for bench ground)
-    measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
+    measure,  # noqa: F401  (sort3d bench llm-only)
+    ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
 )
 from .base import app
 
