@@ -13,7 +13,8 @@ from . import (
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
     indirect,  # noqa: F401  (sort3d bench indirect)
-    measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
+    llm,  # noqa: F401  (sort3d bench prompt-size; LLM helpers for bench ground)
+    measure,  # noqa: F401  (sort3d bench llm-only)
     ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
 )
 from .base import app
