@@ -105,7 +105,7 @@ LLM_FLAGS = {
 def _llm_config(engine: str, llm_config: Path | None, flags: dict, extra: dict | None = None):
     """Build the LLM settings from the config file, SORT3D_LLM_* variables, the --llm-* flags and
     ``extra`` settings (LLMConfig field -> value, e.g. from ``--set key=value``)."""
-    if engine != "llm":
+    if engine not in ("llm", "hybrid"):
         return None
     try:
         from ..llm.config import load_config
@@ -121,7 +121,8 @@ def _llm_config(engine: str, llm_config: Path | None, flags: dict, extra: dict |
         _fail(f"bad LLM configuration: {e}")
 
 
-EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model) or 'llm'.")]
+EngineOpt = Annotated[str, typer.Option("--engine", help="Grounding engine: 'offline' (default, no model), 'llm', "
+                                        "or 'hybrid' (offline; the LLM only when that answer is not confident).")]
 LLMConfigOpt = Annotated[Path | None, typer.Option("--llm-config", help="TOML file with LLM settings (see docs/llm.md).")]
 
 # the 13 LLM options, defined once: --llm-config plus one --llm-* flag per LLM_FLAGS entry

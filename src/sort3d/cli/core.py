@@ -39,8 +39,8 @@ def ground(
     from ..engine import explain as explain_fn
     from ..engine import ground as ground_fn
 
-    if engine not in ("offline", "llm"):
-        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    if engine not in ("offline", "llm", "hybrid"):
+        _fail(f"unknown engine {engine!r}; use 'offline', 'llm' or 'hybrid'")
     sc = _load_scene(scene)
     cfg = llm.settings(engine)
     robot_pos = None
@@ -55,6 +55,10 @@ def ground(
     d = result.to_dict()
     if not llm_transcript and isinstance(d.get("llm"), dict):
         d["llm"].pop("transcript", None)
+    if cfg is not None:
+        from .llm import warn_fallback
+
+        warn_fallback(d)
     if explain:
         console.print(printable(explain_fn(result), 10**6), highlight=False, markup=False)
     else:
@@ -107,9 +111,10 @@ def bench_ground(
     trials: Annotated[int, typer.Option("--trials", help="Number of sampled trials; mean ± std reported.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Skip statements already in OUT/results.jsonl.")] = False,
     retry_errors: Annotated[bool, typer.Option("--retry-errors", help="With --resume: run again the statements whose record is an error.")] = False,
+    retry_fallbacks: Annotated[bool, typer.Option("--retry-fallbacks", help="With --resume: re-run the statements the LLM engine answered with its fallback.")] = False,
     false_statements: Annotated[bool, typer.Option("--false-statements", help="IRef-VLA: also run each statement's false variants (wrong colour / class of target or anchor); the summary reports how often each is detected as not found.")] = False,
     limit: Annotated[int | None, typer.Option("--limit", help="Only the first N statements (after filtering).")] = None,
-    concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine).")] = None,
+    concurrency: Annotated[int | None, typer.Option("--concurrency", help="Parallel statements (LLM engine; default 1 for a loopback server, 4 for hosted APIs).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     llm: LLMOptions = LLMOptions(),
 ) -> None:
@@ -117,8 +122,10 @@ def bench_ground(
     view-indep, per reference type), latency p50/p95; writes OUT/summary.json, OUT/summary.html and OUT/results.jsonl."""
     from ..bench.runner import default_grounder, run_ground_bench
 
-    if engine not in ("offline", "llm"):
-        _fail(f"unknown engine {engine!r}; use 'offline' or 'llm'")
+    if engine not in ("offline", "llm", "hybrid"):
+        _fail(f"unknown engine {engine!r}; use 'offline', 'llm' or 'hybrid'")
+    if (retry_errors or retry_fallbacks) and not resume:
+        _fail("--retry-errors / --retry-fallbacks re-run records of an earlier run: add --resume")
     if scenes is None:
         scenes = statements.parent
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
@@ -127,14 +134,21 @@ def bench_ground(
     cfg = llm.settings(engine)
     if concurrency is None:
         concurrency = getattr(cfg, "concurrency", 1) if cfg is not None else 1
+    if cfg is not None:
+        from . import llm as llm_cli
+
+        llm_cli.preflight(cfg)
     # a BenchInputError (a Sort3DError) is reported by the app (cli/base.py)
     summary = run_ground_bench(
         statements, scenes, out, default_grounder(engine, cfg), engine_name=engine, sample=sample,
         seed=seed, trials=trials, resume=resume, retry_errors=retry_errors, limit=limit, progress=not no_progress,
-        false_statements=false_statements,
-        concurrency=concurrency or 1,
+        false_statements=false_statements, concurrency=concurrency or 1, retry_fallbacks=retry_fallbacks,
+        engine_settings=cfg.answer_settings() if cfg is not None else None,
     )
     _print_summary(summary, out)
+    if cfg is not None and llm_cli.provider_failed(summary):
+        llm_cli.warn_provider_failed(summary)
+        raise typer.Exit(llm_cli.EXIT_PROVIDER_FAILED)
 
 
 @bench_app.command("toolbox")
@@ -215,6 +229,10 @@ def _print_summary(summary: dict, out: Path) -> None:
     lat = summary.get("latency_ms")
     if lat:
         t.add_row("latency p50 / p95 ms", f"{fmt(lat.get('p50'))} / {fmt(lat.get('p95'))}")
+    from .llm import summary_rows
+
+    for name, value in summary_rows(summary):
+        t.add_row(name, value)
     console.print(t)
     console.print(f"wrote {safe(out / 'summary.json')}"
                   + (f" and {safe(out / 'summary.html')}" if (out / "summary.html").exists() else ""))
