@@ -201,3 +201,24 @@ def test_compile_does_not_change_the_parse(scene):
     again = parse_chunks(chunk(tokenize("the second chair from the left, not the one near the couch"), index), index)
     assert repr(parse) == repr(again) and parse.target.ordinal == 2
     assert prog.steps
+
+
+def test_joint_scoring_of_several_constraints():
+    objs = [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[250, 250, 250]),
+        dict(id=2, label="chair", center=[4.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
+        dict(id=3, label="chair", center=[4.0, 3.0, 0.45], size=[0.5, 0.5, 0.9], color=[250, 250, 250]),
+        dict(id=10, label="desk", center=[4.0, 0.8, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=20, label="door", center=[4.0, 3.9, 1.0], size=[0.9, 0.1, 2.0]),
+    ]
+    sc = make_scene("joint", objs)
+    from sort3d.program.executor import execute
+
+    # white: 1 and 3; next to the desk: 2 (and 3 is closer than 1); by the door: 3
+    prog, _, _ = compile_debug("the white chair next to the desk, by the door", sc)
+    joint = [s for s in prog.steps if isinstance(s, CallStep) and s.tool == "intersect"]
+    assert joint and "joint" in joint[0].why
+    assert execute(prog, sc).target_id == 3
+    # one ordering stays categorical: "the leftmost" is not outvoted
+    prog2, _, _ = compile_debug("the leftmost white chair", sc)
+    assert not any(isinstance(s, CallStep) and s.tool == "intersect" for s in prog2.steps)

@@ -32,6 +32,7 @@ from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
     Constraint,
+    ConstraintPlan,
     OrdinalConstraint,
     RelationConstraint,
     SuperlativeConstraint,
@@ -49,6 +50,7 @@ __all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
+JOINT_RANK_WEIGHT = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -323,15 +325,10 @@ class _Compiler:
         cur = self._exclude_relations(plan.exclusions, base, m)
         cur = self._exclude_attributes(plan.neg_attrs, cur)
         self.ignored.extend(plan.rejected_attrs)
-        import os
-        if os.environ.get("S3D_JOINT") and plan.primary is not None and (plan.attrs or plan.soft):
-            joint = self._joint(plan, cur, m)
-            if joint is not None:
-                got = self.constraint_step(plan.primary, joint, m)
-                if got is not None:
-                    return got
-                out = self.b.call("select", {"target": joint}, why_np)
-                return (out, 0) if out else None
+        if plan.primary is not None and not plan.primary.is_ordering and len(plan.items) + bool(plan.attrs) > 1:
+            got = self._joint(plan, cur, m)
+            if got is not None:
+                return got
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
@@ -380,32 +377,44 @@ class _Compiler:
             return ids[max(0, (len(ids) - h) // 2):][:h]
         return ids[-h:]
 
-    def _joint(self, plan: Any, cur: Any, m: Mention) -> list[int] | None:
-        """Every soft constraint (attributes, non-primary relations) votes for the candidates it holds for;
-        the candidates with the most votes go on to the primary constraint."""
+    def _joint(self, plan: ConstraintPlan, cur: Any, m: Mention) -> Step | None:
+        """Several constraints, none of them an ordering ("the brown chair next to the desk, facing the
+        window"): every candidate is scored on all of them together instead of filtering one after the
+        other, so one constraint that is a little wrong cannot remove the right object for good. Each
+        constraint gives a candidate 1 when it holds (when it holds for some but not all) plus up to
+        ``JOINT_RANK_WEIGHT`` for its rank in that constraint's ordering. The result is the candidates in
+        joint order (an ``intersect`` of that explicit order with the candidates)."""
         ids_all = self.b.ids_of(cur)
-        if not ids_all:
+        if not ids_all or len(ids_all) < 2:
             return None
         n = len(ids_all)
-        votes = dict.fromkeys(ids_all, 0.0)
-        results: list[tuple[str, int | str | None]] = []
+        results: list[tuple[str, int | str]] = []
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
             if out is not None:
                 results.append((out, 0))
-        for it in plan.soft:
+        for it in plan.items:
             got = self.constraint_step(it, cur, m)
             if got is not None:
                 results.append(got)
+        if len(results) < 2:
+            return results[-1] if results else None
+        score = dict.fromkeys(ids_all, 0.0)
         for var, idx in results:
-            held = [i for i in self._held(var, idx, n) if i in votes]
-            if 0 < len(held) < n:
-                for i in held:
-                    votes[i] += 1.0
-        best = max(votes.values())
-        keep = [i for i in ids_all if votes[i] == best]
-        return keep if len(keep) < n else None
+            held = set(self._held(var, idx, n))
+            rank = [i for i in (self.b.ranking(var) or []) if i in score]
+            if idx not in (0, None):
+                rank = rank[::-1]  # an ordering read from its end
+            informative = 0 < len(held) < n
+            for k, i in enumerate(rank):
+                score[i] += (1.0 if informative and i in held else 0.0)
+                if len(rank) > 1:
+                    score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
+        order = sorted(ids_all, key=lambda i: -score[i])
+        out = self.b.call("intersect", {"target": order, "other": cur},
+                          f"all {len(results)} constraints together (joint score)")
+        return (out, 0) if out else None
 
     def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
         """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""
