@@ -57,6 +57,7 @@ class Chunk:
 
 AND_WORDS = frozenset({"and", "or", "plus", "nor"})
 THEN_WORDS = frozenset({"then", "afterwards", "finally", "lastly"})
+_COPULA = frozenset({"is", "are", "was", "very", "quite", "rather"})
 _DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
 
 # (priority, table, max length) of the multi-word phrase tables; the NOUN table is the scene's index
@@ -78,9 +79,10 @@ def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, st
         span = tuple(toks[i:i + ln])
         if any(t in PUNCT for t in span):
             continue
-        if ln == 1 and toks[i] == "light" and i + 1 < n and (
-                lx.is_attribute_word(toks[i + 1]) or toks[i + 1] in {"colored", "coloured"}):
-            return 0, None  # "light gray": a colour, not a lamp
+        if ln == 1 and toks[i] in {"light", "dark"} and (
+                i + 1 < n and (lx.is_attribute_word(toks[i + 1]) or toks[i + 1] in {"colored", "coloured"})
+                or i > 0 and toks[i - 1] in _COPULA):
+            return 0, None  # "light gray", "it is light in color": a colour, not a lamp
         p = index.is_noun(span)
         if p is not None:
             return ln, p
@@ -109,6 +111,17 @@ def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
         if (o[0], o[1]) > (best[0], best[1]):
             best = o
     return best[2]
+
+
+def _joined_noun(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
+    """Two words written apart that the scene spells as one ("suit case", "book shelf", "table top")."""
+    if i + 1 >= len(toks) or toks[i] in PUNCT or toks[i + 1] in PUNCT:
+        return None
+    joined = toks[i] + toks[i + 1]
+    p = index.is_noun((joined,))
+    if p is None or p not in index.scene_keys:
+        return None
+    return Chunk(K.NOUN, (toks[i], toks[i + 1]), p, i)
 
 
 def classify_word(w: str, i: int) -> list[Chunk]:
@@ -153,7 +166,7 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             out.append(Chunk(K.PUNCT, (w,), start=i))
             i += 1
             continue
-        ch = _phrase_at(toks, i, index)
+        ch = _phrase_at(toks, i, index) or _joined_noun(toks, i, index)
         if ch is not None:
             out.append(ch)
             i += len(ch.toks)

@@ -44,6 +44,7 @@ _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "ri
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}
+_STYLE_WORDS = {"type", "kind", "sort", "style", "looking", "colored", "coloured", "shaped", "sized", "toned"}
 GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later specific noun names it
 _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "forward", "forwards", "outward",
                     "outwards", "inward", "inwards", "north", "south", "east", "west", "front", "back", "backward",
@@ -340,11 +341,15 @@ class _Parser:
 
     def _bridges_to_noun(self, k: int) -> bool:
         """An attribute / number inside a run of unknown words that a known noun ends ("standard white toilet")."""
-        if self.kind_at(k) not in {K.ATTR, K.NUM}:
+        if not (self.kind_at(k) in {K.ATTR, K.NUM} or self._is_style_word(k)):
             return False
-        while self.kind_at(k) in {K.ATTR, K.NUM, K.UNK}:
+        while self.kind_at(k) in {K.ATTR, K.NUM, K.UNK} or self._is_style_word(k):
             k += 1
         return self.kind_at(k) == K.NOUN
+
+    def _is_style_word(self, k: int) -> bool:
+        """"a standard type tan couch", "a grey looking couch": words that only link modifiers to the noun."""
+        return self.kind_at(k) == K.FILL and self.c[k].word in _STYLE_WORDS
 
     def _group_member(self, m: Mention) -> Mention:
         """"a roll of toilet paper", "a stack of books", "the row of chairs": the members name the object."""
@@ -695,6 +700,14 @@ class _Parser:
         t = self.p.target
         if t is None:
             self._first_np(m)
+            return
+        if t.unknown and m.head and not m.unknown and self.index.resolve(m.head) is not None:
+            # the first noun phrase had no known noun ("it is a two slice, white toaster"): a later known
+            # noun that is not an anchor names the target
+            self.p.ignored.extend(t.words)
+            t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
+            t.attrs.extend(a for a in m.attrs if a not in t.attrs)
+            self.p.notes.append(f"target {t.head!r}: the first noun phrase had no known noun")
             return
         if t.head in GENERIC_HEADS and m.head and m.head not in GENERIC_HEADS and not m.unknown \
                 and self._predicative(m.start):
