@@ -70,6 +70,8 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
     "left": ("order_left_to_right", 0), "right": ("order_left_to_right", -1),
     "front": ("order_front_to_back", 0), "behind": ("order_front_to_back", -1),
 }
+# a structure missing from the scene read as a height: index into the bottom-to-top order
+_LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
@@ -519,6 +521,12 @@ class _Compiler:
             if self._same_class(target, ref):
                 return self.same_class_step(kind, rc, target, ref)
             refs.append(ref)
+        if anchors and not refs and kind not in {"far", "farthest"}:
+            level = _LEVEL_OF.get((anchors[0].head or "").split()[-1] if anchors[0].head else "")
+            if level is not None:
+                # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
+                out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
+                return (out, level) if out else None
         if anchors and not refs and not (room_only and kind in _SIDE_KINDS):
             # ("on the left side of the room" falls through to the anchorless ordering)
             self.notes.append(f"relation {rc.why!r} dropped: anchor not in the scene")
