@@ -528,6 +528,14 @@ class _Parser:
         nxt = self.c[j + 1] if j + 1 < len(self.c) else None
         if nxt is None or nxt.word not in {"from", "to"}:
             return False
+        if nxt.kind == K.REL:
+            # "the closest towel to the left of the toilet": the relation that follows ranks the noun
+            self.mark(self.i)
+            self.i += 1
+            m = self.parse_np()
+            if m is not None:
+                self.take_np(m)
+            return True
         after = self.c[j + 2] if j + 2 < len(self.c) else None
         if len(nxt.toks) == 1 and (after is None or after.kind not in {K.DET, K.NOUN, K.ATTR, K.UNK}):
             return False  # "closest towel to the left of the toilet": not "closest ... to X"
