@@ -302,14 +302,26 @@ class _Parser:
         m.words = list(ch.toks)
         self.mark_range(start, j + 1)
         self.i = j + 1
-        # a compound noun split by the chunker: "the desk chair" -> take the last noun
-        while self.i < len(self.c) and self.c[self.i].kind == K.NOUN:
+        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun
+        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)):
+            if self.c[self.i].kind == K.UNK:
+                m.words += list(self.c[self.i].toks)
+                self.i += 1
+                continue
             m.alt_heads.insert(0, m.head)
             m.head = str(self.c[self.i].value)
             m.words += list(self.c[self.i].toks)
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _unknown_then_noun(self, j: int) -> bool:
+        """Unknown words at ``j`` directly followed by a known noun ("toilet *cover* dispenser")."""
+        if self.kind_at(j) != K.UNK:
+            return False
+        while self.kind_at(j) == K.UNK:
+            j += 1
+        return self.kind_at(j) == K.NOUN
 
     def _unknown_head(self, m: Mention, start: int, j: int) -> Mention:
         """A run of unknown words: "the double monitors" (unknown modifiers, known head), "a standard white
@@ -709,7 +721,8 @@ class _Parser:
         if t is None:
             self._first_np(m)
             return
-        if t.unknown and m.head and not m.unknown and self.index.resolve(m.head) is not None:
+        if t.unknown and m.head and not m.unknown and m.head not in _STRUCTURES \
+                and self.index.resolve(m.head) is not None:
             # the first noun phrase had no known noun ("it is a two slice, white toaster"): a later known
             # noun that is not an anchor names the target
             self.p.ignored.extend(t.words)
@@ -729,7 +742,7 @@ class _Parser:
             return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
-        if not m.unknown and self._after_cue(m.start) and m.start > t.start:
+        if not m.unknown and self.c[m.start].kind != K.NOUN and self._after_cue(m.start) and m.start > t.start:
             self.p.ignored.extend(t.words)
             self.p.target = m
             self.p.notes.append(f"target switched to {m.head!r} after a selection cue")

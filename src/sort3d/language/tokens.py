@@ -19,11 +19,16 @@ _ITS_IS_BEFORE = frozenset({"the", "a", "an", "on", "in", "to", "next", "near", 
                             "closest", "not", "located", "one", "that", "this"})
 
 
+_PREPOSITIONS = frozenset({"to", "on", "in", "at", "by", "of", "from", "behind", "under", "above", "near"})
 _VERBS_AFTER_SUBJECT = frozenset({"is", "are", "was", "were", "has", "have", "looks", "seems", "faces", "points"})
 
 
 def _expand(word: str, prev: str | None, nxt: str, nxt2: str = "") -> list[str]:
     """One word -> its tokens (contractions expanded)."""
+    if word.endswith("'s") and nxt == "got":
+        return [word[:-2], "has"]  # "it's got a lamp on it"
+    if word == "it's" and prev in _PREPOSITIONS:
+        return ["its"]  # "to it's left": the possessive, misspelt
     if word == "its" and nxt not in _ITS_IS_BEFORE and nxt2 in _VERBS_AFTER_SUBJECT:
         return [word]  # "its door is closed", "and its back faces the wall": the possessive
     if word == "its" and (prev is None or prev in PUNCT or prev in _CLAUSE_LINKS or nxt in _ITS_IS_BEFORE):
@@ -33,7 +38,7 @@ def _expand(word: str, prev: str | None, nxt: str, nxt2: str = "") -> list[str]:
     if word.endswith("n't"):
         return [word[:-3], "not"]
     if word.endswith("'s"):
-        return [word[:-2], "has"] if nxt == "got" else [word[:-2]]  # "it's got a lamp on it"
+        return [word[:-2]]
     if word.endswith(("'re", "'ll", "'ve")):
         return [word[:-3]]
     return [word]
