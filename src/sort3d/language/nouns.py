@@ -69,7 +69,10 @@ class NounIndex:
         for n in scene.nyu_labels:
             if n:
                 self.scene_keys.add(L.normalize(n))
-        self.keys = self.scene_keys | _LEX_KEYS
+        # the head of a multi-word label names it too ("vanity" for "bathroom vanity", "machine" for
+        # "washing machine"): match_label accepts a label that ends with the phrase
+        suffixes = {" ".join(lab.split()[-k:]) for lab in self.scene_keys for k in (1, 2) if len(lab.split()) > k}
+        self.keys = self.scene_keys | _LEX_KEYS | suffixes
         # token -> scene labels containing it (for the overlap fallback)
         self.token_labels: dict[str, set[str]] = {}
         for lab in self.scene_keys:
