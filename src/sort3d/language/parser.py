@@ -52,6 +52,8 @@ _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "for
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
+_PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
@@ -404,19 +406,23 @@ class _Parser:
         return self._part_of(m)
 
     def _part_of(self, m: Mention) -> Mention:
-        """"the headboard of the bed", "the foot of the bed", "the side of the desk": the object after "of"."""
-        nxt = self.peek()
-        if (m.unknown or (m.head or "") in PART_WORDS) and nxt is not None and nxt.kind == K.FILL \
-                and nxt.word == "of":
-            save = self.i
-            self.mark(self.i)
-            self.i += 1
-            m2 = self.parse_np(allow_bare=True)
-            if m2 is not None and m2.head and not m2.unknown:
-                m2.attrs = m.attrs + m2.attrs
-                m2.part = (m.words or [""])[-1]
-                return m2
-            self.i = save
+        """"the headboard of the bed", "the foot of the bed", "the southern side of the table", "the short side
+        of the desk": the object named after "of"."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _PART_FILLERS:
+            j += 1
+        is_part = m.unknown or (m.head or "") in PART_WORDS or j > self.i and (m.bare_pronoun or m.unknown)
+        if not is_part or self.kind_at(j) != K.FILL or self.c[j].word != "of":
+            return m
+        save = self.i
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        m2 = self.parse_np(allow_bare=True)
+        if m2 is not None and m2.head and not m2.unknown:
+            m2.attrs = [a for a in m.attrs if a not in _PART_SHAPES] + m2.attrs
+            m2.part = self.c[j - 1].word if j > save else (m.words or [""])[-1]
+            return m2
+        self.i = save
         return m
 
     def parse_rel(self, ordinal: int | None = None) -> None:
