@@ -74,9 +74,9 @@ def test_call_and_pick_best(scene):
     r = execute(p, scene)
     assert r.errors == []
     assert r.target_id == 11 and r.label == "chair"
-    assert [c["id"] for c in r.candidates] == [11, 12, 10, 13]
-    assert r.candidates[0]["score"] == pytest.approx(-1.0)
-    assert r.candidates[0]["holds"] is True and r.candidates[2]["holds"] is False
+    assert [c.id for c in r.candidates] == [11, 12, 10, 13]
+    assert r.candidates[0].score == pytest.approx(-1.0)
+    assert r.candidates[0].holds is True and r.candidates[2].holds is False
     t = r.trace[0]
     assert t.op == "call" and t.tool == "test_only_order_x" and t.ids == [11, 12, 10, 13]
     assert t.holds == 1  # only x=1.0 < 2.0
@@ -196,8 +196,8 @@ def test_navigation_commands(scene):
         GoNearStep(target=[42]),
     )
     r = execute(p, scene)
-    assert [s["ids"] for s in r.steps] == [[11], [20], [20, 11]]
-    assert [s["command"] for s in r.steps] == ["go_near", "go_near", "go_between"]
+    assert [s.ids for s in r.steps] == [[11], [20], [20, 11]]
+    assert [s.command for s in r.steps] == ["go_near", "go_near", "go_between"]
     assert any("2 objects match 'table'" in n for n in r.trace[2].notes)
     assert "two different objects" in r.errors[0]
     assert "42" in r.errors[1]

@@ -412,7 +412,7 @@ def test_navigation_sequence(room):
     assert len(nav) == 2
     assert not any(isinstance(s, PickStep) for s in p.steps)
     res = execute(p, room)
-    assert [c["target"] if "target" in c else c for c in res.steps]  # two commands collected
+    assert [c.command for c in res.steps] == ["go_near", "go_near"]  # two commands collected
     assert len(res.steps) == 2
 
 

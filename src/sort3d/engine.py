@@ -299,22 +299,23 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> N
     result.program = ex.program
     result.target_id = ex.target_id
     result.label = ex.label
-    result.candidates = ex.candidates
+    result.candidates = [c.to_dict() for c in ex.candidates]
     result.trace = [t.to_dict() for t in ex.trace]
     result.errors.extend(ex.errors)
     result.notes.extend(ex.notes)
     result.ignored_words = list(program.ignored_words)
-    if ex.steps:
+    commands = [c.to_dict() for c in ex.steps]
+    if commands:
         t1 = time.perf_counter()
         from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
 
         try:
-            wps = waypoints_for(scene, ex.steps, robot_position)
+            wps = waypoints_for(scene, commands, robot_position)
         except NavigationError as e:
             result.errors.append(f"navigation: {e}")
-            wps = [None] * len(ex.steps)
+            wps = [None] * len(commands)
         steps = []
-        for cmd, wp in zip(ex.steps, wps, strict=True):
+        for cmd, wp in zip(commands, wps, strict=True):
             status = wp["status"] if wp else "error"
             steps.append({**cmd, "waypoint": wp, "status": status})
             if wp and status in ("unreachable", "no_free_space"):

@@ -72,6 +72,7 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 }
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
+_LOCATION_LEADS = {"on", "to", "in", "at", "toward", "towards"}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
@@ -613,8 +614,9 @@ class _Compiler:
             # others on both sides along the group's main axis
             out = self.b.call("rank_within_group", {"target": target, "relation": "middle"}, rc.why)
             return (out, 0) if out else None
-        if ordinal == -1 and idx in (0, -1):
-            # "the last chair from the left" is the far end of that ordering: the rightmost
+        if ordinal == -1 and idx in (0, -1) and (rc.mod.words or [""])[0] not in _LOCATION_LEADS:
+            # "the last chair from the left" is the far end of that ordering: the rightmost ("the last chair
+            # on the left" stays the leftmost: "on the left" says where, not where counting starts)
             idx = -1 if idx == 0 else 0
         elif ordinal and ordinal > 0 and idx != "middle":
             idx = (ordinal - 1) if idx == 0 else -ordinal

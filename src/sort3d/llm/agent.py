@@ -37,9 +37,10 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..program.interpreter import Interpreter, StepError
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
 from ..scene.model import Scene, make_scene
-from ..toolbox.registry import ToolError, ToolResult, all_tools, call_tool
+from ..toolbox.registry import ToolResult, all_tools
 from .config import LLMConfig, load_config
 from .filter import FilterResult, filter_objects, load_prompt, recall_net
 from .jsonparse import JSONReplyError, parse_json_reply
@@ -175,7 +176,7 @@ def render_objects(scene: Scene, ids: list[int]) -> str:
 def render_result(res: ToolResult) -> str:
     """What the model sees from a toolbox call: ranked ids, the ids that hold, and the tool's message."""
     ids = [int(i) for i in res.ids]
-    holds = [int(i) for i, ev in zip(res.ids, res.evidence, strict=False) if isinstance(ev, dict) and ev.get("holds")]
+    holds = [int(i) for i, h in zip(res.ids, res.holds or [], strict=False) if h]
     out: dict[str, Any] = {"ids": ids[:MAX_RESULT_IDS]}
     if len(ids) > MAX_RESULT_IDS:
         out["more"] = len(ids) - MAX_RESULT_IDS
@@ -228,7 +229,7 @@ def example_trace(task: str) -> list[ExampleTurn]:
     tool = "order_by_distance" if "order_by_distance" in all_tools() else "find_near"
     if tool == "find_near":
         args = {"target": "office chair", "anchor": "door"}
-    res = call_tool(scene, tool, args)
+    res = Interpreter(scene).call(tool, args)
     turns.append(ExampleTurn(tool, args, render_result(res)))
     best = res.ids[0]
     if task == "navigate":
@@ -350,6 +351,7 @@ class _Run:
     errors: list[str] = field(default_factory=list)
     done: bool = False
     offered: set[str] | None = None  # tool names offered to the model (None = every registered tool)
+    interp: Interpreter | None = None  # runs the model's tool calls (one per run)
 
     def handle(self, name: str, raw_args: str | dict) -> str:
         """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
@@ -383,11 +385,13 @@ class _Run:
         bad = sorted({i for i in _ids_in(args) if i not in self.allowed})
         if bad:
             return self._err(f"error: object id(s) {bad} are not in the object list; use listed ids or labels")
-        try:
-            res = call_tool(self.scene, name, args)
-        except ToolError as e:
-            return self._err(f"error: {e}")
+        if self.interp is None:
+            self.interp = Interpreter(self.scene)
         out = f"s{sum(isinstance(s, CallStep) for s in self.steps) + 1}"
+        try:
+            res = self.interp.call(name, args, out)
+        except StepError as e:
+            return self._err(f"error: {e}")
         self.steps.append(CallStep(tool=name, args=args, out=out, why=self.note))
         self.allowed.update(int(i) for i in res.ids)
         return render_result(res)

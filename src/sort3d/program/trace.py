@@ -87,15 +87,15 @@ class StepTrace:
         }
         return d
 
-    def set_output(self, ids, scores=(), evidence=()) -> None:
+    def set_output(self, ids: Any, scores: Any = (), evidence: Any = (), holds: list[bool] | None = None) -> None:
+        """Record a step's output (truncated for readability); ``holds``: the tool's flags per id."""
         ids = [int(i) for i in ids]
         self.n_ids = len(ids)
         self.ids = ids[:MAX_TRACE_IDS]
         self.scores = [float(s) for s in list(scores)[:MAX_TRACE_IDS]]
         ev = list(evidence)
         self.evidence = [json_safe(e) for e in ev[:MAX_TRACE_EVIDENCE]]
-        flags = [e.get("holds") for e in ev if isinstance(e, dict) and "holds" in e]
-        self.holds = int(sum(bool(f) for f in flags)) if flags else None
+        self.holds = int(sum(holds)) if holds else None
 
 
 def _fmt_arg(v: Any) -> str:

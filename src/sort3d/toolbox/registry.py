@@ -7,14 +7,14 @@ model (the same model gives the JSON schema offered to an LLM). Object reference
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
+from ..errors import Sort3DError
 from ..scene.labels import match_label
 from ..scene.model import Scene
 
@@ -22,7 +22,7 @@ from ..scene.model import Scene
 ObjRef = str | list[int]
 
 
-class ToolError(ValueError):
+class ToolError(Sort3DError):
     """A tool was called with arguments it cannot use (unknown tool, bad ids, no such label...).
 
     The message is written to be shown to a user or an LLM so it can retry.
@@ -31,7 +31,12 @@ class ToolError(ValueError):
 
 @dataclass
 class ToolResult:
-    """Ids ordered by score (best first), per-id score and numeric evidence, and a text rendering."""
+    """Ids ordered by score (best first), per-id score and numeric evidence, and a text rendering.
+
+    ``holds[k]`` says whether the relation holds for ``ids[k]`` by the tool's own threshold; ``None``
+    when the tool makes no such claim. Tools set it; a result built without it takes it from
+    ``evidence[k]["holds"]`` when every evidence entry carries one (the only place that reads it there).
+    """
 
     tool: str
     ids: list[int]
@@ -41,6 +46,27 @@ class ToolResult:
     # the tool's own ranking of all candidates may be longer than the "holds" set in ids; tools that
     # only filter leave this empty
     notes: dict[str, Any] = field(default_factory=dict)
+    holds: list[bool] | None = None
+
+    def __post_init__(self) -> None:
+        if self.holds is None and self.evidence and len(self.evidence) == len(self.ids):
+            if all(isinstance(e, dict) and "holds" in e for e in self.evidence):
+                self.holds = [bool(e["holds"]) for e in self.evidence]
+        elif self.holds is not None:
+            self.holds = [bool(h) for h in self.holds]
+            if len(self.holds) != len(self.ids):
+                raise ValueError(f"{self.tool}: {len(self.holds)} holds flags for {len(self.ids)} ids")
+
+    @property
+    def n_hold(self) -> int | None:
+        """How many candidates the relation holds for (None: the tool makes no such claim)."""
+        return None if self.holds is None else sum(self.holds)
+
+    def copy(self) -> ToolResult:
+        """A copy whose lists and dicts can be changed without touching this one."""
+        return ToolResult(tool=self.tool, ids=list(self.ids), scores=list(self.scores),
+                          evidence=[dict(e) for e in self.evidence], message=self.message,
+                          notes=dict(self.notes), holds=None if self.holds is None else list(self.holds))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -121,8 +147,8 @@ def all_tools() -> dict[str, ToolSpec]:
     return dict(TOOLS)
 
 
-def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
-    """Validate ``args`` against the tool's schema and run it. Raises ToolError with a clear message."""
+def validate_args(name: str, args: dict[str, Any]) -> tuple[ToolSpec, dict[str, Any]]:
+    """The tool's spec and its canonical keyword arguments (defaults filled in). Raises ToolError."""
     spec = get_tool(name)
     if not isinstance(args, dict):
         raise ToolError(f"arguments for {name} must be a JSON object, got {type(args).__name__}")
@@ -133,25 +159,17 @@ def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
             f"{'.'.join(str(p) for p in err['loc']) or '(arguments)'}: {err['msg']}" for err in e.errors()
         )
         raise ToolError(f"invalid arguments for {name}: {problems}") from None
-    kwargs = parsed.model_dump()
-    # Tools are deterministic functions of (scene, args): memoise per scene, so a program the compiler
-    # already evaluated at compile time (or an LLM repeating a call) does not recompute it. The key
-    # includes the free-space array, the one scene attribute that may be attached after loading.
-    fs = scene.free_space
-    key = (name, json.dumps(kwargs, sort_keys=True, default=str), None if fs is None else (id(fs), len(fs)))
-    memo = scene.cached("tool_memo", dict)
-    hit = memo.get(key)
-    if hit is None:
-        hit = spec.fn(scene, **kwargs)
-        if len(memo) >= _MEMO_SIZE:
-            memo.clear()
-        memo[key] = hit
-    # callers get their own lists, so nobody can alter the memoised result
-    return replace(hit, ids=list(hit.ids), scores=list(hit.scores), evidence=[dict(e) for e in hit.evidence],
-                   notes=dict(hit.notes))
+    return spec, parsed.model_dump()
 
 
-_MEMO_SIZE = 512
+def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
+    """Validate ``args`` against the tool's schema and run it. Raises ToolError with a clear message.
+
+    A plain function call: nothing is cached here. ``sort3d.program.interpreter`` is the one place
+    that runs program steps (and owns the bounded tool-result cache).
+    """
+    spec, kwargs = validate_args(name, args)
+    return spec.fn(scene, **kwargs)
 
 
 def _ensure_loaded() -> None:

@@ -121,6 +121,7 @@ def ranked(
         evidence=ev_list,
         message=msg,
         notes=notes or {},
+        holds=[bool(holds[k]) for k in perm],
     )
 
 

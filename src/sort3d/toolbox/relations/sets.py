@@ -32,6 +32,7 @@ def _result(tool: str, scene: Scene, rows: np.ndarray, what: str) -> ToolResult:
         scores=[1.0] * len(ids),
         evidence=ev,
         message=f"{what}: {len(ids)} object(s): {_listing(scene, rows)}.",
+        holds=[True] * len(ids),
     )
 
 

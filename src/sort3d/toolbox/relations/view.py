@@ -216,7 +216,8 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
                               "anchor centre on that side; lateral_m: + = observer's right; depth_m: + = anchor's "
                               "front side (toward the observer)")
     msg = _side_message(scene, side, out_ids, evidence, a_rows, frames, viewer)
-    return ToolResult(tool=tool, ids=out_ids, scores=out_scores, evidence=evidence, message=msg, notes=notes)
+    return ToolResult(tool=tool, ids=out_ids, scores=out_scores, evidence=evidence, message=msg, notes=notes,
+                      holds=[bool(e["holds"]) for e in evidence])
 
 
 def _side_message(scene, side, ids, evidence, a_rows, frames, viewer) -> str:

@@ -1,0 +1,80 @@
+"""``GroundResult.to_dict()`` is the JSON contract: compare it with output recorded from the original code.
+
+``tests/golden/demo_ground.json`` was written by ``tests/golden/make_golden.py`` run against the code
+before the core refactor (issue 7); timings are left out because they vary run to run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import types
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sort3d.engine import ground, run_program
+from sort3d.program.ir import CallStep, GoNearStep, PickStep, Program, var
+from sort3d.scene.io import load_demo_scene
+
+GOLDEN = json.loads((Path(__file__).parent / "golden" / "demo_ground.json").read_text())
+TIMING = ("latency_ms", "timing_ms", "elapsed_ms")
+
+
+def scrub(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: scrub(v) for k, v in d.items() if k not in TIMING}
+    if isinstance(d, list):
+        return [scrub(x) for x in d]
+    return d
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return load_demo_scene()
+
+
+OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm"]
+
+
+@pytest.mark.parametrize("case", OFFLINE, ids=[g["utterance"][:40] for g in OFFLINE])
+def test_offline_ground_matches_recorded_json(demo, case):
+    d = ground(demo, case["utterance"], robot_position=case["robot_position"]).to_dict()
+    assert list(d) == case["keys"]  # same keys, same order
+    assert scrub(d) == case["result"]
+    assert set(d["timing_ms"]) >= {"compile", "execute"}
+    json.dumps(d)  # plain JSON
+
+
+def test_hand_written_program_matches_recorded_json(demo):
+    case = next(g for g in GOLDEN if "program" in g)
+    d = run_program(demo, Program.model_validate(case["program"])).to_dict()
+    assert list(d) == case["keys"]
+    assert scrub(d) == case["result"]
+
+
+def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
+    mod = types.ModuleType("sort3d.llm.agent")
+
+    class Grounding:
+        def __init__(self, program, meta):
+            self.program, self.meta = program, meta
+
+    def ground_llm(scene_, utterance, config):
+        steps = [CallStep(tool="order_by_distance", args={"target": "chair", "anchor": "closet door"}, out="s1",
+                          why="closest"), PickStep(source=var("s1"))] if "chair" in utterance \
+            else [GoNearStep(target=[19])]
+        return Grounding(Program(steps=steps, utterance=utterance, engine="llm"),
+                         {"model": "m", "fallback": False, "usage": {"prompt_tokens": 10, "completion_tokens": 2},
+                          "cost_usd": 0.001, "filtered_ids": [20, 21],
+                          "transcript": [{"role": "user", "content": "x"}]})
+
+    mod.ground_llm = ground_llm  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
+    cases = [g for g in GOLDEN if g.get("engine") == "llm"]
+    assert len(cases) == 2
+    for case in cases:
+        d = ground(demo, case["utterance"], engine="llm").to_dict()
+        assert list(d) == case["keys"]
+        assert scrub(d) == case["result"]
