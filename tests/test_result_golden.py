@@ -20,13 +20,19 @@ from sort3d.scene.io import load_demo_scene
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "demo_ground.json").read_text())
 TIMING = ("latency_ms", "timing_ms", "elapsed_ms")
+# added on top of the recorded contract by later issues (the verdict of issue 9): left out of the comparison
+LATER = ("status", "mismatches", "alternatives", "question", "options", "intent", "context")
 
 
-def scrub(d: Any) -> Any:
+def keys(d: dict) -> list[str]:
+    return [k for k in d if k not in LATER]
+
+
+def scrub(d: Any, top: bool = True) -> Any:
     if isinstance(d, dict):
-        return {k: scrub(v) for k, v in d.items() if k not in TIMING}
+        return {k: scrub(v, False) for k, v in d.items() if k not in TIMING and not (top and k in LATER)}
     if isinstance(d, list):
-        return [scrub(x) for x in d]
+        return [scrub(x, False) for x in d]
     return d
 
 
@@ -41,7 +47,7 @@ OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm"]
 @pytest.mark.parametrize("case", OFFLINE, ids=[g["utterance"][:40] for g in OFFLINE])
 def test_offline_ground_matches_recorded_json(demo, case):
     d = ground(demo, case["utterance"], robot_position=case["robot_position"]).to_dict()
-    assert list(d) == case["keys"]  # same keys, same order
+    assert keys(d) == case["keys"]  # same keys, same order
     assert scrub(d) == case["result"]
     assert set(d["timing_ms"]) >= {"compile", "execute"}
     json.dumps(d)  # plain JSON
@@ -50,7 +56,7 @@ def test_offline_ground_matches_recorded_json(demo, case):
 def test_hand_written_program_matches_recorded_json(demo):
     case = next(g for g in GOLDEN if "program" in g)
     d = run_program(demo, Program.model_validate(case["program"])).to_dict()
-    assert list(d) == case["keys"]
+    assert keys(d) == case["keys"]
     assert scrub(d) == case["result"]
 
 
@@ -76,5 +82,5 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
     assert len(cases) == 2
     for case in cases:
         d = ground(demo, case["utterance"], engine="llm").to_dict()
-        assert list(d) == case["keys"]
+        assert keys(d) == case["keys"]
         assert scrub(d) == case["result"]
