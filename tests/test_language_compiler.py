@@ -318,7 +318,7 @@ def test_two_relations(room):
         ("the lowest box", "order_bottom_to_top", 0),
         ("the third closest chair to the door", "order_by_distance", 2),
         ("the chair that is second closest to the door", "order_by_distance", 1),
-        ("the last chair on the left", "order_left_to_right", 0),
+        ("the last chair on the left", "order_left_to_right", -1),  # the far end (issue 8)
     ],
 )
 def test_ordinals_and_superlatives(room, text, tool, index):

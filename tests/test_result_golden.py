@@ -1,7 +1,8 @@
 """``GroundResult.to_dict()`` is the JSON contract: compare it with output recorded from the original code.
 
 ``tests/golden/demo_ground.json`` was written by ``tests/golden/make_golden.py`` run against the code
-before the core refactor (issue 7); timings are left out because they vary run to run.
+before the core refactor (issue 7: main with the verdicts and dialogue of issue 9, before the typed
+results were merged in); timings are left out because they vary run to run.
 """
 
 from __future__ import annotations
@@ -20,19 +21,13 @@ from sort3d.scene.io import load_demo_scene
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "demo_ground.json").read_text())
 TIMING = ("latency_ms", "timing_ms", "elapsed_ms")
-# added on top of the recorded contract by later issues (the verdict of issue 9): left out of the comparison
-LATER = ("status", "mismatches", "alternatives", "question", "options", "intent", "context")
 
 
-def keys(d: dict) -> list[str]:
-    return [k for k in d if k not in LATER]
-
-
-def scrub(d: Any, top: bool = True) -> Any:
+def scrub(d: Any) -> Any:
     if isinstance(d, dict):
-        return {k: scrub(v, False) for k, v in d.items() if k not in TIMING and not (top and k in LATER)}
+        return {k: scrub(v) for k, v in d.items() if k not in TIMING}
     if isinstance(d, list):
-        return [scrub(x, False) for x in d]
+        return [scrub(x) for x in d]
     return d
 
 
@@ -41,22 +36,34 @@ def demo():
     return load_demo_scene()
 
 
-OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm"]
+OFFLINE = [g for g in GOLDEN if "utterance" in g and g.get("engine") != "llm" and "context_of" not in g]
+DIALOGUE = [g for g in GOLDEN if "context_of" in g]
 
 
 @pytest.mark.parametrize("case", OFFLINE, ids=[g["utterance"][:40] for g in OFFLINE])
 def test_offline_ground_matches_recorded_json(demo, case):
     d = ground(demo, case["utterance"], robot_position=case["robot_position"]).to_dict()
-    assert keys(d) == case["keys"]  # same keys, same order
+    assert list(d) == case["keys"]  # same keys, same order
     assert scrub(d) == case["result"]
-    assert set(d["timing_ms"]) >= {"compile", "execute"}
+    if d["program"] is not None:
+        assert set(d["timing_ms"]) >= {"compile", "execute"}
     json.dumps(d)  # plain JSON
+
+
+@pytest.mark.parametrize("case", DIALOGUE, ids=[g["utterance"][:40] for g in DIALOGUE])
+def test_follow_up_matches_recorded_json(demo, case):
+    prev = ground(demo, case["context_of"])
+    d = ground(demo, case["utterance"], context=prev.to_dict()).to_dict()
+    assert list(d) == case["keys"]
+    assert scrub(d) == case["result"]
+    # a GroundResult is accepted as the context as well as its dict
+    assert scrub(ground(demo, case["utterance"], context=prev).to_dict()) == case["result"]
 
 
 def test_hand_written_program_matches_recorded_json(demo):
     case = next(g for g in GOLDEN if "program" in g)
     d = run_program(demo, Program.model_validate(case["program"])).to_dict()
-    assert keys(d) == case["keys"]
+    assert list(d) == case["keys"]
     assert scrub(d) == case["result"]
 
 
@@ -67,7 +74,7 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
         def __init__(self, program, meta):
             self.program, self.meta = program, meta
 
-    def ground_llm(scene_, utterance, config):
+    def ground_llm(scene_, utterance, config, **kw):
         steps = [CallStep(tool="order_by_distance", args={"target": "chair", "anchor": "closet door"}, out="s1",
                           why="closest"), PickStep(source=var("s1"))] if "chair" in utterance \
             else [GoNearStep(target=[19])]
@@ -82,5 +89,5 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
     assert len(cases) == 2
     for case in cases:
         d = ground(demo, case["utterance"], engine="llm").to_dict()
-        assert keys(d) == case["keys"]
+        assert list(d) == case["keys"]
         assert scrub(d) == case["result"]

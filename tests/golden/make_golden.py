@@ -38,6 +38,17 @@ for utt, pos in QUERIES:
     r = ground(scene, utt, robot_position=pos)
     out.append({"utterance": utt, "robot_position": pos, "result": scrub(r.to_dict()),
                 "keys": list(r.to_dict().keys())})
+# dialogue follow-ups and an indirect request (main after issue 9)
+DIALOGUE = [("the chair closest to the closet door", "no, the other one"),
+            ("the chair closest to the closet door", "yes"),
+            ("the lamp", "the one on the nightstand")]
+for first, follow in DIALOGUE:
+    prev = ground(scene, first)
+    r = ground(scene, follow, context=prev.to_dict())
+    out.append({"utterance": follow, "context_of": first, "result": scrub(r.to_dict()), "keys": list(r.to_dict().keys())})
+for utt in ("I want to take a nap", "I need to make toast"):
+    r = ground(scene, utt)
+    out.append({"utterance": utt, "robot_position": None, "result": scrub(r.to_dict()), "keys": list(r.to_dict().keys())})
 # a hand-written program with a failing step, a skipped step and a no-pick fallback
 prog = Program.model_validate({"steps": [
     {"op": "call", "tool": "select", "args": {"target": "chair"}, "out": "s1"},

@@ -110,9 +110,20 @@ class Candidate:
     score: float | None
     rank: int
     holds: bool | None = None  # omitted from to_dict() when the source made no holds claim
+    scored: bool = True  # False: a candidate with no score at all (e.g. re-offered from a previous turn)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Candidate:
+        """A candidate from its JSON form (e.g. a previous turn's result)."""
+        holds = d.get("holds")
+        return cls(int(d["id"]), str(d.get("label", "")), d.get("score"), int(d.get("rank", 0)),
+                   None if holds is None else bool(holds), scored="score" in d)
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"id": self.id, "label": self.label, "score": self.score, "rank": self.rank}
+        d: dict[str, Any] = {"id": self.id, "label": self.label}
+        if self.scored:
+            d["score"] = self.score
+        d["rank"] = self.rank
         if self.holds is not None:
             d["holds"] = self.holds
         return d
