@@ -103,7 +103,7 @@ def demo(
 @llm_options
 def bench_ground(
     statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D) or IRef-VLA *_referential_statements.json.")],
-    out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder: results.jsonl, summary.json, summary.md, summary.html (+ viewer/ pages of the failures).")],
     scenes: Annotated[Path | None, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json), or the IRef-VLA scene folder (default: the statements file's folder).")] = None,
     engine: EngineOpt = "offline",
     sample: Annotated[int | None, typer.Option("--sample", help="Stratified sample of N statements (easy/hard x view-dep/indep mix kept).")] = None,
@@ -119,7 +119,7 @@ def bench_ground(
     llm: LLMOptions = LLMOptions(),
 ) -> None:
     """Grounding accuracy with the official ReferIt3D protocol (overall / easy / hard / view-dep /
-    view-indep, per reference type), latency p50/p95; writes OUT/summary.json and OUT/results.jsonl."""
+    view-indep, per reference type), latency p50/p95; writes OUT/summary.json, OUT/summary.html and OUT/results.jsonl."""
     from ..bench.runner import default_grounder, run_ground_bench
 
     if engine not in ("offline", "llm", "hybrid"):
@@ -234,7 +234,8 @@ def _print_summary(summary: dict, out: Path) -> None:
     for name, value in summary_rows(summary):
         t.add_row(name, value)
     console.print(t)
-    console.print(f"wrote {safe(out / 'summary.json')}")
+    console.print(f"wrote {safe(out / 'summary.json')}"
+                  + (f" and {safe(out / 'summary.html')}" if (out / "summary.html").exists() else ""))
 
 
 @app.command()
