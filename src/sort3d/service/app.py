@@ -115,19 +115,23 @@ class RedactingFilter(logging.Filter):
         return True
 
 
-LOGGERS = ("sort3d", "sort3d.service", "uvicorn", "uvicorn.error", "uvicorn.access", "fastapi")
+LOGGERS = ("sort3d", "sort3d.service", "uvicorn", "uvicorn.error", "uvicorn.access", "fastapi",
+           "openai", "httpx", "httpcore")
+_LOG_REDACTOR = Redactor([])  # one per process: the union of the secrets of every app built here
 
 
 def install_log_redaction(redact: Redactor) -> None:
-    """Attach the redacting filter to the service's and uvicorn's loggers and their handlers."""
-    filt = RedactingFilter(redact)
+    """Redact ``redact``'s secrets from every record of the service's, uvicorn's and the LLM client's
+    loggers, and from everything the root logger's handlers print."""
+    _LOG_REDACTOR.secrets = sorted(set(_LOG_REDACTOR.secrets) | set(redact.secrets), key=len, reverse=True)
+    filt = RedactingFilter(_LOG_REDACTOR)
+    targets: list[logging.Filterer] = [logging.getLogger()]
     for name in LOGGERS:
-        lg = logging.getLogger(name)
-        if not any(isinstance(f, RedactingFilter) for f in lg.filters):
-            lg.addFilter(filt)
-        for h in lg.handlers:
-            if not any(isinstance(f, RedactingFilter) for f in h.filters):
-                h.addFilter(filt)
+        targets.append(logging.getLogger(name))
+    handlers = [h for t in targets if isinstance(t, logging.Logger) for h in t.handlers]
+    for t in [*targets, *handlers]:
+        if not any(isinstance(f, RedactingFilter) for f in t.filters):
+            t.addFilter(filt)
 
 
 class SceneCache:
@@ -393,6 +397,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
 
                     llm_cfg = cfg.llm_config = load_config(None)
                     redact.secrets = cfg.secrets()
+                    install_log_redaction(redact)
                 except ImportError as e:
                     raise ApiError(422, f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})") from None
                 except (ValueError, OSError) as e:

@@ -221,10 +221,12 @@ class SqliteStore(SceneStore):
         if con is None:
             try:
                 con = sqlite3.connect(self.path, timeout=30.0, isolation_level=None, check_same_thread=False)
+                con.execute("PRAGMA synchronous=NORMAL")
+                con.execute("PRAGMA busy_timeout=30000")
+            except sqlite3.DatabaseError as e:
+                raise StoreError(f"--store {self.path}: not a usable sqlite database ({e})") from None
             except sqlite3.Error as e:
                 raise StoreError(f"--store {self.path}: cannot open ({e})") from None
-            con.execute("PRAGMA synchronous=NORMAL")
-            con.execute("PRAGMA busy_timeout=30000")
             self._local.con = con
             with self._all_lock:
                 self._all.append(con)
