@@ -1,124 +1,98 @@
-"""Incremental edits of a native scene document: the map as a robot sees more of the room.
+"""Incremental edits of a native scene document (a robot's map growing as it sees more of the room).
 
-``apply_object_patch(doc, upsert, delete)`` is shared by the HTTP service (``PATCH
-/scenes/{id}/objects``) and the ROS 2 node (MarkerArray ADD / DELETE): it returns a **new** document
-(the input is not modified) in which
-
-- every object of ``upsert`` replaces the object with the same ``id`` (keeping its position in the
-  list) or is appended when the id is new;
-- every id of ``delete`` is removed; an id that is not in the document is an error naming it;
-- an id may not be both upserted and deleted in one patch.
-
-The result is validated with the native loader (``sort3d.scene.io_native.scene_from_dict``), so it is
-exactly what ``sort3d ground --scene`` accepts; problems raise ``ScenePatchError`` (a
-``SceneFormatError``, so a ``ValueError``) whose message names the object. A free space that was
-*estimated* from the objects (``free_space_source == "estimated"``) is dropped from the new document,
-because the objects it was estimated from changed; it is re-estimated when the scene is loaded. A free
-space that came from a file (a real scan) is kept.
+``apply_object_patch(doc, upsert, delete)`` returns a *new* native scene document: the objects whose
+ids are in ``delete`` are removed, and every object of ``upsert`` replaces the object with the same id
+(keeping its position in the list) or is appended. The input document is not modified. An id may
+not be both upserted and deleted in one patch. A free space that was *estimated* from the objects
+(``free_space_source == "estimated"``) is dropped when the objects change (it is re-estimated when the
+scene is loaded); a free space from a file is kept. The result is validated through the native
+loader, so a bad object raises ``SceneFormatError`` naming it.
 """
 
 from __future__ import annotations
 
-import math
+import copy
 from typing import Any
 
 from .io import SceneFormatError
 
 
-class ScenePatchError(SceneFormatError):
-    """An object patch cannot be applied (bad shape, unknown ids, or the result does not validate)."""
-
-
-def _type_name(x: Any) -> str:
-    return "null" if x is None else type(x).__name__
-
-
-def _as_id(v: Any, where: str) -> int:
-    if isinstance(v, bool) or not (
-        isinstance(v, int) or (isinstance(v, float) and math.isfinite(v) and v.is_integer())
-    ):
-        raise ScenePatchError(f"{where} must be an integer object id, got {_type_name(v)} {v!r}")
+def _int_id(v: Any, where: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | float) or (isinstance(v, float) and not v.is_integer()):
+        raise SceneFormatError(f"{where}: id must be an integer, got {type(v).__name__} {v!r}")
     return int(v)
 
 
 def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict:
-    """A new scene document: ``doc`` with the objects of ``upsert`` put in and the ids of ``delete``
-    taken out, validated by the native loader (see the module docstring)."""
-    from .io_native import scene_from_dict
+    """A new native scene document with ``delete`` ids removed and ``upsert`` objects put in.
 
+    - ``upsert``: native object dicts (the ``objects[]`` entries of docs/formats.md); an object with
+      the id of an existing one replaces it, a new id is appended. Two upserts with one id are an error.
+    - ``delete``: object ids; an id not in the document, or also in ``upsert``, is an error naming it.
+    - Raises ``SceneFormatError`` (a ``ValueError``) naming the problem; the result is validated by
+      ``sort3d.scene.io.scene_from_dict``.
+    """
     if not isinstance(doc, dict):
-        raise ScenePatchError(f"the scene document must be a JSON object, got {_type_name(doc)}")
+        raise SceneFormatError(f"patch: the scene must be a JSON object, got {type(doc).__name__}")
     objects = doc.get("objects")
     if not isinstance(objects, list):
-        raise ScenePatchError(f"the scene document's objects must be a list, got {_type_name(objects)}")
-    if upsert is None:
-        upsert = []
-    if delete is None:
-        delete = []
-    if not isinstance(upsert, list | tuple):
-        raise ScenePatchError(f"upsert must be a list of objects, got {_type_name(upsert)}")
-    if not isinstance(delete, list | tuple):
-        raise ScenePatchError(f"delete must be a list of object ids, got {_type_name(delete)}")
+        raise SceneFormatError("patch: the scene has no 'objects' list")
+    if not isinstance(upsert, list):
+        raise SceneFormatError(f"patch: upsert must be a list of objects, got {type(upsert).__name__}")
+    if not isinstance(delete, list):
+        raise SceneFormatError(f"patch: delete must be a list of ids, got {type(delete).__name__}")
 
-    new_by_id: dict[int, dict] = {}
+    existing: dict[int, int] = {}
+    for k, o in enumerate(objects):
+        if isinstance(o, dict) and "id" in o:
+            existing.setdefault(_int_id(o["id"], f"objects[{k}]"), k)
+    del_ids = [_int_id(v, f"delete[{k}]") for k, v in enumerate(delete)]
+    unknown = sorted({i for i in del_ids if i not in existing})
+    if unknown:
+        raise SceneFormatError(f"patch: cannot delete unknown object id(s) {unknown}")
+
+    seen: dict[int, int] = {}
     for k, o in enumerate(upsert):
         if not isinstance(o, dict):
-            raise ScenePatchError(f"upsert[{k}] must be a JSON object, got {_type_name(o)}")
+            raise SceneFormatError(f"patch: upsert[{k}] must be a JSON object, got {type(o).__name__}")
         if "id" not in o:
-            raise ScenePatchError(f"upsert[{k}]: missing field 'id'")
-        oid = _as_id(o["id"], f"upsert[{k}].id")
-        if oid in new_by_id:
-            raise ScenePatchError(f"upsert[{k}]: object id {oid} appears twice in upsert")
-        new_by_id[oid] = dict(o)
-    del_ids: list[int] = []
-    for k, v in enumerate(delete):
-        oid = _as_id(v, f"delete[{k}]")
-        if oid in new_by_id:
-            raise ScenePatchError(f"object id {oid} is both upserted and deleted")
-        del_ids.append(oid)
+            raise SceneFormatError(f"patch: upsert[{k}]: missing field 'id'")
+        oid = _int_id(o["id"], f"patch: upsert[{k}]")
+        if oid in seen:
+            raise SceneFormatError(f"patch: upsert[{k}]: duplicate object id {oid} (also upsert[{seen[oid]}])")
+        seen[oid] = k
 
-    existing: set[int] = set()
-    for o in objects:
-        if isinstance(o, dict) and "id" in o:
-            try:
-                existing.add(_as_id(o["id"], "id"))
-            except ScenePatchError:
-                pass  # the loader below names the bad object
-    unknown = sorted(set(del_ids) - existing)
-    if unknown:
-        raise ScenePatchError(
-            f"cannot delete object id(s) not in the scene: {', '.join(str(i) for i in unknown)}"
-        )
+    both = sorted(set(del_ids) & set(seen))
+    if both:
+        raise SceneFormatError(f"patch: object id(s) {both} are both upserted and deleted")
 
     gone = set(del_ids)
-    out_objects: list[Any] = []
+    new_objects: list[Any] = []
     placed: set[int] = set()
     for o in objects:
-        oid = None
-        if isinstance(o, dict) and "id" in o:
-            try:
-                oid = _as_id(o["id"], "id")
-            except ScenePatchError:
-                oid = None
-        if oid is not None and oid in gone:
+        cur = int(o["id"]) if isinstance(o, dict) and "id" in o else None
+        if cur is not None and cur in gone:
             continue
-        if oid is not None and oid in new_by_id and oid not in placed:
-            out_objects.append(new_by_id[oid])
-            placed.add(oid)
-            continue
-        out_objects.append(o)
-    out_objects.extend(o for oid, o in new_by_id.items() if oid not in placed)
+        if cur is not None and cur in seen:
+            if cur in placed:
+                continue
+            new_objects.append(copy.deepcopy(upsert[seen[cur]]))
+            placed.add(cur)
+        else:
+            new_objects.append(copy.deepcopy(o))
+    for oid, k in seen.items():
+        if oid not in placed:
+            new_objects.append(copy.deepcopy(upsert[k]))
 
-    new_doc = {k: v for k, v in doc.items() if k != "objects"}
-    new_doc["objects"] = out_objects
-    if (upsert or delete) and new_doc.get("free_space_source") == "estimated":
-        new_doc.pop("free_space", None)
-        new_doc.pop("free_space_source", None)
-    try:
-        scene_from_dict(new_doc, source="<patched scene>", estimate_free=False)
-    except SceneFormatError as e:
-        raise ScenePatchError(str(e)) from None
-    return new_doc
+    out = {key: copy.deepcopy(v) for key, v in doc.items() if key != "objects"}
+    out["objects"] = new_objects
+    if (upsert or delete) and out.get("free_space_source") == "estimated":
+        out.pop("free_space", None)
+        out.pop("free_space_source", None)
+    from .io import scene_from_dict
+
+    scene_from_dict(out, source="patch", estimate_free=False)  # validation only
+    return out
 
 
-__all__ = ["ScenePatchError", "apply_object_patch"]
+__all__ = ["apply_object_patch"]

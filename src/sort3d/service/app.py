@@ -339,7 +339,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     async def auth(creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> None:
         check_token(creds)
 
-    guarded = [Depends(auth)]
+    guarded = [Depends(auth)] if cfg.token is not None else []  # no per-request cost without a token
 
     def expected_of(if_match: str | None, scene_id: str) -> int | None:
         m = _parse_if_match(if_match)

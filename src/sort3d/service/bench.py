@@ -96,21 +96,40 @@ def pick_workload(data: Path, scene_id: str | None = None) -> dict[str, Any]:
             "source": f"the bundled demo scene + {len(DEMO_SENTENCES)} demo sentences ({data} is absent)"}
 
 
-def run_in_process(doc: dict[str, Any], utterances: list[str], requests: int) -> tuple[dict[str, Any], list[Any]]:
-    from ..engine import ground
-    from ..scene.io_native import scene_from_dict
+class InProcess:
+    """The in-process engine on the parsed scene: the reference answers and timed rounds."""
 
-    scene = scene_from_dict(doc, source="bench", estimate_free=True)
-    expected = [ground(scene, u).to_dict().get("target_id") for u in utterances]  # warm-up + reference
-    lat: list[float] = []
-    t0 = time.perf_counter()
-    for k in range(requests):
-        t = time.perf_counter()
-        ground(scene, utterances[k % len(utterances)])
-        lat.append((time.perf_counter() - t) * 1000.0)
-    wall = time.perf_counter() - t0
-    return {"requests": requests, "wall_s": round(wall, 3), "throughput_rps": round(requests / wall, 1),
-            **_lat(lat)}, expected
+    def __init__(self, doc: dict[str, Any], utterances: list[str]):
+        from ..engine import ground
+        from ..scene.io_native import scene_from_dict
+
+        self.ground = ground
+        self.utterances = utterances
+        self.scene = scene_from_dict(doc, source="bench", estimate_free=True)
+        self.expected = [ground(self.scene, u).to_dict().get("target_id") for u in utterances]  # + warm-up
+        self.lat: list[float] = []
+        self.wall = 0.0
+        self.cpu = 0.0
+        self.n = 0
+
+    def round(self, requests: int) -> float:
+        """``requests`` calls, single thread; returns this round's throughput (calls/s)."""
+        lat: list[float] = []
+        c0, t0 = time.process_time(), time.perf_counter()
+        for k in range(requests):
+            t = time.perf_counter()
+            self.ground(self.scene, self.utterances[(self.n + k) % len(self.utterances)])
+            lat.append((time.perf_counter() - t) * 1000.0)
+        wall = time.perf_counter() - t0
+        self.cpu += time.process_time() - c0
+        self.wall += wall
+        self.n += requests
+        self.lat.extend(lat)
+        return requests / wall
+
+    def summary(self) -> dict[str, Any]:
+        return {"requests": self.n, "wall_s": round(self.wall, 3), "throughput_rps": round(self.n / self.wall, 1),
+                "cpu_ms_per_req": round(1000 * self.cpu / max(1, self.n), 3), **_lat(self.lat)}
 
 
 async def _load(url: str, scene_id: str, utterances: list[str], expected: list[Any], requests: int,
@@ -317,7 +336,9 @@ def run_bench_serve(data: Path, scene_id: str | None = None, requests: int = 200
     res: dict[str, Any] = {"scene_id": sid, "n_objects": len(doc.get("objects") or []), "statements": len(utts),
                            "source": wl["source"], "store": store_kind, "workers": workers, "requests": requests}
     log("in-process engine ...")
-    res["in_process"], expected = run_in_process(doc, utts, requests)
+    ip = InProcess(doc, utts)
+    expected = ip.expected
+    ip_rates = [ip.round(max(1, requests // 2))]
     with contextlib.ExitStack() as stack:
         args = ["--no-access-log", "--log-level", "warning", "--workers", str(workers)]
         try:
@@ -348,21 +369,26 @@ def run_bench_serve(data: Path, scene_id: str | None = None, requests: int = 200
             for u in utts:  # warm-up: parse + caches in the server (every worker gets some)
                 c.post(f"/scenes/{sid}/ground", json={"utterance": u})
         res["service"] = []
-        single = res["in_process"]["throughput_rps"]
+        # the in-process rounds are interleaved with the service levels: each level is compared with
+        # the in-process rate measured just before and just after it (the machine's load drifts)
         for conc in levels:
             log(f"service, concurrency {conc} ...")
             row = asyncio.run(_load(srv.url, sid, utts, expected, requests, conc, revision, srv.pid))
-            row["vs_in_process_pct"] = round(100.0 * row["throughput_rps"] / single, 1)
+            ip_rates.append(ip.round(max(1, requests // 2)))
+            adjacent = (ip_rates[-2] + ip_rates[-1]) / 2.0
+            row["in_process_adjacent_rps"] = round(adjacent, 1)
+            row["vs_in_process_pct"] = round(100.0 * row["throughput_rps"] / adjacent, 1)
             res["service"].append(row)
+        res["in_process"] = ip.summary()
+        res["in_process"]["round_rps"] = [round(x, 1) for x in ip_rates]
         if soak_seconds > 0:
             log(f"soak, {soak_seconds:.0f} s, {soak_clients} clients ...")
             res["soak"] = asyncio.run(_soak(srv.url, sid, doc, utts, expected, soak_seconds, soak_clients, srv.pid))
     res["errors_total"] = sum(r["errors"] for r in res.get("service", [])) + (res.get("soak") or {}).get("errors", 0)
     by_c = {r["concurrency"]: r for r in res.get("service", [])}
     if 8 in by_c:
-        best = max(r["throughput_rps"] for r in res["service"])
         res["goals"] = {
-            "throughput_ge_50pct_in_process": best >= 0.5 * single,
+            "throughput_ge_50pct_in_process": max(r["vs_in_process_pct"] for r in res["service"]) >= 50.0,
             "p95_le_25ms_at_c8": by_c[8]["p95_ms"] <= 25.0,
         }
     return res
@@ -373,15 +399,15 @@ def format_report(res: dict[str, Any]) -> str:
     lines = [f"scene {res['scene_id']} ({res['n_objects']} objects), {res['statements']} statements; "
              f"store {res['store']}, {res['workers']} worker(s); {res['requests']} requests per row", ""]
     ip = res["in_process"]
-    lines += ["| mode | concurrency | throughput req/s | vs in-process | p50 ms | p95 ms | p99 ms | errors "
-              "| server / client CPU ms per req |",
+    lines += ["| mode | concurrency | throughput req/s | vs in-process (adjacent rounds) | p50 ms | p95 ms | p99 ms "
+              "| errors | server / client CPU ms per req |",
               "|---|---|---|---|---|---|---|---|---|",
-              f"| in-process engine | 1 | {ip['throughput_rps']:.1f} | 100 % | {ip['p50_ms']:.2f} | {ip['p95_ms']:.2f} "
-              f"| {ip['p99_ms']:.2f} | 0 | |"]
+              f"| in-process engine | 1 | {ip['throughput_rps']:.1f} (rounds {', '.join(f'{x:.0f}' for x in ip.get('round_rps', []))}) "
+              f"| 100 % | {ip['p50_ms']:.2f} | {ip['p95_ms']:.2f} | {ip['p99_ms']:.2f} | 0 | {ip['cpu_ms_per_req']:.2f} |"]
     for r in res.get("service", []):
         lines.append(f"| service (HTTP) | {r['concurrency']} | {r['throughput_rps']:.1f} | {r['vs_in_process_pct']:.0f} % "
-                     f"| {r['p50_ms']:.2f} | {r['p95_ms']:.2f} | {r['p99_ms']:.2f} | {r['errors']} "
-                     f"| {r['server_cpu_ms_per_req']:.2f} / {r['client_cpu_ms_per_req']:.2f} |")
+                     f"(of {r['in_process_adjacent_rps']:.0f}) | {r['p50_ms']:.2f} | {r['p95_ms']:.2f} | {r['p99_ms']:.2f} "
+                     f"| {r['errors']} | {r['server_cpu_ms_per_req']:.2f} / {r['client_cpu_ms_per_req']:.2f} |")
     if res.get("goals"):
         lines += ["", "goals: " + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in res["goals"].items())]
     s = res.get("soak")

@@ -1,4 +1,5 @@
-"""sort3d.scene.edit.apply_object_patch: the incremental map edit shared by the service and the ROS node."""
+"""sort3d.scene.edit.apply_object_patch as the service uses it (PATCH /scenes/{id}/objects); the ROS
+branch's tests/test_scene_edit.py covers the same function from the node's side."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sort3d.engine import ground
-from sort3d.scene.edit import ScenePatchError, apply_object_patch
+from sort3d.scene.edit import apply_object_patch
 from sort3d.scene.io import SceneFormatError, load_demo_scene, scene_to_dict
 from sort3d.scene.io_native import scene_from_dict
 
@@ -36,34 +37,35 @@ def test_upsert_replaces_in_place_and_appends(doc):
 def test_delete_and_unknown_ids_named(doc):
     new = apply_object_patch(doc, [], [1, 3])
     assert [o["id"] for o in new["objects"]] == [2]
-    with pytest.raises(ScenePatchError, match=r"not in the scene: 5, 9"):
+    with pytest.raises(SceneFormatError, match=r"unknown object id\(s\) \[5, 9\]"):
         apply_object_patch(doc, [], [9, 1, 5])
-    assert isinstance(ScenePatchError("x"), SceneFormatError)
 
 
 def test_conflicting_or_malformed_patches(doc):
-    with pytest.raises(ScenePatchError, match="both upserted and deleted"):
+    with pytest.raises(SceneFormatError, match="both upserted and deleted"):
         apply_object_patch(doc, [_box(2, "desk", 1.0)], [2])
-    with pytest.raises(ScenePatchError, match="appears twice"):
+    with pytest.raises(SceneFormatError, match="duplicate object id 8"):
         apply_object_patch(doc, [_box(8, "desk", 1.0), _box(8, "desk", 2.0)], [])
-    with pytest.raises(ScenePatchError, match=r"upsert\[0\]: missing field 'id'"):
+    with pytest.raises(SceneFormatError, match=r"upsert\[0\]: missing field 'id'"):
         apply_object_patch(doc, [{"label": "desk"}], [])
-    with pytest.raises(ScenePatchError, match=r"delete\[0\] must be an integer"):
+    with pytest.raises(SceneFormatError, match=r"delete\[0\]: id must be an integer"):
         apply_object_patch(doc, [], ["2"])  # type: ignore[list-item]
-    with pytest.raises(ScenePatchError, match=r"delete\[0\] must be an integer"):
+    with pytest.raises(SceneFormatError, match=r"delete\[0\]: id must be an integer"):
         apply_object_patch(doc, [], [True])  # type: ignore[list-item]
-    with pytest.raises(ScenePatchError, match="upsert must be a list"):
+    with pytest.raises(SceneFormatError, match="upsert must be a list"):
         apply_object_patch(doc, {"id": 1}, [])  # type: ignore[arg-type]
-    with pytest.raises(ScenePatchError, match="must be a JSON object"):
+    with pytest.raises(SceneFormatError, match="must be a JSON object"):
         apply_object_patch(["not", "a", "doc"], [], [])  # type: ignore[arg-type]
+    with pytest.raises(SceneFormatError, match="no 'objects' list"):
+        apply_object_patch({"scene_id": "x"}, [], [])
 
 
 def test_result_is_validated_by_the_loader(doc):
     bad = _box(4, "chair", 1.0)
     bad["size"] = [0.5, -0.2, 1.0]
-    with pytest.raises(ScenePatchError, match=r"\(id 4\): size has a negative value -0.2"):
+    with pytest.raises(SceneFormatError, match=r"\(id 4\): size has a negative value -0.2"):
         apply_object_patch(doc, [bad], [])
-    with pytest.raises(ScenePatchError, match=r"\(id 5\): label is empty"):
+    with pytest.raises(SceneFormatError, match=r"\(id 5\): label is empty"):
         apply_object_patch(doc, [{"id": 5, "label": " ", "center": [0, 0, 0], "size": [1, 1, 1]}], [])
 
 
@@ -105,7 +107,7 @@ def test_patch_sequences_match_a_dict_model(ops):
             doc = apply_object_patch(doc, [], [oid])
             del model[oid]
         else:
-            with pytest.raises(ScenePatchError, match=str(oid)):
+            with pytest.raises(SceneFormatError, match=str(oid)):
                 apply_object_patch(doc, [], [oid])
     assert {o["id"]: o for o in doc["objects"]} == model
     assert len({o["id"] for o in doc["objects"]}) == len(doc["objects"])
