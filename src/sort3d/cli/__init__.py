@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from . import (
     core,  # noqa: F401  (registers the core commands)
+    fuzz,  # noqa: F401  (sort3d bench fuzz)
     serve,  # noqa: F401  (sort3d serve, sort3d bench serve)
 )
 from .base import app
