@@ -361,3 +361,45 @@ def test_viewer_hook_serves_a_static_package(tmp_path, monkeypatch):
     assert c.get("/health").json()["status"] == "ok"  # the API still wins over the static mount
     r = c.get("/no-such-file.js")
     assert r.status_code == 404
+
+
+def test_viewer_hook_serves_a_page_function(tmp_path, monkeypatch):
+    """The sort3d.viewer layout: served_index_html(api, static_url=...) + static_dir() with the assets."""
+    import sys
+    import types
+
+    import sort3d.service.viewer as sv
+
+    static = tmp_path / "assets"
+    static.mkdir()
+    (static / "viewer.js").write_text("// viewer code")
+    calls = []
+
+    def served_index_html(api: str = "", *, static_url: str | None = None, poll_ms: int = 2000) -> str:
+        calls.append((api, static_url))
+        return f'<html><script src="{static_url}viewer.js"></script>served page</html>'
+
+    mod = types.ModuleType("fake_viewer_pkg")
+    mod.served_index_html = served_index_html  # type: ignore[attr-defined]
+    mod.static_dir = lambda: static  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "fake_viewer_pkg", mod)
+    real = sv.mount_viewer
+    monkeypatch.setattr(sv, "mount_viewer", lambda app: real(app, "fake_viewer_pkg"))
+    c = _client(ServiceConfig(token=TOKEN))
+    r = c.get("/")  # the page itself needs no token; its API calls do
+    assert r.status_code == 200 and "served page" in r.text and r.headers["content-type"].startswith("text/html")
+    assert calls == [("", "/viewer/static/")]
+    js = c.get("/viewer/static/viewer.js")
+    assert js.status_code == 200 and js.text == "// viewer code"
+    assert c.get("/scenes").status_code == 401
+
+
+def test_the_real_viewer_when_installed():
+    """Runs once sort3d.viewer is merged: its served page is at / and its assets load."""
+    viewer = pytest.importorskip("sort3d.viewer")
+    c = _client()
+    r = c.get("/")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    for name in ("viewer.js", "viewer.css"):
+        if (viewer.static_dir() / name).is_file():
+            assert c.get(f"/viewer/static/{name}").status_code == 200
