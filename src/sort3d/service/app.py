@@ -23,6 +23,7 @@ import os
 import re
 import threading
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -613,7 +614,8 @@ class StartupError(ValueError):
     """``sort3d serve`` cannot start with these options (the message says why)."""
 
 
-def resolve_token(host: str, token_env: str | None, insecure: bool, environ: dict[str, str] | None = None) -> str | None:
+def resolve_token(host: str, token_env: str | None, insecure: bool,
+                  environ: "Mapping[str, str] | None" = None) -> str | None:
     """The bearer token to require, from the variable named ``token_env``; refuses a non-loopback bind
     without one unless ``insecure``. Never includes the token's value in a message."""
     env = os.environ if environ is None else environ
@@ -636,7 +638,7 @@ def resolve_token(host: str, token_env: str | None, insecure: bool, environ: dic
 SPEC_ENV = "SORT3D_SERVICE_SPEC"
 
 
-def app_from_spec(spec: dict[str, Any], environ: dict[str, str] | None = None) -> "FastAPI":
+def app_from_spec(spec: dict[str, Any], environ: "Mapping[str, str] | None" = None) -> "FastAPI":
     """Build store + config + app from the JSON-able start-up spec of ``sort3d serve`` (also used by
     every uvicorn worker process, which reads it from ``$SORT3D_SERVICE_SPEC``). The token is read from
     the environment variable named in the spec, never passed in it."""

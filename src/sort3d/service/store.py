@@ -447,7 +447,7 @@ class RedisStore(SceneStore):
 
     def list(self) -> list[SceneInfo]:
         try:
-            ids = sorted(self.r.smembers(self._ids))
+            ids = sorted(str(x) for x in self.r.smembers(self._ids))
             if not ids:
                 return []
             pipe = self.r.pipeline(transaction=False)
