@@ -260,6 +260,26 @@ def test_bad_input_gets_a_named_4xx_never_a_500(method, path, kwargs, status, de
     assert c.get("/scenes/demo").json()["revision"] == 1  # nothing half-applied
 
 
+def test_non_finite_numbers_in_an_answer_become_null(monkeypatch, demo_doc):
+    import numpy as np
+
+    import sort3d.engine
+
+    class Odd:  # any result object: the service only calls to_dict()
+        def to_dict(self) -> dict:
+            return {"target_id": np.int64(3), "score": float("nan"), "candidates": [{"d": np.float32(1.5)}]}
+
+    def odd(*a, **k):
+        return Odd()
+
+    monkeypatch.setattr(sort3d.engine, "ground", odd)
+    c = _client()
+    c.put(f"/scenes/{demo_doc['scene_id']}", json=demo_doc)
+    r = c.post(f"/scenes/{demo_doc['scene_id']}/ground", json={"utterance": "the chair"})
+    assert r.status_code == 200
+    assert r.json() == {"target_id": 3, "score": None, "candidates": [{"d": 1.5}], "revision": 1}
+
+
 def test_unexpected_errors_are_generic_500_and_logged(monkeypatch, caplog, demo_doc):
     import sort3d.engine
 

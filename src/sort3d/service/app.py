@@ -215,6 +215,26 @@ def _strict_json(doc: Any, what: str) -> None:
         raise ApiError(422, f"{what} contains NaN or Infinity, which is not JSON") from None
 
 
+def _plain_json(v: Any) -> Any:
+    """``v`` as strict JSON values: non-finite floats become null, numpy scalars plain numbers."""
+    import math
+
+    if isinstance(v, dict):
+        return {str(k): _plain_json(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain_json(x) for x in v]
+    if hasattr(v, "item") and callable(v.item) and not isinstance(v, str | bytes):
+        try:
+            v = v.item()
+        except (TypeError, ValueError):
+            return str(v)
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if v is None or isinstance(v, bool | int | str):
+        return v
+    return str(v)
+
+
 class BodyLimitMiddleware:
     """Pure ASGI: answers 413 when a request body is larger than ``max_bytes`` (Content-Length or
     streamed), before the body is parsed."""
@@ -322,7 +342,10 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
 
     # ------------------------------------------------------------------------------------- helpers
     def reply(obj: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
-        text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
+        try:
+            text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
+        except (ValueError, TypeError):  # a NaN or a numpy value slipped through: strict JSON anyway
+            text = json.dumps(_plain_json(obj), separators=(",", ":"), allow_nan=False)
         return Response(content=redact(text), status_code=status, media_type="application/json", headers=headers)
 
     def etag(rev: int) -> dict[str, str]:
