@@ -184,19 +184,22 @@ async def _load(url: str, scene_id: str, utterances: list[str], expected: list[A
             "client_cpu_ms_per_req": round(1000 * cpu_cli / requests, 3), **_lat(lat)}
 
 
-def _rss_kb(pid: int) -> int:
-    """Resident memory of a process and its children (kB), from /proc."""
-    total = 0
+def _tree(pid: int) -> set[int]:
+    """``pid`` and its direct children (uvicorn's worker processes), from /proc."""
     pids = {pid}
     with contextlib.suppress(OSError):
         for p in Path("/proc").iterdir():
             if p.name.isdigit():
                 with contextlib.suppress(OSError, IndexError, ValueError):
-                    stat = (p / "stat").read_text()
-                    ppid = int(stat.rsplit(")", 1)[1].split()[1])
-                    if ppid == pid:
+                    if int((p / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
                         pids.add(int(p.name))
-    for q in pids:
+    return pids
+
+
+def _rss_kb(pid: int) -> int:
+    """Resident memory of a process and its children (kB), from /proc."""
+    total = 0
+    for q in _tree(pid):
         with contextlib.suppress(OSError, ValueError):
             for line in Path(f"/proc/{q}/status").read_text().splitlines():
                 if line.startswith("VmRSS:"):
@@ -205,15 +208,16 @@ def _rss_kb(pid: int) -> int:
 
 
 def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (and its reaped children) from /proc."""
+    """User + system CPU seconds of a process and its children (the workers), from /proc."""
     import os
 
-    try:
-        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return float("nan")
     tick = os.sysconf("SC_CLK_TCK")
-    return (int(f[11]) + int(f[12]) + int(f[13]) + int(f[14])) / tick
+    total = 0
+    for q in _tree(pid):
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            f = Path(f"/proc/{q}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(f[11]) + int(f[12])
+    return total / tick
 
 
 def _bounds(doc: dict[str, Any]) -> tuple[list[float], list[float]]:
@@ -333,8 +337,11 @@ def run_bench_serve(data: Path, scene_id: str | None = None, requests: int = 200
     wl = pick_workload(Path(data), scene_id)
     sid, doc, utts = wl["scene_id"], wl["doc"], wl["utterances"]
     log(f"workload: {wl['source']}")
+    import os
+
     res: dict[str, Any] = {"scene_id": sid, "n_objects": len(doc.get("objects") or []), "statements": len(utts),
-                           "source": wl["source"], "store": store_kind, "workers": workers, "requests": requests}
+                           "source": wl["source"], "store": store_kind, "workers": workers, "requests": requests,
+                           "cpus": os.cpu_count(), "loadavg_start": [round(x, 2) for x in os.getloadavg()]}
     log("in-process engine ...")
     ip = InProcess(doc, utts)
     expected = ip.expected
@@ -384,6 +391,7 @@ def run_bench_serve(data: Path, scene_id: str | None = None, requests: int = 200
         if soak_seconds > 0:
             log(f"soak, {soak_seconds:.0f} s, {soak_clients} clients ...")
             res["soak"] = asyncio.run(_soak(srv.url, sid, doc, utts, expected, soak_seconds, soak_clients, srv.pid))
+    res["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     res["errors_total"] = sum(r["errors"] for r in res.get("service", [])) + (res.get("soak") or {}).get("errors", 0)
     by_c = {r["concurrency"]: r for r in res.get("service", [])}
     if 8 in by_c:
@@ -397,7 +405,9 @@ def run_bench_serve(data: Path, scene_id: str | None = None, requests: int = 200
 def format_report(res: dict[str, Any]) -> str:
     """Markdown tables of a ``run_bench_serve`` result."""
     lines = [f"scene {res['scene_id']} ({res['n_objects']} objects), {res['statements']} statements; "
-             f"store {res['store']}, {res['workers']} worker(s); {res['requests']} requests per row", ""]
+             f"store {res['store']}, {res['workers']} worker(s); {res['requests']} requests per row; "
+             f"{res.get('cpus')} CPUs, load average {res.get('loadavg_start', ['?'])[0]} at the start, "
+             f"{res.get('loadavg_end', ['?'])[0]} at the end", ""]
     ip = res["in_process"]
     lines += ["| mode | concurrency | throughput req/s | vs in-process (adjacent rounds) | p50 ms | p95 ms | p99 ms "
               "| errors | server / client CPU ms per req |",
