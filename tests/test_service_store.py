@@ -181,3 +181,31 @@ def test_redis_two_clients_share_one_map(redis_url):
     assert [i.scene_id for i in a.list()] == ["m"]
     a.close()
     b.close()
+
+
+def test_redis_going_away_is_a_503_not_a_500(tmp_path):
+    if shutil.which("redis-server") is None:
+        if REDIS_REQUIRED:
+            pytest.fail("SORT3D_REQUIRE_REDIS=1 but redis-server is not installed")
+        pytest.skip("redis-server is not installed (apt-get install -y redis-server)")
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from sort3d.service.app import ServiceConfig, create_app
+    from sort3d.service.procs import redis_server
+    from sort3d.service.store import RedisStore
+
+    with redis_server(tmp_path) as rs:
+        s = RedisStore(rs.url)
+        s.put("a", _doc(1, "a"))
+    # the server is stopped now
+    with pytest.raises(StoreError, match="the Redis store failed"):
+        s.revision("a")
+    c = TestClient(create_app(ServiceConfig(), s), raise_server_exceptions=False)
+    for r in (c.get("/scenes"), c.post("/scenes/a/ground", json={"utterance": "the box"}),
+              c.patch("/scenes/a/objects", json={"delete": [0]})):
+        assert r.status_code == 503, r.text
+        assert r.json()["detail"].startswith("the scene store is unavailable")
+    r = c.get("/health")  # a load balancer takes this instance out
+    assert r.status_code == 503 and r.json()["status"] == "unavailable"
+    s.close()

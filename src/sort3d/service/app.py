@@ -489,6 +489,10 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     # ------------------------------------------------------------------------------------- endpoints
     @app.get("/health", tags=["meta"], summary="Liveness: status and version")
     def health() -> Response:
+        try:
+            st.revision("health-probe")  # one small read: is the store reachable?
+        except StoreError as e:
+            return reply({"status": "unavailable", "version": __version__, "store": st.kind, "detail": str(e)}, 503)
         return reply({"status": "ok", "version": __version__, "store": st.kind})
 
     @app.get("/tools", tags=["meta"], summary="The toolbox's JSON tool schemas (as `sort3d tools --schema`)",
