@@ -81,7 +81,8 @@ def test_scene_lifecycle(client, demo_doc):
         assert r.status_code == 404 and sid in r.json()["detail"]
     r = client.post(f"/scenes/{sid}/ground", json={"utterance": SENTENCE})
     assert r.status_code == 404 and "PUT /scenes" in r.json()["detail"]
-    assert _put(client, demo_doc)["revision"] == 3  # never reused after a delete
+    r = client.put(f"/scenes/{sid}", json=demo_doc)
+    assert r.status_code == 201 and r.json()["revision"] == 3  # created again; revisions never reused
 
 
 def test_ground_is_exactly_the_cli_json_plus_revision(client, demo_doc):

@@ -525,11 +525,12 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
             if if_none_match.strip() != "*":
                 raise ApiError(400, "If-None-Match supports only '*' (create, never replace)")
             expected = 0
+        existed = st.revision(scene_id) is not None  # only for the status code (201 created / 200 replaced)
         try:
             stored = st.put(scene_id, doc, expected=expected)
         except RevisionConflict as e:
             raise ApiError(409, str(e)) from None
-        status = 201 if stored.revision == 1 or expected == 0 else 200
+        status = 201 if expected == 0 or not existed else 200
         return reply({"scene_id": scene_id, "n_objects": stored.n_objects, "revision": stored.revision},
                      status, etag(stored.revision))
 
