@@ -237,3 +237,26 @@ def test_procs_report_a_server_that_cannot_start(tmp_path):
     with pytest.raises(ProcessError, match="exited with code"):
         with sort3d_server(["--store", str(Path(tmp_path) / "missing" / "x.db")], timeout=30):
             pass
+
+
+def test_app_from_spec_and_the_worker_factory(tmp_path, monkeypatch):
+    import json as _json
+
+    from sort3d.service.app import SPEC_ENV, app_from_env, app_from_spec
+
+    spec = {"host": "127.0.0.1", "store": str(tmp_path / "f.db"), "max_objects": 7, "max_utterance_chars": 30,
+            "token_env": "SORT3D_TEST_TOKEN", "llm_overrides": {"model": "local-model", "base_url": "http://127.0.0.1:9/v1"}}
+    built = app_from_spec(spec, {"SORT3D_TEST_TOKEN": TOKEN})
+    cfg = built.state.config
+    assert (cfg.max_objects, cfg.max_utterance_chars, cfg.token) == (7, 30, TOKEN)
+    assert cfg.llm_config.model == "local-model" and built.state.store.kind == "sqlite"
+    assert TOKEN not in repr(cfg)  # the dataclass repr hides the secrets
+    built.state.store.close()
+    monkeypatch.delenv(SPEC_ENV, raising=False)
+    with pytest.raises(StartupError, match=SPEC_ENV):
+        app_from_env()
+    monkeypatch.setenv("SORT3D_TEST_TOKEN", TOKEN)
+    monkeypatch.setenv(SPEC_ENV, _json.dumps(spec))
+    worker_app = app_from_env()
+    assert worker_app.state.config.token == TOKEN and worker_app.state.store.kind == "sqlite"
+    worker_app.state.store.close()
