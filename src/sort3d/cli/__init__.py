@@ -8,8 +8,10 @@ own module here and one import line below.
 from __future__ import annotations
 
 from . import (
+    chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
+    indirect,  # noqa: F401  (sort3d bench indirect)
     serve,  # noqa: F401  (sort3d serve, sort3d bench serve)
 )
 from .base import app
