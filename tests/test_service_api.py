@@ -424,3 +424,17 @@ def test_the_real_viewer_when_installed():
     for name in ("viewer.js", "viewer.css"):
         if (viewer.static_dir() / name).is_file():
             assert c.get(f"/viewer/static/{name}").status_code == 200
+
+
+def test_writes_warm_the_cache_and_old_revisions_leave_it(demo_doc):
+    c = _client()
+    cache = c.app.state.cache
+    sid = demo_doc["scene_id"]
+    assert _put(c, demo_doc)["revision"] == 1 and cache.peek((sid, 1))
+    r = c.patch(f"/scenes/{sid}/objects", json={"delete": [demo_doc["objects"][0]["id"]]}).json()
+    assert cache.peek((sid, r["revision"])) and not cache.peek((sid, 1))
+    hits = cache.hits
+    assert c.post(f"/scenes/{sid}/ground", json={"utterance": SENTENCE}).json()["revision"] == 2
+    assert cache.hits == hits + 1  # the query found the parsed revision ready
+    c.delete(f"/scenes/{sid}")
+    assert len(cache) == 0

@@ -405,6 +405,14 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
         cache.put((scene_id, stored.revision), sc)
         return sc, stored.revision
 
+    def warm(stored: Any) -> None:
+        """Parse a revision this worker just wrote, so its next query does not wait for the parse."""
+        try:
+            sc = scene_from_dict(stored.doc, source=f"scene {stored.scene_id}", estimate_free=True)
+        except SceneFormatError:  # cannot happen for a validated document; the query path reports it
+            return
+        cache.put((stored.scene_id, stored.revision), sc)
+
     def run_ground(scene: "Scene", req: GroundRequest) -> dict[str, Any]:
         if len(req.utterance) > cfg.max_utterance_chars:
             raise ApiError(
@@ -530,6 +538,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
             stored = st.put(scene_id, doc, expected=expected)
         except RevisionConflict as e:
             raise ApiError(409, str(e)) from None
+        warm(stored)
         status = 201 if expected == 0 or not existed else 200
         return reply({"scene_id": scene_id, "n_objects": stored.n_objects, "revision": stored.revision},
                      status, etag(stored.revision))
@@ -579,6 +588,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
             raise ApiError(404, f"no scene {scene_id!r} (PUT /scenes/{scene_id} first)") from None
         except RevisionConflict as e:
             raise ApiError(409, str(e)) from None
+        warm(stored)
         return reply({"scene_id": scene_id, "n_objects": stored.n_objects, "revision": stored.revision},
                      200, etag(stored.revision))
 
