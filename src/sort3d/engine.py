@@ -16,53 +16,142 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from .errors import Sort3DError
 from .program.executor import ExecutionResult, execute
+from .program.interpreter import Candidate
 from .program.ir import Program
-from .program.trace import format_trace, json_safe
+from .program.trace import StepTrace, format_trace, json_safe
 from .scene.model import Scene
 
 MAX_UTTERANCE_CHARS = 2000
 ENGINES = ("offline", "llm")
 
 
-class GroundingError(ValueError):
+class GroundingError(Sort3DError):
     """A grounding request cannot be served (bad input, unknown engine, missing optional dependency)."""
 
 
 @dataclass
-class _Acc:
-    """The pieces of a result while it is being built."""
+class Waypoint:
+    """Where the robot should stand for one navigation command (``sort3d.navigation`` computes it).
+
+    ``x, y, z, yaw`` are ``None`` when no waypoint could be chosen (``status`` says why: ok |
+    unreachable | no_free_space | ...; ``reason`` explains). ``extra``: the planner's other figures
+    (target ids, clearance, free-space source, ...), kept in order in ``to_dict()``.
+    """
+
+    status: str
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    yaw: float | None = None
+    distance_to_target: float | None = None
+    reason: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Waypoint:
+        known = ("x", "y", "z", "yaw", "distance_to_target", "status", "reason")
+        return cls(**{k: d[k] for k in known if k in d}, extra={k: v for k, v in d.items() if k not in known})
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"x": self.x, "y": self.y, "z": self.z, "yaw": self.yaw,
+                               "distance_to_target": self.distance_to_target, "status": self.status}
+        if self.reason is not None:
+            out["reason"] = self.reason
+        out.update(self.extra)
+        return json_safe(out)
+
+
+@dataclass
+class NavStep:
+    """One navigation command of the result, with its waypoint (``None`` when planning failed)."""
+
+    command: str  # go_near | go_between
+    ids: list[int]
+    labels: list[str]
+    step: int
+    why: str
+    waypoint: Waypoint | None
+    status: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"command": self.command, "ids": list(self.ids), "labels": list(self.labels), "step": self.step,
+                "why": self.why, "waypoint": None if self.waypoint is None else self.waypoint.to_dict(),
+                "status": self.status}
+
+
+# the LLM figures the benchmark reads, copied to the top level of to_dict()
+LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")
+
+
+@dataclass
+class GroundResult:
+    """The answer to one grounding request. ``to_dict()`` is the JSON of ``sort3d ground``.
+
+    JSON keys, in order: utterance, scene_id, engine, target_id, label, candidates, program, trace,
+    ignored_words, errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage,
+    cost, fallback, ...) and its hoisted ``usage``, ``cost_usd``, ``fallback``, ``filtered_ids`` for
+    the LLM engine; the verdict fields ``status``, ``mismatches``, ``alternatives``, ``question``,
+    ``options`` when set.
+    """
 
     utterance: str
     scene_id: str
     engine: str
     target_id: int | None = None
     label: str | None = None
-    candidates: list[dict[str, Any]] = field(default_factory=list)
+    candidates: list[Candidate] = field(default_factory=list)
     program: dict[str, Any] | None = None
-    trace: list[dict[str, Any]] = field(default_factory=list)
+    trace: list[StepTrace] = field(default_factory=list)
     ignored_words: list[str] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
-    steps: list[dict[str, Any]] = field(default_factory=list)
     latency_ms: float = 0.0
     timing_ms: dict[str, float] = field(default_factory=dict)
+    steps: list[NavStep] = field(default_factory=list)
     llm: dict[str, Any] | None = None
-    labels: dict[int, str] = field(default_factory=dict)
+    labels: dict[int, str] = field(default_factory=dict)  # id -> label, for explain()
+    # the verdict (sort3d.language.verdict): status found | not_found | ambiguous, mismatches,
+    # alternatives, question, options (read them as the properties below); unset = left out of to_dict()
     verdict: dict[str, Any] | None = None
-    intent: dict[str, Any] | None = None
-    context: dict[str, Any] | None = None
+    intent: dict[str, Any] | None = None  # an indirect request's need and the class that serves it
+    context: dict[str, Any] | None = None  # how a follow-up was read against the previous turn
 
-    def finish(self) -> GroundResult:
+    @property
+    def status(self) -> str | None:
+        return None if self.verdict is None else self.verdict.get("status")
+
+    @property
+    def mismatches(self) -> list[dict[str, Any]] | None:
+        return None if self.verdict is None else self.verdict.get("mismatches")
+
+    @property
+    def alternatives(self) -> list[dict[str, Any]] | None:
+        return None if self.verdict is None else self.verdict.get("alternatives")
+
+    @property
+    def question(self) -> str | None:
+        return None if self.verdict is None else self.verdict.get("question")
+
+    @property
+    def options(self) -> list[dict[str, Any]] | None:
+        return None if self.verdict is None else self.verdict.get("options")
+
+    @property
+    def is_navigation(self) -> bool:
+        return bool(self.steps)
+
+    def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "utterance": self.utterance,
             "scene_id": self.scene_id,
             "engine": self.engine,
             "target_id": self.target_id,
             "label": self.label,
-            "candidates": json_safe(self.candidates),
+            "candidates": json_safe([c.to_dict() for c in self.candidates]),
             "program": json_safe(self.program),
-            "trace": json_safe(self.trace),
+            "trace": json_safe([t.to_dict() for t in self.trace]),
             "ignored_words": list(self.ignored_words),
             "errors": list(self.errors),
             "notes": list(self.notes),
@@ -76,42 +165,13 @@ class _Acc:
         if self.context is not None:
             d["context"] = json_safe(self.context)
         if self.steps:
-            d["steps"] = json_safe(self.steps)
+            d["steps"] = [s.to_dict() for s in self.steps]
         if self.llm is not None:
             d["llm"] = json_safe(self.llm)
-            # the figures the benchmark reads, at the top level
-            for key in ("usage", "cost_usd", "fallback", "filtered_ids"):
+            for key in LLM_TOP_LEVEL:
                 if key in self.llm:
                     d[key] = json_safe(self.llm[key])
-        return GroundResult(d, labels=self.labels)
-
-
-class GroundResult(dict):
-    """The JSON object of ``sort3d ground`` (a plain dict: ``json.dumps(result)`` works).
-
-    Keys: utterance, scene_id, engine, target_id, label, candidates, program, trace, ignored_words,
-    errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage, cost, fallback)
-    for the LLM engine. The keys are also readable as attributes (``result.target_id``).
-    """
-
-    def __init__(self, data: dict[str, Any], labels: dict[int, str] | None = None) -> None:
-        super().__init__(data)
-        self.labels = dict(labels or {})  # id -> label, for explain()
-
-    def __getattr__(self, name: str) -> Any:
-        try:
-            return self[name]
-        except KeyError:
-            if name == "steps":
-                return []
-            raise AttributeError(name) from None
-
-    @property
-    def is_navigation(self) -> bool:
-        return bool(self.get("steps"))
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(self)
+        return d
 
 
 def _check_utterance(utterance: Any) -> tuple[str, list[str]]:
@@ -153,22 +213,22 @@ def _compile_offline_debug(scene: Scene, utterance: str) -> tuple[Program, Any, 
     return program, parse, list(notes)
 
 
-def _verdict(scene: Scene, result: _Acc, parse: Any, notes: list[str]) -> None:
+def _verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str]) -> None:
     """Attach status / mismatches / alternatives / question / options (sort3d.language.verdict)."""
     from .language.verdict import assess
 
     if result.steps:
         # a navigation command: each step carries its own status; the command is found when every
         # step has a target and a usable waypoint
-        bad = [s for s in result.steps if not s.get("ids") or s.get("status") in ("unreachable", "no_free_space", "error")]
+        bad = [s for s in result.steps if not s.ids or s.status in ("unreachable", "no_free_space", "error")]
         result.verdict = {"status": "not_found" if bad else "found", "mismatches": []}
         return
-    ranked = [(int(c["id"]), float(c.get("score") or 0.0)) for c in result.candidates if "id" in c]
+    ranked = [(int(c.id), float(c.score or 0.0)) for c in result.candidates]
     v = assess(scene, parse, result.target_id, ranked, notes, result.utterance)
     result.verdict = v.to_dict()
 
 
-def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc, embedder: Any = None) -> str | None:
+def _intent_answer(scene: Scene, text: str, robot_position: Any, result: GroundResult, embedder: Any = None) -> str | None:
     """An indirect request ("I want to make some toast"): the text to compile instead ("the toaster"),
     or None when the request is not one. When nothing here serves the need the answer is made here:
     ``not_found`` naming what would."""
@@ -191,7 +251,7 @@ def _intent_answer(scene: Scene, text: str, robot_position: Any, result: _Acc, e
     return m.referring_expression()
 
 
-def _nearest_to_robot(scene: Scene, result: _Acc, robot_position: Any) -> None:
+def _nearest_to_robot(scene: Scene, result: GroundResult, robot_position: Any) -> None:
     """Several objects serve an indirect request and the robot's pose is known: the nearest one."""
     import numpy as np
 
@@ -215,7 +275,7 @@ def _previous(context: Any) -> dict[str, Any]:
     return prev
 
 
-def _answer_from_previous(scene: Scene, result: _Acc, prev: dict[str, Any], fu: Any) -> None:
+def _answer_from_previous(scene: Scene, result: GroundResult, prev: dict[str, Any], fu: Any) -> None:
     """"yes" / "no, the other one": answered from the previous turn's candidates, no compiling."""
     if fu.kind == "confirm":
         ids = [i for i in fu.restrict if scene.has_id(i)]
@@ -224,7 +284,7 @@ def _answer_from_previous(scene: Scene, result: _Acc, prev: dict[str, Any], fu: 
             result.errors.append("there is no previous answer to confirm")
             return
         result.target_id, result.label = ids[0], scene.label_of(ids[0])
-        result.candidates = [c for c in prev.get("candidates") or [] if c.get("id") == ids[0]][:1]
+        result.candidates = [Candidate.from_dict(c) for c in prev.get("candidates") or [] if c.get("id") == ids[0]][:1]
         result.verdict = {"status": "found", "mismatches": []}
         result.notes.append(f"confirmed: {result.label} {ids[0]}")
         return
@@ -236,7 +296,7 @@ def _answer_from_previous(scene: Scene, result: _Acc, prev: dict[str, Any], fu: 
                           "alternatives": []}
         return
     result.target_id, result.label = remaining[0], scene.label_of(remaining[0])
-    result.candidates = [{"id": i, "label": scene.label_of(i), "rank": k} for k, i in enumerate(remaining)]
+    result.candidates = [Candidate(i, scene.label_of(i), None, k, scored=False) for k, i in enumerate(remaining)]
     if len(remaining) == 1:
         result.verdict = {"status": "found", "mismatches": []}
     else:
@@ -248,11 +308,11 @@ def _answer_from_previous(scene: Scene, result: _Acc, prev: dict[str, Any], fu: 
         result.verdict = {"status": "ambiguous", "mismatches": [], "question": q, "options": opts}
 
 
-def _apply_followup_limits(scene: Scene, result: _Acc, fu: Any) -> None:
+def _apply_followup_limits(scene: Scene, result: GroundResult, fu: Any) -> None:
     """Keep the answer within what the follow-up allows (not the rejected object; one of the options
     the question offered)."""
-    allowed = [int(c["id"]) for c in result.candidates if "id" in c and int(c["id"]) not in fu.exclude
-               and (not fu.restrict or int(c["id"]) in fu.restrict)]
+    allowed = [int(c.id) for c in result.candidates if int(c.id) not in fu.exclude
+               and (not fu.restrict or int(c.id) in fu.restrict)]
     if not allowed and fu.restrict:
         allowed = [i for i in fu.restrict if i not in fu.exclude and scene.has_id(i)]
     if result.target_id is not None and result.target_id in allowed:
@@ -271,12 +331,19 @@ def _apply_followup_limits(scene: Scene, result: _Acc, fu: Any) -> None:
         result.verdict = {"status": "found", "mismatches": []}
 
 
+def offline_fallback(scene: Scene, utterance: str) -> Program:
+    """The LLM engine's fallback when the model gives no answer: the offline compiler's program.
+
+    The engine makes this decision (``sort3d.llm`` does not import ``sort3d.language``)."""
+    return _compile_offline(scene, utterance)
+
+
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
     try:
         from .llm.agent import ground_llm
     except ImportError as e:
         raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
-    return ground_llm(scene, utterance, llm_config)
+    return ground_llm(scene, utterance, llm_config, fallback=offline_fallback)
 
 
 def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
@@ -286,45 +353,47 @@ def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -
     if not isinstance(program, Program):
         raise GroundingError(f"run_program() needs a Program, got {type(program).__name__}")
     t0 = time.perf_counter()
-    acc = _Acc(utterance=program.utterance, scene_id=scene.scene_id, engine=program.engine or "program")
+    acc = GroundResult(utterance=program.utterance, scene_id=scene.scene_id, engine=program.engine or "program")
     _run(scene, program, robot_position, acc)
     acc.latency_ms = (time.perf_counter() - t0) * 1000.0
-    return acc.finish()
+    return acc
 
 
-def _run(scene: Scene, program: Program, robot_position: Any, result: _Acc) -> None:
+def _run(scene: Scene, program: Program, robot_position: Any, result: GroundResult) -> None:
     t0 = time.perf_counter()
     ex: ExecutionResult = execute(program, scene)
     result.timing_ms["execute"] = (time.perf_counter() - t0) * 1000.0
     result.program = ex.program
     result.target_id = ex.target_id
     result.label = ex.label
-    result.candidates = ex.candidates
-    result.trace = [t.to_dict() for t in ex.trace]
+    result.candidates = list(ex.candidates)
+    result.trace = list(ex.trace)
     result.errors.extend(ex.errors)
     result.notes.extend(ex.notes)
     result.ignored_words = list(program.ignored_words)
-    if ex.steps:
+    commands = [c.to_dict() for c in ex.steps]
+    if commands:
         t1 = time.perf_counter()
         from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
 
         try:
-            wps = waypoints_for(scene, ex.steps, robot_position)
+            wps = waypoints_for(scene, commands, robot_position)
         except NavigationError as e:
             result.errors.append(f"navigation: {e}")
-            wps = [None] * len(ex.steps)
+            wps = [None] * len(commands)
         steps = []
-        for cmd, wp in zip(ex.steps, wps, strict=True):
-            status = wp["status"] if wp else "error"
-            steps.append({**cmd, "waypoint": wp, "status": status})
+        for cmd, wpd in zip(ex.steps, wps, strict=True):
+            wp = Waypoint.from_dict(wpd) if wpd else None
+            status = wp.status if wp else "error"
+            steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
             if wp and status in ("unreachable", "no_free_space"):
-                result.errors.append(f"{cmd['command']} {cmd['ids']}: {status}: {wp.get('reason', '')}")
+                result.errors.append(f"{cmd.command} {cmd.ids}: {status}: {wp.reason or ''}")
         result.steps = steps
         result.timing_ms["navigation"] = (time.perf_counter() - t1) * 1000.0
-    ids = set()
+    ids: set[int] = set()
     for t in result.trace:
-        ids.update(int(i) for i in t.get("ids") or [])
-    ids.update(int(c["id"]) for c in result.candidates[:20])
+        ids.update(int(i) for i in t.ids)
+    ids.update(int(c.id) for c in result.candidates[:20])
     result.labels = {i: scene.label_of(i) for i in ids if scene.has_id(i)}
     if not program.steps:
         shown = [w if len(w) <= 40 else w[:37] + "..." for w in program.ignored_words[:8]]
@@ -355,17 +424,17 @@ def ground(
         raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     text, notes = _check_utterance(utterance)
     if robot_position is not None:
-        from .navigation.waypoints import NavigationError, _parse_position
+        from .navigation.waypoints import NavigationError, parse_position
 
         try:
-            _parse_position(robot_position)
+            parse_position(robot_position)
         except NavigationError as e:
             raise GroundingError(str(e)) from None
-    result = _Acc(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)
+    result = GroundResult(utterance=text, scene_id=scene.scene_id, engine=engine, notes=notes)
     if scene.n == 0:
         result.errors.append(f"scene {scene.scene_id} has no objects")
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
-        return result.finish()
+        return result
     tc = time.perf_counter()
     program: Any = None
     parse: Any = None
@@ -383,7 +452,7 @@ def ground(
         if followup.kind in ("confirm", "other"):
             _answer_from_previous(scene, result, prev, followup)
             result.latency_ms = (time.perf_counter() - t0) * 1000.0
-            return result.finish()
+            return result
         if followup.kind != "new" and followup.text:
             compile_text = followup.text
         else:
@@ -392,7 +461,7 @@ def ground(
                    if engine == "offline" and followup is None else None)
     if intent_text == "":  # an indirect request that nothing here serves
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
-        return result.finish()
+        return result
     if intent_text:
         compile_text = intent_text
         result.notes.append(f"indirect request: '{result.intent['need']}' -> {intent_text!r}")  # type: ignore[index]
@@ -438,14 +507,14 @@ def ground(
         if followup is not None and (followup.exclude or followup.restrict):
             _apply_followup_limits(scene, result, followup)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
-    return result.finish()
+    return result
 
 
 def explain(result: GroundResult | dict[str, Any]) -> str:
     """A readable multi-line account of how the answer was reached (``sort3d ground --explain``)."""
     if isinstance(result, GroundResult):
         labels = dict(result.labels)
-        d: dict[str, Any] = result
+        d: dict[str, Any] = result.to_dict()
     elif isinstance(result, dict):
         d = result
         labels = {int(c["id"]): c.get("label") for c in d.get("candidates") or [] if "id" in c}

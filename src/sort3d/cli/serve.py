@@ -12,25 +12,13 @@ import typer
 
 from .base import (
     LLM_FLAGS,
-    LBaseUrl,
-    LCache,
-    LFilter,
-    LKeyEnv,
-    LLMConfigOpt,
-    LModel,
-    LRetries,
-    LSeed,
-    LSteps,
-    LTask,
-    LTemp,
-    LTimeout,
-    LToolMode,
+    LLMOptions,
     _fail,
-    _flags,
     app,
     bench_app,
     console,
     err_console,
+    llm_options,
 )
 
 _EXTRA_HINT = "the service needs the service extra: pip install 'sort3d[service]'"
@@ -45,6 +33,7 @@ def _need_service_extra() -> None:
 
 
 @app.command()
+@llm_options
 def serve(
     host: Annotated[str, typer.Option("--host", help="Address to bind. Anything but loopback needs --token-env (or --insecure).")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="TCP port.")] = 8765,
@@ -59,19 +48,7 @@ def serve(
     engine: Annotated[str, typer.Option("--engine", help="Default engine when a request names none: offline or llm.")] = "offline",
     access_log: Annotated[bool, typer.Option("--access-log/--no-access-log", help="uvicorn's per-request log lines.")] = True,
     log_level: Annotated[str, typer.Option("--log-level", help="critical | error | warning | info | debug.")] = "info",
-    llm_config: LLMConfigOpt = None,
-    llm_base_url: LBaseUrl = None,
-    llm_model: LModel = None,
-    llm_api_key_env: LKeyEnv = None,
-    llm_temperature: LTemp = None,
-    llm_seed: LSeed = None,
-    llm_max_steps: LSteps = None,
-    llm_timeout: LTimeout = None,
-    llm_max_retries: LRetries = None,
-    llm_tool_mode: LToolMode = None,
-    llm_cache: LCache = None,
-    llm_filter: LFilter = None,
-    llm_task: LTask = None,
+    llm: LLMOptions = LLMOptions(),
 ) -> None:
     """Run the HTTP grounding service (FastAPI + uvicorn; OpenAPI at /docs). See docs/service.md."""
     _need_service_extra()
@@ -92,14 +69,14 @@ def serve(
                     ("--max-objects", max_objects)):
         if v < 1:
             _fail(f"{name} must be positive, got {v}")
-    overrides = {LLM_FLAGS[k][0]: v for k, v in _flags(locals()).items() if v is not None}
+    overrides = {LLM_FLAGS[k][0]: v for k, v in llm.flags.items() if v is not None}
     if "cache_path" in overrides:
         overrides["cache_path"] = str(overrides["cache_path"])
     spec = {
         "host": host, "token_env": token_env, "insecure": insecure,
         "store": None if store is None else str(store.resolve()), "redis": redis_url,
         "max_body_bytes": max_body_bytes, "max_utterance_chars": max_utterance_chars, "max_objects": max_objects,
-        "engine": engine, "llm_config": None if llm_config is None else str(llm_config), "llm_overrides": overrides,
+        "engine": engine, "llm_config": None if llm.config is None else str(llm.config), "llm_overrides": overrides,
     }
     try:
         application = app_from_spec(spec)  # validates everything once, in this process

@@ -309,8 +309,8 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     from starlette.exceptions import HTTPException as StarletteHTTPException
 
     from .. import __version__
-    from ..engine import GroundingError
     from ..engine import ground as ground_fn
+    from ..errors import Sort3DError
     from ..scene.edit import apply_object_patch
     from ..scene.io import SceneFormatError
     from ..scene.io_native import scene_from_dict
@@ -445,7 +445,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 pos = list(rp)
         try:
             result = ground_fn(scene, req.utterance, engine=engine, llm_config=llm_cfg, robot_position=pos)
-        except GroundingError as e:
+        except Sort3DError as e:  # GroundingError and every other domain error: bad input, named
             raise ApiError(422, str(e)) from None
         out = result.to_dict()
         llm = out.get("llm")
