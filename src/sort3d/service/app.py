@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
+from ..errors import Sort3DError
 from .models import GroundRequest, ObjectPatch, RobotPose, StatelessGroundRequest
 from .store import (
     MemoryStore,
@@ -310,7 +311,6 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
 
     from .. import __version__
     from ..engine import ground as ground_fn
-    from ..errors import Sort3DError
     from ..scene.edit import apply_object_patch
     from ..scene.io import SceneFormatError
     from ..scene.io_native import scene_from_dict
@@ -648,7 +648,7 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-class StartupError(ValueError):
+class StartupError(Sort3DError):
     """``sort3d serve`` cannot start with these options (the message says why)."""
 
 
