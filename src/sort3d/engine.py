@@ -12,6 +12,7 @@ answers with ``target_id: null`` and a message in ``errors``.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,7 +25,9 @@ from .program.trace import StepTrace, format_trace, json_safe
 from .scene.model import Scene
 
 MAX_UTTERANCE_CHARS = 2000
-ENGINES = ("offline", "llm")
+ENGINES = ("offline", "llm", "hybrid")
+# hybrid: the offline answer stands when the best candidate leads the runner-up by at least this score
+HYBRID_MARGIN = 0.05
 
 
 class GroundingError(Sort3DError):
@@ -82,7 +85,7 @@ class NavStep:
 
 
 # the LLM figures the benchmark reads, copied to the top level of to_dict()
-LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")
+LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")  # the reason stays in llm.fallback_reason
 
 
 @dataclass
@@ -137,6 +140,7 @@ class GroundResult:
     @property
     def options(self) -> list[dict[str, Any]] | None:
         return None if self.verdict is None else self.verdict.get("options")
+    hybrid: dict[str, Any] | None = None  # the hybrid engine's decision: {"escalated": bool, "why": ...}
 
     @property
     def is_navigation(self) -> bool:
@@ -171,6 +175,8 @@ class GroundResult:
             for key in LLM_TOP_LEVEL:
                 if key in self.llm:
                     d[key] = json_safe(self.llm[key])
+        if self.hybrid is not None:
+            d["hybrid"] = json_safe(self.hybrid)
         return d
 
 
@@ -338,12 +344,61 @@ def offline_fallback(scene: Scene, utterance: str) -> Program:
     return _compile_offline(scene, utterance)
 
 
-def _compile_llm(scene: Scene, utterance: str, llm_config: Any) -> Program:
+def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | None = None,
+                 draft_ids: list[int] | None = None) -> tuple[Program | None, dict[str, Any], list[str]]:
+    """The LLM path: the agent's run record, then (when the model gave no program) the offline fallback.
+
+    Returns (program, the ``llm`` block of the result, errors). The fallback decision lives here, not in
+    ``sort3d.llm``: a run record without a program is answered by the offline compiler and the block
+    keeps the record's ``fallback_reason``.
+    """
     try:
         from .llm.agent import ground_llm
+        from .llm.config import LLMConfigError
     except ImportError as e:
         raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
-    return ground_llm(scene, utterance, llm_config, fallback=offline_fallback)
+    offline = _OfflineOnce(scene, utterance)
+    try:
+        run = ground_llm(scene, utterance, llm_config, tool_hint=offline.tools, draft=draft,
+                         draft_ids=draft_ids or [])
+    except LLMConfigError as e:
+        raise GroundingError(f"LLM configuration: {e}") from None
+    meta = run.to_meta()
+    if run.program is not None:
+        return run.program, meta, []
+    program, err = offline.program()
+    meta["fallback_engine"] = "offline compiler" if program is not None else "none"
+    return program, meta, [] if err is None else [err]
+
+
+class _OfflineOnce:
+    """The offline compiler's program for one utterance, compiled at most once: it names the tools the
+    sentence needs (the LLM's per-request tool subset) and is the fallback answer."""
+
+    def __init__(self, scene: Scene, utterance: str) -> None:
+        self.scene, self.utterance = scene, utterance
+        self._done = False
+        self._program: Program | None = None
+        self._error: str | None = None
+
+    def program(self) -> tuple[Program | None, str | None]:
+        if not self._done:
+            self._done = True
+            try:
+                self._program = _compile_offline(self.scene, self.utterance)
+            except GroundingError as e:
+                self._error = str(e)
+            except ValueError as e:
+                self._error = f"could not build a program: {e}"
+        return self._program, self._error
+
+    def tools(self, scene: Scene, utterance: str) -> list[str] | None:
+        prog, _ = self.program()
+        if prog is None:
+            return None
+        from .program.ir import CallStep
+
+        return sorted({s.tool for s in prog.steps if isinstance(s, CallStep)})
 
 
 def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
@@ -412,7 +467,8 @@ def ground(
     intent_embedder: Any = None,
     captioner: Any = None,
 ) -> GroundResult:
-    """Ground ``utterance`` in ``scene`` with the chosen engine ("offline" or "llm").
+    """Ground ``utterance`` in ``scene`` with the chosen engine: "offline", "llm", or "hybrid" (offline
+    first; the LLM, given the offline program as a draft, only when that answer is not confident).
 
     ``context``: the previous turn's result (a ``GroundResult`` or its dict) for follow-ups such as
     "no, the other one", "the one by the window", "yes", "and then go to the sofa".
@@ -470,11 +526,16 @@ def ground(
     if intent_text:
         compile_text = intent_text
         result.notes.append(f"indirect request: '{result.intent['need']}' -> {intent_text!r}")  # type: ignore[index]
+    if engine == "hybrid":
+        _ground_hybrid(scene, compile_text, llm_config, robot_position, result, tc)
+        result.latency_ms = (time.perf_counter() - t0) * 1000.0
+        return result
     try:
         if engine == "offline":
             program, parse, parse_notes = _compile_offline_debug(scene, compile_text)
         else:
-            program = _compile_llm(scene, compile_text, llm_config)
+            program, result.llm, errs = _compile_llm(scene, compile_text, llm_config)
+            result.errors.extend(errs)
     except GroundingError:
         raise
     except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
@@ -482,14 +543,9 @@ def ground(
     except Exception as e:
         if engine == "offline":
             raise
-        # the LLM path talks to a server: connection / auth / rate-limit errors are answers, not crashes
+        # the agent reports server problems in its run record; anything else is a bug worth showing
         result.errors.append(f"the LLM engine failed: {type(e).__name__}: {e}")
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
-    if program is not None and not isinstance(program, Program) and isinstance(getattr(program, "program", None), Program):
-        # the LLM agent returns the program with its metadata (usage, cost, fallback, transcript)
-        meta = getattr(program, "meta", None)
-        result.llm = dict(meta) if isinstance(meta, dict) else None
-        program = program.program
     if program is not None:
         if not isinstance(program, Program):
             raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
@@ -513,6 +569,119 @@ def ground(
             _apply_followup_limits(scene, result, followup)
     result.latency_ms = (time.perf_counter() - t0) * 1000.0
     return result
+
+
+def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: GroundResult) -> None:
+    if not isinstance(program, Program):
+        raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
+    if not program.utterance:
+        program = program.model_copy(update={"utterance": text})
+    if not program.engine:
+        program = program.model_copy(update={"engine": engine})
+    _run(scene, program, robot_position, result)
+
+
+def _offline_verdict(program: Program, result: GroundResult) -> str | None:
+    """Why an offline answer is not confident enough to stand alone (None = it is)."""
+    if program.ignored_words:
+        return "words not used: " + ", ".join(program.ignored_words[:6])
+    if result.errors:
+        return "the program reported errors"
+    if result.steps:
+        return None if all(s.ids for s in result.steps) else "a navigation step has no object"
+    if result.target_id is None:
+        return "no answer"
+    status = getattr(result, "status", None)
+    if status not in (None, "found"):
+        return f"verdict {status}"
+    scores = [c.score for c in result.candidates[:2]]
+    nums = [float(x) for x in scores if isinstance(x, int | float)]
+    if len(nums) == 2 and nums[0] - nums[1] < HYBRID_MARGIN:
+        return f"the runner-up is within {HYBRID_MARGIN:g} of the best candidate"
+    return None
+
+
+def _draft_text(result: GroundResult) -> tuple[str, list[int]]:
+    """The offline program and its evidence as a compact draft for the LLM, and the ids it mentions."""
+    lines, ids = [], set()
+    for t in result.trace:
+        got = [int(i) for i in t.ids][:8]
+        ids.update(got)
+        call = t.tool or t.op or "step"
+        args = {k: v for k, v in (t.args or {}).items() if v is not None}
+        lines.append(f"{t.out or call}: {call}({json.dumps(json_safe(args), separators=(',', ':'), default=str)}) "
+                     f"-> {got}" + (f" error: {t.error}" if t.error else ""))
+    if result.target_id is not None:
+        ids.add(int(result.target_id))
+        cands = ", ".join(f"{c.id} ({c.score:.3f})" if isinstance(c.score, int | float) else str(c.id)
+                          for c in result.candidates[:3])
+        lines.append(f"answer: {result.target_id} ({result.label}); best candidates: {cands}")
+    for st in result.steps:
+        ids.update(int(i) for i in st.ids)
+        lines.append(f"route: {st.command} {st.ids}")
+    return "\n".join(lines), sorted(ids)
+
+
+@dataclass
+class HybridTriage:
+    """The hybrid engine's offline step for one utterance: the compiled program, its result, and why it
+    is not confident enough (``why`` None = answer offline), with the draft the LLM would be shown."""
+
+    program: Program | None
+    offline: GroundResult
+    why: str | None
+    draft: str = ""
+    draft_ids: list[int] = field(default_factory=list)
+
+    @property
+    def escalate(self) -> bool:
+        return self.why is not None
+
+
+def hybrid_triage(scene: Scene, utterance: str, robot_position: Any = None) -> HybridTriage:
+    """Compile and run ``utterance`` offline and decide whether the hybrid engine asks the LLM."""
+    text, _ = _check_utterance(utterance)
+    offline = GroundResult(utterance=text, scene_id=scene.scene_id, engine="offline")
+    try:
+        program, parse, parse_notes = _compile_offline_debug(scene, text)
+    except ValueError as e:
+        return HybridTriage(None, offline, f"could not build a program: {e}")
+    _run_compiled(scene, program, text, "offline", robot_position, offline)
+    _verdict(scene, offline, parse, parse_notes)
+    why = _offline_verdict(program, offline)
+    if why is None:
+        return HybridTriage(program, offline, None)
+    draft, ids = _draft_text(offline)
+    return HybridTriage(program, offline, why, draft, ids)
+
+
+def llm_tool_hint(scene: Scene, utterance: str) -> list[str] | None:
+    """The toolbox tools the offline parser's program for ``utterance`` calls (None if it fails): the
+    LLM agent's per-request tool subset."""
+    return _OfflineOnce(scene, utterance).tools(scene, utterance)
+
+
+def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any, result: GroundResult, tc: float) -> None:
+    """Offline first; the LLM only when the offline answer is not confident (with it as a draft)."""
+    tri = hybrid_triage(scene, text, robot_position)
+    if not tri.escalate:
+        offline = tri.offline
+        for name in ("target_id", "label", "candidates", "program", "trace", "ignored_words", "steps", "labels",
+                     "verdict"):
+            setattr(result, name, getattr(offline, name))
+        result.errors.extend(offline.errors)
+        result.notes.extend(offline.notes)
+        result.timing_ms.update(offline.timing_ms)
+        result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
+        result.hybrid = {"escalated": False}
+        return
+    llm_program, result.llm, errs = _compile_llm(scene, text, llm_config, draft=tri.draft or None,
+                                                 draft_ids=tri.draft_ids)
+    result.errors.extend(errs)
+    result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
+    result.hybrid = {"escalated": True, "why": tri.why}
+    if llm_program is not None:
+        _run_compiled(scene, llm_program, text, "hybrid", robot_position, result)
 
 
 def explain(result: GroundResult | dict[str, Any]) -> str:

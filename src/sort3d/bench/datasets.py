@@ -204,7 +204,7 @@ def _first_dataset_value(path: Path) -> str | None:
 def _json_kind(path: Path) -> str:
     """``"scanrefer"`` for a JSON list, ``"irefvla"`` otherwise (the readers validate the details)."""
     try:
-        with path.open(encoding="utf-8") as fh:
+        with path.open(encoding="utf-8-sig") as fh:
             head = fh.read(4096)
     except (OSError, UnicodeDecodeError) as e:
         raise DatasetError(f"{path}: cannot read statements file ({e})") from None
@@ -215,8 +215,9 @@ def detect_dataset(path: str | Path) -> str:
     """``"nr3d"``, ``"sr3d"``, ``"irefvla"`` or ``"scanrefer"`` from the file's content (not only its name).
 
     A directory is IRef-VLA (it must contain ``*_referential_statements.json`` files). A ``.json``
-    file is ScanRefer when it holds a list, else IRef-VLA (an object with a ``regions`` mapping). A csv is Sr3D/Nr3D by its ``dataset`` column, else by the
-    presence of Sr3D's ``reference_type`` / ``anchor_ids`` columns.
+    file is ScanRefer when it holds a list, else IRef-VLA (an object with a ``regions`` mapping). A csv
+    is Sr3D/Nr3D by its ``dataset`` column, else by the presence of Sr3D's ``reference_type`` /
+    ``anchor_ids`` columns.
     """
     p = Path(path)
     if not p.exists():
@@ -458,14 +459,18 @@ SCANREFER_REQUIRED = ("scene_id", "object_id", "description")
 def read_scanrefer_json(path: str | Path) -> list[Statement]:
     """Read a ScanRefer JSON list (``ScanRefer_filtered_*.json``) into statements."""
     p = Path(path)
+    if p.exists():
+        _check_file(p)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = loads_json(p.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise DatasetError(f"{p}: statements file not found") from None
     except (OSError, UnicodeDecodeError) as e:
         raise DatasetError(f"{p}: cannot read statements file ({e})") from None
     except json.JSONDecodeError as e:
         raise DatasetError(f"{p}: invalid JSON ({e.msg} at line {e.lineno})") from None
+    except ValueError as e:  # nested too deeply, integer literal too long
+        raise DatasetError(f"{p}: invalid JSON ({e})") from None
     if not isinstance(data, list):
         raise DatasetError(f"{p}: ScanRefer JSON must be a list of descriptions")
     out: list[Statement] = []

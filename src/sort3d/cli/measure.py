@@ -1,5 +1,6 @@
-"""LLM-engine measurements behind ``sort3d bench``: ``bench prompt-size`` and ``bench llm-only``
-(the code is ``sort3d.bench.llm_measure``; it used to be a second argparse CLI in ``llm/``)."""
+"""LLM-engine measurements behind ``sort3d bench``: ``bench llm-only`` (the code is
+``sort3d.bench.llm_measure``; it used to be a second argparse CLI in ``llm/``). ``bench prompt-size``
+lives in ``cli/llm.py`` (``sort3d.bench.prompt_size``)."""
 
 from __future__ import annotations
 
@@ -17,28 +18,6 @@ def _check_inputs(statements: Path, scenes: Path) -> None:
     for p, what in ((statements, "statements file"), (scenes, "scenes folder")):
         if not p.exists():
             _fail(f"{what} {str(p)!r} does not exist")
-
-
-@bench_app.command("prompt-size")
-def bench_prompt_size(
-    statements: Annotated[Path, typer.Option("--statements", help="ReferIt3D csv (Nr3D / Sr3D).")],
-    scenes: Annotated[Path, typer.Option("--scenes", help="Folder of native scene JSONs (<scan_id>.json).")],
-    n: Annotated[int, typer.Option("--n", help="Number of statements (the first N usable ones).")] = 100,
-    tool_schema: Annotated[str, typer.Option("--tool-schema", help="full | compact tool descriptions.")] = "full",
-) -> None:
-    """Prompt tokens of the LLM agent's first request and object list, against a SORT3D-style full
-    object list (needs the llm extra for the tokenizer). Prints JSON."""
-    _check_inputs(statements, scenes)
-    if tool_schema not in ("full", "compact"):
-        _fail(f"--tool-schema must be full or compact, got {tool_schema!r}")
-    if n < 1:
-        _fail("--n must be at least 1")
-    try:
-        from ..bench.llm_measure import prompt_size
-    except ImportError as e:  # pragma: no cover - depends on the extra
-        _fail(f"prompt-size needs the llm extra: pip install 'sort3d[llm]' ({e})")
-    out = prompt_size(statements, scenes, n=n, tool_schema=tool_schema)
-    sys.stdout.write(json.dumps(out, indent=1) + "\n")
 
 
 @bench_app.command("llm-only")
