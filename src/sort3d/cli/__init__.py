@@ -16,6 +16,7 @@ from . import (
     llm,  # noqa: F401  (sort3d bench prompt-size; LLM helpers for bench ground)
     measure,  # noqa: F401  (sort3d bench llm-only)
     ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
+    serve,  # noqa: F401  (sort3d serve, sort3d bench serve)
     view,  # noqa: F401  (sort3d view, sort3d bench view)
 )
 from .base import app
