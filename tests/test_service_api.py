@@ -348,10 +348,18 @@ def test_llm_key_and_token_never_in_responses_or_logs(monkeypatch, caplog, demo_
     assert "a request mentioned *** and ***" in caplog.text
 
 
-def test_root_points_to_docs_without_a_viewer(client):
-    r = client.get("/")
+def test_root_points_to_docs_without_a_viewer(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "sort3d.viewer", None)  # the viewer is not installed
+    r = _client().get("/")
     assert r.status_code == 200
     assert r.json()["docs"] == "/docs"
+
+
+def test_root_serves_the_viewer_when_installed(client):
+    r = client.get("/")
+    assert r.status_code == 200 and "<title>sort3d viewer</title>" in r.text
 
 
 def test_viewer_hook_serves_a_static_package(tmp_path, monkeypatch):
