@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sort3d.scene import viewpoint as vp
+from sort3d.scene import observer as vp
 from sort3d.scene.model import make_scene
 from sort3d.toolbox.registry import ToolError, call_tool
 

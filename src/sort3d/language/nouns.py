@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene import labels as L
+from ..scene.model import Slot
 from . import lexicon as lx
 
 MAX_NOUN_LEN = 4
@@ -158,5 +159,8 @@ def _synonyms_of(phrase: str) -> tuple[str, ...]:
     return _SYN_NORM.get(phrase, ())
 
 
+NOUN_INDEX: Slot[NounIndex] = Slot("language noun index")
+
+
 def noun_index(scene) -> NounIndex:
-    return scene.cached("language_noun_index", lambda: NounIndex(scene))
+    return scene.cache.slot(NOUN_INDEX, lambda: NounIndex(scene))

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scene.labels import match_label, normalize, phrase_matches_label, tokens
+from ..scene.labels import match_label, phrase_matches_label, tokens
 from ..scene.model import Scene
 from .jsonparse import JSONReplyError, parse_json_reply
 from .provider import Provider, UnsupportedFeature, Usage
@@ -102,7 +102,7 @@ def recall_net(scene: Scene, phrases: list[str], utterance: str) -> np.ndarray:
 
 
 def same_label_closure(scene: Scene, mask: np.ndarray) -> np.ndarray:
-    norm = scene.cached("norm_labels", lambda: [normalize(lab) for lab in scene.labels])
+    norm = scene.cache.norm_labels
     kept = {norm[k] for k in np.flatnonzero(mask)}
     return mask | np.array([lab in kept for lab in norm], dtype=bool)
 

@@ -35,7 +35,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ..scene.model import Scene
+from ..scene.freespace import estimate_free_space
+from ..scene.geometry import rect_gap, safe_div, to_box_local
+from ..scene.model import Scene, Slot
 
 STANDOFF_MIN = 0.4
 STANDOFF_MAX = 0.8
@@ -95,14 +97,7 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
         if len(pts):
             return pts, scene.free_space_source if scene.free_space_source != "none" else "file"
     try:
-        from ..scene import freespace  # the scene-io helper's estimator (optional)
-    except ImportError:
-        return None, "none"
-    est = getattr(freespace, "estimate_free_space", None)
-    if est is None:
-        return None, "none"
-    try:
-        pts = est(scene)
+        pts = estimate_free_space(scene)
     except ValueError:
         return None, "none"
     if pts is None:
@@ -118,13 +113,16 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
     return (pts, "estimated") if len(pts) else (None, "none")
 
 
+FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph")
+
+
 def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
     """The free-space points of ``scene`` with their connected components (cached on the scene)."""
 
-    def build():
+    def build() -> FreeSpaceGraph | None:
         pts, source = _free_points(scene)
         if pts is None:
-            return False
+            return None
         xy = pts[:, :2]
         tree = cKDTree(xy)
         spacing = _estimate_spacing(xy, tree)
@@ -160,8 +158,7 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
         open_count = float(np.percentile(counts, 95)) if len(counts) else 1.0
         return FreeSpaceGraph(pts, spacing, labels, sizes, tree, source, open_radius, open_count)
 
-    g = scene.cached("nav_free_space_graph", build)
-    return g or None
+    return scene.cache.slot(FREE_SPACE_GRAPH, build)
 
 
 def _parse_position(robot_position: Any) -> np.ndarray | None:
@@ -211,11 +208,8 @@ def _box(scene: Scene, obj_id: int) -> tuple[np.ndarray, np.ndarray, float, floa
 
 def footprint_distance_to_points(center, size, heading, xy: np.ndarray) -> np.ndarray:
     """Distance (m) from each xy point to an oriented box footprint (0 inside)."""
-    c, s = math.cos(heading), math.sin(heading)
-    d = xy - np.asarray(center, float)[:2]
-    local = np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
-    excess = np.maximum(np.abs(local) - np.asarray(size, float)[:2] / 2.0, 0.0)
-    return np.sqrt((excess**2).sum(axis=1))
+    local = to_box_local(np.asarray(xy, float), np.asarray(center, float)[:2], float(heading))
+    return rect_gap(local, np.asarray(size, float)[:2] / 2.0)
 
 
 def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
@@ -297,7 +291,7 @@ def go_near(
     front = scene.fronts[k_obj]
     if np.isfinite(front).all():
         n = np.linalg.norm(to_pt, axis=1)
-        cosang = np.where(n > 1e-9, (to_pt @ front) / np.where(n > 1e-9, n, 1.0), 0.0)
+        cosang = safe_div(to_pt @ front, n, eps=1e-9)
         cost = cost + 0.3 * (1.0 - cosang) / 2.0  # approach from the front when it is known
     if start is not None:
         cost = cost + ROBOT_WEIGHT * np.linalg.norm(p[:, :2] - start[:2], axis=1)

@@ -29,11 +29,13 @@ variant prototype when the palette has it, else colour x lightness.
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import numpy as np
 
+from .geometry import safe_div, size_measure
 from .labels import normalize
-from .model import Scene
+from .model import Scene, Slot
 
 MATCH = 0.6  # a word "holds" for an object when its score reaches this
 UNKNOWN = 0.3  # score when the evidence is missing (no colour, no caption)
@@ -306,9 +308,9 @@ def _sig(x):
 
 
 def _group_keys(scene: Scene) -> list[tuple]:
-    norm = scene.cached("norm_labels", lambda: [normalize(lab) for lab in scene.labels])
+    norm = scene.cache.norm_labels
     nyu = scene.nyu_labels or [None] * scene.n
-    reg = scene.region_ids if (scene.region_ids is not None and scene.dataset == "irefvla") else None
+    reg = scene.region_ids if (scene.region_ids is not None and scene.conv.group_by_region) else None
     return [
         (int(reg[k]) if reg is not None else 0, normalize(nyu[k]) if nyu[k] else norm[k]) for k in range(scene.n)
     ]
@@ -335,8 +337,7 @@ def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: floa
     rend = np.bincount(run_id)[run_id] + rstart  # exclusive
     avg_rank = (rstart + rend - 1) / 2.0 - gstart
     med = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pct = np.where(gcount > 1, avg_rank / np.maximum(gcount - 1, 1), 0.0)
+    pct = safe_div(avg_rank, gcount - 1)
     rel = 0.6 * pct + 0.4 * _sig(np.log(vs / med) / 0.2)
     alone = _sig(np.log(vs / ref) / tau_abs)
     out = np.empty(n)
@@ -348,7 +349,11 @@ def _clip01(x):
     return np.clip(x, 0.0, 1.0)
 
 
-def _features(scene: Scene) -> dict:
+_FEATURES: Slot[dict[str, Any]] = Slot("attribute features")
+_SUMMARY: Slot[list[dict[str, Any]]] = Slot("per-object attribute summary")
+
+
+def _features(scene: Scene) -> dict[str, Any]:
     def mk():
         n = scene.n
         colors = np.asarray(scene.colors, float).reshape(n, 3)
@@ -364,12 +369,8 @@ def _features(scene: Scene) -> dict:
         xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
         a, b = xy[:, 1], xy[:, 0]
         dims = np.sort(size, axis=1)
-        if scene.dataset == "irefvla":
-            metric = np.max(np.stack([size[:, 0] * size[:, 1], size[:, 0] * size[:, 2], size[:, 1] * size[:, 2]]), 0)
-            metric_ref = 0.25
-        else:
-            metric = size.prod(axis=1)
-            metric_ref = 0.1
+        metric = size_measure(size, scene.conv.size_metric)
+        metric_ref = scene.conv.size_ref
         groups = _group_keys(scene)
         counts: dict[tuple, int] = {}
         for g in groups:
@@ -413,7 +414,7 @@ def _features(scene: Scene) -> dict:
                 "label_atoms": label_atoms, "names": names, "metric": metric, "height": height,
                 "class_count": np.array([counts[g] for g in groups])}
 
-    return scene.cached("attr_features", mk)
+    return scene.cache.slot(_FEATURES, mk)
 
 
 def _text_atoms(text: str) -> set[str]:
@@ -508,7 +509,7 @@ def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
     return out
 
 
-def object_attributes(scene: Scene) -> list[dict]:
+def object_attributes(scene: Scene) -> list[dict[str, Any]]:
     """Per-object attribute summary (cached per scene): colour name(s), size / height words, shape hints."""
 
     def mk():
@@ -548,7 +549,7 @@ def object_attributes(scene: Scene) -> list[dict]:
             })
         return out
 
-    return scene.cached("object_attributes", mk)
+    return scene.cache.slot(_SUMMARY, mk)
 
 
 __all__ = [

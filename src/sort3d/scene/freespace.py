@@ -23,12 +23,14 @@ erosion, then no dilation (cells outside every footprint); only then the result 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import shapely
 
-from .geometry import footprint_polygons, footprints
+from .geometry import footprint_polygons, footprints, to_box_local
 from .labels import normalize
-from .model import Scene
+from .model import Scene, Slot
 
 FLOOR_WORDS = frozenset({"floor", "floor surface", "ground"})
 CEILING_WORDS = frozenset({"ceiling"})
@@ -55,10 +57,14 @@ MAX_CELLS = 2_000_000
 MIN_FLOOR_SHARE = 0.35  # floor union below this share of the objects' xy extent is ignored
 
 
+_SURFACE_CLASSES: Slot[dict[str, np.ndarray]] = Slot("floor / ceiling / wall / flat masks")
+_FLOOR_AREA: Slot[Any] = Slot("room floor polygon")
+
+
 def _classify(scene: Scene) -> dict[str, np.ndarray]:
     """Boolean masks: floor, ceiling, wall, flat (floor covering) rows."""
 
-    def mk():
+    def mk() -> dict[str, np.ndarray]:
         norm = [normalize(lb) for lb in scene.labels]
         nyu = [normalize(x) if x else "" for x in scene.nyu_labels] if scene.nyu_labels else [""] * scene.n
 
@@ -73,7 +79,7 @@ def _classify(scene: Scene) -> dict[str, np.ndarray]:
         wall = mask(WALL_WORDS) | np.array([n.endswith(" wall") for n in norm], dtype=bool).reshape(scene.n)
         return {"floor": mask(FLOOR_WORDS), "ceiling": mask(CEILING_WORDS), "wall": wall, "flat": flat}
 
-    return scene.cached("freespace_classes", mk)
+    return scene.cache.slot(_SURFACE_CLASSES, mk)
 
 
 def floor_height(scene: Scene) -> float:
@@ -88,10 +94,10 @@ def floor_height(scene: Scene) -> float:
     return float(np.percentile(bottoms, 5))
 
 
-def room_polygon(scene: Scene):
+def room_polygon(scene: Scene) -> Any:
     """The room's floor area as a shapely geometry (see module doc); None for an empty scene."""
 
-    def mk():
+    def mk() -> Any:
         if scene.n == 0:
             return None
         cls = _classify(scene)
@@ -123,7 +129,7 @@ def room_polygon(scene: Scene):
             room = shapely.box(lo[0], lo[1], hi[0], hi[1])
         return shapely.make_valid(room) if not room.is_valid else room
 
-    return scene.cached("room_polygon", mk)
+    return scene.cache.slot(_FLOOR_AREA, mk)
 
 
 def obstacle_mask(scene: Scene, floor_z: float | None = None, max_bottom: float = 1.8) -> np.ndarray:
@@ -214,17 +220,15 @@ def _blocked(scene: Scene, rows: np.ndarray, xs: np.ndarray, ys: np.ndarray, res
     iy1 = np.clip(np.ceil((hi[:, 1] - y0) / res).astype(int), 0, len(ys))
     cen = scene.obb_center[rows, :2]
     half = scene.obb_size[rows, :2] / 2
-    cos, sin = np.cos(scene.obb_heading[rows]), np.sin(scene.obb_heading[rows])
+    head = scene.obb_heading[rows]
     r2 = r * r
     for k in range(len(rows)):
         if ix1[k] <= ix0[k] or iy1[k] <= iy0[k]:
             continue
-        dx = xs[ix0[k] : ix1[k]][None, :] - cen[k, 0]
-        dy = ys[iy0[k] : iy1[k]][:, None] - cen[k, 1]
-        u = np.abs(cos[k] * dx + sin[k] * dy) - half[k, 0]
-        v = np.abs(-sin[k] * dx + cos[k] * dy) - half[k, 1]
-        u = np.maximum(u, 0.0)
-        v = np.maximum(v, 0.0)
+        gx, gy = np.meshgrid(xs[ix0[k] : ix1[k]], ys[iy0[k] : iy1[k]])
+        local = to_box_local(np.stack([gx, gy], axis=-1), cen[k], head[k])
+        excess = np.maximum(np.abs(local) - half[k], 0.0)
+        u, v = excess[..., 0], excess[..., 1]
         hit = (u * u + v * v) <= r2 if r > 0 else (u <= 0) & (v <= 0)
         blocked[iy0[k] : iy1[k], ix0[k] : ix1[k]] |= hit
     return blocked

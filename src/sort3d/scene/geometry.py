@@ -6,10 +6,12 @@ functions; nothing else re-derives geometry.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import shapely
 
-from .model import Scene
+from .model import Scene, Slot
 
 # corner signs in the IRef-VLA order: 0..3 top face (-,+), (+,+), (+,-), (-,-); 4..7 bottom face
 _CORNER_SIGNS = np.array(
@@ -34,52 +36,75 @@ def rot2(theta: np.ndarray | float) -> np.ndarray:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
+def safe_div(num: np.ndarray | float, den: np.ndarray | float, default: float = 0.0,
+             eps: float = 0.0) -> np.ndarray:
+    """``num / den`` where ``den > eps``, ``default`` elsewhere (no warnings, no inf / nan from 0 / 0)."""
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    ok = den > eps
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return np.where(ok, num / np.where(ok, den, 1.0), default)
+
+
+def to_box_local(xy: np.ndarray, center: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
+    """World xy -> the xy frame of yaw-rotated boxes (origin at the centre, +x along the heading).
+
+    Broadcasts: ``xy`` (..., 2), ``center`` (..., 2 or 3), ``heading`` (...) — e.g. points (M, 1, 2)
+    against boxes (K, 2) / (K,) gives (M, K, 2).
+    """
+    d = np.asarray(xy, float)[..., :2] - np.asarray(center, float)[..., :2]
+    h = np.asarray(heading, float)
+    c, s = np.cos(h), np.sin(h)
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def to_world(local: np.ndarray, center: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
+    """Box-local xy -> world xy (the inverse of :func:`to_box_local`, same broadcasting)."""
+    lp = np.asarray(local, float)
+    h = np.asarray(heading, float)
+    c, s = np.cos(h), np.sin(h)
+    rotated = np.stack([c * lp[..., 0] - s * lp[..., 1], s * lp[..., 0] + c * lp[..., 1]], axis=-1)
+    return rotated + np.asarray(center, float)[..., :2]
+
+
+def rect_gap(local: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distance from box-local xy points to a centred rectangle of half extents ``half`` (0 inside)."""
+    excess = np.maximum(np.abs(np.asarray(local, float)) - np.asarray(half, float), 0.0)
+    return np.hypot(excess[..., 0], excess[..., 1])
+
+
 def obb_corners(center: np.ndarray, size: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """Corners of yaw-rotated boxes: (N, 8, 3)."""
     center = np.asarray(center, float).reshape(-1, 3)
     size = np.asarray(size, float).reshape(-1, 3)
     heading = np.asarray(heading, float).reshape(-1)
     local = _CORNER_SIGNS[None, :, :] * size[:, None, :] / 2.0  # (N,8,3)
-    R = rot2(heading)  # (N,2,2)
-    xy = np.einsum("nij,nkj->nki", R, local[:, :, :2])
     out = np.empty_like(local)
-    out[:, :, :2] = xy + center[:, None, :2]
+    out[:, :, :2] = to_world(local[:, :, :2], center[:, None, :2], heading[:, None])
     out[:, :, 2] = local[:, :, 2] + center[:, None, 2]
     return out
 
 
 def scene_corners(scene: Scene) -> np.ndarray:
-    return scene.cached("obb_corners", lambda: obb_corners(scene.obb_center, scene.obb_size, scene.obb_heading))
+    return scene.cache.corners
 
 
 def footprints(scene: Scene, box: str = "obb") -> np.ndarray:
     """Footprint quadrilaterals (N, 4, 2), counter-clockwise. ``box`` is 'obb' or 'aabb'."""
     if box == "obb":
-        return scene.cached("fp_obb", lambda: scene_corners(scene)[:, [3, 2, 1, 0], :2].copy())
+        return scene.cache.footprint_obb
     if box == "aabb":
-
-        def mk():
-            lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-            return np.stack(
-                [lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1
-            )
-
-        return scene.cached("fp_aabb", mk)
+        return scene.cache.footprint_aabb
     raise ValueError(f"unknown box kind {box!r}")
 
 
 def footprint_polygons(scene: Scene, box: str = "obb") -> np.ndarray:
     """Shapely polygons of the footprints (object array of length N)."""
-
-    def mk():
-        fp = footprints(scene, box)
-        if len(fp) == 0:
-            return np.array([], dtype=object)
-        polys = shapely.polygons(fp)
-        # zero-area boxes become valid degenerate polygons; buffer(0) keeps them valid
-        return polys
-
-    return scene.cached(f"poly_{box}", mk)
+    if box == "obb":
+        return scene.cache.polygons_obb
+    if box == "aabb":
+        return scene.cache.polygons_aabb
+    raise ValueError(f"unknown box kind {box!r}")
 
 
 def footprint_areas(scene: Scene, box: str = "obb") -> np.ndarray:
@@ -89,25 +114,9 @@ def footprint_areas(scene: Scene, box: str = "obb") -> np.ndarray:
     return s[:, 0] * s[:, 1]
 
 
-def intersection_areas(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -> np.ndarray:
-    """Footprint intersection areas between row i and rows js (vectorised with shapely)."""
-    polys = footprint_polygons(scene, box)
-    js = np.asarray(js, dtype=np.int64)
-    if len(js) == 0:
-        return np.zeros(0)
-    if box == "aabb":
-        lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-        w = np.clip(np.minimum(hi[i, 0], hi[js, 0]) - np.maximum(lo[i, 0], lo[js, 0]), 0, None)
-        h = np.clip(np.minimum(hi[i, 1], hi[js, 1]) - np.maximum(lo[i, 1], lo[js, 1]), 0, None)
-        return w * h
-    return np.asarray(shapely.area(shapely.intersection(polys[i], polys[js])), dtype=float)
-
-
 def iom(inter: np.ndarray, area_a: np.ndarray, area_b: np.ndarray) -> np.ndarray:
     """Intersection over the minimum area (0 where the smaller area is 0)."""
-    m = np.minimum(area_a, area_b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(m > 0, inter / np.where(m > 0, m, 1.0), 0.0)
+    return safe_div(inter, np.minimum(area_a, area_b))
 
 
 def aabb_distance(amin: np.ndarray, amax: np.ndarray, bmin: np.ndarray, bmax: np.ndarray) -> np.ndarray:
@@ -141,31 +150,9 @@ def interval_overlap(a0, a1, b0, b1) -> np.ndarray:
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
 
-def project_corners(corners: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Min / max of each box's corners projected on a unit xy axis: two (N,) arrays."""
-    p = corners[..., :2] @ np.asarray(axis, float)[:2]
-    return p.min(axis=-1), p.max(axis=-1)
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
-
-
 def unit(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=float)
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.where(n > 1e-12, v / np.where(n > 1e-12, n, 1.0), 0.0)
-
-
-def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, heading: float) -> np.ndarray:
-    """Boolean mask: which points lie inside one oriented box."""
-    p = np.asarray(points, float) - np.asarray(center, float)
-    R = rot2(-heading)
-    local_xy = p[:, :2] @ R.T
-    half = np.asarray(size, float) / 2.0
-    return (np.abs(local_xy[:, 0]) <= half[0]) & (np.abs(local_xy[:, 1]) <= half[1]) & (np.abs(p[:, 2]) <= half[2])
+    return safe_div(v, np.linalg.norm(v, axis=-1, keepdims=True), eps=1e-12)
 
 
 # =====================================================================================================
@@ -173,23 +160,15 @@ def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, head
 # size metrics. All functions take row indices into the scene arrays and are vectorised.
 # =====================================================================================================
 
-_IREF_NAMES = ("iref", "vla")
-
 # Tolerance for threshold comparisons: a value must clear a threshold by EPS, so results do not flip
 # under rounding noise (rigid motions of the scene, float32 inputs).
 EPS = 1e-9
 
 
-def is_irefvla(scene: Scene) -> bool:
-    """True when the scene comes from IRef-VLA / VLA-3D (its single yaw box is the measured box)."""
-    return any(k in (scene.dataset or "").lower() for k in _IREF_NAMES)
-
-
 def measured_box(scene: Scene) -> str:
-    """The box that tightly bounds the object's points: the yaw box for IRef-VLA scenes (a minimum-area
-    rectangle of the points, never looser than the AABB), the axis-aligned box otherwise (ScanNet /
-    Sr3D: the AABB comes from the points while the Scan2CAD OBB is a fitted CAD model)."""
-    return "obb" if is_irefvla(scene) else "aabb"
+    """The box that tightly bounds the object's points (``scene.conventions.box``, see
+    :mod:`sort3d.scene.conventions`)."""
+    return scene.conv.box
 
 
 def z_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -283,9 +262,8 @@ def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str,
     inter = pairwise_intersection_areas(scene, a, t, box)
     at = footprint_area_of(scene, t, box)[None, :]
     aa = footprint_area_of(scene, a, box)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r_t = np.where(at > 1e-12, inter / np.where(at > 1e-12, at, 1.0), 0.0)
-        r_a = np.where(aa > 1e-12, inter / np.where(aa > 1e-12, aa, 1.0), 0.0)
+    r_t = safe_div(inter, at, eps=1e-12)
+    r_a = safe_div(inter, aa, eps=1e-12)
     # degenerate footprints: covered when the centre lies inside the other footprint
     if (at <= 1e-12).any() or (aa <= 1e-12).any():
         inside_ta = center_in_footprints(scene, t, a, box)  # (a, t): target centre in anchor footprint
@@ -303,14 +281,9 @@ def center_in_footprints(scene: Scene, rows_p, rows_box, box: str = "aabb", tol:
         c = scene.aabb_center[p, :2]
         lo, hi = scene.aabb_min[bx, :2], scene.aabb_max[bx, :2]
         return ((c[None] >= lo[:, None] - tol) & (c[None] <= hi[:, None] + tol)).all(-1)
-    c = scene.centers[p, :2]
-    d = c[None, :, :] - scene.obb_center[bx, None, :2]
-    h = -scene.obb_heading[bx]
-    cs, sn = np.cos(h)[:, None], np.sin(h)[:, None]
-    lx = cs * d[..., 0] - sn * d[..., 1]
-    ly = sn * d[..., 0] + cs * d[..., 1]
-    half = scene.obb_size[bx, :2] / 2.0
-    return (np.abs(lx) <= half[:, None, 0] + tol) & (np.abs(ly) <= half[:, None, 1] + tol)
+    local = to_box_local(scene.centers[None, p, :2], scene.obb_center[bx, None, :2], scene.obb_heading[bx, None])
+    half = scene.obb_size[bx, None, :2] / 2.0
+    return (np.abs(local) <= half + tol).all(-1)
 
 
 def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
@@ -320,8 +293,7 @@ def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
     ov = interval_overlap(lo[t][None], hi[t][None], lo[a][:, None], hi[a][:, None])
     h = (hi - lo)[t][None]
     inside = (lo[t][None] >= lo[a][:, None]) & (hi[t][None] <= hi[a][:, None])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(h > 1e-9, ov / np.where(h > 1e-9, h, 1.0), inside.astype(float))
+    return np.where(h > 1e-9, safe_div(ov, h, eps=1e-9), inside.astype(float))
 
 
 # ------------------------------------------------------------------------------ betweenness
@@ -339,8 +311,7 @@ def hull_occupancy(scene: Scene, hull, rows_t, box: str = "obb") -> np.ndarray:
     polys = footprint_polygons(scene, box)[t]
     area = footprint_areas(scene, box)[t]
     inter = np.nan_to_num(np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        occ = np.where(area > 1e-12, inter / np.where(area > 1e-12, area, 1.0), 0.0)
+    occ = safe_div(inter, area, eps=1e-12)
     small = area <= 1e-12
     if small.any():
         pts = shapely.points(scene.centers[t[small], :2])
@@ -434,39 +405,44 @@ def room_polygon(scene: Scene, region_id: int | None = None):
     ``region_id`` is given and objects carry region ids), the region box, the free-space cloud, all
     object footprints. Returns (polygon or None, source name).
     """
-    key = f"room_polygon_{region_id}"
+    memo = scene.cache.slot(_ROOM_OUTLINES, dict)
+    if region_id not in memo:
+        memo[region_id] = _room_polygon(scene, region_id)
+    return memo[region_id]
 
-    def mk():
-        rows = np.arange(scene.n)
-        if region_id is not None and scene.region_ids is not None:
-            rows = rows[np.asarray(scene.region_ids)[rows] == region_id]
-        struct = [
-            r for r in rows if any(w in scene.labels[r].lower().replace("_", " ").split() for w in _STRUCTURE_WORDS)
-        ]
-        if struct:
-            hull = hull_of_footprints(scene, struct, "obb")
-            if hull.geom_type == "Polygon" and hull.area > 0.25:
-                return hull, "walls/floor"
-        if region_id is not None:
-            for reg in scene.regions:
-                if int(reg.id) == int(region_id):
-                    poly = region_polygon(reg)
-                    if poly.area > 0:
-                        return poly, "region box"
-        if scene.free_space is not None and len(scene.free_space) >= 3:
-            fs = scene.free_space
-            if region_id is not None and fs.shape[1] > 3:
-                fs = fs[fs[:, 3] == region_id]
-            hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
-            if hull.geom_type == "Polygon" and hull.area > 0:
-                return hull, "free space"
-        if len(rows):
-            hull = hull_of_footprints(scene, rows, "obb")
-            if hull.geom_type == "Polygon" and hull.area > 0:
-                return hull, "object extent"
-        return None, "none"
 
-    return scene.cached(key, mk)
+_ROOM_OUTLINES: Slot[dict[int | None, tuple[Any, str]]] = Slot("room outlines by region")
+
+
+def _room_polygon(scene: Scene, region_id: int | None) -> tuple[Any, str]:
+    rows = np.arange(scene.n)
+    if region_id is not None and scene.region_ids is not None:
+        rows = rows[np.asarray(scene.region_ids)[rows] == region_id]
+    struct = [
+        r for r in rows if any(w in scene.labels[r].lower().replace("_", " ").split() for w in _STRUCTURE_WORDS)
+    ]
+    if struct:
+        hull = hull_of_footprints(scene, struct, "obb")
+        if hull.geom_type == "Polygon" and hull.area > 0.25:
+            return hull, "walls/floor"
+    if region_id is not None:
+        for reg in scene.regions:
+            if int(reg.id) == int(region_id):
+                poly = region_polygon(reg)
+                if poly.area > 0:
+                    return poly, "region box"
+    if scene.free_space is not None and len(scene.free_space) >= 3:
+        fs = scene.free_space
+        if region_id is not None and fs.shape[1] > 3:
+            fs = fs[fs[:, 3] == region_id]
+        hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
+        if hull.geom_type == "Polygon" and hull.area > 0:
+            return hull, "free space"
+    if len(rows):
+        hull = hull_of_footprints(scene, rows, "obb")
+        if hull.geom_type == "Polygon" and hull.area > 0:
+            return hull, "object extent"
+    return None, "none"
 
 
 def room_corners(scene: Scene, region_id: int | None = None) -> tuple[np.ndarray, str]:
@@ -491,7 +467,11 @@ SIZE_METRICS = ("volume", "footprint", "largest_face", "height", "length")
 def size_metric(scene: Scene, rows, metric: str) -> np.ndarray:
     """Per-object size by ``metric`` (oriented box extents): volume m^3, footprint m^2, largest_face m^2
     (max of the three face areas, SORT3D / IRef-VLA's measure), height m, length m (longest side)."""
-    s = scene.obb_size[_rows(rows)]
+    return size_measure(scene.obb_size[_rows(rows)], metric)
+
+
+def size_measure(s: np.ndarray, metric: str) -> np.ndarray:
+    """:func:`size_metric` of (K, 3) box extents."""
     if metric == "volume":
         return s.prod(axis=1)
     if metric == "footprint":
@@ -526,12 +506,12 @@ def pairwise_penetration(scene: Scene, rows_a, rows_b) -> np.ndarray:
     return np.clip(ov.min(axis=-1), 0.0, None)
 
 
-def pairwise_signed_box_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
-    """Box-surface distance, negative inside: the gap when apart, minus the interpenetration depth
-    (smallest per-axis AABB overlap) when the boxes overlap. Orders overlapping objects by how deep
-    they sit in each other (a sink embedded in a counter is closer than one touching its edge)."""
-    d = pairwise_box_distance(scene, rows_a, rows_b, box)
-    return np.where(d > 0, d, -pairwise_penetration(scene, rows_a, rows_b))
+def _ratio_or_inf(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` for overlap ratios where a degenerate length (0 / 0) gives +inf: it fails every
+    "below the maximum overlap" test."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.asarray(num, float) / np.asarray(den, float)
+    return np.nan_to_num(r, nan=np.inf, posinf=np.inf, neginf=-np.inf)
 
 
 def _rect_iom(u0, u1, z0, z1, v0, v1, w0, w1) -> np.ndarray:
@@ -573,12 +553,8 @@ def axis_betweenness(
     cu = c[rows, :2] @ u
     T, A, B = slice(0, n), n, n + 1
     L = u1 - u0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g_b = (u1[T] - u0[B]) / np.minimum(L[T], L[B])
-        g_a = (u1[A] - u0[T]) / np.minimum(L[T], L[A])
-    # 0/0 (degenerate lengths) -> +inf: fails every "<" test
-    g_a = np.nan_to_num(g_a, nan=np.inf, posinf=np.inf, neginf=-np.inf)
-    g_b = np.nan_to_num(g_b, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    g_b = _ratio_or_inf(u1[T] - u0[B], np.minimum(L[T], L[B]))
+    g_a = _ratio_or_inf(u1[A] - u0[T], np.minimum(L[T], L[A]))
     iom_a = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[A], v1[A], z0[A], z1[A])
     iom_b = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[B], v1[B], z0[B], z1[B])
     e = EPS
@@ -603,11 +579,8 @@ def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: flo
     cz = (zlo + zhi) / 2
     lo, hi = (ia, ib) if cz[ia] <= cz[ib] else (ib, ia)
     h = zhi - zlo
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r_up = (zhi[t] - zlo[hi]) / np.minimum(h[t], h[hi])
-        r_dn = (zhi[lo] - zlo[t]) / np.minimum(h[t], h[lo])
-    r_up = np.nan_to_num(r_up, nan=np.inf, posinf=np.inf, neginf=-np.inf)
-    r_dn = np.nan_to_num(r_dn, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    r_up = _ratio_or_inf(zhi[t] - zlo[hi], np.minimum(h[t], h[hi]))
+    r_dn = _ratio_or_inf(zhi[lo] - zlo[t], np.minimum(h[t], h[lo]))
     ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
     e = EPS
     return (

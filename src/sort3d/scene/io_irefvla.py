@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .conventions import IREFVLA
 from .io import SceneFormatError
 from .model import Region, Scene
 
@@ -211,6 +212,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
         region_ids=region_ids,
         regions=read_regions(reg_path) if reg_path is not None else [],
         dataset="irefvla",
+        conventions=IREFVLA,
         source_path=str(obj_path.parent),
     )
     if free_path is not None:
@@ -222,8 +224,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
             raise SceneFormatError(str(e)) from None
         scene.free_space = pts
         scene.free_space_source = "file"
-        if reg is not None:
-            scene.cached("free_space_region_ids", lambda: reg)
+        scene.free_space_region_ids = reg
     elif estimate_free:
         from .freespace import attach_estimated_free_space
 

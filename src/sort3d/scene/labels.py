@@ -266,12 +266,12 @@ def phrase_matches_label(phrase: str, label: str, broad: bool = True) -> bool:
 def match_label(phrase: str, scene, broad: bool = True) -> np.ndarray:
     """Boolean mask of scene objects whose label the phrase names. Exact matches win: when any object's
     label matches the phrase exactly (normalised), only exact matches are returned."""
-    key = ("match", phrase, broad)
-    cache = scene._cache
+    key = (phrase, broad)
+    cache = scene.cache.label_matches
     if key in cache:
         return cache[key]
     p = normalize(phrase)
-    norm = scene.cached("norm_labels", lambda: [normalize(lab) for lab in scene.labels])
+    norm = scene.cache.norm_labels
     exact = np.array([lab == p for lab in norm], dtype=bool)
     if exact.any() or not broad:
         mask = exact

@@ -12,9 +12,109 @@ Scene-level: free-space points (M x 3) and regions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from typing import Any, Generic, TypeVar
 
 import numpy as np
+
+from .conventions import Conventions, conventions_for
+
+T = TypeVar("T")
+
+
+class Slot(Generic[T]):
+    """The name and type of a derived value that a module above the geometry keeps on a scene (the
+    free-space graph, the tool memo, the noun index...). Declare one per value, at module level, in the
+    module that owns it: ``GRAPH: Slot[FreeSpaceGraph | None] = Slot("free-space graph")``."""
+
+    __slots__ = ("name",)
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"Slot({self.name!r})"
+
+
+class SceneCache:
+    """Derived values of one scene revision, each computed on first use.
+
+    The geometry every relation shares is a named lazy field here; values owned by other modules are
+    kept under their :class:`Slot`. A new cache replaces this one whenever the scene changes
+    (:meth:`Scene.invalidate`), so nothing derived outlives the data it came from.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        self._scene = scene
+        self._slots: dict[Slot[Any], Any] = {}
+
+    @cached_property
+    def aabb_center(self) -> np.ndarray:
+        s = self._scene
+        return (s.aabb_min + s.aabb_max) / 2.0
+
+    @cached_property
+    def aabb_size(self) -> np.ndarray:
+        s = self._scene
+        return s.aabb_max - s.aabb_min
+
+    @cached_property
+    def corners(self) -> np.ndarray:
+        """(N, 8, 3) oriented-box corners (``geometry.obb_corners`` order)."""
+        from .geometry import obb_corners
+
+        s = self._scene
+        return obb_corners(s.obb_center, s.obb_size, s.obb_heading)
+
+    @cached_property
+    def footprint_obb(self) -> np.ndarray:
+        """(N, 4, 2) oriented footprints, counter-clockwise."""
+        return self.corners[:, [3, 2, 1, 0], :2].copy()
+
+    @cached_property
+    def footprint_aabb(self) -> np.ndarray:
+        """(N, 4, 2) axis-aligned footprints, counter-clockwise."""
+        lo, hi = self._scene.aabb_min[:, :2], self._scene.aabb_max[:, :2]
+        return np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+
+    @cached_property
+    def polygons_obb(self) -> np.ndarray:
+        """Shapely polygons of the oriented footprints (object array, N)."""
+        return _polygons(self.footprint_obb)
+
+    @cached_property
+    def polygons_aabb(self) -> np.ndarray:
+        return _polygons(self.footprint_aabb)
+
+    @cached_property
+    def norm_labels(self) -> list[str]:
+        """Normalised labels (``labels.normalize``), one per object."""
+        from .labels import normalize
+
+        return [normalize(lab) for lab in self._scene.labels]
+
+    @cached_property
+    def label_matches(self) -> dict[tuple[str, bool], np.ndarray]:
+        """Memo of ``labels.match_label`` masks by (phrase, broad)."""
+        return {}
+
+    def slot(self, key: Slot[T], build: Callable[[], T]) -> T:
+        """The value kept under ``key``, built by ``build()`` on first use."""
+        try:
+            return self._slots[key]  # type: ignore[no-any-return]
+        except KeyError:
+            v = self._slots[key] = build()
+            return v
+
+
+def _polygons(fp: np.ndarray) -> np.ndarray:
+    import shapely
+
+    if len(fp) == 0:
+        return np.array([], dtype=object)
+    return np.asarray(shapely.polygons(fp))
 
 
 @dataclass
@@ -46,8 +146,10 @@ class Scene:
     regions: list[Region] = field(default_factory=list)
     free_space: np.ndarray | None = None  # (M, 3) traversable points
     free_space_source: str = "none"  # "file" | "estimated" | "none"
+    free_space_region_ids: np.ndarray | None = None  # (M,) region id per free-space point, when known
     dataset: str = "native"
     source_path: str | None = None
+    conventions: Conventions | None = None  # set by the loader; default: from the dataset name
 
     # ------------------------------------------------------------------ basics
     def __post_init__(self) -> None:
@@ -58,8 +160,30 @@ class Scene:
             self.nyu_labels = [None] * n
         if not self.color_names:
             self.color_names = [[] for _ in range(n)]
-        self._index = {int(i): k for k, i in enumerate(self.ids)}
-        self._cache: dict = {}
+        if self.conventions is None:
+            self.conventions = conventions_for(self.dataset)
+        self.invalidate()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        # assigning any data field makes a new revision: derived values are recomputed lazily
+        if name in _FIELD_NAMES and "cache" in self.__dict__:
+            self.invalidate()
+
+    def invalidate(self) -> None:
+        """Start a new revision: drop every derived value (geometry, free-space graph, tool memo...).
+
+        Assigning a field does this automatically; call it after changing an array in place.
+        """
+        object.__setattr__(self, "_index", {int(i): k for k, i in enumerate(self.ids)})
+        object.__setattr__(self, "cache", SceneCache(self))
+        object.__setattr__(self, "revision", int(self.__dict__.get("revision", -1)) + 1)
+
+    @property
+    def conv(self) -> Conventions:
+        """The dataset conventions (never None after construction)."""
+        assert self.conventions is not None
+        return self.conventions
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -87,29 +211,16 @@ class Scene:
     # --------------------------------------------------------- derived arrays
     @property
     def aabb_center(self) -> np.ndarray:
-        c = self._cache.get("aabb_center")
-        if c is None:
-            c = self._cache["aabb_center"] = (self.aabb_min + self.aabb_max) / 2.0
-        return c
+        return self.cache.aabb_center
 
     @property
     def aabb_size(self) -> np.ndarray:
-        c = self._cache.get("aabb_size")
-        if c is None:
-            c = self._cache["aabb_size"] = self.aabb_max - self.aabb_min
-        return c
+        return self.cache.aabb_size
 
     @property
     def centers(self) -> np.ndarray:
         """Canonical object centre: the oriented box centre (equals the AABB centre without an OBB)."""
         return self.obb_center
-
-    def cached(self, key: str, fn):
-        """Memoise a derived quantity (corners, polygons, ...) on this scene."""
-        v = self._cache.get(key)
-        if v is None:
-            v = self._cache[key] = fn()
-        return v
 
     def subset_ids(self, mask: np.ndarray) -> list[int]:
         return [int(i) for i in self.ids[mask]]
@@ -142,6 +253,9 @@ class Scene:
         if self.captions[k]:
             d["caption"] = self.captions[k]
         return d
+
+
+_FIELD_NAMES = frozenset(f.name for f in fields(Scene))
 
 
 def make_scene(

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from ..scene.labels import match_label
-from ..scene.model import Scene
+from ..scene.model import Scene, Slot
 
 # An object reference: a label phrase ("chair", "office chairs") or explicit ids ([3, 7]).
 ObjRef = str | list[int]
@@ -134,12 +134,11 @@ def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
         )
         raise ToolError(f"invalid arguments for {name}: {problems}") from None
     kwargs = parsed.model_dump()
-    # Tools are deterministic functions of (scene, args): memoise per scene, so a program the compiler
-    # already evaluated at compile time (or an LLM repeating a call) does not recompute it. The key
-    # includes the free-space array, the one scene attribute that may be attached after loading.
-    fs = scene.free_space
-    key = (name, json.dumps(kwargs, sort_keys=True, default=str), None if fs is None else (id(fs), len(fs)))
-    memo = scene.cached("tool_memo", dict)
+    # Tools are deterministic functions of (scene, args): memoise per scene revision (a changed scene
+    # gets a new cache), so a program the compiler already evaluated at compile time (or an LLM
+    # repeating a call) does not recompute it.
+    key = (name, json.dumps(kwargs, sort_keys=True, default=str))
+    memo = scene.cache.slot(_TOOL_MEMO, dict)
     hit = memo.get(key)
     if hit is None:
         hit = spec.fn(scene, **kwargs)
@@ -152,6 +151,7 @@ def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
 
 
 _MEMO_SIZE = 512
+_TOOL_MEMO: Slot[dict[tuple[str, str], ToolResult]] = Slot("tool results by (tool, arguments)")
 
 
 def _ensure_loaded() -> None:

@@ -25,9 +25,9 @@ IREF_NEAR_FRACTION = 0.01  # IRef-VLA: centre distance < 0.01 x region volume (m
 
 def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, np.ndarray]:
     """Per target: surface distance and centre distance to its nearest anchor (by the ranking metric)."""
-    surf = geo.pairwise_box_distance(scene, a_rows, t_rows, geo.measured_box(scene))  # (A, T)
+    surf = geo.pairwise_box_distance(scene, a_rows, t_rows, scene.conv.box)  # (A, T)
     cen = geo.pairwise_center_distance(scene, a_rows, t_rows)
-    if geo.is_irefvla(scene):
+    if scene.conv.near_rule == "centre":
         primary, secondary = cen, surf
         metric = "centre"
     else:
@@ -56,9 +56,9 @@ def _fmt(v: float, unit: str) -> str:
 
 def default_near_threshold(scene: Scene, t_rows: np.ndarray, a_rows_k: np.ndarray) -> np.ndarray:
     """Adaptive nearness threshold (m): a quarter of the summed horizontal sizes, clipped to 0.5-1 m.
-    Sizes of the measured box (``geometry.measured_box``: the yaw box for IRef-VLA), so the threshold does
+    Sizes of the measured box (``scene.conventions.box``: the yaw box for IRef-VLA), so the threshold does
     not change when a rotated scene is turned."""
-    size = scene.obb_size if geo.measured_box(scene) == "obb" else scene.aabb_size
+    size = scene.obb_size if scene.conv.box == "obb" else scene.aabb_size
     ext = size[:, :2].max(axis=1)
     return np.clip(0.25 * (ext[t_rows] + ext[a_rows_k]), NEAR_MIN_M, NEAR_MAX_M)
 
@@ -92,7 +92,7 @@ def find_near(scene: Scene, target: ObjRef, anchor: ObjRef, max_distance: float 
         thr = np.full(len(t), float(max_distance))
         holds = d["surface"] <= thr + geo.EPS
         rule = f"within {max_distance:.2f} m"
-    elif geo.is_irefvla(scene) and scene.region_ids is not None:
+    elif scene.conv.near_rule == "centre" and scene.region_ids is not None:
         vols = {int(reg.id): geo.region_volume(scene, int(reg.id)) for reg in scene.regions}
         anchor_vols = [vols.get(int(scene.region_ids[r])) for r in a_k]
         thr = np.array([np.nan if v is None else IREF_NEAR_FRACTION * v for v in anchor_vols], dtype=float)

@@ -4,7 +4,7 @@ Two frames (see docs/viewpoint.md):
 - **intrinsic**: the anchor's own front (``scene.fronts``). The observer stands in front of the anchor
   facing it (Sr3D convention): "left" = that observer's left = the anchor's own right.
 - **viewer**: an observer placed by ``facing`` / ``standing_at`` or by the default-viewpoint rule
-  (:mod:`sort3d.scene.viewpoint`). The anchor's "front" is the side toward the observer, so "in front
+  (:mod:`sort3d.scene.observer`). The anchor's "front" is the side toward the observer, so "in front
   of X" = between the observer and X, "left" = negative projection on the observer's right vector.
 
 Both frames score a target with the same Sr3D-style sector (relations_reference §2.7): a region off the
@@ -20,7 +20,8 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ...scene import viewpoint as vp
+from ...scene import observer as vp
+from ...scene.geometry import safe_div
 from ...scene.model import Scene
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 
@@ -98,7 +99,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     # graded term: direction from the anchor centre relative to the side axis, decaying with distance
     a = u + ext / 2.0
     r = np.hypot(a, v)
-    cos = np.where(r > 1e-9, a / np.maximum(r, 1e-9), 0.0)
+    cos = safe_div(a, r, eps=1e-9)
     soft_pt = np.clip(cos, 0.0, 1.0) / (1.0 + np.clip(u, 0.0, None) / 2.0) * np.where(u >= 0, 1.0, 0.5)
     soft = soft_pt.mean(axis=1)
     # centre offsets
@@ -107,7 +108,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     depth = d @ f  # + = anchor's front side / toward the observer
     side_dir = {"front": f, "back": -f, "left": left, "right": -left}[side]
     dn = np.hypot(d[:, 0], d[:, 1])
-    cang = np.where(dn > 1e-9, (d @ side_dir) / np.maximum(dn, 1e-9), 0.0)
+    cang = safe_div(d @ side_dir, dn, eps=1e-9)
     angle = np.degrees(np.arccos(np.clip(cang, -1.0, 1.0)))
     angle = np.where(dn > 1e-9, angle, 90.0)  # coincident centres: no direction
     if projection:

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from .geometry import footprint_polygons, scene_corners, unit
-from .model import Scene
+from .geometry import footprint_polygons, rect_gap, scene_corners, to_box_local, to_world, unit
+from .model import Scene, Slot
 
 # Default-viewpoint parameters (see docs/viewpoint.md)
 VIEW_HALF_ANGLE_DEG = 60.0  # half field of view used to judge whether objects are "seen"
@@ -223,10 +223,7 @@ def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
     inside = np.all((ring >= lo[:2]) & (ring <= hi[:2]), axis=1)
     ring = ring[inside]
     if len(ring) and scene.n:
-        area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
-        fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
-        # floor, ceiling, rugs and walls spanning the room do not block standing
-        blockers = np.flatnonzero((fp_area < 0.25 * area_scene) & (scene.aabb_size[:, 2] > 0.05))
+        blockers = view_blockers(scene, sight=False)
         if len(blockers):
             polys = footprint_polygons(scene, "obb")[blockers]
             tree = shapely.STRtree(polys)
@@ -237,14 +234,25 @@ def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
     return ring, "estimated-ring"
 
 
+def view_blockers(scene: Scene, sight: bool) -> np.ndarray:
+    """Rows of the objects that are in an observer's way. Never: objects whose footprint covers a quarter
+    of the scene or more (floors, ceilings, walls whose box spans the room). For standing
+    (``sight=False``): everything taller than 5 cm (rugs do not block). For sight lines (``sight=True``):
+    tall objects — at least 1 m high with the top more than 1.3 m over the scene bottom (walls, doors,
+    wardrobes, shelves)."""
+    lo, hi = scene.extent()
+    area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
+    size = scene.aabb_size
+    small = size[:, 0] * size[:, 1] < 0.25 * area_scene
+    if sight:
+        return np.flatnonzero(small & (scene.aabb_max[:, 2] > lo[2] + 1.3) & (size[:, 2] >= 1.0))
+    return np.flatnonzero(small & (size[:, 2] > 0.05))
+
+
 def footprint_clearance(scene: Scene, pts: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """(M,) distance from each xy point to the nearest oriented footprint of ``rows`` (0 inside)."""
-    d = pts[:, None, :] - scene.obb_center[None, rows, :2]  # (M,K,2)
-    h = scene.obb_heading[rows]
-    cos, sin = np.cos(h), np.sin(h)
-    lx = np.abs(d[..., 0] * cos + d[..., 1] * sin) - scene.obb_size[rows, 0] / 2
-    ly = np.abs(-d[..., 0] * sin + d[..., 1] * cos) - scene.obb_size[rows, 1] / 2
-    return np.hypot(np.clip(lx, 0, None), np.clip(ly, 0, None)).min(axis=1)
+    local = to_box_local(pts[:, None, :], scene.obb_center[None, rows, :2], scene.obb_heading[None, rows])
+    return rect_gap(local, scene.obb_size[rows, :2] / 2).min(axis=1)
 
 
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
@@ -261,12 +269,7 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     """
     if scene.n == 0 or not np.any(score > 0):
         return score
-    lo, hi = scene.extent()
-    area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
-    fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
-    tall = (scene.aabb_max[:, 2] > lo[2] + 1.3) & (scene.aabb_size[:, 2] >= 1.0) & (fp_area < 0.25 * area_scene)
-    tall[focus_rows] = False
-    blockers = np.flatnonzero(tall)
+    blockers = np.setdiff1d(view_blockers(scene, sight=True), focus_rows)
     if len(blockers) == 0:
         return score
     cand = np.argsort(-score, kind="stable")[:top]
@@ -292,7 +295,16 @@ def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
     """The default observer for these focus objects (memoised on the scene); see :func:`_default_viewer`."""
     f = tuple(int(x) for x in np.asarray(focus_rows, dtype=np.int64))
     a = None if anchor_rows is None else tuple(int(x) for x in np.asarray(anchor_rows, dtype=np.int64))
-    return scene.cached(f"default_viewer:{f}:{a}", lambda: _default_viewer(scene, focus_rows, anchor_rows))
+    memo = scene.cache.slot(_DEFAULT_VIEWERS, dict)
+    key = (f, a)
+    if key not in memo:
+        memo[key] = _default_viewer(scene, focus_rows, anchor_rows)
+    return memo[key]
+
+
+_DEFAULT_VIEWERS: Slot[dict[tuple[tuple[int, ...], tuple[int, ...] | None], ViewerFrame]] = Slot(
+    "default viewers by (focus rows, anchor rows)"
+)
 
 
 def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
@@ -404,13 +416,8 @@ def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.n
     if box == "obb":
         size = scene.obb_size[rows].copy()
         size[:, 2] = 0.0
-        local = np.concatenate([grid[None] * size[:, None, :2], np.zeros((len(rows), n * n, 1))], -1)
-        # rotate local offsets by the heading
-        h = scene.obb_heading[rows]
-        cos, sin = np.cos(h)[:, None], np.sin(h)[:, None]
-        x = cos * local[..., 0] - sin * local[..., 1]
-        y = sin * local[..., 0] + cos * local[..., 1]
-        return scene.obb_center[rows, None, :2] + np.stack([x, y], -1)
+        local = grid[None] * size[:, None, :2]
+        return to_world(local, scene.obb_center[rows, None, :2], scene.obb_heading[rows, None])
     raise ValueError(f"unknown box kind {box!r}")
 
 
