@@ -85,22 +85,25 @@ def tiled_map_document(n_objects: int, tile: Scene | None = None) -> dict[str, A
         for o in objs:
             if len(out_objs) == n_objects:
                 break
-            c = np.asarray(o["center"], float)
-            xy = _turn(c[:2] - mid, k, mirror) + offset
-            new = dict(o)
+            new = {key: v for key, v in o.items() if key not in ("aabb_min", "aabb_max", "center", "size", "obb")}
             new["id"] = next_id
             next_id += 1
-            new["center"] = [round(float(xy[0]), 4), round(float(xy[1]), 4), round(float(c[2] + dz), 4)]
-            heading = float(o.get("heading", 0.0))
-            if mirror:
-                heading = math.pi - heading
-            heading += k * math.pi / 2
-            size = list(o["size"])
-            if "heading" in o:
-                new["heading"] = round(math.atan2(math.sin(heading), math.cos(heading)), 6)
-            elif k % 2 == 1:  # an axis-aligned box turned by 90 deg: swap its extents
-                size[0], size[1] = size[1], size[0]
-            new["size"] = size
+            if "obb" in o:
+                c = np.asarray(o["obb"]["center"], float)
+                heading = float(o["obb"]["heading"])
+                heading = (math.pi - heading if mirror else heading) + k * math.pi / 2
+                xy = _turn(c[:2] - mid, k, mirror) + offset
+                new["obb"] = {"center": [round(float(xy[0]), 4), round(float(xy[1]), 4), round(float(c[2] + dz), 4)],
+                              "size": list(o["obb"]["size"]),
+                              "heading": round(math.atan2(math.sin(heading), math.cos(heading)), 6)}
+            else:
+                lo_, hi_ = np.asarray(o["aabb_min"], float), np.asarray(o["aabb_max"], float)
+                c, size = (lo_ + hi_) / 2.0, hi_ - lo_
+                if k % 2 == 1:  # an axis-aligned box turned by 90 deg: swap its extents
+                    size[[0, 1]] = size[[1, 0]]
+                xy = _turn(c[:2] - mid, k, mirror) + offset
+                new["center"] = [round(float(xy[0]), 4), round(float(xy[1]), 4), round(float(c[2] + dz), 4)]
+                new["size"] = [round(float(v), 4) for v in size]
             if o.get("front") is not None:
                 f = _turn(np.asarray(o["front"], float)[:2], k, mirror)
                 new["front"] = [round(float(f[0]), 6), round(float(f[1]), 6)]

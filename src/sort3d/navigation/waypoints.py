@@ -113,6 +113,22 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
     return (pts, "estimated") if len(pts) else (None, "none")
 
 
+def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For integer cell rows (M, D): the first point of each distinct cell (in lexicographic cell order)
+    and each point's cell number — ``np.unique(cells, axis=0, return_index=True, return_inverse=True)``,
+    computed on one int64 key per row (a 1-D sort, several times faster) when the key cannot overflow."""
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    if len(cells) and float(np.prod(span.astype(float))) < 2.0**62:
+        key = np.zeros(len(cells), dtype=np.int64)
+        for d in range(cells.shape[1]):  # row-major: preserves the lexicographic order of the rows
+            key = key * int(span[d]) + (cells[:, d] - lo[d])
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    else:
+        _, first, inv = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+    return first, inv.reshape(-1)
+
+
 FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph")
 
 
@@ -137,8 +153,7 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
             # point per coarse cell, representatives closer than BRIDGE_GAP on the same level linked
             cell = np.floor(xy / (BRIDGE_GAP / 3.0)).astype(np.int64)
             zbin = np.floor(pts[:, 2] / MAX_STEP_Z).astype(np.int64)
-            _, first, inv = np.unique(np.column_stack([cell, zbin]), axis=0, return_index=True, return_inverse=True)
-            inv = inv.reshape(-1)
+            first, inv = _first_of_cells(np.column_stack([cell, zbin]))
             rows.append(np.arange(m))
             cols.append(first[inv])
             rep = pts[first]

@@ -98,6 +98,15 @@ def footprints(scene: Scene, box: str = "obb") -> np.ndarray:
     raise ValueError(f"unknown box kind {box!r}")
 
 
+def footprint_rects(scene: Scene, box: str = "obb") -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) lower and upper corners of the bounding rectangle of each footprint."""
+    if box == "obb":
+        return scene.cache.rect_obb
+    if box == "aabb":
+        return scene.aabb_min[:, :2], scene.aabb_max[:, :2]
+    raise ValueError(f"unknown box kind {box!r}")
+
+
 def footprint_polygons(scene: Scene, box: str = "obb") -> np.ndarray:
     """Shapely polygons of the footprints (object array of length N)."""
     if box == "obb":
@@ -130,10 +139,20 @@ def aabb_distance(amin: np.ndarray, amax: np.ndarray, bmin: np.ndarray, bmax: np
 
 def pairwise_aabb_distance(scene: Scene, rows_a, rows_b, dims: slice = slice(0, 3)) -> np.ndarray:
     """(len(a), len(b)) box-surface distances between AABBs, over the chosen dims (xyz by default)."""
-    a = np.asarray(rows_a, dtype=np.int64)
-    b = np.asarray(rows_b, dtype=np.int64)
+    a, b = _outer(rows_a, rows_b)
+    return aabb_distance_pairs(scene, a, b, dims)
+
+
+# "pairs" kernels: row index arrays ``ia`` / ``ib`` that broadcast against each other — (A, 1) and
+# (1, B) give the (A, B) matrix of the ``pairwise_*`` functions, two (P,) arrays give P chosen pairs with
+# bit-identical values (the pruned relations rely on that).
+def _outer(rows_a, rows_b) -> tuple[np.ndarray, np.ndarray]:
+    return _rows(rows_a)[:, None], _rows(rows_b)[None, :]
+
+
+def aabb_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, dims: slice = slice(0, 3)) -> np.ndarray:
     lo, hi = scene.aabb_min[:, dims], scene.aabb_max[:, dims]
-    return aabb_distance(lo[a][:, None], hi[a][:, None], lo[b][None], hi[b][None])
+    return aabb_distance(lo[ia], hi[ia], lo[ib], hi[ib])
 
 
 def footprint_distance(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -> np.ndarray:
@@ -183,34 +202,48 @@ def _rows(r) -> np.ndarray:
 def z_gap(scene: Scene, lower_rows, upper_rows) -> np.ndarray:
     """(len(lower), len(upper)) vertical gap: zmin(upper) - zmax(lower); negative = interpenetration."""
     lo, hi = z_bounds(scene)
-    a, b = _rows(lower_rows), _rows(upper_rows)
-    return lo[b][None, :] - hi[a][:, None]
+    a, b = _outer(lower_rows, upper_rows)
+    return lo[b] - hi[a]
 
 
 def pairwise_intersection_areas(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) footprint intersection areas."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)))
+    a, b = _outer(rows_a, rows_b)
+    return intersection_area_pairs(scene, a, b, box)
+
+
+def intersection_area_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
+    if ia.size == 0 or ib.size == 0:
+        return np.zeros(np.broadcast_shapes(ia.shape, ib.shape))
     if box == "aabb":
         lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-        w = interval_overlap(lo[a, None, 0], hi[a, None, 0], lo[None, b, 0], hi[None, b, 0])
-        h = interval_overlap(lo[a, None, 1], hi[a, None, 1], lo[None, b, 1], hi[None, b, 1])
+        w = interval_overlap(lo[ia, 0], hi[ia, 0], lo[ib, 0], hi[ib, 0])
+        h = interval_overlap(lo[ia, 1], hi[ia, 1], lo[ib, 1], hi[ib, 1])
         return w * h
-    polys = footprint_polygons(scene, box)
-    out = np.asarray(shapely.area(shapely.intersection(polys[a][:, None], polys[b][None, :])), dtype=float)
+    # shapely only where the footprints' bounding rectangles meet: elsewhere the area is exactly 0
+    lo, hi = footprint_rects(scene, box)
+    ia, ib = np.broadcast_arrays(ia, ib)
+    meet = ((np.minimum(hi[ia], hi[ib]) - np.maximum(lo[ia], lo[ib])) >= 0).all(-1)
+    out = np.zeros(ia.shape)
+    if meet.any():
+        polys = footprint_polygons(scene, box)
+        out[meet] = np.asarray(shapely.area(shapely.intersection(polys[ia[meet]], polys[ib[meet]])), dtype=float)
     return np.nan_to_num(out, nan=0.0)
 
 
 def pairwise_footprint_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) 2-D gap between footprints (0 when they overlap)."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)))
+    a, b = _outer(rows_a, rows_b)
+    return footprint_distance_pairs(scene, a, b, box)
+
+
+def footprint_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
+    if ia.size == 0 or ib.size == 0:
+        return np.zeros(np.broadcast_shapes(ia.shape, ib.shape))
     if box == "aabb":
-        return pairwise_aabb_distance(scene, a, b, dims=slice(0, 2))
+        return aabb_distance_pairs(scene, ia, ib, dims=slice(0, 2))
     polys = footprint_polygons(scene, box)
-    out = np.asarray(shapely.distance(polys[a][:, None], polys[b][None, :]), dtype=float)
+    out = np.asarray(shapely.distance(polys[ia], polys[ib]), dtype=float)
     return np.nan_to_num(out, nan=0.0)
 
 
@@ -221,25 +254,33 @@ def pairwise_box_distance(scene: Scene, rows_a, rows_b, box: str = "tight") -> n
     ``sqrt(d_xy^2 + d_z^2)``. ``box``: 'aabb', 'obb', or 'tight' = the larger of the two (the object's
     points lie in both boxes, so both are lower bounds of the point-to-point distance).
     """
-    a, b = _rows(rows_a), _rows(rows_b)
+    a, b = _outer(rows_a, rows_b)
+    return box_distance_pairs(scene, a, b, box)
+
+
+def box_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "tight") -> np.ndarray:
     if box == "tight":
-        d = pairwise_box_distance(scene, a, b, "aabb")
-        if len(a) and len(b) and (scene.has_obb[a].any() or scene.has_obb[b].any()):
-            d = np.maximum(d, pairwise_box_distance(scene, a, b, "obb"))
+        d = box_distance_pairs(scene, ia, ib, "aabb")
+        if ia.size and ib.size and (scene.has_obb[ia].any() or scene.has_obb[ib].any()):
+            d = np.maximum(d, box_distance_pairs(scene, ia, ib, "obb"))
         return d
     if box == "aabb":
-        return pairwise_aabb_distance(scene, a, b)
-    dxy = pairwise_footprint_distance(scene, a, b, box)
+        return aabb_distance_pairs(scene, ia, ib)
+    dxy = footprint_distance_pairs(scene, ia, ib, box)
     lo, hi = z_bounds(scene)
-    dz = np.maximum(0.0, np.maximum(lo[b][None, :] - hi[a][:, None], lo[a][:, None] - hi[b][None, :]))
+    dz = np.maximum(0.0, np.maximum(lo[ib] - hi[ia], lo[ia] - hi[ib]))
     return np.sqrt(dxy**2 + dz**2)
 
 
 def pairwise_center_distance(scene: Scene, rows_a, rows_b, dims: int = 3) -> np.ndarray:
     """(len(a), len(b)) distance between box centres over the first ``dims`` axes (3 = xyz, 2 = xy)."""
-    a, b = _rows(rows_a), _rows(rows_b)
+    a, b = _outer(rows_a, rows_b)
+    return center_distance_pairs(scene, a, b, dims)
+
+
+def center_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, dims: int = 3) -> np.ndarray:
     c = scene.centers[:, :dims]
-    return np.sqrt(((c[a][:, None, :] - c[b][None, :, :]) ** 2).sum(-1))
+    return np.sqrt(((c[ia] - c[ib]) ** 2).sum(-1))
 
 
 def nearest_anchor(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -258,16 +299,20 @@ def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str,
     ``inter`` (m^2), ``r_t`` = inter / area(target), ``r_a`` = inter / area(anchor), ``iom`` = inter /
     min(areas). A zero-area footprint counts as covered when it lies inside the other footprint.
     """
-    t, a = _rows(rows_t), _rows(rows_a)
-    inter = pairwise_intersection_areas(scene, a, t, box)
-    at = footprint_area_of(scene, t, box)[None, :]
-    aa = footprint_area_of(scene, a, box)[:, None]
+    a, t = _outer(rows_a, rows_t)
+    return overlap_ratio_pairs(scene, t, a, box)
+
+
+def overlap_ratio_pairs(scene: Scene, it: np.ndarray, ia: np.ndarray, box: str = "aabb") -> dict[str, np.ndarray]:
+    inter = intersection_area_pairs(scene, ia, it, box)
+    areas = footprint_areas(scene, box)
+    at, aa = areas[it], areas[ia]
     r_t = safe_div(inter, at, eps=1e-12)
     r_a = safe_div(inter, aa, eps=1e-12)
     # degenerate footprints: covered when the centre lies inside the other footprint
     if (at <= 1e-12).any() or (aa <= 1e-12).any():
-        inside_ta = center_in_footprints(scene, t, a, box)  # (a, t): target centre in anchor footprint
-        inside_at = center_in_footprints(scene, a, t, box).T  # (a, t): anchor centre in target footprint
+        inside_ta = center_in_pairs(scene, it, ia, box)  # target centre in anchor footprint
+        inside_at = center_in_pairs(scene, ia, it, box)  # anchor centre in target footprint
         r_t = np.where(np.broadcast_to(at <= 1e-12, r_t.shape), inside_ta.astype(float), r_t)
         r_a = np.where(np.broadcast_to(aa <= 1e-12, r_a.shape), inside_at.astype(float), r_a)
     iom_ = np.maximum(r_t, r_a)
@@ -276,13 +321,18 @@ def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str,
 
 def center_in_footprints(scene: Scene, rows_p, rows_box, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
     """(len(box), len(p)) whether each object p's xy centre lies in each box footprint (closed)."""
-    p, bx = _rows(rows_p), _rows(rows_box)
+    bx, p = _outer(rows_box, rows_p)
+    return center_in_pairs(scene, p, bx, box, tol)
+
+
+def center_in_pairs(scene: Scene, ip: np.ndarray, ibox: np.ndarray, box: str = "aabb", tol: float = 1e-9
+                    ) -> np.ndarray:
     if box == "aabb":
-        c = scene.aabb_center[p, :2]
-        lo, hi = scene.aabb_min[bx, :2], scene.aabb_max[bx, :2]
-        return ((c[None] >= lo[:, None] - tol) & (c[None] <= hi[:, None] + tol)).all(-1)
-    local = to_box_local(scene.centers[None, p, :2], scene.obb_center[bx, None, :2], scene.obb_heading[bx, None])
-    half = scene.obb_size[bx, None, :2] / 2.0
+        c = scene.aabb_center[ip, :2]
+        lo, hi = scene.aabb_min[ibox, :2], scene.aabb_max[ibox, :2]
+        return ((c >= lo - tol) & (c <= hi + tol)).all(-1)
+    local = to_box_local(scene.centers[ip, :2], scene.obb_center[ibox, :2], scene.obb_heading[ibox])
+    half = scene.obb_size[ibox, :2] / 2.0
     return (np.abs(local) <= half + tol).all(-1)
 
 
@@ -308,9 +358,17 @@ def hull_occupancy(scene: Scene, hull, rows_t, box: str = "obb") -> np.ndarray:
     t = _rows(rows_t)
     if len(t) == 0:
         return np.zeros(0)
-    polys = footprint_polygons(scene, box)[t]
     area = footprint_areas(scene, box)[t]
-    inter = np.nan_to_num(np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float))
+    inter = np.zeros(len(t))
+    if not hull.is_empty:
+        # shapely only for footprints whose bounding rectangle meets the hull's: elsewhere 0
+        x0, y0, x1, y1 = hull.bounds
+        lo, hi = (r[t] for r in footprint_rects(scene, box))
+        meet = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        if meet.any():
+            polys = footprint_polygons(scene, box)[t[meet]]
+            inter[meet] = np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float)
+        inter = np.nan_to_num(inter)
     occ = safe_div(inter, area, eps=1e-12)
     small = area <= 1e-12
     if small.any():
@@ -499,10 +557,12 @@ def region_volume(scene: Scene, region_id: int) -> float | None:
 def pairwise_penetration(scene: Scene, rows_a, rows_b) -> np.ndarray:
     """(len(a), len(b)) interpenetration depth of AABBs: the smallest per-axis overlap length when the
     boxes overlap on every axis, else 0."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    ov = np.minimum(scene.aabb_max[a][:, None], scene.aabb_max[b][None]) - np.maximum(
-        scene.aabb_min[a][:, None], scene.aabb_min[b][None]
-    )
+    a, b = _outer(rows_a, rows_b)
+    return penetration_pairs(scene, a, b)
+
+
+def penetration_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
+    ov = np.minimum(scene.aabb_max[ia], scene.aabb_max[ib]) - np.maximum(scene.aabb_min[ia], scene.aabb_min[ib])
     return np.clip(ov.min(axis=-1), 0.0, None)
 
 

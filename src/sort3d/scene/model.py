@@ -80,6 +80,12 @@ class SceneCache:
         return np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
 
     @cached_property
+    def rect_obb(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) lower and upper corners of each oriented footprint's bounding rectangle."""
+        fp = self.footprint_obb
+        return fp.min(axis=1), fp.max(axis=1)
+
+    @cached_property
     def polygons_obb(self) -> np.ndarray:
         """Shapely polygons of the oriented footprints (object array, N)."""
         return _polygons(self.footprint_obb)

@@ -154,6 +154,13 @@ _MEMO_SIZE = 512
 _TOOL_MEMO: Slot[dict[tuple[str, str], ToolResult]] = Slot("tool results by (tool, arguments)")
 
 
+def clear_memo(scene: Scene) -> None:
+    """Forget the memoised tool results of ``scene`` (benchmarks that time the tools themselves)."""
+    scene.cache.slot(_TOOL_MEMO, dict).clear()
+
+
+
+
 def _ensure_loaded() -> None:
     # importing the relation modules registers their tools
     from . import relations  # noqa: F401

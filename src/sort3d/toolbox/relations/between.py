@@ -35,8 +35,15 @@ class BetweenArgs(BaseModel):
     anchor_b: ObjRef = Field(..., description=_A_DOC)
 
 
-def _pairs(scene: Scene, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Unordered anchor pairs (P, 2) of distinct objects, closest pairs first, at most MAX_PAIRS."""
+def _pairs(scene: Scene, A: np.ndarray, B: np.ndarray, prune: bool | None = None) -> np.ndarray:
+    """Unordered anchor pairs (P, 2) of distinct objects, closest pairs first, at most MAX_PAIRS.
+
+    Large label sets (``prune``, default when |A| x |B| > 4096) take the candidate pairs from a KD-tree
+    (every pair at most as far apart as the MAX_PAIRS-th closest of a first guess), not the full grid."""
+    if prune is None:
+        prune = len(A) * len(B) > 4096
+    if prune and len(A) and len(B):
+        return _pairs_pruned(scene, np.asarray(A, np.int64), np.asarray(B, np.int64))
     pa, pb = np.meshgrid(A, B, indexing="ij")
     pa, pb = pa.ravel(), pb.ravel()
     keep = pa != pb
@@ -49,6 +56,41 @@ def _pairs(scene: Scene, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         sep = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
         pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0], sep))[:MAX_PAIRS]]
     return pairs
+
+
+def _unique_pairs(pa: np.ndarray, pb: np.ndarray, n: int) -> np.ndarray:
+    """Distinct unordered pairs (lo, hi) of different rows, sorted (one int64 key per pair)."""
+    keep = pa != pb
+    lo, hi = np.minimum(pa[keep], pb[keep]), np.maximum(pa[keep], pb[keep])
+    key = np.unique(lo.astype(np.int64) * n + hi)
+    return np.stack([key // n, key % n], 1)
+
+
+def _pairs_pruned(scene: Scene, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
+    c = scene.centers[:, :2]
+    A, B = np.unique(A), np.unique(B)
+    tree = cKDTree(c[B])
+    # a first guess: each a's nearest b's give MAX_PAIRS distinct pairs and a separation bound
+    k = min(len(B), 4 if len(A) >= MAX_PAIRS else MAX_PAIRS + 2)
+    _, nn = tree.query(c[A], k=k)
+    nn = np.asarray(nn, dtype=np.int64).reshape(len(A), k)
+    pa, pb = np.repeat(A, k), B[nn.ravel()]
+    guess = _unique_pairs(pa, pb, scene.n)
+    if len(guess) < MAX_PAIRS:
+        return _pairs(scene, A, B, prune=False)
+    sep = np.linalg.norm(c[guess[:, 0]] - c[guess[:, 1]], axis=1)
+    bound = float(np.sort(sep)[MAX_PAIRS - 1])
+    slack = 1e-9 * (1.0 + float(np.abs(c).max(initial=0.0)))
+    # every pair within the bound: a superset of the MAX_PAIRS closest
+    hits = tree.query_ball_point(c[A], bound + slack)
+    counts = np.array([len(h) for h in hits], dtype=np.int64)
+    pa = np.repeat(A, counts)
+    pb = B[np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])]
+    pairs = _unique_pairs(pa, pb, scene.n)
+    sep = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0], sep))[:MAX_PAIRS]]
 
 
 def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, np.ndarray]:

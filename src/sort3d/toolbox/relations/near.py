@@ -23,8 +23,24 @@ NEAR_MIN_M, NEAR_MAX_M = 0.5, 1.0
 IREF_NEAR_FRACTION = 0.01  # IRef-VLA: centre distance < 0.01 x region volume (m^3), in metres
 
 
-def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, np.ndarray]:
-    """Per target: surface distance and centre distance to its nearest anchor (by the ranking metric)."""
+# Anchor-target products above this size use the pruned search (spatial index on the anchors, exact
+# distances only for the anchors that can be nearest); below it the plain matrices are cheaper.
+PRUNE_MIN_PAIRS = 20_000
+_KEY_EPS = 1e-6  # the secondary metric breaks ties only between anchors this close in the primary one
+
+
+def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray, prune: bool | None = None
+              ) -> dict[str, np.ndarray]:
+    """Per target: surface distance and centre distance to its nearest anchor (by the ranking metric).
+
+    ``prune`` (default: when the anchor-target product exceeds ``PRUNE_MIN_PAIRS``) gives the same
+    result as the full matrices from a spatial index; see :func:`_distances_pruned`.
+    """
+    t_rows, a_rows = np.asarray(t_rows, dtype=np.int64), np.asarray(a_rows, dtype=np.int64)
+    if prune is None:
+        prune = len(t_rows) * len(a_rows) > PRUNE_MIN_PAIRS
+    if prune and len(t_rows) and len(a_rows):
+        return _distances_pruned(scene, t_rows, a_rows)
     surf = geo.pairwise_box_distance(scene, a_rows, t_rows, scene.conv.box)  # (A, T)
     cen = geo.pairwise_center_distance(scene, a_rows, t_rows)
     if scene.conv.near_rule == "centre":
@@ -46,6 +62,105 @@ def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str,
         "k": k,
         "metric": metric,
     }
+
+
+def _primary_secondary(scene: Scene, ia: np.ndarray, it: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Primary and secondary metric of the (anchor, target) pairs, bit-identical to the matrices."""
+    surf = geo.box_distance_pairs(scene, ia, it, scene.conv.box)
+    cen = geo.center_distance_pairs(scene, ia, it)
+    return (cen, surf) if scene.conv.near_rule == "centre" else (surf, cen)
+
+
+def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`distances` without the (A, T) matrices: the same nearest anchor and the same numbers.
+
+    The full version takes, per target, the anchor minimising ``primary + 1e-6 * secondary / (1 + M)``
+    (M = the largest secondary over all pairs; first anchor on ties). Only anchors whose primary is
+    within 1e-6 of the target's smallest can win, so: (1) a KD-tree on the anchor centres gives each
+    target its 8 nearest anchors and, from their exact primaries, an upper bound U of the smallest;
+    (2) every anchor that can come within U + 1e-6 (centre distance minus both boxes' half diagonals is
+    a lower bound of the surface gap) is found with a ball query and measured exactly; (3) M is computed
+    only when some target has two such near-tied anchors (from the convex hulls of the two centre
+    sets for the centre distance; in chunks otherwise).
+    """
+    from scipy.spatial import cKDTree
+
+    centre_rule = scene.conv.near_rule == "centre"
+    box = scene.conv.box
+    if centre_rule:
+        pts = scene.centers
+        rad = np.zeros(scene.n)
+    elif box == "aabb":
+        pts = scene.aabb_center
+        rad = np.linalg.norm(scene.aabb_size, axis=1) / 2.0
+    else:
+        pts = scene.centers
+        rad = np.linalg.norm(scene.obb_size, axis=1) / 2.0
+    tree = cKDTree(pts[a_rows])
+    T = len(t_rows)
+    k0 = min(8, len(a_rows))
+    _, nn = tree.query(pts[t_rows], k=k0)
+    nn = np.asarray(nn, dtype=np.int64).reshape(T, k0)
+    tt = np.repeat(np.arange(T), k0)
+    p0, _ = _primary_secondary(scene, a_rows[nn.ravel()], t_rows[tt])
+    upper = p0.reshape(T, k0).min(axis=1)
+    slack = 1e-6 * (1.0 + np.abs(pts).max(initial=0.0))  # float noise of the KD-tree distances
+    radius = upper + 2 * _KEY_EPS + slack + (0.0 if centre_rule else rad[t_rows] + rad[a_rows].max())
+    hits = tree.query_ball_point(pts[t_rows], radius)
+    counts = np.array([len(h) for h in hits], dtype=np.int64)
+    cj = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits]) if counts.sum() else np.zeros(0, np.int64)
+    ct = np.repeat(np.arange(T), counts)
+    prim, sec = _primary_secondary(scene, a_rows[cj], t_rows[ct])
+    pmin = np.full(T, np.inf)
+    np.minimum.at(pmin, ct, prim)
+    close = prim <= pmin[ct] + _KEY_EPS * (1.0 + 1e-6)
+    cj, ct, prim, sec = cj[close], ct[close], prim[close], sec[close]
+    if len(ct) > T:  # near ties: the full key (needs the global maximum of the secondary metric)
+        M = _max_secondary(scene, t_rows, a_rows)
+        key = prim + 1e-6 * sec / (1.0 + M)
+    else:
+        key = prim
+    order = np.lexsort((cj, key, ct))
+    first = order[np.r_[True, ct[order][1:] != ct[order][:-1]]]
+    k = np.empty(T, dtype=np.int64)
+    k[ct[first]] = cj[first]
+    ia, it = a_rows[k], t_rows
+    surf = geo.box_distance_pairs(scene, ia, it, box)
+    cen = geo.center_distance_pairs(scene, ia, it)
+    primary, secondary = (cen, surf) if centre_rule else (surf, cen)
+    return {
+        "primary": primary,
+        "secondary": secondary,
+        "surface": surf,
+        "penetration": geo.penetration_pairs(scene, ia, it),
+        "centre": cen,
+        "k": k,
+        "metric": "centre" if centre_rule else "surface",
+    }
+
+
+def _max_secondary(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray, chunk: int = 2_000_000) -> float:
+    """The largest secondary metric over all anchor-target pairs, without holding the matrix."""
+    if scene.conv.near_rule != "centre":
+        # the farthest pair of two point sets joins vertices of their convex hulls
+        t_rows, a_rows = _hull_rows(scene, t_rows), _hull_rows(scene, a_rows)
+    best = 0.0
+    step = max(1, chunk // max(len(t_rows), 1))
+    for s0 in range(0, len(a_rows), step):
+        _, sec = _primary_secondary(scene, a_rows[s0:s0 + step, None], t_rows[None, :])
+        best = max(best, float(sec.max(initial=0.0)))
+    return best
+
+
+def _hull_rows(scene: Scene, rows: np.ndarray) -> np.ndarray:
+    if len(rows) < 5:
+        return rows
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return rows[np.sort(ConvexHull(scene.centers[rows]).vertices)]
+    except (QhullError, ValueError):  # flat or degenerate sets: all points
+        return rows
 
 
 def _fmt(v: float, unit: str) -> str:

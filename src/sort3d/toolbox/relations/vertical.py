@@ -15,6 +15,8 @@ from ...scene import geometry as geo
 from ...scene.model import Scene
 from ..registry import ObjRef, register, resolve_ref
 from ._common import STRICT, anchor_field, anchor_phrase, name, ranked, resolve_targets_anchors, target_field
+from ._prune import PRUNE_MIN_PAIRS, footprint_neighbours
+from ._prune import best_anchor as prune_best_anchor
 
 # above / below
 VERTICAL_GAP_M = 0.01  # target bottom at least this far above the anchor top (IRef-VLA on_thres)
@@ -128,28 +130,39 @@ def _vertical_result(tool, scene, t, a, k, score, holds, gap, iom, word, extra=N
 def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, box: str):
     """(len(supporter), len(supported)) support score of `supported` on `supporter`, holds, gap, cover,
     and the mode code (0 none, 1 hanging on its side, 2 resting inside its box, 3 contact on top)."""
-    ov = geo.overlap_ratios(scene, supported, supporter, box)
-    gap = geo.z_gap(scene, supporter, supported)  # zmin(supported) - zmax(supporter)
+    return _support_pairs(scene, np.asarray(supporter)[:, None], np.asarray(supported)[None, :], box)
+
+
+def _support_far_score(x: float, y: np.ndarray) -> np.ndarray:
+    """The support score of a pair whose footprints are far apart (no cover, no contact, no hanging):
+    only the closeness term of the vertical gap |x - y| remains (see _support_pairs)."""
+    return 0.15 * np.exp(-np.abs(x - y) / 0.1)
+
+
+def _support_pairs(scene: Scene, sup: np.ndarray, on: np.ndarray, box: str):
+    """:func:`_support_scores` of the pairs (sup, on) (row index arrays that broadcast)."""
+    ov = geo.overlap_ratio_pairs(scene, on, sup, box)
     zlo, zhi = geo.z_bounds(scene)
+    gap = zlo[on] - zhi[sup]  # zmin(supported) - zmax(supporter)
     area = geo.footprint_areas(scene, box)
     cover = ov["r_t"]  # fraction of the supported footprint over the supporter
-    small_enough = area[supported][None, :] < SUPPORT_AREA_RATIO * area[supporter][:, None] - E
-    small_enough |= area[supported][None, :] <= 1e-12
+    small_enough = area[on] < SUPPORT_AREA_RATIO * area[sup] - E
+    small_enough |= area[on] <= 1e-12
     contact = (np.abs(gap) <= CONTACT_M + E) & (cover > SUPPORT_COVER + E) & small_enough
     # resting inside the supporter's box (a book on a bookshelf's middle shelf)
     within = (
-        (zlo[supported][None, :] >= zlo[supporter][:, None] + INSIDE_Z_EPS - E)
+        (zlo[on] >= zlo[sup] + INSIDE_Z_EPS - E)
         & (gap <= VERTICAL_GAP_M + E)
         & (ov["iom"] > 0.5 + E)
-        & (area[supported][None, :] < area[supporter][:, None] - E)
+        & (area[on] < area[sup] - E)
     )
     # hanging on its side (a picture on a wall): footprints touch, well above the supporter's bottom and
     # below its top (IRef-VLA's hanging_on)
-    fp_gap = geo.pairwise_footprint_distance(scene, supporter, supported, box)
+    fp_gap = geo.footprint_distance_pairs(scene, sup, on, box)
     hanging = (
         (fp_gap <= HANG_GAP_M + E)
-        & (zlo[supported][None, :] > zlo[supporter][:, None] + HANG_RAISE_M + E)
-        & (zhi[supported][None, :] < zhi[supporter][:, None] - E)
+        & (zlo[on] > zlo[sup] + HANG_RAISE_M + E)
+        & (zhi[on] < zhi[sup] - E)
     )
     mode = np.where(contact, 3, np.where(within, 2, np.where(hanging, 1, 0)))
     tier = np.choose(mode, [0.0, 0.4, 0.6, 1.0])
@@ -184,16 +197,42 @@ def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef):
     return _support_ranking("find_supporting", scene, target, anchor, target_on_anchor=False)
 
 
+def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_on_anchor: bool,
+                  prune: bool | None = None) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """Per target: the best anchor's position and (score, holds, gap, cover, mode) of that pair.
+
+    Large products (``prune``, default above ``PRUNE_MIN_PAIRS``) score only the pairs whose footprints
+    are within the hanging distance exactly; every other pair's score is the vertical closeness term
+    alone (:func:`_support_far_score`), searched by sorting — the same anchors as the full matrix."""
+    if prune is None:
+        prune = len(t) * len(a) > PRUNE_MIN_PAIRS
+    cols = np.arange(len(t))
+    if not prune:
+        if target_on_anchor:
+            m = _support_scores(scene, a, t, box)
+        else:  # the same contact test with the roles swapped, transposed back to (anchors, targets)
+            m = tuple(x.T for x in _support_scores(scene, t, a, box))
+        k = _best_anchor(m[0])
+        return k, tuple(x[k, cols] for x in m)
+    jt, ja = footprint_neighbours(scene, t, a, box, HANG_GAP_M + 2 * E)
+    zlo, zhi = geo.z_bounds(scene)
+    if target_on_anchor:
+        near = _support_pairs(scene, a[ja], t[jt], box)
+        x_t, y_a = zlo[t], zhi[a]
+    else:
+        near = _support_pairs(scene, t[jt], a[ja], box)
+        x_t, y_a = zhi[t], zlo[a]
+    k = prune_best_anchor(len(t), len(a), jt, ja, near[0], x_t, y_a, _support_far_score)
+    pairs = _support_pairs(scene, a[k], t, box) if target_on_anchor else _support_pairs(scene, t, a[k], box)
+    return k, pairs
+
+
 def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool):
     """find_on (the target rests on the anchor) and find_supporting (the anchor rests on the target)."""
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     box = geo.measured_box(scene)
-    if target_on_anchor:
-        score, holds, gap, cover, mode = _support_scores(scene, a, t, box)
-    else:  # the same contact test with the roles swapped, transposed back to (anchors, targets)
-        score, holds, gap, cover, mode = (m.T for m in _support_scores(scene, t, a, box))
-    k = _best_anchor(score)
-    ev_gap, ev_cov, ev_mode = _pick(gap, k), _pick(cover, k), _MODES[_pick(mode, k)]
+    k, (score_k, holds_k, gap_k, cover_k, mode_k) = _support_best(scene, t, a, box, target_on_anchor)
+    ev_gap, ev_cov, ev_mode = gap_k, cover_k, _MODES[mode_k]
     if target_on_anchor:
         def describe(j):
             return f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor"
@@ -206,8 +245,8 @@ def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, ta
         tool,
         scene,
         t,
-        scores=_pick(score, k),
-        holds=_pick(holds, k),
+        scores=score_k,
+        holds=holds_k,
         evidence={"gap_m": ev_gap, "cover": ev_cov, "mode": [str(m) for m in ev_mode], "anchor_id": scene.ids[a[k]]},
         describe=describe,
         headline=headline,
