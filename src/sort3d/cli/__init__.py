@@ -7,7 +7,10 @@ own module here and one import line below.
 
 from __future__ import annotations
 
-from . import core  # noqa: F401  (registers the core commands)
+from . import (
+    core,  # noqa: F401  (registers the core commands)
+    scale,  # noqa: F401  (sort3d bench scale)
+)
 from .base import app
 
 

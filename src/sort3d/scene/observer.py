@@ -255,6 +255,29 @@ def footprint_clearance(scene: Scene, pts: np.ndarray, rows: np.ndarray) -> np.n
     return rect_gap(local, scene.obb_size[rows, :2] / 2).min(axis=1)
 
 
+def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float) -> np.ndarray:
+    """(M,) ``footprint_clearance(scene, pts, rows) >= min_gap``, measuring only the footprints that can
+    be closer than ``min_gap`` (a KD-tree on the footprint centres; the same gaps, bit for bit)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if len(pts) * len(rows) <= 200_000:
+        return footprint_clearance(scene, pts, rows) >= min_gap
+    from scipy.spatial import cKDTree
+
+    half = np.hypot(scene.obb_size[rows, 0], scene.obb_size[rows, 1]) / 2.0
+    slack = 1e-6 * (1.0 + float(np.abs(pts).max(initial=0.0)))
+    tree = cKDTree(pts)
+    ok = np.ones(len(pts), dtype=bool)
+    for j, near in enumerate(tree.query_ball_point(scene.obb_center[rows, :2], half + min_gap + slack)):
+        if near:
+            m = np.asarray(near, dtype=np.int64)
+            r = rows[j]
+            gap = rect_gap(to_box_local(pts[m], scene.obb_center[r, :2], scene.obb_heading[r]), scene.obb_size[r, :2] / 2)
+            ok[m[gap < min_gap]] = False
+    return ok
+
+
+PIECE_M = 3.0  # on large maps sight lines are looked up in the blocker index in pieces of this length
+PIECES_MIN_BLOCKERS = 500
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
 
 
@@ -280,15 +303,63 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     shrink = np.clip(ln - np.minimum(0.3, 0.9 * ln), 0.0, None) / np.maximum(ln, _EPS)
     ends = p[:, None, :] + d * shrink[..., None]
     starts = np.broadcast_to(p[:, None, :], ends.shape)
-    lines = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(-1, 2, 2))
-    tree = shapely.STRtree(footprint_polygons(scene, "obb")[blockers])
-    hit = tree.query(lines, predicate="intersects")
-    blocked = np.zeros(len(lines), bool)
-    blocked[np.unique(hit[0])] = True
+    seg = np.stack([starts, ends], axis=2).reshape(-1, 2, 2)
+    blocked = _segments_blocked(scene, seg, blockers)
     visible = 1.0 - blocked.reshape(len(cand), -1).mean(axis=1)
     out = score.copy()
     out[cand] = score[cand] * (0.2 + 0.8 * visible)
     return out
+
+
+def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray) -> np.ndarray:
+    """(L,) whether each xy segment (L, 2, 2) crosses (or touches) an oriented footprint of ``blockers``.
+
+    The STRtree pairs each segment with the blockers whose envelope overlaps its envelope; a slab test
+    against the blocker's bounding rectangle (widened by a tolerance, so it never rejects a true hit)
+    drops most of them, and GEOS decides the rest — the answer of ``STRtree.query(predicate="intersects")``.
+    """
+    lines = shapely.linestrings(seg)
+    polys = footprint_polygons(scene, "obb")[blockers]
+    tree = shapely.STRtree(polys)
+    blocked = np.zeros(len(seg), bool)
+    if len(blockers) < PIECES_MIN_BLOCKERS:  # a room or a flat: the plain query is cheapest
+        blocked[np.unique(tree.query(lines, predicate="intersects")[0])] = True
+        return blocked
+    # candidates from short pieces of each segment (a long diagonal's envelope covers half the map):
+    # the piece envelopes, widened by a tolerance, cover the segment, so no true hit is missed
+    tol = 1e-7 * (1.0 + float(np.abs(seg).max(initial=0.0)))
+    length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
+    n_piece = np.maximum(1, np.ceil(length / PIECE_M).astype(np.int64))
+    owner = np.repeat(np.arange(len(seg)), n_piece)
+    step = np.arange(len(owner)) - np.repeat(np.cumsum(n_piece) - n_piece, n_piece)
+    f0 = step / n_piece[owner]
+    f1 = (step + 1) / n_piece[owner]
+    a = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f0[:, None]
+    b = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f1[:, None]
+    lo_p, hi_p = np.minimum(a, b) - tol, np.maximum(a, b) + tol
+    pi, bi = tree.query(shapely.box(lo_p[:, 0], lo_p[:, 1], hi_p[:, 0], hi_p[:, 1]))
+    if len(pi) == 0:
+        return blocked
+    key = np.unique(owner[pi] * len(blockers) + bi)
+    li, bi = key // len(blockers), key % len(blockers)
+    lo, hi = scene.cache.rect_obb
+    lo, hi = lo[blockers[bi]], hi[blockers[bi]]
+    p0, d = seg[li, 0], seg[li, 1] - seg[li, 0]
+    tmin, tmax = np.zeros(len(li)), np.ones(len(li))
+    for ax in range(2):
+        flat = np.abs(d[:, ax]) < 1e-12
+        inside = (p0[:, ax] >= lo[:, ax] - tol) & (p0[:, ax] <= hi[:, ax] + tol)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (lo[:, ax] - tol - p0[:, ax]) / d[:, ax]
+            t2 = (hi[:, ax] + tol - p0[:, ax]) / d[:, ax]
+        tmin = np.where(flat, np.where(inside, tmin, np.inf), np.maximum(tmin, np.minimum(t1, t2)))
+        tmax = np.where(flat, np.where(inside, tmax, -np.inf), np.minimum(tmax, np.maximum(t1, t2)))
+    maybe = tmin <= tmax
+    li, bi = li[maybe], bi[maybe]
+    if len(li):
+        hit = shapely.intersects(lines[li], polys[bi])
+        blocked[li[hit]] = True
+    return blocked
 
 
 def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
@@ -305,6 +376,29 @@ def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
 _DEFAULT_VIEWERS: Slot[dict[tuple[tuple[int, ...], tuple[int, ...] | None], ViewerFrame]] = Slot(
     "default viewers by (focus rows, anchor rows)"
 )
+
+
+def _seen_spread(pts: np.ndarray, fwd: np.ndarray, objs: np.ndarray, chunk_elems: int = 1_000_000
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Per candidate point: the share of ``objs`` within the half field of view around ``fwd`` and the
+    angular range (rad) of their bearings. Computed in chunks of points (bounded memory; per-point
+    values do not depend on the chunking)."""
+    m = len(pts)
+    frac, spread = np.empty(m), np.empty(m)
+    step = max(1, chunk_elems // max(len(objs), 1))
+    half = np.deg2rad(VIEW_HALF_ANGLE_DEG)
+    for s0 in range(0, m, step):
+        p, f = pts[s0:s0 + step], fwd[s0:s0 + step]
+        rel = objs[None, :, :] - p[:, None, :]  # (m,K,2)
+        along = np.einsum("mkd,md->mk", rel, f)
+        across = rel[..., 0] * f[:, None, 1] - rel[..., 1] * f[:, None, 0]  # positive = right
+        bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
+        seen = np.abs(bearing) <= half
+        frac[s0:s0 + step] = seen.mean(axis=1)
+        bmax = np.where(seen, bearing, -np.inf).max(axis=1)
+        bmin = np.where(seen, bearing, np.inf).min(axis=1)
+        spread[s0:s0 + step] = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+    return frac, spread
 
 
 def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
@@ -332,20 +426,12 @@ def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
         to_c = c[None, :] - pts  # (M,2)
         dist_c = np.hypot(to_c[:, 0], to_c[:, 1])
         fwd = to_c / np.maximum(dist_c, _EPS)[:, None]
-        rel = objs[None, :, :] - pts[:, None, :]  # (M,K,2)
-        along = np.einsum("mkd,md->mk", rel, fwd)
-        across = rel[..., 0] * fwd[:, None, 1] - rel[..., 1] * fwd[:, None, 0]  # positive = right
-        bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
-        seen = np.abs(bearing) <= np.deg2rad(VIEW_HALF_ANGLE_DEG)
-        frac = seen.mean(axis=1)
-        bmax = np.where(seen, bearing, -np.inf).max(axis=1)
-        bmin = np.where(seen, bearing, np.inf).min(axis=1)
-        spread = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+        frac, spread = _seen_spread(pts, fwd, objs)
         if len(focus_rows) == 1:
             spread = np.ones_like(spread)
         lo_d, hi_d = PREFERRED_DISTANCE
         dfac = np.clip(np.minimum((dist_c - 0.5) / (lo_d - 0.5), (8.0 - dist_c) / (8.0 - hi_d)), 0.0, 1.0)
-        ok = footprint_clearance(scene, pts, focus_rows) >= MIN_CLEARANCE
+        ok = clear_of(scene, pts, focus_rows, MIN_CLEARANCE)
         score = np.where(ok, frac**2 * (spread + 0.05) * dfac, -1.0)
         # people look at an object with a known front from its front side
         if anchor_rows is not None and len(anchor_rows):
