@@ -255,11 +255,14 @@ def footprint_clearance(scene: Scene, pts: np.ndarray, rows: np.ndarray) -> np.n
     return rect_gap(local, scene.obb_size[rows, :2] / 2).min(axis=1)
 
 
-def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float) -> np.ndarray:
+def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float, prune: bool | None = None
+             ) -> np.ndarray:
     """(M,) ``footprint_clearance(scene, pts, rows) >= min_gap``, measuring only the footprints that can
     be closer than ``min_gap`` (a KD-tree on the footprint centres; the same gaps, bit for bit)."""
     rows = np.asarray(rows, dtype=np.int64)
-    if len(pts) * len(rows) <= 200_000:
+    if prune is None:
+        prune = len(pts) * len(rows) > 200_000
+    if not prune or len(pts) == 0:
         return footprint_clearance(scene, pts, rows) >= min_gap
     from scipy.spatial import cKDTree
 
@@ -311,7 +314,8 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     return out
 
 
-def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray) -> np.ndarray:
+def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray, pieces: bool | None = None
+                      ) -> np.ndarray:
     """(L,) whether each xy segment (L, 2, 2) crosses (or touches) an oriented footprint of ``blockers``.
 
     The STRtree pairs each segment with the blockers whose envelope overlaps its envelope; a slab test
@@ -322,7 +326,9 @@ def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray) -> np
     polys = footprint_polygons(scene, "obb")[blockers]
     tree = shapely.STRtree(polys)
     blocked = np.zeros(len(seg), bool)
-    if len(blockers) < PIECES_MIN_BLOCKERS:  # a room or a flat: the plain query is cheapest
+    if pieces is None:
+        pieces = len(blockers) >= PIECES_MIN_BLOCKERS
+    if not pieces:  # a room or a flat: the plain query is cheapest
         blocked[np.unique(tree.query(lines, predicate="intersects")[0])] = True
         return blocked
     # candidates from short pieces of each segment (a long diagonal's envelope covers half the map):

@@ -21,6 +21,7 @@ ANCHOR_OVERLAP_MAX = 0.1  # share of the target footprint inside an anchor footp
 Z_OVERLAP_MIN = 0.2  # z overlap with each anchor as a share of the target height (Sr3D: 0.2)
 STACK_IOM = 0.5  # stacked case: footprint overlap with both anchors (IRef-VLA: 0.5)
 MAX_PAIRS = 64  # anchor pairs examined when the anchors are label sets (closest pairs first)
+PAIRS_PRUNE_MIN = 4096  # label-set products above this size find the closest pairs with a KD-tree
 
 _A_DOC = (
     "One of the two reference objects (a label phrase or object ids). The order of anchor_a and anchor_b "
@@ -38,10 +39,10 @@ class BetweenArgs(BaseModel):
 def _pairs(scene: Scene, A: np.ndarray, B: np.ndarray, prune: bool | None = None) -> np.ndarray:
     """Unordered anchor pairs (P, 2) of distinct objects, closest pairs first, at most MAX_PAIRS.
 
-    Large label sets (``prune``, default when |A| x |B| > 4096) take the candidate pairs from a KD-tree
+    Large label sets (``prune``, default when |A| x |B| > PAIRS_PRUNE_MIN) take the candidate pairs from a KD-tree
     (every pair at most as far apart as the MAX_PAIRS-th closest of a first guess), not the full grid."""
     if prune is None:
-        prune = len(A) * len(B) > 4096
+        prune = len(A) * len(B) > PAIRS_PRUNE_MIN
     if prune and len(A) and len(B):
         return _pairs_pruned(scene, np.asarray(A, np.int64), np.asarray(B, np.int64))
     pa, pb = np.meshgrid(A, B, indexing="ij")
