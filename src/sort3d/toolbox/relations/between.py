@@ -72,6 +72,9 @@ def _pairs_pruned(scene: Scene, A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
     c = scene.centers[:, :2]
     A, B = np.unique(A), np.unique(B)
+    both = len(np.intersect1d(A, B))
+    if len(A) * len(B) - both - both * (both - 1) // 2 <= MAX_PAIRS:  # distinct pairs: all of them
+        return _pairs(scene, A, B, prune=False)
     tree = cKDTree(c[B])
     # a first guess: each a's nearest b's give MAX_PAIRS distinct pairs and a separation bound
     k = min(len(B), 4 if len(A) >= MAX_PAIRS else MAX_PAIRS + 2)
