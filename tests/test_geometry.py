@@ -8,18 +8,15 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import box
 from sort3d.scene import geometry as geo
 from sort3d.scene.model import Region, make_scene
 
 
-def box(i, c, s, label="box", **kw):
-    return {"id": i, "label": label, "center": list(c), "size": list(s), **kw}
-
-
 def test_box_distance_gap_touch_overlap():
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1)), box(1, (2, 0, 0.5), (1, 1, 1)),
-                         box(2, (1, 0, 0.5), (1, 1, 1)), box(3, (2, 2, 0.5), (1, 1, 1)),
-                         box(4, (0.2, 0, 0.5), (1, 1, 1))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1)), box(1, "box", (2, 0, 0.5), (1, 1, 1)),
+                         box(2, "box", (1, 0, 0.5), (1, 1, 1)), box(3, "box", (2, 2, 0.5), (1, 1, 1)),
+                         box(4, "box", (0.2, 0, 0.5), (1, 1, 1))])
     d = geo.pairwise_box_distance(s, [0], [1, 2, 3, 4], "aabb")[0]
     assert d == pytest.approx([1.0, 0.0, np.sqrt(2.0), 0.0])
     # the OBB prism distance equals the AABB one for axis-aligned boxes
@@ -28,7 +25,7 @@ def test_box_distance_gap_touch_overlap():
 
 def test_box_distance_rotated_obb_uses_oriented_footprint():
     # a 45-degree rotated unit square facing the other box's corner with one of its edges
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1), heading=np.pi / 4), box(1, (2, 2, 0.5), (1, 1, 1))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1), heading=np.pi / 4), box(1, "box", (2, 2, 0.5), (1, 1, 1))])
     d_obb = geo.pairwise_box_distance(s, [0], [1], "obb")[0, 0]
     assert d_obb == pytest.approx(1.5 * np.sqrt(2) - 0.5)
     # its AABB is looser, so the AABB distance is smaller; "tight" takes the larger
@@ -38,15 +35,15 @@ def test_box_distance_rotated_obb_uses_oriented_footprint():
 
 
 def test_vertical_gap_and_z_distance():
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1)), box(1, (0, 0, 1.6), (0.5, 0.5, 0.2))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1)), box(1, "box", (0, 0, 1.6), (0.5, 0.5, 0.2))])
     assert geo.z_gap(s, [0], [1])[0, 0] == pytest.approx(0.5)
     assert geo.z_gap(s, [1], [0])[0, 0] == pytest.approx(-1.7)
     assert geo.pairwise_box_distance(s, [0], [1], "obb")[0, 0] == pytest.approx(0.5)
 
 
 def test_overlap_ratios_and_degenerate_footprints():
-    s = make_scene("t", [box(0, (0, 0, 0), (2, 2, 1)), box(1, (1, 0, 0), (2, 2, 1)),
-                         box(2, (0.5, 0.5, 0), (0, 0, 0)), box(3, (5, 5, 0), (0, 0, 0))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0), (2, 2, 1)), box(1, "box", (1, 0, 0), (2, 2, 1)),
+                         box(2, "box", (0.5, 0.5, 0), (0, 0, 0)), box(3, "box", (5, 5, 0), (0, 0, 0))])
     ov = geo.overlap_ratios(s, [1, 2, 3], [0], "aabb")
     assert ov["r_t"][0] == pytest.approx([0.5, 1.0, 0.0])
     assert ov["iom"][0, 0] == pytest.approx(0.5)
@@ -55,9 +52,9 @@ def test_overlap_ratios_and_degenerate_footprints():
 
 
 def test_hull_occupancy_and_segment_distance():
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1)), box(1, (4, 0, 0.5), (1, 1, 1)),
-                         box(2, (2, 0, 0.5), (0.5, 0.5, 1)), box(3, (2, 3, 0.5), (0.5, 0.5, 1)),
-                         box(4, (2, 0.5, 0.5), (0.5, 1.0, 1)), box(5, (2, 0.2, 0.5), (0, 0, 0))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1)), box(1, "box", (4, 0, 0.5), (1, 1, 1)),
+                         box(2, "box", (2, 0, 0.5), (0.5, 0.5, 1)), box(3, "box", (2, 3, 0.5), (0.5, 0.5, 1)),
+                         box(4, "box", (2, 0.5, 0.5), (0.5, 1.0, 1)), box(5, "box", (2, 0.2, 0.5), (0, 0, 0))])
     hull = geo.hull_of_footprints(s, [0, 1])
     occ = geo.hull_occupancy(s, hull, [2, 3, 4, 5])
     assert occ == pytest.approx([1.0, 0.0, 0.5, 1.0])
@@ -69,22 +66,22 @@ def test_hull_occupancy_and_segment_distance():
 
 
 def test_axis_betweenness_symmetric_and_requires_alignment():
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1)), box(1, (3, 0, 0.5), (1, 1, 1)),
-                         box(2, (1.5, 0, 0.5), (0.8, 0.8, 1)), box(3, (1.5, 3, 0.5), (0.8, 0.8, 1)),
-                         box(4, (1.5, 0, 3.0), (0.8, 0.8, 0.5))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1)), box(1, "box", (3, 0, 0.5), (1, 1, 1)),
+                         box(2, "box", (1.5, 0, 0.5), (0.8, 0.8, 1)), box(3, "box", (1.5, 3, 0.5), (0.8, 0.8, 1)),
+                         box(4, "box", (1.5, 0, 3.0), (0.8, 0.8, 0.5))])
     ab = geo.axis_betweenness(s, [2, 3, 4], 0, 1)
     ba = geo.axis_betweenness(s, [2, 3, 4], 1, 0)
     assert ab["holds"].tolist() == [True, False, False]
     assert ab["holds"].tolist() == ba["holds"].tolist()
     assert ab["g_a"] == pytest.approx(ba["g_b"])
     # coincident anchor centres: nothing is between, no crash
-    s2 = make_scene("t", [box(0, (0, 0, 0), (1, 1, 1)), box(1, (0, 0, 0), (1, 1, 1)), box(2, (1, 0, 0), (1, 1, 1))])
+    s2 = make_scene("t", [box(0, "box", (0, 0, 0), (1, 1, 1)), box(1, "box", (0, 0, 0), (1, 1, 1)), box(2, "box", (1, 0, 0), (1, 1, 1))])
     assert not geo.axis_betweenness(s2, [2], 0, 1)["holds"].any()
 
 
 def test_stacked_betweenness():
-    s = make_scene("t", [box(0, (0, 0, 0.5), (1, 1, 1)), box(1, (0, 0, 2.5), (1, 1, 1)),
-                         box(2, (0, 0, 1.5), (0.8, 0.8, 0.8)), box(3, (3, 0, 1.5), (0.8, 0.8, 0.8))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0.5), (1, 1, 1)), box(1, "box", (0, 0, 2.5), (1, 1, 1)),
+                         box(2, "box", (0, 0, 1.5), (0.8, 0.8, 0.8)), box(3, "box", (3, 0, 1.5), (0.8, 0.8, 0.8))])
     assert geo.stacked_betweenness(s, [2, 3], 1, 0).tolist() == [True, False]
 
 
@@ -115,7 +112,7 @@ def test_room_corners_from_walls_follow_rotation(theta):
 
 def test_room_polygon_fallbacks():
     # region box, free space, object extent, nothing
-    objs = [box(0, (1, 1, 0.5), (0.5, 0.5, 1)), box(1, (3, 2, 0.5), (0.5, 0.5, 1))]
+    objs = [box(0, "box", (1, 1, 0.5), (0.5, 0.5, 1)), box(1, "box", (3, 2, 0.5), (0.5, 0.5, 1))]
     s = make_scene("r", objs, region_ids=np.array([7, 7]),
                    regions=[Region(7, "room", np.array([2.0, 2.0, 1.0]), np.array([4.0, 4.0, 2.0]))])
     poly, src = geo.room_polygon(s, 7)
@@ -137,7 +134,7 @@ def test_polygon_corners_drops_collinear_vertices():
 
 
 def test_size_metrics():
-    s = make_scene("t", [box(0, (0, 0, 0), (1, 2, 3)), box(1, (0, 0, 0), (0, 0, 0))])
+    s = make_scene("t", [box(0, "box", (0, 0, 0), (1, 2, 3)), box(1, "box", (0, 0, 0), (0, 0, 0))])
     assert geo.size_metric(s, [0, 1], "volume") == pytest.approx([6, 0])
     assert geo.size_metric(s, [0], "footprint") == pytest.approx([2])
     assert geo.size_metric(s, [0], "largest_face") == pytest.approx([6])
@@ -174,7 +171,7 @@ def test_obb_distance_invariant_under_rigid_motion(c1, s1, h1, c2, s2, h2, theta
         objs = []
         for i, (c, s, h) in enumerate([(c1, s1, h1), (c2, s2, h2)]):
             xy = R @ np.array(c[:2]) + np.array(t)
-            objs.append(box(i, (xy[0], xy[1], c[2]), s, heading=h + rot))
+            objs.append(box(i, "box", (xy[0], xy[1], c[2]), s, heading=h + rot))
         return make_scene("h", objs)
 
     a = scene(0.0, (0.0, 0.0))

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from conftest import box
 from sort3d.scene.model import make_scene
 from sort3d.toolbox.registry import ToolError, call_tool
-
-
-def box(i, label, c, s, **kw):
-    return {"id": i, "label": label, "center": list(c), "size": list(s), **kw}
 
 
 @pytest.fixture

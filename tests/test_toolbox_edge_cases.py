@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import sort3d.toolbox.relations  # noqa: F401  (registers the tools)
+from conftest import box
 from sort3d.scene.model import make_scene
 from sort3d.toolbox.registry import ToolError, all_tools, call_tool
 
@@ -63,10 +64,6 @@ def _args(tool, target, anchors):
     if tool == "rank_within_group":
         a["relation"] = "isolated"
     return a
-
-
-def box(i, label, c, s, **kw):
-    return {"id": i, "label": label, "center": list(c), "size": list(s), **kw}
 
 
 @pytest.mark.parametrize("tool", ALL)

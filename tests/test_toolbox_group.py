@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import scene_of
 from sort3d.scene.model import make_scene
 from sort3d.toolbox.registry import call_tool
 
@@ -16,7 +17,7 @@ def _chair(i, x, y=0.0, label="chair"):
 
 
 def _scene(objs):
-    return make_scene("group-test", objs)
+    return scene_of(*objs, scene_id="group-test")
 
 
 def test_isolated_and_clustered_on_a_pair_and_a_loner():

@@ -5,12 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import box
 from sort3d.scene.model import Region, make_scene
 from sort3d.toolbox.registry import ToolError, all_tools, call_tool
-
-
-def box(i, label, c, s, **kw):
-    return {"id": i, "label": label, "center": list(c), "size": list(s), **kw}
 
 
 def test_catalogue_tools_registered_with_described_args():

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import box
 from sort3d.bench.toolbox_oracle import ToolboxBenchError, run_toolbox_bench
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -16,9 +17,7 @@ SR3D_HEADER = ["scan_id", "target_id", "reference_type", "instance_type", "ancho
 
 
 def _obj(i, label, c, s):
-    lo = [c[k] - s[k] / 2 for k in range(3)]
-    hi = [c[k] + s[k] / 2 for k in range(3)]
-    return {"id": i, "label": label, "center": c, "size": s, "aabb_min": lo, "aabb_max": hi}
+    return box(i, label, c, s, aabb=True)
 
 
 def _write_scene(folder: Path, scan_id: str, objects: list[dict]) -> None:
