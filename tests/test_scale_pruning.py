@@ -177,3 +177,18 @@ def test_free_space_graph_is_reused_and_invalidated(tiled):
     assert tiled.revision == rev + 1
     g2 = W.free_space_graph(tiled)
     assert g2 is not g and len(g2.points) == len(tiled.free_space)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), m=st.integers(1, 600), floors=st.integers(1, 4))
+def test_level_pairs_match_one_xy_tree(seed, m, floors):
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    pts = np.round(rng.uniform(0, 3, (m, 3)) * 10) / 10
+    pts[:, 2] = rng.integers(0, floors, m) * 0.3 + np.round(rng.uniform(0, 0.2, m), 2)
+    got = W._level_pairs(pts, 0.16, 0.35)
+    want = cKDTree(pts[:, :2]).query_pairs(0.16, output_type="ndarray")
+    want = want[np.abs(pts[want[:, 0], 2] - pts[want[:, 1], 2]) <= 0.35]
+    canon = [{tuple(sorted(p)) for p in x.tolist()} for x in (got, want)]
+    assert canon[0] == canon[1]

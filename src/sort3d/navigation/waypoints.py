@@ -113,6 +113,38 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
     return (pts, "estimated") if len(pts) else (None, "none")
 
 
+def _level_pairs(pts: np.ndarray, radius: float, step: float) -> np.ndarray:
+    """(P, 2) index pairs of points at most ``radius`` apart in xy and ``step`` apart in z.
+
+    The points are cut into z bands ``step`` high and only a band and the two above it are searched
+    together, so the stacked floors of a building (same xy, another height) cost nothing — the same
+    pairs as one xy tree filtered by the height difference."""
+    z = pts[:, 2]
+    band = np.floor(z / step).astype(np.int64)
+    order = np.argsort(band, kind="stable")
+    bands, starts = np.unique(band[order], return_index=True)
+    ends = np.r_[starts[1:], len(order)]
+    members = {int(b): order[s0:e0] for b, s0, e0 in zip(bands, starts, ends, strict=True)}
+    trees = {b: cKDTree(pts[m, :2]) for b, m in members.items()}
+    out: list[np.ndarray] = []
+    for b, m in members.items():
+        p = trees[b].query_pairs(radius, output_type="ndarray")
+        if len(p):
+            out.append(m[p])
+        for nb in (b + 1, b + 2):
+            if nb not in trees:
+                continue
+            hits = trees[b].query_ball_tree(trees[nb], radius)
+            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+            if counts.sum():
+                j = np.fromiter((x for h in hits for x in h), dtype=np.int64, count=int(counts.sum()))
+                out.append(np.column_stack([np.repeat(m, counts), members[nb][j]]))
+    if not out:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = np.concatenate(out)
+    return pairs[np.abs(z[pairs[:, 0]] - z[pairs[:, 1]]) <= step]
+
+
 def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For integer cell rows (M, D): the first point of each distinct cell (in lexicographic cell order)
     and each point's cell number — ``np.unique(cells, axis=0, return_index=True, return_inverse=True)``,
@@ -143,9 +175,7 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
         tree = cKDTree(xy)
         spacing = _estimate_spacing(xy, tree)
         radius = 1.6 * spacing
-        pairs = tree.query_pairs(radius, output_type="ndarray")
-        if len(pairs):
-            pairs = pairs[np.abs(pts[pairs[:, 0], 2] - pts[pairs[:, 1], 2]) <= MAX_STEP_Z]
+        pairs = _level_pairs(pts, radius, MAX_STEP_Z)
         m = len(pts)
         rows, cols = [pairs[:, 0]] if len(pairs) else [], [pairs[:, 1]] if len(pairs) else []
         if BRIDGE_GAP > radius:
@@ -157,9 +187,8 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
             rows.append(np.arange(m))
             cols.append(first[inv])
             rep = pts[first]
-            rpairs = cKDTree(rep[:, :2]).query_pairs(BRIDGE_GAP, output_type="ndarray")
+            rpairs = _level_pairs(rep, BRIDGE_GAP, MAX_STEP_Z)
             if len(rpairs):
-                rpairs = rpairs[np.abs(rep[rpairs[:, 0], 2] - rep[rpairs[:, 1], 2]) <= MAX_STEP_Z]
                 rows.append(first[rpairs[:, 0]])
                 cols.append(first[rpairs[:, 1]])
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
