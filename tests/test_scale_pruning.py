@@ -192,3 +192,22 @@ def test_level_pairs_match_one_xy_tree(seed, m, floors):
     want = want[np.abs(pts[want[:, 0], 2] - pts[want[:, 1], 2]) <= 0.35]
     canon = [{tuple(sorted(p)) for p in x.tolist()} for x in (got, want)]
     assert canon[0] == canon[1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), m=st.integers(1, 80), k=st.integers(1, 60), snap=st.booleans())
+def test_seen_spread_equals_the_arctan_matrix(seed, m, k, snap):
+    rng = np.random.default_rng(seed)
+    pts, objs = rng.uniform(0, 10, (m, 2)), rng.uniform(0, 10, (k, 2))
+    if snap:  # grid points: exact ties, objects on the field-of-view edge
+        pts, objs = np.round(pts), np.round(objs)
+    c = objs.mean(axis=0)
+    to_c = c - pts
+    fwd = to_c / np.maximum(np.hypot(*to_c.T), 1e-9)[:, None]
+    rel = objs[None] - pts[:, None]
+    bearing = np.arctan2(rel[..., 0] * fwd[:, None, 1] - rel[..., 1] * fwd[:, None, 0],
+                         np.einsum("mkd,md->mk", rel, fwd))
+    seen = np.abs(bearing) <= np.deg2rad(vp.VIEW_HALF_ANGLE_DEG)
+    spread = np.where(seen.any(1), np.where(seen, bearing, -np.inf).max(1) - np.where(seen, bearing, np.inf).min(1), 0)
+    frac, got = vp._seen_spread(pts, fwd, objs, chunk_elems=max(1, int(rng.integers(1, 500))))
+    assert np.array_equal(frac, seen.mean(axis=1)) and np.array_equal(got, spread)

@@ -387,24 +387,54 @@ _DEFAULT_VIEWERS: Slot[dict[tuple[tuple[int, ...], tuple[int, ...] | None], View
 def _seen_spread(pts: np.ndarray, fwd: np.ndarray, objs: np.ndarray, chunk_elems: int = 1_000_000
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Per candidate point: the share of ``objs`` within the half field of view around ``fwd`` and the
-    angular range (rad) of their bearings. Computed in chunks of points (bounded memory; per-point
-    values do not depend on the chunking)."""
+    angular range (rad) of their bearings (``arctan2(across, along)``).
+
+    Computed in chunks of points (bounded memory), and the arctangent only where it decides something:
+    for the objects near the field-of-view edge and for those with the extreme bearings of each point
+    (the bearing grows with across / along, so the others cannot be the extremes). The values are the
+    ones the full ``arctan2`` matrix gives."""
     m = len(pts)
     frac, spread = np.empty(m), np.empty(m)
     step = max(1, chunk_elems // max(len(objs), 1))
     half = np.deg2rad(VIEW_HALF_ANGLE_DEG)
+    tan_h = float(np.tan(half))
     for s0 in range(0, m, step):
         p, f = pts[s0:s0 + step], fwd[s0:s0 + step]
         rel = objs[None, :, :] - p[:, None, :]  # (m,K,2)
         along = np.einsum("mkd,md->mk", rel, f)
         across = rel[..., 0] * f[:, None, 1] - rel[..., 1] * f[:, None, 0]  # positive = right
-        bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
-        seen = np.abs(bearing) <= half
+        front = along > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(front, across / np.where(front, along, 1.0), np.nan)
+        q = np.where(front, np.abs(ratio), np.inf)
+        seen = q < tan_h * (1 - 1e-9)
+        # the arctangent decides near the edge of the view and for a zero offset (arctan2 of +-0)
+        edge = ~seen & ((q <= tan_h * (1 + 1e-9)) | ((along == 0) & (across == 0)))
+        if edge.any():
+            seen[edge] = np.abs(np.arctan2(across[edge], along[edge])) <= half
         frac[s0:s0 + step] = seen.mean(axis=1)
-        bmax = np.where(seen, bearing, -np.inf).max(axis=1)
-        bmin = np.where(seen, bearing, np.inf).min(axis=1)
-        spread[s0:s0 + step] = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+        any_seen = seen.any(axis=1)
+        bmax = _extreme_bearing(seen, ratio, across, along, top=True)
+        bmin = _extreme_bearing(seen, ratio, across, along, top=False)
+        spread[s0:s0 + step] = np.where(any_seen, bmax - bmin, 0.0)
     return frac, spread
+
+
+def _extreme_bearing(seen: np.ndarray, ratio: np.ndarray, across: np.ndarray, along: np.ndarray, top: bool
+                     ) -> np.ndarray:
+    """Per row, the largest (``top``) or smallest bearing ``arctan2(across, along)`` among the seen
+    objects (-inf / +inf for a row with none): the arctangent of the candidates whose across / along is
+    within a rounding margin of the row's extreme."""
+    fill = -np.inf if top else np.inf
+    front = seen & np.isfinite(ratio)
+    r = np.where(front, ratio, fill)
+    ext = r.max(axis=1) if top else r.min(axis=1)
+    tol = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(ext), ext, 0.0)))
+    cand = front & ((r >= (ext - tol)[:, None]) if top else (r <= (ext + tol)[:, None]))
+    cand |= seen & ~front  # seen without a ratio (zero offset): always a candidate
+    b = np.full(seen.shape, fill)
+    b[cand] = np.arctan2(across[cand], along[cand])
+    return b.max(axis=1) if top else b.min(axis=1)
 
 
 def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
