@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -250,7 +251,7 @@ def _box(scene: Scene, obj_id: int) -> tuple[np.ndarray, np.ndarray, float, floa
     )
 
 
-def footprint_distance_to_points(center, size, heading, xy: np.ndarray) -> np.ndarray:
+def footprint_distance_to_points(center: ArrayLike, size: ArrayLike, heading: float, xy: np.ndarray) -> np.ndarray:
     """Distance (m) from each xy point to an oriented box footprint (0 inside)."""
     local = to_box_local(np.asarray(xy, float), np.asarray(center, float)[:2], float(heading))
     return rect_gap(local, np.asarray(size, float)[:2] / 2.0)
@@ -261,7 +262,7 @@ def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
     return (points_z <= zmax + 0.5) & (points_z >= zmin - BELOW_LIMIT)
 
 
-def _waypoint(status: str, reason: str = "", **kw) -> dict[str, Any]:
+def _waypoint(status: str, reason: str = "", **kw: Any) -> dict[str, Any]:
     wp: dict[str, Any] = {"x": None, "y": None, "z": None, "yaw": None, "distance_to_target": None, "status": status}
     if reason:
         wp["reason"] = reason

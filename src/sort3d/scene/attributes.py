@@ -32,6 +32,7 @@ import re
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .geometry import safe_div, size_measure
 from .labels import normalize
@@ -294,7 +295,7 @@ def _family(word: str) -> list[int]:
     return [_NAME_IDX[word]]
 
 
-def color_name(rgb) -> str | None:
+def color_name(rgb: ArrayLike) -> str | None:
     """The palette name of one RGB colour (0-255), None when unknown (NaN)."""
     rgb = np.asarray(rgb, dtype=float).reshape(1, 3)
     if np.isnan(rgb).any():
@@ -303,11 +304,11 @@ def color_name(rgb) -> str | None:
 
 
 # -------------------------------------------------------------------------------- feature bundle
-def _sig(x):
+def _sig(x: ArrayLike) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.asarray(x, float)))
 
 
-def _group_keys(scene: Scene) -> list[tuple]:
+def _group_keys(scene: Scene) -> list[tuple[int, str]]:
     norm = scene.cache.norm_labels
     nyu = scene.nyu_labels or [None] * scene.n
     reg = scene.region_ids if (scene.region_ids is not None and scene.conv.group_by_region) else None
@@ -316,14 +317,14 @@ def _group_keys(scene: Scene) -> list[tuple]:
     ]
 
 
-def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: float) -> np.ndarray:
+def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau_abs: float) -> np.ndarray:
     """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
     one lexsort gives within-group ranks (ties share the mean rank) and group medians."""
     v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)  # rounding: float noise is not a size difference
     n = len(v)
     if n == 0:
         return np.zeros(0)
-    codes = {}
+    codes: dict[tuple[int, str], int] = {}
     g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
     order = np.lexsort((v, g))
     gs, vs = g[order], v[order]
@@ -345,7 +346,7 @@ def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: floa
     return out
 
 
-def _clip01(x):
+def _clip01(x: ArrayLike) -> np.ndarray:
     return np.clip(x, 0.0, 1.0)
 
 
@@ -354,7 +355,7 @@ _SUMMARY: Slot[list[dict[str, Any]]] = Slot("per-object attribute summary")
 
 
 def _features(scene: Scene) -> dict[str, Any]:
-    def mk():
+    def mk() -> dict[str, Any]:
         n = scene.n
         colors = np.asarray(scene.colors, float).reshape(n, 3)
         known = ~np.isnan(colors).any(axis=1)
@@ -372,7 +373,7 @@ def _features(scene: Scene) -> dict[str, Any]:
         metric = size_measure(size, scene.conv.size_metric)
         metric_ref = scene.conv.size_ref
         groups = _group_keys(scene)
-        counts: dict[tuple, int] = {}
+        counts: dict[tuple[int, str], int] = {}
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
         eps = 1e-6
@@ -494,7 +495,7 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
     return np.clip(base, 0.0, 1.0)
 
 
-def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
+def attribute_score(scene: Scene, rows: ArrayLike, word: str) -> np.ndarray:
     """Scores in [0, 1] of how well each row's object matches an attribute word / phrase.
 
     Raises UnknownAttributeError (a ValueError) naming the word and the accepted vocabulary.
@@ -512,7 +513,7 @@ def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
 def object_attributes(scene: Scene) -> list[dict[str, Any]]:
     """Per-object attribute summary (cached per scene): colour name(s), size / height words, shape hints."""
 
-    def mk():
+    def mk() -> list[dict[str, Any]]:
         f = _features(scene)
         rows = np.arange(scene.n)
         color_scores = {w: _atom_scores(scene, rows, w) for w in _NAME_LIST}

@@ -23,6 +23,7 @@ erosion, then no dilation (cells outside every footprint); only then the result 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -68,7 +69,7 @@ def _classify(scene: Scene) -> dict[str, np.ndarray]:
         norm = [normalize(lb) for lb in scene.labels]
         nyu = [normalize(x) if x else "" for x in scene.nyu_labels] if scene.nyu_labels else [""] * scene.n
 
-        def mask(words):
+        def mask(words: frozenset[str]) -> np.ndarray:
             return np.array([a in words or b in words for a, b in zip(norm, nyu, strict=True)], dtype=bool).reshape(
                 scene.n
             )
@@ -151,7 +152,7 @@ def obstacle_mask(scene: Scene, floor_z: float | None = None, max_bottom: float 
     return block
 
 
-def _grid(room, resolution: float):
+def _grid(room: Any, resolution: float) -> tuple[np.ndarray, np.ndarray, float]:
     x0, y0, x1, y1 = room.bounds
     res = resolution
     nx = max(1, int(np.ceil((x1 - x0) / res)))
@@ -241,7 +242,7 @@ def attach_estimated_free_space(scene: Scene, resolution: float = 0.1, robot_rad
     return scene
 
 
-def read_free_space_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
+def read_free_space_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """Points (M, 3) and per-point region ids (or None) from an IRef-VLA free-space PLY.
 
     Raises ValueError with a clear message when the file is not a PLY with x, y, z vertex properties.

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
-from .model import Scene, Slot
+from .model import Region, Scene, Slot
 
 # corner signs in the IRef-VLA order: 0..3 top face (-,+), (+,+), (+,-), (-,-); 4..7 bottom face
 _CORNER_SIGNS = np.array(
@@ -137,7 +138,7 @@ def aabb_distance(amin: np.ndarray, amax: np.ndarray, bmin: np.ndarray, bmax: np
     return np.sqrt((gap**2).sum(axis=-1))
 
 
-def pairwise_aabb_distance(scene: Scene, rows_a, rows_b, dims: slice = slice(0, 3)) -> np.ndarray:
+def pairwise_aabb_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, dims: slice = slice(0, 3)) -> np.ndarray:
     """(len(a), len(b)) box-surface distances between AABBs, over the chosen dims (xyz by default)."""
     a, b = _outer(rows_a, rows_b)
     return aabb_distance_pairs(scene, a, b, dims)
@@ -146,7 +147,7 @@ def pairwise_aabb_distance(scene: Scene, rows_a, rows_b, dims: slice = slice(0, 
 # "pairs" kernels: row index arrays ``ia`` / ``ib`` that broadcast against each other — (A, 1) and
 # (1, B) give the (A, B) matrix of the ``pairwise_*`` functions, two (P,) arrays give P chosen pairs with
 # bit-identical values (the pruned relations rely on that).
-def _outer(rows_a, rows_b) -> tuple[np.ndarray, np.ndarray]:
+def _outer(rows_a: ArrayLike, rows_b: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return _rows(rows_a)[:, None], _rows(rows_b)[None, :]
 
 
@@ -164,7 +165,7 @@ def footprint_distance(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -
     return np.asarray(shapely.distance(polys[i], polys[js]), dtype=float)
 
 
-def interval_overlap(a0, a1, b0, b1) -> np.ndarray:
+def interval_overlap(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
     """Length of the overlap of intervals [a0, a1] and [b0, b1] (0 when disjoint)."""
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
@@ -195,18 +196,18 @@ def z_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return scene.aabb_min[:, 2], scene.aabb_max[:, 2]
 
 
-def _rows(r) -> np.ndarray:
+def _rows(r: ArrayLike) -> np.ndarray:
     return np.asarray(r, dtype=np.int64).reshape(-1)
 
 
-def z_gap(scene: Scene, lower_rows, upper_rows) -> np.ndarray:
+def z_gap(scene: Scene, lower_rows: ArrayLike, upper_rows: ArrayLike) -> np.ndarray:
     """(len(lower), len(upper)) vertical gap: zmin(upper) - zmax(lower); negative = interpenetration."""
     lo, hi = z_bounds(scene)
     a, b = _outer(lower_rows, upper_rows)
     return lo[b] - hi[a]
 
 
-def pairwise_intersection_areas(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+def pairwise_intersection_areas(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) footprint intersection areas."""
     a, b = _outer(rows_a, rows_b)
     return intersection_area_pairs(scene, a, b, box)
@@ -231,7 +232,7 @@ def intersection_area_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: s
     return np.nan_to_num(out, nan=0.0)
 
 
-def pairwise_footprint_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+def pairwise_footprint_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) 2-D gap between footprints (0 when they overlap)."""
     a, b = _outer(rows_a, rows_b)
     return footprint_distance_pairs(scene, a, b, box)
@@ -247,7 +248,7 @@ def footprint_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: 
     return np.nan_to_num(out, nan=0.0)
 
 
-def pairwise_box_distance(scene: Scene, rows_a, rows_b, box: str = "tight") -> np.ndarray:
+def pairwise_box_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "tight") -> np.ndarray:
     """(len(a), len(b)) 3-D distance between box surfaces (0 when the boxes touch or overlap).
 
     Boxes are yaw-only prisms, so the distance splits exactly into the footprint gap and the z gap:
@@ -272,7 +273,7 @@ def box_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = 
     return np.sqrt(dxy**2 + dz**2)
 
 
-def pairwise_center_distance(scene: Scene, rows_a, rows_b, dims: int = 3) -> np.ndarray:
+def pairwise_center_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, dims: int = 3) -> np.ndarray:
     """(len(a), len(b)) distance between box centres over the first ``dims`` axes (3 = xyz, 2 = xy)."""
     a, b = _outer(rows_a, rows_b)
     return center_distance_pairs(scene, a, b, dims)
@@ -289,11 +290,11 @@ def nearest_anchor(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dist[k, np.arange(dist.shape[1])], k
 
 
-def footprint_area_of(scene: Scene, rows, box: str) -> np.ndarray:
+def footprint_area_of(scene: Scene, rows: ArrayLike, box: str) -> np.ndarray:
     return footprint_areas(scene, box)[_rows(rows)]
 
 
-def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str, np.ndarray]:
+def overlap_ratios(scene: Scene, rows_t: ArrayLike, rows_a: ArrayLike, box: str = "aabb") -> dict[str, np.ndarray]:
     """Footprint overlap of targets with anchors, each (len(a), len(t)).
 
     ``inter`` (m^2), ``r_t`` = inter / area(target), ``r_a`` = inter / area(anchor), ``iom`` = inter /
@@ -319,7 +320,7 @@ def overlap_ratio_pairs(scene: Scene, it: np.ndarray, ia: np.ndarray, box: str =
     return {"inter": inter, "r_t": r_t, "r_a": r_a, "iom": iom_}
 
 
-def center_in_footprints(scene: Scene, rows_p, rows_box, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
+def center_in_footprints(scene: Scene, rows_p: ArrayLike, rows_box: ArrayLike, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
     """(len(box), len(p)) whether each object p's xy centre lies in each box footprint (closed)."""
     bx, p = _outer(rows_box, rows_p)
     return center_in_pairs(scene, p, bx, box, tol)
@@ -330,13 +331,13 @@ def center_in_pairs(scene: Scene, ip: np.ndarray, ibox: np.ndarray, box: str = "
     if box == "aabb":
         c = scene.aabb_center[ip, :2]
         lo, hi = scene.aabb_min[ibox, :2], scene.aabb_max[ibox, :2]
-        return ((c >= lo - tol) & (c <= hi + tol)).all(-1)
+        return np.asarray(((c >= lo - tol) & (c <= hi + tol)).all(-1))
     local = to_box_local(scene.centers[ip, :2], scene.obb_center[ibox, :2], scene.obb_heading[ibox])
     half = scene.obb_size[ibox, :2] / 2.0
     return (np.abs(local) <= half + tol).all(-1)
 
 
-def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
+def z_overlap_fraction(scene: Scene, rows_t: ArrayLike, rows_a: ArrayLike) -> np.ndarray:
     """(len(a), len(t)) length of the z overlap divided by the target's height (1 for flat targets inside)."""
     lo, hi = z_bounds(scene)
     t, a = _rows(rows_t), _rows(rows_a)
@@ -347,13 +348,13 @@ def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ betweenness
-def hull_of_footprints(scene: Scene, rows, box: str = "obb"):
+def hull_of_footprints(scene: Scene, rows: ArrayLike, box: str = "obb") -> Any:
     """Convex hull (shapely geometry) of the footprints of ``rows``."""
     fp = footprints(scene, box)[_rows(rows)].reshape(-1, 2)
     return shapely.convex_hull(shapely.multipoints(fp))
 
 
-def hull_occupancy(scene: Scene, hull, rows_t, box: str = "obb") -> np.ndarray:
+def hull_occupancy(scene: Scene, hull: Any, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
     """Fraction of each target footprint inside ``hull`` (centre-in-hull for zero-area footprints)."""
     t = _rows(rows_t)
     if len(t) == 0:
@@ -430,7 +431,7 @@ def _simplify_ring(ring: np.ndarray, tol: float) -> np.ndarray:
     return ring
 
 
-def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
+def polygon_corners(poly: Any, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
     """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
     after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
     if poly is None or poly.is_empty or poly.geom_type != "Polygon":
@@ -445,7 +446,7 @@ def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -
     return ring[keep] if keep.any() else ring
 
 
-def region_polygon(region) -> object:
+def region_polygon(region: Region) -> Any:
     """Footprint polygon of a region box (its centre, size, heading)."""
     c = np.asarray(region.center, float)
     s = np.asarray(region.size, float)
@@ -456,7 +457,7 @@ def region_polygon(region) -> object:
 _STRUCTURE_WORDS = ("wall", "floor")
 
 
-def room_polygon(scene: Scene, region_id: int | None = None):
+def room_polygon(scene: Scene, region_id: int | None = None) -> tuple[Any, str]:
     """The room outline as a convex polygon and the source it came from.
 
     In order of preference: the convex hull of wall and floor footprints (of the region when
@@ -508,7 +509,7 @@ def room_corners(scene: Scene, region_id: int | None = None) -> tuple[np.ndarray
     return polygon_corners(poly), src
 
 
-def footprint_point_distance(scene: Scene, rows, points: np.ndarray, box: str = "obb") -> np.ndarray:
+def footprint_point_distance(scene: Scene, rows: ArrayLike, points: np.ndarray, box: str = "obb") -> np.ndarray:
     """(len(rows), K) 2-D distance from each footprint to each point (0 when the point is inside)."""
     r = _rows(rows)
     pts = shapely.points(np.asarray(points, float).reshape(-1, 2))
@@ -522,7 +523,7 @@ def footprint_point_distance(scene: Scene, rows, points: np.ndarray, box: str = 
 SIZE_METRICS = ("volume", "footprint", "largest_face", "height", "length")
 
 
-def size_metric(scene: Scene, rows, metric: str) -> np.ndarray:
+def size_metric(scene: Scene, rows: ArrayLike, metric: str) -> np.ndarray:
     """Per-object size by ``metric`` (oriented box extents): volume m^3, footprint m^2, largest_face m^2
     (max of the three face areas, SORT3D / IRef-VLA's measure), height m, length m (longest side)."""
     return size_measure(scene.obb_size[_rows(rows)], metric)
@@ -554,7 +555,7 @@ def region_volume(scene: Scene, region_id: int) -> float | None:
     return None
 
 
-def pairwise_penetration(scene: Scene, rows_a, rows_b) -> np.ndarray:
+def pairwise_penetration(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike) -> np.ndarray:
     """(len(a), len(b)) interpenetration depth of AABBs: the smallest per-axis overlap length when the
     boxes overlap on every axis, else 0."""
     a, b = _outer(rows_a, rows_b)
@@ -574,14 +575,14 @@ def _ratio_or_inf(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return np.nan_to_num(r, nan=np.inf, posinf=np.inf, neginf=-np.inf)
 
 
-def _rect_iom(u0, u1, z0, z1, v0, v1, w0, w1) -> np.ndarray:
+def _rect_iom(u0: np.ndarray, u1: np.ndarray, z0: np.ndarray, z1: np.ndarray, v0: np.ndarray, v1: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> np.ndarray:
     """IoM of axis-aligned rectangles [u0,u1]x[z0,z1] and [v0,v1]x[w0,w1] (broadcasting)."""
     inter = interval_overlap(u0, u1, v0, v1) * interval_overlap(z0, z1, w0, w1)
     return iom(inter, (u1 - u0) * (z1 - z0), (v1 - v0) * (w1 - w0))
 
 
 def axis_betweenness(
-    scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3, symmetry_max: float = 0.5,
+    scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3, symmetry_max: float = 0.5,
     gap_max: float = 1.0, section_iom: float = 0.5,
 ) -> dict[str, np.ndarray]:
     """Betweenness along the axis joining two anchors (the IRef-VLA / VLA-3D horizontal test).
@@ -630,7 +631,7 @@ def axis_betweenness(
     return {"holds": holds, "g_a": g_a, "g_b": g_b, "iom_a": iom_a, "iom_b": iom_b}
 
 
-def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3,
+def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3,
                         footprint_iom: float = 0.5) -> np.ndarray:
     """Per target: stacked between a lower and an upper anchor (centre height strictly between theirs,
     little vertical overlap with either, footprint overlap with both)."""

@@ -33,7 +33,7 @@ def scene_from_dict(d: Any, source: str = "<dict>", estimate_free: bool = True) 
     return _from_dict(d, source=source, estimate_free=estimate_free)
 
 
-def scene_to_dict(scene: Scene, include_free_space: bool = True) -> dict:
+def scene_to_dict(scene: Scene, include_free_space: bool = True) -> dict[str, Any]:
     """Serialise a Scene to the native JSON format (``scene_from_dict`` reads it back)."""
     from .io_native import scene_to_dict as _to_dict
 
@@ -71,7 +71,7 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-def load_scene(path: str | Path | dict, estimate_free: bool = True) -> Scene:
+def load_scene(path: str | Path | dict[str, Any], estimate_free: bool = True) -> Scene:
     """Load a scene from a native JSON file or an IRef-VLA folder (format detected from the path).
 
     A dict is read as the native format (``scene_from_dict``).

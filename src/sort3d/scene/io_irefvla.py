@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ def _missing(v: str | None) -> bool:
     return v is None or v.strip().lower() in _MISSING
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
+def _read_csv(path: Path) -> tuple[list[str], list[dict[str, Any]]]:
     try:
         with path.open(newline="", encoding="utf-8") as f:
             reader = csv.DictReader(f)
@@ -60,7 +61,7 @@ def _float(path: Path, where: str, col: str, v: str | None) -> float:
         what = "NaN" if v is not None and v.strip().lower() == "nan" else "missing value"
         raise SceneFormatError(f"{path}: {where}: {what} for {col}")
     try:
-        x = float(v)
+        x = float(v)  # type: ignore[arg-type]  # _missing(v) excluded None
     except ValueError:
         raise SceneFormatError(f"{path}: {where}: {col} must be a number, got {v!r}") from None
     if not math.isfinite(x):
@@ -187,7 +188,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
             if _missing(nm) or _missing(share):
                 continue
             if _float(obj_path, where, f"object_color_scheme_percentage{j}", share) > COLOR_SHARE_MIN:
-                kept.append(nm.strip().lower())
+                kept.append(str(nm).strip().lower())
         names.append(kept)
 
     c, s = np.abs(np.cos(heads)), np.abs(np.sin(heads))

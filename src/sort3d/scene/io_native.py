@@ -86,7 +86,7 @@ def _box_half_extent(size: np.ndarray, heading: np.ndarray) -> np.ndarray:
     )
 
 
-def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict:
+def _parse_object(o: Any, k: int, ctx: _Ctx) -> dict[str, Any]:
     if not isinstance(o, dict):
         raise ctx.fail(f"objects[{k}]", f"each object must be a JSON object, got {_type_name(o)}")
     if "id" not in o:
@@ -352,11 +352,11 @@ def load_native(path: str | Path, estimate_free: bool = True) -> Scene:
     return scene_from_json_text(text, source=str(p), estimate_free=estimate_free)
 
 
-def _r(v, nd: int = 5) -> list[float]:
+def _r(v: Any, nd: int = 5) -> list[float]:
     return [round(float(x), nd) for x in v]
 
 
-def scene_to_dict(scene: Scene, include_free_space: bool = True) -> dict:
+def scene_to_dict(scene: Scene, include_free_space: bool = True) -> dict[str, Any]:
     """The native JSON dict of a scene (``scene_from_dict(scene_to_dict(s))`` reproduces ``s``)."""
     objects = []
     for k in range(scene.n):

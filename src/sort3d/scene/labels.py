@@ -7,6 +7,11 @@ map to sets of labels. Deterministic and fast (results cached per scene).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .model import Scene
+
 import re
 from functools import lru_cache
 
@@ -263,7 +268,7 @@ def phrase_matches_label(phrase: str, label: str, broad: bool = True) -> bool:
     return False
 
 
-def match_label(phrase: str, scene, broad: bool = True) -> np.ndarray:
+def match_label(phrase: str, scene: Scene, broad: bool = True) -> np.ndarray:
     """Boolean mask of scene objects whose label the phrase names. Exact matches win: when any object's
     label matches the phrase exactly (normalised), only exact matches are returned."""
     key = (phrase, broad)

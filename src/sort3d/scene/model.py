@@ -12,7 +12,7 @@ Scene-level: free-space points (M x 3) and regions.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from typing import Any, Generic, TypeVar
@@ -109,7 +109,7 @@ class SceneCache:
     def slot(self, key: Slot[T], build: Callable[[], T]) -> T:
         """The value kept under ``key``, built by ``build()`` on first use."""
         try:
-            return self._slots[key]  # type: ignore[no-any-return]
+            return self._slots[key]
         except KeyError:
             v = self._slots[key] = build()
             return v
@@ -168,6 +168,9 @@ class Scene:
             self.color_names = [[] for _ in range(n)]
         if self.conventions is None:
             self.conventions = conventions_for(self.dataset)
+        self._index: dict[int, int]
+        self.cache: SceneCache
+        self.revision: int
         self.invalidate()
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -208,7 +211,7 @@ class Scene:
     def has_id(self, obj_id: int) -> bool:
         return int(obj_id) in self._index
 
-    def indices(self, obj_ids) -> np.ndarray:
+    def indices(self, obj_ids: Iterable[int]) -> np.ndarray:
         return np.array([self.index_of(i) for i in obj_ids], dtype=np.int64)
 
     def label_of(self, obj_id: int) -> str:
@@ -244,7 +247,7 @@ class Scene:
             parts_max.append(self.free_space.max(axis=0))
         return np.min(parts_min, axis=0), np.max(parts_max, axis=0)
 
-    def object_dict(self, obj_id: int) -> dict:
+    def object_dict(self, obj_id: int) -> dict[str, Any]:
         """A JSON-ready description of one object."""
         k = self.index_of(obj_id)
         d = {
@@ -266,9 +269,9 @@ _FIELD_NAMES = frozenset(f.name for f in fields(Scene))
 
 def make_scene(
     scene_id: str,
-    objects: list[dict],
+    objects: list[dict[str, Any]],
     free_space: np.ndarray | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> Scene:
     """Build a Scene from simple dicts (for tests and programmatic use).
 

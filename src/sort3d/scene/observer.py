@@ -18,9 +18,11 @@ points, box extents projected on an axis) also lives here; general box geometry 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
 from .geometry import footprint_polygons, rect_gap, scene_corners, to_box_local, to_world, unit
 from .model import Scene, Slot
@@ -69,7 +71,7 @@ class ViewerFrame:
         d = np.asarray(points, float)[..., :2] - self.position
         return np.degrees(np.arctan2(d @ self.left, d @ self.forward))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "position": [round(float(v), 3) for v in self.position],
             "forward": [round(float(v), 3) for v in self.forward],
@@ -78,7 +80,7 @@ class ViewerFrame:
         }
 
 
-def make_frame(position, look_at, source: str, description: str = "") -> ViewerFrame | None:
+def make_frame(position: ArrayLike, look_at: ArrayLike, source: str, description: str = "") -> ViewerFrame | None:
     """Frame at ``position`` looking at ``look_at`` (xy); None when the two coincide."""
     p = np.asarray(position, float)[:2]
     d = np.asarray(look_at, float)[:2] - p
@@ -89,7 +91,7 @@ def make_frame(position, look_at, source: str, description: str = "") -> ViewerF
 
 
 # ------------------------------------------------------------------ scene helpers
-def focus_point(scene: Scene, rows) -> np.ndarray:
+def focus_point(scene: Scene, rows: ArrayLike) -> np.ndarray:
     """xy centroid of the centres of ``rows``."""
     rows = np.asarray(rows, dtype=np.int64)
     return scene.centers[rows, :2].mean(axis=0)
@@ -111,14 +113,14 @@ def known_front(scene: Scene, row: int) -> np.ndarray | None:
     return f / np.hypot(*f)
 
 
-def _object_name(scene: Scene, rows) -> str:
+def _object_name(scene: Scene, rows: ArrayLike) -> str:
     rows = list(np.asarray(rows, dtype=np.int64))
     names = [f"{scene.labels[r]} {int(scene.ids[r])}" for r in rows[:3]]
     return ", ".join(names) + ("..." if len(rows) > 3 else "")
 
 
 # ------------------------------------------------------------------ explicit observers
-def viewer_facing(scene: Scene, facing_rows) -> ViewerFrame:
+def viewer_facing(scene: Scene, facing_rows: ArrayLike | None) -> ViewerFrame:
     """Observer looking toward the ``facing`` object(s).
 
     - one facing object with a known front: stand in front of it and look at it (forward = -front);
@@ -148,7 +150,7 @@ def viewer_facing(scene: Scene, facing_rows) -> ViewerFrame:
     return ViewerFrame(x - fwd * 1.5, fwd, "facing-fallback", f"looking toward {name} (it is at the room centre)")
 
 
-def viewer_standing_at(scene: Scene, standing_rows, look_rows) -> ViewerFrame:
+def viewer_standing_at(scene: Scene, standing_rows: ArrayLike | None, look_rows: ArrayLike) -> ViewerFrame:
     """Observer at the ``standing_at`` object(s) looking toward ``look_rows`` (anchor or targets).
 
     When the two coincide: look along the standing object's front if known (sitting on a chair looks
@@ -171,7 +173,8 @@ def viewer_standing_at(scene: Scene, standing_rows, look_rows) -> ViewerFrame:
     return ViewerFrame(y, np.array([0.0, 1.0]), "standing-at-fallback", f"standing at {name}, looking along +y")
 
 
-def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> ViewerFrame | None:
+def viewer_from_refs(scene: Scene, facing_rows: np.ndarray | None, standing_rows: np.ndarray | None,
+                     look_rows: np.ndarray) -> ViewerFrame | None:
     """Explicit observer from ``facing`` and/or ``standing_at`` (None when neither is given).
 
     Several ``facing`` objects are looked at as a group (their centroid); of several ``standing_at``
@@ -179,13 +182,14 @@ def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> Vie
     """
     has_f = facing_rows is not None and len(facing_rows) > 0
     has_s = standing_rows is not None and len(standing_rows) > 0
-    if has_s and len(standing_rows) > 1:
+    if standing_rows is not None and len(standing_rows) > 1:
         # one observer: of several matching objects stand at the one nearest what is looked at (then lowest id)
         standing_rows = np.asarray(standing_rows, dtype=np.int64)
-        goal = focus_point(scene, facing_rows if has_f else look_rows)
+        goal = focus_point(scene, facing_rows if facing_rows is not None and has_f else look_rows)
         d = np.round(np.hypot(*(scene.centers[standing_rows, :2] - goal).T), 9)
         standing_rows = standing_rows[np.lexsort((scene.ids[standing_rows], d))[:1]]
     if has_f and has_s:
+        assert facing_rows is not None and standing_rows is not None
         fr = make_frame(
             focus_point(scene, standing_rows),
             focus_point(scene, facing_rows),
@@ -203,7 +207,7 @@ def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> Vie
 
 
 # ------------------------------------------------------------------ default viewpoint
-def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
+def _candidate_points(scene: Scene, focus_rows: ArrayLike) -> tuple[np.ndarray, str]:
     """Observer candidates: free-space points, else a ring of points around the focus in open floor."""
     fs = scene.free_space
     if fs is not None and len(fs):
@@ -368,7 +372,7 @@ def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray, piece
     return blocked
 
 
-def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+def default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike | None = None) -> ViewerFrame:
     """The default observer for these focus objects (memoised on the scene); see :func:`_default_viewer`."""
     f = tuple(int(x) for x in np.asarray(focus_rows, dtype=np.int64))
     a = None if anchor_rows is None else tuple(int(x) for x in np.asarray(anchor_rows, dtype=np.int64))
@@ -437,7 +441,7 @@ def _extreme_bearing(seen: np.ndarray, ratio: np.ndarray, across: np.ndarray, al
     return b.max(axis=1) if top else b.min(axis=1)
 
 
-def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+def _default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike | None = None) -> ViewerFrame:
     """The observer that sees the focus objects (anchor + candidates) best.
 
     Each candidate position P (free-space points, or rings of open floor around the focus) is scored
@@ -525,7 +529,7 @@ def anchor_axes_extents(scene: Scene, row: int, toward: np.ndarray) -> tuple[np.
     )
 
 
-def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.ndarray:
+def sample_footprints(scene: Scene, rows: ArrayLike, n: int = 6, box: str = "aabb") -> np.ndarray:
     """(K, n*n, 2) grid sample points over each object's footprint (``box`` 'aabb' or 'obb')."""
     rows = np.asarray(rows, dtype=np.int64)
     g = (np.arange(n) + 0.5) / n - 0.5  # cell centres in (-0.5, 0.5)
@@ -546,7 +550,7 @@ def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.n
 SIDES = ("front", "back", "left", "right")
 
 
-def side_axis_coords(side: str, pf: np.ndarray, pl: np.ndarray, hf: float, hl: float):
+def side_axis_coords(side: str, pf: np.ndarray, pl: np.ndarray, hf: float, hl: float) -> tuple[np.ndarray, np.ndarray, float, float]:
     """For a side: (u = distance beyond that face, v = lateral offset, face half-width, extent along the side axis)."""
     if side == "front":
         return pf - hf, pl, hl, 2 * hf

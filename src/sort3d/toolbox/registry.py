@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ValidationError
@@ -57,7 +57,7 @@ class ToolResult:
         return int(self.ids[0]) if self.ids else None
 
 
-def _json_safe(v):
+def _json_safe(v: Any) -> Any:
     if isinstance(v, dict):
         return {str(k): _json_safe(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
@@ -81,12 +81,12 @@ class ToolSpec:
     description: str
     category: str = "relation"  # relation | order | select | navigation | meta
 
-    def json_schema(self) -> dict:
+    def json_schema(self) -> dict[str, Any]:
         schema = self.args_model.model_json_schema()
         schema.pop("title", None)
         return schema
 
-    def openai_tool(self) -> dict:
+    def openai_tool(self) -> dict[str, Any]:
         return {
             "type": "function",
             "function": {"name": self.name, "description": self.description, "parameters": self.json_schema()},
@@ -96,10 +96,14 @@ class ToolSpec:
 TOOLS: dict[str, ToolSpec] = {}
 
 
-def register(name: str, args_model: type[BaseModel], description: str, category: str = "relation"):
+_Fn = TypeVar("_Fn", bound=Callable[..., ToolResult])
+
+
+def register(name: str, args_model: type[BaseModel], description: str, category: str = "relation"
+             ) -> Callable[[_Fn], _Fn]:
     """Decorator: register a tool function under ``name``."""
 
-    def deco(fn):
+    def deco(fn: _Fn) -> _Fn:
         if name in TOOLS:
             raise RuntimeError(f"tool {name!r} registered twice")
         TOOLS[name] = ToolSpec(name, fn, args_model, description.strip(), category)

@@ -28,11 +28,11 @@ ANCHOR_DOC = (
 )
 
 
-def target_field(doc: str = TARGET_DOC):
+def target_field(doc: str = TARGET_DOC) -> Any:
     return Field(..., description=doc)
 
 
-def anchor_field(doc: str = ANCHOR_DOC):
+def anchor_field(doc: str = ANCHOR_DOC) -> Any:
     return Field(..., description=doc)
 
 
@@ -77,7 +77,7 @@ def ranked(
     rows: np.ndarray,
     scores: np.ndarray,
     holds: np.ndarray,
-    evidence: dict[str, np.ndarray | list],
+    evidence: dict[str, np.ndarray | list[Any]],
     describe: Callable[[int], str],
     headline: str,
     secondary: np.ndarray | None = None,
@@ -101,7 +101,7 @@ def ranked(
             elif isinstance(v, np.integer | int):
                 e[key] = int(v)
             elif isinstance(v, np.floating | float):
-                e[key] = _r(v, 4) if np.isfinite(v) else None
+                e[key] = _r(float(v), 4) if np.isfinite(v) else None
             else:
                 e[key] = v
         e["holds"] = bool(holds[k])

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from pydantic import BaseModel, Field
 
 from ...scene.attributes import MATCH, attribute_score, object_attributes, parse_attribute, vocabulary_summary
 from ...scene.model import Scene
-from ..registry import ObjRef, ToolError, register, resolve_ref
+from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 from ._common import STRICT, ranked, target_field
 
 
@@ -31,7 +33,7 @@ class AttributeArgs(BaseModel):
     "proportions, caption words). Evidence: a 0-1 score per word; holds when every word matches.",
     category="select",
 )
-def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]):
+def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> ToolResult:
     words = [w.strip() for w in attributes if isinstance(w, str) and w.strip()]
     if not words:
         raise ToolError("filter_attributes needs at least one attribute word, e.g. ['brown'] or ['big']")
@@ -46,7 +48,7 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]):
     holds = (mat >= MATCH).all(axis=0)
     attrs = object_attributes(scene)
     colour = [attrs[k]["color"] or "unknown" for k in rows]
-    evidence: dict = {f"score_{w}": per_word[w] for w in words}
+    evidence: dict[str, Any] = {f"score_{w}": per_word[w] for w in words}
     evidence["color"] = colour
     evidence["size"] = [attrs[k]["size"] for k in rows]
     evidence["height"] = [attrs[k]["height"] for k in rows]
@@ -61,7 +63,7 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]):
         scene,
         rows,
         scores=combined,
-        holds=holds,
+        holds=np.asarray(holds),
         evidence=evidence,
         describe=describe,
         headline=f"match for {', '.join(repr(w) for w in words)} (holds = every word scores >= {MATCH})",

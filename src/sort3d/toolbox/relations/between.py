@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, ToolError, register
+from ..registry import ObjRef, ToolError, ToolResult, register
 from ._common import STRICT, name, ranked, resolve_targets_anchors, target_field
 
 OCCUPANCY = 0.5  # share of the target footprint inside the anchors' hull (Sr3D: 0.51)
@@ -143,7 +143,7 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
     "inside an anchor; stacked targets between a lower and an upper anchor also count. Anchors are "
     "unordered. All candidates best first; evidence occupancy, anchor ids.",
 )
-def find_between(scene: Scene, target: ObjRef, anchor_a: ObjRef, anchor_b: ObjRef):
+def find_between(scene: Scene, target: ObjRef, anchor_a: ObjRef, anchor_b: ObjRef) -> ToolResult:
     t, (A, B) = resolve_targets_anchors(scene, target, [("anchor_a", anchor_a), ("anchor_b", anchor_b)])
     pairs = _pairs(scene, A, B)
     if len(pairs) == 0:

@@ -12,7 +12,7 @@ from pydantic import BaseModel
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, register, resolve_ref
+from ..registry import ObjRef, ToolResult, register, resolve_ref
 from ._common import STRICT, ranked, target_field
 
 CORNER_NEAR_M = 1.0  # footprint within 1 m of a corner (SORT3D's near threshold)
@@ -38,10 +38,10 @@ def _region_of(scene: Scene, row: int) -> int | None:
     "the corner's xy.",
     category="relation",
 )
-def find_objects_near_room_corner(scene: Scene, target: ObjRef):
+def find_objects_near_room_corner(scene: Scene, target: ObjRef) -> ToolResult:
     t = resolve_ref(scene, target, "target")
     dist = np.full(len(t), np.inf)
-    corner_xy = [None] * len(t)
+    corner_xy: list[list[float] | None] = [None] * len(t)
     sources = ["none"] * len(t)
     groups: dict[int | None, list[int]] = {}
     for j, r in enumerate(t):

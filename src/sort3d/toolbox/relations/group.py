@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, ToolError, register, resolve_ref
+from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 from ._common import STRICT, name, ranked, target_field
 from .near import default_near_threshold
 
@@ -65,7 +65,7 @@ def _principal_axis(xy: np.ndarray) -> np.ndarray:
     "along the group's axis, holds.",
     category="relation",
 )
-def rank_within_group(scene: Scene, target: ObjRef, relation: str, group: ObjRef | None = None):
+def rank_within_group(scene: Scene, target: ObjRef, relation: str, group: ObjRef | None = None) -> ToolResult:
     if relation not in ("isolated", "clustered", "middle"):
         raise ToolError(f"relation must be 'isolated', 'clustered' or 'middle', got {relation!r}")
     t = resolve_ref(scene, target, "target")
@@ -106,7 +106,7 @@ def rank_within_group(scene: Scene, target: ObjRef, relation: str, group: ObjRef
         holds = ~has_other | (np.nan_to_num(gap) > thr + geo.EPS)
         rule = "no other member within the adaptive 0.5-1 m gap"
 
-        def describe(j):
+        def describe(j: int) -> str:
             return "no other member" if not has_other[j] else f"{gap[j]:.2f} m from {name(scene, g[k[j]])}"
     elif relation == "clustered":
         scores = np.where(has_other, -np.nan_to_num(gap), -big)
@@ -114,7 +114,7 @@ def rank_within_group(scene: Scene, target: ObjRef, relation: str, group: ObjRef
         holds = has_other & (np.nan_to_num(gap, nan=big) <= thr + geo.EPS)
         rule = "another member within the adaptive 0.5-1 m gap"
 
-        def describe(j):
+        def describe(j: int) -> str:
             return "no other member" if not has_other[j] else f"{gap[j]:.2f} m from {name(scene, g[k[j]])}"
     else:
         both = np.minimum(before, after).astype(float)
@@ -125,7 +125,7 @@ def rank_within_group(scene: Scene, target: ObjRef, relation: str, group: ObjRef
         holds = (both > 0) | (n_others == 0)
         rule = "other members on both sides along the group's axis"
 
-        def describe(j):
+        def describe(j: int) -> str:
             return f"{int(before[j])} before, {int(after[j])} after, {off[j]:.2f} m off the median"
 
     if not np.all(np.isfinite(scores)):

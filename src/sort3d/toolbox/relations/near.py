@@ -7,14 +7,14 @@ box-centre distance; "near" below 1 % of the region volume) — see docs/toolbox
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, ToolError, register
+from ..registry import ObjRef, ToolError, ToolResult, register
 from ._common import STRICT, anchor_field, anchor_phrase, ranked, resolve_targets_anchors, target_field
 
 # Sr3D's closest/farthest runner-up gap: a candidate within this margin of the best is also "closest"
@@ -30,7 +30,7 @@ _KEY_EPS = 1e-6  # the secondary metric breaks ties only between anchors this cl
 
 
 def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray, prune: bool | None = None
-              ) -> dict[str, np.ndarray]:
+              ) -> dict[str, Any]:
     """Per target: surface distance and centre distance to its nearest anchor (by the ranking metric).
 
     ``prune`` (default: when the anchor-target product exceeds ``PRUNE_MIN_PAIRS``) gives the same
@@ -71,7 +71,7 @@ def _primary_secondary(scene: Scene, ia: np.ndarray, it: np.ndarray) -> tuple[np
     return (cen, surf) if scene.conv.near_rule == "centre" else (surf, cen)
 
 
-def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, np.ndarray]:
+def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, Any]:
     """:func:`distances` without the (A, T) matrices: the same nearest anchor and the same numbers.
 
     The full version takes, per target, the anchor minimising ``primary + 1e-6 * secondary / (1 + M)``
@@ -199,7 +199,7 @@ class NearArgs(BaseModel):
     "evidence gives distance_m and whether it is within max_distance (holds).",
     category="relation",
 )
-def find_near(scene: Scene, target: ObjRef, anchor: ObjRef, max_distance: float | None = None):
+def find_near(scene: Scene, target: ObjRef, anchor: ObjRef, max_distance: float | None = None) -> ToolResult:
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     d = distances(scene, t, a)
     a_k = a[d["k"]]
@@ -259,7 +259,7 @@ class OrderDistanceArgs(BaseModel):
     "distance_m per target; holds marks targets within 0.2 m of the best distance (ties).",
     category="order",
 )
-def order_by_distance(scene: Scene, target: ObjRef, anchor: ObjRef, order: str = "closest"):
+def order_by_distance(scene: Scene, target: ObjRef, anchor: ObjRef, order: str = "closest") -> ToolResult:
     if order not in ("closest", "farthest"):
         raise ToolError(f"order must be 'closest' or 'farthest', got {order!r}")
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])

@@ -41,7 +41,7 @@ def _result(tool: str, scene: Scene, rows: np.ndarray, what: str) -> ToolResult:
     "The objects matching a label phrase (or the given ids), in id order. Use it to list candidates.",
     category="select",
 )
-def select(scene: Scene, target: ObjRef):
+def select(scene: Scene, target: ObjRef) -> ToolResult:
     rows = resolve_ref(scene, target, "target")
     rows = rows[np.argsort(scene.ids[rows], kind="stable")]
     return _result("select", scene, rows, f"objects matching {target!r}" if isinstance(target, str) else "objects")
@@ -59,7 +59,7 @@ class ExcludeArgs(BaseModel):
     "The target set minus the 'remove' objects, keeping the target order (e.g. 'the other chairs').",
     category="select",
 )
-def exclude(scene: Scene, target: ObjRef, remove: ObjRef):
+def exclude(scene: Scene, target: ObjRef, remove: ObjRef) -> ToolResult:
     rows = resolve_ref(scene, target, "target")
     drop = resolve_ref(scene, remove, "remove", allow_empty=True)
     kept = rows[~np.isin(rows, drop)]
@@ -81,7 +81,7 @@ class IntersectArgs(BaseModel):
     "the results of two relations).",
     category="select",
 )
-def intersect(scene: Scene, target: ObjRef, other: ObjRef):
+def intersect(scene: Scene, target: ObjRef, other: ObjRef) -> ToolResult:
     rows = resolve_ref(scene, target, "target")
     oth = resolve_ref(scene, other, "other", allow_empty=True)
     kept = rows[np.isin(rows, oth)]

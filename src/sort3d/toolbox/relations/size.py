@@ -9,7 +9,7 @@ from pydantic import BaseModel, Field
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, ToolError, register, resolve_ref
+from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 from ._common import STRICT, name, ranked, target_field
 
 SIZE_TIE_FACTOR = 1.2  # IRef-VLA's "small"/"big" margin: within 20% of the smallest counts as smallest
@@ -35,7 +35,7 @@ class SizeArgs(BaseModel):
     "shortest', the last for 'largest / biggest / tallest / longest'. Evidence: the metric value.",
     category="order",
 )
-def order_smallest_to_largest(scene: Scene, target: ObjRef, metric: str = "volume"):
+def order_smallest_to_largest(scene: Scene, target: ObjRef, metric: str = "volume") -> ToolResult:
     t = resolve_ref(scene, target, "target")
     try:
         v = geo.size_metric(scene, t, metric)

@@ -13,7 +13,7 @@ from pydantic import BaseModel
 
 from ...scene import geometry as geo
 from ...scene.model import Scene
-from ..registry import ObjRef, register, resolve_ref
+from ..registry import ObjRef, ToolResult, register, resolve_ref
 from ._common import STRICT, anchor_field, anchor_phrase, name, ranked, resolve_targets_anchors, target_field
 from ._prune import PRUNE_MIN_PAIRS, footprint_neighbours
 from ._prune import best_anchor as prune_best_anchor
@@ -54,7 +54,7 @@ class TargetAnchorArgs(BaseModel):
     anchor: ObjRef = anchor_field()
 
 
-def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str):
+def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(len(lower), len(upper)) score that `upper` is above `lower` + components."""
     ov = geo.overlap_ratios(scene, upper, lower, box)  # (L, U)
     gap = geo.z_gap(scene, lower, upper)  # (L, U): zmin(upper) - zmax(lower)
@@ -71,7 +71,7 @@ def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str):
     "footprints overlap (seen from above). All candidates best first; evidence gap_m (vertical gap, "
     "negative = not above) and overlap (footprint intersection over the smaller footprint).",
 )
-def find_above(scene: Scene, target: ObjRef, anchor: ObjRef):
+def find_above(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     score, holds, gap, iom = _above_scores(scene, a, t, geo.measured_box(scene))
     k = _best_anchor(score)
@@ -85,7 +85,7 @@ def find_above(scene: Scene, target: ObjRef, anchor: ObjRef):
     "overlapping footprints, or the target stands under the anchor's top within its footprint (a chair "
     "under a table). All candidates best first; evidence gap_m and overlap.",
 )
-def find_below(scene: Scene, target: ObjRef, anchor: ObjRef):
+def find_below(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     box = geo.measured_box(scene)
     s_up, strict, gap_t, iom_t = _above_scores(scene, t, a, box)  # (T, A): anchor above target
@@ -105,7 +105,7 @@ def find_below(scene: Scene, target: ObjRef, anchor: ObjRef):
     return _vertical_result("find_below", scene, t, a, k, score, holds, gap, iom, "below")
 
 
-def _vertical_result(tool, scene, t, a, k, score, holds, gap, iom, word, extra=None):
+def _vertical_result(tool: str, scene: Scene, t: np.ndarray, a: np.ndarray, k: np.ndarray, score: np.ndarray, holds: np.ndarray, gap: np.ndarray, iom: np.ndarray, word: str, extra: dict[str, np.ndarray] | None = None) -> ToolResult:
     ev = {
         "gap_m": _pick(gap, k),
         "overlap": _pick(iom, k),
@@ -127,7 +127,7 @@ def _vertical_result(tool, scene, t, a, k, score, holds, gap, iom, word, extra=N
     )
 
 
-def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, box: str):
+def _support_scores(scene: Scene, supporter: np.ndarray, supported: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(len(supporter), len(supported)) support score of `supported` on `supporter`, holds, gap, cover,
     and the mode code (0 none, 1 hanging on its side, 2 resting inside its box, 3 contact on top)."""
     return _support_pairs(scene, np.asarray(supporter)[:, None], np.asarray(supported)[None, :], box)
@@ -139,7 +139,7 @@ def _support_far_score(x: float, y: np.ndarray) -> np.ndarray:
     return 0.15 * np.exp(-np.abs(x - y) / 0.1)
 
 
-def _support_pairs(scene: Scene, sup: np.ndarray, on: np.ndarray, box: str):
+def _support_pairs(scene: Scene, sup: np.ndarray, on: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_support_scores` of the pairs (sup, on) (row index arrays that broadcast)."""
     ov = geo.overlap_ratio_pairs(scene, on, sup, box)
     zlo, zhi = geo.z_bounds(scene)
@@ -182,7 +182,7 @@ _MODES = np.array(["none", "hanging", "within", "contact"])
     "the anchor's box (e.g. on a shelf), or it hangs on the anchor's side (a picture on the wall). All "
     "candidates best first; evidence gap_m, cover and mode (contact / within / hanging).",
 )
-def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
+def find_on(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     return _support_ranking("find_on", scene, target, anchor, target_on_anchor=True)
 
 
@@ -193,7 +193,7 @@ def find_on(scene: Scene, target: ObjRef, anchor: ObjRef):
     "anchor rests on the target. All candidates best first; evidence gap_m and cover (fraction of the "
     "anchor's footprint over the target).",
 )
-def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef):
+def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     return _support_ranking("find_supporting", scene, target, anchor, target_on_anchor=False)
 
 
@@ -211,9 +211,10 @@ def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_o
         if target_on_anchor:
             m = _support_scores(scene, a, t, box)
         else:  # the same contact test with the roles swapped, transposed back to (anchors, targets)
-            m = tuple(x.T for x in _support_scores(scene, t, a, box))
+            sc, ho, ga, co, mo = _support_scores(scene, t, a, box)
+            m = (sc.T, ho.T, ga.T, co.T, mo.T)
         k = _best_anchor(m[0])
-        return k, tuple(x[k, cols] for x in m)
+        return k, (m[0][k, cols], m[1][k, cols], m[2][k, cols], m[3][k, cols], m[4][k, cols])
     jt, ja = footprint_neighbours(scene, t, a, box, HANG_GAP_M + 2 * E)
     zlo, zhi = geo.z_bounds(scene)
     if target_on_anchor:
@@ -227,18 +228,18 @@ def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_o
     return k, pairs
 
 
-def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool):
+def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool) -> ToolResult:
     """find_on (the target rests on the anchor) and find_supporting (the anchor rests on the target)."""
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     box = geo.measured_box(scene)
     k, (score_k, holds_k, gap_k, cover_k, mode_k) = _support_best(scene, t, a, box, target_on_anchor)
     ev_gap, ev_cov, ev_mode = gap_k, cover_k, _MODES[mode_k]
     if target_on_anchor:
-        def describe(j):
+        def describe(j: int) -> str:
             return f"gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of it over the anchor"
         headline = f"on {anchor_phrase(scene, a)}"
     else:
-        def describe(j):
+        def describe(j: int) -> str:
             return f"anchor gap {ev_gap[j]:.2f} m, {ev_cov[j]:.0%} of the anchor over it"
         headline = f"supporting {anchor_phrase(scene, a)}"
     return ranked(
@@ -260,7 +261,7 @@ def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, ta
     "target's box volume inside the anchor's box, its centre inside the anchor and a smaller volume. All "
     "candidates best first; evidence inside_fraction.",
 )
-def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef):
+def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
     box = geo.measured_box(scene)
     ov = geo.overlap_ratios(scene, t, a, box)
@@ -300,7 +301,7 @@ class TargetArgs(BaseModel):
     "the first id for 'lowest / bottom', the last for 'highest / top'. Evidence bottom_z_m, top_z_m.",
     category="order",
 )
-def order_bottom_to_top(scene: Scene, target: ObjRef):
+def order_bottom_to_top(scene: Scene, target: ObjRef) -> ToolResult:
     t = resolve_ref(scene, target, "target")
     zlo, zhi = geo.z_bounds(scene)
     bottom = zlo[t]

@@ -15,7 +15,7 @@ sector is the main evidence; an angular/proximity term grades the rest so every 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ...scene import observer as vp
 from ...scene.geometry import safe_div
 from ...scene.model import Scene
+from ...scene.observer import ViewerFrame
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 
 HOLD_FRACTION = 0.5  # a side relation holds when at least half of the target footprint is in the sector
@@ -58,14 +59,14 @@ def _name(scene: Scene, row: int) -> str:
     return f"{scene.labels[row]} {int(scene.ids[row])}"
 
 
-def _resolve_optional(scene: Scene, ref, role: str) -> np.ndarray | None:
+def _resolve_optional(scene: Scene, ref: ObjRef | None, role: str) -> np.ndarray | None:
     if ref is None:
         return None
     return resolve_ref(scene, ref, role)
 
 
 def _exclude(scene: Scene, targets: np.ndarray, remove: list[np.ndarray | None], what: str) -> np.ndarray:
-    drop = set()
+    drop: set[int] = set()
     for r in remove:
         if r is not None:
             drop.update(int(x) for x in r)
@@ -132,7 +133,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
 _PHRASE = {"left": "left of", "right": "right of", "front": "in front of", "back": "behind"}
 
 
-def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, standing_at, frame) -> ToolResult:
+def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRef, facing: ObjRef | None, standing_at: ObjRef | None, frame: str) -> ToolResult:
     t_rows = resolve_ref(scene, target, "target")
     a_rows = resolve_ref(scene, anchor, "anchor")
     f_rows = _resolve_optional(scene, facing, "facing")
@@ -149,7 +150,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
             frames.append("viewer")
         else:
             frames.append("viewer" if explicit or not has_front else "intrinsic")
-    notes: dict = {"side": side}
+    notes: dict[str, Any] = {"side": side}
     viewer = None
     if "viewer" in frames:
         viewer = vp.viewer_from_refs(scene, f_rows, s_rows, a_rows)
@@ -163,12 +164,15 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
     if frame == "intrinsic" and explicit:
         notes["ignored"] = "facing / standing_at are ignored in the intrinsic frame"
 
-    best = None
+    best: dict[str, np.ndarray] | None = None
     for a, fr in zip(a_rows, frames, strict=True):
         if fr == "intrinsic":
-            toward = vp.known_front(scene, a)
+            front = vp.known_front(scene, a)
+            assert front is not None  # the intrinsic frame is chosen only for anchors with a known front
+            toward = front
             max_front = None
         else:
+            assert viewer is not None  # the viewer frame is chosen only when there is a viewer
             toward = -viewer.forward
             max_front = None
             if viewer.source.startswith("standing-at"):
@@ -176,7 +180,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
                 _, cf, _, hf, _ = vp.anchor_axes_extents(scene, a, toward)
                 max_front = float(viewer.position @ toward - cf - hf)
         eff_side = side
-        if fr == "viewer" and vp.footprint_clearance(scene, viewer.position[None, :], np.array([a]))[0] < 0.05:
+        if fr == "viewer" and viewer is not None and vp.footprint_clearance(scene, viewer.position[None, :], np.array([a]))[0] < 0.05:
             # the observer stands at the anchor itself: front = ahead of them, behind = behind them
             eff_side = {"front": "back", "back": "front"}.get(side, side)
             max_front = None
@@ -193,6 +197,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
             better = ev["score"] > best["score"]
             for k in best:
                 best[k] = np.where(better, ev[k], best[k])
+    assert best is not None  # a_rows is never empty
     scores = best["score"]
     ids = scene.ids[t_rows]
     order = np.lexsort((ids, -scores))
@@ -220,7 +225,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
     return ToolResult(tool=tool, ids=out_ids, scores=out_scores, evidence=evidence, message=msg, notes=notes)
 
 
-def _side_message(scene, side, ids, evidence, a_rows, frames, viewer) -> str:
+def _side_message(scene: Scene, side: str, ids: list[int], evidence: list[dict[str, Any]], a_rows: np.ndarray, frames: list[str], viewer: ViewerFrame | None) -> str:
     anchors = ", ".join(_name(scene, a) for a in a_rows[:3])
     if all(f == "intrinsic" for f in frames):
         how = f"seen from the front of {anchors}"
@@ -243,7 +248,7 @@ def _side_message(scene, side, ids, evidence, a_rows, frames, viewer) -> str:
     return s + "."
 
 
-def _order(scene: Scene, tool: str, target, facing, standing_at, axis: str) -> ToolResult:
+def _order(scene: Scene, tool: str, target: ObjRef, facing: ObjRef | None, standing_at: ObjRef | None, axis: str) -> ToolResult:
     t_rows = resolve_ref(scene, target, "target")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
@@ -289,22 +294,22 @@ _SIDE_DOC = (
 
 
 @register("find_left", SideArgs, _SIDE_DOC.format(t="target", p="to the left of"))
-def find_left(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
+def find_left(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
     return _find_side(scene, "left", "find_left", target, anchor, facing, standing_at, frame)
 
 
 @register("find_right", SideArgs, _SIDE_DOC.format(t="target", p="to the right of"))
-def find_right(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
+def find_right(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
     return _find_side(scene, "right", "find_right", target, anchor, facing, standing_at, frame)
 
 
 @register("find_in_front_of", SideArgs, _SIDE_DOC.format(t="target", p="in front of"))
-def find_in_front_of(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
+def find_in_front_of(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
     return _find_side(scene, "front", "find_in_front_of", target, anchor, facing, standing_at, frame)
 
 
 @register("find_behind", SideArgs, _SIDE_DOC.format(t="target", p="behind"))
-def find_behind(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
+def find_behind(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
     return _find_side(scene, "back", "find_behind", target, anchor, facing, standing_at, frame)
 
 
@@ -315,7 +320,7 @@ def find_behind(scene: Scene, target, anchor, facing=None, standing_at=None, fra
     "at `standing_at`, or the default free-space viewpoint): projection on the viewer's right vector.",
     category="order",
 )
-def order_left_to_right(scene: Scene, target, facing=None, standing_at=None) -> ToolResult:
+def order_left_to_right(scene: Scene, target: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None) -> ToolResult:
     return _order(scene, "order_left_to_right", target, facing, standing_at, "lateral")
 
 
@@ -327,5 +332,5 @@ def order_left_to_right(scene: Scene, target, facing=None, standing_at=None) -> 
     "viewer's forward vector.",
     category="order",
 )
-def order_front_to_back(scene: Scene, target, facing=None, standing_at=None) -> ToolResult:
+def order_front_to_back(scene: Scene, target: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None) -> ToolResult:
     return _order(scene, "order_front_to_back", target, facing, standing_at, "depth")
