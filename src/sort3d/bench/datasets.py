@@ -133,7 +133,7 @@ def _int_list(value: str, where: str, column: str) -> list[int]:
     for x in items:
         if isinstance(x, bool) or not isinstance(x, (int, str)):
             raise DatasetError(f"{where}: column '{column}' must hold integer ids, got {x!r}")
-        out.append(_parse_int(x, where, column))
+        out.append(_parse_int(str(x), where, column))
     return out
 
 
@@ -316,13 +316,13 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
             where = f"{p}, region {rid!r}, statement {sentence[:60]!r}"
             if not isinstance(entries, list) or not entries:
                 raise DatasetError(f"{where}: must hold a non-empty list of entries")
-            e = entries[0]  # the IRef-VLA dataloader keeps only the first entry per sentence
-            if not isinstance(e, dict):
+            entry = entries[0]  # the IRef-VLA dataloader keeps only the first entry per sentence
+            if not isinstance(entry, dict):
                 raise DatasetError(f"{where}: entry must be an object")
             for key in ("target_index", "target_class", "relation"):
-                if key not in e:
+                if key not in entry:
                     raise DatasetError(f"{where}: entry is missing field '{key}'")
-            anchors = e.get("anchors") or {}
+            anchors = entry.get("anchors") or {}
             if not isinstance(anchors, dict):
                 raise DatasetError(f"{where}: field 'anchors' must be an object")
             a_ids, a_labels, a_colors, a_sizes = [], [], [], []
@@ -334,7 +334,7 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
                 a_labels.append(str(a.get("class", "")))
                 a_colors.append(str(a.get("color_used") or "") or None)
                 a_sizes.append(str(a.get("size_used") or "") or None)
-            distractors = e.get("distractor_ids") or []
+            distractors = entry.get("distractor_ids") or []
             if not isinstance(distractors, list):
                 raise DatasetError(f"{where}: field 'distractor_ids' must be a list")
             out.append(
@@ -343,17 +343,17 @@ def read_irefvla_statements(path: str | Path) -> list[Statement]:
                     dataset="irefvla",
                     scan_id=scene,
                     utterance=str(sentence).strip(),
-                    target_id=_id_of(e["target_index"], where, "target_index"),
-                    target_label=str(e["target_class"]),
-                    reference_type=str(e["relation"]),
-                    coarse_reference_type=(str(e["relation_type"]) if e.get("relation_type") else None),
+                    target_id=_id_of(entry["target_index"], where, "target_index"),
+                    target_label=str(entry["target_class"]),
+                    reference_type=str(entry["relation"]),
+                    coarse_reference_type=(str(entry["relation_type"]) if entry.get("relation_type") else None),
                     anchor_ids=a_ids,
                     anchor_labels=a_labels,
                     distractor_ids=[_id_of(d, where, "distractor_ids") for d in distractors],
                     scene_path=str(p.parent),
                     region_id=str(rid),
-                    target_color_used=str(e.get("target_color_used") or "") or None,
-                    target_size_used=str(e.get("target_size_used") or "") or None,
+                    target_color_used=str(entry.get("target_color_used") or "") or None,
+                    target_size_used=str(entry.get("target_size_used") or "") or None,
                     anchor_colors_used=a_colors,
                     anchor_sizes_used=a_sizes,
                 )

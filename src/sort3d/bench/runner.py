@@ -371,11 +371,11 @@ def _pct(num: int, den: int) -> float | None:
 
 def _trial_metrics(recs: list[dict]) -> dict:
     n = len(recs)
-    out = {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": {}}
+    cats: dict[str, Any] = {}
     for c in CATEGORIES:
         sub = [r for r in recs if c in (r.get("categories") or [])]
-        out["categories"][c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
-    return out
+        cats[c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
+    return {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": cats}
 
 
 def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:

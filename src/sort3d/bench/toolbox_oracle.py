@@ -131,17 +131,17 @@ def read_irefvla(path: Path) -> tuple[str, list[dict[str, Any]]]:
     if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
         raise ToolboxBenchError(f"{path}: expected an object with a 'regions' mapping")
     scene_name = str(data.get("scene_name") or path.name.replace("_referential_statements.json", ""))
-    rows = []
+    rows: list[dict[str, Any]] = []
     for rid, sentences in data["regions"].items():
         if not isinstance(sentences, dict):
             raise ToolboxBenchError(f"{path}: region {rid} must map sentences to entry lists")
         for sentence, entries in sentences.items():
             if not isinstance(entries, list) or not entries or not isinstance(entries[0], dict):
                 raise ToolboxBenchError(f"{path}: region {rid}, {sentence!r}: expected a non-empty entry list")
-            e = entries[0]  # the IRef-VLA dataloader keeps the first entry per sentence
+            entry = entries[0]  # the IRef-VLA dataloader keeps the first entry per sentence
             where = f"{path}: region {rid}, {sentence!r}"
             try:
-                anchors = e["anchors"]
+                anchors = entry["anchors"]
                 anchor_ids = [int(anchors[k]["index"]) for k in ("anchor_1", "anchor_2") if k in anchors]
                 rows.append(
                     {
@@ -149,10 +149,10 @@ def read_irefvla(path: Path) -> tuple[str, list[dict[str, Any]]]:
                         "scan_id": scene_name,
                         "region_id": int(rid),
                         "sentence": sentence,
-                        "reference_type": str(e["relation"]),
-                        "instance_type": str(e["target_class"]),
+                        "reference_type": str(entry["relation"]),
+                        "instance_type": str(entry["target_class"]),
                         "anchor_ids": anchor_ids,
-                        "target_id": int(e["target_index"]),
+                        "target_id": int(entry["target_index"]),
                     }
                 )
             except (KeyError, TypeError, ValueError) as err:
