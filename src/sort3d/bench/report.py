@@ -47,6 +47,10 @@ def summary_markdown(summary: dict) -> str:
         "| statements | " + " | ".join([str(summary.get("n", 0))] + [str(counts.get(c, 0)) for c in _CATS]) + " |",
         "",
     ]
+    if cats.get("unique") is not None or cats.get("multiple") is not None:
+        lines += ["| split | n | accuracy (%) |", "|---|---|---|"]
+        lines += [f"| {c} | {counts.get(c, 0)} | {_fmt(cats.get(c), cstd.get(c))} |" for c in ("unique", "multiple")]
+        lines.append("")
     if summary.get("accuracy_std") is not None:
         lines += [f"± = sample standard deviation over {summary.get('trials')} trials; counts are over all trials.", ""]
     if summary.get("chance_accuracy") is not None:
@@ -67,7 +71,7 @@ def summary_markdown(summary: dict) -> str:
         f"- latency per statement (ms): p50 {_fmt(lat.get('p50'), digits=2)}, "
         f"p95 {_fmt(lat.get('p95'), digits=2)}, mean {_fmt(lat.get('mean'), digits=2)}",
         f"- errors: {summary.get('errors', 0)} (engine-reported: {summary.get('engine_errors', 0)}), "
-        f"fallbacks: {summary.get('fallbacks', 0)}",
+        f"fallbacks: {summary.get('fallbacks', 0)}, data errors (not scored): {summary.get('data_errors', 0)}",
     ]
     if summary.get("filter_recall") is not None:
         extra.append(f"- filter recall (target kept by the object filter): {_fmt(summary['filter_recall'])} %")

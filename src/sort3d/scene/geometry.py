@@ -6,13 +6,16 @@ functions; nothing else re-derives geometry.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
 from .model import Region, Scene, Slot
+
+T = TypeVar("T")
 
 # corner signs in the IRef-VLA order: 0..3 top face (-,+), (+,+), (+,-), (-,-); 4..7 bottom face
 _CORNER_SIGNS = np.array(
@@ -90,31 +93,28 @@ def scene_corners(scene: Scene) -> np.ndarray:
     return scene.cache.corners
 
 
+def _per_box(box: str, obb: Callable[[], T], aabb: Callable[[], T]) -> T:
+    """The value for a box kind ('obb' or 'aabb'); ValueError naming any other kind."""
+    if box == "obb":
+        return obb()
+    if box == "aabb":
+        return aabb()
+    raise ValueError(f"unknown box kind {box!r}")
+
+
 def footprints(scene: Scene, box: str = "obb") -> np.ndarray:
     """Footprint quadrilaterals (N, 4, 2), counter-clockwise. ``box`` is 'obb' or 'aabb'."""
-    if box == "obb":
-        return scene.cache.footprint_obb
-    if box == "aabb":
-        return scene.cache.footprint_aabb
-    raise ValueError(f"unknown box kind {box!r}")
+    return _per_box(box, lambda: scene.cache.footprint_obb, lambda: scene.cache.footprint_aabb)
 
 
 def footprint_rects(scene: Scene, box: str = "obb") -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) lower and upper corners of the bounding rectangle of each footprint."""
-    if box == "obb":
-        return scene.cache.rect_obb
-    if box == "aabb":
-        return scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-    raise ValueError(f"unknown box kind {box!r}")
+    return _per_box(box, lambda: scene.cache.rect_obb, lambda: (scene.aabb_min[:, :2], scene.aabb_max[:, :2]))
 
 
 def footprint_polygons(scene: Scene, box: str = "obb") -> np.ndarray:
     """Shapely polygons of the footprints (object array of length N)."""
-    if box == "obb":
-        return scene.cache.polygons_obb
-    if box == "aabb":
-        return scene.cache.polygons_aabb
-    raise ValueError(f"unknown box kind {box!r}")
+    return _per_box(box, lambda: scene.cache.polygons_obb, lambda: scene.cache.polygons_aabb)
 
 
 def footprint_areas(scene: Scene, box: str = "obb") -> np.ndarray:
@@ -213,9 +213,14 @@ def pairwise_intersection_areas(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLi
     return intersection_area_pairs(scene, a, b, box)
 
 
+def _no_pairs(ia: np.ndarray, ib: np.ndarray) -> np.ndarray | None:
+    """Zeros of the broadcast shape when there are no pairs, else None."""
+    return np.zeros(np.broadcast_shapes(ia.shape, ib.shape)) if ia.size == 0 or ib.size == 0 else None
+
+
 def intersection_area_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
-    if ia.size == 0 or ib.size == 0:
-        return np.zeros(np.broadcast_shapes(ia.shape, ib.shape))
+    if (empty := _no_pairs(ia, ib)) is not None:
+        return empty
     if box == "aabb":
         lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
         w = interval_overlap(lo[ia, 0], hi[ia, 0], lo[ib, 0], hi[ib, 0])
@@ -239,8 +244,8 @@ def pairwise_footprint_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLi
 
 
 def footprint_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
-    if ia.size == 0 or ib.size == 0:
-        return np.zeros(np.broadcast_shapes(ia.shape, ib.shape))
+    if (empty := _no_pairs(ia, ib)) is not None:
+        return empty
     if box == "aabb":
         return aabb_distance_pairs(scene, ia, ib, dims=slice(0, 2))
     polys = footprint_polygons(scene, box)

@@ -15,6 +15,7 @@ sector is the main evidence; an angular/proximity term grades the rest so every 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -293,24 +294,21 @@ _SIDE_DOC = (
 )
 
 
-@register("find_left", SideArgs, _SIDE_DOC.format(t="target", p="to the left of"))
-def find_left(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
-    return _find_side(scene, "left", "find_left", target, anchor, facing, standing_at, frame)
+def _side_tool(side: str, tool: str, phrase: str) -> Callable[..., ToolResult]:
+    """Register the side relation ``tool`` (find_left, find_right, find_in_front_of, find_behind)."""
+
+    def run(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None,
+            standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
+        return _find_side(scene, side, tool, target, anchor, facing, standing_at, frame)
+
+    run.__name__ = run.__qualname__ = tool
+    return register(tool, SideArgs, _SIDE_DOC.format(t="target", p=phrase))(run)
 
 
-@register("find_right", SideArgs, _SIDE_DOC.format(t="target", p="to the right of"))
-def find_right(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
-    return _find_side(scene, "right", "find_right", target, anchor, facing, standing_at, frame)
-
-
-@register("find_in_front_of", SideArgs, _SIDE_DOC.format(t="target", p="in front of"))
-def find_in_front_of(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
-    return _find_side(scene, "front", "find_in_front_of", target, anchor, facing, standing_at, frame)
-
-
-@register("find_behind", SideArgs, _SIDE_DOC.format(t="target", p="behind"))
-def find_behind(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
-    return _find_side(scene, "back", "find_behind", target, anchor, facing, standing_at, frame)
+find_left = _side_tool("left", "find_left", "to the left of")
+find_right = _side_tool("right", "find_right", "to the right of")
+find_in_front_of = _side_tool("front", "find_in_front_of", "in front of")
+find_behind = _side_tool("back", "find_behind", "behind")
 
 
 @register(
