@@ -211,3 +211,28 @@ def test_seen_spread_equals_the_arctan_matrix(seed, m, k, snap):
     spread = np.where(seen.any(1), np.where(seen, bearing, -np.inf).max(1) - np.where(seen, bearing, np.inf).min(1), 0)
     frac, got = vp._seen_spread(pts, fwd, objs, chunk_elems=max(1, int(rng.integers(1, 500))))
     assert np.array_equal(frac, seen.mean(axis=1)) and np.array_equal(got, spread)
+
+
+def test_bench_scale_measures_a_small_map_in_its_own_process(tmp_path):
+    from typer.testing import CliRunner
+
+    from sort3d.cli import app
+
+    out = tmp_path / "scale.json"
+    res = CliRunner().invoke(app, ["bench", "scale", "--sizes", "100", "--repeats", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    (row,) = __import__("json").loads(out.read_text())
+    assert row["n_objects"] == 100 and row["rooms"] == 3 and row["free_points"] > 0
+    assert set(row["first_ms"]) == {name for name, _ in scale.QUERIES} == set(row["warm_ms"])
+    assert row["answers"]["closest"] is not None and row["peak_rss_mb"] > 0
+    assert "| 100 |" in res.output
+
+
+@pytest.mark.parametrize("args", [["--sizes", "ten"], ["--sizes", "0"], ["--repeats", "0"]])
+def test_bench_scale_rejects_bad_options(args):
+    from typer.testing import CliRunner
+
+    from sort3d.cli import app
+
+    res = CliRunner().invoke(app, ["bench", "scale", *args])
+    assert res.exit_code != 0 and "Traceback" not in res.output

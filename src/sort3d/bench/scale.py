@@ -167,7 +167,7 @@ def measure_size(n_objects: int, repeats: int = 3, queries: tuple[tuple[str, str
         path = Path(tmp) / f"tiled_{n_objects}.json"
         path.write_text(json.dumps(doc))
         build_s = time.perf_counter() - t0
-        n_rooms = math.ceil(n_objects / 48)
+        n_rooms = math.ceil(n_objects / load_demo_scene().n)
         del doc
         t1 = time.perf_counter()
         scene = load_scene(path)
