@@ -152,6 +152,7 @@ def test_typical_queries_identical_pruned_and_full(tiled, monkeypatch):
         monkeypatch.setattr(mod, "PRUNE_MIN_PAIRS", 10**12)
     monkeypatch.setattr(vp, "PIECES_MIN_BLOCKERS", 10**12)
     monkeypatch.setattr(between, "PAIRS_PRUNE_MIN", 10**12)
+    monkeypatch.setattr(vp, "SMALL_VIEW_ELEMS", 10**12)
     tiled.invalidate()
     full = {q: _strip(ground(tiled, q).to_dict()) for _, q in scale.QUERIES}
     assert pruned == full
@@ -209,7 +210,15 @@ def test_seen_spread_equals_the_arctan_matrix(seed, m, k, snap):
                          np.einsum("mkd,md->mk", rel, fwd))
     seen = np.abs(bearing) <= np.deg2rad(vp.VIEW_HALF_ANGLE_DEG)
     spread = np.where(seen.any(1), np.where(seen, bearing, -np.inf).max(1) - np.where(seen, bearing, np.inf).min(1), 0)
-    frac, got = vp._seen_spread(pts, fwd, objs, chunk_elems=max(1, int(rng.integers(1, 500))))
+    chunk = max(1, int(rng.integers(1, 500)))
+    frac, got = vp._seen_spread(pts, fwd, objs, chunk_elems=chunk)
+    assert np.array_equal(frac, seen.mean(axis=1)) and np.array_equal(got, spread)
+    old = vp.SMALL_VIEW_ELEMS
+    vp.SMALL_VIEW_ELEMS = 0  # the large-map path on the same input
+    try:
+        frac, got = vp._seen_spread(pts, fwd, objs, chunk_elems=chunk)
+    finally:
+        vp.SMALL_VIEW_ELEMS = old
     assert np.array_equal(frac, seen.mean(axis=1)) and np.array_equal(got, spread)
 
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .geometry import footprint_polygons, footprints, to_box_local
+from .geometry import footprint_polygons, footprints, to_box_local_xy
 from .labels import normalize
 from .model import Scene, Slot
 
@@ -226,10 +226,9 @@ def _blocked(scene: Scene, rows: np.ndarray, xs: np.ndarray, ys: np.ndarray, res
     for k in range(len(rows)):
         if ix1[k] <= ix0[k] or iy1[k] <= iy0[k]:
             continue
-        gx, gy = np.meshgrid(xs[ix0[k] : ix1[k]], ys[iy0[k] : iy1[k]])
-        local = to_box_local(np.stack([gx, gy], axis=-1), cen[k], head[k])
-        excess = np.maximum(np.abs(local) - half[k], 0.0)
-        u, v = excess[..., 0], excess[..., 1]
+        lx, ly = to_box_local_xy(xs[ix0[k] : ix1[k]][None, :], ys[iy0[k] : iy1[k]][:, None], cen[k], head[k])
+        u = np.maximum(np.abs(lx) - half[k, 0], 0.0)
+        v = np.maximum(np.abs(ly) - half[k, 1], 0.0)
         hit = (u * u + v * v) <= r2 if r > 0 else (u <= 0) & (v <= 0)
         blocked[iy0[k] : iy1[k], ix0[k] : ix1[k]] |= hit
     return blocked

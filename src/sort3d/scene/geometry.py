@@ -56,10 +56,20 @@ def to_box_local(xy: np.ndarray, center: np.ndarray, heading: np.ndarray | float
     Broadcasts: ``xy`` (..., 2), ``center`` (..., 2 or 3), ``heading`` (...) — e.g. points (M, 1, 2)
     against boxes (K, 2) / (K,) gives (M, K, 2).
     """
-    d = np.asarray(xy, float)[..., :2] - np.asarray(center, float)[..., :2]
+    p, cen = np.asarray(xy, float), np.asarray(center, float)
+    lx, ly = to_box_local_xy(p[..., 0], p[..., 1], cen[..., :2], heading)
+    return np.stack([lx, ly], axis=-1)
+
+
+def to_box_local_xy(x: np.ndarray, y: np.ndarray, center: np.ndarray, heading: np.ndarray | float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`to_box_local` on separate x and y arrays (they broadcast: a grid's (1, nx) columns and
+    (ny, 1) rows need no (ny, nx, 2) stack); returns the local x and y."""
+    cen = np.asarray(center, float)
+    dx, dy = np.asarray(x, float) - cen[..., 0], np.asarray(y, float) - cen[..., 1]
     h = np.asarray(heading, float)
     c, s = np.cos(h), np.sin(h)
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    return c * dx + s * dy, -s * dx + c * dy
 
 
 def to_world(local: np.ndarray, center: np.ndarray, heading: np.ndarray | float) -> np.ndarray:

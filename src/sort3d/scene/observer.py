@@ -285,6 +285,7 @@ def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float, pr
 
 PIECE_M = 3.0  # on large maps sight lines are looked up in the blocker index in pieces of this length
 PIECES_MIN_BLOCKERS = 500
+SMALL_VIEW_ELEMS = 100_000  # candidate x object matrices up to this size take the plain arctangent
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
 
 
@@ -407,6 +408,14 @@ def _seen_spread(pts: np.ndarray, fwd: np.ndarray, objs: np.ndarray, chunk_elems
         rel = objs[None, :, :] - p[:, None, :]  # (m,K,2)
         along = np.einsum("mkd,md->mk", rel, f)
         across = rel[..., 0] * f[:, None, 1] - rel[..., 1] * f[:, None, 0]  # positive = right
+        if along.size <= SMALL_VIEW_ELEMS:  # a room: the plain arctangent matrix is cheapest
+            bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
+            seen = np.abs(bearing) <= half
+            frac[s0:s0 + step] = seen.mean(axis=1)
+            bmax = np.where(seen, bearing, -np.inf).max(axis=1)
+            bmin = np.where(seen, bearing, np.inf).min(axis=1)
+            spread[s0:s0 + step] = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+            continue
         front = along > 0
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(front, across / np.where(front, along, 1.0), np.nan)
