@@ -163,7 +163,7 @@ def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first, inv.reshape(-1)
 
 
-FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph")
+FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True)
 
 
 def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:

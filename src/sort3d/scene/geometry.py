@@ -485,7 +485,7 @@ def room_polygon(scene: Scene, region_id: int | None = None) -> tuple[Any, str]:
     return memo[region_id]
 
 
-_ROOM_OUTLINES: Slot[dict[int | None, tuple[Any, str]]] = Slot("room outlines by region")
+_ROOM_OUTLINES: Slot[dict[int | None, tuple[Any, str]]] = Slot("room outlines by region", uses_free_space=True)
 
 
 def _room_polygon(scene: Scene, region_id: int | None) -> tuple[Any, str]:

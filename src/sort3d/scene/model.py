@@ -12,6 +12,7 @@ Scene-level: free-space points (M x 3) and regions.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, fields
 from functools import cached_property
@@ -29,10 +30,12 @@ class Slot(Generic[T]):
     free-space graph, the tool memo, the noun index...). Declare one per value, at module level, in the
     module that owns it: ``GRAPH: Slot[FreeSpaceGraph | None] = Slot("free-space graph")``."""
 
-    __slots__ = ("name",)
+    __slots__ = ("name", "uses_free_space")
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, uses_free_space: bool = False) -> None:
         self.name = name
+        # dropped when only the free space changes (the object geometry keeps its derived values)
+        self.uses_free_space = uses_free_space
 
     def __repr__(self) -> str:
         return f"Slot({self.name!r})"
@@ -47,7 +50,9 @@ class SceneCache:
     """
 
     def __init__(self, scene: Scene) -> None:
-        self._scene = scene
+        # a weak reference: no scene <-> cache cycle, so a dropped scene is freed at once (not by the
+        # cyclic garbage collector, whose pauses would land in later queries)
+        self._scene: Scene = weakref.proxy(scene)
         self._slots: dict[Slot[Any], Any] = {}
 
     @cached_property
@@ -105,6 +110,11 @@ class SceneCache:
     def label_matches(self) -> dict[tuple[str, bool], np.ndarray]:
         """Memo of ``labels.match_label`` masks by (phrase, broad)."""
         return {}
+
+    def drop_free_space_values(self) -> None:
+        """Forget the values derived from the free space (their slots say ``uses_free_space``)."""
+        for key in [k for k in self._slots if k.uses_free_space]:
+            del self._slots[key]
 
     def slot(self, key: Slot[T], build: Callable[[], T]) -> T:
         """The value kept under ``key``, built by ``build()`` on first use."""
@@ -175,8 +185,14 @@ class Scene:
 
     def __setattr__(self, name: str, value: Any) -> None:
         object.__setattr__(self, name, value)
-        # assigning any data field makes a new revision: derived values are recomputed lazily
-        if name in _FIELD_NAMES and "cache" in self.__dict__:
+        # assigning a data field makes a new revision: derived values are recomputed lazily (only those
+        # that use the free space when the free space changes; names and paths derive nothing)
+        if "cache" not in self.__dict__ or name not in _FIELD_NAMES or name in _NAME_FIELDS:
+            return
+        if name in _FREE_SPACE_FIELDS:
+            self.cache.drop_free_space_values()
+            object.__setattr__(self, "revision", self.revision + 1)
+        else:
             self.invalidate()
 
     def invalidate(self) -> None:
@@ -265,6 +281,8 @@ class Scene:
 
 
 _FIELD_NAMES = frozenset(f.name for f in fields(Scene))
+_FREE_SPACE_FIELDS = frozenset({"free_space", "free_space_source", "free_space_region_ids"})
+_NAME_FIELDS = frozenset({"scene_id", "source_path"})
 
 
 def make_scene(

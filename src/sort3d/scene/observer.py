@@ -385,7 +385,7 @@ def default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike |
 
 
 _DEFAULT_VIEWERS: Slot[dict[tuple[tuple[int, ...], tuple[int, ...] | None], ViewerFrame]] = Slot(
-    "default viewers by (focus rows, anchor rows)"
+    "default viewers by (focus rows, anchor rows)", uses_free_space=True
 )
 
 

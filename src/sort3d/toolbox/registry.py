@@ -155,7 +155,7 @@ def call_tool(scene: Scene, name: str, args: dict[str, Any]) -> ToolResult:
 
 
 _MEMO_SIZE = 512
-_TOOL_MEMO: Slot[dict[tuple[str, str], ToolResult]] = Slot("tool results by (tool, arguments)")
+_TOOL_MEMO: Slot[dict[tuple[str, str], ToolResult]] = Slot("tool results by (tool, arguments)", uses_free_space=True)
 
 
 def clear_memo(scene: Scene) -> None:
