@@ -10,7 +10,7 @@ and then
 - **first query**: each typical query right after loading (every derived value — box geometry,
   spatial indexes, the free-space graph — is built by whichever query needs it first);
 - **warm query**: the median of ``repeats`` further calls of the same query on the same scene (the
-  tool memo is cleared first, so this measures the tools, not the memo);
+  tool-result cache is cleared first, so this measures the tools, not the cache);
 - **peak memory**: the peak resident set of the process that built, loaded and queried one map (each
   size runs in its own fresh process, so the sizes do not share a peak).
 
@@ -158,7 +158,7 @@ def _warm_up() -> None:
 def measure_size(n_objects: int, repeats: int = 3, queries: tuple[tuple[str, str], ...] = QUERIES) -> SizeResult:
     """Build, load and query one map in this process (see the module doc)."""
     from ..engine import ground
-    from ..toolbox.registry import clear_memo
+    from ..program.interpreter import DEFAULT_CACHE
 
     _warm_up()
     t0 = time.perf_counter()
@@ -183,7 +183,7 @@ def measure_size(n_objects: int, repeats: int = 3, queries: tuple[tuple[str, str
     for name, q in queries:
         times = []
         for _ in range(repeats):
-            clear_memo(scene)
+            DEFAULT_CACHE.clear()
             t = time.perf_counter()
             ground(scene, q)
             times.append((time.perf_counter() - t) * 1000.0)

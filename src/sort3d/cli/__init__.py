@@ -8,10 +8,13 @@ own module here and one import line below.
 from __future__ import annotations
 
 from . import (
+    caption,  # noqa: F401  (sort3d caption, sort3d bench caption)
     chat,  # noqa: F401  (sort3d chat)
     core,  # noqa: F401  (registers the core commands)
     fuzz,  # noqa: F401  (sort3d bench fuzz)
     indirect,  # noqa: F401  (sort3d bench indirect)
+    measure,  # noqa: F401  (sort3d bench prompt-size / llm-only)
+    ros,  # noqa: F401  (sort3d ros, sort3d bench ros)
     scale,  # noqa: F401  (sort3d bench scale)
 )
 from .base import app

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import Sort3DError
 from .geometry import safe_div, size_measure
 from .labels import normalize
 from .model import Scene, Slot
@@ -42,7 +43,7 @@ MATCH = 0.6  # a word "holds" for an object when its score reaches this
 UNKNOWN = 0.3  # score when the evidence is missing (no colour, no caption)
 
 
-class UnknownAttributeError(ValueError):
+class UnknownAttributeError(Sort3DError):
     """An attribute word that this module does not understand."""
 
 

@@ -27,7 +27,7 @@ T = TypeVar("T")
 
 class Slot(Generic[T]):
     """The name and type of a derived value that a module above the geometry keeps on a scene (the
-    free-space graph, the tool memo, the noun index...). Declare one per value, at module level, in the
+    free-space graph, default viewers, the noun index...). Declare one per value, at module level, in the
     module that owns it: ``GRAPH: Slot[FreeSpaceGraph | None] = Slot("free-space graph")``."""
 
     __slots__ = ("name", "uses_free_space")
@@ -196,7 +196,7 @@ class Scene:
             self.invalidate()
 
     def invalidate(self) -> None:
-        """Start a new revision: drop every derived value (geometry, free-space graph, tool memo...).
+        """Start a new revision: drop every derived value (geometry, free-space graph, default viewers...).
 
         Assigning a field does this automatically; call it after changing an array in place.
         """
