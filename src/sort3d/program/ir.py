@@ -19,6 +19,7 @@ rejected with a clear message before anything runs.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -70,7 +71,7 @@ class GoBetweenStep(BaseModel):
 Step = Annotated[CallStep | PickStep | GoNearStep | GoBetweenStep, Field(discriminator="op")]
 
 
-def _refs_in(value: Any):
+def _refs_in(value: Any) -> Iterator[VarRef]:
     if isinstance(value, VarRef):
         yield value
     elif isinstance(value, dict):
@@ -117,7 +118,7 @@ class Program(BaseModel):
     def is_navigation(self) -> bool:
         return any(isinstance(s, GoNearStep | GoBetweenStep) for s in self.steps)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return self.model_dump(mode="json")
 
 
