@@ -44,6 +44,12 @@ def _best_anchor(score: np.ndarray) -> np.ndarray:
     return np.argmax(score, axis=0)
 
 
+def _targets_anchors_box(scene: Scene, target: ObjRef, anchor: ObjRef) -> tuple[np.ndarray, np.ndarray, str]:
+    """Target rows, anchor rows and the measured box kind of the scene's dataset."""
+    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+    return t, a, geo.measured_box(scene)
+
+
 def _pick(mat: np.ndarray, k: np.ndarray) -> np.ndarray:
     return mat[k, np.arange(mat.shape[1])]
 
@@ -86,8 +92,7 @@ def find_above(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
     "under a table). All candidates best first; evidence gap_m and overlap.",
 )
 def find_below(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    box = geo.measured_box(scene)
+    t, a, box = _targets_anchors_box(scene, target, anchor)
     s_up, strict, gap_t, iom_t = _above_scores(scene, t, a, box)  # (T, A): anchor above target
     strict, gap, iom = strict.T, gap_t.T, iom_t.T  # (A, T)
     zlo, zhi = geo.z_bounds(scene)
@@ -230,8 +235,7 @@ def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_o
 
 def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool) -> ToolResult:
     """find_on (the target rests on the anchor) and find_supporting (the anchor rests on the target)."""
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    box = geo.measured_box(scene)
+    t, a, box = _targets_anchors_box(scene, target, anchor)
     k, (score_k, holds_k, gap_k, cover_k, mode_k) = _support_best(scene, t, a, box, target_on_anchor)
     ev_gap, ev_cov, ev_mode = gap_k, cover_k, _MODES[mode_k]
     if target_on_anchor:
@@ -262,8 +266,7 @@ def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, ta
     "candidates best first; evidence inside_fraction.",
 )
 def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    box = geo.measured_box(scene)
+    t, a, box = _targets_anchors_box(scene, target, anchor)
     ov = geo.overlap_ratios(scene, t, a, box)
     zf = geo.z_overlap_fraction(scene, t, a)
     frac = np.minimum(ov["r_t"], 1.0) * zf
