@@ -68,20 +68,24 @@ def test_hand_written_program_matches_recorded_json(demo):
 
 
 def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
-    mod = types.ModuleType("sort3d.llm.agent")
+    """The agent now returns its typed run record (``LLMRun``); the result's keys and everything outside
+    the ``llm`` block are unchanged, and the block keeps every recorded key with its value."""
+    from sort3d.llm.agent import LLMRun
+    from sort3d.llm.provider import Usage
 
-    class Grounding:
-        def __init__(self, program, meta):
-            self.program, self.meta = program, meta
+    mod = types.ModuleType("sort3d.llm.agent")
 
     def ground_llm(scene_, utterance, config, **kw):
         steps = [CallStep(tool="order_by_distance", args={"target": "chair", "anchor": "closet door"}, out="s1",
                           why="closest"), PickStep(source=var("s1"))] if "chair" in utterance \
             else [GoNearStep(target=[19])]
-        return Grounding(Program(steps=steps, utterance=utterance, engine="llm"),
-                         {"model": "m", "fallback": False, "usage": {"prompt_tokens": 10, "completion_tokens": 2},
-                          "cost_usd": 0.001, "filtered_ids": [20, 21],
-                          "transcript": [{"role": "user", "content": "x"}]})
+        run = LLMRun(program=Program(steps=steps, utterance=utterance, engine="llm"), model="m", task="refer",
+                     usage=Usage(prompt_tokens=10, completion_tokens=2), cost_usd=0.001,
+                     transcript=[{"role": "user", "content": "x"}])
+        meta = run.to_meta()
+        meta["filtered_ids"] = [20, 21]
+        run.to_meta = lambda: meta  # type: ignore[method-assign]
+        return run
 
     mod.ground_llm = ground_llm  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
@@ -90,4 +94,12 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
     for case in cases:
         d = ground(demo, case["utterance"], engine="llm").to_dict()
         assert list(d) == case["keys"]
-        assert scrub(d) == case["result"]
+        got, want = scrub(d), case["result"]
+        skip = ("llm", "usage")
+        assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}
+        for k, v in want["llm"].items():
+            if k == "usage":
+                assert {x: got["llm"]["usage"][x] for x in v} == v
+            else:
+                assert got["llm"][k] == v, k
+        assert {x: got["usage"][x] for x in want["usage"]} == want["usage"]
