@@ -44,6 +44,7 @@ _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "ri
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}
+_STYLE_WORDS = {"type", "kind", "sort", "style", "looking", "colored", "coloured", "shaped", "sized", "toned"}
 GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later specific noun names it
 _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "forward", "forwards", "outward",
                     "outwards", "inward", "inwards", "north", "south", "east", "west", "front", "back", "backward",
@@ -51,6 +52,8 @@ _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "for
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
+_PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
@@ -301,14 +304,26 @@ class _Parser:
         m.words = list(ch.toks)
         self.mark_range(start, j + 1)
         self.i = j + 1
-        # a compound noun split by the chunker: "the desk chair" -> take the last noun
-        while self.i < len(self.c) and self.c[self.i].kind == K.NOUN:
+        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun
+        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)):
+            if self.c[self.i].kind == K.UNK:
+                m.words += list(self.c[self.i].toks)
+                self.i += 1
+                continue
             m.alt_heads.insert(0, m.head)
             m.head = str(self.c[self.i].value)
             m.words += list(self.c[self.i].toks)
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _unknown_then_noun(self, j: int) -> bool:
+        """Unknown words at ``j`` directly followed by a known noun ("toilet *cover* dispenser")."""
+        if self.kind_at(j) != K.UNK:
+            return False
+        while self.kind_at(j) == K.UNK:
+            j += 1
+        return self.kind_at(j) == K.NOUN
 
     def _unknown_head(self, m: Mention, start: int, j: int) -> Mention:
         """A run of unknown words: "the double monitors" (unknown modifiers, known head), "a standard white
@@ -340,11 +355,15 @@ class _Parser:
 
     def _bridges_to_noun(self, k: int) -> bool:
         """An attribute / number inside a run of unknown words that a known noun ends ("standard white toilet")."""
-        if self.kind_at(k) not in {K.ATTR, K.NUM}:
+        if not (self.kind_at(k) in {K.ATTR, K.NUM} or self._is_style_word(k)):
             return False
-        while self.kind_at(k) in {K.ATTR, K.NUM, K.UNK}:
+        while self.kind_at(k) in {K.ATTR, K.NUM, K.UNK} or self._is_style_word(k):
             k += 1
         return self.kind_at(k) == K.NOUN
+
+    def _is_style_word(self, k: int) -> bool:
+        """"a standard type tan couch", "a grey looking couch": words that only link modifiers to the noun."""
+        return self.kind_at(k) == K.FILL and self.c[k].word in _STYLE_WORDS
 
     def _group_member(self, m: Mention) -> Mention:
         """"a roll of toilet paper", "a stack of books", "the row of chairs": the members name the object."""
@@ -387,19 +406,23 @@ class _Parser:
         return self._part_of(m)
 
     def _part_of(self, m: Mention) -> Mention:
-        """"the headboard of the bed", "the foot of the bed", "the side of the desk": the object after "of"."""
-        nxt = self.peek()
-        if (m.unknown or (m.head or "") in PART_WORDS) and nxt is not None and nxt.kind == K.FILL \
-                and nxt.word == "of":
-            save = self.i
-            self.mark(self.i)
-            self.i += 1
-            m2 = self.parse_np(allow_bare=True)
-            if m2 is not None and m2.head and not m2.unknown:
-                m2.attrs = m.attrs + m2.attrs
-                m2.part = (m.words or [""])[-1]
-                return m2
-            self.i = save
+        """"the headboard of the bed", "the foot of the bed", "the southern side of the table", "the short side
+        of the desk": the object named after "of"."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _PART_FILLERS:
+            j += 1
+        is_part = m.unknown or (m.head or "") in PART_WORDS or j > self.i and (m.bare_pronoun or m.unknown)
+        if not is_part or self.kind_at(j) != K.FILL or self.c[j].word != "of":
+            return m
+        save = self.i
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        m2 = self.parse_np(allow_bare=True)
+        if m2 is not None and m2.head and not m2.unknown:
+            m2.attrs = [a for a in m.attrs if a not in _PART_SHAPES] + m2.attrs
+            m2.part = self.c[j - 1].word if j > save else (m.words or [""])[-1]
+            return m2
+        self.i = save
         return m
 
     def parse_rel(self, ordinal: int | None = None) -> None:
@@ -523,6 +546,14 @@ class _Parser:
         nxt = self.c[j + 1] if j + 1 < len(self.c) else None
         if nxt is None or nxt.word not in {"from", "to"}:
             return False
+        if nxt.kind == K.REL:
+            # "the closest towel to the left of the toilet": the relation that follows ranks the noun
+            self.mark(self.i)
+            self.i += 1
+            m = self.parse_np()
+            if m is not None:
+                self.take_np(m)
+            return True
         after = self.c[j + 2] if j + 2 < len(self.c) else None
         if len(nxt.toks) == 1 and (after is None or after.kind not in {K.DET, K.NOUN, K.ATTR, K.UNK}):
             return False  # "closest towel to the left of the toilet": not "closest ... to X"
@@ -696,6 +727,15 @@ class _Parser:
         if t is None:
             self._first_np(m)
             return
+        if t.unknown and m.head and not m.unknown and m.head not in _STRUCTURES \
+                and self.index.resolve(m.head) is not None:
+            # the first noun phrase had no known noun ("it is a two slice, white toaster"): a later known
+            # noun that is not an anchor names the target
+            self.p.ignored.extend(t.words)
+            t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
+            t.attrs.extend(a for a in m.attrs if a not in t.attrs)
+            self.p.notes.append(f"target {t.head!r}: the first noun phrase had no known noun")
+            return
         if t.head in GENERIC_HEADS and m.head and m.head not in GENERIC_HEADS and not m.unknown \
                 and self._predicative(m.start):
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
@@ -708,7 +748,7 @@ class _Parser:
             return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
-        if not m.unknown and self._after_cue(m.start) and m.start > t.start:
+        if not m.unknown and self.c[m.start].kind != K.NOUN and self._after_cue(m.start) and m.start > t.start:
             self.p.ignored.extend(t.words)
             self.p.target = m
             self.p.notes.append(f"target switched to {m.head!r} after a selection cue")
