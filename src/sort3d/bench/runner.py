@@ -445,11 +445,11 @@ def scanrefer_split(st: Statement, scene: Scene, rec: dict) -> None:
 
 def _trial_metrics(recs: list[dict], cats: tuple[str, ...] = CATEGORIES) -> dict:
     n = len(recs)
-    out = {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": {}}
+    per_cat: dict[str, Any] = {}
     for c in cats:
         sub = [r for r in recs if c in (r.get("categories") or [])]
-        out["categories"][c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
-    return out
+        per_cat[c] = _pct(sum(1 for r in sub if r.get("correct")), len(sub))
+    return {"n": n, "accuracy": _pct(sum(1 for r in recs if r.get("correct")), n), "categories": per_cat}
 
 
 def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:

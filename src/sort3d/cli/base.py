@@ -21,7 +21,7 @@ from .text import safe
 class _App(typer.Typer):
     """A typer app whose commands map domain errors to messages and exit codes in one place."""
 
-    def command(self, *args: Any, **kwargs: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    def command(self, *args: Any, **kwargs: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:  # type: ignore[override]
         register = super().command(*args, **kwargs)
 
         def deco(fn: Callable[..., Any]) -> Callable[..., Any]:

@@ -31,13 +31,16 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import Sort3DError
+from ..scene.freespace import estimate_free_space
+from ..scene.geometry import rect_gap, safe_div, to_box_local
 from ..scene.limits import MAX_COORD_M
-from ..scene.model import Scene
+from ..scene.model import Scene, Slot
 
 STANDOFF_MIN = 0.4
 STANDOFF_MAX = 0.8
@@ -97,14 +100,7 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
         if len(pts):
             return pts, scene.free_space_source if scene.free_space_source != "none" else "file"
     try:
-        from ..scene import freespace  # the scene-io helper's estimator (optional)
-    except ImportError:
-        return None, "none"
-    est = getattr(freespace, "estimate_free_space", None)
-    if est is None:
-        return None, "none"
-    try:
-        pts = est(scene)
+        pts = estimate_free_space(scene)
     except ValueError:
         return None, "none"
     if pts is None:
@@ -120,20 +116,69 @@ def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
     return (pts, "estimated") if len(pts) else (None, "none")
 
 
+def _level_pairs(pts: np.ndarray, radius: float, step: float) -> np.ndarray:
+    """(P, 2) index pairs of points at most ``radius`` apart in xy and ``step`` apart in z.
+
+    The points are cut into z bands ``step`` high and only a band and the two above it are searched
+    together, so the stacked floors of a building (same xy, another height) cost nothing — the same
+    pairs as one xy tree filtered by the height difference."""
+    z = pts[:, 2]
+    band = np.floor(z / step).astype(np.int64)
+    order = np.argsort(band, kind="stable")
+    bands, starts = np.unique(band[order], return_index=True)
+    ends = np.r_[starts[1:], len(order)]
+    members = {int(b): order[s0:e0] for b, s0, e0 in zip(bands, starts, ends, strict=True)}
+    trees = {b: cKDTree(pts[m, :2]) for b, m in members.items()}
+    out: list[np.ndarray] = []
+    for b, m in members.items():
+        p = trees[b].query_pairs(radius, output_type="ndarray")
+        if len(p):
+            out.append(m[p])
+        for nb in (b + 1, b + 2):
+            if nb not in trees:
+                continue
+            hits = trees[b].query_ball_tree(trees[nb], radius)
+            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+            if counts.sum():
+                j = np.fromiter((x for h in hits for x in h), dtype=np.int64, count=int(counts.sum()))
+                out.append(np.column_stack([np.repeat(m, counts), members[nb][j]]))
+    if not out:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = np.concatenate(out)
+    return pairs[np.abs(z[pairs[:, 0]] - z[pairs[:, 1]]) <= step]
+
+
+def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For integer cell rows (M, D): the first point of each distinct cell (in lexicographic cell order)
+    and each point's cell number — ``np.unique(cells, axis=0, return_index=True, return_inverse=True)``,
+    computed on one int64 key per row (a 1-D sort, several times faster) when the key cannot overflow."""
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    if len(cells) and float(np.prod(span.astype(float))) < 2.0**62:
+        key = np.zeros(len(cells), dtype=np.int64)
+        for d in range(cells.shape[1]):  # row-major: preserves the lexicographic order of the rows
+            key = key * int(span[d]) + (cells[:, d] - lo[d])
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    else:
+        _, first, inv = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+    return first, inv.reshape(-1)
+
+
+FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True)
+
+
 def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
     """The free-space points of ``scene`` with their connected components (cached on the scene)."""
 
-    def build():
+    def build() -> FreeSpaceGraph | None:
         pts, source = _free_points(scene)
         if pts is None:
-            return False
+            return None
         xy = pts[:, :2]
         tree = cKDTree(xy)
         spacing = _estimate_spacing(xy, tree)
         radius = 1.6 * spacing
-        pairs = tree.query_pairs(radius, output_type="ndarray")
-        if len(pairs):
-            pairs = pairs[np.abs(pts[pairs[:, 0], 2] - pts[pairs[:, 1], 2]) <= MAX_STEP_Z]
+        pairs = _level_pairs(pts, radius, MAX_STEP_Z)
         m = len(pts)
         rows, cols = [pairs[:, 0]] if len(pairs) else [], [pairs[:, 1]] if len(pairs) else []
         if BRIDGE_GAP > radius:
@@ -141,14 +186,12 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
             # point per coarse cell, representatives closer than BRIDGE_GAP on the same level linked
             cell = np.floor(xy / (BRIDGE_GAP / 3.0)).astype(np.int64)
             zbin = np.floor(pts[:, 2] / MAX_STEP_Z).astype(np.int64)
-            _, first, inv = np.unique(np.column_stack([cell, zbin]), axis=0, return_index=True, return_inverse=True)
-            inv = inv.reshape(-1)
+            first, inv = _first_of_cells(np.column_stack([cell, zbin]))
             rows.append(np.arange(m))
             cols.append(first[inv])
             rep = pts[first]
-            rpairs = cKDTree(rep[:, :2]).query_pairs(BRIDGE_GAP, output_type="ndarray")
+            rpairs = _level_pairs(rep, BRIDGE_GAP, MAX_STEP_Z)
             if len(rpairs):
-                rpairs = rpairs[np.abs(rep[rpairs[:, 0], 2] - rep[rpairs[:, 1], 2]) <= MAX_STEP_Z]
                 rows.append(first[rpairs[:, 0]])
                 cols.append(first[rpairs[:, 1]])
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
@@ -162,8 +205,7 @@ def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
         open_count = float(np.percentile(counts, 95)) if len(counts) else 1.0
         return FreeSpaceGraph(pts, spacing, labels, sizes, tree, source, open_radius, open_count)
 
-    g = scene.cached("nav_free_space_graph", build)
-    return g or None
+    return scene.cache.slot(FREE_SPACE_GRAPH, build)
 
 
 def parse_position(robot_position: Any) -> np.ndarray | None:
@@ -221,13 +263,10 @@ def _box(scene: Scene, obj_id: int) -> tuple[np.ndarray, np.ndarray, float, floa
     )
 
 
-def footprint_distance_to_points(center, size, heading, xy: np.ndarray) -> np.ndarray:
+def footprint_distance_to_points(center: ArrayLike, size: ArrayLike, heading: float, xy: np.ndarray) -> np.ndarray:
     """Distance (m) from each xy point to an oriented box footprint (0 inside)."""
-    c, s = math.cos(heading), math.sin(heading)
-    d = xy - np.asarray(center, float)[:2]
-    local = np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
-    excess = np.maximum(np.abs(local) - np.asarray(size, float)[:2] / 2.0, 0.0)
-    return np.sqrt((excess**2).sum(axis=1))
+    local = to_box_local(np.asarray(xy, float), np.asarray(center, float)[:2], float(heading))
+    return rect_gap(local, np.asarray(size, float)[:2] / 2.0)
 
 
 def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
@@ -235,7 +274,7 @@ def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
     return (points_z <= zmax + 0.5) & (points_z >= zmin - BELOW_LIMIT)
 
 
-def _waypoint(status: str, reason: str = "", **kw) -> dict[str, Any]:
+def _waypoint(status: str, reason: str = "", **kw: Any) -> dict[str, Any]:
     wp: dict[str, Any] = {"x": None, "y": None, "z": None, "yaw": None, "distance_to_target": None, "status": status}
     if reason:
         wp["reason"] = reason
@@ -309,7 +348,7 @@ def go_near(
     front = scene.fronts[k_obj]
     if np.isfinite(front).all():
         n = np.linalg.norm(to_pt, axis=1)
-        cosang = np.where(n > 1e-9, (to_pt @ front) / np.where(n > 1e-9, n, 1.0), 0.0)
+        cosang = safe_div(to_pt @ front, n, eps=1e-9)
         cost = cost + 0.3 * (1.0 - cosang) / 2.0  # approach from the front when it is known
     if start is not None:
         cost = cost + ROBOT_WEIGHT * np.linalg.norm(p[:, :2] - start[:2], axis=1)

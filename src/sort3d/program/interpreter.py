@@ -47,9 +47,10 @@ Contract (stable; other packages build on it)
     Tool results are deterministic functions of (scene, tool, canonical arguments). The cache keys
     them by the scene's identity (entries die with the scene object), the identity and size of its
     free-space array (the one attribute attached after loading), the tool name and the validated
-    arguments as canonical JSON. It is bounded (least recently used entries go first) and hands out
-    copies, so no caller can alter a cached result. A scene whose arrays are edited in place after
-    tools ran must be given a new ``Scene`` object (or ``cache.clear()``).
+    arguments as canonical JSON, and the scene's ``revision`` (assigning a scene field starts a new
+    one). It is bounded (least recently used entries go first) and hands out copies, so no caller can
+    alter a cached result. A scene whose arrays are edited in place after tools ran must call
+    ``scene.invalidate()`` (or ``cache.clear()``).
 """
 
 from __future__ import annotations
@@ -215,7 +216,7 @@ class ToolCache:
         fs = scene.free_space
         canon = json.dumps(kwargs, sort_keys=True, default=str)
         with self._lock:
-            key = (self._scene_key(scene), None if fs is None else (id(fs), len(fs)), tool, canon)
+            key = (self._scene_key(scene), scene.revision, None if fs is None else (id(fs), len(fs)), tool, canon)
             hit = self._entries.get(key)
             if hit is not None:
                 self._entries.move_to_end(key)

@@ -29,12 +29,15 @@ variant prototype when the palette has it, else colour x lightness.
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import Sort3DError
+from .geometry import safe_div, size_measure
 from .labels import normalize
-from .model import Scene
+from .model import Scene, Slot
 
 MATCH = 0.6  # a word "holds" for an object when its score reaches this
 UNKNOWN = 0.3  # score when the evidence is missing (no colour, no caption)
@@ -293,7 +296,7 @@ def _family(word: str) -> list[int]:
     return [_NAME_IDX[word]]
 
 
-def color_name(rgb) -> str | None:
+def color_name(rgb: ArrayLike) -> str | None:
     """The palette name of one RGB colour (0-255), None when unknown (NaN)."""
     rgb = np.asarray(rgb, dtype=float).reshape(1, 3)
     if np.isnan(rgb).any():
@@ -302,27 +305,27 @@ def color_name(rgb) -> str | None:
 
 
 # -------------------------------------------------------------------------------- feature bundle
-def _sig(x):
+def _sig(x: ArrayLike) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.asarray(x, float)))
 
 
-def _group_keys(scene: Scene) -> list[tuple]:
-    norm = scene.cached("norm_labels", lambda: [normalize(lab) for lab in scene.labels])
+def _group_keys(scene: Scene) -> list[tuple[int, str]]:
+    norm = scene.cache.norm_labels
     nyu = scene.nyu_labels or [None] * scene.n
-    reg = scene.region_ids if (scene.region_ids is not None and scene.dataset == "irefvla") else None
+    reg = scene.region_ids if (scene.region_ids is not None and scene.conv.group_by_region) else None
     return [
         (int(reg[k]) if reg is not None else 0, normalize(nyu[k]) if nyu[k] else norm[k]) for k in range(scene.n)
     ]
 
 
-def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: float) -> np.ndarray:
+def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau_abs: float) -> np.ndarray:
     """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
     one lexsort gives within-group ranks (ties share the mean rank) and group medians."""
     v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)  # rounding: float noise is not a size difference
     n = len(v)
     if n == 0:
         return np.zeros(0)
-    codes = {}
+    codes: dict[tuple[int, str], int] = {}
     g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
     order = np.lexsort((v, g))
     gs, vs = g[order], v[order]
@@ -336,8 +339,7 @@ def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: floa
     rend = np.bincount(run_id)[run_id] + rstart  # exclusive
     avg_rank = (rstart + rend - 1) / 2.0 - gstart
     med = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pct = np.where(gcount > 1, avg_rank / np.maximum(gcount - 1, 1), 0.0)
+    pct = safe_div(avg_rank, gcount - 1)
     rel = 0.6 * pct + 0.4 * _sig(np.log(vs / med) / 0.2)
     alone = _sig(np.log(vs / ref) / tau_abs)
     out = np.empty(n)
@@ -345,12 +347,16 @@ def _relative(values: np.ndarray, groups: list[tuple], ref: float, tau_abs: floa
     return out
 
 
-def _clip01(x):
+def _clip01(x: ArrayLike) -> np.ndarray:
     return np.clip(x, 0.0, 1.0)
 
 
-def _features(scene: Scene) -> dict:
-    def mk():
+_FEATURES: Slot[dict[str, Any]] = Slot("attribute features")
+_SUMMARY: Slot[list[dict[str, Any]]] = Slot("per-object attribute summary")
+
+
+def _features(scene: Scene) -> dict[str, Any]:
+    def mk() -> dict[str, Any]:
         n = scene.n
         colors = np.asarray(scene.colors, float).reshape(n, 3)
         known = ~np.isnan(colors).any(axis=1)
@@ -365,14 +371,10 @@ def _features(scene: Scene) -> dict:
         xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
         a, b = xy[:, 1], xy[:, 0]
         dims = np.sort(size, axis=1)
-        if scene.dataset == "irefvla":
-            metric = np.max(np.stack([size[:, 0] * size[:, 1], size[:, 0] * size[:, 2], size[:, 1] * size[:, 2]]), 0)
-            metric_ref = 0.25
-        else:
-            metric = size.prod(axis=1)
-            metric_ref = 0.1
+        metric = size_measure(size, scene.conv.size_metric)
+        metric_ref = scene.conv.size_ref
         groups = _group_keys(scene)
-        counts: dict[tuple, int] = {}
+        counts: dict[tuple[int, str], int] = {}
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
         eps = 1e-6
@@ -414,7 +416,7 @@ def _features(scene: Scene) -> dict:
                 "label_atoms": label_atoms, "names": names, "metric": metric, "height": height,
                 "class_count": np.array([counts[g] for g in groups])}
 
-    return scene.cached("attr_features", mk)
+    return scene.cache.slot(_FEATURES, mk)
 
 
 def _text_atoms(text: str) -> set[str]:
@@ -494,7 +496,7 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
     return np.clip(base, 0.0, 1.0)
 
 
-def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
+def attribute_score(scene: Scene, rows: ArrayLike, word: str) -> np.ndarray:
     """Scores in [0, 1] of how well each row's object matches an attribute word / phrase.
 
     Raises UnknownAttributeError (a ValueError) naming the word and the accepted vocabulary.
@@ -509,10 +511,10 @@ def attribute_score(scene: Scene, rows, word: str) -> np.ndarray:
     return out
 
 
-def object_attributes(scene: Scene) -> list[dict]:
+def object_attributes(scene: Scene) -> list[dict[str, Any]]:
     """Per-object attribute summary (cached per scene): colour name(s), size / height words, shape hints."""
 
-    def mk():
+    def mk() -> list[dict[str, Any]]:
         f = _features(scene)
         rows = np.arange(scene.n)
         color_scores = {w: _atom_scores(scene, rows, w) for w in _NAME_LIST}
@@ -549,7 +551,7 @@ def object_attributes(scene: Scene) -> list[dict]:
             })
         return out
 
-    return scene.cached("object_attributes", mk)
+    return scene.cache.slot(_SUMMARY, mk)
 
 
 __all__ = [

@@ -23,7 +23,7 @@ def _int_id(v: Any, where: str) -> int:
     return int(v)
 
 
-def apply_object_patch(doc: dict, upsert: list[dict], delete: list[int]) -> dict:
+def apply_object_patch(doc: dict[str, Any], upsert: list[dict[str, Any]], delete: list[int]) -> dict[str, Any]:
     """A new native scene document with ``delete`` ids removed and ``upsert`` objects put in.
 
     - ``upsert``: native object dicts (the ``objects[]`` entries of docs/formats.md); an object with

@@ -6,10 +6,16 @@ functions; nothing else re-derives geometry.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, TypeVar
+
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
-from .model import Scene
+from .model import Region, Scene, Slot
+
+T = TypeVar("T")
 
 # corner signs in the IRef-VLA order: 0..3 top face (-,+), (+,+), (+,-), (-,-); 4..7 bottom face
 _CORNER_SIGNS = np.array(
@@ -34,52 +40,91 @@ def rot2(theta: np.ndarray | float) -> np.ndarray:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
+def safe_div(num: np.ndarray | float, den: np.ndarray | float, default: float = 0.0,
+             eps: float = 0.0) -> np.ndarray:
+    """``num / den`` where ``den > eps``, ``default`` elsewhere (no warnings, no inf / nan from 0 / 0)."""
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    ok = den > eps
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return np.where(ok, num / np.where(ok, den, 1.0), default)
+
+
+def to_box_local(xy: np.ndarray, center: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
+    """World xy -> the xy frame of yaw-rotated boxes (origin at the centre, +x along the heading).
+
+    Broadcasts: ``xy`` (..., 2), ``center`` (..., 2 or 3), ``heading`` (...) — e.g. points (M, 1, 2)
+    against boxes (K, 2) / (K,) gives (M, K, 2).
+    """
+    p, cen = np.asarray(xy, float), np.asarray(center, float)
+    lx, ly = to_box_local_xy(p[..., 0], p[..., 1], cen[..., :2], heading)
+    return np.stack([lx, ly], axis=-1)
+
+
+def to_box_local_xy(x: np.ndarray, y: np.ndarray, center: np.ndarray, heading: np.ndarray | float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`to_box_local` on separate x and y arrays (they broadcast: a grid's (1, nx) columns and
+    (ny, 1) rows need no (ny, nx, 2) stack); returns the local x and y."""
+    cen = np.asarray(center, float)
+    dx, dy = np.asarray(x, float) - cen[..., 0], np.asarray(y, float) - cen[..., 1]
+    h = np.asarray(heading, float)
+    c, s = np.cos(h), np.sin(h)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def to_world(local: np.ndarray, center: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
+    """Box-local xy -> world xy (the inverse of :func:`to_box_local`, same broadcasting)."""
+    lp = np.asarray(local, float)
+    h = np.asarray(heading, float)
+    c, s = np.cos(h), np.sin(h)
+    rotated = np.stack([c * lp[..., 0] - s * lp[..., 1], s * lp[..., 0] + c * lp[..., 1]], axis=-1)
+    return rotated + np.asarray(center, float)[..., :2]
+
+
+def rect_gap(local: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distance from box-local xy points to a centred rectangle of half extents ``half`` (0 inside)."""
+    excess = np.maximum(np.abs(np.asarray(local, float)) - np.asarray(half, float), 0.0)
+    return np.hypot(excess[..., 0], excess[..., 1])
+
+
 def obb_corners(center: np.ndarray, size: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """Corners of yaw-rotated boxes: (N, 8, 3)."""
     center = np.asarray(center, float).reshape(-1, 3)
     size = np.asarray(size, float).reshape(-1, 3)
     heading = np.asarray(heading, float).reshape(-1)
     local = _CORNER_SIGNS[None, :, :] * size[:, None, :] / 2.0  # (N,8,3)
-    R = rot2(heading)  # (N,2,2)
-    xy = np.einsum("nij,nkj->nki", R, local[:, :, :2])
     out = np.empty_like(local)
-    out[:, :, :2] = xy + center[:, None, :2]
+    out[:, :, :2] = to_world(local[:, :, :2], center[:, None, :2], heading[:, None])
     out[:, :, 2] = local[:, :, 2] + center[:, None, 2]
     return out
 
 
 def scene_corners(scene: Scene) -> np.ndarray:
-    return scene.cached("obb_corners", lambda: obb_corners(scene.obb_center, scene.obb_size, scene.obb_heading))
+    return scene.cache.corners
+
+
+def _per_box(box: str, obb: Callable[[], T], aabb: Callable[[], T]) -> T:
+    """The value for a box kind ('obb' or 'aabb'); ValueError naming any other kind."""
+    if box == "obb":
+        return obb()
+    if box == "aabb":
+        return aabb()
+    raise ValueError(f"unknown box kind {box!r}")
 
 
 def footprints(scene: Scene, box: str = "obb") -> np.ndarray:
     """Footprint quadrilaterals (N, 4, 2), counter-clockwise. ``box`` is 'obb' or 'aabb'."""
-    if box == "obb":
-        return scene.cached("fp_obb", lambda: scene_corners(scene)[:, [3, 2, 1, 0], :2].copy())
-    if box == "aabb":
+    return _per_box(box, lambda: scene.cache.footprint_obb, lambda: scene.cache.footprint_aabb)
 
-        def mk():
-            lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-            return np.stack(
-                [lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1
-            )
 
-        return scene.cached("fp_aabb", mk)
-    raise ValueError(f"unknown box kind {box!r}")
+def footprint_rects(scene: Scene, box: str = "obb") -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) lower and upper corners of the bounding rectangle of each footprint."""
+    return _per_box(box, lambda: scene.cache.rect_obb, lambda: (scene.aabb_min[:, :2], scene.aabb_max[:, :2]))
 
 
 def footprint_polygons(scene: Scene, box: str = "obb") -> np.ndarray:
     """Shapely polygons of the footprints (object array of length N)."""
-
-    def mk():
-        fp = footprints(scene, box)
-        if len(fp) == 0:
-            return np.array([], dtype=object)
-        polys = shapely.polygons(fp)
-        # zero-area boxes become valid degenerate polygons; buffer(0) keeps them valid
-        return polys
-
-    return scene.cached(f"poly_{box}", mk)
+    return _per_box(box, lambda: scene.cache.polygons_obb, lambda: scene.cache.polygons_aabb)
 
 
 def footprint_areas(scene: Scene, box: str = "obb") -> np.ndarray:
@@ -89,25 +134,9 @@ def footprint_areas(scene: Scene, box: str = "obb") -> np.ndarray:
     return s[:, 0] * s[:, 1]
 
 
-def intersection_areas(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -> np.ndarray:
-    """Footprint intersection areas between row i and rows js (vectorised with shapely)."""
-    polys = footprint_polygons(scene, box)
-    js = np.asarray(js, dtype=np.int64)
-    if len(js) == 0:
-        return np.zeros(0)
-    if box == "aabb":
-        lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-        w = np.clip(np.minimum(hi[i, 0], hi[js, 0]) - np.maximum(lo[i, 0], lo[js, 0]), 0, None)
-        h = np.clip(np.minimum(hi[i, 1], hi[js, 1]) - np.maximum(lo[i, 1], lo[js, 1]), 0, None)
-        return w * h
-    return np.asarray(shapely.area(shapely.intersection(polys[i], polys[js])), dtype=float)
-
-
 def iom(inter: np.ndarray, area_a: np.ndarray, area_b: np.ndarray) -> np.ndarray:
     """Intersection over the minimum area (0 where the smaller area is 0)."""
-    m = np.minimum(area_a, area_b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(m > 0, inter / np.where(m > 0, m, 1.0), 0.0)
+    return safe_div(inter, np.minimum(area_a, area_b))
 
 
 def aabb_distance(amin: np.ndarray, amax: np.ndarray, bmin: np.ndarray, bmax: np.ndarray) -> np.ndarray:
@@ -119,12 +148,22 @@ def aabb_distance(amin: np.ndarray, amax: np.ndarray, bmin: np.ndarray, bmax: np
     return np.sqrt((gap**2).sum(axis=-1))
 
 
-def pairwise_aabb_distance(scene: Scene, rows_a, rows_b, dims: slice = slice(0, 3)) -> np.ndarray:
+def pairwise_aabb_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, dims: slice = slice(0, 3)) -> np.ndarray:
     """(len(a), len(b)) box-surface distances between AABBs, over the chosen dims (xyz by default)."""
-    a = np.asarray(rows_a, dtype=np.int64)
-    b = np.asarray(rows_b, dtype=np.int64)
+    a, b = _outer(rows_a, rows_b)
+    return aabb_distance_pairs(scene, a, b, dims)
+
+
+# "pairs" kernels: row index arrays ``ia`` / ``ib`` that broadcast against each other — (A, 1) and
+# (1, B) give the (A, B) matrix of the ``pairwise_*`` functions, two (P,) arrays give P chosen pairs with
+# bit-identical values (the pruned relations rely on that).
+def _outer(rows_a: ArrayLike, rows_b: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    return _rows(rows_a)[:, None], _rows(rows_b)[None, :]
+
+
+def aabb_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, dims: slice = slice(0, 3)) -> np.ndarray:
     lo, hi = scene.aabb_min[:, dims], scene.aabb_max[:, dims]
-    return aabb_distance(lo[a][:, None], hi[a][:, None], lo[b][None], hi[b][None])
+    return aabb_distance(lo[ia], hi[ia], lo[ib], hi[ib])
 
 
 def footprint_distance(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -> np.ndarray:
@@ -136,36 +175,14 @@ def footprint_distance(scene: Scene, i: int, js: np.ndarray, box: str = "obb") -
     return np.asarray(shapely.distance(polys[i], polys[js]), dtype=float)
 
 
-def interval_overlap(a0, a1, b0, b1) -> np.ndarray:
+def interval_overlap(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
     """Length of the overlap of intervals [a0, a1] and [b0, b1] (0 when disjoint)."""
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
 
-def project_corners(corners: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Min / max of each box's corners projected on a unit xy axis: two (N,) arrays."""
-    p = corners[..., :2] @ np.asarray(axis, float)[:2]
-    return p.min(axis=-1), p.max(axis=-1)
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
-
-
 def unit(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=float)
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.where(n > 1e-12, v / np.where(n > 1e-12, n, 1.0), 0.0)
-
-
-def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, heading: float) -> np.ndarray:
-    """Boolean mask: which points lie inside one oriented box."""
-    p = np.asarray(points, float) - np.asarray(center, float)
-    R = rot2(-heading)
-    local_xy = p[:, :2] @ R.T
-    half = np.asarray(size, float) / 2.0
-    return (np.abs(local_xy[:, 0]) <= half[0]) & (np.abs(local_xy[:, 1]) <= half[1]) & (np.abs(p[:, 2]) <= half[2])
+    return safe_div(v, np.linalg.norm(v, axis=-1, keepdims=True), eps=1e-12)
 
 
 # =====================================================================================================
@@ -173,23 +190,15 @@ def points_in_obb(points: np.ndarray, center: np.ndarray, size: np.ndarray, head
 # size metrics. All functions take row indices into the scene arrays and are vectorised.
 # =====================================================================================================
 
-_IREF_NAMES = ("iref", "vla")
-
 # Tolerance for threshold comparisons: a value must clear a threshold by EPS, so results do not flip
 # under rounding noise (rigid motions of the scene, float32 inputs).
 EPS = 1e-9
 
 
-def is_irefvla(scene: Scene) -> bool:
-    """True when the scene comes from IRef-VLA / VLA-3D (its single yaw box is the measured box)."""
-    return any(k in (scene.dataset or "").lower() for k in _IREF_NAMES)
-
-
 def measured_box(scene: Scene) -> str:
-    """The box that tightly bounds the object's points: the yaw box for IRef-VLA scenes (a minimum-area
-    rectangle of the points, never looser than the AABB), the axis-aligned box otherwise (ScanNet /
-    Sr3D: the AABB comes from the points while the Scan2CAD OBB is a fitted CAD model)."""
-    return "obb" if is_irefvla(scene) else "aabb"
+    """The box that tightly bounds the object's points (``scene.conventions.box``, see
+    :mod:`sort3d.scene.conventions`)."""
+    return scene.conv.box
 
 
 def z_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -197,70 +206,97 @@ def z_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return scene.aabb_min[:, 2], scene.aabb_max[:, 2]
 
 
-def _rows(r) -> np.ndarray:
+def _rows(r: ArrayLike) -> np.ndarray:
     return np.asarray(r, dtype=np.int64).reshape(-1)
 
 
-def z_gap(scene: Scene, lower_rows, upper_rows) -> np.ndarray:
+def z_gap(scene: Scene, lower_rows: ArrayLike, upper_rows: ArrayLike) -> np.ndarray:
     """(len(lower), len(upper)) vertical gap: zmin(upper) - zmax(lower); negative = interpenetration."""
     lo, hi = z_bounds(scene)
-    a, b = _rows(lower_rows), _rows(upper_rows)
-    return lo[b][None, :] - hi[a][:, None]
+    a, b = _outer(lower_rows, upper_rows)
+    return lo[b] - hi[a]
 
 
-def pairwise_intersection_areas(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+def pairwise_intersection_areas(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) footprint intersection areas."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)))
+    a, b = _outer(rows_a, rows_b)
+    return intersection_area_pairs(scene, a, b, box)
+
+
+def _no_pairs(ia: np.ndarray, ib: np.ndarray) -> np.ndarray | None:
+    """Zeros of the broadcast shape when there are no pairs, else None."""
+    return np.zeros(np.broadcast_shapes(ia.shape, ib.shape)) if ia.size == 0 or ib.size == 0 else None
+
+
+def intersection_area_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
+    if (empty := _no_pairs(ia, ib)) is not None:
+        return empty
     if box == "aabb":
         lo, hi = scene.aabb_min[:, :2], scene.aabb_max[:, :2]
-        w = interval_overlap(lo[a, None, 0], hi[a, None, 0], lo[None, b, 0], hi[None, b, 0])
-        h = interval_overlap(lo[a, None, 1], hi[a, None, 1], lo[None, b, 1], hi[None, b, 1])
+        w = interval_overlap(lo[ia, 0], hi[ia, 0], lo[ib, 0], hi[ib, 0])
+        h = interval_overlap(lo[ia, 1], hi[ia, 1], lo[ib, 1], hi[ib, 1])
         return w * h
-    polys = footprint_polygons(scene, box)
-    out = np.asarray(shapely.area(shapely.intersection(polys[a][:, None], polys[b][None, :])), dtype=float)
+    # shapely only where the footprints' bounding rectangles meet: elsewhere the area is exactly 0
+    lo, hi = footprint_rects(scene, box)
+    ia, ib = np.broadcast_arrays(ia, ib)
+    meet = ((np.minimum(hi[ia], hi[ib]) - np.maximum(lo[ia], lo[ib])) >= 0).all(-1)
+    out = np.zeros(ia.shape)
+    if meet.any():
+        polys = footprint_polygons(scene, box)
+        out[meet] = np.asarray(shapely.area(shapely.intersection(polys[ia[meet]], polys[ib[meet]])), dtype=float)
     return np.nan_to_num(out, nan=0.0)
 
 
-def pairwise_footprint_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
+def pairwise_footprint_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "aabb") -> np.ndarray:
     """(len(a), len(b)) 2-D gap between footprints (0 when they overlap)."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)))
+    a, b = _outer(rows_a, rows_b)
+    return footprint_distance_pairs(scene, a, b, box)
+
+
+def footprint_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "aabb") -> np.ndarray:
+    if (empty := _no_pairs(ia, ib)) is not None:
+        return empty
     if box == "aabb":
-        return pairwise_aabb_distance(scene, a, b, dims=slice(0, 2))
+        return aabb_distance_pairs(scene, ia, ib, dims=slice(0, 2))
     polys = footprint_polygons(scene, box)
-    out = np.asarray(shapely.distance(polys[a][:, None], polys[b][None, :]), dtype=float)
+    out = np.asarray(shapely.distance(polys[ia], polys[ib]), dtype=float)
     return np.nan_to_num(out, nan=0.0)
 
 
-def pairwise_box_distance(scene: Scene, rows_a, rows_b, box: str = "tight") -> np.ndarray:
+def pairwise_box_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, box: str = "tight") -> np.ndarray:
     """(len(a), len(b)) 3-D distance between box surfaces (0 when the boxes touch or overlap).
 
     Boxes are yaw-only prisms, so the distance splits exactly into the footprint gap and the z gap:
     ``sqrt(d_xy^2 + d_z^2)``. ``box``: 'aabb', 'obb', or 'tight' = the larger of the two (the object's
     points lie in both boxes, so both are lower bounds of the point-to-point distance).
     """
-    a, b = _rows(rows_a), _rows(rows_b)
+    a, b = _outer(rows_a, rows_b)
+    return box_distance_pairs(scene, a, b, box)
+
+
+def box_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, box: str = "tight") -> np.ndarray:
     if box == "tight":
-        d = pairwise_box_distance(scene, a, b, "aabb")
-        if len(a) and len(b) and (scene.has_obb[a].any() or scene.has_obb[b].any()):
-            d = np.maximum(d, pairwise_box_distance(scene, a, b, "obb"))
+        d = box_distance_pairs(scene, ia, ib, "aabb")
+        if ia.size and ib.size and (scene.has_obb[ia].any() or scene.has_obb[ib].any()):
+            d = np.maximum(d, box_distance_pairs(scene, ia, ib, "obb"))
         return d
     if box == "aabb":
-        return pairwise_aabb_distance(scene, a, b)
-    dxy = pairwise_footprint_distance(scene, a, b, box)
+        return aabb_distance_pairs(scene, ia, ib)
+    dxy = footprint_distance_pairs(scene, ia, ib, box)
     lo, hi = z_bounds(scene)
-    dz = np.maximum(0.0, np.maximum(lo[b][None, :] - hi[a][:, None], lo[a][:, None] - hi[b][None, :]))
+    dz = np.maximum(0.0, np.maximum(lo[ib] - hi[ia], lo[ia] - hi[ib]))
     return np.sqrt(dxy**2 + dz**2)
 
 
-def pairwise_center_distance(scene: Scene, rows_a, rows_b, dims: int = 3) -> np.ndarray:
+def pairwise_center_distance(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike, dims: int = 3) -> np.ndarray:
     """(len(a), len(b)) distance between box centres over the first ``dims`` axes (3 = xyz, 2 = xy)."""
-    a, b = _rows(rows_a), _rows(rows_b)
+    a, b = _outer(rows_a, rows_b)
+    return center_distance_pairs(scene, a, b, dims)
+
+
+def center_distance_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray, dims: int = 3) -> np.ndarray:
     c = scene.centers[:, :dims]
-    return np.sqrt(((c[a][:, None, :] - c[b][None, :, :]) ** 2).sum(-1))
+    return np.sqrt(((c[ia] - c[ib]) ** 2).sum(-1))
 
 
 def nearest_anchor(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -269,78 +305,87 @@ def nearest_anchor(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dist[k, np.arange(dist.shape[1])], k
 
 
-def footprint_area_of(scene: Scene, rows, box: str) -> np.ndarray:
+def footprint_area_of(scene: Scene, rows: ArrayLike, box: str) -> np.ndarray:
     return footprint_areas(scene, box)[_rows(rows)]
 
 
-def overlap_ratios(scene: Scene, rows_t, rows_a, box: str = "aabb") -> dict[str, np.ndarray]:
+def overlap_ratios(scene: Scene, rows_t: ArrayLike, rows_a: ArrayLike, box: str = "aabb") -> dict[str, np.ndarray]:
     """Footprint overlap of targets with anchors, each (len(a), len(t)).
 
     ``inter`` (m^2), ``r_t`` = inter / area(target), ``r_a`` = inter / area(anchor), ``iom`` = inter /
     min(areas). A zero-area footprint counts as covered when it lies inside the other footprint.
     """
-    t, a = _rows(rows_t), _rows(rows_a)
-    inter = pairwise_intersection_areas(scene, a, t, box)
-    at = footprint_area_of(scene, t, box)[None, :]
-    aa = footprint_area_of(scene, a, box)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r_t = np.where(at > 1e-12, inter / np.where(at > 1e-12, at, 1.0), 0.0)
-        r_a = np.where(aa > 1e-12, inter / np.where(aa > 1e-12, aa, 1.0), 0.0)
+    a, t = _outer(rows_a, rows_t)
+    return overlap_ratio_pairs(scene, t, a, box)
+
+
+def overlap_ratio_pairs(scene: Scene, it: np.ndarray, ia: np.ndarray, box: str = "aabb") -> dict[str, np.ndarray]:
+    inter = intersection_area_pairs(scene, ia, it, box)
+    areas = footprint_areas(scene, box)
+    at, aa = areas[it], areas[ia]
+    r_t = safe_div(inter, at, eps=1e-12)
+    r_a = safe_div(inter, aa, eps=1e-12)
     # degenerate footprints: covered when the centre lies inside the other footprint
     if (at <= 1e-12).any() or (aa <= 1e-12).any():
-        inside_ta = center_in_footprints(scene, t, a, box)  # (a, t): target centre in anchor footprint
-        inside_at = center_in_footprints(scene, a, t, box).T  # (a, t): anchor centre in target footprint
+        inside_ta = center_in_pairs(scene, it, ia, box)  # target centre in anchor footprint
+        inside_at = center_in_pairs(scene, ia, it, box)  # anchor centre in target footprint
         r_t = np.where(np.broadcast_to(at <= 1e-12, r_t.shape), inside_ta.astype(float), r_t)
         r_a = np.where(np.broadcast_to(aa <= 1e-12, r_a.shape), inside_at.astype(float), r_a)
     iom_ = np.maximum(r_t, r_a)
     return {"inter": inter, "r_t": r_t, "r_a": r_a, "iom": iom_}
 
 
-def center_in_footprints(scene: Scene, rows_p, rows_box, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
+def center_in_footprints(scene: Scene, rows_p: ArrayLike, rows_box: ArrayLike, box: str = "aabb", tol: float = 1e-9) -> np.ndarray:
     """(len(box), len(p)) whether each object p's xy centre lies in each box footprint (closed)."""
-    p, bx = _rows(rows_p), _rows(rows_box)
+    bx, p = _outer(rows_box, rows_p)
+    return center_in_pairs(scene, p, bx, box, tol)
+
+
+def center_in_pairs(scene: Scene, ip: np.ndarray, ibox: np.ndarray, box: str = "aabb", tol: float = 1e-9
+                    ) -> np.ndarray:
     if box == "aabb":
-        c = scene.aabb_center[p, :2]
-        lo, hi = scene.aabb_min[bx, :2], scene.aabb_max[bx, :2]
-        return ((c[None] >= lo[:, None] - tol) & (c[None] <= hi[:, None] + tol)).all(-1)
-    c = scene.centers[p, :2]
-    d = c[None, :, :] - scene.obb_center[bx, None, :2]
-    h = -scene.obb_heading[bx]
-    cs, sn = np.cos(h)[:, None], np.sin(h)[:, None]
-    lx = cs * d[..., 0] - sn * d[..., 1]
-    ly = sn * d[..., 0] + cs * d[..., 1]
-    half = scene.obb_size[bx, :2] / 2.0
-    return (np.abs(lx) <= half[:, None, 0] + tol) & (np.abs(ly) <= half[:, None, 1] + tol)
+        c = scene.aabb_center[ip, :2]
+        lo, hi = scene.aabb_min[ibox, :2], scene.aabb_max[ibox, :2]
+        return np.asarray(((c >= lo - tol) & (c <= hi + tol)).all(-1))
+    local = to_box_local(scene.centers[ip, :2], scene.obb_center[ibox, :2], scene.obb_heading[ibox])
+    half = scene.obb_size[ibox, :2] / 2.0
+    return (np.abs(local) <= half + tol).all(-1)
 
 
-def z_overlap_fraction(scene: Scene, rows_t, rows_a) -> np.ndarray:
+def z_overlap_fraction(scene: Scene, rows_t: ArrayLike, rows_a: ArrayLike) -> np.ndarray:
     """(len(a), len(t)) length of the z overlap divided by the target's height (1 for flat targets inside)."""
     lo, hi = z_bounds(scene)
     t, a = _rows(rows_t), _rows(rows_a)
     ov = interval_overlap(lo[t][None], hi[t][None], lo[a][:, None], hi[a][:, None])
     h = (hi - lo)[t][None]
     inside = (lo[t][None] >= lo[a][:, None]) & (hi[t][None] <= hi[a][:, None])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(h > 1e-9, ov / np.where(h > 1e-9, h, 1.0), inside.astype(float))
+    return np.where(h > 1e-9, safe_div(ov, h, eps=1e-9), inside.astype(float))
 
 
 # ------------------------------------------------------------------------------ betweenness
-def hull_of_footprints(scene: Scene, rows, box: str = "obb"):
+def hull_of_footprints(scene: Scene, rows: ArrayLike, box: str = "obb") -> Any:
     """Convex hull (shapely geometry) of the footprints of ``rows``."""
     fp = footprints(scene, box)[_rows(rows)].reshape(-1, 2)
     return shapely.convex_hull(shapely.multipoints(fp))
 
 
-def hull_occupancy(scene: Scene, hull, rows_t, box: str = "obb") -> np.ndarray:
+def hull_occupancy(scene: Scene, hull: Any, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
     """Fraction of each target footprint inside ``hull`` (centre-in-hull for zero-area footprints)."""
     t = _rows(rows_t)
     if len(t) == 0:
         return np.zeros(0)
-    polys = footprint_polygons(scene, box)[t]
     area = footprint_areas(scene, box)[t]
-    inter = np.nan_to_num(np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        occ = np.where(area > 1e-12, inter / np.where(area > 1e-12, area, 1.0), 0.0)
+    inter = np.zeros(len(t))
+    if not hull.is_empty:
+        # shapely only for footprints whose bounding rectangle meets the hull's: elsewhere 0
+        x0, y0, x1, y1 = hull.bounds
+        lo, hi = (r[t] for r in footprint_rects(scene, box))
+        meet = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        if meet.any():
+            polys = footprint_polygons(scene, box)[t[meet]]
+            inter[meet] = np.asarray(shapely.area(shapely.intersection(polys, hull)), dtype=float)
+        inter = np.nan_to_num(inter)
+    occ = safe_div(inter, area, eps=1e-12)
     small = area <= 1e-12
     if small.any():
         pts = shapely.points(scene.centers[t[small], :2])
@@ -401,7 +446,7 @@ def _simplify_ring(ring: np.ndarray, tol: float) -> np.ndarray:
     return ring
 
 
-def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
+def polygon_corners(poly: Any, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
     """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
     after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
     if poly is None or poly.is_empty or poly.geom_type != "Polygon":
@@ -416,7 +461,7 @@ def polygon_corners(poly, max_angle_deg: float = 150.0, min_edge: float = 0.3) -
     return ring[keep] if keep.any() else ring
 
 
-def region_polygon(region) -> object:
+def region_polygon(region: Region) -> Any:
     """Footprint polygon of a region box (its centre, size, heading)."""
     c = np.asarray(region.center, float)
     s = np.asarray(region.size, float)
@@ -427,46 +472,51 @@ def region_polygon(region) -> object:
 _STRUCTURE_WORDS = ("wall", "floor")
 
 
-def room_polygon(scene: Scene, region_id: int | None = None):
+def room_polygon(scene: Scene, region_id: int | None = None) -> tuple[Any, str]:
     """The room outline as a convex polygon and the source it came from.
 
     In order of preference: the convex hull of wall and floor footprints (of the region when
     ``region_id`` is given and objects carry region ids), the region box, the free-space cloud, all
     object footprints. Returns (polygon or None, source name).
     """
-    key = f"room_polygon_{region_id}"
+    memo = scene.cache.slot(_ROOM_OUTLINES, dict)
+    if region_id not in memo:
+        memo[region_id] = _room_polygon(scene, region_id)
+    return memo[region_id]
 
-    def mk():
-        rows = np.arange(scene.n)
-        if region_id is not None and scene.region_ids is not None:
-            rows = rows[np.asarray(scene.region_ids)[rows] == region_id]
-        struct = [
-            r for r in rows if any(w in scene.labels[r].lower().replace("_", " ").split() for w in _STRUCTURE_WORDS)
-        ]
-        if struct:
-            hull = hull_of_footprints(scene, struct, "obb")
-            if hull.geom_type == "Polygon" and hull.area > 0.25:
-                return hull, "walls/floor"
-        if region_id is not None:
-            for reg in scene.regions:
-                if int(reg.id) == int(region_id):
-                    poly = region_polygon(reg)
-                    if poly.area > 0:
-                        return poly, "region box"
-        if scene.free_space is not None and len(scene.free_space) >= 3:
-            fs = scene.free_space
-            if region_id is not None and fs.shape[1] > 3:
-                fs = fs[fs[:, 3] == region_id]
-            hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
-            if hull.geom_type == "Polygon" and hull.area > 0:
-                return hull, "free space"
-        if len(rows):
-            hull = hull_of_footprints(scene, rows, "obb")
-            if hull.geom_type == "Polygon" and hull.area > 0:
-                return hull, "object extent"
-        return None, "none"
 
-    return scene.cached(key, mk)
+_ROOM_OUTLINES: Slot[dict[int | None, tuple[Any, str]]] = Slot("room outlines by region", uses_free_space=True)
+
+
+def _room_polygon(scene: Scene, region_id: int | None) -> tuple[Any, str]:
+    rows = np.arange(scene.n)
+    if region_id is not None and scene.region_ids is not None:
+        rows = rows[np.asarray(scene.region_ids)[rows] == region_id]
+    struct = [
+        r for r in rows if any(w in scene.labels[r].lower().replace("_", " ").split() for w in _STRUCTURE_WORDS)
+    ]
+    if struct:
+        hull = hull_of_footprints(scene, struct, "obb")
+        if hull.geom_type == "Polygon" and hull.area > 0.25:
+            return hull, "walls/floor"
+    if region_id is not None:
+        for reg in scene.regions:
+            if int(reg.id) == int(region_id):
+                poly = region_polygon(reg)
+                if poly.area > 0:
+                    return poly, "region box"
+    if scene.free_space is not None and len(scene.free_space) >= 3:
+        fs = scene.free_space
+        if region_id is not None and fs.shape[1] > 3:
+            fs = fs[fs[:, 3] == region_id]
+        hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
+        if hull.geom_type == "Polygon" and hull.area > 0:
+            return hull, "free space"
+    if len(rows):
+        hull = hull_of_footprints(scene, rows, "obb")
+        if hull.geom_type == "Polygon" and hull.area > 0:
+            return hull, "object extent"
+    return None, "none"
 
 
 def room_corners(scene: Scene, region_id: int | None = None) -> tuple[np.ndarray, str]:
@@ -474,7 +524,7 @@ def room_corners(scene: Scene, region_id: int | None = None) -> tuple[np.ndarray
     return polygon_corners(poly), src
 
 
-def footprint_point_distance(scene: Scene, rows, points: np.ndarray, box: str = "obb") -> np.ndarray:
+def footprint_point_distance(scene: Scene, rows: ArrayLike, points: np.ndarray, box: str = "obb") -> np.ndarray:
     """(len(rows), K) 2-D distance from each footprint to each point (0 when the point is inside)."""
     r = _rows(rows)
     pts = shapely.points(np.asarray(points, float).reshape(-1, 2))
@@ -488,10 +538,14 @@ def footprint_point_distance(scene: Scene, rows, points: np.ndarray, box: str = 
 SIZE_METRICS = ("volume", "footprint", "largest_face", "height", "length")
 
 
-def size_metric(scene: Scene, rows, metric: str) -> np.ndarray:
+def size_metric(scene: Scene, rows: ArrayLike, metric: str) -> np.ndarray:
     """Per-object size by ``metric`` (oriented box extents): volume m^3, footprint m^2, largest_face m^2
     (max of the three face areas, SORT3D / IRef-VLA's measure), height m, length m (longest side)."""
-    s = scene.obb_size[_rows(rows)]
+    return size_measure(scene.obb_size[_rows(rows)], metric)
+
+
+def size_measure(s: np.ndarray, metric: str) -> np.ndarray:
+    """:func:`size_metric` of (K, 3) box extents."""
     if metric == "volume":
         return s.prod(axis=1)
     if metric == "footprint":
@@ -516,32 +570,34 @@ def region_volume(scene: Scene, region_id: int) -> float | None:
     return None
 
 
-def pairwise_penetration(scene: Scene, rows_a, rows_b) -> np.ndarray:
+def pairwise_penetration(scene: Scene, rows_a: ArrayLike, rows_b: ArrayLike) -> np.ndarray:
     """(len(a), len(b)) interpenetration depth of AABBs: the smallest per-axis overlap length when the
     boxes overlap on every axis, else 0."""
-    a, b = _rows(rows_a), _rows(rows_b)
-    ov = np.minimum(scene.aabb_max[a][:, None], scene.aabb_max[b][None]) - np.maximum(
-        scene.aabb_min[a][:, None], scene.aabb_min[b][None]
-    )
+    a, b = _outer(rows_a, rows_b)
+    return penetration_pairs(scene, a, b)
+
+
+def penetration_pairs(scene: Scene, ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
+    ov = np.minimum(scene.aabb_max[ia], scene.aabb_max[ib]) - np.maximum(scene.aabb_min[ia], scene.aabb_min[ib])
     return np.clip(ov.min(axis=-1), 0.0, None)
 
 
-def pairwise_signed_box_distance(scene: Scene, rows_a, rows_b, box: str = "aabb") -> np.ndarray:
-    """Box-surface distance, negative inside: the gap when apart, minus the interpenetration depth
-    (smallest per-axis AABB overlap) when the boxes overlap. Orders overlapping objects by how deep
-    they sit in each other (a sink embedded in a counter is closer than one touching its edge)."""
-    d = pairwise_box_distance(scene, rows_a, rows_b, box)
-    return np.where(d > 0, d, -pairwise_penetration(scene, rows_a, rows_b))
+def _ratio_or_inf(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` for overlap ratios where a degenerate length (0 / 0) gives +inf: it fails every
+    "below the maximum overlap" test."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.asarray(num, float) / np.asarray(den, float)
+    return np.nan_to_num(r, nan=np.inf, posinf=np.inf, neginf=-np.inf)
 
 
-def _rect_iom(u0, u1, z0, z1, v0, v1, w0, w1) -> np.ndarray:
+def _rect_iom(u0: np.ndarray, u1: np.ndarray, z0: np.ndarray, z1: np.ndarray, v0: np.ndarray, v1: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> np.ndarray:
     """IoM of axis-aligned rectangles [u0,u1]x[z0,z1] and [v0,v1]x[w0,w1] (broadcasting)."""
     inter = interval_overlap(u0, u1, v0, v1) * interval_overlap(z0, z1, w0, w1)
     return iom(inter, (u1 - u0) * (z1 - z0), (v1 - v0) * (w1 - w0))
 
 
 def axis_betweenness(
-    scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3, symmetry_max: float = 0.5,
+    scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3, symmetry_max: float = 0.5,
     gap_max: float = 1.0, section_iom: float = 0.5,
 ) -> dict[str, np.ndarray]:
     """Betweenness along the axis joining two anchors (the IRef-VLA / VLA-3D horizontal test).
@@ -573,12 +629,8 @@ def axis_betweenness(
     cu = c[rows, :2] @ u
     T, A, B = slice(0, n), n, n + 1
     L = u1 - u0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g_b = (u1[T] - u0[B]) / np.minimum(L[T], L[B])
-        g_a = (u1[A] - u0[T]) / np.minimum(L[T], L[A])
-    # 0/0 (degenerate lengths) -> +inf: fails every "<" test
-    g_a = np.nan_to_num(g_a, nan=np.inf, posinf=np.inf, neginf=-np.inf)
-    g_b = np.nan_to_num(g_b, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    g_b = _ratio_or_inf(u1[T] - u0[B], np.minimum(L[T], L[B]))
+    g_a = _ratio_or_inf(u1[A] - u0[T], np.minimum(L[T], L[A]))
     iom_a = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[A], v1[A], z0[A], z1[A])
     iom_b = _rect_iom(v0[T], v1[T], z0[T], z1[T], v0[B], v1[B], z0[B], z1[B])
     e = EPS
@@ -594,7 +646,7 @@ def axis_betweenness(
     return {"holds": holds, "g_a": g_a, "g_b": g_b, "iom_a": iom_a, "iom_b": iom_b}
 
 
-def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: float = 0.3,
+def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3,
                         footprint_iom: float = 0.5) -> np.ndarray:
     """Per target: stacked between a lower and an upper anchor (centre height strictly between theirs,
     little vertical overlap with either, footprint overlap with both)."""
@@ -603,11 +655,8 @@ def stacked_betweenness(scene: Scene, rows_t, ia: int, ib: int, overlap_max: flo
     cz = (zlo + zhi) / 2
     lo, hi = (ia, ib) if cz[ia] <= cz[ib] else (ib, ia)
     h = zhi - zlo
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r_up = (zhi[t] - zlo[hi]) / np.minimum(h[t], h[hi])
-        r_dn = (zhi[lo] - zlo[t]) / np.minimum(h[t], h[lo])
-    r_up = np.nan_to_num(r_up, nan=np.inf, posinf=np.inf, neginf=-np.inf)
-    r_dn = np.nan_to_num(r_dn, nan=np.inf, posinf=np.inf, neginf=-np.inf)
+    r_up = _ratio_or_inf(zhi[t] - zlo[hi], np.minimum(h[t], h[hi]))
+    r_dn = _ratio_or_inf(zhi[lo] - zlo[t], np.minimum(h[t], h[lo]))
     ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
     e = EPS
     return (

@@ -12,10 +12,12 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from . import limits
+from .conventions import IREFVLA
 from .io import SceneFormatError
 from .model import Region, Scene
 
@@ -42,7 +44,7 @@ def _missing(v: str | None) -> bool:
     return v is None or v.strip().lower() in _MISSING
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[dict]]:
+def _read_csv(path: Path) -> tuple[list[str], list[dict[str, Any]]]:
     problem = limits.check_regular_file(path)
     if problem is not None:
         raise SceneFormatError(f"{path}: {problem}")
@@ -74,7 +76,7 @@ def _float(path: Path, where: str, col: str, v: str | None) -> float:
         what = "NaN" if v is not None and v.strip().lower() == "nan" else "missing value"
         raise SceneFormatError(f"{path}: {where}: {what} for {col}")
     try:
-        x = float(v)
+        x = float(v)  # type: ignore[arg-type]  # _missing(v) excluded None
     except ValueError:
         raise SceneFormatError(f"{path}: {where}: {col} must be a number, got {_cut(v)}") from None
     if not math.isfinite(x):
@@ -226,7 +228,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
             if _missing(nm) or _missing(share):
                 continue
             if _float(obj_path, where, f"object_color_scheme_percentage{j}", share) > COLOR_SHARE_MIN:
-                kept.append(nm.strip().lower())
+                kept.append(str(nm).strip().lower())
         names.append(kept)
 
     c, s = np.abs(np.cos(heads)), np.abs(np.sin(heads))
@@ -251,6 +253,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
         region_ids=region_ids,
         regions=read_regions(reg_path) if reg_path is not None else [],
         dataset="irefvla",
+        conventions=IREFVLA,
         source_path=str(obj_path.parent),
     )
     if free_path is not None:
@@ -262,8 +265,7 @@ def load_irefvla(path: str | Path, estimate_free: bool = True) -> Scene:
             raise SceneFormatError(str(e)) from None
         scene.free_space = pts
         scene.free_space_source = "file"
-        if reg is not None:
-            scene.cached("free_space_region_ids", lambda: reg)
+        scene.free_space_region_ids = reg
     elif estimate_free:
         from .freespace import attach_estimated_free_space
 

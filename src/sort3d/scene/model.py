@@ -12,9 +12,125 @@ Scene-level: free-space points (M x 3) and regions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import weakref
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from typing import Any, Generic, TypeVar
 
 import numpy as np
+
+from .conventions import Conventions, conventions_for
+
+T = TypeVar("T")
+
+
+class Slot(Generic[T]):
+    """The name and type of a derived value that a module above the geometry keeps on a scene (the
+    free-space graph, default viewers, the noun index...). Declare one per value, at module level, in the
+    module that owns it: ``GRAPH: Slot[FreeSpaceGraph | None] = Slot("free-space graph")``."""
+
+    __slots__ = ("name", "uses_free_space")
+
+    def __init__(self, name: str, uses_free_space: bool = False) -> None:
+        self.name = name
+        # dropped when only the free space changes (the object geometry keeps its derived values)
+        self.uses_free_space = uses_free_space
+
+    def __repr__(self) -> str:
+        return f"Slot({self.name!r})"
+
+
+class SceneCache:
+    """Derived values of one scene revision, each computed on first use.
+
+    The geometry every relation shares is a named lazy field here; values owned by other modules are
+    kept under their :class:`Slot`. A new cache replaces this one whenever the scene changes
+    (:meth:`Scene.invalidate`), so nothing derived outlives the data it came from.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        # a weak reference: no scene <-> cache cycle, so a dropped scene is freed at once (not by the
+        # cyclic garbage collector, whose pauses would land in later queries)
+        self._scene: Scene = weakref.proxy(scene)
+        self._slots: dict[Slot[Any], Any] = {}
+
+    @cached_property
+    def aabb_center(self) -> np.ndarray:
+        s = self._scene
+        return (s.aabb_min + s.aabb_max) / 2.0
+
+    @cached_property
+    def aabb_size(self) -> np.ndarray:
+        s = self._scene
+        return s.aabb_max - s.aabb_min
+
+    @cached_property
+    def corners(self) -> np.ndarray:
+        """(N, 8, 3) oriented-box corners (``geometry.obb_corners`` order)."""
+        from .geometry import obb_corners
+
+        s = self._scene
+        return obb_corners(s.obb_center, s.obb_size, s.obb_heading)
+
+    @cached_property
+    def footprint_obb(self) -> np.ndarray:
+        """(N, 4, 2) oriented footprints, counter-clockwise."""
+        return self.corners[:, [3, 2, 1, 0], :2].copy()
+
+    @cached_property
+    def footprint_aabb(self) -> np.ndarray:
+        """(N, 4, 2) axis-aligned footprints, counter-clockwise."""
+        lo, hi = self._scene.aabb_min[:, :2], self._scene.aabb_max[:, :2]
+        return np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+
+    @cached_property
+    def rect_obb(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) lower and upper corners of each oriented footprint's bounding rectangle."""
+        fp = self.footprint_obb
+        return fp.min(axis=1), fp.max(axis=1)
+
+    @cached_property
+    def polygons_obb(self) -> np.ndarray:
+        """Shapely polygons of the oriented footprints (object array, N)."""
+        return _polygons(self.footprint_obb)
+
+    @cached_property
+    def polygons_aabb(self) -> np.ndarray:
+        return _polygons(self.footprint_aabb)
+
+    @cached_property
+    def norm_labels(self) -> list[str]:
+        """Normalised labels (``labels.normalize``), one per object."""
+        from .labels import normalize
+
+        return [normalize(lab) for lab in self._scene.labels]
+
+    @cached_property
+    def label_matches(self) -> dict[tuple[str, bool], np.ndarray]:
+        """Memo of ``labels.match_label`` masks by (phrase, broad)."""
+        return {}
+
+    def drop_free_space_values(self) -> None:
+        """Forget the values derived from the free space (their slots say ``uses_free_space``)."""
+        for key in [k for k in self._slots if k.uses_free_space]:
+            del self._slots[key]
+
+    def slot(self, key: Slot[T], build: Callable[[], T]) -> T:
+        """The value kept under ``key``, built by ``build()`` on first use."""
+        try:
+            return self._slots[key]
+        except KeyError:
+            v = self._slots[key] = build()
+            return v
+
+
+def _polygons(fp: np.ndarray) -> np.ndarray:
+    import shapely
+
+    if len(fp) == 0:
+        return np.array([], dtype=object)
+    return np.asarray(shapely.polygons(fp))
 
 
 @dataclass
@@ -46,8 +162,10 @@ class Scene:
     regions: list[Region] = field(default_factory=list)
     free_space: np.ndarray | None = None  # (M, 3) traversable points
     free_space_source: str = "none"  # "file" | "estimated" | "none"
+    free_space_region_ids: np.ndarray | None = None  # (M,) region id per free-space point, when known
     dataset: str = "native"
     source_path: str | None = None
+    conventions: Conventions | None = None  # set by the loader; default: from the dataset name
 
     # ------------------------------------------------------------------ basics
     def __post_init__(self) -> None:
@@ -58,8 +176,39 @@ class Scene:
             self.nyu_labels = [None] * n
         if not self.color_names:
             self.color_names = [[] for _ in range(n)]
-        self._index = {int(i): k for k, i in enumerate(self.ids)}
-        self._cache: dict = {}
+        if self.conventions is None:
+            self.conventions = conventions_for(self.dataset)
+        self._index: dict[int, int]
+        self.cache: SceneCache
+        self.revision: int
+        self.invalidate()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        # assigning a data field makes a new revision: derived values are recomputed lazily (only those
+        # that use the free space when the free space changes; names and paths derive nothing)
+        if "cache" not in self.__dict__ or name not in _FIELD_NAMES or name in _NAME_FIELDS:
+            return
+        if name in _FREE_SPACE_FIELDS:
+            self.cache.drop_free_space_values()
+            object.__setattr__(self, "revision", self.revision + 1)
+        else:
+            self.invalidate()
+
+    def invalidate(self) -> None:
+        """Start a new revision: drop every derived value (geometry, free-space graph, default viewers...).
+
+        Assigning a field does this automatically; call it after changing an array in place.
+        """
+        object.__setattr__(self, "_index", {int(i): k for k, i in enumerate(self.ids)})
+        object.__setattr__(self, "cache", SceneCache(self))
+        object.__setattr__(self, "revision", int(self.__dict__.get("revision", -1)) + 1)
+
+    @property
+    def conv(self) -> Conventions:
+        """The dataset conventions (never None after construction)."""
+        assert self.conventions is not None
+        return self.conventions
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -78,7 +227,7 @@ class Scene:
     def has_id(self, obj_id: int) -> bool:
         return int(obj_id) in self._index
 
-    def indices(self, obj_ids) -> np.ndarray:
+    def indices(self, obj_ids: Iterable[int]) -> np.ndarray:
         return np.array([self.index_of(i) for i in obj_ids], dtype=np.int64)
 
     def label_of(self, obj_id: int) -> str:
@@ -87,29 +236,16 @@ class Scene:
     # --------------------------------------------------------- derived arrays
     @property
     def aabb_center(self) -> np.ndarray:
-        c = self._cache.get("aabb_center")
-        if c is None:
-            c = self._cache["aabb_center"] = (self.aabb_min + self.aabb_max) / 2.0
-        return c
+        return self.cache.aabb_center
 
     @property
     def aabb_size(self) -> np.ndarray:
-        c = self._cache.get("aabb_size")
-        if c is None:
-            c = self._cache["aabb_size"] = self.aabb_max - self.aabb_min
-        return c
+        return self.cache.aabb_size
 
     @property
     def centers(self) -> np.ndarray:
         """Canonical object centre: the oriented box centre (equals the AABB centre without an OBB)."""
         return self.obb_center
-
-    def cached(self, key: str, fn):
-        """Memoise a derived quantity (corners, polygons, ...) on this scene."""
-        v = self._cache.get(key)
-        if v is None:
-            v = self._cache[key] = fn()
-        return v
 
     def subset_ids(self, mask: np.ndarray) -> list[int]:
         return [int(i) for i in self.ids[mask]]
@@ -127,7 +263,7 @@ class Scene:
             parts_max.append(self.free_space.max(axis=0))
         return np.min(parts_min, axis=0), np.max(parts_max, axis=0)
 
-    def object_dict(self, obj_id: int) -> dict:
+    def object_dict(self, obj_id: int) -> dict[str, Any]:
         """A JSON-ready description of one object."""
         k = self.index_of(obj_id)
         d = {
@@ -144,11 +280,16 @@ class Scene:
         return d
 
 
+_FIELD_NAMES = frozenset(f.name for f in fields(Scene))
+_FREE_SPACE_FIELDS = frozenset({"free_space", "free_space_source", "free_space_region_ids"})
+_NAME_FIELDS = frozenset({"scene_id", "source_path"})
+
+
 def make_scene(
     scene_id: str,
-    objects: list[dict],
+    objects: list[dict[str, Any]],
     free_space: np.ndarray | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> Scene:
     """Build a Scene from simple dicts (for tests and programmatic use).
 

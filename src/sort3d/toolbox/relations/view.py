@@ -4,7 +4,7 @@ Two frames (see docs/viewpoint.md):
 - **intrinsic**: the anchor's own front (``scene.fronts``). The observer stands in front of the anchor
   facing it (Sr3D convention): "left" = that observer's left = the anchor's own right.
 - **viewer**: an observer placed by ``facing`` / ``standing_at`` or by the default-viewpoint rule
-  (:mod:`sort3d.scene.viewpoint`). The anchor's "front" is the side toward the observer, so "in front
+  (:mod:`sort3d.scene.observer`). The anchor's "front" is the side toward the observer, so "in front
   of X" = between the observer and X, "left" = negative projection on the observer's right vector.
 
 Both frames score a target with the same Sr3D-style sector (relations_reference §2.7): a region off the
@@ -15,13 +15,16 @@ sector is the main evidence; an angular/proximity term grades the rest so every 
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ...scene import viewpoint as vp
+from ...scene import observer as vp
+from ...scene.geometry import safe_div
 from ...scene.model import Scene
+from ...scene.observer import ViewerFrame
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 
 HOLD_FRACTION = 0.5  # a side relation holds when at least half of the target footprint is in the sector
@@ -57,14 +60,14 @@ def _name(scene: Scene, row: int) -> str:
     return f"{scene.labels[row]} {int(scene.ids[row])}"
 
 
-def _resolve_optional(scene: Scene, ref, role: str) -> np.ndarray | None:
+def _resolve_optional(scene: Scene, ref: ObjRef | None, role: str) -> np.ndarray | None:
     if ref is None:
         return None
     return resolve_ref(scene, ref, role)
 
 
 def _exclude(scene: Scene, targets: np.ndarray, remove: list[np.ndarray | None], what: str) -> np.ndarray:
-    drop = set()
+    drop: set[int] = set()
     for r in remove:
         if r is not None:
             drop.update(int(x) for x in r)
@@ -98,7 +101,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     # graded term: direction from the anchor centre relative to the side axis, decaying with distance
     a = u + ext / 2.0
     r = np.hypot(a, v)
-    cos = np.where(r > 1e-9, a / np.maximum(r, 1e-9), 0.0)
+    cos = safe_div(a, r, eps=1e-9)
     soft_pt = np.clip(cos, 0.0, 1.0) / (1.0 + np.clip(u, 0.0, None) / 2.0) * np.where(u >= 0, 1.0, 0.5)
     soft = soft_pt.mean(axis=1)
     # centre offsets
@@ -107,7 +110,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     depth = d @ f  # + = anchor's front side / toward the observer
     side_dir = {"front": f, "back": -f, "left": left, "right": -left}[side]
     dn = np.hypot(d[:, 0], d[:, 1])
-    cang = np.where(dn > 1e-9, (d @ side_dir) / np.maximum(dn, 1e-9), 0.0)
+    cang = safe_div(d @ side_dir, dn, eps=1e-9)
     angle = np.degrees(np.arccos(np.clip(cang, -1.0, 1.0)))
     angle = np.where(dn > 1e-9, angle, 90.0)  # coincident centres: no direction
     if projection:
@@ -131,7 +134,7 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
 _PHRASE = {"left": "left of", "right": "right of", "front": "in front of", "back": "behind"}
 
 
-def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, standing_at, frame) -> ToolResult:
+def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRef, facing: ObjRef | None, standing_at: ObjRef | None, frame: str) -> ToolResult:
     t_rows = resolve_ref(scene, target, "target")
     a_rows = resolve_ref(scene, anchor, "anchor")
     f_rows = _resolve_optional(scene, facing, "facing")
@@ -148,7 +151,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
             frames.append("viewer")
         else:
             frames.append("viewer" if explicit or not has_front else "intrinsic")
-    notes: dict = {"side": side}
+    notes: dict[str, Any] = {"side": side}
     viewer = None
     if "viewer" in frames:
         viewer = vp.viewer_from_refs(scene, f_rows, s_rows, a_rows)
@@ -162,12 +165,15 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
     if frame == "intrinsic" and explicit:
         notes["ignored"] = "facing / standing_at are ignored in the intrinsic frame"
 
-    best = None
+    best: dict[str, np.ndarray] | None = None
     for a, fr in zip(a_rows, frames, strict=True):
         if fr == "intrinsic":
-            toward = vp.known_front(scene, a)
+            front = vp.known_front(scene, a)
+            assert front is not None  # the intrinsic frame is chosen only for anchors with a known front
+            toward = front
             max_front = None
         else:
+            assert viewer is not None  # the viewer frame is chosen only when there is a viewer
             toward = -viewer.forward
             max_front = None
             if viewer.source.startswith("standing-at"):
@@ -175,7 +181,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
                 _, cf, _, hf, _ = vp.anchor_axes_extents(scene, a, toward)
                 max_front = float(viewer.position @ toward - cf - hf)
         eff_side = side
-        if fr == "viewer" and vp.footprint_clearance(scene, viewer.position[None, :], np.array([a]))[0] < 0.05:
+        if fr == "viewer" and viewer is not None and vp.footprint_clearance(scene, viewer.position[None, :], np.array([a]))[0] < 0.05:
             # the observer stands at the anchor itself: front = ahead of them, behind = behind them
             eff_side = {"front": "back", "back": "front"}.get(side, side)
             max_front = None
@@ -192,6 +198,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
             better = ev["score"] > best["score"]
             for k in best:
                 best[k] = np.where(better, ev[k], best[k])
+    assert best is not None  # a_rows is never empty
     scores = best["score"]
     ids = scene.ids[t_rows]
     order = np.lexsort((ids, -scores))
@@ -220,7 +227,7 @@ def _find_side(scene: Scene, side: str, tool: str, target, anchor, facing, stand
                       holds=[bool(e["holds"]) for e in evidence])
 
 
-def _side_message(scene, side, ids, evidence, a_rows, frames, viewer) -> str:
+def _side_message(scene: Scene, side: str, ids: list[int], evidence: list[dict[str, Any]], a_rows: np.ndarray, frames: list[str], viewer: ViewerFrame | None) -> str:
     anchors = ", ".join(_name(scene, a) for a in a_rows[:3])
     if all(f == "intrinsic" for f in frames):
         how = f"seen from the front of {anchors}"
@@ -243,7 +250,7 @@ def _side_message(scene, side, ids, evidence, a_rows, frames, viewer) -> str:
     return s + "."
 
 
-def _order(scene: Scene, tool: str, target, facing, standing_at, axis: str) -> ToolResult:
+def _order(scene: Scene, tool: str, target: ObjRef, facing: ObjRef | None, standing_at: ObjRef | None, axis: str) -> ToolResult:
     t_rows = resolve_ref(scene, target, "target")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
@@ -288,24 +295,21 @@ _SIDE_DOC = (
 )
 
 
-@register("find_left", SideArgs, _SIDE_DOC.format(t="target", p="to the left of"))
-def find_left(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
-    return _find_side(scene, "left", "find_left", target, anchor, facing, standing_at, frame)
+def _side_tool(side: str, tool: str, phrase: str) -> Callable[..., ToolResult]:
+    """Register the side relation ``tool`` (find_left, find_right, find_in_front_of, find_behind)."""
+
+    def run(scene: Scene, target: ObjRef, anchor: ObjRef, facing: ObjRef | None = None,
+            standing_at: ObjRef | None = None, frame: str = "auto") -> ToolResult:
+        return _find_side(scene, side, tool, target, anchor, facing, standing_at, frame)
+
+    run.__name__ = run.__qualname__ = tool
+    return register(tool, SideArgs, _SIDE_DOC.format(t="target", p=phrase))(run)
 
 
-@register("find_right", SideArgs, _SIDE_DOC.format(t="target", p="to the right of"))
-def find_right(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
-    return _find_side(scene, "right", "find_right", target, anchor, facing, standing_at, frame)
-
-
-@register("find_in_front_of", SideArgs, _SIDE_DOC.format(t="target", p="in front of"))
-def find_in_front_of(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
-    return _find_side(scene, "front", "find_in_front_of", target, anchor, facing, standing_at, frame)
-
-
-@register("find_behind", SideArgs, _SIDE_DOC.format(t="target", p="behind"))
-def find_behind(scene: Scene, target, anchor, facing=None, standing_at=None, frame="auto") -> ToolResult:
-    return _find_side(scene, "back", "find_behind", target, anchor, facing, standing_at, frame)
+find_left = _side_tool("left", "find_left", "to the left of")
+find_right = _side_tool("right", "find_right", "to the right of")
+find_in_front_of = _side_tool("front", "find_in_front_of", "in front of")
+find_behind = _side_tool("back", "find_behind", "behind")
 
 
 @register(
@@ -315,7 +319,7 @@ def find_behind(scene: Scene, target, anchor, facing=None, standing_at=None, fra
     "at `standing_at`, or the default free-space viewpoint): projection on the viewer's right vector.",
     category="order",
 )
-def order_left_to_right(scene: Scene, target, facing=None, standing_at=None) -> ToolResult:
+def order_left_to_right(scene: Scene, target: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None) -> ToolResult:
     return _order(scene, "order_left_to_right", target, facing, standing_at, "lateral")
 
 
@@ -327,5 +331,5 @@ def order_left_to_right(scene: Scene, target, facing=None, standing_at=None) -> 
     "viewer's forward vector.",
     category="order",
 )
-def order_front_to_back(scene: Scene, target, facing=None, standing_at=None) -> ToolResult:
+def order_front_to_back(scene: Scene, target: ObjRef, facing: ObjRef | None = None, standing_at: ObjRef | None = None) -> ToolResult:
     return _order(scene, "order_front_to_back", target, facing, standing_at, "depth")

@@ -18,12 +18,14 @@ points, box extents projected on an axis) also lives here; general box geometry 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
-from .geometry import footprint_polygons, scene_corners, unit
-from .model import Scene
+from .geometry import footprint_polygons, rect_gap, scene_corners, to_box_local, to_world, unit
+from .model import Scene, Slot
 
 # Default-viewpoint parameters (see docs/viewpoint.md)
 VIEW_HALF_ANGLE_DEG = 60.0  # half field of view used to judge whether objects are "seen"
@@ -69,7 +71,7 @@ class ViewerFrame:
         d = np.asarray(points, float)[..., :2] - self.position
         return np.degrees(np.arctan2(d @ self.left, d @ self.forward))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "position": [round(float(v), 3) for v in self.position],
             "forward": [round(float(v), 3) for v in self.forward],
@@ -78,7 +80,7 @@ class ViewerFrame:
         }
 
 
-def make_frame(position, look_at, source: str, description: str = "") -> ViewerFrame | None:
+def make_frame(position: ArrayLike, look_at: ArrayLike, source: str, description: str = "") -> ViewerFrame | None:
     """Frame at ``position`` looking at ``look_at`` (xy); None when the two coincide."""
     p = np.asarray(position, float)[:2]
     d = np.asarray(look_at, float)[:2] - p
@@ -89,7 +91,7 @@ def make_frame(position, look_at, source: str, description: str = "") -> ViewerF
 
 
 # ------------------------------------------------------------------ scene helpers
-def focus_point(scene: Scene, rows) -> np.ndarray:
+def focus_point(scene: Scene, rows: ArrayLike) -> np.ndarray:
     """xy centroid of the centres of ``rows``."""
     rows = np.asarray(rows, dtype=np.int64)
     return scene.centers[rows, :2].mean(axis=0)
@@ -111,14 +113,14 @@ def known_front(scene: Scene, row: int) -> np.ndarray | None:
     return f / np.hypot(*f)
 
 
-def _object_name(scene: Scene, rows) -> str:
+def _object_name(scene: Scene, rows: ArrayLike) -> str:
     rows = list(np.asarray(rows, dtype=np.int64))
     names = [f"{scene.labels[r]} {int(scene.ids[r])}" for r in rows[:3]]
     return ", ".join(names) + ("..." if len(rows) > 3 else "")
 
 
 # ------------------------------------------------------------------ explicit observers
-def viewer_facing(scene: Scene, facing_rows) -> ViewerFrame:
+def viewer_facing(scene: Scene, facing_rows: ArrayLike | None) -> ViewerFrame:
     """Observer looking toward the ``facing`` object(s).
 
     - one facing object with a known front: stand in front of it and look at it (forward = -front);
@@ -148,7 +150,7 @@ def viewer_facing(scene: Scene, facing_rows) -> ViewerFrame:
     return ViewerFrame(x - fwd * 1.5, fwd, "facing-fallback", f"looking toward {name} (it is at the room centre)")
 
 
-def viewer_standing_at(scene: Scene, standing_rows, look_rows) -> ViewerFrame:
+def viewer_standing_at(scene: Scene, standing_rows: ArrayLike | None, look_rows: ArrayLike) -> ViewerFrame:
     """Observer at the ``standing_at`` object(s) looking toward ``look_rows`` (anchor or targets).
 
     When the two coincide: look along the standing object's front if known (sitting on a chair looks
@@ -171,7 +173,8 @@ def viewer_standing_at(scene: Scene, standing_rows, look_rows) -> ViewerFrame:
     return ViewerFrame(y, np.array([0.0, 1.0]), "standing-at-fallback", f"standing at {name}, looking along +y")
 
 
-def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> ViewerFrame | None:
+def viewer_from_refs(scene: Scene, facing_rows: np.ndarray | None, standing_rows: np.ndarray | None,
+                     look_rows: np.ndarray) -> ViewerFrame | None:
     """Explicit observer from ``facing`` and/or ``standing_at`` (None when neither is given).
 
     Several ``facing`` objects are looked at as a group (their centroid); of several ``standing_at``
@@ -179,13 +182,14 @@ def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> Vie
     """
     has_f = facing_rows is not None and len(facing_rows) > 0
     has_s = standing_rows is not None and len(standing_rows) > 0
-    if has_s and len(standing_rows) > 1:
+    if standing_rows is not None and len(standing_rows) > 1:
         # one observer: of several matching objects stand at the one nearest what is looked at (then lowest id)
         standing_rows = np.asarray(standing_rows, dtype=np.int64)
-        goal = focus_point(scene, facing_rows if has_f else look_rows)
+        goal = focus_point(scene, facing_rows if facing_rows is not None and has_f else look_rows)
         d = np.round(np.hypot(*(scene.centers[standing_rows, :2] - goal).T), 9)
         standing_rows = standing_rows[np.lexsort((scene.ids[standing_rows], d))[:1]]
     if has_f and has_s:
+        assert facing_rows is not None and standing_rows is not None
         fr = make_frame(
             focus_point(scene, standing_rows),
             focus_point(scene, facing_rows),
@@ -203,7 +207,7 @@ def viewer_from_refs(scene: Scene, facing_rows, standing_rows, look_rows) -> Vie
 
 
 # ------------------------------------------------------------------ default viewpoint
-def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
+def _candidate_points(scene: Scene, focus_rows: ArrayLike) -> tuple[np.ndarray, str]:
     """Observer candidates: free-space points, else a ring of points around the focus in open floor."""
     fs = scene.free_space
     if fs is not None and len(fs):
@@ -223,10 +227,7 @@ def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
     inside = np.all((ring >= lo[:2]) & (ring <= hi[:2]), axis=1)
     ring = ring[inside]
     if len(ring) and scene.n:
-        area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
-        fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
-        # floor, ceiling, rugs and walls spanning the room do not block standing
-        blockers = np.flatnonzero((fp_area < 0.25 * area_scene) & (scene.aabb_size[:, 2] > 0.05))
+        blockers = view_blockers(scene, sight=False)
         if len(blockers):
             polys = footprint_polygons(scene, "obb")[blockers]
             tree = shapely.STRtree(polys)
@@ -237,16 +238,54 @@ def _candidate_points(scene: Scene, focus_rows) -> tuple[np.ndarray, str]:
     return ring, "estimated-ring"
 
 
+def view_blockers(scene: Scene, sight: bool) -> np.ndarray:
+    """Rows of the objects that are in an observer's way. Never: objects whose footprint covers a quarter
+    of the scene or more (floors, ceilings, walls whose box spans the room). For standing
+    (``sight=False``): everything taller than 5 cm (rugs do not block). For sight lines (``sight=True``):
+    tall objects — at least 1 m high with the top more than 1.3 m over the scene bottom (walls, doors,
+    wardrobes, shelves)."""
+    lo, hi = scene.extent()
+    area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
+    size = scene.aabb_size
+    small = size[:, 0] * size[:, 1] < 0.25 * area_scene
+    if sight:
+        return np.flatnonzero(small & (scene.aabb_max[:, 2] > lo[2] + 1.3) & (size[:, 2] >= 1.0))
+    return np.flatnonzero(small & (size[:, 2] > 0.05))
+
+
 def footprint_clearance(scene: Scene, pts: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """(M,) distance from each xy point to the nearest oriented footprint of ``rows`` (0 inside)."""
-    d = pts[:, None, :] - scene.obb_center[None, rows, :2]  # (M,K,2)
-    h = scene.obb_heading[rows]
-    cos, sin = np.cos(h), np.sin(h)
-    lx = np.abs(d[..., 0] * cos + d[..., 1] * sin) - scene.obb_size[rows, 0] / 2
-    ly = np.abs(-d[..., 0] * sin + d[..., 1] * cos) - scene.obb_size[rows, 1] / 2
-    return np.hypot(np.clip(lx, 0, None), np.clip(ly, 0, None)).min(axis=1)
+    local = to_box_local(pts[:, None, :], scene.obb_center[None, rows, :2], scene.obb_heading[None, rows])
+    return rect_gap(local, scene.obb_size[rows, :2] / 2).min(axis=1)
 
 
+def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float, prune: bool | None = None
+             ) -> np.ndarray:
+    """(M,) ``footprint_clearance(scene, pts, rows) >= min_gap``, measuring only the footprints that can
+    be closer than ``min_gap`` (a KD-tree on the footprint centres; the same gaps, bit for bit)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if prune is None:
+        prune = len(pts) * len(rows) > 200_000
+    if not prune or len(pts) == 0:
+        return footprint_clearance(scene, pts, rows) >= min_gap
+    from scipy.spatial import cKDTree
+
+    half = np.hypot(scene.obb_size[rows, 0], scene.obb_size[rows, 1]) / 2.0
+    slack = 1e-6 * (1.0 + float(np.abs(pts).max(initial=0.0)))
+    tree = cKDTree(pts)
+    ok = np.ones(len(pts), dtype=bool)
+    for j, near in enumerate(tree.query_ball_point(scene.obb_center[rows, :2], half + min_gap + slack)):
+        if near:
+            m = np.asarray(near, dtype=np.int64)
+            r = rows[j]
+            gap = rect_gap(to_box_local(pts[m], scene.obb_center[r, :2], scene.obb_heading[r]), scene.obb_size[r, :2] / 2)
+            ok[m[gap < min_gap]] = False
+    return ok
+
+
+PIECE_M = 3.0  # on large maps sight lines are looked up in the blocker index in pieces of this length
+PIECES_MIN_BLOCKERS = 500
+SMALL_VIEW_ELEMS = 100_000  # candidate x object matrices up to this size take the plain arctangent
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
 
 
@@ -261,12 +300,7 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     """
     if scene.n == 0 or not np.any(score > 0):
         return score
-    lo, hi = scene.extent()
-    area_scene = max(float(np.prod(hi[:2] - lo[:2])), _EPS)
-    fp_area = scene.aabb_size[:, 0] * scene.aabb_size[:, 1]
-    tall = (scene.aabb_max[:, 2] > lo[2] + 1.3) & (scene.aabb_size[:, 2] >= 1.0) & (fp_area < 0.25 * area_scene)
-    tall[focus_rows] = False
-    blockers = np.flatnonzero(tall)
+    blockers = np.setdiff1d(view_blockers(scene, sight=True), focus_rows)
     if len(blockers) == 0:
         return score
     cand = np.argsort(-score, kind="stable")[:top]
@@ -277,25 +311,146 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     shrink = np.clip(ln - np.minimum(0.3, 0.9 * ln), 0.0, None) / np.maximum(ln, _EPS)
     ends = p[:, None, :] + d * shrink[..., None]
     starts = np.broadcast_to(p[:, None, :], ends.shape)
-    lines = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(-1, 2, 2))
-    tree = shapely.STRtree(footprint_polygons(scene, "obb")[blockers])
-    hit = tree.query(lines, predicate="intersects")
-    blocked = np.zeros(len(lines), bool)
-    blocked[np.unique(hit[0])] = True
+    seg = np.stack([starts, ends], axis=2).reshape(-1, 2, 2)
+    blocked = _segments_blocked(scene, seg, blockers)
     visible = 1.0 - blocked.reshape(len(cand), -1).mean(axis=1)
     out = score.copy()
     out[cand] = score[cand] * (0.2 + 0.8 * visible)
     return out
 
 
-def default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray, pieces: bool | None = None
+                      ) -> np.ndarray:
+    """(L,) whether each xy segment (L, 2, 2) crosses (or touches) an oriented footprint of ``blockers``.
+
+    The STRtree pairs each segment with the blockers whose envelope overlaps its envelope; a slab test
+    against the blocker's bounding rectangle (widened by a tolerance, so it never rejects a true hit)
+    drops most of them, and GEOS decides the rest — the answer of ``STRtree.query(predicate="intersects")``.
+    """
+    lines = shapely.linestrings(seg)
+    polys = footprint_polygons(scene, "obb")[blockers]
+    tree = shapely.STRtree(polys)
+    blocked = np.zeros(len(seg), bool)
+    if pieces is None:
+        pieces = len(blockers) >= PIECES_MIN_BLOCKERS
+    if not pieces:  # a room or a flat: the plain query is cheapest
+        blocked[np.unique(tree.query(lines, predicate="intersects")[0])] = True
+        return blocked
+    # candidates from short pieces of each segment (a long diagonal's envelope covers half the map):
+    # the piece envelopes, widened by a tolerance, cover the segment, so no true hit is missed
+    tol = 1e-7 * (1.0 + float(np.abs(seg).max(initial=0.0)))
+    length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
+    n_piece = np.maximum(1, np.ceil(length / PIECE_M).astype(np.int64))
+    owner = np.repeat(np.arange(len(seg)), n_piece)
+    step = np.arange(len(owner)) - np.repeat(np.cumsum(n_piece) - n_piece, n_piece)
+    f0 = step / n_piece[owner]
+    f1 = (step + 1) / n_piece[owner]
+    a = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f0[:, None]
+    b = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f1[:, None]
+    lo_p, hi_p = np.minimum(a, b) - tol, np.maximum(a, b) + tol
+    pi, bi = tree.query(shapely.box(lo_p[:, 0], lo_p[:, 1], hi_p[:, 0], hi_p[:, 1]))
+    if len(pi) == 0:
+        return blocked
+    key = np.unique(owner[pi] * len(blockers) + bi)
+    li, bi = key // len(blockers), key % len(blockers)
+    lo, hi = scene.cache.rect_obb
+    lo, hi = lo[blockers[bi]], hi[blockers[bi]]
+    p0, d = seg[li, 0], seg[li, 1] - seg[li, 0]
+    tmin, tmax = np.zeros(len(li)), np.ones(len(li))
+    for ax in range(2):
+        flat = np.abs(d[:, ax]) < 1e-12
+        inside = (p0[:, ax] >= lo[:, ax] - tol) & (p0[:, ax] <= hi[:, ax] + tol)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (lo[:, ax] - tol - p0[:, ax]) / d[:, ax]
+            t2 = (hi[:, ax] + tol - p0[:, ax]) / d[:, ax]
+        tmin = np.where(flat, np.where(inside, tmin, np.inf), np.maximum(tmin, np.minimum(t1, t2)))
+        tmax = np.where(flat, np.where(inside, tmax, -np.inf), np.minimum(tmax, np.maximum(t1, t2)))
+    maybe = tmin <= tmax
+    li, bi = li[maybe], bi[maybe]
+    if len(li):
+        hit = shapely.intersects(lines[li], polys[bi])
+        blocked[li[hit]] = True
+    return blocked
+
+
+def default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike | None = None) -> ViewerFrame:
     """The default observer for these focus objects (memoised on the scene); see :func:`_default_viewer`."""
     f = tuple(int(x) for x in np.asarray(focus_rows, dtype=np.int64))
     a = None if anchor_rows is None else tuple(int(x) for x in np.asarray(anchor_rows, dtype=np.int64))
-    return scene.cached(f"default_viewer:{f}:{a}", lambda: _default_viewer(scene, focus_rows, anchor_rows))
+    memo = scene.cache.slot(_DEFAULT_VIEWERS, dict)
+    key = (f, a)
+    if key not in memo:
+        memo[key] = _default_viewer(scene, focus_rows, anchor_rows)
+    return memo[key]
 
 
-def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
+_DEFAULT_VIEWERS: Slot[dict[tuple[tuple[int, ...], tuple[int, ...] | None], ViewerFrame]] = Slot(
+    "default viewers by (focus rows, anchor rows)", uses_free_space=True
+)
+
+
+def _seen_spread(pts: np.ndarray, fwd: np.ndarray, objs: np.ndarray, chunk_elems: int = 1_000_000
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Per candidate point: the share of ``objs`` within the half field of view around ``fwd`` and the
+    angular range (rad) of their bearings (``arctan2(across, along)``).
+
+    Computed in chunks of points (bounded memory), and the arctangent only where it decides something:
+    for the objects near the field-of-view edge and for those with the extreme bearings of each point
+    (the bearing grows with across / along, so the others cannot be the extremes). The values are the
+    ones the full ``arctan2`` matrix gives."""
+    m = len(pts)
+    frac, spread = np.empty(m), np.empty(m)
+    step = max(1, chunk_elems // max(len(objs), 1))
+    half = np.deg2rad(VIEW_HALF_ANGLE_DEG)
+    tan_h = float(np.tan(half))
+    for s0 in range(0, m, step):
+        p, f = pts[s0:s0 + step], fwd[s0:s0 + step]
+        rel = objs[None, :, :] - p[:, None, :]  # (m,K,2)
+        along = np.einsum("mkd,md->mk", rel, f)
+        across = rel[..., 0] * f[:, None, 1] - rel[..., 1] * f[:, None, 0]  # positive = right
+        if along.size <= SMALL_VIEW_ELEMS:  # a room: the plain arctangent matrix is cheapest
+            bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
+            seen = np.abs(bearing) <= half
+            frac[s0:s0 + step] = seen.mean(axis=1)
+            bmax = np.where(seen, bearing, -np.inf).max(axis=1)
+            bmin = np.where(seen, bearing, np.inf).min(axis=1)
+            spread[s0:s0 + step] = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+            continue
+        front = along > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(front, across / np.where(front, along, 1.0), np.nan)
+        q = np.where(front, np.abs(ratio), np.inf)
+        seen = q < tan_h * (1 - 1e-9)
+        # the arctangent decides near the edge of the view and for a zero offset (arctan2 of +-0)
+        edge = ~seen & ((q <= tan_h * (1 + 1e-9)) | ((along == 0) & (across == 0)))
+        if edge.any():
+            seen[edge] = np.abs(np.arctan2(across[edge], along[edge])) <= half
+        frac[s0:s0 + step] = seen.mean(axis=1)
+        any_seen = seen.any(axis=1)
+        bmax = _extreme_bearing(seen, ratio, across, along, top=True)
+        bmin = _extreme_bearing(seen, ratio, across, along, top=False)
+        spread[s0:s0 + step] = np.where(any_seen, bmax - bmin, 0.0)
+    return frac, spread
+
+
+def _extreme_bearing(seen: np.ndarray, ratio: np.ndarray, across: np.ndarray, along: np.ndarray, top: bool
+                     ) -> np.ndarray:
+    """Per row, the largest (``top``) or smallest bearing ``arctan2(across, along)`` among the seen
+    objects (-inf / +inf for a row with none): the arctangent of the candidates whose across / along is
+    within a rounding margin of the row's extreme."""
+    fill = -np.inf if top else np.inf
+    front = seen & np.isfinite(ratio)
+    r = np.where(front, ratio, fill)
+    ext = r.max(axis=1) if top else r.min(axis=1)
+    tol = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(ext), ext, 0.0)))
+    cand = front & ((r >= (ext - tol)[:, None]) if top else (r <= (ext + tol)[:, None]))
+    cand |= seen & ~front  # seen without a ratio (zero offset): always a candidate
+    b = np.full(seen.shape, fill)
+    b[cand] = np.arctan2(across[cand], along[cand])
+    return b.max(axis=1) if top else b.min(axis=1)
+
+
+def _default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike | None = None) -> ViewerFrame:
     """The observer that sees the focus objects (anchor + candidates) best.
 
     Each candidate position P (free-space points, or rings of open floor around the focus) is scored
@@ -320,20 +475,12 @@ def _default_viewer(scene: Scene, focus_rows, anchor_rows=None) -> ViewerFrame:
         to_c = c[None, :] - pts  # (M,2)
         dist_c = np.hypot(to_c[:, 0], to_c[:, 1])
         fwd = to_c / np.maximum(dist_c, _EPS)[:, None]
-        rel = objs[None, :, :] - pts[:, None, :]  # (M,K,2)
-        along = np.einsum("mkd,md->mk", rel, fwd)
-        across = rel[..., 0] * fwd[:, None, 1] - rel[..., 1] * fwd[:, None, 0]  # positive = right
-        bearing = np.arctan2(across, along)  # relative to the mean direction: no wrap at world +x
-        seen = np.abs(bearing) <= np.deg2rad(VIEW_HALF_ANGLE_DEG)
-        frac = seen.mean(axis=1)
-        bmax = np.where(seen, bearing, -np.inf).max(axis=1)
-        bmin = np.where(seen, bearing, np.inf).min(axis=1)
-        spread = np.where(seen.any(axis=1), bmax - bmin, 0.0)
+        frac, spread = _seen_spread(pts, fwd, objs)
         if len(focus_rows) == 1:
             spread = np.ones_like(spread)
         lo_d, hi_d = PREFERRED_DISTANCE
         dfac = np.clip(np.minimum((dist_c - 0.5) / (lo_d - 0.5), (8.0 - dist_c) / (8.0 - hi_d)), 0.0, 1.0)
-        ok = footprint_clearance(scene, pts, focus_rows) >= MIN_CLEARANCE
+        ok = clear_of(scene, pts, focus_rows, MIN_CLEARANCE)
         score = np.where(ok, frac**2 * (spread + 0.05) * dfac, -1.0)
         # people look at an object with a known front from its front side
         if anchor_rows is not None and len(anchor_rows):
@@ -391,7 +538,7 @@ def anchor_axes_extents(scene: Scene, row: int, toward: np.ndarray) -> tuple[np.
     )
 
 
-def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.ndarray:
+def sample_footprints(scene: Scene, rows: ArrayLike, n: int = 6, box: str = "aabb") -> np.ndarray:
     """(K, n*n, 2) grid sample points over each object's footprint (``box`` 'aabb' or 'obb')."""
     rows = np.asarray(rows, dtype=np.int64)
     g = (np.arange(n) + 0.5) / n - 0.5  # cell centres in (-0.5, 0.5)
@@ -404,20 +551,15 @@ def sample_footprints(scene: Scene, rows, n: int = 6, box: str = "aabb") -> np.n
     if box == "obb":
         size = scene.obb_size[rows].copy()
         size[:, 2] = 0.0
-        local = np.concatenate([grid[None] * size[:, None, :2], np.zeros((len(rows), n * n, 1))], -1)
-        # rotate local offsets by the heading
-        h = scene.obb_heading[rows]
-        cos, sin = np.cos(h)[:, None], np.sin(h)[:, None]
-        x = cos * local[..., 0] - sin * local[..., 1]
-        y = sin * local[..., 0] + cos * local[..., 1]
-        return scene.obb_center[rows, None, :2] + np.stack([x, y], -1)
+        local = grid[None] * size[:, None, :2]
+        return to_world(local, scene.obb_center[rows, None, :2], scene.obb_heading[rows, None])
     raise ValueError(f"unknown box kind {box!r}")
 
 
 SIDES = ("front", "back", "left", "right")
 
 
-def side_axis_coords(side: str, pf: np.ndarray, pl: np.ndarray, hf: float, hl: float):
+def side_axis_coords(side: str, pf: np.ndarray, pl: np.ndarray, hf: float, hl: float) -> tuple[np.ndarray, np.ndarray, float, float]:
     """For a side: (u = distance beyond that face, v = lateral offset, face half-width, extent along the side axis)."""
     if side == "front":
         return pf - hf, pl, hl, 2 * hf
