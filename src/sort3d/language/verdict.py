@@ -156,25 +156,15 @@ _NOT_OBJECTS = {"knob", "handle", "leg", "arm", "armrest", "headboard", "footboa
 
 
 def map_is_complete(scene: Scene) -> bool:
-    """Does the map list every object a request may mention? Maps built for grounding (IRef-VLA, a
-    robot's semantic map, native scenes) are taken as complete: a missing anchor means the request
-    describes something that is not here. Ground-truth instance annotations of scans (ScanNet) leave
-    many small things unlabelled: a missing anchor there is only "not checked"."""
-    conv = getattr(scene, "conventions", None)
-    flag = getattr(conv, "map_complete", None)
-    if isinstance(flag, bool):
-        return flag
-    return str(getattr(scene, "dataset", "")).lower() not in ("scannet", "scannet200", "referit3d")
+    """Does the map list every object a request may mention (``scene.conv.map_complete``)? A missing
+    anchor is then "not found"; otherwise only "not checked"."""
+    return bool(scene.conv.map_complete)
 
 
 def colours_are_reliable(scene: Scene) -> bool:
-    """Are the map's RGB colours the objects' colours (a mapper's or a designer's), or only the mean
-    colour of scanned points, which lighting and mixed materials make greyish and brownish (ScanNet)?"""
-    conv = getattr(scene, "conventions", None)
-    flag = getattr(conv, "colours_reliable", None)
-    if isinstance(flag, bool):
-        return flag
-    return str(getattr(scene, "dataset", "")).lower() not in ("scannet", "scannet200", "referit3d")
+    """Are the map's RGB colours the objects' colours (``scene.conv.colours_reliable``), or only the
+    mean colour of scanned points? Only trusted colours make an answer "not found"."""
+    return bool(scene.conv.colours_reliable)
 
 
 def _colour_of(scene: Scene, row: int) -> str:

@@ -13,6 +13,11 @@ nothing else looks at the dataset name.
   (IRef-VLA: 3-D centre distance, near below 1 % of the region volume in metres).
 - ``group_by_region``: relative attributes ("the big chair") compare an object with the objects of its
   class in the same region (IRef-VLA regions are rooms of a house) instead of the whole scene.
+- ``map_complete``: does the map list every object a request may mention? Maps made for grounding
+  (IRef-VLA, a robot's semantic map, native scenes) do, so a missing anchor means "not here";
+  ground-truth instance annotations of scans (ScanNet) leave many small things unlabelled.
+- ``colours_reliable``: are the RGB colours the objects' colours (a mapper's, a designer's), or only
+  the mean colour of scanned points (ScanNet), greyish and brownish under indoor light?
 """
 
 from __future__ import annotations
@@ -33,18 +38,27 @@ class Conventions:
     size_ref: float  # typical size of a lone object in the metric's unit (m^3 or m^2)
     near_rule: NearRule
     group_by_region: bool
+    map_complete: bool = True
+    colours_reliable: bool = True
 
 
 SCANNET = Conventions("scannet", box="aabb", size_metric="volume", size_ref=0.1, near_rule="surface",
-                      group_by_region=False)
+                      group_by_region=False, map_complete=False, colours_reliable=False)
+#: native scenes (a robot's map, the demo): ScanNet's geometry rules, but a complete map with real colours
+NATIVE = Conventions("native", box="aabb", size_metric="volume", size_ref=0.1, near_rule="surface",
+                     group_by_region=False, map_complete=True, colours_reliable=True)
 IREFVLA = Conventions("irefvla", box="obb", size_metric="largest_face", size_ref=0.25, near_rule="centre",
                       group_by_region=True)
 
 _IREF_NAMES = ("iref", "vla")
+_SCAN_NAMES = ("scannet", "referit3d", "sr3d", "nr3d", "scanrefer")
 
 
 def conventions_for(dataset: str | None) -> Conventions:
     """The conventions of a dataset name: IRef-VLA / VLA-3D names ("irefvla", "vla3d", ...) get the
-    IRef-VLA rules, every other dataset (native, ScanNet, Sr3D, Nr3D) the ScanNet ones."""
+    IRef-VLA rules, scanned datasets (ScanNet and the ReferIt3D / ScanRefer sets on it) the ScanNet
+    ones, every other (native) scene the native ones."""
     name = (dataset or "").lower()
-    return IREFVLA if any(k in name for k in _IREF_NAMES) else SCANNET
+    if any(k in name for k in _IREF_NAMES):
+        return IREFVLA
+    return SCANNET if any(k in name for k in _SCAN_NAMES) else NATIVE
