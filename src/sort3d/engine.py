@@ -431,11 +431,12 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: GroundResu
         t1 = time.perf_counter()
         from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
 
+        wps: list[dict[str, Any] | None]
         try:
-            wps = waypoints_for(scene, commands, robot_position)
+            wps = list(waypoints_for(scene, commands, robot_position))
         except NavigationError as e:
             result.errors.append(f"navigation: {e}")
-            wps = [None] * len(commands)
+            wps = [None for _ in commands]
         steps = []
         for cmd, wpd in zip(ex.steps, wps, strict=True):
             wp = Waypoint.from_dict(wpd) if wpd else None

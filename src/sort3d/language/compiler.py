@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.model import Scene
@@ -125,7 +125,8 @@ class _Compiler:
         res = self.compile_np(parse.target, final=True)
         if res is not None:
             var, index = res
-            self.b.steps.append(PickStep(source=VarRef(var=var), index=index, why="the answer"))
+            pick_index: int | Literal["middle"] = index if isinstance(index, int) else "middle"
+            self.b.steps.append(PickStep(source=VarRef(var=var), index=pick_index, why="the answer"))
 
     def compile_navigation(self, parse: Parse) -> None:
         for cmd in parse.nav:
@@ -200,7 +201,7 @@ class _Compiler:
                                             or (anchor_m is not None and vw.front_of_mention is not None
                                                 and anchor_m.head == vw.front_of_mention.head)):
             return {"frame": "intrinsic"}
-        kw = {k: vw.args[k] for k in ("facing", "standing_at") if k in vw.args}
+        kw: dict[str, Any] = {k: vw.args[k] for k in ("facing", "standing_at") if k in vw.args}
         if kw:
             kw["frame"] = "viewer"
         return kw
@@ -536,8 +537,9 @@ class _Compiler:
         return self.anchorless_step(rc, spec, target, host, room_only)
 
     def _is_room(self, a: Mention) -> bool:
-        return bool(a.head) and a.head.split()[-1] in ROOM_WORDS and not a.mods \
-            and self.index.resolve(a.head) is None
+        head = a.head
+        return bool(head) and head is not None and head.split()[-1] in ROOM_WORDS and not a.mods \
+            and self.index.resolve(head) is None
 
     def _same_class(self, target: Any, ref: Any) -> bool:
         tids, aids = self.b.ids_of(target), self.b.ids_of(ref)

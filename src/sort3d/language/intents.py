@@ -182,12 +182,13 @@ def _present_classes(need: Need, labels: Sequence[str]) -> tuple[tuple[str, ...]
     norm_scene: dict[str, str] = {}
     for lab in labels:
         norm_scene.setdefault(normalize(lab), lab)
-    present, absent = [], []
+    present: list[str] = []
+    absent: list[str] = []
     for cls in need.serve:
-        lab = norm_scene.get(normalize(cls))
-        if lab is not None:
-            if lab not in present:
-                present.append(lab)
+        found = norm_scene.get(normalize(cls))
+        if found is not None:
+            if found not in present:
+                present.append(found)
         else:
             absent.append(cls)
     return tuple(present), tuple(absent)

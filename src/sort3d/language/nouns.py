@@ -39,9 +39,9 @@ def _lexicon_keys() -> set[str]:
         keys.add(L.normalize(k))
         for a in alts:
             keys.add(L.normalize(a))
-    for k, alts in L.BROADER.items():
+    for k, members in L.BROADER.items():
         keys.add(L.normalize(k))
-        for a in alts:
+        for a in members:
             keys.add(L.normalize(a))
     for k, v in L._CANONICAL.items():
         keys.add(L.normalize(k))

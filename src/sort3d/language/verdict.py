@@ -369,9 +369,9 @@ def assess(
     # 4. ambiguity: several candidates and nothing in the request tells them apart
     cand_rows = [id_to_row[int(i)] for i, _ in ranked if int(i) in id_to_row]
     if len(target_rows) >= 2 and not _discriminates(target, parse):
-        rows = cand_rows or [int(r) for r in target_rows]
-        opts = _options(scene, rows)
-        plural = L.normalize(target.head or scene.labels[rows[0]])
+        opt_rows: list[int] = cand_rows or [int(r) for r in target_rows]
+        opts = _options(scene, opt_rows)
+        plural = L.normalize(target.head or scene.labels[opt_rows[0]])
         q = (f"Which {plural} do you mean: " + ", ".join(o.description for o in opts[:-1])
              + f" or {opts[-1].description}?") if len(opts) > 1 else None
         if q is not None:
