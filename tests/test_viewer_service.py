@@ -27,6 +27,7 @@ def _service_app():
         pytest.skip("this checkout has no sort3d.service package (the service branch)")
     try:
         import uvicorn  # noqa: F401
+
         from sort3d.service.app import ServiceConfig, create_app
         from sort3d.service.store import MemoryStore
     except ImportError as e:
