@@ -446,3 +446,18 @@ def test_writes_warm_the_cache_and_old_revisions_leave_it(demo_doc):
     assert cache.hits == hits + 1  # the query found the parsed revision ready
     c.delete(f"/scenes/{sid}")
     assert len(cache) == 0
+
+
+def test_session_follow_ups(client, demo_doc):
+    """A session_id carries the conversation: 'no, the other one' and 'yes' read the previous answer."""
+    assert client.put("/scenes/demo_studio", json=demo_doc).status_code in (200, 201)
+    a = client.post("/scenes/demo_studio/ground", json={"utterance": "the chair", "session_id": "s1"}).json()
+    b = client.post("/scenes/demo_studio/ground", json={"utterance": "no, the other one", "session_id": "s1"}).json()
+    c = client.post("/scenes/demo_studio/ground", json={"utterance": "yes", "session_id": "s1"}).json()
+    assert a["status"] == "ambiguous" and b["label"] == "chair" and b["target_id"] != a["target_id"]
+    assert c["status"] == "found" and c["target_id"] == b["target_id"] and c["session_id"] == "s1"
+    # another session starts afresh; a bad session id is a 422 naming the field
+    d = client.post("/scenes/demo_studio/ground", json={"utterance": "no, the other one", "session_id": "s2"}).json()
+    assert d.get("context") is None
+    r = client.post("/scenes/demo_studio/ground", json={"utterance": "the chair", "session_id": "bad id!"})
+    assert r.status_code == 422 and "session_id" in r.text

@@ -413,7 +413,12 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
             return
         cache.put((stored.scene_id, stored.revision), sc)
 
-    def run_ground(scene: "Scene", req: GroundRequest) -> dict[str, Any]:
+    # conversations: (scene key, session id) -> the previous answer (a bounded LRU in this worker)
+    sessions: OrderedDict[tuple[str, str], dict[str, Any]] = OrderedDict()
+    sessions_lock = threading.Lock()
+    max_sessions = 1000
+
+    def run_ground(scene: "Scene", req: GroundRequest, scene_key: str = "") -> dict[str, Any]:
         if len(req.utterance) > cfg.max_utterance_chars:
             raise ApiError(
                 422, f"the utterance has {len(req.utterance)} characters; the limit is {cfg.max_utterance_chars} "
@@ -443,11 +448,24 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 if len(rp) not in (2, 3):
                     raise ApiError(422, f"robot_pose must be {{x, y}} or a list of 2 or 3 numbers, got {len(rp)} numbers")
                 pos = list(rp)
+        key = (scene_key, req.session_id) if req.session_id else None
+        context = None
+        if key is not None:
+            with sessions_lock:
+                context = sessions.get(key)
         try:
-            result = ground_fn(scene, req.utterance, engine=engine, llm_config=llm_cfg, robot_position=pos)
+            result = ground_fn(scene, req.utterance, engine=engine, llm_config=llm_cfg, robot_position=pos,
+                               context=context)
         except Sort3DError as e:  # GroundingError and every other domain error: bad input, named
             raise ApiError(422, str(e)) from None
         out = result.to_dict()
+        if key is not None:
+            with sessions_lock:
+                sessions[key] = {k: v for k, v in out.items() if k not in ("trace", "program")}
+                sessions.move_to_end(key)
+                while len(sessions) > max_sessions:
+                    sessions.popitem(last=False)
+            out["session_id"] = req.session_id
         llm = out.get("llm")
         if isinstance(llm, dict) and "transcript" in llm:
             out["llm"] = {k: v for k, v in llm.items() if k != "transcript"}
@@ -599,7 +617,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
 
         def work() -> Response:
             scene, rev = parsed_scene(scene_id)
-            out = run_ground(scene, req)
+            out = run_ground(scene, req, scene_id)
             out["revision"] = rev
             return reply(out)
 
@@ -619,7 +637,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 scene = scene_from_dict(req.scene, source="scene", estimate_free=True)
             except SceneFormatError as e:
                 raise ApiError(422, str(e)) from None
-            out = run_ground(scene, req)
+            out = run_ground(scene, req, "(stateless)")
             out["revision"] = None
             return reply(out)
 

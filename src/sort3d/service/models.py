@@ -31,6 +31,11 @@ class GroundRequest(BaseModel):
     robot_pose: RobotPose | list[FiniteFloat] | None = Field(
         default=None, description="{x, y[, z, yaw]} or [x, y(, z)]: used for the reachability of waypoints."
     )
+    session_id: str | None = Field(
+        default=None, min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$",
+        description="A conversation: follow-ups ('no, the other one', 'yes', 'and then go to the sofa') are "
+        "read against this session's previous answer in the same scene (kept in the worker's memory).",
+    )
 
 
 class StatelessGroundRequest(GroundRequest):
