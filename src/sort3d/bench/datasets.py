@@ -186,6 +186,22 @@ def _csv_header(path: Path) -> list[str]:
     return names
 
 
+def _read_json(p: Path) -> Any:
+    """A statements JSON file (IRef-VLA, ScanRefer): regular file, UTF-8 (BOM allowed), bounded nesting."""
+    if p.exists():
+        _check_file(p)
+    try:
+        return loads_json(p.read_text(encoding="utf-8-sig"))
+    except FileNotFoundError:
+        raise DatasetError(f"{p}: statements file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"{p}: cannot read statements file ({e})") from None
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{p}: invalid JSON ({e.msg} at line {e.lineno})") from None
+    except ValueError as e:  # nested too deeply, integer literal too long
+        raise DatasetError(f"{p}: invalid JSON ({e})") from None
+
+
 def _first_dataset_value(path: Path) -> str | None:
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
@@ -374,18 +390,7 @@ def read_irefvla_statements(path: str | Path, false_statements: bool = False) ->
         for f in files:
             out.extend(read_irefvla_statements(f, false_statements))
         return out
-    if p.exists():
-        _check_file(p)
-    try:
-        data = loads_json(p.read_text(encoding="utf-8-sig"))
-    except FileNotFoundError:
-        raise DatasetError(f"{p}: statements file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"{p}: cannot read statements file ({e})") from None
-    except json.JSONDecodeError as e:
-        raise DatasetError(f"{p}: invalid JSON ({e.msg} at line {e.lineno})") from None
-    except ValueError as e:  # nested too deeply, integer literal too long
-        raise DatasetError(f"{p}: invalid JSON ({e})") from None
+    data = _read_json(p)
     if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
         raise DatasetError(f"{p}: IRef-VLA statements JSON must be an object with a 'regions' mapping")
     scene = str(data.get("scene_name") or "").strip()
@@ -459,18 +464,7 @@ SCANREFER_REQUIRED = ("scene_id", "object_id", "description")
 def read_scanrefer_json(path: str | Path) -> list[Statement]:
     """Read a ScanRefer JSON list (``ScanRefer_filtered_*.json``) into statements."""
     p = Path(path)
-    if p.exists():
-        _check_file(p)
-    try:
-        data = loads_json(p.read_text(encoding="utf-8-sig"))
-    except FileNotFoundError:
-        raise DatasetError(f"{p}: statements file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{p}: cannot read statements file ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{p}: invalid JSON ({exc.msg} at line {exc.lineno})") from None
-    except ValueError as exc:  # nested too deeply, integer literal too long
-        raise DatasetError(f"{p}: invalid JSON ({exc})") from None
+    data = _read_json(p)
     if not isinstance(data, list):
         raise DatasetError(f"{p}: ScanRefer JSON must be a list of descriptions")
     out: list[Statement] = []

@@ -72,6 +72,19 @@ def _fail(msg: str, code: int = 2) -> NoReturn:
     raise typer.Exit(code)
 
 
+def _parse_robot(robot: str | None) -> list[float] | None:
+    """The ``--robot 'x,y'`` option as two numbers (None when not given); a clear error otherwise."""
+    if not robot:
+        return None
+    try:
+        pos = [float(v) for v in robot.split(",")]
+    except ValueError:
+        pos = []
+    if len(pos) != 2:
+        _fail(f"--robot must be 'x,y', got {robot!r}")
+    return pos
+
+
 def _load_scene(path: Path):
     from ..scene.io import SceneFormatError, load_scene
 

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from .base import _fail, _load_scene, app, console
+from .base import _load_scene, _parse_robot, app, console
 from .text import safe
 
 
@@ -54,14 +54,7 @@ def chat(
     from ..engine import GroundingError, ground
 
     sc = _load_scene(scene)
-    robot_pos = None
-    if robot:
-        try:
-            robot_pos = [float(v) for v in robot.split(",")]
-            if len(robot_pos) != 2:
-                raise ValueError
-        except ValueError:
-            _fail(f"--robot must be 'x,y', got {robot!r}")
+    robot_pos = _parse_robot(robot)
     if not json_out:
         console.print(f"[bold]sort3d chat[/] — scene {safe(sc.scene_id)}: {sc.n} objects. "
                       "Type a request; 'new' starts over, 'quit' leaves.")

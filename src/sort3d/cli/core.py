@@ -15,6 +15,7 @@ from .base import (
     LLMOptions,
     _fail,
     _load_scene,
+    _parse_robot,
     app,
     bench_app,
     console,
@@ -43,14 +44,7 @@ def ground(
         _fail(f"unknown engine {engine!r}; use 'offline', 'llm' or 'hybrid'")
     sc = _load_scene(scene)
     cfg = llm.settings(engine)
-    robot_pos = None
-    if robot:
-        try:
-            robot_pos = [float(v) for v in robot.split(",")]
-            if len(robot_pos) != 2:
-                raise ValueError
-        except ValueError:
-            _fail(f"--robot must be 'x,y', got {robot!r}")
+    robot_pos = _parse_robot(robot)
     result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)  # errors: base.py
     d = result.to_dict()
     if not llm_transcript and isinstance(d.get("llm"), dict):

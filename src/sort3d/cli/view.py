@@ -13,6 +13,7 @@ from .base import (
     LLMOptions,
     _fail,
     _load_scene,
+    _parse_robot,
     app,
     bench_app,
     console,
@@ -20,18 +21,6 @@ from .base import (
     llm_options,
 )
 from .text import safe
-
-
-def _parse_robot(robot: str | None) -> list[float] | None:
-    if not robot:
-        return None
-    try:
-        pos = [float(v) for v in robot.split(",")]
-    except ValueError:
-        pos = []
-    if len(pos) != 2:
-        _fail(f"--robot must be 'x,y', got {robot!r}")
-    return pos
 
 
 @app.command()
