@@ -497,10 +497,6 @@ def test_irefvla_end_to_end_with_real_loader(tmp_path):
     arkit = DATA / "irefvla" / "ARKitScenes" / "47204840" / "47204840_referential_statements.json"
     if not arkit.exists():
         pytest.skip(f"shared data not available: {arkit}")
-    try:
-        from sort3d.scene.io import load_scene  # noqa: F401
-    except ImportError as e:
-        pytest.skip(f"scene loader not available yet: {e}")
 
     def by_nyu_label(scene, st):
         ids = [int(i) for i, lab in zip(scene.ids, scene.nyu_labels, strict=True) if lab == st.target_label]

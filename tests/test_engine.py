@@ -79,6 +79,8 @@ def _fake_compile(utterance, scene):
 
 @pytest.fixture
 def fake_compiler(monkeypatch):
+    import sort3d.language  # noqa: F401  (the package imports the real compiler first; then it is replaced)
+
     mod = types.ModuleType("sort3d.language.compiler")
     mod.compile_utterance = _fake_compile
     monkeypatch.setitem(sys.modules, "sort3d.language.compiler", mod)
@@ -249,8 +251,7 @@ def test_run_program_directly(scene):
 def test_real_tools_integration(scene):
     from sort3d.toolbox.registry import all_tools
 
-    if "order_by_distance" not in all_tools():
-        pytest.skip("toolbox tool order_by_distance not available yet")
+    assert "order_by_distance" in all_tools()
     p = Program(
         steps=[
             CallStep(tool="order_by_distance", args={"target": "chair", "anchor": "table", "order": "closest"}, out="s1"),
@@ -304,11 +305,8 @@ def test_empty_program_is_reported(scene, monkeypatch):
 
 
 def test_real_offline_compiler_on_demo_scene():
-    try:
-        from sort3d.language.compiler import compile_utterance  # noqa: F401
-        from sort3d.scene.io import load_demo_scene
-    except ImportError as e:
-        pytest.skip(f"offline compiler or demo scene not available: {e}")
+    from sort3d.scene.io import load_demo_scene
+
     sc = load_demo_scene()
     r = ground(sc, "the chair closest to the closet door")
     assert r.errors == [] and r.label == "chair"

@@ -336,8 +336,6 @@ def test_engine_verdicts_ambiguous_and_not_found_give_no_goal():
     core = GroundingCore()
     core.apply_markers(room())
     r = core.answer("the chair")  # two chairs
-    if "status" not in r.result:
-        pytest.skip("this engine gives no verdict fields")
     assert r.result["status"] == "ambiguous" and r.goal is None and r.route == []
     q = r.result["question"]
     assert isinstance(q, str) and q and any(m.text == q for m in r.markers)

@@ -21,10 +21,7 @@ REFER = "the chair closest to the closet door"
 
 
 def _service_app():
-    import importlib.util
 
-    if importlib.util.find_spec("sort3d.service") is None:
-        pytest.skip("this checkout has no sort3d.service package (the service branch)")
     try:
         import uvicorn  # noqa: F401
 
