@@ -40,7 +40,9 @@ def test_nothing_serves_names_what_would():
     assert m.to_dict()["would_serve"][0] == "pencil sharpener"
 
 
-@pytest.mark.parametrize("utterance", ["the chair by the window", "the toaster", "chair", "the lamp on the left"])
+@pytest.mark.parametrize("utterance", ["the chair by the window", "the toaster", "chair", "the lamp on the left",
+                                       "this basket is by the back wall. it is dark.",
+                                       "the curtain is dark and goes from floor to ceiling"])
 def test_plain_descriptions_are_not_needs(utterance):
     assert not is_need_frame(utterance)
     assert resolve_intent(utterance, LABELS) is None

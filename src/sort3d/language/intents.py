@@ -48,17 +48,22 @@ _FRAME_RES = [re.compile(p) for p in (
     r"^\s*(?:where|how|what)\b.*\b(?:i|we|you|go|goes|belong|belongs|put|keep|find)\b",
     r"\bmy\b",
     r"\b(?:somewhere|something|someplace|some place|anywhere|a place|a spot|place)\s+(?:to|for|i can|where)\b",
-    r"\b(?:it'?s|it is|this room is|the room is|too)\s+(?:too\s+)?(?:dark|hot|cold|stuffy|warm|chilly|bright)\b",
+    r"\b(?:it'?s|it is|this room is|the room is|too)\s+(?:too\s+)?(?:hot|cold|stuffy|warm|chilly)\b",
+    # light levels are needs when intensified or about the room ("too dark in here"); a bare "it is dark"
+    # describes an object's colour ("this basket is by the back wall. it is dark.")
+    r"\b(?:too|so|very|really)\s+(?:dark|bright|dim)\b",
+    r"\b(?:dark|bright|dim)\s+in\s+(?:here|this room|the room)\b",
+    r"\b(?:this room|the room|it in here|in here)\s+(?:is|'s|gets|looks)\s+(?:dark|bright|dim)\b",
     r"\b(?:help me|let me|let's|lets|time to|time for|can you help|is there)\b",
     r"^\s*(?:need|want|gotta|going to)\b",
     r"^\s*i\s+[a-z]+",  # "I smell smoke", "I spilled my coffee"
     r"^\s*(?:where|what|which|did|do|does|is there|are there|can|could|how|should|would)\b",  # questions
     r"^\s*(?:turn|switch)\b",  # "turn the lights off"
     r"\b(?:is|are|looks?|seems?|feels?|got|gets|went)\s+(?:so\s+|too\s+|very\s+|all\s+|really\s+)?"
-    r"(?:clogged|blocked|broken|dirty|wet|dry|dusty|cold|hot|dark|stuffy|sticky|wrinkled|empty|full|low|dead|"
+    r"(?:clogged|blocked|broken|dirty|wet|dry|dusty|cold|hot|stuffy|sticky|wrinkled|empty|full|low|dead|"
     r"overflowing|freezing|messy|damp|dripping|tired|hungry|thirsty|sweaty|smelly|boiling)\b",
     r"\bthere(?:'s| is| are)\b.*\b(?:everywhere|all over|fire|smoke|spill|leak)\b",
-    r"\b(?:it'?s|it is)\s+(?:so\s+|too\s+|very\s+|really\s+)?(?:freezing|boiling|hot|cold|dark|stuffy|late|bright)\b",
+    r"\b(?:it'?s|it is)\s+(?:so\s+|too\s+|very\s+|really\s+)?(?:freezing|boiling|hot|cold|stuffy|late)\b",
 )]
 
 #: words that start the relational part kept for the compiler ("somewhere to work near the window")
