@@ -65,6 +65,12 @@ _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame"
 _ENTER_LEAD = {"through", "by", "from", "at", "via", "into", "in"}
 _ORDINAL_GAP = {"from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
 _STRUCTURES = {"wall", "floor", "ceiling"}
+# "below it is a copier": the object named after "it is" stands in the relation to the target, so the target
+# stands in the inverse relation to it
+_INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
+                 "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
+                 "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
+_PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
 def _int(v: object) -> int:
@@ -88,6 +94,7 @@ class _Parser:
         self.mentions: list[Mention] = []  # noun phrases read so far (for pronoun antecedents)
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
+        self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -175,7 +182,8 @@ class _Parser:
             if w in _SELECT_CUES:
                 return True
             if w == "is" and j > 0 and self.c[j - 1].word in {"it", "this", "that", "one"}:
-                return True
+                # "it is the door": a cue; "below it is a copier": "it" is an anchor, the noun another object
+                return not (j > 1 and self.c[j - 2].kind == K.REL)
             if ch.kind not in {K.FILL, K.DET, K.PRON}:
                 return False
             j -= 1
@@ -459,6 +467,7 @@ class _Parser:
         if anchors:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
+        self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
 
     def _skip_direction(self) -> bool:
@@ -523,7 +532,10 @@ class _Parser:
             self.pending.append(mod)
             return
         host = t
-        if prev_is_anchor and mod.anchors:
+        if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
+                and self._anchor_before is self._loose and self._anchor_before is not t:
+            host = self._loose  # "there is a nightstand on the right side": about the nightstand
+        elif prev_is_anchor and mod.anchors:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
@@ -746,6 +758,8 @@ class _Parser:
             if m.number and not t.number:
                 t.number = m.number
             return
+        if self._inverted_relation(m):
+            return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
         if not m.unknown and self.c[m.start].kind != K.NOUN and self._after_cue(m.start) and m.start > t.start:
@@ -758,6 +772,31 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+
+    def _inverted_relation(self, m: Mention) -> bool:
+        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
+        that opens with a relation to "it" (the target) and then names another object: the target stands in
+        the inverse relation to that object."""
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind == K.DET:
+            j -= 1
+        if j < 1 or self.c[j].word not in _PLACED_VERBS:
+            return False
+        j -= 1
+        if j >= 1 and self.c[j].word == "there":
+            j -= 1
+        if self.kind_at(j) != K.PRON or self.c[j].word != "it" or self._rel_mod is None:
+            return False
+        rel_idx, mod = self._rel_mod
+        if rel_idx != j - 1 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT) or mod.kind not in _INVERSE_KIND:
+            return False
+        t = self.p.target
+        if t is None or mod not in t.mods:
+            return False
+        mod.kind = _INVERSE_KIND[mod.kind]
+        mod.anchors = [m]
+        self.last_anchor, self.last_anchor_end = m, self.i
+        return True
 
     def _predicative(self, start: int) -> bool:
         """Is the noun phrase at ``start`` the complement of "is" / "are" ("the object is a table")?"""

@@ -1,0 +1,60 @@
+"""Whole descriptions (issue 12): constructions of multi-sentence, human-written referring expressions,
+each on a small hand-built scene (our own sentences)."""
+
+from __future__ import annotations
+
+import pytest
+
+from sort3d.language import compile_utterance
+from sort3d.language.chunks import chunk
+from sort3d.language.nouns import noun_index
+from sort3d.language.parser import parse_chunks
+from sort3d.language.tokens import tokenize
+from sort3d.program.executor import execute
+from sort3d.scene.model import make_scene
+
+
+@pytest.fixture(scope="module")
+def room():
+    objs = [
+        dict(id=1, label="lamp", center=[0.0, 0.0, 1.2], size=[0.3, 0.3, 0.4]),
+        dict(id=2, label="lamp", center=[3.0, 0.0, 1.2], size=[0.3, 0.3, 0.4]),
+        dict(id=3, label="box", center=[0.0, 0.0, 0.2], size=[0.4, 0.4, 0.4]),
+        dict(id=4, label="chair", center=[3.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[1.5, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="whiteboard", center=[1.5, 4.0, 1.5], size=[1.5, 0.05, 1.0]),
+        dict(id=7, label="copier", center=[1.5, 3.7, 0.5], size=[0.6, 0.5, 1.0]),
+        dict(id=8, label="curtain", center=[-1.0, 2.0, 1.3], size=[0.1, 1.0, 2.4]),
+    ]
+    return make_scene("descriptions", objs)
+
+
+def parse_of(text, scene):
+    index = noun_index(scene)
+    return parse_chunks(chunk(tokenize(text), index), index)
+
+
+def answer(text, scene):
+    return execute(compile_utterance(text, scene), scene).target_id
+
+
+# ------------------------------------------------------------------ "below it is a box"
+def test_relation_to_it_naming_another_object_is_inverted(room):
+    p = parse_of("this is a lamp. below it is a box.", room)
+    assert p.target.head == "lamp"
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])]
+    assert answer("this is a lamp. below it is a box.", room) == 1
+    assert answer("there is a whiteboard on the wall. below it is a copier.", room) == 6
+
+
+def test_no_target_switch_after_a_pronoun_anchor(room):
+    """"next to that is a chair": "that" is an anchor, so "is a chair" is no selection cue."""
+    p = parse_of("this is a whiteboard. next to that is a chair.", room)
+    assert p.target.head == "whiteboard"
+    p = parse_of("there are two lamps. it is the lamp on the left.", room)
+    assert p.target.head == "lamp"  # a real cue still switches
+
+
+def test_anchorless_relation_after_a_loose_noun_phrase_describes_it(room):
+    p = parse_of("this is a lamp. there is a chair on the right side.", room)
+    assert p.target.head == "lamp" and p.target.mods == []
