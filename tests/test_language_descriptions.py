@@ -58,3 +58,17 @@ def test_no_target_switch_after_a_pronoun_anchor(room):
 def test_anchorless_relation_after_a_loose_noun_phrase_describes_it(room):
     p = parse_of("this is a lamp. there is a chair on the right side.", room)
     assert p.target.head == "lamp" and p.target.mods == []
+
+
+# ------------------------------------------------------------------ appearance and extent words
+def test_colour_looking_is_appearance_not_a_viewpoint(room):
+    p = parse_of("this is a grey looking chair. it is next to the copier.", room)
+    assert p.target.head == "chair" and p.views == []
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert answer("this is a grey looking chair. it is next to the copier.", room) == 5
+
+
+def test_floor_to_ceiling_is_no_noun(room):
+    p = parse_of("these are floor to ceiling curtains covering the wall.", room)
+    assert p.target.head == "curtain"
+    assert "floor" not in p.ignored and "ceiling" not in p.ignored

@@ -10,7 +10,7 @@ The output is a new tuple of frozen :class:`Chunk` values; the token list is not
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -59,12 +59,13 @@ AND_WORDS = frozenset({"and", "or", "plus", "nor"})
 THEN_WORDS = frozenset({"then", "afterwards", "finally", "lastly"})
 _COPULA = frozenset({"is", "are", "was", "very", "quite", "rather"})
 _DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
+_EXTENT_FIRST = frozenset(p[0] for p in lx.EXTENT_PHRASES)
 
 # (priority, table, max length) of the multi-word phrase tables; the NOUN table is the scene's index
 _PRIO_VIEW, _PRIO_REL, _PRIO_NAV, _PRIO_NOUN, _PRIO_SUP = 3, 2, 1, 4, 5
 
 
-def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
+def _longest(toks: Sequence[str], i: int, table: Collection[tuple[str, ...]], max_len: int, min_len: int = 1) -> int:
     """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
     for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
         if tuple(toks[i:i + ln]) in table:
@@ -166,7 +167,14 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             out.append(Chunk(K.PUNCT, (w,), start=i))
             i += 1
             continue
+        ext = _longest(toks, i, lx.EXTENT_PHRASES, lx.MAX_EXTENT_LEN, 3) if w in _EXTENT_FIRST else 0
+        if ext:
+            out.append(Chunk(K.FILL, tuple(toks[i:i + ext]), None, i))
+            i += ext
+            continue
         ch = _phrase_at(toks, i, index) or _joined_noun(toks, i, index)
+        if ch is not None and ch.kind == K.VIEW and ch.toks == ("looking",) and out and out[-1].kind == K.ATTR:
+            ch = Chunk(K.FILL, ch.toks, None, i)  # "a grey looking couch": appearance, not a viewpoint
         if ch is not None:
             out.append(ch)
             i += len(ch.toks)

@@ -51,6 +51,11 @@ FILLER = {
 }
 
 PRONOUN_HEADS = {"one", "ones", "it", "object", "item", "thing", "things", "objects", "items", "stuff"}
+# extents that only say an object is tall or wide ("floor to ceiling curtains"): understood, no constraint
+EXTENT_PHRASES = {tuple(p.split()) for p in (
+    "floor to ceiling", "from floor to ceiling", "floor to the ceiling", "from the floor to the ceiling",
+    "from floor to the ceiling", "ceiling to floor", "from ceiling to floor", "wall to wall", "from wall to wall")}
+MAX_EXTENT_LEN = max(len(p) for p in EXTENT_PHRASES)
 ANAPHORA = {"it", "them", "this", "that", "these", "those", "its", "their", "itself", "themselves"}
 
 NEGATIONS = {"not", "no", "never", "n't", "nor", "except", "excluding", "unlike", "instead"}
