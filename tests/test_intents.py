@@ -42,7 +42,8 @@ def test_nothing_serves_names_what_would():
 
 @pytest.mark.parametrize("utterance", ["the chair by the window", "the toaster", "chair", "the lamp on the left",
                                        "this basket is by the back wall. it is dark.",
-                                       "the curtain is dark and goes from floor to ceiling"])
+                                       "the curtain is dark and goes from floor to ceiling",
+                                       "the bin is full and blue. it is to the left of the trash can"])
 def test_plain_descriptions_are_not_needs(utterance):
     assert not is_need_frame(utterance)
     assert resolve_intent(utterance, LABELS) is None

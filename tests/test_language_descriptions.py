@@ -25,6 +25,7 @@ def room():
         dict(id=6, label="whiteboard", center=[1.5, 4.0, 1.5], size=[1.5, 0.05, 1.0]),
         dict(id=7, label="copier", center=[1.5, 3.7, 0.5], size=[0.6, 0.5, 1.0]),
         dict(id=8, label="curtain", center=[-1.0, 2.0, 1.3], size=[0.1, 1.0, 2.4]),
+        dict(id=9, label="jar", center=[-0.5, 3.0, 0.3], size=[0.3, 0.3, 0.6]),
     ]
     return make_scene("descriptions", objs)
 
@@ -72,3 +73,7 @@ def test_floor_to_ceiling_is_no_noun(room):
     p = parse_of("these are floor to ceiling curtains covering the wall.", room)
     assert p.target.head == "curtain"
     assert "floor" not in p.ignored and "ceiling" not in p.ignored
+
+
+def test_speaker_words_for_scene_labels(room):
+    assert answer("a brown metallic jug, about two feet tall", room) == 9  # jug -> jar

@@ -66,6 +66,12 @@ _FRAME_RES = [re.compile(p) for p in (
     r"\b(?:it'?s|it is)\s+(?:so\s+|too\s+|very\s+|really\s+)?(?:freezing|boiling|hot|cold|stuffy|late)\b",
 )]
 
+_LOCATING_RE = re.compile(
+    r"\b(?:it|they)(?:'s| is| are)\s+(?:placed\s+|located\s+|situated\s+|sitting\s+|right\s+|just\s+)?"
+    r"(?:to the (?:left|right)|on the (?:left|right)|next to|in front of|behind|between|beside|under|above|below|"
+    r"near|against|across from|opposite|by the)\b")
+_FIRST_PERSON_RE = re.compile(r"\b(?:i|we|my|our|me|us)\b|\bi'")
+
 #: words that start the relational part kept for the compiler ("somewhere to work near the window")
 _RELATION_START = re.compile(
     r"\b(?:near|nearest|next to|close to|closest to|by the|beside|besides|between|on the|under|below|above|"
@@ -177,9 +183,13 @@ def load_needs() -> tuple[Need, ...]:
 
 
 def is_need_frame(utterance: str) -> bool:
-    """Does the request read as a need (first person, a where-question, "somewhere to …")?"""
+    """Does the request read as a need (first person, a where-question, "somewhere to …")? A description
+    that locates its object ("… it is to the left of the trash can") is a referring expression, unless it
+    speaks in the first person."""
     t = " " + utterance.lower().replace("’", "'") + " "
-    return any(r.search(t) for r in _FRAME_RES)
+    if not any(r.search(t) for r in _FRAME_RES):
+        return False
+    return not (_LOCATING_RE.search(t) and not _FIRST_PERSON_RE.search(t))
 
 
 def _present_classes(need: Need, labels: Sequence[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
