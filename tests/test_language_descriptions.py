@@ -77,3 +77,23 @@ def test_floor_to_ceiling_is_no_noun(room):
 
 def test_speaker_words_for_scene_labels(room):
     assert answer("a brown metallic jug, about two feet tall", room) == 9  # jug -> jar
+
+
+# ------------------------------------------------------------------ corners of objects
+def test_corner_of_an_object_is_by_that_object(room):
+    def mods(text):
+        return [(m.kind, [a.head for a in m.anchors]) for m in parse_of(text, room).target.mods]
+
+    assert mods("the chair at the corner of the copier") == [("near", ["copier"])]
+    assert mods("the lamp on the corner of the box") == [("on", ["box"])]
+    assert mods("the chair in the corner of the room")[0][0] == "corner"
+
+
+def test_not_the_short_name_of_the_target_class():
+    objs = [dict(id=1, label="toilet paper", center=[0.0, 0.0, 0.8], size=[0.1, 0.1, 0.1]),
+            dict(id=2, label="toilet paper", center=[2.0, 0.0, 0.8], size=[0.1, 0.1, 0.1]),
+            dict(id=3, label="sink", center=[0.0, 0.2, 0.4], size=[0.6, 0.5, 0.8]),
+            dict(id=4, label="toilet", center=[2.0, 0.5, 0.4], size=[0.5, 0.7, 0.8])]
+    sc = make_scene("tp", objs)
+    p = parse_of("the toilet paper on the sink, not the paper behind the toilet", sc)
+    assert [(m.kind, m.neg) for m in p.target.mods] == [("on", False), ("behind", True)]

@@ -190,6 +190,13 @@ class _Parser:
             steps += 1
         return False
 
+    def _names_same_class(self, short: str, full: str) -> bool:
+        """"paper" for "toilet paper": the last word of the target's class naming the same objects."""
+        if full.split()[-1] != short.split()[-1]:
+            return False
+        a, b = self.index.resolve(short), self.index.resolve(full)
+        return a is not None and b is not None and set(a.rows.tolist()) == set(b.rows.tolist())
+
     def _class_count(self, head: str) -> int:
         r = self.index.resolve(head)
         return 0 if r is None else r.n
@@ -460,6 +467,16 @@ class _Parser:
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
+        if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
+                and not self._room_mention(anchors[0]):
+            mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+            prev = self._rel_mod
+            if prev is not None and prev[1].kind == "on" and not prev[1].anchors \
+                    and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx)):
+                mod.kind = "on"  # "on the corner of the desk": on the desk
+                for mods in (self.p.target.mods if self.p.target is not None else [], self.pending):
+                    if prev[1] in mods:
+                        mods.remove(prev[1])
         if kind == "between" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
@@ -469,6 +486,12 @@ class _Parser:
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    @staticmethod
+    def _room_mention(m: Mention) -> bool:
+        """"the room", "the kitchen area", "the wall": a part of the room, not an object."""
+        words = (m.head or "").split()
+        return bool(words) and (words[-1] in lx.ROOM_WORDS or words[-1] in _STRUCTURES)
 
     def _skip_direction(self) -> bool:
         """After "facing" with no object: consume a bare direction ("left", "the top left", "away", "down")."""
@@ -709,6 +732,8 @@ class _Parser:
             return
         save = self.i
         m = self.parse_np()
+        if m is not None and m.head and t.head and m.head != t.head and self._names_same_class(m.head, t.head):
+            m.head = t.head  # "the toilet paper ..., not the paper behind the toilet": the target's class
         if m is not None and m.head and m.head != t.head:
             # "on the windowsill, not the table": the previous relation, negated
             kind = t.mods[-1].kind if t.mods else "near"
