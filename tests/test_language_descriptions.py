@@ -97,3 +97,36 @@ def test_not_the_short_name_of_the_target_class():
     sc = make_scene("tp", objs)
     p = parse_of("the toilet paper on the sink, not the paper behind the toilet", sc)
     assert [(m.kind, m.neg) for m in p.target.mods] == [("on", False), ("behind", True)]
+
+
+# ------------------------------------------------------------------ objects' own facing
+@pytest.fixture(scope="module")
+def dining():
+    """A table with a chair on each long side, a tv north of it and a window east of the room."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.6, 0.9, 0.8]),
+        dict(id=2, label="chair", center=[0.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),  # south side: faces north
+        dict(id=3, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),  # north side: faces south
+        dict(id=4, label="tv", center=[0.0, 3.0, 1.2], size=[1.2, 0.1, 0.7]),
+        dict(id=5, label="armchair", center=[3.0, 0.0, 0.45], size=[0.8, 0.8, 0.9], front=[-1.0, 0.0]),
+        dict(id=6, label="armchair", center=[3.0, 2.0, 0.45], size=[0.8, 0.8, 0.9], front=[0.0, -1.0]),
+    ]
+    return make_scene("dining", objs)
+
+
+def test_estimated_fronts_seats_face_their_table(dining):
+    from sort3d.language.orientation import estimated_fronts
+
+    f = estimated_fronts(dining)
+    assert f[1] == pytest.approx([0.0, 1.0]) and f[2] == pytest.approx([0.0, -1.0])
+    assert f[4] == pytest.approx([-1.0, 0.0])  # a known front is kept
+
+
+def test_facing_and_back_to_use_the_object_front(dining):
+    assert answer("the chair facing the tv", dining) == 2
+    assert answer("the chair with its back to the tv", dining) == 3
+    assert answer("the chair facing away from the tv", dining) == 3
+    assert answer("the armchair facing the table", dining) == 5  # known fronts: 5 looks west at the table
+    assert answer("the armchair with its back to the table", dining) == 6  # 6 looks south, its back north
+    p = parse_of("this is a chair. it is facing away from the tv.", dining)
+    assert p.views == [] and [m.kind for m in p.target.mods] == ["back_to"]

@@ -41,6 +41,7 @@ from .constraints import (
 from .lexicon import ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
+from .orientation import facing_order, has_known_fronts, is_table_like
 from .parser import parse_chunks
 from .relations import RELATION_KINDS, KindSpec
 from .tokens import tokenize
@@ -73,6 +74,7 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
+_ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
@@ -532,9 +534,31 @@ class _Compiler:
             # ("on the left side of the room" falls through to the anchorless ordering)
             self.notes.append(f"relation {rc.why!r} dropped: anchor not in the scene")
             return None
+        if refs and kind in _ORIENTATION_KINDS:
+            got = self.facing_step(kind, rc, target, refs)
+            if got is not None:
+                return got
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
+
+    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"the chair facing the tv", "with its back to the window": the candidates ranked by how well their
+        own front (the scene's, else estimated: seats face their table, the rest the room centre) points at
+        (away from) the anchor, as an explicit order intersected with the candidates."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        order, held = facing_order(self.scene, ids, anchor_ids, away=kind == "back_to")
+        if held == len(ids) or (kind == "facing" and is_table_like(self.scene, anchor_ids)
+                                and not has_known_fronts(self.scene, ids)):
+            # all of them face it, or seats facing a table (their estimated fronts come from that table):
+            # the facing says nothing, keep the positional reading
+            return None
+        why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
+        out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def _is_room(self, a: Mention) -> bool:
         head = a.head

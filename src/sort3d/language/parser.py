@@ -700,6 +700,9 @@ class _Parser:
             if set(ch.toks) & {"middle", "center", "centre"}:
                 self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
             return
+        if role == "back_to" and ch.word == "facing" and not self.clause_start():
+            self.c[self.i] = replace(ch, kind=K.REL, value="back_to")  # "the chair facing away from the desk"
+            return
         if role in CLAUSE_ONLY_ROLES and ch.word not in VIEW_OPENERS and not self.clause_start():
             as_rel = self._view_as_relation(ch, role)
             if as_rel is not None:

@@ -41,7 +41,8 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "top": KindSpec("find_on", bare=("order_bottom_to_top", -1)),
     "bottom": KindSpec("find_below", bare=("order_bottom_to_top", 0)),
     "across": KindSpec("find_in_front_of", viewpoint=True, bare=("order_front_to_back", -1)),
-    "facing": KindSpec("find_in_front_of", viewpoint=True),
+    "facing": KindSpec("find_in_front_of", viewpoint=True),  # the object's own front (orientation.py)
+    "back_to": KindSpec("find_behind", viewpoint=True),  # "with its back to the wall": its back (orientation.py)
     "with": KindSpec("find_near"),  # "the shelf with a picture frame": near / supporting, soft
     "has_on": KindSpec("find_supporting"),  # "with X on top", "has X on it"
     "contains": KindSpec("find_supporting"),  # "containing X": X on or in it
@@ -132,6 +133,11 @@ _RAW: dict[str, list[str]] = {
     "facing": ["facing", "faces", "that faces", "pointed at", "pointing at", "pointing towards",
                "turned towards", "oriented towards", "looking at", "facing towards", "facing toward",
                "aimed at"],
+    "back_to": ["with its back to", "with its back towards", "with its back toward", "with its back facing",
+                "with its back against", "its back to", "its back towards", "its back toward", "its back facing",
+                "its back is to", "its back is facing", "has its back to", "with the back facing", "back facing",
+                "with their backs to", "their backs to", "backs facing", "facing away from", "turned away from",
+                "pointing away from", "with its backrest to", "with its backrest facing", "backrest facing"],
     "with": ["with", "that has", "which has", "has", "have", "having", "that have", "featuring", "showing",
              "displaying", "with a"],
     "alone": ["by itself", "all by itself", "by themselves", "by its self", "by it self", "on its own",

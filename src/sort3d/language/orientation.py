@@ -1,0 +1,105 @@
+"""Objects' own facing: "the chair facing the tv", "with its back to the window".
+
+A scene gives an object's front direction only when it knows one (``scene.fronts``; ScanNet scans do
+not). Otherwise the front is estimated from how rooms are furnished:
+
+- a seat (chair, stool, sofa, bench ...) faces the table-like object it stands at: the direction to
+  the nearest point of the closest table / desk / counter footprint within ``SEAT_TABLE_GAP`` metres;
+- every other object, and a seat with no table near it, faces the room centre (furniture stands with
+  its back to the walls).
+
+"X facing Y" then scores each candidate X by the cosine between its front and the direction to the
+nearest footprint point of the closest instance of Y (a little less for far ones); "with its back to Y" uses the opposite direction.
+When every candidate faces the anchor ("the chair facing the table" among the chairs at that table) the
+facing says nothing and the compiler keeps the positional reading (in front of the anchor). The
+estimates are computed once per scene and cached on it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene.model import Scene, Slot
+from ..scene.observer import room_centre
+
+__all__ = ["FACING_HALF_ANGLE_DEG", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
+           "is_table_like"]
+
+SEAT_TABLE_GAP = 1.2  # metres between a seat's centre and a table's footprint for the seat to face it
+FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
+_DISTANCE_PENALTY = 0.03  # score lost per metre to the anchor (the nearer of two well-faced anchors wins)
+_SEAT_WORDS = {"chair", "stool", "sofa", "couch", "bench", "seat", "armchair", "recliner", "loveseat", "ottoman"}
+_TABLE_WORDS = {"table", "desk", "counter", "island", "bar", "workbench", "nightstand"}
+_FRONTS: Slot[dict[str, np.ndarray]] = Slot("estimated object fronts", uses_free_space=True)
+
+
+def _is(label: str, words: set[str]) -> bool:
+    return bool(set(label.lower().replace("_", " ").split()) & words)
+
+
+def has_known_fronts(scene: Scene, ids: list[int]) -> bool:
+    """Does the scene give all these objects a front direction?"""
+    f = np.asarray(scene.fronts, float)[scene.indices(ids)]
+    return bool(len(ids)) and bool(np.all(np.isfinite(f)))
+
+
+def is_table_like(scene: Scene, ids: list[int]) -> bool:
+    """Are these objects tables / desks / counters (what seats are estimated to face)?"""
+    return bool(ids) and all(_is(scene.label_of(i), _TABLE_WORDS) for i in ids)
+
+
+def estimated_fronts(scene: Scene) -> np.ndarray:
+    """(N, 2) unit xy front per object: the scene's own where known, else the estimate above."""
+    memo = scene.cache.slot(_FRONTS, dict)
+    got = memo.get("fronts")
+    if got is not None:
+        return got
+    n = scene.n
+    centres = scene.centers[:, :2]
+    fronts = np.asarray(scene.fronts, float).copy()
+    known = np.all(np.isfinite(fronts), axis=1) & (np.hypot(fronts[:, 0], fronts[:, 1]) > 1e-6)
+    toward = room_centre(scene)[None, :] - centres
+    tables = np.array([k for k in range(n) if _is(scene.labels[k], _TABLE_WORDS)
+                       and not _is(scene.labels[k], _SEAT_WORDS)], dtype=np.int64)
+    if len(tables):
+        lo, hi = scene.aabb_min[tables, :2], scene.aabb_max[tables, :2]
+        for k in range(n):
+            if known[k] or not _is(scene.labels[k], _SEAT_WORDS):
+                continue
+            nearest = np.clip(centres[k][None, :], lo, hi)  # closest footprint point of each table
+            gap = np.hypot(*(nearest - centres[k]).T)
+            j = int(np.argmin(gap))
+            if gap[j] > SEAT_TABLE_GAP:
+                continue
+            d = nearest[j] - centres[k] if gap[j] > 0.05 else centres[tables[j]] - centres[k]
+            if np.hypot(*d) > 1e-6:
+                toward[k] = d
+    norm = np.hypot(toward[:, 0], toward[:, 1])
+    est = np.where(norm[:, None] > 1e-6, toward / np.maximum(norm, 1e-9)[:, None], np.array([0.0, 1.0]))
+    fronts[~known] = est[~known]
+    memo["fronts"] = fronts
+    return fronts
+
+
+def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], away: bool = False
+                 ) -> tuple[list[int], int]:
+    """The candidates best facing (``away``: turning their back to) any of the anchors, best first, and how
+    many of them face it within ``FACING_HALF_ANGLE_DEG``."""
+    if not target_ids or not anchor_ids:
+        return list(target_ids), 0
+    fronts = estimated_fronts(scene)
+    t_rows = scene.indices(target_ids)
+    a_rows = scene.indices(anchor_ids)
+    f = fronts[t_rows] * (-1.0 if away else 1.0)  # (T, 2)
+    c = scene.centers[t_rows, :2][:, None, :]
+    # toward the anchor's nearest footprint point (a long wall or bed is faced along its whole side)
+    nearest = np.clip(c, scene.aabb_min[a_rows, :2][None], scene.aabb_max[a_rows, :2][None])  # (T, A, 2)
+    inside = np.hypot(*(nearest - c).transpose(2, 0, 1)) < 0.05
+    nearest = np.where(inside[..., None], scene.centers[a_rows, :2][None], nearest)
+    d = nearest - c  # (T, A, 2)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    cos = np.einsum("tad,td->ta", d, f) / np.maximum(dist, 1e-6)
+    score = np.where(dist > 1e-6, cos - _DISTANCE_PENALTY * dist, -np.inf).max(axis=1)
+    order = np.argsort(-score, kind="stable")
+    held = int((cos.max(axis=1) >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))).sum())
+    return [int(target_ids[k]) for k in order], held
