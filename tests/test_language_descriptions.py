@@ -130,3 +130,40 @@ def test_facing_and_back_to_use_the_object_front(dining):
     assert answer("the armchair with its back to the table", dining) == 6  # 6 looks south, its back north
     p = parse_of("this is a chair. it is facing away from the tv.", dining)
     assert p.views == [] and [m.kind for m in p.target.mods] == ["back_to"]
+
+
+# ------------------------------------------------------------------ viewpoints given by a side
+@pytest.fixture(scope="module")
+def square_room():
+    objs = [
+        dict(id=1, label="closet", center=[2.7, 0.0, 1.0], size=[0.6, 1.2, 2.0]),
+        dict(id=2, label="wall", center=[0.0, 3.0, 1.2], size=[6.0, 0.1, 2.4]),
+        dict(id=3, label="wall", center=[0.0, -3.0, 1.2], size=[6.0, 0.1, 2.4]),
+        dict(id=4, label="wall", center=[-3.0, 0.0, 1.2], size=[0.1, 6.0, 2.4]),
+        dict(id=10, label="chair", center=[-1.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=11, label="chair", center=[1.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    return make_scene("square", objs)
+
+
+@pytest.mark.parametrize(("text", "side"), [
+    ("with the closet on your right, the chair on the left", "side_right"),
+    ("when the closet is to your left, pick the chair on the left", "side_left"),
+    ("keeping the closet on your right, it is the left chair", "side_right"),
+])
+def test_side_viewpoint_parse(square_room, text, side):
+    p = parse_of(text, square_room)
+    assert p.target.head == "chair"
+    assert [(v.role, v.obj.head) for v in p.views] == [(side, "closet")]
+
+
+def test_side_viewpoint_turns_the_observer(square_room):
+    # closet (east) on your right: you face north, so the west chair is on the left; on your left: the east one
+    assert answer("with the closet on your right, the chair on the left", square_room) == 10
+    assert answer("with the closet on your left, the chair on the left", square_room) == 11
+    assert answer("if the closet is on your left, choose the chair on the right", square_room) == 10
+
+
+def test_the_target_on_your_left_is_no_side_viewpoint(square_room):
+    p = parse_of("the chair on your left", square_room)
+    assert p.views == [] and [m.kind for m in p.target.mods] == ["left"]

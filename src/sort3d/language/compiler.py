@@ -41,7 +41,7 @@ from .constraints import (
 from .lexicon import ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
-from .orientation import facing_order, has_known_fronts, is_table_like
+from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
 from .relations import RELATION_KINDS, KindSpec
 from .tokens import tokenize
@@ -183,6 +183,14 @@ class _Compiler:
                     return
             return
         if v.obj is None:
+            return
+        if v.role in {"side_left", "side_right"}:
+            r = self.resolve_head(v.obj, "anchor")
+            y = side_facing_object(self.scene, r.rows, v.role[5:]) if r is not None else None
+            if y is not None:
+                self.views.args.setdefault("facing", [y])
+                self.notes.append(f"viewpoint: facing {self.scene.label_of(y)} {y} puts the {v.obj.head} on "
+                                  f"your {v.role[5:]}")
             return
         key = {"facing": "facing", "standing_at": "standing_at", "back_to": "standing_at"}.get(v.role)
         if key is None and v.role != "front_of":

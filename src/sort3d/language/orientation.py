@@ -23,7 +23,7 @@ from ..scene.model import Scene, Slot
 from ..scene.observer import room_centre
 
 __all__ = ["FACING_HALF_ANGLE_DEG", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
-           "is_table_like"]
+           "is_table_like", "side_facing_object"]
 
 SEAT_TABLE_GAP = 1.2  # metres between a seat's centre and a table's footprint for the seat to face it
 FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
@@ -103,3 +103,27 @@ def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], awa
     order = np.argsort(-score, kind="stable")
     held = int((cos.max(axis=1) >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))).sum())
     return [int(target_ids[k]) for k in order], held
+
+
+def side_facing_object(scene: Scene, rows: np.ndarray, side: str) -> int | None:
+    """"With the closet on your right": the object an observer at the room centre faces when the closet
+    is on that side of them (the one nearest to that heading, at least 1 m away); None when none is."""
+    c = room_centre(scene)
+    u = scene.centers[np.asarray(rows, dtype=np.int64), :2].mean(axis=0) - c
+    if np.hypot(*u) < 1e-6:
+        return None
+    u = u / np.hypot(*u)
+    # right = (f_y, -f_x): the object on the right means f = u turned 90 degrees to the left, and vice versa
+    fwd = np.array([-u[1], u[0]]) if side == "right" else np.array([u[1], -u[0]])
+    d = scene.centers[:, :2] - c
+    dist = np.hypot(d[:, 0], d[:, 1])
+    cos = (d @ fwd) / np.maximum(dist, 1e-9)
+    big = np.prod(scene.aabb_max[:, :2] - scene.aabb_min[:, :2], axis=1)
+    lo, hi = scene.extent()
+    room_area = float(np.prod((hi - lo)[:2])) or 1.0
+    ok = (dist >= 1.0) & (big < 0.25 * room_area) & (cos > np.cos(np.deg2rad(30.0)))
+    ok[np.asarray(rows, dtype=np.int64)] = False
+    if not ok.any():
+        return None
+    k = int(np.argmax(np.where(ok, cos, -np.inf)))
+    return int(scene.ids[k])

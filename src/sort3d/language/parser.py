@@ -65,6 +65,8 @@ _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame"
 _ENTER_LEAD = {"through", "by", "from", "at", "via", "into", "in"}
 _ORDINAL_GAP = {"from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
 _STRUCTURES = {"wall", "floor", "ceiling"}
+_SIDE_OPENERS = {"keeping", "keep", "having", "put", "putting", "place", "placing"}  # "keeping the door on your left"
+_SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 # "below it is a copier": the object named after "it is" stands in the relation to the target, so the target
 # stands in the inverse relation to it
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
@@ -886,10 +888,50 @@ class _Parser:
         return self.p
 
     # -------------------------------------------------------------- main loop
+    def _side_view(self) -> bool:
+        """"with the closet on your right", "when the bed is on your left", "keeping the door to your left":
+        a viewpoint given by the side an object is on."""
+        ch = self.c[self.i]
+        if not (ch.kind in {K.FILL, K.UNK} and (ch.word in VIEW_OPENERS or ch.word in _SIDE_OPENERS)
+                or ch.kind == K.REL and ch.toks == ("with",)):
+            return False
+        j = self.i + 1
+        while self.kind_at(j) in {K.DET, K.ATTR, K.NUM, K.NOUN, K.UNK, K.FILL} and j < self.i + 8:
+            if self.kind_at(j) == K.FILL and self.c[j].word not in _SIDE_LINKS:
+                return False
+            j += 1
+        rel = self.c[j] if j < len(self.c) else None
+        if rel is None or rel.kind != K.REL or rel.value not in {"left", "right"} or "your" not in rel.toks:
+            return False
+        save, n_mentions = self.i, len(self.mentions)
+        self.mark(self.i)
+        self.i += 1
+        m = self.parse_np()
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            del self.mentions[n_mentions:]
+            return False
+        while self.i < j and self.kind_at(self.i) == K.FILL:
+            self.mark(self.i)
+            self.i += 1
+        if self.i != j:
+            self.i = save
+            del self.mentions[n_mentions:]
+            return False
+        self.mark(j)
+        self.i = j + 1
+        m.view_index = len(self.p.views)
+        self.p.views.append(View(role=f"side_{rel.value}", obj=m))
+        self.view_obj = self.last_anchor = m
+        self.last_anchor_end = self.i
+        return True
+
     def step(self) -> None:
         """Read the chunk at ``self.i`` (and whatever it governs)."""
         ch = self.c[self.i]
         k = ch.kind
+        if k in {K.FILL, K.REL, K.UNK} and self._side_view():
+            return
         if k == K.VIEW:
             self._on_view(ch)
         elif k == K.REL and self._is_position_adjective(ch, self.i, self.i):
