@@ -167,3 +167,37 @@ def test_side_viewpoint_turns_the_observer(square_room):
 def test_the_target_on_your_left_is_no_side_viewpoint(square_room):
     p = parse_of("the chair on your left", square_room)
     assert p.views == [] and [m.kind for m in p.target.mods] == ["left"]
+
+
+# ------------------------------------------------------------------ regions that are not objects
+@pytest.fixture(scope="module")
+def flat():
+    """A kitchen (fridge, stove) in the west, a bathroom (toilet, tub) in the east, a sink in each."""
+    objs = [
+        dict(id=1, label="refrigerator", center=[-4.0, 0.0, 0.9], size=[0.8, 0.7, 1.8]),
+        dict(id=2, label="stove", center=[-3.0, 1.0, 0.45], size=[0.7, 0.6, 0.9]),
+        dict(id=3, label="sink", center=[-3.5, 1.0, 0.85], size=[0.6, 0.5, 0.2]),
+        dict(id=4, label="toilet", center=[4.0, 0.0, 0.4], size=[0.4, 0.7, 0.8]),
+        dict(id=5, label="bathtub", center=[4.0, 2.0, 0.3], size=[0.8, 1.7, 0.6]),
+        dict(id=6, label="sink", center=[3.2, 1.0, 0.85], size=[0.5, 0.4, 0.2]),
+        dict(id=7, label="towel", center=[3.3, 1.0, 1.2], size=[0.3, 0.1, 0.5]),
+        dict(id=8, label="towel", center=[-3.4, 1.2, 1.0], size=[0.3, 0.1, 0.4]),
+    ]
+    return make_scene("flat", objs)
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("the sink in the bathroom", 6),
+    ("select the sink in the kitchen area", 3),
+    ("the sink furthest from the kitchen", 6),
+    ("the towel that is not in the bathroom", 8),
+])
+def test_named_rooms_are_read_through_their_objects(flat, text, expected):
+    assert answer(text, flat) == expected
+
+
+def test_region_markers_exclude_the_target_class(flat):
+    from sort3d.language.regions import region_key, region_marker_ids
+
+    assert region_key(["the", "kitchen", "area"]) == "kitchen" and region_key(["the", "room"]) is None
+    assert region_marker_ids(flat, "bathroom", [4]) == [5]  # "the toilet in the bathroom": the tub only

@@ -43,6 +43,7 @@ from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
+from .regions import region_key, region_marker_ids
 from .relations import RELATION_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
@@ -538,6 +539,10 @@ class _Compiler:
                 # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
                 out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
                 return (out, level) if out else None
+        if anchors and not refs and room_only:
+            got = self.region_step(kind, rc, target, anchors)
+            if got is not None:
+                return got
         if anchors and not refs and not (room_only and kind in _SIDE_KINDS):
             # ("on the left side of the room" falls through to the anchorless ordering)
             self.notes.append(f"relation {rc.why!r} dropped: anchor not in the scene")
@@ -549,6 +554,20 @@ class _Compiler:
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
+
+    def region_step(self, kind: str, rc: RelationConstraint, target: Any, anchors: list[Mention]) -> Step | None:
+        """"the sink in the bathroom", "far from the kitchen": distance to the objects that mark the region."""
+        region = next((k for a in anchors if (k := region_key(a.words or [a.head or ""]))), None)
+        ids = self.b.ids_of(target)
+        if region is None or not ids or len(ids) < 2 or kind in _SIDE_KINDS:
+            return None
+        markers = region_marker_ids(self.scene, region, ids)
+        if not markers:
+            return None
+        order = "farthest" if kind in {"far", "farthest"} else "closest"
+        out = self.b.call("order_by_distance", {"target": target, "anchor": markers, "order": order},
+                          f"{rc.why} the {region} (by its {', '.join(sorted({self.scene.label_of(i) for i in markers}))})")
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
         """"the chair facing the tv", "with its back to the window": the candidates ranked by how well their
