@@ -201,3 +201,14 @@ def test_region_markers_exclude_the_target_class(flat):
 
     assert region_key(["the", "kitchen", "area"]) == "kitchen" and region_key(["the", "room"]) is None
     assert region_marker_ids(flat, "bathroom", [4]) == [5]  # "the toilet in the bathroom": the tub only
+
+
+# ------------------------------------------------------------------ comparisons need two objects
+def test_a_comparison_among_one_takes_in_label_variants():
+    objs = [dict(id=1, label="cabinet", center=[0.0, 0.0, 1.8], size=[0.6, 0.4, 0.6]),
+            dict(id=2, label="kitchen cabinets", center=[1.0, 0.0, 0.4], size=[0.6, 0.6, 0.8]),
+            dict(id=3, label="kitchen cabinets", center=[2.0, 0.0, 1.8], size=[0.6, 0.4, 0.6])]
+    sc = make_scene("cabinets", objs)
+    assert answer("the lower cabinet", sc) == 2
+    assert answer("the cabinet", sc) == 1  # no comparison: the class as said
+    assert answer("the cabinet next to the kitchen cabinets", sc) == 1

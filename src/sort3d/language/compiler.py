@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..scene.labels import normalize
 from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
@@ -92,6 +93,11 @@ def _index_into(ids: list[int], index: int | str) -> int:
         return ids[(len(ids) - 1) // 2]
     k = max(-len(ids), min(len(ids) - 1, int(index)))
     return ids[k]
+
+
+def _compares(plan: ConstraintPlan) -> bool:
+    """Does the noun phrase compare its class's members ("the lower cabinet", "the second chair")?"""
+    return any(isinstance(it, (SuperlativeConstraint, OrdinalConstraint)) for it in plan.items)
 
 
 def _half(n: int | None) -> int | None:
@@ -333,6 +339,8 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = plan_constraints(m)
+        if final and self.b.count(base) == 1 and _compares(plan):
+            base = self._with_variants(m, r, base)
         if self.b.count(base) == 1 and final:
             out = self.b.call("select", {"target": base}, why_np)
             return (out, 0) if out else None
@@ -376,6 +384,18 @@ class _Compiler:
             if own2 is not None:
                 base = own2  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
         return base
+
+    def _with_variants(self, m: Mention, r: NounRef, base: Any) -> Any:
+        """"The lower cabinet" with one "cabinet" and two "kitchen cabinets": a comparison needs at least two
+        objects, so the speaker's class takes in the scene's labels with the same head word."""
+        head = (m.head or "").split()[-1:]
+        if not head:
+            return base
+        rows = [k for k in range(self.scene.n) if normalize(self.scene.labels[k]).split()[-1:] == head]
+        if len(rows) <= r.n:
+            return base
+        self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")
+        return [int(self.scene.ids[k]) for k in rows]
 
     def _held(self, var: str, idx: int | str | None, n_now: int | None) -> list[int]:
         """The candidates a constraint's result holds for (an ordering: its best end, ``h`` long)."""
