@@ -212,3 +212,14 @@ def test_a_comparison_among_one_takes_in_label_variants():
     assert answer("the lower cabinet", sc) == 2
     assert answer("the cabinet", sc) == 1  # no comparison: the class as said
     assert answer("the cabinet next to the kitchen cabinets", sc) == 1
+
+
+# ------------------------------------------------------------------ noun phrases across commas, generic cues
+def test_attributes_joined_by_a_comma_stay_one_noun_phrase(room):
+    p = parse_of("a tall, metallic jar next to the curtain", room)
+    assert p.target.head == "jar" and p.target.attrs == ["tall", "metallic"]
+
+
+def test_the_object_is_the_x_switches_the_target(room):
+    p = parse_of("there is a copier in this room. the highlighted object is the grey, small lamp.", room)
+    assert p.target.head == "lamp"

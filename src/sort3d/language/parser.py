@@ -183,8 +183,10 @@ class _Parser:
                 return False
             if w in _SELECT_CUES:
                 return True
-            if w == "is" and j > 0 and self.c[j - 1].word in {"it", "this", "that", "one"}:
-                # "it is the door": a cue; "below it is a copier": "it" is an anchor, the noun another object
+            if w == "is" and j > 0 and (self.c[j - 1].word in {"it", "this", "that", "one"}
+                                        or self.c[j - 1].toks[-1] in GENERIC_HEADS):
+                # "it is the door", "the highlighted object is the office chair": a cue;
+                # "below it is a copier": "it" is an anchor, the noun another object
                 return not (j > 1 and self.c[j - 2].kind == K.REL)
             if ch.kind not in {K.FILL, K.DET, K.PRON}:
                 return False
@@ -261,6 +263,9 @@ class _Parser:
             elif k == K.ORD:
                 m.ordinal = _int(ch.value)
                 seen_any = True
+            elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
+                    and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
+                pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
             elif not self._is_partitive_of(ch, j, start):
                 break
             j += 1
@@ -558,7 +563,8 @@ class _Parser:
             return
         host = t
         if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
-                and self._anchor_before is self._loose and self._anchor_before is not t:
+                and self._anchor_before is self._loose and self._anchor_before is not t \
+                and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
             host = self._loose  # "there is a nightstand on the right side": about the nightstand
         elif prev_is_anchor and mod.anchors:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
