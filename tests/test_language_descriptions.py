@@ -223,3 +223,11 @@ def test_attributes_joined_by_a_comma_stay_one_noun_phrase(room):
 def test_the_object_is_the_x_switches_the_target(room):
     p = parse_of("there is a copier in this room. the highlighted object is the grey, small lamp.", room)
     assert p.target.head == "lamp"
+
+
+def test_through_the_door_is_an_entering_viewpoint():
+    objs = [dict(id=1, label="door", center=[0.0, -3.0, 1.0], size=[1.0, 0.1, 2.0]),
+            dict(id=2, label="jar", center=[1.0, 1.0, 0.3], size=[0.3, 0.3, 0.6])]
+    sc = make_scene("hall", objs)
+    p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
+    assert p.target.head == "jar" and [v.role for v in p.views] == ["enter"]
