@@ -230,4 +230,4 @@ def test_through_the_door_is_an_entering_viewpoint():
             dict(id=2, label="jar", center=[1.0, 1.0, 0.3], size=[0.3, 0.3, 0.6])]
     sc = make_scene("hall", objs)
     p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
-    assert p.target.head == "jar" and [v.role for v in p.views] == ["enter"]
+    assert p.target.head == "jug" and [v.role for v in p.views] == ["enter"]  # jug: the jar at compile time
