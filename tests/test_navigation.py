@@ -144,9 +144,9 @@ def test_no_free_space_reports_or_estimates():
 
 
 def test_no_free_space_without_estimate(monkeypatch):
-    import sort3d.navigation.waypoints as W
+    import sort3d.navigation.graph as G
 
-    monkeypatch.setattr(W, "_free_points", lambda scene: (None, "none"))
+    monkeypatch.setattr(G, "free_points", lambda scene: (None, "none"))
     sc = make_scene("nofs", [{"id": 1, "label": "chair", "center": [1.0, 1.0, 0.4], "size": [0.5, 0.5, 0.8]}])
     wp = go_near(sc, 1)
     assert wp["status"] == "no_free_space" and wp["x"] is None

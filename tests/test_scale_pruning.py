@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from sort3d.bench import scale
 from sort3d.engine import ground
+from sort3d.navigation import graph as G
 from sort3d.navigation import waypoints as W
 from sort3d.scene import observer as vp
 from sort3d.scene.io import scene_from_dict
@@ -119,7 +120,7 @@ def test_sight_line_pieces_equal_plain_query(scene, seed):
 @given(seed=st.integers(0, 2**31 - 1), m=st.integers(1, 400), d=st.integers(1, 4))
 def test_first_of_cells_matches_unique(seed, m, d):
     cells = np.random.default_rng(seed).integers(-30, 30, (m, d))
-    first, inv = W._first_of_cells(cells)
+    first, inv = G.first_of_cells(cells)
     _, f2, i2 = np.unique(cells, axis=0, return_index=True, return_inverse=True)
     assert np.array_equal(first, f2) and np.array_equal(inv, i2.reshape(-1))
 
@@ -188,7 +189,7 @@ def test_level_pairs_match_one_xy_tree(seed, m, floors):
     rng = np.random.default_rng(seed)
     pts = np.round(rng.uniform(0, 3, (m, 3)) * 10) / 10
     pts[:, 2] = rng.integers(0, floors, m) * 0.3 + np.round(rng.uniform(0, 0.2, m), 2)
-    got = W._level_pairs(pts, 0.16, 0.35)
+    got = G.level_pairs(pts, 0.16, 0.35)
     want = cKDTree(pts[:, :2]).query_pairs(0.16, output_type="ndarray")
     want = want[np.abs(pts[want[:, 0], 2] - pts[want[:, 1], 2]) <= 0.35]
     canon = [{tuple(sorted(p)) for p in x.tolist()} for x in (got, want)]

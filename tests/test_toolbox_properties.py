@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sort3d.scene.geometry import rot2
@@ -120,8 +120,15 @@ def _iref(objs, theta=0.0, shift=(0.0, 0.0)):
     return make_scene("q", out, dataset="irefvla")
 
 
+# found by hypothesis: a line of millimetre boxes has an empty hull, but the hull of the turned (rounded)
+# coordinates was a sliver of area 3e-20 whose "corners" answered the room-corner query
+_LINE = [("chair", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)] * 3 + [
+    ("chair", (0.0, 0.0, 0.0), (1 / 64, 0.0, 0.0), 0.0), ("chair", (-1 / 64, 0.0, 0.0), (1 / 64, 0.0, 0.0), 0.0)]
+
+
 @settings(max_examples=40, deadline=None)
 @given(objs=st.lists(iobj, min_size=3, max_size=7), theta=heading, sx=dy, sy=dy)
+@example(objs=_LINE, theta=1.0, sx=0.0, sy=0.0)
 def test_oriented_scenes_invariant_under_any_rotation(objs, theta, sx, sy):
     base = _iref(objs)
     moved = _iref(objs, theta, (sx * 4, sy * 4))

@@ -27,185 +27,31 @@ When the scene has no free space the estimate of ``sort3d.scene.freespace`` is u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from ..errors import Sort3DError
-from ..scene.freespace import estimate_free_space
 from ..scene.geometry import rect_gap, safe_div, to_box_local
 from ..scene.limits import MAX_COORD_M
-from ..scene.model import Scene, Slot
+from ..scene.model import Scene
+from .graph import FreeSpaceGraph, free_space_graph
 
 STANDOFF_MIN = 0.4
 STANDOFF_MAX = 0.8
 STANDOFF_BEST = 0.6
 MAX_DISTANCE = 2.5  # no reachable free point closer than this to the target -> unreachable
-MAX_STEP_Z = 0.35  # free points further apart in z than this are not linked (different floors)
 BELOW_LIMIT = 2.6  # free points more than this below an object's bottom are on another floor
 MAJOR_FRACTION = 0.25  # components at least this fraction of the largest count as reachable ...
 MAJOR_AREA = 2.0  # ... and so do components of at least this area (m^2): rooms, not islands
-BRIDGE_GAP = 0.45  # free-space gaps narrower than this (doorways) are crossed
 START_SNAP = 1.5  # a robot start further than this from free space is reported
-OPEN_RADIUS = 0.3  # clearance radius (a robot's half width): points with free space all around win
 ROBOT_WEIGHT = 0.05  # cost per metre of distance from the robot (prefers the near side)
 OPEN_WEIGHT = 1.5  # cost (m) of a point with no free space around it vs a fully open one
 
 
 class NavigationError(Sort3DError):
     """A navigation request is malformed (unknown id, bad position)."""
-
-
-@dataclass
-class FreeSpaceGraph:
-    points: np.ndarray  # (M, 3)
-    spacing: float
-    labels: np.ndarray  # (M,) component id
-    sizes: np.ndarray  # (C,) points per component
-    tree: cKDTree  # xy tree
-    source: str  # "file" | "estimated"
-    open_radius: float  # radius of the openness test
-    open_count: float  # neighbour count of a point in fully open free space
-
-    def openness(self, xy: np.ndarray) -> np.ndarray:
-        """How open the free space around each point is, in [0, 1] (low next to walls / obstacles)."""
-        if len(xy) == 0:
-            return np.zeros(0)
-        counts = np.asarray(self.tree.query_ball_point(xy, self.open_radius, return_length=True), dtype=float)
-        # 90 % of a fully open neighbourhood counts as open (absorbs grid quantisation)
-        return np.clip(counts / max(0.9 * self.open_count, 1.0), 0.0, 1.0)
-
-
-def _estimate_spacing(xy: np.ndarray, tree: cKDTree) -> float:
-    m = len(xy)
-    if m < 2:
-        return 0.1
-    step = max(1, m // 2000)
-    d, _ = tree.query(xy[::step], k=2)
-    nn = d[:, 1]
-    nn = nn[nn > 1e-9]
-    return float(np.median(nn)) if len(nn) else 0.1
-
-
-def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
-    fs = scene.free_space
-    if fs is not None and len(fs):
-        pts = np.asarray(fs, dtype=float).reshape(-1, 3)
-        pts = pts[np.isfinite(pts).all(axis=1)]
-        if len(pts):
-            return pts, scene.free_space_source if scene.free_space_source != "none" else "file"
-    try:
-        pts = estimate_free_space(scene)
-    except ValueError:
-        return None, "none"
-    if pts is None:
-        return None, "none"
-    pts = np.asarray(pts, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
-        return None, "none"
-    if pts.shape[1] == 2:
-        z0 = float(scene.aabb_min[:, 2].min()) if scene.n else 0.0
-        pts = np.column_stack([pts, np.full(len(pts), z0)])
-    pts = pts[:, :3]
-    pts = pts[np.isfinite(pts).all(axis=1)]
-    return (pts, "estimated") if len(pts) else (None, "none")
-
-
-def _level_pairs(pts: np.ndarray, radius: float, step: float) -> np.ndarray:
-    """(P, 2) index pairs of points at most ``radius`` apart in xy and ``step`` apart in z.
-
-    The points are cut into z bands ``step`` high and only a band and the two above it are searched
-    together, so the stacked floors of a building (same xy, another height) cost nothing — the same
-    pairs as one xy tree filtered by the height difference."""
-    z = pts[:, 2]
-    band = np.floor(z / step).astype(np.int64)
-    order = np.argsort(band, kind="stable")
-    bands, starts = np.unique(band[order], return_index=True)
-    ends = np.r_[starts[1:], len(order)]
-    members = {int(b): order[s0:e0] for b, s0, e0 in zip(bands, starts, ends, strict=True)}
-    trees = {b: cKDTree(pts[m, :2]) for b, m in members.items()}
-    out: list[np.ndarray] = []
-    for b, m in members.items():
-        p = trees[b].query_pairs(radius, output_type="ndarray")
-        if len(p):
-            out.append(m[p])
-        for nb in (b + 1, b + 2):
-            if nb not in trees:
-                continue
-            hits = trees[b].query_ball_tree(trees[nb], radius)
-            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-            if counts.sum():
-                j = np.fromiter((x for h in hits for x in h), dtype=np.int64, count=int(counts.sum()))
-                out.append(np.column_stack([np.repeat(m, counts), members[nb][j]]))
-    if not out:
-        return np.zeros((0, 2), dtype=np.int64)
-    pairs = np.concatenate(out)
-    return pairs[np.abs(z[pairs[:, 0]] - z[pairs[:, 1]]) <= step]
-
-
-def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For integer cell rows (M, D): the first point of each distinct cell (in lexicographic cell order)
-    and each point's cell number — ``np.unique(cells, axis=0, return_index=True, return_inverse=True)``,
-    computed on one int64 key per row (a 1-D sort, several times faster) when the key cannot overflow."""
-    lo = cells.min(axis=0)
-    span = cells.max(axis=0) - lo + 1
-    if len(cells) and float(np.prod(span.astype(float))) < 2.0**62:
-        key = np.zeros(len(cells), dtype=np.int64)
-        for d in range(cells.shape[1]):  # row-major: preserves the lexicographic order of the rows
-            key = key * int(span[d]) + (cells[:, d] - lo[d])
-        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
-    else:
-        _, first, inv = np.unique(cells, axis=0, return_index=True, return_inverse=True)
-    return first, inv.reshape(-1)
-
-
-FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True)
-
-
-def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
-    """The free-space points of ``scene`` with their connected components (cached on the scene)."""
-
-    def build() -> FreeSpaceGraph | None:
-        pts, source = _free_points(scene)
-        if pts is None:
-            return None
-        xy = pts[:, :2]
-        tree = cKDTree(xy)
-        spacing = _estimate_spacing(xy, tree)
-        radius = 1.6 * spacing
-        pairs = _level_pairs(pts, radius, MAX_STEP_Z)
-        m = len(pts)
-        rows, cols = [pairs[:, 0]] if len(pairs) else [], [pairs[:, 1]] if len(pairs) else []
-        if BRIDGE_GAP > radius:
-            # bridge narrow gaps (doorways pinched off by the free-space erosion): one representative
-            # point per coarse cell, representatives closer than BRIDGE_GAP on the same level linked
-            cell = np.floor(xy / (BRIDGE_GAP / 3.0)).astype(np.int64)
-            zbin = np.floor(pts[:, 2] / MAX_STEP_Z).astype(np.int64)
-            first, inv = _first_of_cells(np.column_stack([cell, zbin]))
-            rows.append(np.arange(m))
-            cols.append(first[inv])
-            rep = pts[first]
-            rpairs = _level_pairs(rep, BRIDGE_GAP, MAX_STEP_Z)
-            if len(rpairs):
-                rows.append(first[rpairs[:, 0]])
-                cols.append(first[rpairs[:, 1]])
-        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        adj = coo_matrix((np.ones(len(r)), (r, c)), shape=(m, m))
-        _, labels = connected_components(adj, directed=False)
-        sizes = np.bincount(labels)
-        open_radius = max(OPEN_RADIUS, 2.5 * spacing)
-        sample = xy[:: max(1, m // 2000)]
-        counts = np.asarray(tree.query_ball_point(sample, open_radius, return_length=True), dtype=float)
-        open_count = float(np.percentile(counts, 95)) if len(counts) else 1.0
-        return FreeSpaceGraph(pts, spacing, labels, sizes, tree, source, open_radius, open_count)
-
-    return scene.cache.slot(FREE_SPACE_GRAPH, build)
 
 
 def parse_position(robot_position: Any) -> np.ndarray | None:

@@ -446,12 +446,40 @@ def _simplify_ring(ring: np.ndarray, tol: float) -> np.ndarray:
     return ring
 
 
+def _drop_straight(ring: np.ndarray) -> np.ndarray:
+    """A convex ring without the vertices that lie on the line through their neighbours up to rounding
+    (within 1e-9 of the ring's size): an exact hull leaves such points out, a hull of turned (rounded)
+    coordinates may keep them, and a kept one would change which short edges are merged."""
+    ring = np.asarray(ring, float)
+    tol = 1e-9 * (1.0 + float(np.ptp(ring, axis=0).max(initial=0.0)))
+    while len(ring) > 3:
+        prev, nxt = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+        chord = nxt - prev
+        cross = np.abs(chord[:, 0] * (ring[:, 1] - prev[:, 1]) - chord[:, 1] * (ring[:, 0] - prev[:, 0]))
+        off = cross / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-300)  # distance from the chord
+        k = int(np.argmin(off))
+        if off[k] > tol:
+            break
+        ring = np.delete(ring, k, axis=0)
+    return ring
+
+
+def has_area(poly: Any) -> bool:
+    """Whether a shapely geometry is a polygon with an area beyond rounding: a hull of collinear points
+    (a line of thin boxes) is exactly empty, but the same hull of turned coordinates can come out as a
+    sliver of area ~1e-20; both must count as no area (scale-free: area against the squared perimeter)."""
+    if poly is None or poly.is_empty or poly.geom_type != "Polygon":
+        return False
+    return bool(poly.area > 1e-9 * poly.length**2)
+
+
 def polygon_corners(poly: Any, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
     """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
-    after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
-    if poly is None or poly.is_empty or poly.geom_type != "Polygon":
+    after merging vertices closer than ``min_edge`` (wall thickness, scan noise). A polygon without an
+    area (:func:`has_area`) has no corners."""
+    if not has_area(poly):
         return np.zeros((0, 2))
-    ring = np.asarray(poly.exterior.coords)[:-1, :2]
+    ring = _drop_straight(np.asarray(poly.exterior.coords)[:-1, :2])
     if len(ring) < 3:
         return np.zeros((0, 2))
     # simplify away short edges and almost-straight vertices (keeps the shape's real corners)
@@ -497,24 +525,24 @@ def _room_polygon(scene: Scene, region_id: int | None) -> tuple[Any, str]:
     ]
     if struct:
         hull = hull_of_footprints(scene, struct, "obb")
-        if hull.geom_type == "Polygon" and hull.area > 0.25:
+        if has_area(hull) and hull.area > 0.25:
             return hull, "walls/floor"
     if region_id is not None:
         for reg in scene.regions:
             if int(reg.id) == int(region_id):
                 poly = region_polygon(reg)
-                if poly.area > 0:
+                if has_area(poly):
                     return poly, "region box"
     if scene.free_space is not None and len(scene.free_space) >= 3:
         fs = scene.free_space
         if region_id is not None and fs.shape[1] > 3:
             fs = fs[fs[:, 3] == region_id]
         hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
-        if hull.geom_type == "Polygon" and hull.area > 0:
+        if has_area(hull):
             return hull, "free space"
     if len(rows):
         hull = hull_of_footprints(scene, rows, "obb")
-        if hull.geom_type == "Polygon" and hull.area > 0:
+        if has_area(hull):
             return hull, "object extent"
     return None, "none"
 

@@ -30,12 +30,15 @@ class Slot(Generic[T]):
     free-space graph, default viewers, the noun index...). Declare one per value, at module level, in the
     module that owns it: ``GRAPH: Slot[FreeSpaceGraph | None] = Slot("free-space graph")``."""
 
-    __slots__ = ("name", "uses_free_space")
+    __slots__ = ("carry", "name", "uses_free_space")
 
-    def __init__(self, name: str, uses_free_space: bool = False) -> None:
+    def __init__(self, name: str, uses_free_space: bool = False, carry: bool = False) -> None:
         self.name = name
         # dropped when only the free space changes (the object geometry keeps its derived values)
         self.uses_free_space = uses_free_space
+        # offered to the next revision's builder (``SceneCache.inherited``), which may update it locally
+        # instead of starting over (the free-space graph after an object edit)
+        self.carry = carry
 
     def __repr__(self) -> str:
         return f"Slot({self.name!r})"
@@ -54,6 +57,7 @@ class SceneCache:
         # cyclic garbage collector, whose pauses would land in later queries)
         self._scene: Scene = weakref.proxy(scene)
         self._slots: dict[Slot[Any], Any] = {}
+        self._inherited: dict[Slot[Any], Any] = {}
 
     @cached_property
     def aabb_center(self) -> np.ndarray:
@@ -114,7 +118,21 @@ class SceneCache:
     def drop_free_space_values(self) -> None:
         """Forget the values derived from the free space (their slots say ``uses_free_space``)."""
         for key in [k for k in self._slots if k.uses_free_space]:
-            del self._slots[key]
+            value = self._slots.pop(key)
+            if key.carry:
+                self._inherited[key] = value
+
+    def carry_over(self, previous: SceneCache) -> None:
+        """Offer the values of a previous revision's cache whose slots say ``carry`` to this revision's
+        builders (see :meth:`inherited`); values not built yet are offered from further back."""
+        got = {k: v for k, v in previous._inherited.items() if k.carry}
+        got.update({k: v for k, v in previous._slots.items() if k.carry})
+        self._inherited = got
+
+    def inherited(self, key: Slot[Any]) -> Any:
+        """The previous revision's value of ``key`` (once; None when there is none): a builder may update it
+        instead of building from scratch. The value is the old revision's, not this one's."""
+        return self._inherited.pop(key, None)
 
     def slot(self, key: Slot[T], build: Callable[[], T]) -> T:
         """The value kept under ``key``, built by ``build()`` on first use."""
@@ -193,7 +211,9 @@ class Scene:
             self.cache.drop_free_space_values()
             object.__setattr__(self, "revision", self.revision + 1)
         else:
+            old = self.cache
             self.invalidate()
+            self.cache.carry_over(old)
 
     def invalidate(self) -> None:
         """Start a new revision: drop every derived value (geometry, free-space graph, default viewers...).
