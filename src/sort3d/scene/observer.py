@@ -284,7 +284,7 @@ def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float, pr
 
 
 PIECE_M = 3.0  # on large maps sight lines are looked up in the blocker index in pieces of this length
-PIECES_MIN_BLOCKERS = 500
+PIECES_MIN_BLOCKERS = 64  # below this many blockers (a room) the plain STRtree query is cheapest
 SMALL_VIEW_ELEMS = 100_000  # candidate x object matrices up to this size take the plain arctangent
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
 
@@ -319,57 +319,113 @@ def _apply_occlusion(scene: Scene, pts: np.ndarray, objs: np.ndarray, focus_rows
     return out
 
 
-def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray, pieces: bool | None = None
-                      ) -> np.ndarray:
-    """(L,) whether each xy segment (L, 2, 2) crosses (or touches) an oriented footprint of ``blockers``.
-
-    The STRtree pairs each segment with the blockers whose envelope overlaps its envelope; a slab test
-    against the blocker's bounding rectangle (widened by a tolerance, so it never rejects a true hit)
-    drops most of them, and GEOS decides the rest — the answer of ``STRtree.query(predicate="intersects")``.
-    """
-    lines = shapely.linestrings(seg)
-    polys = footprint_polygons(scene, "obb")[blockers]
-    tree = shapely.STRtree(polys)
-    blocked = np.zeros(len(seg), bool)
-    if pieces is None:
-        pieces = len(blockers) >= PIECES_MIN_BLOCKERS
-    if not pieces:  # a room or a flat: the plain query is cheapest
-        blocked[np.unique(tree.query(lines, predicate="intersects")[0])] = True
-        return blocked
-    # candidates from short pieces of each segment (a long diagonal's envelope covers half the map):
-    # the piece envelopes, widened by a tolerance, cover the segment, so no true hit is missed
-    tol = 1e-7 * (1.0 + float(np.abs(seg).max(initial=0.0)))
-    length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
-    n_piece = np.maximum(1, np.ceil(length / PIECE_M).astype(np.int64))
-    owner = np.repeat(np.arange(len(seg)), n_piece)
-    step = np.arange(len(owner)) - np.repeat(np.cumsum(n_piece) - n_piece, n_piece)
-    f0 = step / n_piece[owner]
-    f1 = (step + 1) / n_piece[owner]
-    a = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f0[:, None]
-    b = seg[owner, 0] + (seg[owner, 1] - seg[owner, 0]) * f1[:, None]
-    lo_p, hi_p = np.minimum(a, b) - tol, np.maximum(a, b) + tol
-    pi, bi = tree.query(shapely.box(lo_p[:, 0], lo_p[:, 1], hi_p[:, 0], hi_p[:, 1]))
-    if len(pi) == 0:
-        return blocked
-    key = np.unique(owner[pi] * len(blockers) + bi)
-    li, bi = key // len(blockers), key % len(blockers)
-    lo, hi = scene.cache.rect_obb
-    lo, hi = lo[blockers[bi]], hi[blockers[bi]]
-    p0, d = seg[li, 0], seg[li, 1] - seg[li, 0]
-    tmin, tmax = np.zeros(len(li)), np.ones(len(li))
-    for ax in range(2):
-        flat = np.abs(d[:, ax]) < 1e-12
-        inside = (p0[:, ax] >= lo[:, ax] - tol) & (p0[:, ax] <= hi[:, ax] + tol)
+def _slab(p0: np.ndarray, d: np.ndarray, origin: np.ndarray, axes: tuple[np.ndarray, np.ndarray],
+          lengths: tuple[np.ndarray, np.ndarray], margin: np.ndarray) -> np.ndarray:
+    """Whether each segment ``p0 + t d`` (t in [0, 1]) meets the rectangle ``origin + a u + b v`` (unit
+    axes u, v; a in [0, len_u], b in [0, len_v]) grown by ``margin`` metres on every side (shrunk when
+    negative): Liang-Barsky clipping."""
+    tmin, tmax = np.zeros(len(p0)), np.ones(len(p0))
+    rel = p0 - origin
+    for ax, ln in zip(axes, lengths, strict=True):
+        a = (rel * ax).sum(1)
+        b = (d * ax).sum(1)
+        lo, hi = -margin, ln + margin
+        flat = b == 0
+        inside = (a >= lo) & (a <= hi)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (lo[:, ax] - tol - p0[:, ax]) / d[:, ax]
-            t2 = (hi[:, ax] + tol - p0[:, ax]) / d[:, ax]
+            t1, t2 = (lo - a) / b, (hi - a) / b
         tmin = np.where(flat, np.where(inside, tmin, np.inf), np.maximum(tmin, np.minimum(t1, t2)))
         tmax = np.where(flat, np.where(inside, tmax, -np.inf), np.minimum(tmax, np.maximum(t1, t2)))
-    maybe = tmin <= tmax
-    li, bi = li[maybe], bi[maybe]
-    if len(li):
-        hit = shapely.intersects(lines[li], polys[bi])
-        blocked[li[hit]] = True
+    return np.asarray(tmin <= tmax)
+
+
+def _cells(c0: np.ndarray, c1: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(item, cell key) for every grid cell of each item's cell range [c0, c1] (inclusive)."""
+    nx, ny = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+    cnt = nx * ny
+    item = np.repeat(np.arange(len(c0)), cnt)
+    k = np.arange(len(item)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    return item, (c0[item, 0] + k // ny[item]) * width + (c0[item, 1] + k % ny[item])
+
+
+def _segments_blocked(scene: Scene, seg: np.ndarray, blockers: np.ndarray, pieces: bool | None = None
+                      ) -> np.ndarray:
+    """(L,) whether each xy segment (L, 2, 2) crosses (or touches) an oriented footprint of ``blockers``:
+    the answer of ``STRtree.query(predicate="intersects")`` (``pieces=False``, rooms).
+
+    Large maps (``pieces``): each segment is cut into pieces at most ``PIECE_M`` long (a long diagonal's
+    envelope would cover half the map) and the pieces are taken in rounds from the segment's start, the
+    segments already blocked dropping out. A piece's candidate blockers are those registered in the cells
+    of a ``PIECE_M`` grid that its envelope spans; a slab test against the blocker's bounding rectangle,
+    then against the footprint itself, both widened by a tolerance (so they never reject a true hit),
+    drops most of them; a segment that crosses the footprint shrunk by the tolerance is blocked for sure;
+    GEOS decides the rest. Every true hit is found in the round of a piece that meets the blocker.
+    """
+    blocked = np.zeros(len(seg), bool)
+    polys = footprint_polygons(scene, "obb")[blockers]
+    if pieces is None:
+        pieces = len(blockers) >= PIECES_MIN_BLOCKERS
+    if len(seg) == 0 or len(blockers) == 0:
+        return blocked
+    if not pieces:  # a room or a flat: the plain query is cheapest
+        tree = shapely.STRtree(polys)
+        blocked[np.unique(tree.query(shapely.linestrings(seg), predicate="intersects")[0])] = True
+        return blocked
+    tol = 1e-7 * (1.0 + float(np.abs(seg).max(initial=0.0)))
+    lo_all, hi_all = scene.cache.rect_obb
+    blo, bhi = lo_all[blockers], hi_all[blockers]
+    origin = np.minimum(seg.reshape(-1, 2).min(axis=0), blo.min(axis=0)) - 1.0
+    top = np.maximum(seg.reshape(-1, 2).max(axis=0), bhi.max(axis=0)) + 1.0
+    width = int(np.floor((top[1] - origin[1]) / PIECE_M)) + 2
+    ri, rk = _cells(np.floor((blo - tol - origin) / PIECE_M).astype(np.int64),
+                    np.floor((bhi + tol - origin) / PIECE_M).astype(np.int64), width)
+    order = np.argsort(rk, kind="stable")
+    rk, ri = rk[order], ri[order]
+    fp_all = scene.cache.footprint_obb
+    d_all = seg[:, 1] - seg[:, 0]
+    n_piece = np.maximum(1, np.ceil(np.hypot(d_all[:, 0], d_all[:, 1]) / PIECE_M).astype(np.int64))
+    for r in range(int(n_piece.max())):
+        live = np.flatnonzero(~blocked & (n_piece > r))
+        if len(live) == 0:
+            break
+        f0, f1 = r / n_piece[live], (r + 1) / n_piece[live]
+        a = seg[live, 0] + d_all[live] * f0[:, None]
+        b = seg[live, 0] + d_all[live] * f1[:, None]
+        pi, pk = _cells(np.floor((np.minimum(a, b) - tol - origin) / PIECE_M).astype(np.int64),
+                        np.floor((np.maximum(a, b) + tol - origin) / PIECE_M).astype(np.int64), width)
+        start = np.searchsorted(rk, pk, side="left")
+        cnt = np.searchsorted(rk, pk, side="right") - start
+        if not cnt.any():
+            continue
+        rows = np.repeat(np.arange(len(pk)), cnt)
+        pos = start[rows] + np.arange(len(rows)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        key = np.sort(live[pi[rows]] * len(blockers) + ri[pos])
+        key = key[np.r_[True, key[1:] != key[:-1]]]
+        li, bi = key // len(blockers), key % len(blockers)
+        p0, d = seg[li, 0], d_all[li]
+        brow = blockers[bi]
+        margin = np.full(len(li), tol)
+        ux, uy = np.tile([1.0, 0.0], (len(li), 1)), np.tile([0.0, 1.0], (len(li), 1))
+        size = hi_all[brow] - lo_all[brow]
+        maybe = _slab(p0, d, lo_all[brow], (ux, uy), (size[:, 0], size[:, 1]), margin)  # bounding rectangle
+        li, bi, brow, p0, d, margin = li[maybe], bi[maybe], brow[maybe], p0[maybe], d[maybe], margin[maybe]
+        if len(li) == 0:
+            continue
+        # the footprint itself (corners c0 c1 c2 c3, counter-clockwise): missed for sure outside it grown
+        # by tol, hit for sure inside it shrunk by tol; degenerate footprints (a side under 4 tol): GEOS
+        fp = fp_all[brow]
+        u, v = fp[:, 1] - fp[:, 0], fp[:, 3] - fp[:, 0]
+        lu, lv = np.hypot(u[:, 0], u[:, 1]), np.hypot(v[:, 0], v[:, 1])
+        proper = (lu > 4 * tol) & (lv > 4 * tol)
+        lu, lv = np.where(proper, lu, 1.0), np.where(proper, lv, 1.0)
+        axes = (u / lu[:, None], v / lv[:, None])
+        meets = _slab(p0, d, fp[:, 0], axes, (lu, lv), margin)
+        sure = proper & _slab(p0, d, fp[:, 0], axes, (lu, lv), -margin)
+        blocked[li[sure]] = True
+        ask = (meets | ~proper) & ~sure & ~blocked[li]
+        if ask.any():
+            hit = shapely.intersects(shapely.linestrings(seg[li[ask]]), polys[bi[ask]])
+            blocked[li[ask][hit]] = True
     return blocked
 
 
@@ -470,10 +526,15 @@ def _default_viewer(scene: Scene, focus_rows: ArrayLike, anchor_rows: ArrayLike 
     anchor_rows = None if anchor_rows is None else np.asarray(anchor_rows, dtype=np.int64)
     c = focus_point(scene, focus_rows)
     pts, kind = _candidate_points(scene, focus_rows)
+    # only points 0.5-8 m from the focus can score above 0 (the distance factor is 0 elsewhere), and the
+    # winner and the occlusion's top list are points scoring above 0: the others need not be scored
+    to_c = c[None, :] - pts  # (M,2)
+    dist_c = np.hypot(to_c[:, 0], to_c[:, 1])
+    near = (dist_c > 0.5 - 1e-9) & (dist_c < 8.0 + 1e-9)
+    if not near.all():
+        pts, to_c, dist_c = pts[near], to_c[near], dist_c[near]
     if len(pts):
         objs = scene.centers[focus_rows, :2]  # (K,2)
-        to_c = c[None, :] - pts  # (M,2)
-        dist_c = np.hypot(to_c[:, 0], to_c[:, 1])
         fwd = to_c / np.maximum(dist_c, _EPS)[:, None]
         frac, spread = _seen_spread(pts, fwd, objs)
         if len(focus_rows) == 1:
