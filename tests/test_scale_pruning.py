@@ -246,3 +246,23 @@ def test_bench_scale_rejects_bad_options(args):
 
     res = CliRunner().invoke(app, ["bench", "scale", *args])
     assert res.exit_code != 0 and "Traceback" not in res.output
+
+
+@settings(max_examples=60, deadline=None)
+@given(scene=scenes, seed=st.integers(0, 1000))
+def test_between_parts_for_all_pairs_equal_pair_by_pair(scene, seed):
+    from sort3d.scene import geometry as geo
+
+    rng = np.random.default_rng(seed)
+    rows = np.arange(scene.n)
+    pairs = rng.integers(0, scene.n, (int(rng.integers(1, 12)), 2))
+    t = rows[rng.random(scene.n) < 0.6]
+    hulls = geo.pair_hulls(scene, pairs)
+    occ = geo.hull_occupancy_pairs(scene, hulls, t)
+    ov = geo.overlap_ratio_pairs(scene, t[None, None, :], pairs[:, :, None], "obb")
+    for p, (a, b) in enumerate(pairs):
+        hull = geo.hull_of_footprints(scene, [a, b], "obb")
+        assert hulls[p].equals_exact(hull, 0.0)
+        assert np.array_equal(occ[p], geo.hull_occupancy(scene, hull, t, "obb"))
+        want = geo.overlap_ratios(scene, t, [a, b], "obb")
+        assert np.array_equal(ov["r_t"][p], want["r_t"]) and np.array_equal(ov["iom"][p], want["iom"])

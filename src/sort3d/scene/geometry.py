@@ -369,6 +369,41 @@ def hull_of_footprints(scene: Scene, rows: ArrayLike, box: str = "obb") -> Any:
     return shapely.convex_hull(shapely.multipoints(fp))
 
 
+def pair_hulls(scene: Scene, pairs: np.ndarray, box: str = "obb") -> np.ndarray:
+    """(P,) convex hulls of the footprints of each row pair: :func:`hull_of_footprints` of every pair at once."""
+    fp = footprints(scene, box)
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    return np.asarray(shapely.convex_hull(shapely.multipoints(np.concatenate([fp[pairs[:, 0]], fp[pairs[:, 1]]], axis=1))))
+
+
+def hull_occupancy_pairs(scene: Scene, hulls: np.ndarray, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
+    """(P, T) :func:`hull_occupancy` of the targets in each of ``hulls`` (one vectorised GEOS call)."""
+    t = _rows(rows_t)
+    hulls = np.asarray(hulls, dtype=object)
+    out = np.zeros((len(hulls), len(t)))
+    if len(t) == 0 or len(hulls) == 0:
+        return out
+    area = footprint_areas(scene, box)[t]
+    b = np.asarray(shapely.bounds(hulls), dtype=float)  # NaN for empty hulls: meets nothing
+    lo, hi = (r[t] for r in footprint_rects(scene, box))
+    meet = ((lo[None, :, 0] <= b[:, None, 2]) & (hi[None, :, 0] >= b[:, None, 0])
+            & (lo[None, :, 1] <= b[:, None, 3]) & (hi[None, :, 1] >= b[:, None, 1]))
+    hp, ht = np.nonzero(meet)
+    inter = np.zeros((len(hulls), len(t)))
+    if len(hp):
+        polys = footprint_polygons(scene, box)[t]
+        inter[hp, ht] = np.asarray(shapely.area(shapely.intersection(polys[ht], hulls[hp])), dtype=float)
+        inter = np.nan_to_num(inter)
+    out = safe_div(inter, area[None, :], eps=1e-12)
+    small = area <= 1e-12
+    if small.any():
+        pts = shapely.points(scene.centers[t[small], :2])
+        cov = np.asarray(shapely.covers(hulls[:, None], pts[None, :]), dtype=float)
+        empty = np.asarray(shapely.is_empty(hulls), dtype=bool)
+        out[:, small] = np.where(empty[:, None], out[:, small], cov)
+    return np.clip(out, 0.0, 1.0)
+
+
 def hull_occupancy(scene: Scene, hull: Any, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
     """Fraction of each target footprint inside ``hull`` (centre-in-hull for zero-area footprints)."""
     t = _rows(rows_t)
@@ -675,9 +710,10 @@ def axis_betweenness(
 
 
 def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3,
-                        footprint_iom: float = 0.5) -> np.ndarray:
+                        footprint_iom: float = 0.5, iom_both: np.ndarray | None = None) -> np.ndarray:
     """Per target: stacked between a lower and an upper anchor (centre height strictly between theirs,
-    little vertical overlap with either, footprint overlap with both)."""
+    little vertical overlap with either, footprint overlap with both). ``iom_both``: the targets' smaller
+    footprint IoM with the two anchors (obb), when the caller has it already."""
     t = _rows(rows_t)
     zlo, zhi = z_bounds(scene)
     cz = (zlo + zhi) / 2
@@ -685,7 +721,7 @@ def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overl
     h = zhi - zlo
     r_up = _ratio_or_inf(zhi[t] - zlo[hi], np.minimum(h[t], h[hi]))
     r_dn = _ratio_or_inf(zhi[lo] - zlo[t], np.minimum(h[t], h[lo]))
-    ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
+    ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0) if iom_both is None else iom_both
     e = EPS
     return (
         (cz[t] > cz[lo] + e) & (cz[t] < cz[hi] - e) & (r_up < overlap_max - e) & (r_dn < overlap_max - e)

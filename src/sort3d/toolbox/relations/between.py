@@ -104,12 +104,17 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
     out["holds"] = np.zeros((P, T), dtype=bool)
     out["stacked"] = np.zeros((P, T), dtype=bool)
     out["axis"] = np.zeros((P, T), dtype=bool)
+    if P == 0 or T == 0:
+        return out
+    # the GEOS parts for every pair at once: the pair hulls, the targets' share inside each, and their
+    # footprint overlap with each anchor; the same values as pair by pair
+    occ_all = geo.hull_occupancy_pairs(scene, geo.pair_hulls(scene, pairs, "obb"), t, "obb")
+    ov = geo.overlap_ratio_pairs(scene, t[None, None, :], pairs[:, :, None], "obb")  # (P, 2, T)
+    zf_all = geo.z_overlap_fraction(scene, t, pairs.reshape(-1)).reshape(P, 2, T).min(axis=1)
     for p, (ia, ib) in enumerate(pairs):
-        hull = geo.hull_of_footprints(scene, [ia, ib], "obb")
-        occ = geo.hull_occupancy(scene, hull, t, "obb")
-        ov = geo.overlap_ratios(scene, t, [ia, ib], "obb")
-        a_ov = ov["r_t"].max(axis=0)
-        zf = geo.z_overlap_fraction(scene, t, [ia, ib]).min(axis=0)
+        occ = occ_all[p]
+        a_ov = ov["r_t"][p].max(axis=0)
+        zf = zf_all[p]
         ca, cb = scene.centers[ia, :2], scene.centers[ib, :2]
         sep = max(float(np.linalg.norm(cb - ca)), 1e-6)
         dline, _ = geo.segment_distance(scene.centers[t, :2], ca, cb)
@@ -122,7 +127,7 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
             - 0.05 * np.minimum(dline / sep, 2.0)
         )
         axis = geo.axis_betweenness(scene, t, ia, ib)["holds"]
-        stacked = geo.stacked_betweenness(scene, t, ia, ib)
+        stacked = geo.stacked_betweenness(scene, t, ia, ib, iom_both=ov["iom"][p].min(axis=0))
         base = np.where(stacked, np.maximum(h_score, 1.0), h_score)
         out["score"][p] = base + horiz + axis + stacked
         out["holds"][p] = horiz | stacked | axis
