@@ -1,5 +1,6 @@
 """Navigation: free-space waypoints for ``go_near`` / ``go_between`` commands."""
 
-from .waypoints import NavigationError, free_space_graph, go_between, go_near, waypoints_for
+from .graph import free_space_graph
+from .waypoints import NavigationError, go_between, go_near, waypoints_for
 
 __all__ = ["NavigationError", "free_space_graph", "go_between", "go_near", "waypoints_for"]

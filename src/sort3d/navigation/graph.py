@@ -54,6 +54,7 @@ class FreeSpaceGraph:
     links: np.ndarray | None = None  # (L, 2) int64
     reps: np.ndarray | None = None  # (R,) point row of each representative
     rep_of: np.ndarray | None = None  # (M,) representative number of each point
+    built: str = "full"  # "full" | "update" (from the previous revision's graph) | "same" (points unchanged)
 
     def openness(self, xy: np.ndarray) -> np.ndarray:
         """How open the free space around each point is, in [0, 1] (low next to walls / obstacles)."""
@@ -297,28 +298,46 @@ def _representatives(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first_of_cells(np.column_stack([cell, zbin]))
 
 
-def _links(pts: np.ndarray, spacing: float, lattice: np.ndarray | None,
-           reps: np.ndarray | None, rep_of: np.ndarray | None) -> np.ndarray:
-    """The links (node pairs) of ``pts``: with bridging, the representative bridges plus the point pairs
-    mapped to their representatives (those within one cell, or already a bridge, left out: they change
-    no component); without bridging, the point pairs."""
+def _links(pts: np.ndarray, spacing: float, lattice: np.ndarray | None, reps: np.ndarray | None,
+           rep_of: np.ndarray | None, rows: np.ndarray | None = None) -> np.ndarray:
+    """The links (node pairs) among the points ``rows`` of ``pts`` (all when None): with bridging, the
+    bridges between their representatives plus their point pairs mapped to representatives (those within
+    one cell, or already a bridge, left out: they change no component); without bridging, the point pairs."""
     radius = LINK_SPACINGS * spacing
+    sub = pts if rows is None else pts[rows]
+    lat = None if lattice is None else (lattice if rows is None else lattice[rows])
+
+    def ids(local: np.ndarray) -> np.ndarray:
+        return local if rows is None else rows[local]
+
     if reps is None or rep_of is None:
-        return _unique_links(neighbour_pairs(pts, spacing, radius, MAX_STEP_Z, lattice), len(pts))
+        pairs = neighbour_pairs(sub, spacing, radius, MAX_STEP_Z, lat)
+        return _unique_links(ids(pairs), len(pts))
+    if rows is None:
+        wr = np.arange(len(reps))
+    else:
+        inside = np.zeros(len(pts), dtype=bool)
+        inside[rows] = True
+        wr = np.flatnonzero(inside[reps])  # the representatives among the rows
     rpts = pts[reps]
-    rpairs = neighbour_pairs(rpts, spacing, BRIDGE_GAP, MAX_STEP_Z, None if lattice is None else lattice[reps])
-    mapped = neighbour_pairs(pts, spacing, radius, MAX_STEP_Z, lattice, _point_links(rpts, rep_of))
+    rlat = None if lattice is None else lattice[reps[wr]]
+    rpairs = wr[neighbour_pairs(rpts[wr], spacing, BRIDGE_GAP, MAX_STEP_Z, rlat)] if len(wr) > 1 \
+        else np.zeros((0, 2), dtype=np.int64)
+    node = rep_of if rows is None else rep_of[rows]
+    mapped = neighbour_pairs(sub, spacing, radius, MAX_STEP_Z, lat, _point_links(rpts, node))
     return _unique_links(np.concatenate([rpairs, mapped]), len(reps))
 
 
-def _point_links(rpts: np.ndarray, rep_of: np.ndarray) -> Emit:
-    """Point pairs -> representative pairs, leaving out self links and pairs that are bridges anyway."""
-    g2 = BRIDGE_GAP * BRIDGE_GAP
+def _point_links(rpts: np.ndarray, node: np.ndarray) -> Emit:
+    """Point pairs -> representative pairs (``node``: each point's representative), leaving out self
+    links and pairs that are bridges anyway (a bridge: representatives at most ``BRIDGE_GAP`` apart in xy,
+    with a rounding margin so a left-out pair is surely found by the bridge search, and ``MAX_STEP_Z`` in z)."""
+    g2 = BRIDGE_GAP * BRIDGE_GAP * (1 - 1e-9)
 
     def emit(i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        a, b = rep_of[i], rep_of[j]
+        a, b = node[i], node[j]
         d = rpts[a] - rpts[b]
-        bridge = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= g2 * (1 - 1e-9)) & (np.abs(d[:, 2]) <= MAX_STEP_Z)
+        bridge = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= g2) & (np.abs(d[:, 2]) <= MAX_STEP_Z)
         keep = (a != b) & ~bridge
         return np.column_stack([a[keep], b[keep]])
 
@@ -404,12 +423,13 @@ def update_graph(old: FreeSpaceGraph, pts: np.ndarray, source: str) -> FreeSpace
         return build_graph(pts, source)
     if len(pts) == len(old.points) and np.array_equal(pts, old.points):
         return FreeSpaceGraph(old.points, old.spacing, old.labels, old.sizes, old.tree, source, old.open_radius,
-                              old.open_count, old.links, old.reps, old.rep_of)
+                              old.open_count, old.links, old.reps, old.rep_of, "same")
     xy = pts[:, :2]
     tree = cKDTree(xy, balanced_tree=False, compact_nodes=False)  # quicker to build, the same answers
     spacing = estimate_spacing(xy, tree)
     bridging = _bridging(spacing)
-    if spacing != old.spacing or bridging != (old.reps is not None):
+    lattice = lattice_coords(xy, spacing)
+    if bridging != (old.reps is not None) or not _same_links(old.spacing, spacing, lattice is not None):
         return build_graph(pts, source)
     match = _match_rows(old.points, pts)
     if match is None:
@@ -419,7 +439,6 @@ def update_graph(old: FreeSpaceGraph, pts: np.ndarray, source: str) -> FreeSpace
     changed = np.concatenate([added, removed])
     if len(changed) > len(pts) // 2:
         return build_graph(pts, source)
-    lattice = lattice_coords(xy, spacing)
     reps, rep_of = _representatives(pts) if bridging else (None, None)
     # a link can only change when one of its ends is within this reach of a change: a point pair's ends
     # are <= link radius apart, a representative is <= a cell diagonal from the points of its cell, and a
@@ -450,33 +469,31 @@ def update_graph(old: FreeSpaceGraph, pts: np.ndarray, source: str) -> FreeSpace
     kept = np.column_stack([old_node_new[a[keep]], old_node_new[b[keep]]])
     # new links near the change: search a window of points around it (reach + the link reach again)
     win = np.flatnonzero(np.asarray(ctree.query(xy, distance_upper_bound=2 * reach)[0]) <= 2 * reach)
-    sub = pts[win]
-    sub_lat = None if lattice is None else lattice[win]
-    sub_lat = None if sub_lat is None else sub_lat - sub_lat.min(axis=0)
-    local = _local_links(sub, win, spacing, sub_lat, reps, rep_of, len(pts))
+    local = _links(pts, spacing, lattice, reps, rep_of, win)
     if len(local):
         local = local[new_near_nodes[local[:, 0]] | new_near_nodes[local[:, 1]]]
     links = _unique_links(np.concatenate([kept, local]), len(reps) if reps is not None else len(pts))
-    return _assemble(pts, source, tree, spacing, links, reps, rep_of)
+    g = _assemble(pts, source, tree, spacing, links, reps, rep_of)
+    g.built = "update"
+    return g
 
 
-def _local_links(sub: np.ndarray, rows: np.ndarray, spacing: float, sub_lat: np.ndarray | None,
-                 reps: np.ndarray | None, rep_of: np.ndarray | None, m: int) -> np.ndarray:
-    """The links among the points ``rows`` (coordinates ``sub``), as node ids of the whole graph."""
-    pairs = rows[neighbour_pairs(sub, spacing, LINK_SPACINGS * spacing, MAX_STEP_Z, sub_lat)] if len(sub) > 1 \
-        else np.zeros((0, 2), dtype=np.int64)
-    if reps is None or rep_of is None:
-        return pairs
-    in_win = np.zeros(m, dtype=bool)
-    in_win[rows] = True
-    wr = np.flatnonzero(in_win[reps])  # representatives inside the window
-    if len(wr) > 1:
-        rp = reps[wr]
-        lat = None if sub_lat is None else sub_lat[np.searchsorted(rows, rp)]
-        rpairs = wr[neighbour_pairs(sub[np.searchsorted(rows, rp)], spacing, BRIDGE_GAP, MAX_STEP_Z, lat)]
-    else:
-        rpairs = np.zeros((0, 2), dtype=np.int64)
-    return np.concatenate([rep_of[pairs], rpairs])
+def _same_links(s_old: float, s_new: float, on_grid: bool) -> bool:
+    """Whether links searched with spacing ``s_old`` are those a search with ``s_new`` finds: the same
+    spacing, or (points on a grid) spacings within 1e-9 of each other whose grid offsets are all inside
+    or all outside both link radii by more than the grid tolerance (no distance decides near the radius)."""
+    if s_old == s_new:
+        return True
+    if not on_grid or abs(s_old - s_new) > 1e-9 * max(s_old, s_new):
+        return False
+    for s in (s_old, s_new):
+        for radius in (LINK_SPACINGS * s, BRIDGE_GAP):
+            reach = radius / s
+            R = int(np.floor(reach + 4.0 * LATTICE_TOL))
+            d = np.hypot(*np.meshgrid(np.arange(R + 2), np.arange(R + 2)))
+            if (np.abs(d - reach) <= 4.0 * LATTICE_TOL + 1e-6).any():
+                return False
+    return True
 
 
 def _graph_of(scene: Scene) -> FreeSpaceGraph | None:
@@ -489,7 +506,7 @@ def _graph_of(scene: Scene) -> FreeSpaceGraph | None:
     return build_graph(pts, source)
 
 
-FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True)
+FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True, carry=True)
 
 
 def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:

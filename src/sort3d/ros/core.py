@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..engine import ENGINES, GroundingError, ground
-from ..scene.edit import apply_object_patch
+from ..scene.edit import apply_object_patch, scene_after_patch
 from ..scene.io import SceneFormatError, scene_from_dict
 from ..scene.model import Scene
 from .convert import (
@@ -169,7 +169,9 @@ class GroundingCore:
         if self.doc is None:
             return None
         if self._scene is None or self._scene[0] != self.revision:
-            self._scene = (self.revision, scene_from_dict(self.doc, source=f"map revision {self.revision}"))
+            # the previous revision's free-space graph is carried over and updated locally
+            previous = self._scene[1] if self._scene is not None else None
+            self._scene = (self.revision, scene_after_patch(previous, self.doc, source=f"map revision {self.revision}"))
         return self._scene[1]
 
     # ------------------------------------------------------------------ queries

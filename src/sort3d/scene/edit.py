@@ -7,6 +7,11 @@ not be both upserted and deleted in one patch. A free space that was *estimated*
 (``free_space_source == "estimated"``) is dropped when the objects change (it is re-estimated when the
 scene is loaded); a free space from a file is kept. The result is validated through the native
 loader, so a bad object raises ``SceneFormatError`` naming it.
+
+``scene_after_patch(previous, doc)`` builds the Scene of the patched document and hands it the values of
+the previous revision that can be updated instead of rebuilt (their slots say ``carry``): the free-space
+graph of navigation is then updated locally, around the free points the edit added or removed, by the
+first navigation command of the new revision (``sort3d.navigation.graph.update_graph``).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import copy
 from typing import Any
 
 from .io import SceneFormatError
+from .model import Scene
 
 
 def _int_id(v: Any, where: str) -> int:
@@ -95,4 +101,16 @@ def apply_object_patch(doc: dict[str, Any], upsert: list[dict[str, Any]], delete
     return out
 
 
-__all__ = ["apply_object_patch"]
+def scene_after_patch(previous: Scene | None, doc: dict[str, Any], source: str = "patch",
+                      estimate_free: bool = True) -> Scene:
+    """The Scene of ``doc`` (a revision made by :func:`apply_object_patch`), carrying the values of the
+    ``previous`` revision's Scene that its builders update locally (the free-space graph)."""
+    from .io import scene_from_dict
+
+    scene = scene_from_dict(doc, source=source, estimate_free=estimate_free)
+    if previous is not None:
+        scene.cache.carry_over(previous.cache)
+    return scene
+
+
+__all__ = ["apply_object_patch", "scene_after_patch"]

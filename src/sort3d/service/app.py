@@ -405,10 +405,13 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
         cache.put((scene_id, stored.revision), sc)
         return sc, stored.revision
 
-    def warm(stored: Any) -> None:
-        """Parse a revision this worker just wrote, so its next query does not wait for the parse."""
+    def warm(stored: Any, previous: "Scene | None" = None) -> None:
+        """Parse a revision this worker just wrote, so its next query does not wait for the parse; after an
+        object patch the ``previous`` revision's free-space graph is carried over (updated locally)."""
+        from ..scene.edit import scene_after_patch
+
         try:
-            sc = scene_from_dict(stored.doc, source=f"scene {stored.scene_id}", estimate_free=True)
+            sc = scene_after_patch(previous, stored.doc, source=f"scene {stored.scene_id}", estimate_free=True)
         except SceneFormatError:  # cannot happen for a validated document; the query path reports it
             return
         cache.put((stored.scene_id, stored.revision), sc)
@@ -600,13 +603,15 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 raise ApiError(413, f"the patched scene would have {n} objects; the limit is {cfg.max_objects}")
             return new
 
+        old_rev = st.revision(scene_id)
+        previous = cache.get((scene_id, old_rev)) if old_rev is not None else None
         try:
             stored = st.update(scene_id, edit, expected=expected_of(if_match, scene_id))
         except SceneNotFound:
             raise ApiError(404, f"no scene {scene_id!r} (PUT /scenes/{scene_id} first)") from None
         except RevisionConflict as e:
             raise ApiError(409, str(e)) from None
-        warm(stored)
+        warm(stored, previous)
         return reply({"scene_id": scene_id, "n_objects": stored.n_objects, "revision": stored.revision},
                      200, etag(stored.revision))
 
