@@ -65,6 +65,11 @@ class FreeSpaceGraph:
         return np.clip(counts / max(0.9 * self.open_count, 1.0), 0.0, 1.0)
 
 
+def _xy_tree(xy: np.ndarray) -> cKDTree:
+    """A KD-tree of the free points' xy, built for speed (unbalanced, large leaves): the same answers."""
+    return cKDTree(xy, leafsize=64, balanced_tree=False, compact_nodes=False)
+
+
 def estimate_spacing(xy: np.ndarray, tree: cKDTree) -> float:
     """The grid spacing of free points: the median nearest-neighbour distance of a sample."""
     m = len(xy)
@@ -224,14 +229,32 @@ def lattice_pairs(pts: np.ndarray, k: np.ndarray, spacing: float, radius: float,
             mt, kt = mt[inside], kt[inside]
             if len(mt) == 0:
                 continue
-            order, first, count = _grid_index(kt, lo, shape)
-            tgt = mt[order]
             base = (kb[:, 0] - lo[0]) * shape[1] + (kb[:, 1] - lo[1])
+            flat_t = (kt[:, 0] - lo[0]) * shape[1] + (kt[:, 1] - lo[1])
+            single = np.full(shape[0] * shape[1], -1, dtype=np.int64)
+            single[flat_t] = mt
+            if int(np.count_nonzero(single >= 0)) == len(mt):  # one point per node: a direct lookup
+                order = first = count = None
+            else:
+                order, first, count = _grid_index(kt, lo, shape)
+                tgt = mt[order]
             cross = nb != b  # another band: the height difference decides (within a band it is < step)
             for (dx, dy), sure in zip(offsets, inner, strict=True):
                 if not cross and (dx < 0 or (dx == 0 and dy <= 0)):
                     continue  # within one band each unordered pair once (same-node pairs below)
                 at = base + (dx * shape[1] + dy)
+                if order is None:
+                    j = single[at]
+                    has = np.flatnonzero(j >= 0)
+                    if len(has) == 0:
+                        continue
+                    i, j = mb[has], j[has]
+                    ok = np.ones(len(i), dtype=bool) if sure else _within(pts, i, j, r2)
+                    if cross:
+                        ok &= np.abs(z[i] - z[j]) <= step
+                    out.append(emit(i[ok], j[ok]))
+                    continue
+                assert first is not None and count is not None
                 cnt = count[at]
                 has = np.flatnonzero(cnt)
                 if len(has) == 0:
@@ -246,7 +269,8 @@ def lattice_pairs(pts: np.ndarray, k: np.ndarray, spacing: float, radius: float,
                 if cross:
                     ok &= np.abs(z[i] - z[j]) <= step
                 out.append(emit(i[ok], j[ok]))
-            if not cross:  # points sharing a grid node (duplicates): each pair once
+            if not cross and order is not None:  # points sharing a grid node (duplicates): each pair once
+                assert first is not None and count is not None
                 start, cnt = first[base], count[base]
                 multi = np.flatnonzero(cnt > 1)
                 if len(multi):
@@ -336,10 +360,11 @@ def _point_links(rpts: np.ndarray, node: np.ndarray) -> Emit:
 
     def emit(i: np.ndarray, j: np.ndarray) -> np.ndarray:
         a, b = node[i], node[j]
-        d = rpts[a] - rpts[b]
-        bridge = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= g2) & (np.abs(d[:, 2]) <= MAX_STEP_Z)
-        keep = (a != b) & ~bridge
-        return np.column_stack([a[keep], b[keep]])
+        other = a != b
+        a, b = a[other], b[other]
+        d0, d1 = rpts[a, 0] - rpts[b, 0], rpts[a, 1] - rpts[b, 1]
+        bridge = (d0 * d0 + d1 * d1 <= g2) & (np.abs(rpts[a, 2] - rpts[b, 2]) <= MAX_STEP_Z)
+        return np.column_stack([a[~bridge], b[~bridge]])
 
     return emit
 
@@ -380,7 +405,7 @@ def _bridging(spacing: float) -> bool:
 def build_graph(pts: np.ndarray, source: str) -> FreeSpaceGraph:
     """The free-space graph of ``pts`` (M, 3), from scratch."""
     xy = pts[:, :2]
-    tree = cKDTree(xy, balanced_tree=False, compact_nodes=False)  # quicker to build, the same answers
+    tree = _xy_tree(xy)
     spacing = estimate_spacing(xy, tree)
     lattice = lattice_coords(xy, spacing)
     reps, rep_of = _representatives(pts) if _bridging(spacing) else (None, None)
@@ -425,7 +450,7 @@ def update_graph(old: FreeSpaceGraph, pts: np.ndarray, source: str) -> FreeSpace
         return FreeSpaceGraph(old.points, old.spacing, old.labels, old.sizes, old.tree, source, old.open_radius,
                               old.open_count, old.links, old.reps, old.rep_of, "same")
     xy = pts[:, :2]
-    tree = cKDTree(xy, balanced_tree=False, compact_nodes=False)  # quicker to build, the same answers
+    tree = _xy_tree(xy)
     spacing = estimate_spacing(xy, tree)
     bridging = _bridging(spacing)
     lattice = lattice_coords(xy, spacing)
