@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .errors import Sort3DError
 from .program.executor import ExecutionResult, execute
@@ -23,6 +23,9 @@ from .program.interpreter import Candidate
 from .program.ir import Program
 from .program.trace import StepTrace, format_trace, json_safe
 from .scene.model import Scene
+
+if TYPE_CHECKING:
+    from .navigation.types import NavStep
 
 MAX_UTTERANCE_CHARS = 2000
 ENGINES = ("offline", "llm", "hybrid")
@@ -32,56 +35,6 @@ HYBRID_MARGIN = 0.05
 
 class GroundingError(Sort3DError):
     """A grounding request cannot be served (bad input, unknown engine, missing optional dependency)."""
-
-
-@dataclass
-class Waypoint:
-    """Where the robot should stand for one navigation command (``sort3d.navigation`` computes it).
-
-    ``x, y, z, yaw`` are ``None`` when no waypoint could be chosen (``status`` says why: ok |
-    unreachable | no_free_space | ...; ``reason`` explains). ``extra``: the planner's other figures
-    (target ids, clearance, free-space source, ...), kept in order in ``to_dict()``.
-    """
-
-    status: str
-    x: float | None = None
-    y: float | None = None
-    z: float | None = None
-    yaw: float | None = None
-    distance_to_target: float | None = None
-    reason: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Waypoint:
-        known = ("x", "y", "z", "yaw", "distance_to_target", "status", "reason")
-        return cls(**{k: d[k] for k in known if k in d}, extra={k: v for k, v in d.items() if k not in known})
-
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"x": self.x, "y": self.y, "z": self.z, "yaw": self.yaw,
-                               "distance_to_target": self.distance_to_target, "status": self.status}
-        if self.reason is not None:
-            out["reason"] = self.reason
-        out.update(self.extra)
-        return json_safe(out)
-
-
-@dataclass
-class NavStep:
-    """One navigation command of the result, with its waypoint (``None`` when planning failed)."""
-
-    command: str  # go_near | go_between
-    ids: list[int]
-    labels: list[str]
-    step: int
-    why: str
-    waypoint: Waypoint | None
-    status: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"command": self.command, "ids": list(self.ids), "labels": list(self.labels), "step": self.step,
-                "why": self.why, "waypoint": None if self.waypoint is None else self.waypoint.to_dict(),
-                "status": self.status}
 
 
 # the LLM figures the benchmark reads, copied to the top level of to_dict()
@@ -426,25 +379,13 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: GroundResu
     result.errors.extend(ex.errors)
     result.notes.extend(ex.notes)
     result.ignored_words = list(program.ignored_words)
-    commands = [c.to_dict() for c in ex.steps]
-    if commands:
+    if ex.steps:
         t1 = time.perf_counter()
-        from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
+        from .navigation.waypoints import plan_route  # scipy: only when navigating
 
-        wps: list[dict[str, Any] | None]
-        try:
-            wps = list(waypoints_for(scene, commands, robot_position))
-        except NavigationError as e:
-            result.errors.append(f"navigation: {e}")
-            wps = [None for _ in commands]
-        steps = []
-        for cmd, wpd in zip(ex.steps, wps, strict=True):
-            wp = Waypoint.from_dict(wpd) if wpd else None
-            status = wp.status if wp else "error"
-            steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
-            if wp and status in ("unreachable", "no_free_space"):
-                result.errors.append(f"{cmd.command} {cmd.ids}: {status}: {wp.reason or ''}")
-        result.steps = steps
+        route = plan_route(scene, ex.steps, robot_position)
+        result.steps = route.steps
+        result.errors.extend(route.errors)
         result.timing_ms["navigation"] = (time.perf_counter() - t1) * 1000.0
     ids: set[int] = set()
     for t in result.trace:

@@ -1,5 +1,7 @@
-"""Navigation: free-space waypoints for ``go_near`` / ``go_between`` commands."""
+"""Navigation: free-space waypoints for ``go_near`` / ``go_between`` commands, as typed values."""
 
-from .waypoints import NavigationError, free_space_graph, go_between, go_near, waypoints_for
+from .types import NavStep, Route, Waypoint
+from .waypoints import NavigationError, free_space_graph, go_between, go_near, plan_route, waypoints_for
 
-__all__ = ["NavigationError", "free_space_graph", "go_between", "go_near", "waypoints_for"]
+__all__ = ["NavStep", "NavigationError", "Route", "Waypoint", "free_space_graph", "go_between", "go_near",
+           "plan_route", "waypoints_for"]

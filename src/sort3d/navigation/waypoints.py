@@ -27,6 +27,7 @@ When the scene has no free space the estimate of ``sort3d.scene.freespace`` is u
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +42,7 @@ from ..scene.freespace import estimate_free_space
 from ..scene.geometry import rect_gap, safe_div, to_box_local
 from ..scene.limits import MAX_COORD_M
 from ..scene.model import Scene, Slot
+from .types import FAILED, Command, NavStep, PlannedCommand, Route, Waypoint
 
 STANDOFF_MIN = 0.4
 STANDOFF_MAX = 0.8
@@ -274,24 +276,19 @@ def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
     return (points_z <= zmax + 0.5) & (points_z >= zmin - BELOW_LIMIT)
 
 
-def _waypoint(status: str, reason: str = "", **kw: Any) -> dict[str, Any]:
-    wp: dict[str, Any] = {"x": None, "y": None, "z": None, "yaw": None, "distance_to_target": None, "status": status}
-    if reason:
-        wp["reason"] = reason
-    for k, v in kw.items():
-        if isinstance(v, float | np.floating):
-            v = round(float(v), 4)
-        wp[k] = v
-    return wp
-
-
-def _no_free_space(scene: Scene, what: str) -> dict[str, Any]:
-    return _waypoint(
+def _no_free_space(scene: Scene, what: str) -> Waypoint:
+    return Waypoint(
         "no_free_space",
-        f"scene {scene.scene_id} has no free-space points and none could be estimated, so no safe "
+        reason=f"scene {scene.scene_id} has no free-space points and none could be estimated, so no safe "
         f"waypoint can be chosen for {what}",
         free_space_source="none",
     )
+
+
+def _start_note(snap: float | None) -> str | None:
+    if snap is not None and snap > START_SNAP:
+        return f"the robot position is {snap:.2f} m from the nearest free-space point"
+    return None
 
 
 def go_near(
@@ -301,10 +298,10 @@ def go_near(
     *,
     standoff: tuple[float, float] = (STANDOFF_MIN, STANDOFF_MAX),
     max_distance: float = MAX_DISTANCE,
-) -> dict[str, Any]:
+) -> Waypoint:
     """A reachable free-space point near object ``obj_id``, facing it.
 
-    Returns ``{"x", "y", "z", "yaw", "distance_to_target", "status", ...}``; status is "ok",
+    Returns a ``Waypoint`` whose status is "ok",
     "too_close" / "far" (reachable but outside the standoff band), "unreachable" or "no_free_space".
     """
     lo, hi = float(standoff[0]), float(standoff[1])
@@ -321,9 +318,7 @@ def go_near(
     dist = footprint_distance_to_points(center, size, heading, g.points[:, :2])
     level = _level_ok(g.points[:, 2], zmin, zmax)
     cand = reach & level & (dist <= max_distance)
-    extra: dict[str, Any] = {"free_space_source": g.source}
-    if snap is not None and snap > START_SNAP:
-        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    note = _start_note(snap)
     if not cand.any():
         other = (~reach) & level & (dist <= max_distance)
         if other.any():
@@ -335,7 +330,7 @@ def go_near(
             near = reach & level
             nearest = f"{float(dist[near].min()):.2f} m" if near.any() else "none on its level"
             reason = f"no reachable free space within {max_distance:.1f} m of {what} (nearest: {nearest})"
-        return _waypoint("unreachable", reason, **extra)
+        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
     idx = np.flatnonzero(cand)
     d = dist[idx]
     p = g.points[idx]
@@ -364,14 +359,11 @@ def go_near(
         yaw = 0.0
     dj = float(d[j])
     status = "ok" if lo <= dj <= hi else ("too_close" if dj < lo else "far")
-    wp = _waypoint(
-        status,
-        "" if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
-        **extra,
+    return Waypoint(
+        status, x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4),
+        reason=None if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
+        free_space_source=g.source, start_note=note, target_id=int(obj_id),
     )
-    wp.update(x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4))
-    wp["target_id"] = int(obj_id)
-    return wp
 
 
 def go_between(
@@ -382,7 +374,7 @@ def go_between(
     *,
     clearance: float = 0.3,
     max_distance: float = MAX_DISTANCE,
-) -> dict[str, Any]:
+) -> Waypoint:
     """A reachable free-space point between objects ``a`` and ``b`` (near their midpoint).
 
     ``distance_to_target`` is the distance to the midpoint of the two centres; ``distance_to_a`` /
@@ -409,9 +401,7 @@ def go_between(
     d_mid = np.linalg.norm(xy - mid, axis=1)
     level = _level_ok(g.points[:, 2], min(za0, zb0), max(za1, zb1))
     cand = reach & level & (d_mid <= max_distance + length / 2.0)
-    extra: dict[str, Any] = {"free_space_source": g.source}
-    if snap is not None and snap > START_SNAP:
-        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    note = _start_note(snap)
     if not cand.any():
         other = (~reach) & level & (d_mid <= max_distance + length / 2.0)
         reason = (
@@ -419,7 +409,7 @@ def go_between(
             if other.any()
             else f"no reachable free space within {max_distance:.1f} m of the midpoint of {what}"
         )
-        return _waypoint("unreachable", reason, **extra)
+        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
     idx = np.flatnonzero(cand)
     p = xy[idx]
     da = footprint_distance_to_points(ca, sa, ha, p)
@@ -452,29 +442,28 @@ def go_between(
         status = "ok"
     else:
         status = "approximate"
-    reason = ""
-    if status == "approximate":
-        reason = "no free point lies strictly between the two objects and clear of both; this is the closest"
-    elif status == "unreachable":
-        reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
-    wp = _waypoint(status, reason, **extra)
     if status == "unreachable":
-        return wp
-    wp.update(
+        reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
+        return Waypoint(status, reason=reason, free_space_source=g.source, start_note=note)
+    return Waypoint(
+        status,
         x=round(px, 4),
         y=round(py, 4),
         z=round(pz, 4),
         yaw=round(yaw, 4),
         distance_to_target=round(float(d_mid[idx[j]]), 4),
+        reason="no free point lies strictly between the two objects and clear of both; this is the closest"
+        if status == "approximate" else None,
+        free_space_source=g.source,
+        start_note=note,
         distance_to_a=round(float(da[j]), 4),
         distance_to_b=round(float(db[j]), 4),
+        target_ids=[int(a), int(b)],
     )
-    wp["target_ids"] = [int(a), int(b)]
-    return wp
 
 
-def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: Any = None) -> list[dict[str, Any]]:
-    """Waypoints for a sequence of navigation commands ``{"command", "ids"}``.
+def waypoints_for(scene: Scene, commands: Sequence[Command], robot_position: Any = None) -> list[Waypoint]:
+    """Waypoints for a sequence of navigation commands (``command``: go_near | go_between, ``ids``).
 
     Each leg starts where the previous one ended (the first from ``robot_position`` when given), so
     reachability is chained along the route.
@@ -482,14 +471,34 @@ def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: 
     pos = parse_position(robot_position)
     out = []
     for cmd in commands:
-        name, ids = cmd.get("command"), list(cmd.get("ids") or [])
+        name, ids = cmd.command, list(cmd.ids)
         if name == "go_near" and len(ids) >= 1:
             wp = go_near(scene, ids[0], pos)
         elif name == "go_between" and len(ids) >= 2:
             wp = go_between(scene, ids[0], ids[1], pos)
         else:
-            raise NavigationError(f"unknown navigation command {cmd!r}")
+            raise NavigationError(f"unknown navigation command {name!r} on ids {ids!r}")
         out.append(wp)
-        if wp.get("x") is not None:
-            pos = np.array([wp["x"], wp["y"], wp["z"]], dtype=float)
+        at = wp.position()
+        if at is not None:
+            pos = at
     return out
+
+
+def plan_route(scene: Scene, commands: Sequence[PlannedCommand], robot_position: Any = None) -> Route:
+    """The route of ``commands``: one ``NavStep`` a command with its waypoint (status "error" and no
+    waypoint for every step when the request itself is malformed), and an error line for each leg
+    that leaves the robot nowhere to go."""
+    route = Route()
+    wps: list[Waypoint | None]
+    try:
+        wps = list(waypoints_for(scene, commands, robot_position))
+    except NavigationError as e:
+        route.errors.append(f"navigation: {e}")
+        wps = [None for _ in commands]
+    for cmd, wp in zip(commands, wps, strict=True):
+        status = wp.status if wp else "error"
+        route.steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
+        if wp and status in FAILED:
+            route.errors.append(f"{cmd.command} {list(cmd.ids)}: {status}: {wp.reason or ''}")
+    return route

@@ -208,16 +208,16 @@ class GroundingCore:
                         wp = go_between(scene, ids[0], ids[1], pos)
                     else:
                         continue
-                    st["waypoint"], st["status"] = wp, wp["status"]
-                    if wp.get("x") is not None:
-                        pos = [wp["x"], wp["y"], wp["z"]]
+                    st["waypoint"], st["status"] = wp.to_dict(), wp.status
+                    if wp.has_pose:
+                        pos = wp.position()
                 result["notes"].append(f"go_near waypoints use the node's standoff {standoff[0]}-{standoff[1]} m")
             elif not result.get("steps") and isinstance(result.get("target_id"), int):
                 # a refer request: "go near it"
                 wp = go_near(scene, result["target_id"], self.robot_position, standoff=standoff)
-                result["approach"] = wp
-                if wp.get("x") is None:
-                    result["errors"].append(f"approach: {wp['status']}: {wp.get('reason', '')}")
+                result["approach"] = wp.to_dict()
+                if not wp.has_pose:
+                    result["errors"].append(f"approach: {wp.status}: {wp.reason or ''}")
         except NavigationError as e:
             result["errors"].append(f"navigation: {e}")
         goal = goal_pose(result)
