@@ -94,36 +94,14 @@ _L_WEIGHT = 1.0
 _COLOR_TAU = 6.0
 _COLOR_TAU2 = 25.0
 
-# the IRef-VLA buckets a colour word accepts
-_BUCKETS = {
-    "red": {"red", "maroon"},
-    "dark red": {"maroon", "red"},
-    "maroon": {"maroon"},
-    "orange": {"orange"},
-    "yellow": {"yellow"},
-    "light yellow": {"yellow"},
-    "olive": {"olive"},
-    "green": {"green", "olive"},
-    "light green": {"green"},
-    "dark green": {"green", "olive"},
-    "aqua": {"aqua"},
-    "blue": {"blue", "navy", "aqua"},
-    "light blue": {"blue", "aqua"},
-    "dark blue": {"navy", "blue"},
-    "navy": {"navy"},
-    "purple": {"purple"},
-    "light purple": {"purple"},
-    "pink": {"pink"},
-    "light pink": {"pink"},
-    "white": {"white"},
-    "gray": {"gray"},
-    "light gray": {"gray", "white"},
-    "dark gray": {"gray", "black"},
-    "black": {"black"},
-    "brown": {"brown"},
-    "light brown": {"brown"},
-    "dark brown": {"brown"},
+# the IRef-VLA buckets a colour word accepts: its palette base colour, plus the neighbouring buckets
+# listed here (beige words have no bucket)
+_BUCKET_NEIGHBOURS = {
+    "red": {"maroon"}, "dark red": {"maroon"}, "green": {"olive"}, "dark green": {"olive"},
+    "blue": {"navy", "aqua"}, "light blue": {"aqua"}, "dark blue": {"navy"},
+    "light gray": {"white"}, "dark gray": {"black"},
 }
+_BUCKETS = {name: {base} | _BUCKET_NEIGHBOURS.get(name, set()) for name, base, _ in _PALETTE if base != "beige"}
 
 COLOR_WORDS = frozenset(n for n, _, _ in _PALETTE)
 COLOR_BASES = frozenset(b for _, b, _ in _PALETTE)
@@ -138,35 +116,75 @@ MATERIAL_WORDS = frozenset(
     }
 )
 
-SYNONYMS = {
-    "grey": "gray", "silver": "light gray", "charcoal": "dark gray", "tan": "beige", "cream": "beige",
-    "khaki": "beige", "ivory": "white", "offwhite": "white", "navy blue": "navy", "cyan": "aqua",
-    "teal": "aqua", "turquoise": "aqua", "violet": "purple", "lavender": "light purple", "lilac": "light purple",
-    "magenta": "pink", "rose": "pink", "gold": "yellow", "golden": "yellow", "crimson": "red",
-    "burgundy": "maroon", "wine": "maroon", "ebony": "black", "chocolate": "dark brown", "walnut": "brown",
-    "large": "big", "huge": "big", "giant": "big", "enormous": "big", "massive": "big", "oversized": "big",
-    "little": "small", "tiny": "small", "mini": "small", "miniature": "small", "compact": "small",
-    "mid": "medium", "average": "medium", "moderate": "medium",
-    "skinny": "thin", "slim": "thin", "slender": "thin", "broad": "wide", "elongated": "long",
-    "lengthy": "long", "circular": "round", "rounded": "round", "cylindrical": "round", "oval": "round",
-    "cubic": "cube", "cuboid": "cube", "boxy": "cube", "squared": "square", "oblong": "rectangular",
-    "bright": "light", "pale": "light", "deep": "dark", "wood": "wooden", "metallic": "metal",
-    "steel": "metal", "iron": "metal", "aluminum": "metal", "cloth": "fabric", "clear": "transparent",
-}
-_COMPARATIVES = {
-    "bigger": "big", "biggest": "big", "larger": "big", "largest": "big", "smaller": "small",
-    "smallest": "small", "littlest": "small", "taller": "tall", "tallest": "tall", "higher": "high",
-    "highest": "high", "shorter": "short", "shortest": "short", "lower": "low", "lowest": "low",
-    "longer": "long", "longest": "long", "wider": "wide", "widest": "wide", "thinner": "thin",
-    "thinnest": "thin", "narrower": "narrow", "narrowest": "narrow", "darker": "dark", "darkest": "dark",
-    "lighter": "light", "lightest": "light", "brighter": "light", "brightest": "light", "flatter": "flat",
-    "flattest": "flat", "huger": "big", "hugest": "big", "tinier": "small", "tiniest": "small",
-}
-_ISH = {
-    "reddish": "red", "brownish": "brown", "grayish": "gray", "greyish": "gray", "bluish": "blue",
-    "blueish": "blue", "greenish": "green", "yellowish": "yellow", "pinkish": "pink", "purplish": "purple",
-    "whitish": "white", "blackish": "black", "orangish": "orange", "orangey": "orange", "beigeish": "beige",
-}
+def _by_canonical(groups: dict[str, str]) -> dict[str, str]:
+    """word -> canonical word, from ``{canonical: "word, word, ..."}``."""
+    return {w.strip(): canon for canon, words in groups.items() for w in words.split(",")}
+
+
+# word -> canonical attribute word, written grouped by the canonical word
+SYNONYMS = _by_canonical({
+    "gray": "grey",
+    "light gray": "silver",
+    "dark gray": "charcoal",
+    "beige": "tan, cream, khaki",
+    "white": "ivory, offwhite",
+    "navy": "navy blue",
+    "aqua": "cyan, teal, turquoise",
+    "purple": "violet",
+    "light purple": "lavender, lilac",
+    "pink": "magenta, rose",
+    "yellow": "gold, golden",
+    "red": "crimson",
+    "maroon": "burgundy, wine",
+    "black": "ebony",
+    "dark brown": "chocolate",
+    "brown": "walnut",
+    "big": "large, huge, giant, enormous, massive, oversized",
+    "small": "little, tiny, mini, miniature, compact",
+    "medium": "mid, average, moderate",
+    "thin": "skinny, slim, slender",
+    "wide": "broad",
+    "long": "elongated, lengthy",
+    "round": "circular, rounded, cylindrical, oval",
+    "cube": "cubic, cuboid, boxy",
+    "square": "squared",
+    "rectangular": "oblong",
+    "light": "bright, pale",
+    "dark": "deep",
+    "wooden": "wood",
+    "metal": "metallic, steel, iron, aluminum",
+    "fabric": "cloth",
+    "transparent": "clear",
+})
+_COMPARATIVES = _by_canonical({
+    "big": "bigger, biggest, larger, largest, huger, hugest",
+    "small": "smaller, smallest, littlest, tinier, tiniest",
+    "tall": "taller, tallest",
+    "high": "higher, highest",
+    "short": "shorter, shortest",
+    "low": "lower, lowest",
+    "long": "longer, longest",
+    "wide": "wider, widest",
+    "thin": "thinner, thinnest",
+    "narrow": "narrower, narrowest",
+    "dark": "darker, darkest",
+    "light": "lighter, lightest, brighter, brightest",
+    "flat": "flatter, flattest",
+})
+_ISH = _by_canonical({
+    "red": "reddish",
+    "brown": "brownish",
+    "gray": "grayish, greyish",
+    "blue": "bluish, blueish",
+    "green": "greenish",
+    "yellow": "yellowish",
+    "pink": "pinkish",
+    "purple": "purplish",
+    "white": "whitish",
+    "black": "blackish",
+    "orange": "orangish, orangey",
+    "beige": "beigeish",
+})
 _FILLER = {"very", "really", "quite", "slightly", "rather", "somewhat", "the", "a", "an", "and", "colored",
            "coloured", "color", "colour", "shaped", "sized", "size", "looking", "ish", "kind", "of", "sort",
            "in", "most", "more", "extra", "super", "fairly", "pretty"}

@@ -46,6 +46,12 @@ def _short(x: Any, n: int = 40) -> str:
     return r if len(r) <= n else r[: n - 3] + "..."
 
 
+# what is wrong with a value that should be a finite number: not a number, too large, not finite
+_NUMBER_PROBLEMS = ("must be a number, got {type} {short}", "is too large ({short})", "is not finite ({raw})")
+_ELEMENT_PROBLEMS = ("must contain numbers, got {type} {short}", "contains a number too large for a float ({short})",
+                     "contains a non-finite value ({raw})")
+
+
 class _Ctx:
     """Error helper bound to one source name."""
 
@@ -60,31 +66,30 @@ class _Ctx:
             raise self.fail(where, f"{field} must be a list of {n} numbers, got {_type_name(v)}")
         if len(v) != n:
             raise self.fail(where, f"{field} must have {n} values, got {len(v)}")
-        out = []
-        for x in v:
-            if not _is_num(x):
-                raise self.fail(where, f"{field} must contain numbers, got {_type_name(x)} {_short(x)}")
-            try:
-                xf = float(x)
-            except OverflowError:
-                raise self.fail(where, f"{field} contains a number too large for a float ({_short(x)})") from None
-            if not math.isfinite(xf):
-                raise self.fail(where, f"{field} contains a non-finite value ({x})")
-            out.append(xf)
+        out = [self._float(x, where, field, _ELEMENT_PROBLEMS) for x in v]
         bad = limits.coord_problem(out)
         if bad is not None:
             raise self.fail(where, f"{field} {bad}")
         return out
 
-    def num(self, v: Any, where: str, field: str) -> float:
+    def _float(self, v: Any, where: str, field: str, problems: tuple[str, str, str]) -> float:
+        """``v`` as a finite float; else the error of ``problems`` (not a number, too large for a float,
+        not finite; templates over ``{type}``, ``{short}`` and ``{raw}``)."""
         if not _is_num(v):
-            raise self.fail(where, f"{field} must be a number, got {_type_name(v)} {_short(v)}")
-        try:
-            x = float(v)
-        except OverflowError:
-            raise self.fail(where, f"{field} is too large ({_short(v)})") from None
-        if not math.isfinite(x):
-            raise self.fail(where, f"{field} is not finite ({v})")
+            problem = problems[0]
+        else:
+            try:
+                x = float(v)
+            except OverflowError:
+                problem = problems[1]
+            else:
+                if math.isfinite(x):
+                    return x
+                problem = problems[2]
+        raise self.fail(where, f"{field} " + problem.format(type=_type_name(v), short=_short(v), raw=v))
+
+    def num(self, v: Any, where: str, field: str) -> float:
+        x = self._float(v, where, field, _NUMBER_PROBLEMS)
         if abs(x) > limits.MAX_COORD_M:
             raise self.fail(where, f"{field} is {x:g}, outside the accepted range ±{limits.MAX_COORD_M:g}")
         return x
