@@ -122,18 +122,24 @@ def read_sr3d(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def read_irefvla(path: Path) -> tuple[str, list[dict[str, Any]]]:
+def _read_regions(path: Path, what: str, suffix: str) -> tuple[str, dict[str, Any]]:
+    """An IRef-VLA per-scene JSON file (statements or scene graph): its scene name (``scene_name``, else
+    the file name without ``suffix``) and its ``regions`` mapping."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except OSError as e:
-        raise ToolboxBenchError(f"cannot read statements {path}: {e.strerror}") from None
+        raise ToolboxBenchError(f"cannot read {what} {path}: {e.strerror}") from None
     except json.JSONDecodeError as e:
         raise ToolboxBenchError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
     if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
         raise ToolboxBenchError(f"{path}: expected an object with a 'regions' mapping")
-    scene_name = str(data.get("scene_name") or path.name.replace("_referential_statements.json", ""))
+    return str(data.get("scene_name") or path.name.replace(suffix, "")), data["regions"]
+
+
+def read_irefvla(path: Path) -> tuple[str, list[dict[str, Any]]]:
+    scene_name, regions = _read_regions(path, "statements", "_referential_statements.json")
     rows: list[dict[str, Any]] = []
-    for rid, sentences in data["regions"].items():
+    for rid, sentences in regions.items():
         if not isinstance(sentences, dict):
             raise ToolboxBenchError(f"{path}: region {rid} must map sentences to entry lists")
         for sentence, entries in sentences.items():
@@ -174,22 +180,14 @@ def read_scene_graph(path: Path) -> tuple[str, list[dict[str, Any]]]:
     with that anchor; a between triple only when no other object of the target's class is between
     objects of the same two classes. Ordinal relations are kept as stored.
     """
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ToolboxBenchError(f"cannot read scene graph {path}: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise ToolboxBenchError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("regions"), dict):
-        raise ToolboxBenchError(f"{path}: expected an object with a 'regions' mapping")
-    scene_name = str(data.get("scene_name") or path.name.replace("_scene_graph.json", ""))
+    scene_name, regions = _read_regions(path, "scene graph", "_scene_graph.json")
     rows: list[dict[str, Any]] = []
 
     def add(rid, rel, target, cls, anchors):
         rows.append({"row": len(rows), "scan_id": scene_name, "region_id": int(rid), "reference_type": rel,
                      "instance_type": cls, "anchor_ids": anchors, "target_id": target})
 
-    for rid, reg in data["regions"].items():
+    for rid, reg in regions.items():
         try:
             cls = {int(o["object_id"]): str(o["nyu_label"]) for o in reg.get("objects", [])}
             rels = reg.get("relationships", {})

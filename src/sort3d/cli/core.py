@@ -66,19 +66,10 @@ def demo(
     """Ground several referring and navigation sentences on the bundled demo scene, with traces."""
     from ..engine import explain as explain_fn
     from ..engine import ground as ground_fn
-    from ..scene.io import load_demo_scene
+    from ..scene.io import DEMO_ROUTES, DEMO_SENTENCES, load_demo_scene
 
     scene = load_demo_scene()
-    sentences = [
-        "the chair closest to the closet door",
-        "facing the bed, the lamp on the left",
-        "the pillow on the couch next to the window",
-        "the largest plant",
-        "the second chair from the left, facing the desk",
-        "the trash can that is not near the desk",
-        "go to the table next to the bookshelf, then to the chair next to the plant",
-        "go between the sofa and the tv",
-    ]
+    sentences = [*DEMO_SENTENCES, *DEMO_ROUTES]
     if not json_out:
         console.print(f"[bold]sort3d demo[/] — scene {safe(repr(scene.scene_id))}: {scene.n} objects, "
                       f"{0 if scene.free_space is None else len(scene.free_space)} free-space points "

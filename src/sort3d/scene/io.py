@@ -94,6 +94,21 @@ def load_scene(path: str | Path | dict[str, Any], estimate_free: bool = True) ->
     return load_native(p, estimate_free=estimate_free)
 
 
+# sentences the demo scene answers: referring expressions, then navigation commands
+DEMO_SENTENCES = (
+    "the chair closest to the closet door",
+    "facing the bed, the lamp on the left",
+    "the pillow on the couch next to the window",
+    "the largest plant",
+    "the second chair from the left, facing the desk",
+    "the trash can that is not near the desk",
+)
+DEMO_ROUTES = (
+    "go to the table next to the bookshelf, then to the chair next to the plant",
+    "go between the sofa and the tv",
+)
+
+
 def load_demo_scene(estimate_free: bool = True) -> Scene:
     """The bundled demo living room / office (``sort3d/data/demo/demo_scene.json``)."""
     from importlib import resources
@@ -112,6 +127,8 @@ def load_demo_scene(estimate_free: bool = True) -> Scene:
 
 
 __all__ = [
+    "DEMO_ROUTES",
+    "DEMO_SENTENCES",
     "SceneFormatError",
     "detect_format",
     "load_demo_scene",

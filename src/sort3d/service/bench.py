@@ -29,23 +29,13 @@ import statistics
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
 
 class BenchServeError(ValueError):
     """The benchmark cannot run (missing server binary, the service did not start, bad arguments)."""
-
-
-DEMO_SENTENCES = [
-    "the chair closest to the closet door",
-    "facing the bed, the lamp on the left",
-    "the pillow on the couch next to the window",
-    "the largest plant",
-    "the second chair from the left, facing the desk",
-    "the trash can that is not near the desk",
-]
 
 
 def _pct(xs: list[float], q: float) -> float:
@@ -89,7 +79,7 @@ def pick_workload(data: Path, scene_id: str | None = None) -> dict[str, Any]:
                 "source": f"{path} + {len(utterances)} Nr3D dev statements of {nr3d}"}
     if scene_id is not None:
         raise BenchServeError(f"--scene {scene_id}: the data folder {data} (ScanNet scenes + Nr3D) is absent")
-    from ..scene.io import load_demo_scene, scene_to_dict
+    from ..scene.io import DEMO_SENTENCES, load_demo_scene, scene_to_dict
 
     doc = scene_to_dict(load_demo_scene(), include_free_space=False)
     return {"scene_id": doc["scene_id"], "doc": doc, "utterances": list(DEMO_SENTENCES),
@@ -241,7 +231,6 @@ async def _soak(url: str, scene_id: str, doc: dict[str, Any], utterances: list[s
     stale = 0
     changed = 0
     last_pos: dict[int, list[float]] = {}
-    n_q = n_u = 0
     rss: dict[str, int] = {"start": _rss_kb(pid)}
     t_start = time.perf_counter()
     t_end = t_start + seconds
@@ -260,8 +249,23 @@ async def _soak(url: str, scene_id: str, doc: dict[str, Any], utterances: list[s
     async with httpx.AsyncClient(base_url=url, timeout=60.0,
                                  limits=httpx.Limits(max_connections=clients)) as client:
 
+        async def timed(what: str, request: Awaitable[Any], lat: list[float]) -> Any:
+            """Send one request, its latency into ``lat``; the response, or None (the error recorded)
+            unless it is an HTTP 200."""
+            t = time.perf_counter()
+            try:
+                r = await request
+            except httpx.HTTPError as e:
+                errors.append(f"{what} transport: {type(e).__name__}")
+                return None
+            lat.append((time.perf_counter() - t) * 1000.0)
+            if r.status_code != 200:
+                errors.append(f"{what} HTTP {r.status_code}: {r.text[:200]}")
+                return None
+            return r
+
         async def worker(c: int) -> None:
-            nonlocal n_q, n_u, stale, changed
+            nonlocal stale, changed
             rng = random.Random(seed * 1000 + c)
             must_see = 0
             k = 0
@@ -271,31 +275,17 @@ async def _soak(url: str, scene_id: str, doc: dict[str, Any], utterances: list[s
                     oid = base_id + c * pool + rng.randrange(pool)
                     pos = [round(rng.uniform(lo[i], hi[i]), 4) for i in range(2)] + [round(lo[2] + 0.05, 4)]
                     obj = {"id": oid, "label": "soak marker", "center": pos, "size": [0.1, 0.1, 0.1]}
-                    t = time.perf_counter()
-                    try:
-                        r = await client.patch(f"/scenes/{scene_id}/objects", json={"upsert": [obj]})
-                    except httpx.HTTPError as e:
-                        errors.append(f"upsert transport: {type(e).__name__}")
-                        continue
-                    lat_u.append((time.perf_counter() - t) * 1000.0)
-                    n_u += 1
-                    if r.status_code != 200:
-                        errors.append(f"upsert HTTP {r.status_code}: {r.text[:200]}")
+                    r = await timed("upsert", client.patch(f"/scenes/{scene_id}/objects", json={"upsert": [obj]}),
+                                    lat_u)
+                    if r is None:
                         continue
                     must_see = max(must_see, int(r.json()["revision"]))
                     last_pos[oid] = pos
                     continue
                 i = rng.randrange(len(utterances))
-                t = time.perf_counter()
-                try:
-                    r = await client.post(f"/scenes/{scene_id}/ground", json={"utterance": utterances[i]})
-                except httpx.HTTPError as e:
-                    errors.append(f"query transport: {type(e).__name__}")
-                    continue
-                lat_q.append((time.perf_counter() - t) * 1000.0)
-                n_q += 1
-                if r.status_code != 200:
-                    errors.append(f"query HTTP {r.status_code}: {r.text[:200]}")
+                r = await timed("query", client.post(f"/scenes/{scene_id}/ground", json={"utterance": utterances[i]}),
+                                lat_q)
+                if r is None:
                     continue
                 body = r.json()
                 if int(body.get("revision") or 0) < must_see:
@@ -314,8 +304,8 @@ async def _soak(url: str, scene_id: str, doc: dict[str, Any], utterances: list[s
     rss["end"] = _rss_kb(pid)
     growth = (rss["end"] - rss["after_warmup"]) / max(1, rss["after_warmup"]) * 100.0
     return {
-        "seconds": round(wall, 1), "clients": clients, "queries": n_q, "upserts": n_u,
-        "ops_per_s": round((n_q + n_u) / wall, 1), "errors": len(errors), "error_examples": errors[:5],
+        "seconds": round(wall, 1), "clients": clients, "queries": len(lat_q), "upserts": len(lat_u),
+        "ops_per_s": round((len(lat_q) + len(lat_u)) / wall, 1), "errors": len(errors), "error_examples": errors[:5],
         "stale_reads": stale, "lost_updates": len(lost), "answers_changed": changed,
         "final_revision": final["revision"], "query": _lat(lat_q), "upsert": _lat(lat_u),
         "rss_kb": rss, "rss_growth_pct": round(growth, 2),
