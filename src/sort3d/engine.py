@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from .errors import Sort3DError
 from .program.executor import ExecutionResult, execute
@@ -27,6 +27,7 @@ from .scene.model import Scene
 if TYPE_CHECKING:
     from .navigation.types import NavStep
 
+T = TypeVar("T")
 MAX_UTTERANCE_CHARS = 2000
 ENGINES = ("offline", "llm", "hybrid")
 # hybrid: the offline answer stands when the best candidate leads the runner-up by at least this score
@@ -39,6 +40,17 @@ class GroundingError(Sort3DError):
 
 # the LLM figures the benchmark reads, copied to the top level of to_dict()
 LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")  # the reason stays in llm.fallback_reason
+
+
+class _FromVerdict(Generic[T]):
+    """A read-only attribute of a ``GroundResult``: the verdict's value of the same name (None when
+    the result has no verdict or the verdict lacks it)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.key = name
+
+    def __get__(self, result: GroundResult, owner: type | None = None) -> T | None:
+        return None if result.verdict is None else result.verdict.get(self.key)
 
 
 @dataclass
@@ -74,25 +86,11 @@ class GroundResult:
     intent: dict[str, Any] | None = None  # an indirect request's need and the class that serves it
     context: dict[str, Any] | None = None  # how a follow-up was read against the previous turn
 
-    @property
-    def status(self) -> str | None:
-        return None if self.verdict is None else self.verdict.get("status")
-
-    @property
-    def mismatches(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("mismatches")
-
-    @property
-    def alternatives(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("alternatives")
-
-    @property
-    def question(self) -> str | None:
-        return None if self.verdict is None else self.verdict.get("question")
-
-    @property
-    def options(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("options")
+    status = _FromVerdict[str]()
+    mismatches = _FromVerdict[list[dict[str, Any]]]()
+    alternatives = _FromVerdict[list[dict[str, Any]]]()
+    question = _FromVerdict[str]()
+    options = _FromVerdict[list[dict[str, Any]]]()
     hybrid: dict[str, Any] | None = None  # the hybrid engine's decision: {"escalated": bool, "why": ...}
 
     @property
@@ -489,12 +487,7 @@ def ground(
         result.errors.append(f"the LLM engine failed: {type(e).__name__}: {e}")
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
     if program is not None:
-        if not isinstance(program, Program):
-            raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
-        if not program.utterance:
-            program = program.model_copy(update={"utterance": text})
-        if not program.engine:
-            program = program.model_copy(update={"engine": engine})
+        program = _checked_program(program, text, engine)
         if followup is not None and followup.go_first:
             from .program.ir import GoNearStep
 
@@ -513,14 +506,19 @@ def ground(
     return result
 
 
-def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: GroundResult) -> None:
+def _checked_program(program: Any, text: str, engine: str) -> Program:
+    """The engine's program, with the utterance and the engine's name filled in when it lacks them."""
     if not isinstance(program, Program):
         raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
     if not program.utterance:
         program = program.model_copy(update={"utterance": text})
     if not program.engine:
         program = program.model_copy(update={"engine": engine})
-    _run(scene, program, robot_position, result)
+    return program
+
+
+def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: GroundResult) -> None:
+    _run(scene, _checked_program(program, text, engine), robot_position, result)
 
 
 def _offline_verdict(program: Program, result: GroundResult) -> str | None:

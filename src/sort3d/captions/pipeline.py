@@ -20,7 +20,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypedDict, Unpack
 
 import numpy as np
 
@@ -232,22 +232,23 @@ def apply_captions(scene: Scene, results: list[ObjectCaption], overwrite: bool =
     return dataclasses.replace(scene, captions=caps, color_names=names, colors=colors)
 
 
-def caption_scene(
-    scene: Scene,
-    frames: FrameSet,
-    ids: Any = None,
-    *,
-    vlm: VLMLike | None = None,
-    clip: ClipLike | None = None,
-    options: CaptionOptions | None = None,
-    crops_dir: str | Path | None = None,
-    progress: Any = None,
-) -> tuple[Scene, dict[str, Any]]:
-    """Caption the objects and return (new scene, report {objects, timings_s, skipped_frames})."""
-    opt = options or CaptionOptions()
+class CaptionArgs(TypedDict, total=False):
+    """The keyword arguments ``caption_scene`` passes on to ``caption_objects``."""
+
+    vlm: VLMLike | None
+    clip: ClipLike | None
+    options: CaptionOptions | None
+    crops_dir: str | Path | None
+    progress: Any
+
+
+def caption_scene(scene: Scene, frames: FrameSet, ids: Any = None,
+                  **kw: Unpack[CaptionArgs]) -> tuple[Scene, dict[str, Any]]:
+    """Caption the objects (``caption_objects``, same arguments) and return (new scene, report
+    {objects, timings_s, skipped_frames})."""
+    opt = kw["options"] = kw.get("options") or CaptionOptions()
     tm: dict[str, float] = {}
-    res = caption_objects(scene, frames, ids, vlm=vlm, clip=clip, options=opt, crops_dir=crops_dir,
-                          progress=progress, timings=tm)
+    res = caption_objects(scene, frames, ids, timings=tm, **kw)
     new = apply_captions(scene, res, overwrite=opt.overwrite, fill_rgb=opt.fill_rgb)
     report = {
         "scene_id": scene.scene_id,

@@ -15,25 +15,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scene.attributes import color_prototype
 from ..scene.model import Scene, make_scene
 from .boxes import box_axes, box_corners, face_samples, ray_box_hits
 from .camera import NEAR, Camera, look_at, world_to_camera
 from .errors import missing_extra
 
-# painted colours: palette prototypes of sort3d.scene.attributes (the painted name is the expected answer)
+# painted colours: the main palette prototype of each name (sort3d.scene.attributes); the painted name
+# is the expected answer
 PAINTS: dict[str, tuple[int, int, int]] = {
-    "red": (200, 35, 35),
-    "green": (60, 150, 60),
-    "blue": (45, 90, 200),
-    "yellow": (235, 215, 50),
-    "orange": (235, 130, 40),
-    "purple": (125, 55, 150),
-    "pink": (240, 150, 185),
-    "white": (245, 245, 242),
-    "black": (22, 22, 24),
-    "gray": (128, 128, 128),
-    "brown": (130, 85, 50),
-    "beige": (222, 204, 172),
+    name: color_prototype(name)
+    for name in ("red", "green", "blue", "yellow", "orange", "purple", "pink", "white", "black", "gray", "brown",
+                 "beige")
 }
 LABELS = ("chair", "table", "box", "cabinet", "stool", "bin", "crate", "shelf", "ottoman", "nightstand")
 ROOM_COLORS = {"floor": (150, 150, 155), "wall": (225, 228, 230), "ceiling": (245, 245, 242)}

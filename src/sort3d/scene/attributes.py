@@ -314,6 +314,14 @@ def _family(word: str) -> list[int]:
     return [_NAME_IDX[word]]
 
 
+def color_prototype(name: str) -> tuple[int, int, int]:
+    """The main (first) sRGB prototype of the palette colour ``name`` ("red" -> (200, 35, 35))."""
+    for word, _, rgb in _PALETTE:
+        if word == name:
+            return rgb
+    raise KeyError(f"{name!r} is not a palette colour")
+
+
 def color_name(rgb: ArrayLike) -> str | None:
     """The palette name of one RGB colour (0-255), None when unknown (NaN)."""
     rgb = np.asarray(rgb, dtype=float).reshape(1, 3)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, create_model
 
 from ...scene.model import Scene
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
@@ -48,44 +51,34 @@ def select(scene: Scene, target: ObjRef) -> ToolResult:
     return _result("select", scene, rows, f"objects matching {target!r}" if isinstance(target, str) else "objects")
 
 
-class ExcludeArgs(BaseModel):
-    model_config = STRICT
-    target: ObjRef = target_field()
-    remove: ObjRef = Field(..., description="Objects to drop from the target set (label phrase or ids).")
+def _set_filter(tool: str, second: str, second_doc: str, description: str, keep_members: bool, empty: str,
+                what: str) -> Callable[..., ToolResult]:
+    """Register ``tool``: the target set without (``keep_members`` False) or only with (True) the
+    objects of the set named by the argument ``second``, in the target's order."""
+    fields: dict[str, Any] = {"target": (ObjRef, target_field()),
+                              second: (ObjRef, Field(..., description=second_doc))}
+    args = create_model(f"{tool.capitalize()}Args", __config__=STRICT, **fields)
+
+    def run(scene: Scene, target: ObjRef, **other: ObjRef) -> ToolResult:
+        rows = resolve_ref(scene, target, "target")
+        members = np.isin(rows, resolve_ref(scene, other[second], second, allow_empty=True))
+        kept = rows[members if keep_members else ~members]
+        if len(kept) == 0:
+            raise ToolError(f"{tool}: {empty}")
+        return _result(tool, scene, kept, what)
+
+    run.__name__ = run.__qualname__ = tool
+    return register(tool, args, description, category="select")(run)
 
 
-@register(
-    "exclude",
-    ExcludeArgs,
+exclude = _set_filter(
+    "exclude", "remove", "Objects to drop from the target set (label phrase or ids).",
     "The target set minus the 'remove' objects, keeping the target order (e.g. 'the other chairs').",
-    category="select",
+    False, "nothing is left after removing 'remove' from 'target'", "target without the removed objects",
 )
-def exclude(scene: Scene, target: ObjRef, remove: ObjRef) -> ToolResult:
-    rows = resolve_ref(scene, target, "target")
-    drop = resolve_ref(scene, remove, "remove", allow_empty=True)
-    kept = rows[~np.isin(rows, drop)]
-    if len(kept) == 0:
-        raise ToolError("exclude: nothing is left after removing 'remove' from 'target'")
-    return _result("exclude", scene, kept, "target without the removed objects")
-
-
-class IntersectArgs(BaseModel):
-    model_config = STRICT
-    target: ObjRef = target_field()
-    other: ObjRef = Field(..., description="The second set (label phrase or ids); kept ids are in both.")
-
-
-@register(
-    "intersect",
-    IntersectArgs,
+intersect = _set_filter(
+    "intersect", "other", "The second set (label phrase or ids); kept ids are in both.",
     "The ids that are in both the target set and the 'other' set, in the target's order (e.g. combine "
     "the results of two relations).",
-    category="select",
+    True, "no object is in both 'target' and 'other'", "objects in both sets",
 )
-def intersect(scene: Scene, target: ObjRef, other: ObjRef) -> ToolResult:
-    rows = resolve_ref(scene, target, "target")
-    oth = resolve_ref(scene, other, "other", allow_empty=True)
-    kept = rows[np.isin(rows, oth)]
-    if len(kept) == 0:
-        raise ToolError("intersect: no object is in both 'target' and 'other'")
-    return _result("intersect", scene, kept, "objects in both sets")
