@@ -25,9 +25,11 @@ from __future__ import annotations
 import ast
 import csv
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from sort3d.scene.limits import check_regular_file, loads_json
 
@@ -164,19 +166,26 @@ def _check_file(path: Path) -> None:
         raise DatasetError(f"{path}: {problem}")
 
 
-def _csv_header(path: Path) -> list[str]:
-    _check_file(path)
+@contextmanager
+def _csv_file(path: Path, part: str) -> Iterator[TextIO]:
+    """``path`` opened for the csv module; a read error becomes a ``DatasetError`` naming the file
+    (``part``: what was being read, "csv header" or "csv")."""
     try:
         # utf-8-sig: a byte-order mark is not part of the first column's name
         with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            header = next(reader, None)
+            yield fh
     except OSError as e:
         raise DatasetError(f"{path}: cannot read statements file ({e.strerror})") from None
     except UnicodeDecodeError:
         raise DatasetError(f"{path}: not a UTF-8 text csv file") from None
     except csv.Error as e:
-        raise DatasetError(f"{path}: malformed csv header ({e})") from None
+        raise DatasetError(f"{path}: malformed {part} ({e})") from None
+
+
+def _csv_header(path: Path) -> list[str]:
+    _check_file(path)
+    with _csv_file(path, "csv header") as fh:
+        header = next(csv.reader(fh), None)
     if not header:
         raise DatasetError(f"{path}: empty csv file (no header row)")
     names = [h.strip() for h in header]
@@ -272,22 +281,17 @@ def read_referit3d_csv(path: str | Path, dataset: str | None = None) -> list[Sta
     if missing:
         raise DatasetError(f"{p}: {ds} csv is missing required column(s) {missing}")
     out: list[Statement] = []
-    try:
-        with p.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            reader.fieldnames = [f.strip() for f in (reader.fieldnames or [])]
-            for k, row in enumerate(reader):
-                line = k + 2
-                where = f"{p}, line {line}"
-                if None in row:  # more fields than the header
-                    raise DatasetError(f"{where}: row has more fields than the header")
-                if any(row.get(c) is None for c in required):
-                    raise DatasetError(f"{where}: row has fewer fields than the header")
-                out.append(_referit_row(row, ds, where, line))
-    except UnicodeDecodeError:
-        raise DatasetError(f"{p}: not a UTF-8 text csv file") from None
-    except csv.Error as e:
-        raise DatasetError(f"{p}: malformed csv ({e})") from None
+    with _csv_file(p, "csv") as fh:
+        reader = csv.DictReader(fh)
+        reader.fieldnames = [f.strip() for f in (reader.fieldnames or [])]
+        for k, row in enumerate(reader):
+            line = k + 2
+            where = f"{p}, line {line}"
+            if None in row:  # more fields than the header
+                raise DatasetError(f"{where}: row has more fields than the header")
+            if any(row.get(c) is None for c in required):
+                raise DatasetError(f"{where}: row has fewer fields than the header")
+            out.append(_referit_row(row, ds, where, line))
     if not out:
         raise DatasetError(f"{p}: csv has a header but no statements")
     return out

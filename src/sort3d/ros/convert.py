@@ -217,21 +217,25 @@ def scene_to_markers(scene: Scene, *, frame_id: str = "map", ns: str = "") -> li
     for k in range(scene.n):
         c = scene.colors[k]
         color = (0.5, 0.5, 0.5, 1.0) if np.isnan(c).any() else (*(float(v) / 255.0 for v in c), 1.0)
-        out.append(
-            MarkerData(
-                id=int(scene.ids[k]),
-                ns=ns,
-                type=CUBE,
-                action=ADD,
-                frame_id=frame_id,
-                position=tuple(float(v) for v in scene.obb_center[k]),  # type: ignore[arg-type]
-                orientation=yaw_to_quaternion(float(scene.obb_heading[k])),
-                scale=tuple(float(v) for v in scene.obb_size[k]),  # type: ignore[arg-type]
-                color=color,  # type: ignore[arg-type]
-                text=scene.labels[k],
-            )
-        )
+        out.append(_cube(scene, k, int(scene.ids[k]), ns, color, frame_id, text=scene.labels[k]))  # type: ignore[arg-type]
     return out
+
+
+def _cube(scene: Scene, k: int, mid: int, ns: str, color: tuple[float, float, float, float], frame_id: str, *,
+          min_size: float = 0.0, text: str = "") -> MarkerData:
+    """A CUBE marker on the oriented box of row ``k`` (each size at least ``min_size``)."""
+    return MarkerData(
+        id=mid,
+        ns=ns,
+        type=CUBE,
+        action=ADD,
+        frame_id=frame_id,
+        position=tuple(float(v) for v in scene.obb_center[k]),  # type: ignore[arg-type]
+        orientation=yaw_to_quaternion(float(scene.obb_heading[k])),
+        scale=tuple(max(float(v), min_size) for v in scene.obb_size[k]),  # type: ignore[arg-type]
+        color=color,
+        text=text,
+    )
 
 
 # ----------------------------------------------------------------------------- results -> ROS data
@@ -308,17 +312,7 @@ RESULT_NAMESPACES = ("sort3d/target", "sort3d/anchors", "sort3d/candidates", "so
 
 
 def _box_marker(scene: Scene, obj_id: int, ns: str, mid: int, color: tuple[float, float, float, float], frame_id: str) -> MarkerData:
-    k = scene.index_of(obj_id)
-    return MarkerData(
-        id=mid,
-        ns=ns,
-        type=CUBE,
-        frame_id=frame_id,
-        position=tuple(float(v) for v in scene.obb_center[k]),  # type: ignore[arg-type]
-        orientation=yaw_to_quaternion(float(scene.obb_heading[k])),
-        scale=tuple(max(float(v), 0.01) for v in scene.obb_size[k]),  # type: ignore[arg-type]
-        color=color,
-    )
+    return _cube(scene, scene.index_of(obj_id), mid, ns, color, frame_id, min_size=0.01)
 
 
 def _text_marker(text: str, pos: tuple[float, float, float], mid: int, frame_id: str, size: float = 0.18) -> MarkerData:
