@@ -8,6 +8,8 @@ Thresholds are module constants and documented in docs/toolbox.md.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from pydantic import BaseModel
 
@@ -44,12 +46,6 @@ def _best_anchor(score: np.ndarray) -> np.ndarray:
     return np.argmax(score, axis=0)
 
 
-def _targets_anchors_box(scene: Scene, target: ObjRef, anchor: ObjRef) -> tuple[np.ndarray, np.ndarray, str]:
-    """Target rows, anchor rows and the measured box kind of the scene's dataset."""
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    return t, a, geo.measured_box(scene)
-
-
 def _pick(mat: np.ndarray, k: np.ndarray) -> np.ndarray:
     return mat[k, np.arange(mat.shape[1])]
 
@@ -58,6 +54,24 @@ class TargetAnchorArgs(BaseModel):
     model_config = STRICT
     target: ObjRef = target_field()
     anchor: ObjRef = anchor_field()
+
+
+_PairKernel = Callable[[Scene, np.ndarray, np.ndarray, str], ToolResult]
+
+
+def _pair_tool(description: str) -> Callable[[_PairKernel], Callable[..., ToolResult]]:
+    """Register a (target, anchor) relation under the kernel's name: the tool resolves the target rows,
+    the anchor rows and the dataset's measured box kind, then runs ``kernel(scene, t, a, box)``."""
+
+    def deco(kernel: _PairKernel) -> Callable[..., ToolResult]:
+        def run(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
+            t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
+            return kernel(scene, t, a, geo.measured_box(scene))
+
+        run.__name__ = run.__qualname__ = kernel.__name__
+        return register(kernel.__name__, TargetAnchorArgs, description)(run)
+
+    return deco
 
 
 def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -70,29 +84,19 @@ def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) 
     return score, holds, gap, iom
 
 
-@register(
-    "find_above",
-    TargetAnchorArgs,
-    "Targets above the anchor ('above', 'over'): the target's bottom is above the anchor's top and their "
-    "footprints overlap (seen from above). All candidates best first; evidence gap_m (vertical gap, "
-    "negative = not above) and overlap (footprint intersection over the smaller footprint).",
-)
-def find_above(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    t, (a,) = resolve_targets_anchors(scene, target, [("anchor", anchor)])
-    score, holds, gap, iom = _above_scores(scene, a, t, geo.measured_box(scene))
+@_pair_tool("Targets above the anchor ('above', 'over'): the target's bottom is above the anchor's top and their "
+            "footprints overlap (seen from above). All candidates best first; evidence gap_m (vertical gap, "
+            "negative = not above) and overlap (footprint intersection over the smaller footprint).")
+def find_above(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
+    score, holds, gap, iom = _above_scores(scene, a, t, box)
     k = _best_anchor(score)
     return _vertical_result("find_above", scene, t, a, k, score, holds, gap, iom, "above")
 
 
-@register(
-    "find_below",
-    TargetAnchorArgs,
-    "Targets below / under / beneath the anchor: the target's top is below the anchor's bottom with "
-    "overlapping footprints, or the target stands under the anchor's top within its footprint (a chair "
-    "under a table). All candidates best first; evidence gap_m and overlap.",
-)
-def find_below(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    t, a, box = _targets_anchors_box(scene, target, anchor)
+@_pair_tool("Targets below / under / beneath the anchor: the target's top is below the anchor's bottom with "
+            "overlapping footprints, or the target stands under the anchor's top within its footprint (a chair "
+            "under a table). All candidates best first; evidence gap_m and overlap.")
+def find_below(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
     s_up, strict, gap_t, iom_t = _above_scores(scene, t, a, box)  # (T, A): anchor above target
     strict, gap, iom = strict.T, gap_t.T, iom_t.T  # (A, T)
     zlo, zhi = geo.z_bounds(scene)
@@ -179,27 +183,19 @@ def _support_pairs(scene: Scene, sup: np.ndarray, on: np.ndarray, box: str) -> t
 _MODES = np.array(["none", "hanging", "within", "contact"])
 
 
-@register(
-    "find_on",
-    TargetAnchorArgs,
-    "Targets on / on top of / lying on / supported by the anchor: the target's bottom touches the "
-    "anchor's top (within 0.15 m) with at least 30% of its footprint over the anchor, or it rests inside "
-    "the anchor's box (e.g. on a shelf), or it hangs on the anchor's side (a picture on the wall). All "
-    "candidates best first; evidence gap_m, cover and mode (contact / within / hanging).",
-)
-def find_on(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    return _support_ranking("find_on", scene, target, anchor, target_on_anchor=True)
+@_pair_tool("Targets on / on top of / lying on / supported by the anchor: the target's bottom touches the "
+            "anchor's top (within 0.15 m) with at least 30% of its footprint over the anchor, or it rests inside "
+            "the anchor's box (e.g. on a shelf), or it hangs on the anchor's side (a picture on the wall). All "
+            "candidates best first; evidence gap_m, cover and mode (contact / within / hanging).")
+def find_on(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
+    return _support_ranking("find_on", scene, t, a, box, target_on_anchor=True)
 
 
-@register(
-    "find_supporting",
-    TargetAnchorArgs,
-    "Targets that support the anchor ('the table with a lamp on top', 'supporting the monitor'): the "
-    "anchor rests on the target. All candidates best first; evidence gap_m and cover (fraction of the "
-    "anchor's footprint over the target).",
-)
-def find_supporting(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    return _support_ranking("find_supporting", scene, target, anchor, target_on_anchor=False)
+@_pair_tool("Targets that support the anchor ('the table with a lamp on top', 'supporting the monitor'): the "
+            "anchor rests on the target. All candidates best first; evidence gap_m and cover (fraction of the "
+            "anchor's footprint over the target).")
+def find_supporting(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
+    return _support_ranking("find_supporting", scene, t, a, box, target_on_anchor=False)
 
 
 def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_on_anchor: bool,
@@ -233,9 +229,9 @@ def _support_best(scene: Scene, t: np.ndarray, a: np.ndarray, box: str, target_o
     return k, pairs
 
 
-def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, target_on_anchor: bool) -> ToolResult:
+def _support_ranking(tool: str, scene: Scene, t: np.ndarray, a: np.ndarray, box: str,
+                     target_on_anchor: bool) -> ToolResult:
     """find_on (the target rests on the anchor) and find_supporting (the anchor rests on the target)."""
-    t, a, box = _targets_anchors_box(scene, target, anchor)
     k, (score_k, holds_k, gap_k, cover_k, mode_k) = _support_best(scene, t, a, box, target_on_anchor)
     ev_gap, ev_cov, ev_mode = gap_k, cover_k, _MODES[mode_k]
     if target_on_anchor:
@@ -258,15 +254,10 @@ def _support_ranking(tool: str, scene: Scene, target: ObjRef, anchor: ObjRef, ta
     )
 
 
-@register(
-    "find_inside",
-    TargetAnchorArgs,
-    "Targets inside / in / within the anchor (a box, drawer, cabinet, sink, fridge...): the share of the "
-    "target's box volume inside the anchor's box, its centre inside the anchor and a smaller volume. All "
-    "candidates best first; evidence inside_fraction.",
-)
-def find_inside(scene: Scene, target: ObjRef, anchor: ObjRef) -> ToolResult:
-    t, a, box = _targets_anchors_box(scene, target, anchor)
+@_pair_tool("Targets inside / in / within the anchor (a box, drawer, cabinet, sink, fridge...): the share of the "
+            "target's box volume inside the anchor's box, its centre inside the anchor and a smaller volume. All "
+            "candidates best first; evidence inside_fraction.")
+def find_inside(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
     ov = geo.overlap_ratios(scene, t, a, box)
     zf = geo.z_overlap_fraction(scene, t, a)
     frac = np.minimum(ov["r_t"], 1.0) * zf
