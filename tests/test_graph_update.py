@@ -4,6 +4,7 @@ graph a full rebuild gives (same links, same components); the grid neighbour sea
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
@@ -135,3 +136,31 @@ def test_grid_pairs_equal_the_kd_tree_pairs(seed, m, floors, radius):
     want = want[np.abs(pts[want[:, 0], 2] - pts[want[:, 1], 2]) <= 0.35]
     canon = [{tuple(sorted(p)) for p in x.tolist()} for x in (got, want)]
     assert canon[0] == canon[1]
+
+
+def test_service_patch_carries_the_graph_to_the_new_revision():
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from sort3d.service.app import ServiceConfig, create_app
+    from sort3d.service.store import MemoryStore
+
+    doc = scene_to_dict(load_demo_scene(), include_free_space=False)
+    sid = doc["scene_id"]
+    with TestClient(create_app(ServiceConfig(), MemoryStore())) as c:
+        assert c.put(f"/scenes/{sid}", json=doc).status_code in (200, 201)
+        go = {"utterance": "go to the table", "engine": "offline"}
+        first = c.post(f"/scenes/{sid}/ground", json=go)
+        assert first.status_code == 200 and first.json()["steps"]
+        lamp = next(o for o in doc["objects"] if o["label"] in ("plant", "lamp"))
+        r = c.patch(f"/scenes/{sid}/objects", json={"delete": [lamp["id"]]})
+        assert r.status_code == 200
+        rev = r.json()["revision"]
+        scene = c.app.state.cache.get((sid, rev))
+        g = G.free_space_graph(scene)
+        assert g is not None and g.built == "update"
+        want = G.free_space_graph(scene_from_dict(scene_to_dict(scene, include_free_space=False)))
+        assert want is not None
+        _assert_same_graph(g, want)
+        again = c.post(f"/scenes/{sid}/ground", json=go)
+        assert again.status_code == 200 and again.json()["steps"]
