@@ -164,3 +164,20 @@ def test_service_patch_carries_the_graph_to_the_new_revision():
         _assert_same_graph(g, want)
         again = c.post(f"/scenes/{sid}/ground", json=go)
         assert again.status_code == 200 and again.json()["steps"]
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), w=st.integers(3, 30), h=st.integers(3, 30), floors=st.integers(1, 2))
+def test_skipping_the_point_search_on_flat_grids_keeps_the_components(seed, w, h, floors):
+    p = _grid_points(seed, w, h, floors, jitter=False)
+    assume(len(p) >= 2)
+    fast = G.build_graph(p, "file")
+    orig = G._point_pairs_are_bridges
+    try:
+        G._point_pairs_are_bridges = lambda *a: False  # type: ignore[assignment]
+        slow = G.build_graph(p, "file")
+    finally:
+        G._point_pairs_are_bridges = orig  # type: ignore[assignment]
+    assert fast.reps is not None and fast.rep_of is not None
+    assert orig(fast.spacing, p[:, 2], p[fast.reps[fast.rep_of], 2])  # the skip applies on a flat grid
+    assert np.array_equal(_partition(fast.labels), _partition(slow.labels))

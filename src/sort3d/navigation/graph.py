@@ -348,8 +348,23 @@ def _links(pts: np.ndarray, spacing: float, lattice: np.ndarray | None, reps: np
     rpairs = wr[neighbour_pairs(rpts[wr], spacing, BRIDGE_GAP, MAX_STEP_Z, rlat)] if len(wr) > 1 \
         else np.zeros((0, 2), dtype=np.int64)
     node = rep_of if rows is None else rep_of[rows]
+    if lat is not None and _point_pairs_are_bridges(spacing, sub[:, 2], rpts[node, 2]):
+        return _unique_links(rpairs, len(reps))
     mapped = neighbour_pairs(sub, spacing, radius, MAX_STEP_Z, lat, _point_links(rpts, node))
     return _unique_links(np.concatenate([rpairs, mapped]), len(reps))
+
+
+def _point_pairs_are_bridges(spacing: float, z: np.ndarray, rep_z: np.ndarray) -> bool:
+    """Whether, for points on a grid, every point pair is inside one cell or already a bridge, so the point
+    search can be skipped: a link joins grid neighbours (at most one spacing apart per axis, which is less
+    than a cell), so their cells are adjacent and the cells' representatives lie less than 2 cells per
+    axis apart (2 x 0.15 x sqrt 2 = 0.42 m < BRIDGE_GAP); and when every point has its representative's
+    height, the pair's height difference is the representatives' (<= MAX_STEP_Z)."""
+    cell = BRIDGE_GAP / 3.0
+    one_step = int(np.floor(LINK_SPACINGS + 4.0 * LATTICE_TOL)) == 1
+    reach = (1.0 + 2.0 * LATTICE_TOL) * spacing  # a link's largest offset along an axis
+    return bool(one_step and reach < cell and 2.0 * cell * np.sqrt(2.0) < BRIDGE_GAP * (1 - 1e-6)
+                and np.array_equal(z, rep_z))
 
 
 def _point_links(rpts: np.ndarray, node: np.ndarray) -> Emit:
