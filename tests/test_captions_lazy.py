@@ -85,3 +85,109 @@ def test_engine_hook_captions_then_grounds(painted) -> None:
     res2 = ground(scene, f"the {names[rows[0]]} chair", captioner=lazy).to_dict()
     assert res2["target_id"] == int(scene.ids[rows[0]]) and lazy.captioned == 2
     assert np.isnan(scene.colors).all()  # the caller's scene is untouched
+
+
+# ------------------------------------------------------------------ the LLM engine: captions from the filter's ids
+def _llm_cfg():
+    from sort3d.llm.config import LLMConfig
+
+    return LLMConfig(base_url="http://scripted.invalid/v1", model="scripted-model", backoff_base=0.0,
+                     max_agent_steps=4, max_retries=0, cache_path=None)
+
+
+def _pick_by_caption(colour: str, seen: list[str]):
+    """A scripted reasoning turn: read the object list the model was shown and pick the chair whose
+    caption names ``colour`` (so the pick is only right when the captions reached the reasoning stage)."""
+    import json as _json
+
+    def reply(request):
+        user = [m for m in request["messages"] if m["role"] == "user"][-1]["content"]
+        seen.append(user)
+        listed = user.split("\nInstruction:", 1)[0]
+        rows = _json.loads(listed[listed.index("[["):])  # [id, label, x, y, z, dx, dy, dz, (front), (caption)]
+        pick = [r[0] for r in rows if r[1] == "chair" and isinstance(r[-1], str) and colour in r[-1]]
+        return ("tool", "pick_object", {"object_id": pick[0] if pick else rows[0][0]})
+
+    return reply
+
+
+def test_llm_engine_captions_exactly_the_filtered_ids(painted) -> None:
+    from sort3d.llm.testing import ScriptedProvider
+
+    scene, names, fs = painted
+    rows = [k for k, lab in enumerate(scene.labels) if lab == "chair"]
+    chairs = [int(scene.ids[k]) for k in rows]
+    k = rows[1]
+    seen: list[str] = []
+    lazy = LazyCaptioner(fs)
+    # the model's filter keeps one chair; the recall net adds the other (same class): both are captioned
+    script = [("text", '{"objects": ["chair"]}'), ("text", f'{{"ids": [{chairs[0]}]}}'),
+              _pick_by_caption(names[k], seen)]
+    res = ground(scene, f"the {names[k]} chair", engine="llm",
+                 llm_config=ScriptedProvider(script, config=_llm_cfg())).to_dict()
+    assert "captions" not in res  # no captioner: the result has no captions block
+    script = [("text", '{"objects": ["chair"]}'), ("text", f'{{"ids": [{chairs[0]}]}}'),
+              _pick_by_caption(names[k], seen)]
+    res = ground(scene, f"the {names[k]} chair", engine="llm", captioner=lazy,
+                 llm_config=ScriptedProvider(script, config=_llm_cfg())).to_dict()
+    kept = sorted(res["filtered_ids"])
+    assert kept == sorted(chairs)
+    assert res["captions"]["stages"] == ["llm_filter"]
+    assert res["captions"]["captioned"] == kept and res["captions"]["requested"] == kept
+    assert lazy.captioned == len(kept)  # nothing but the kept ids
+    assert res["target_id"] == int(scene.ids[k])  # the reasoning stage saw the captions
+    assert "The chair is" in seen[-1] and "The chair is" not in seen[0]  # the run without a captioner saw none
+    assert res["timing_ms"]["caption"] > 0 and any("captioned 2 object(s)" in n for n in res["notes"])
+    # a later request reuses them: no new captions
+    script = [("text", '{"objects": ["chair"]}'), ("text", f'{{"ids": {chairs}}}'),
+              _pick_by_caption(names[rows[0]], seen)]
+    res2 = ground(scene, f"the {names[rows[0]]} chair", engine="llm", captioner=lazy,
+                  llm_config=ScriptedProvider(script, config=_llm_cfg())).to_dict()
+    assert res2["captions"]["captioned"] == [] and res2["captions"]["reused"] == kept
+    assert res2["target_id"] == int(scene.ids[rows[0]]) and lazy.captioned == len(kept)
+
+
+def test_llm_engine_server_down_falls_back_with_utterance_captions(painted) -> None:
+    from sort3d.llm.provider import ProviderError
+    from sort3d.llm.testing import ScriptedProvider
+
+    scene, names, fs = painted
+    rows = [k for k, lab in enumerate(scene.labels) if lab == "chair"]
+    k = rows[0]
+    lazy = LazyCaptioner(fs)
+    down = ProviderError("connection refused", reason="connection")
+    res = ground(scene, f"the {names[k]} chair", engine="llm", captioner=lazy,
+                 llm_config=ScriptedProvider([down, down, down], config=_llm_cfg())).to_dict()
+    assert res["fallback"] is True
+    assert res["captions"]["stages"] == ["utterance"]  # the filter never ran: the offline stand-in
+    assert sorted(res["captions"]["captioned"]) == sorted(int(scene.ids[r]) for r in rows)
+    assert res["target_id"] == int(scene.ids[k])  # the offline fallback used the captions
+
+
+def test_caption_failure_is_an_error_of_the_result(painted, tmp_path) -> None:
+    import shutil
+
+    scene, names, fs = painted
+    copy = tmp_path / "frames"
+    shutil.copytree(fs.root, copy)
+    lazy = LazyCaptioner(load_frames(copy))
+    for p in (copy / "color").iterdir():
+        p.write_bytes(b"not a jpeg")
+    res = ground(scene, "the chair", captioner=lazy).to_dict()
+    assert res["target_id"] is not None  # answered without the captions
+    assert any(e.startswith("captions (utterance):") for e in res["errors"])
+    assert res["captions"]["captioned"] == []
+
+
+def test_moved_object_is_captioned_again(painted) -> None:
+    import dataclasses
+
+    scene, names, fs = painted
+    lazy = LazyCaptioner(fs)
+    a = int(scene.ids[0])
+    lazy.ensure(scene, [a])
+    assert lazy.ensure_report(scene, [a]).reused == [a]
+    moved = dataclasses.replace(scene, obb_center=scene.obb_center.copy())
+    moved.obb_center[0, 0] += 0.05
+    rep = lazy.ensure_report(moved, [a])
+    assert rep.captioned == [a] and lazy.captioned == 2

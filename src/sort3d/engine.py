@@ -96,7 +96,8 @@ class GroundResult:
     ignored_words, errors, notes, latency_ms, timing_ms; ``steps`` for navigation; ``llm`` (usage,
     cost, fallback, ...) and its hoisted ``usage``, ``cost_usd``, ``fallback``, ``filtered_ids`` for
     the LLM engine; the verdict fields ``status``, ``mismatches``, ``alternatives``, ``question``,
-    ``options`` when set.
+    ``options`` when set; ``captions`` (which objects the lazy captioner captioned for this request)
+    when a captioner was given.
     """
 
     utterance: str
@@ -141,6 +142,8 @@ class GroundResult:
     def options(self) -> list[dict[str, Any]] | None:
         return None if self.verdict is None else self.verdict.get("options")
     hybrid: dict[str, Any] | None = None  # the hybrid engine's decision: {"escalated": bool, "why": ...}
+    # the lazy captioner's work for this request (ground(..., captioner=...)); unset = left out of to_dict()
+    captions: dict[str, Any] | None = None
 
     @property
     def is_navigation(self) -> bool:
@@ -177,6 +180,8 @@ class GroundResult:
                     d[key] = json_safe(self.llm[key])
         if self.hybrid is not None:
             d["hybrid"] = json_safe(self.hybrid)
+        if self.captions is not None:
+            d["captions"] = json_safe(self.captions)
         return d
 
 
@@ -345,7 +350,8 @@ def offline_fallback(scene: Scene, utterance: str) -> Program:
 
 
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | None = None,
-                 draft_ids: list[int] | None = None) -> tuple[Program | None, dict[str, Any], list[str]]:
+                 draft_ids: list[int] | None = None,
+                 after_filter: Any = None) -> tuple[Program | None, dict[str, Any], list[str]]:
     """The LLM path: the agent's run record, then (when the model gave no program) the offline fallback.
 
     Returns (program, the ``llm`` block of the result, errors). The fallback decision lives here, not in
@@ -360,7 +366,7 @@ def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | 
     offline = _OfflineOnce(scene, utterance)
     try:
         run = ground_llm(scene, utterance, llm_config, tool_hint=offline.tools, draft=draft,
-                         draft_ids=draft_ids or [])
+                         draft_ids=draft_ids or [], after_filter=after_filter)
     except LLMConfigError as e:
         raise GroundingError(f"LLM configuration: {e}") from None
     meta = run.to_meta()
@@ -399,6 +405,51 @@ class _OfflineOnce:
         from .program.ir import CallStep
 
         return sorted({s.tool for s in prog.steps if isinstance(s, CallStep)})
+
+
+class _LazyCaptions:
+    """One request's use of a lazy captioner (``sort3d.captions.LazyCaptioner``): caption the objects a
+    stage keeps, record what was done in ``result.captions`` / ``notes`` / ``timing_ms["caption"]``.
+    A captioning failure (unreadable frame, VLM unreachable) is an error of the result, not a crash:
+    the request is answered without the new captions."""
+
+    def __init__(self, captioner: Any, result: GroundResult) -> None:
+        self.captioner, self.result = captioner, result
+        self.scene: Scene | None = None  # the scene after the last stage that captioned
+
+    def _run(self, stage: str, scene: Scene, work: Any, ids: list[int] | None) -> Scene:
+        t0 = time.perf_counter()
+        res = self.result
+        block = res.captions
+        if block is None:
+            block = res.captions = {"backend": getattr(self.captioner, "backend", None), "stages": [],
+                                    "requested": [], "captioned": [], "reused": [], "kept": [], "not_visible": []}
+        block["stages"].append(stage)
+        try:
+            rep = work()
+        except (Sort3DError, OSError) as e:  # CaptionError and unreadable files
+            res.errors.append(f"captions ({stage}): {e}")
+            return scene
+        finally:
+            res.timing_ms["caption"] = res.timing_ms.get("caption", 0.0) + (time.perf_counter() - t0) * 1000.0
+        got = rep.to_dict()
+        asked = ids if ids is not None else [*got["captioned"], *got["reused"], *got["kept"], *got["not_visible"]]
+        for key, vals in (("requested", asked), *((k, got[k]) for k in ("captioned", "reused", "kept", "not_visible"))):
+            block[key] = sorted({*block[key], *(int(v) for v in vals)})
+        if got["captioned"]:
+            shown = ", ".join(str(i) for i in got["captioned"][:12]) + (" ..." if len(got["captioned"]) > 12 else "")
+            res.notes.append(f"captioned {len(got['captioned'])} object(s) from the frames for this request "
+                             f"({block['backend']} captioner, {stage}): {shown}")
+        self.scene = rep.scene
+        return rep.scene
+
+    def utterance(self, scene: Scene, text: str) -> Scene:
+        """The objects whose label the request names (the offline engine's stand-in for the filter)."""
+        return self._run("utterance", scene, lambda: self.captioner.prepare_report(scene, text), None)
+
+    def after_filter(self, scene: Scene, ids: list[int]) -> Scene:
+        """Exactly the ids the LLM filter kept (``sort3d.llm.agent.ground_llm(after_filter=...)``)."""
+        return self._run("llm_filter", scene, lambda: self.captioner.ensure_report(scene, ids), list(ids))
 
 
 def run_program(scene: Scene, program: Program, *, robot_position: Any = None) -> GroundResult:
@@ -475,16 +526,16 @@ def ground(
     "no, the other one", "the one by the window", "yes", "and then go to the sofa".
     ``intent_embedder``: a sentence-embedding callable for indirect requests the need table does not
     list (``sort3d.language.embedding.load_minilm_embedder()``).
-    ``captioner``: optional lazy captioner (``sort3d.captions.LazyCaptioner``); its
-    ``prepare(scene, utterance)`` captions, once, the objects the request names before grounding."""
+    ``captioner``: optional lazy captioner (``sort3d.captions.LazyCaptioner``): the offline engine
+    captions, once, the objects whose label the request names before compiling; the LLM engine captions
+    exactly the ids its object filter keeps, before the reasoning stage sees them (hybrid: both, the
+    second only when it escalates). ``result.captions`` says what was captioned for this request."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise GroundingError(f"ground() needs a Scene, got {type(scene).__name__}")
     if engine not in ENGINES:
         raise GroundingError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     text, notes = _check_utterance(utterance)
-    if captioner is not None:
-        scene = captioner.prepare(scene, text)
     if robot_position is not None:
         from .navigation.waypoints import NavigationError, parse_position
 
@@ -497,6 +548,9 @@ def ground(
         result.errors.append(f"scene {scene.scene_id} has no objects")
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
         return result
+    lazy = _LazyCaptions(captioner, result) if captioner is not None else None
+    if lazy is not None and engine != "llm":
+        scene = lazy.utterance(scene, text)
     tc = time.perf_counter()
     program: Any = None
     parse: Any = None
@@ -528,15 +582,20 @@ def ground(
         compile_text = intent_text
         result.notes.append(f"indirect request: '{result.intent['need']}' -> {intent_text!r}")  # type: ignore[index]
     if engine == "hybrid":
-        _ground_hybrid(scene, compile_text, llm_config, robot_position, result, tc)
+        _ground_hybrid(scene, compile_text, llm_config, robot_position, result, tc, lazy)
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
         return result
     try:
         if engine == "offline":
             program, parse, parse_notes = _compile_offline_debug(scene, compile_text)
         else:
-            program, result.llm, errs = _compile_llm(scene, compile_text, llm_config)
+            program, result.llm, errs = _compile_llm(scene, compile_text, llm_config,
+                                                     after_filter=None if lazy is None else lazy.after_filter)
             result.errors.extend(errs)
+            if lazy is not None:
+                # the filter's ids were captioned; when the filter never ran (server down) the offline
+                # fallback gets the objects the request names
+                scene = lazy.scene if lazy.scene is not None else lazy.utterance(scene, compile_text)
     except GroundingError:
         raise
     except ValueError as e:  # ToolError, pydantic validation errors, the compiler's own complaints
@@ -662,7 +721,8 @@ def llm_tool_hint(scene: Scene, utterance: str) -> list[str] | None:
     return _OfflineOnce(scene, utterance).tools(scene, utterance)
 
 
-def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any, result: GroundResult, tc: float) -> None:
+def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any, result: GroundResult, tc: float,
+                   lazy: _LazyCaptions | None = None) -> None:
     """Offline first; the LLM only when the offline answer is not confident (with it as a draft)."""
     tri = hybrid_triage(scene, text, robot_position)
     if not tri.escalate:
@@ -677,8 +737,11 @@ def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any
         result.hybrid = {"escalated": False}
         return
     llm_program, result.llm, errs = _compile_llm(scene, text, llm_config, draft=tri.draft or None,
-                                                 draft_ids=tri.draft_ids)
+                                                 draft_ids=tri.draft_ids,
+                                                 after_filter=None if lazy is None else lazy.after_filter)
     result.errors.extend(errs)
+    if lazy is not None and lazy.scene is not None:
+        scene = lazy.scene  # the triage's captions plus the filter's
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
     result.hybrid = {"escalated": True, "why": tri.why}
     if llm_program is not None:

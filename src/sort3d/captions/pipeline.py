@@ -272,10 +272,36 @@ def ids_in_utterance(scene: Scene, utterance: str) -> list[int]:
     return [int(i) for i in scene.ids[mask]]
 
 
+@dataclass
+class LazyReport:
+    """What one ``LazyCaptioner.ensure_report`` call did: the scene with the captions, the ids captioned
+    for this call, those reused from earlier calls, those left with the caption the scene already had,
+    and those not visible in any frame."""
+
+    scene: Scene
+    backend: str
+    captioned: list[int] = field(default_factory=list)
+    reused: list[int] = field(default_factory=list)
+    kept: list[int] = field(default_factory=list)
+    not_visible: list[int] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"backend": self.backend, "captioned": list(self.captioned), "reused": list(self.reused),
+                "kept": list(self.kept), "not_visible": list(self.not_visible)}
+
+
+def _box_key(scene: Scene, row: int) -> tuple[Any, ...]:
+    """An object's label and box to the millimetre: a moved or relabelled object is captioned again."""
+    geo = np.concatenate([scene.obb_center[row], scene.obb_size[row], [scene.obb_heading[row]]])
+    return (scene.labels[row], *np.round(geo * 1000.0).astype(np.int64).tolist())
+
+
 class LazyCaptioner:
     """Caption objects on demand, once: ``ensure(scene, ids)`` returns the scene with captions for
-    ``ids`` (and every object captioned before in this scene), captioning only the new ones.
-    Thread-safe. ``prepare(scene, utterance)`` ensures the objects whose label the request names."""
+    ``ids`` (and every object captioned before in this scene), captioning only the new ones (an object
+    whose label or box changed counts as new). Thread-safe. ``prepare(scene, utterance)`` ensures the
+    objects whose label the request names; ``ensure_report`` / ``prepare_report`` also say what was done."""
 
     def __init__(self, frames: FrameSet, *, vlm: VLMLike | None = None, clip: ClipLike | None = None,
                  options: CaptionOptions | None = None):
@@ -283,27 +309,56 @@ class LazyCaptioner:
         self.vlm = vlm
         self.clip = clip
         self.options = options or CaptionOptions(overwrite=False)
-        self._done: dict[tuple[str, int], ObjectCaption] = {}
+        self._done: dict[tuple[str, int], tuple[tuple[Any, ...], ObjectCaption]] = {}
         self._lock = threading.Lock()
         self.captioned = 0
 
-    def ensure(self, scene: Scene, ids: Any) -> Scene:
+    @property
+    def backend(self) -> str:
+        return "vlm" if self.vlm is not None else "offline"
+
+    def known(self, scene_id: str) -> list[ObjectCaption]:
+        """The captions made so far for objects of ``scene_id``."""
+        with self._lock:
+            return [r for (s, _), (_, r) in self._done.items() if s == scene_id]
+
+    def ensure_report(self, scene: Scene, ids: Any) -> LazyReport:
+        t0 = time.perf_counter()
         rows = _rows(scene, ids)
         sid = scene.scene_id
+        rep = LazyReport(scene, self.backend)
         with self._lock:
-            todo = [int(scene.ids[r]) for r in rows if (sid, int(scene.ids[r])) not in self._done
-                    and (self.options.overwrite or not scene.captions[r])]
+            todo: list[int] = []
+            for r in rows:
+                oid = int(scene.ids[r])
+                got = self._done.get((sid, oid))
+                if got is not None and got[0] == _box_key(scene, int(r)):
+                    (rep.not_visible if got[1].caption is None else rep.reused).append(oid)
+                elif not self.options.overwrite and scene.captions[r]:
+                    rep.kept.append(oid)  # the scene's own caption (from the map file) stays
+                else:
+                    todo.append(oid)
             if todo:
-                for r in caption_objects(scene, self.frames, todo, vlm=self.vlm, clip=self.clip, options=self.options):
-                    self._done[(sid, r.id)] = r
+                for res in caption_objects(scene, self.frames, todo, vlm=self.vlm, clip=self.clip,
+                                           options=self.options):
+                    self._done[(sid, res.id)] = (_box_key(scene, scene.index_of(res.id)), res)
+                    (rep.captioned if res.caption is not None else rep.not_visible).append(res.id)
                 self.captioned += len(todo)
-            known = [r for (s, i), r in self._done.items() if s == sid and scene.has_id(i)]
-        if not known:
-            return scene
-        return apply_captions(scene, known, overwrite=self.options.overwrite, fill_rgb=self.options.fill_rgb)
+            known = [r for (s, i), (key, r) in self._done.items()
+                     if s == sid and scene.has_id(i) and key == _box_key(scene, scene.index_of(i))]
+        if known:
+            rep.scene = apply_captions(scene, known, overwrite=self.options.overwrite, fill_rgb=self.options.fill_rgb)
+        rep.seconds = time.perf_counter() - t0
+        return rep
+
+    def ensure(self, scene: Scene, ids: Any) -> Scene:
+        return self.ensure_report(scene, ids).scene
+
+    def prepare_report(self, scene: Scene, utterance: str) -> LazyReport:
+        return self.ensure_report(scene, ids_in_utterance(scene, utterance))
 
     def prepare(self, scene: Scene, utterance: str) -> Scene:
-        return self.ensure(scene, ids_in_utterance(scene, utterance))
+        return self.prepare_report(scene, utterance).scene
 
     def __call__(self, scene: Scene, ids: Any) -> Scene:
         return self.ensure(scene, ids)

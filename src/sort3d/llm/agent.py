@@ -724,12 +724,14 @@ def as_config(config: Any) -> LLMConfig:
 
 
 ToolHint = Callable[[Scene, str], Iterable[str] | None]
+AfterFilter = Callable[[Scene, list[int]], Scene]
 
 
 def ground_llm(scene: Scene, utterance: str,
                config: LLMConfig | Provider | dict | str | os.PathLike | None = None, *,
                provider: Provider | None = None, task: str | None = None, tool_hint: ToolHint | None = None,
-               draft: str | None = None, draft_ids: Iterable[int] = ()) -> LLMRun:
+               draft: str | None = None, draft_ids: Iterable[int] = (),
+               after_filter: AfterFilter | None = None) -> LLMRun:
     """Ground one utterance with the LLM agent; returns the typed run record.
 
     Never raises for model/server problems: the record then has ``program=None`` and a
@@ -742,6 +744,8 @@ def ground_llm(scene: Scene, utterance: str,
     are offered. ``draft`` (hybrid engine): a compiled offline program with its evidence, shown for the
     model to confirm or correct; then the filter is the recall net plus ``draft_ids`` (no filter
     queries) and the worked example is left out.
+    ``after_filter(scene, kept_ids)`` runs between the filter and the reasoning stage and returns the
+    scene the reasoning sees (the engine's lazy captioner captions exactly the kept ids there).
     """
     if not isinstance(utterance, str) or not utterance.strip():
         raise ValueError("utterance is empty")
@@ -763,6 +767,8 @@ def ground_llm(scene: Scene, utterance: str,
             extra = [int(i) for i in draft_ids if scene.has_id(int(i))]
             flt.ids = sorted(set(flt.ids) | set(extra))
         rec.filter = flt
+        if after_filter is not None:
+            scene = after_filter(scene, list(flt.ids))
         out = run_agent(provider, scene, utterance, flt.ids, task, usage, tools_only=only, draft=draft,
                         example=False if draft else None)
         rec.steps_used, rec.transcript, rec.tool_mode = out.turns, out.transcript, out.mode
