@@ -161,24 +161,29 @@ class LLMOptions:
         return _llm_config(engine, self.config, self.flags, extra)
 
 
-def llm_options(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Add the 13 LLM options to a typer command; the command receives them as ``llm: LLMOptions``."""
+def option_group(fn: Callable[..., Any], param: str, options: dict[str, Any],
+                 pack: Callable[[dict[str, Any]], Any]) -> Callable[..., Any]:
+    """Add the typer ``options`` (name -> annotation, default None) to command ``fn``, which receives
+    them packed into one argument ``param`` (``pack(values)``). Groups can be stacked."""
     sig = inspect.signature(fn, eval_str=True)
     hints = get_type_hints(fn, include_extras=True)
-    own = [p for name, p in sig.parameters.items() if name != "llm"]
-    added = []
-    for name, tp in _LLM_OPTION_TYPES.items():
-        ann = tp if name == "llm_config" else Annotated[tp, typer.Option(help=LLM_FLAGS[name][1])]
-        added.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=ann))
+    own = [p for name, p in sig.parameters.items() if name != param]
+    added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=ann)
+             for name, ann in options.items()]
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        cfg = kwargs.pop("llm_config", None)
-        flags = {k: kwargs.pop(k, None) for k in LLM_FLAGS}
-        return fn(*args, llm=LLMOptions(cfg, flags), **kwargs)
+        return fn(*args, **{param: pack({k: kwargs.pop(k, None) for k in options})}, **kwargs)
 
     params = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own] + added
     wrapper.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
-    wrapper.__annotations__ = {**{k: v for k, v in hints.items() if k != "llm"},
+    wrapper.__annotations__ = {**{k: v for k, v in hints.items() if k != param},
                                **{p.name: p.annotation for p in added}}
     return wrapper
+
+
+def llm_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add the 13 LLM options to a typer command; the command receives them as ``llm: LLMOptions``."""
+    options = {name: tp if name == "llm_config" else Annotated[tp, typer.Option(help=LLM_FLAGS[name][1])]
+               for name, tp in _LLM_OPTION_TYPES.items()}
+    return option_group(fn, "llm", options, lambda v: LLMOptions(v.pop("llm_config"), v))

@@ -1,15 +1,54 @@
-"""``sort3d caption`` (captions and colour names from posed frames) and ``sort3d bench caption``."""
+"""``sort3d caption`` (captions and colour names from posed frames) and ``sort3d bench caption``;
+``captioner_options``: the frames / CLIP / VLM options that ``sort3d serve`` and ``sort3d ros`` share."""
 
 from __future__ import annotations
 
 import json
-import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-from .base import _fail, _load_scene, app, bench_app, console, err_console
+from .base import _fail, _load_scene, app, bench_app, console, err_console, option_group
+
+# option name (= CaptionerConfig field) -> (type, help); every one defaults to CaptionerConfig's value
+CAPTION_FLAGS: dict[str, tuple[Any, str]] = {
+    "camera": (str, "pinhole | equirectangular (default: the folder's camera.json, else pinhole)."),
+    "depth_scale": (float, "Depth units per metre (default: camera.json, else 1000 = millimetres)."),
+    "stride": (int, "Use every n-th frame (default 1)."),
+    "k": (int, "Best views kept per object (default 3)."),
+    "clip_model": (str, "open_clip architecture for best-view scoring, e.g. ViT-H-14-378-quickgelu (DFN5B); needs --clip-weights."),
+    "clip_weights": (Path, "Local CLIP weights file (never downloaded)."),
+    "vlm_base_url": (str, "OpenAI-compatible server for VLM captions, e.g. http://127.0.0.1:8000/v1 (default: the offline captioner)."),
+    "vlm_model": (str, "VLM name on the server, e.g. Qwen/Qwen2.5-VL-3B-Instruct-AWQ."),
+    "vlm_api_key_env": (str, "Environment variable with the VLM API key (default OPENAI_API_KEY; local servers need none)."),
+    "vlm_concurrency": (int, "Concurrent VLM requests (default 4)."),
+    "vlm_batch_size": (int, "VLM requests per batch (default 16)."),
+    "vlm_timeout": (float, "VLM request timeout in seconds (default 60)."),
+    "vlm_cache": (Path, "sqlite caption cache (key: crop hash + model + prompt)."),
+}
+
+
+def captioner_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add the captioner options (``CAPTION_FLAGS``) to a command; it receives them as ``cap``: a dict of
+    the given ones, for ``caption_config``."""
+    options = {name: Annotated[tp | None, typer.Option(help=text)] for name, (tp, text) in CAPTION_FLAGS.items()}
+    return option_group(fn, "cap", options,
+                        lambda v: {k: str(x) if isinstance(x, Path) else x for k, x in v.items() if x is not None})
+
+
+def caption_config(frames: Path | None, cap: dict[str, Any]) -> Any:
+    """The ``CaptionerConfig`` of a command's ``--frames`` and captioner options (exits on bad ones)."""
+    from ..captions.config import CaptionerConfig
+    from ..captions.errors import CaptionError
+
+    if frames is not None and not frames.is_dir():
+        _fail(f"--frames {str(frames)!r} is not a folder")
+    try:
+        return CaptionerConfig(frames=None if frames is None else str(frames), **cap)
+    except CaptionError as e:
+        _fail(str(e))
 
 
 def _parse_ids(text: str | None) -> list[int] | None:
@@ -29,27 +68,16 @@ def _parse_ids(text: str | None) -> list[int] | None:
 
 
 @app.command("caption")
+@captioner_options
 def caption(
     scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
     frames: Annotated[Path, typer.Option("--frames", help="Frames folder: color/<i>.jpg, depth/<i>.png, pose/<i>.txt, intrinsic/ (docs/captions.md).")],
     out: Annotated[Path, typer.Option("--out", help="Output scene JSON with caption and color_names filled in.")],
-    camera: Annotated[str | None, typer.Option("--camera", help="pinhole | equirectangular (default: camera.json, else pinhole).")] = None,
-    depth_scale: Annotated[float | None, typer.Option("--depth-scale", help="Depth units per metre (default: camera.json, else 1000 = millimetres).")] = None,
     objects: Annotated[str | None, typer.Option("--objects", help="Comma-separated object ids to caption (default: all).")] = None,
-    k: Annotated[int, typer.Option("--k", help="Best views kept per object.")] = 3,
-    stride: Annotated[int, typer.Option("--stride", help="Use every n-th frame.")] = 1,
-    clip_model: Annotated[str | None, typer.Option("--clip-model", help="open_clip architecture for best-view scoring, e.g. ViT-H-14-378-quickgelu (DFN5B).")] = None,
-    clip_weights: Annotated[Path | None, typer.Option("--clip-weights", help="Local CLIP weights file (never downloaded).")] = None,
-    vlm_base_url: Annotated[str | None, typer.Option("--vlm-base-url", help="OpenAI-compatible server for VLM captions, e.g. http://127.0.0.1:8000/v1 (default: offline captioner).")] = None,
-    vlm_model: Annotated[str | None, typer.Option("--vlm-model", help="VLM name on the server, e.g. Qwen/Qwen2.5-VL-3B-Instruct-AWQ.")] = None,
-    vlm_api_key_env: Annotated[str, typer.Option("--vlm-api-key-env", help="Environment variable with the API key (optional for local servers).")] = "OPENAI_API_KEY",
-    vlm_concurrency: Annotated[int, typer.Option("--vlm-concurrency", help="Concurrent VLM requests.")] = 4,
-    vlm_batch_size: Annotated[int, typer.Option("--vlm-batch-size", help="Requests per batch.")] = 16,
-    vlm_timeout: Annotated[float, typer.Option("--vlm-timeout", help="Request timeout in seconds.")] = 60.0,
-    vlm_cache: Annotated[Path | None, typer.Option("--vlm-cache", help="sqlite caption cache (key: crop hash + model).")] = None,
     crops: Annotated[Path | None, typer.Option("--crops", help="Write the chosen crops (3 zoom levels per view) and caption.json per object here.")] = None,
     report: Annotated[Path | None, typer.Option("--report", help="Write the per-object report (views, scores, colours, timings) as JSON.")] = None,
     keep_existing: Annotated[bool, typer.Option("--keep-existing", help="Do not replace captions already in the scene.")] = False,
+    cap: dict[str, Any] | None = None,
 ) -> None:
     """Caption objects from posed frames: best views, crops, colours (offline) or a VLM; writes the scene."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -60,28 +88,12 @@ def caption(
     from ..scene.io_native import save_native
 
     ids = _parse_ids(objects)
-    if (vlm_base_url is None) != (vlm_model is None):
-        _fail("--vlm-base-url and --vlm-model go together")
-    if (clip_model is None) != (clip_weights is None):
-        _fail("--clip-model and --clip-weights go together (weights are never downloaded)")
+    cfg = caption_config(None, cap or {})
     sc = _load_scene(scene)
     try:
-        fs = load_frames(frames, camera=camera, depth_scale=depth_scale, stride=stride)
-        opts = CaptionOptions(k=k, overwrite=not keep_existing)
-        clip = None
-        if clip_model is not None:
-            from ..captions.clip import ClipScorer
-
-            clip = ClipScorer(clip_model, clip_weights)
-        vlm = None
-        if vlm_base_url is not None and vlm_model is not None:
-            from ..captions.vlm import VLMCaptioner, VLMConfig
-
-            vlm = VLMCaptioner(VLMConfig(
-                base_url=vlm_base_url, model=vlm_model, api_key=os.environ.get(vlm_api_key_env),
-                concurrency=vlm_concurrency, batch_size=vlm_batch_size, timeout=vlm_timeout,
-                cache_path=None if vlm_cache is None else str(vlm_cache),
-            ))
+        fs = load_frames(frames, camera=cfg.camera, depth_scale=cfg.depth_scale, stride=cfg.stride)
+        opts = CaptionOptions(k=cfg.k, overwrite=not keep_existing)
+        vlm, clip = cfg.build_backends()
         total = len(ids) if ids is not None else sc.n
         with Progress(TextColumn("captioning"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                       console=err_console, transient=True) as bar:
