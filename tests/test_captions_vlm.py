@@ -3,100 +3,24 @@ server answers with a caption computed from the crop's pixels."""
 
 from __future__ import annotations
 
-import base64
-import io
-import json
 import re
-import threading
-import time
 from collections.abc import Iterator
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-from PIL import Image
 
-from captions_support import painted_frames
+from captions_support import FakeVLM, fake_vlm_server, painted_frames
 from sort3d.captions.errors import CaptionError
 from sort3d.captions.frames import load_frames
 from sort3d.captions.pipeline import caption_scene
 from sort3d.captions.vlm import VLMCaptioner, VLMConfig, clean_caption
-from sort3d.scene.attributes import color_name
-
-
-class FakeVLM:
-    """State shared with the handler: requests seen, failures to inject, concurrency reached."""
-
-    def __init__(self) -> None:
-        self.requests: list[dict[str, Any]] = []
-        self.fail: list[int] = []  # HTTP statuses to answer with, one per request, before normal answers
-        self.delay = 0.0
-        self.active = 0
-        self.max_active = 0
-        self.raw: bytes | None = None
-        self.lock = threading.Lock()
-
-
-def _caption_from_pixels(payload: dict[str, Any]) -> str:
-    user = payload["messages"][1]["content"]
-    text = next(p["text"] for p in user if p["type"] == "text")
-    url = next(p["image_url"]["url"] for p in user if p["type"] == "image_url")
-    label = re.search(r"Describe the (.+?) in this image", text).group(1)
-    assert url.startswith("data:image/jpeg;base64,")
-    img = np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGB"))
-    h, w = img.shape[:2]
-    centre = img[int(0.4 * h): max(int(0.6 * h), int(0.4 * h) + 1), int(0.4 * w): max(int(0.6 * w), int(0.4 * w) + 1)]
-    name = color_name(np.median(centre.reshape(-1, 3), axis=0))
-    return f"**The {label} is {name}, plastic, boxy.** It has four corners."
 
 
 @pytest.fixture()
 def server() -> Iterator[tuple[str, FakeVLM]]:
-    state = FakeVLM()
-
-    class Handler(BaseHTTPRequestHandler):
-        def log_message(self, *args: Any) -> None:
-            pass
-
-        def do_POST(self) -> None:
-            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-            with state.lock:
-                state.requests.append({"path": self.path, "body": body, "auth": self.headers.get("Authorization")})
-                state.active += 1
-                state.max_active = max(state.max_active, state.active)
-                status = state.fail.pop(0) if state.fail else 200
-            try:
-                time.sleep(state.delay)
-                if status != 200:
-                    self.send_response(status)
-                    self.end_headers()
-                    self.wfile.write(b'{"error": "injected"}')
-                    return
-                if state.raw is not None:
-                    out = state.raw
-                else:
-                    out = json.dumps({"choices": [{"message": {"role": "assistant",
-                                                               "content": _caption_from_pixels(body)}}]}).encode()
-                self.send_response(200)
-                self.send_header("Content-Type", "application/json")
-                self.send_header("Content-Length", str(len(out)))
-                self.end_headers()
-                self.wfile.write(out)
-            finally:
-                with state.lock:
-                    state.active -= 1
-
-    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    th = threading.Thread(target=httpd.serve_forever, daemon=True)
-    th.start()
-    try:
-        yield f"http://127.0.0.1:{httpd.server_address[1]}/v1", state
-    finally:
-        httpd.shutdown()
-        httpd.server_close()
-        th.join(5)
+    with fake_vlm_server() as got:
+        yield got
 
 
 @pytest.fixture(scope="module")

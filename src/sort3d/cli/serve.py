@@ -20,6 +20,7 @@ from .base import (
     err_console,
     llm_options,
 )
+from .caption import caption_config, captioner_options
 
 _EXTRA_HINT = "the service needs the service extra: pip install 'sort3d[service]'"
 
@@ -34,6 +35,7 @@ def _need_service_extra() -> None:
 
 @app.command()
 @llm_options
+@captioner_options
 def serve(
     host: Annotated[str, typer.Option("--host", help="Address to bind. Anything but loopback needs --token-env (or --insecure).")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="TCP port.")] = 8765,
@@ -48,7 +50,9 @@ def serve(
     engine: Annotated[str, typer.Option("--engine", help="Default engine when a request names none: offline or llm.")] = "offline",
     access_log: Annotated[bool, typer.Option("--access-log/--no-access-log", help="uvicorn's per-request log lines.")] = True,
     log_level: Annotated[str, typer.Option("--log-level", help="critical | error | warning | info | debug.")] = "info",
+    frames: Annotated[Path | None, typer.Option("--frames", help="Lazy captions: a folder with one frames folder per scene id (DIR/<scene_id>/color, pose, ...; docs/captions.md); each request captions, once, the objects it needs.")] = None,
     llm: LLMOptions = LLMOptions(),
+    cap: dict | None = None,
 ) -> None:
     """Run the HTTP grounding service (FastAPI + uvicorn; OpenAPI at /docs). See docs/service.md."""
     _need_service_extra()
@@ -69,6 +73,9 @@ def serve(
                     ("--max-objects", max_objects)):
         if v < 1:
             _fail(f"{name} must be positive, got {v}")
+    if cap and frames is None:
+        _fail(f"--{sorted(cap)[0].replace('_', '-')} needs --frames DIR (the captioner options apply to the frames)")
+    captions = None if frames is None else caption_config(frames.resolve(), cap or {}).to_dict()
     overrides = {LLM_FLAGS[k][0]: v for k, v in llm.flags.items() if v is not None}
     if "cache_path" in overrides:
         overrides["cache_path"] = str(overrides["cache_path"])
@@ -77,6 +84,7 @@ def serve(
         "store": None if store is None else str(store.resolve()), "redis": redis_url,
         "max_body_bytes": max_body_bytes, "max_utterance_chars": max_utterance_chars, "max_objects": max_objects,
         "engine": engine, "llm_config": None if llm.config is None else str(llm.config), "llm_overrides": overrides,
+        "captions": captions,
     }
     try:
         application = app_from_spec(spec)  # validates everything once, in this process
@@ -87,7 +95,9 @@ def serve(
     auth = f"bearer token from ${token_env}" if token_env else "none (loopback only)" if not insecure else "none (--insecure)"
     err_console.print(
         f"sort3d serve: http://{host}:{port}  store: {application.state.store.describe()}  workers: {workers}  "
-        f"auth: {auth}  docs: /docs", highlight=False, markup=False,
+        f"auth: {auth}  docs: /docs"
+        + ("" if captions is None else f"  captions: {captions['frames']}/<scene_id> ({'vlm' if captions['vlm_model'] else 'offline'})"),
+        highlight=False, markup=False,
     )
     if workers == 1:
         config = uvicorn.Config(application, host=host, port=port, access_log=access_log, log_level=log_level)

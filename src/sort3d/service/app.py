@@ -6,6 +6,9 @@
 - ``GET /health``; ``GET /tools`` (the tool schemas, as ``sort3d tools --schema``);
 - ``PUT / GET / DELETE /scenes/{scene_id}``, ``GET /scenes``;
 - ``PATCH /scenes/{scene_id}/objects`` ``{"upsert": [...], "delete": [...]}`` (``sort3d.scene.edit``);
+- ``GET /scenes/{scene_id}/captions``: with ``sort3d serve --frames DIR``, the scene's frames
+  (``DIR/<scene_id>``) and the captions made so far; grounding then captions, once, the objects each
+  request needs (``sort3d.service.captions``) and says which in the result's ``captions`` block;
 - ``POST /scenes/{scene_id}/ground`` and the stateless ``POST /ground``: exactly
   ``sort3d.engine.ground(...).to_dict()`` (the JSON of ``sort3d ground``) plus ``revision``.
 
@@ -68,6 +71,8 @@ class ServiceConfig:
     token: str | None = field(default=None, repr=False)
     llm_config: Any = field(default=None, repr=False)
     extra_secrets: tuple[str, ...] = field(default=(), repr=False)
+    # lazy captions (sort3d.captions.CaptionerConfig; ``frames`` = the folder of per-scene frames folders)
+    captions: Any = field(default=None, repr=False)
 
     def secrets(self) -> list[str]:
         """Every value that must never be shown: the token and the LLM API key (if set)."""
@@ -78,6 +83,9 @@ class ServiceConfig:
             key_envs.add(env_name)
         if os.environ.get("SORT3D_LLM_API_KEY_ENV"):
             key_envs.add(os.environ["SORT3D_LLM_API_KEY_ENV"])
+        vlm_env = getattr(self.captions, "vlm_api_key_env", None)
+        if isinstance(vlm_env, str):
+            key_envs.add(vlm_env)
         out.extend(os.environ.get(n, "") for n in key_envs)
         out.extend(self.extra_secrets)
         return sorted({s for s in out if s and len(s) >= 4}, key=len, reverse=True)
@@ -320,6 +328,11 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     redact = Redactor(cfg.secrets())
     install_log_redaction(redact)
     cache = SceneCache(cfg.cache_size)
+    captioners = None
+    if cfg.captions is not None:
+        from .captions import SceneCaptioners
+
+        captioners = SceneCaptioners(cfg.captions)
     bearer = HTTPBearer(auto_error=False, description="Bearer token (sort3d serve --token-env NAME)")
 
     tags = [
@@ -339,6 +352,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     app.state.store = st
     app.state.cache = cache
     app.state.redact = redact
+    app.state.captioners = captioners
 
     # ------------------------------------------------------------------------------------- helpers
     def reply(obj: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
@@ -418,7 +432,16 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
     sessions_lock = threading.Lock()
     max_sessions = 1000
 
-    def run_ground(scene: "Scene", req: GroundRequest, scene_key: str = "") -> dict[str, Any]:
+    def scene_captioner(scene_id: str) -> tuple[Any, str | None]:
+        """The stored scene's lazy captioner (None without frames) and the error of a bad frames folder."""
+        if captioners is None:
+            return None, None
+        try:
+            return captioners.get(scene_id), None
+        except Sort3DError as e:  # CaptionError: the folder does not validate
+            return None, f"captions: {e}"
+
+    def run_ground(scene: "Scene", req: GroundRequest, scene_key: str = "", captioner: Any = None) -> dict[str, Any]:
         if len(req.utterance) > cfg.max_utterance_chars:
             raise ApiError(
                 422, f"the utterance has {len(req.utterance)} characters; the limit is {cfg.max_utterance_chars} "
@@ -455,7 +478,7 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 context = sessions.get(key)
         try:
             result = ground_fn(scene, req.utterance, engine=engine, llm_config=llm_cfg, robot_position=pos,
-                               context=context)
+                               context=context, captioner=captioner)
         except Sort3DError as e:  # GroundingError and every other domain error: bad input, named
             raise ApiError(422, str(e)) from None
         out = result.to_dict()
@@ -617,16 +640,30 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
 
         def work() -> Response:
             scene, rev = parsed_scene(scene_id)
-            out = run_ground(scene, req, scene_id)
+            lazy, cap_error = scene_captioner(scene_id)
+            out = run_ground(scene, req, scene_id, lazy)
+            if cap_error:
+                out["errors"].append(cap_error)
             out["revision"] = rev
             return reply(out)
 
         # an offline query on a cached scene is a few ms of CPU: answered on the event loop (no thread
-        # hop, no GIL contention); parsing a new revision and LLM calls (network) go to the threadpool
+        # hop, no GIL contention); parsing a new revision, captioning and LLM calls go to the threadpool
         rev = st.revision(scene_id)
-        if (req.engine or cfg.default_engine) == "offline" and rev is not None and cache.peek((scene_id, rev)):
+        if ((req.engine or cfg.default_engine) == "offline" and rev is not None and cache.peek((scene_id, rev))
+                and (captioners is None or not captioners.has_frames(scene_id))):
             return work()
         return await run_in_threadpool(work)
+
+    @app.get("/scenes/{scene_id}/captions", tags=["scenes"],
+             summary="The scene's frames and the captions made so far (sort3d serve --frames)", dependencies=guarded)
+    def scene_captions(scene_id: str) -> Response:
+        _check_scene_id(scene_id)
+        if st.revision(scene_id) is None:
+            raise ApiError(404, f"no scene {scene_id!r}")
+        if captioners is None:
+            raise ApiError(404, "this service has no frames folder (start it with sort3d serve --frames DIR)")
+        return reply(captioners.report(scene_id))
 
     @app.post("/ground", tags=["grounding"], summary="Ground a sentence in the scene sent along (nothing stored)",
               dependencies=guarded)
@@ -707,6 +744,11 @@ def app_from_spec(spec: dict[str, Any], environ: "Mapping[str, str] | None" = No
         from ..llm.config import load_config
 
         llm_cfg = load_config(spec.get("llm_config"), overrides=dict(spec.get("llm_overrides") or {}))
+    captions = None
+    if spec.get("captions"):
+        from ..captions.config import CaptionerConfig
+
+        captions = CaptionerConfig.from_dict(dict(spec["captions"]))
     cfg = ServiceConfig(
         max_body_bytes=int(spec.get("max_body_bytes", ServiceConfig.max_body_bytes)),
         max_utterance_chars=int(spec.get("max_utterance_chars", ServiceConfig.max_utterance_chars)),
@@ -715,6 +757,7 @@ def app_from_spec(spec: dict[str, Any], environ: "Mapping[str, str] | None" = No
         cache_size=int(spec.get("cache_size", ServiceConfig.cache_size)),
         token=token,
         llm_config=llm_cfg,
+        captions=captions,
     )
     store = open_store(spec.get("store"), spec.get("redis"))
     return create_app(cfg, store)
