@@ -11,6 +11,7 @@ from rich.table import Table
 
 from ..ros import ROS_HINT
 from .base import LLMOptions, _fail, app, bench_app, console, llm_options
+from .caption import caption_config, captioner_options
 
 
 @app.command(
@@ -22,6 +23,7 @@ from .base import LLMOptions, _fail, app, bench_app, console, llm_options
     "/sort3d/result, /goal_pose, /sort3d/route, /sort3d/markers (see docs/ros.md).",
 )
 @llm_options
+@captioner_options
 def ros(
     ctx: typer.Context,
     scene: Annotated[Path | None, typer.Option("--scene", help="Initial map: a native scene JSON or IRef-VLA folder (parameter scene_file).")] = None,
@@ -30,7 +32,9 @@ def ros(
     standoff_min: Annotated[float, typer.Option(help="Closest approach to a target, m (parameter standoff_min).")] = 0.4,
     standoff_max: Annotated[float, typer.Option(help="Farthest approach to a target, m (parameter standoff_max).")] = 0.8,
     non_yaw_rotation: Annotated[str, typer.Option(help="Tilted CUBE markers: flatten (keep yaw, warn) | reject.")] = "flatten",
+    frames: Annotated[Path | None, typer.Option("--frames", help="Lazy captions: the robot's posed frames (color/, depth/, pose/, intrinsic/; docs/captions.md); each query captions, once, the objects it needs (parameter frames).")] = None,
     llm: LLMOptions = LLMOptions(),
+    cap: dict | None = None,
 ) -> None:
     """Run the `sort3d` ROS 2 node: ground requests from a topic on the robot's live object map and
     publish the answer, a Nav2 goal pose, the route and RViz markers."""
@@ -39,6 +43,10 @@ def ros(
         _fail(f"unexpected argument(s) {' '.join(extra)!r}; ROS arguments go after --ros-args")
     if scene is not None and not scene.exists():
         _fail(f"scene path {str(scene)!r} does not exist")
+    if cap and frames is None:
+        _fail(f"--{sorted(cap)[0].replace('_', '-')} needs --frames DIR (the captioner options apply to the frames)")
+    if frames is not None:
+        caption_config(frames, cap or {})  # checks the options before ROS starts
     try:
         from ..ros.node import NodeSetupError, run
     except ImportError as e:
@@ -49,6 +57,8 @@ def ros(
         "scene_file": str(scene) if scene else "", "llm_config": str(llm.config) if llm.config else "",
     }
     defaults.update({k: str(v) for k, v in llm.flags.items() if v is not None})
+    if frames is not None:
+        defaults.update({"frames": str(frames), **(cap or {})})
     try:
         code = run(extra, defaults=defaults)
     except NodeSetupError as e:

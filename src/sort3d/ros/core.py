@@ -40,6 +40,7 @@ class Settings:
     non_yaw_rotation: str = "flatten"
     scene_id: str = "ros_map"
     llm_config: Any = None  # sort3d.llm.config.LLMConfig when engine == "llm"
+    captioner: Any = None  # sort3d.captions.LazyCaptioner over the robot's frames (sort3d ros --frames DIR)
 
     def check(self) -> None:
         if self.engine not in ENGINES:
@@ -189,7 +190,7 @@ class GroundingCore:
         s = self.settings
         try:
             result = ground(scene, utterance, engine=s.engine, llm_config=s.llm_config,
-                            robot_position=self.robot_position).to_dict()
+                            robot_position=self.robot_position, captioner=s.captioner).to_dict()
         except GroundingError as e:
             return Reply(self.error(str(e), utterance=utterance if isinstance(utterance, str) else ""))
         result["revision"] = self.revision

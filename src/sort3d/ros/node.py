@@ -50,6 +50,11 @@ LLM_PARAMS = {
     "llm_filter": "filter",
     "llm_task": "task",
 }
+# lazy captions from the robot's posed frames: parameter -> CaptionerConfig field ("" = not set)
+CAPTION_PARAMS = ("frames", "camera", "depth_scale", "stride", "k", "clip_model", "clip_weights", "vlm_base_url",
+                  "vlm_model", "vlm_api_key_env", "vlm_concurrency", "vlm_batch_size", "vlm_timeout", "vlm_cache")
+_CAPTION_NUMBERS = {"depth_scale": float, "stride": int, "k": int, "vlm_concurrency": int, "vlm_batch_size": int,
+                    "vlm_timeout": float}
 PARAM_DEFAULTS: dict[str, Any] = {
     "engine": "offline",
     "frame_id": "map",
@@ -60,6 +65,7 @@ PARAM_DEFAULTS: dict[str, Any] = {
     "scene_file": "",
     "llm_config": "",
     **{k: "" for k in LLM_PARAMS},
+    **{k: "" for k in CAPTION_PARAMS},
 }
 
 MAP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -128,7 +134,7 @@ class Sort3dNode(Node):
                 engine=str(params["engine"]), frame_id=str(params["frame_id"]),
                 standoff_min=_number(params, "standoff_min"), standoff_max=_number(params, "standoff_max"),
                 non_yaw_rotation=str(params["non_yaw_rotation"]), scene_id=str(params["scene_id"]),
-                llm_config=self._llm_config(params),
+                llm_config=self._llm_config(params), captioner=self._captioner(params),
             )
             self.core = GroundingCore(settings)
         except (ValueError, OSError) as e:
@@ -149,6 +155,8 @@ class Sort3dNode(Node):
             f"queries on {self.resolve_topic_name(TOPICS['query'])}, map on "
             f"{self.resolve_topic_name(TOPICS['objects'])} / {self.resolve_topic_name(TOPICS['scene_json'])}"
             + (f", {self.core.n_objects} objects from {params['scene_file']}" if params["scene_file"] else "")
+            + (f", lazy captions from {params['frames']} ({len(settings.captioner.frames)} frames, "
+               f"{settings.captioner.backend} captioner)" if settings.captioner is not None else "")
         )
 
     # ------------------------------------------------------------------ set-up
@@ -162,6 +170,27 @@ class Sort3dNode(Node):
             raise NodeSetupError(f"the LLM engine needs the llm extra: pip install 'sort3d[llm]' ({e})") from None
         overrides = {field: params[k] for k, field in LLM_PARAMS.items() if str(params[k]).strip()}
         return load_config(params["llm_config"] or None, overrides=overrides)
+
+    @staticmethod
+    def _captioner(params: dict[str, Any]) -> Any:
+        """The lazy captioner over the ``frames`` folder (None without one); the frames are validated here."""
+        given = {k: params[k] for k in CAPTION_PARAMS if not (isinstance(params[k], str) and not params[k].strip())}
+        if "frames" not in given:
+            if given:
+                raise NodeSetupError(f"parameter {sorted(given)[0]} needs the frames parameter (sort3d ros --frames DIR)")
+            return None
+        for name, kind in _CAPTION_NUMBERS.items():
+            if name in given:
+                try:
+                    given[name] = kind(given[name])
+                except (TypeError, ValueError):
+                    raise NodeSetupError(f"parameter {name} must be a number, got {given[name]!r}") from None
+        from ..captions.config import CaptionerConfig
+
+        try:
+            return CaptionerConfig.from_dict({k: v if k in _CAPTION_NUMBERS else str(v) for k, v in given.items()}).lazy()
+        except Sort3DError as e:  # CaptionError: a bad frames folder, a missing extra, bad settings
+            raise NodeSetupError(f"captions: {e}") from None
 
     def _load_scene_file(self, path: str) -> None:
         from ..scene.io import load_scene
