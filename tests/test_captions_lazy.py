@@ -191,3 +191,23 @@ def test_moved_object_is_captioned_again(painted) -> None:
     moved.obb_center[0, 0] += 0.05
     rep = lazy.ensure_report(moved, [a])
     assert rep.captioned == [a] and lazy.captioned == 2
+
+
+def test_hybrid_captions_the_request_then_the_escalated_filter(painted) -> None:
+    from sort3d.llm.testing import ScriptedProvider
+
+    scene, names, fs = painted
+    rows = [k for k, lab in enumerate(scene.labels) if lab == "chair"]
+    chairs = sorted(int(scene.ids[k]) for k in rows)
+    lazy = LazyCaptioner(fs)
+    seen: list[str] = []
+    # "zorbly" is not understood offline: the hybrid engine escalates (filter = labels + the draft's ids)
+    res = ground(scene, f"the zorbly {names[rows[1]]} chair", engine="hybrid", captioner=lazy,
+                 llm_config=ScriptedProvider([_pick_by_caption(names[rows[1]], seen)], config=_llm_cfg())).to_dict()
+    assert res["hybrid"]["escalated"] is True
+    assert res["captions"]["stages"] == ["utterance", "llm_filter"]
+    extra = sorted(set(res["filtered_ids"]) - set(chairs))
+    assert res["captions"]["captioned"] == sorted(chairs + extra)  # the chairs by the first stage
+    assert set(res["captions"]["reused"]) >= set(chairs)  # the second stage found them done
+    assert lazy.captioned == len(chairs) + len(extra)  # plus whatever else the filter kept
+    assert res["target_id"] == int(scene.ids[rows[1]]) and "The chair is" in seen[-1]
