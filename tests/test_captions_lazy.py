@@ -211,3 +211,22 @@ def test_hybrid_captions_the_request_then_the_escalated_filter(painted) -> None:
     assert set(res["captions"]["reused"]) >= set(chairs)  # the second stage found them done
     assert lazy.captioned == len(chairs) + len(extra)  # plus whatever else the filter kept
     assert res["target_id"] == int(scene.ids[rows[1]]) and "The chair is" in seen[-1]
+
+
+def test_bench_lazy_caption_small(tmp_path) -> None:
+    import json as _json
+
+    from typer.testing import CliRunner
+
+    from sort3d.cli import app
+
+    r = CliRunner().invoke(app, ["bench", "lazy-caption", "--objects", "10", "--frames", "10", "--queries", "6",
+                                 "--work", str(tmp_path / "w"), "--out", str(tmp_path / "o.json")])
+    assert r.exit_code == 0, r.output
+    res = _json.loads((tmp_path / "o.json").read_text())
+    assert res["requests_that_captioned"] + res["requests_that_reused"] == 6
+    assert res["requests_that_captioned"] >= 1 and 0 < res["share_of_scene_captioned"] <= 1
+    assert res["accuracy_unique_colour_label"] == 1.0  # painted colours are named exactly
+    assert res["caption_ms_p50_captioning_requests"] > (res["caption_ms_p50_reusing_requests"] or 0)
+    bad = CliRunner().invoke(app, ["bench", "lazy-caption", "--queries", "0"])
+    assert bad.exit_code == 2 and "must be positive" in bad.output

@@ -27,6 +27,26 @@ from .pipeline import caption_scene
 from .synthetic import PAINTS, orbit_poses, pinhole_camera, room_bounds, synthetic_scene, write_frames
 
 
+def render_bench_scene(root: Path, seed: int, n_objects: int, n_frames: int, camera: str, width: int, height: int,
+                       depth: bool) -> tuple[Any, list[str], Path, float]:
+    """Synthetic scene ``seed`` and its frames under ``root/scene_<seed>`` (kept and reused when a
+    previous run wrote them with the same settings): (scene, painted colour names, folder, render s)."""
+    scene, painted, room = synthetic_scene(n_objects, seed)
+    cam = pinhole_camera(width, height) if camera == "pinhole" else Camera("equirectangular", 2 * height, height)
+    d = root / f"scene_{seed}"
+    spec = {"objects": n_objects, "frames": n_frames, "camera": cam.to_dict(), "depth": depth, "seed": seed}
+    t0 = time.perf_counter()
+    stamp = d / "bench_spec.json"
+    if stamp.exists() and json.loads(stamp.read_text(encoding="utf-8")) == spec:
+        return scene, painted, d, 0.0  # frames of a previous run with the same settings (--work)
+    if d.exists():
+        shutil.rmtree(d)
+    poses = orbit_poses(scene, n_frames, room, seed=seed, model=camera)
+    write_frames(d, scene, np.array([PAINTS[p] for p in painted], float), cam, poses, room=room_bounds(room), depth=depth)
+    stamp.write_text(json.dumps(spec), encoding="utf-8")
+    return scene, painted, d, time.perf_counter() - t0
+
+
 def run_caption_bench(
     n_objects: int = 20,
     n_frames: int = 60,
@@ -50,22 +70,8 @@ def run_caption_bench(
     cpu = 0.0
     try:
         for seed in range(n_scenes):
-            scene, painted, room = synthetic_scene(n_objects, seed)
-            cam = pinhole_camera(width, height) if camera == "pinhole" else Camera("equirectangular", 2 * height, height)
-            poses = orbit_poses(scene, n_frames, room, seed=seed, model=camera)
-            d = root / f"scene_{seed}"
-            spec = {"objects": n_objects, "frames": n_frames, "camera": cam.to_dict(), "depth": depth, "seed": seed}
-            t0 = time.perf_counter()
-            stamp = d / "bench_spec.json"
-            if stamp.exists() and json.loads(stamp.read_text(encoding="utf-8")) == spec:
-                t_render = 0.0  # frames of a previous run with the same settings (--work)
-            else:
-                if d.exists():
-                    shutil.rmtree(d)
-                write_frames(d, scene, np.array([PAINTS[p] for p in painted], float), cam, poses,
-                             room=room_bounds(room), depth=depth)
-                stamp.write_text(json.dumps(spec), encoding="utf-8")
-                t_render = time.perf_counter() - t0
+            scene, painted, d, t_render = render_bench_scene(root, seed, n_objects, n_frames, camera, width, height,
+                                                              depth)
             fs = load_frames(d)
             t1 = time.perf_counter()
             c1 = time.process_time()

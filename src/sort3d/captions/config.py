@@ -28,6 +28,7 @@ class CaptionerConfig:
     depth_scale: float | None = None
     stride: int = 1
     k: int = 3
+    frame_cache: int = 16  # decoded frames kept in memory (lazy mode: later requests skip the reads)
     clip_model: str | None = None
     clip_weights: str | None = None
     vlm_base_url: str | None = None
@@ -45,8 +46,8 @@ class CaptionerConfig:
             raise CaptionError("--clip-model and --clip-weights go together (weights are never downloaded)")
         if self.camera is not None and self.camera not in MODELS:
             raise CaptionError(f"unknown camera model {self.camera!r}; choose one of {', '.join(MODELS)}")
-        if self.stride < 1 or self.k < 1:
-            raise CaptionError("--stride and --k must be >= 1")
+        if self.stride < 1 or self.k < 1 or self.frame_cache < 1:
+            raise CaptionError("--stride, --k and --frame-cache must be >= 1")
 
     @property
     def backend(self) -> str:
@@ -92,7 +93,8 @@ class CaptionerConfig:
         where = frames_dir if frames_dir is not None else self.frames
         if where is None:
             raise CaptionError("no frames folder given (--frames DIR)")
-        fs = load_frames(where, camera=self.camera, depth_scale=self.depth_scale, stride=self.stride)
+        fs = dataclasses.replace(load_frames(where, camera=self.camera, depth_scale=self.depth_scale, stride=self.stride),
+                                 cache_size=self.frame_cache)
         vlm, clip = backends if backends is not None else self.build_backends()
         return LazyCaptioner(fs, vlm=vlm, clip=clip, options=CaptionOptions(k=self.k, overwrite=False))
 

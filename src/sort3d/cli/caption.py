@@ -18,6 +18,7 @@ CAPTION_FLAGS: dict[str, tuple[Any, str]] = {
     "depth_scale": (float, "Depth units per metre (default: camera.json, else 1000 = millimetres)."),
     "stride": (int, "Use every n-th frame (default 1)."),
     "k": (int, "Best views kept per object (default 3)."),
+    "frame_cache": (int, "Decoded frames kept in memory (default 16); lazy mode: as many as there are frames makes later requests ~3x faster (docs/results.md)."),
     "clip_model": (str, "open_clip architecture for best-view scoring, e.g. ViT-H-14-378-quickgelu (DFN5B); needs --clip-weights."),
     "clip_weights": (Path, "Local CLIP weights file (never downloaded)."),
     "vlm_base_url": (str, "OpenAI-compatible server for VLM captions, e.g. http://127.0.0.1:8000/v1 (default: the offline captioner)."),
@@ -147,3 +148,32 @@ def bench_caption(
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     console.print_json(json.dumps({k: v for k, v in summary.items() if k != "per_scene"}))
+
+
+@bench_app.command("lazy-caption")
+def bench_lazy_caption(
+    objects: Annotated[int, typer.Option("--objects", help="Objects per synthetic scene.")] = 50,
+    frames: Annotated[int, typer.Option("--frames", help="Frames per scene.")] = 300,
+    scenes: Annotated[int, typer.Option("--scenes", help="Synthetic scenes (seeds 0..n-1).")] = 1,
+    queries: Annotated[int, typer.Option("--queries", help="Requests per scene ('the <colour> <label>').")] = 20,
+    camera: Annotated[str, typer.Option("--camera", help="pinhole | equirectangular")] = "pinhole",
+    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames, reused by later runs with the same settings (shared with `sort3d bench caption --work`).")] = None,
+    frame_cache: Annotated[int, typer.Option("--frame-cache", help="Decoded frames kept in memory by the lazy captioner.")] = 16,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the figures as JSON here.")] = None,
+) -> None:
+    """Lazy captions per request (offline engine + LazyCaptioner) against captioning the whole scene."""
+    from ..bench.lazy_captions import run_lazy_caption_bench
+
+    if camera not in ("pinhole", "equirectangular"):
+        _fail(f"--camera must be pinhole or equirectangular, got {camera!r}")
+    if min(objects, frames, scenes, queries, frame_cache) < 1:
+        _fail("--objects, --frames, --scenes, --queries and --frame-cache must be positive")
+    try:
+        res = run_lazy_caption_bench(n_objects=objects, n_frames=frames, n_scenes=scenes, queries=queries,
+                                     camera=camera, work=work, frame_cache=frame_cache, log=lambda m: err_console.print(m))
+    except ValueError as e:
+        _fail(str(e))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=1), encoding="utf-8")
+    console.print_json(json.dumps(res))

@@ -51,9 +51,9 @@ LLM_PARAMS = {
     "llm_task": "task",
 }
 # lazy captions from the robot's posed frames: parameter -> CaptionerConfig field ("" = not set)
-CAPTION_PARAMS = ("frames", "camera", "depth_scale", "stride", "k", "clip_model", "clip_weights", "vlm_base_url",
+CAPTION_PARAMS = ("frames", "camera", "depth_scale", "stride", "k", "frame_cache", "clip_model", "clip_weights", "vlm_base_url",
                   "vlm_model", "vlm_api_key_env", "vlm_concurrency", "vlm_batch_size", "vlm_timeout", "vlm_cache")
-_CAPTION_NUMBERS = {"depth_scale": float, "stride": int, "k": int, "vlm_concurrency": int, "vlm_batch_size": int,
+_CAPTION_NUMBERS = {"depth_scale": float, "stride": int, "k": int, "frame_cache": int, "vlm_concurrency": int, "vlm_batch_size": int,
                     "vlm_timeout": float}
 PARAM_DEFAULTS: dict[str, Any] = {
     "engine": "offline",
