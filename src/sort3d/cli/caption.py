@@ -119,25 +119,37 @@ def caption(
     console.print_json(json.dumps(summary))
 
 
+# the synthetic-scene options of both caption benchmarks
+ObjectsOpt = Annotated[int, typer.Option("--objects", help="Objects per synthetic scene.")]
+FramesOpt = Annotated[int, typer.Option("--frames", help="Frames per scene.")]
+ScenesOpt = Annotated[int, typer.Option("--scenes", help="Synthetic scenes (seeds 0..n-1).")]
+CameraOpt = Annotated[str, typer.Option("--camera", help="pinhole | equirectangular")]
+WorkOpt = Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames, kept and reused by a later run with the same settings (default: a temporary folder; both caption benchmarks share it).")]
+
+
+def _check_bench(camera: str, **counts: int) -> None:
+    if camera not in ("pinhole", "equirectangular"):
+        _fail(f"--camera must be pinhole or equirectangular, got {camera!r}")
+    if min(counts.values()) < 1:
+        _fail(", ".join(f"--{k.replace('_', '-')}" for k in counts) + " must be positive")
+
+
 @bench_app.command("caption")
 def bench_caption(
-    objects: Annotated[int, typer.Option("--objects", help="Objects per synthetic scene.")] = 20,
-    frames: Annotated[int, typer.Option("--frames", help="Frames per scene.")] = 60,
-    scenes: Annotated[int, typer.Option("--scenes", help="Synthetic scenes (seeds 0..n-1).")] = 5,
-    camera: Annotated[str, typer.Option("--camera", help="pinhole | equirectangular")] = "pinhole",
+    objects: ObjectsOpt = 20,
+    frames: FramesOpt = 60,
+    scenes: ScenesOpt = 5,
+    camera: CameraOpt = "pinhole",
     width: Annotated[int, typer.Option("--width", help="Image width (equirectangular: 2 x height).")] = 320,
     height: Annotated[int, typer.Option("--height", help="Image height.")] = 240,
     no_depth: Annotated[bool, typer.Option("--no-depth", help="Render no depth (silhouette masks, no occlusion test).")] = False,
-    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames, kept and reused by a later run with the same settings (default: a temporary folder).")] = None,
+    work: WorkOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Write summary.json here.")] = None,
 ) -> None:
     """Offline captioner on synthetic painted scenes: colour agreement and time per object / frame."""
     from ..captions.bench import run_caption_bench
 
-    if camera not in ("pinhole", "equirectangular"):
-        _fail(f"--camera must be pinhole or equirectangular, got {camera!r}")
-    if min(objects, frames, scenes, width, height) < 1:
-        _fail("--objects, --frames, --scenes, --width and --height must be positive")
+    _check_bench(camera, objects=objects, frames=frames, scenes=scenes, width=width, height=height)
     try:
         summary = run_caption_bench(n_objects=objects, n_frames=frames, n_scenes=scenes, camera=camera, width=width,
                                     height=height, depth=not no_depth, work=work,
@@ -152,22 +164,19 @@ def bench_caption(
 
 @bench_app.command("lazy-caption")
 def bench_lazy_caption(
-    objects: Annotated[int, typer.Option("--objects", help="Objects per synthetic scene.")] = 50,
-    frames: Annotated[int, typer.Option("--frames", help="Frames per scene.")] = 300,
-    scenes: Annotated[int, typer.Option("--scenes", help="Synthetic scenes (seeds 0..n-1).")] = 1,
+    objects: ObjectsOpt = 50,
+    frames: FramesOpt = 300,
+    scenes: ScenesOpt = 1,
     queries: Annotated[int, typer.Option("--queries", help="Requests per scene ('the <colour> <label>').")] = 20,
-    camera: Annotated[str, typer.Option("--camera", help="pinhole | equirectangular")] = "pinhole",
-    work: Annotated[Path | None, typer.Option("--work", help="Folder for the rendered frames, reused by later runs with the same settings (shared with `sort3d bench caption --work`).")] = None,
+    camera: CameraOpt = "pinhole",
+    work: WorkOpt = None,
     frame_cache: Annotated[int, typer.Option("--frame-cache", help="Decoded frames kept in memory by the lazy captioner.")] = 16,
     out: Annotated[Path | None, typer.Option("--out", help="Write the figures as JSON here.")] = None,
 ) -> None:
     """Lazy captions per request (offline engine + LazyCaptioner) against captioning the whole scene."""
     from ..bench.lazy_captions import run_lazy_caption_bench
 
-    if camera not in ("pinhole", "equirectangular"):
-        _fail(f"--camera must be pinhole or equirectangular, got {camera!r}")
-    if min(objects, frames, scenes, queries, frame_cache) < 1:
-        _fail("--objects, --frames, --scenes, --queries and --frame-cache must be positive")
+    _check_bench(camera, objects=objects, frames=frames, scenes=scenes, queries=queries, frame_cache=frame_cache)
     try:
         res = run_lazy_caption_bench(n_objects=objects, n_frames=frames, n_scenes=scenes, queries=queries,
                                      camera=camera, work=work, frame_cache=frame_cache, log=lambda m: err_console.print(m))
