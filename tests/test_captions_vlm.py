@@ -147,3 +147,24 @@ def test_cli_vlm_flags(server, painted, tmp_path: Path, monkeypatch) -> None:
     state.fail = [401]
     r3 = CliRunner().invoke(app, [*args[:-2], "--objects", str(int(scene.ids[1]))])
     assert r3.exit_code == 2 and "HTTP 401" in r3.output
+
+
+def test_progress_counts_every_object_once(server, painted) -> None:
+    """The progress bar of `sort3d caption` advances by the callback: one step per object, with the
+    offline captioner (per object) and with the VLM (per batch), objects not visible included."""
+    import dataclasses
+
+    url, state = server
+    scene, names, fs = painted
+    far = dataclasses.replace(scene, obb_center=scene.obb_center.copy(), aabb_min=scene.aabb_min.copy(),
+                              aabb_max=scene.aabb_max.copy())
+    far.obb_center[0] += 100.0  # object 0 far outside the room: in no frame
+    far.aabb_min[0] += 100.0
+    far.aabb_max[0] += 100.0
+    for vlm in (None, VLMCaptioner(VLMConfig(base_url=url, model="fake-vl", batch_size=3))):
+        steps: list[int] = []
+        _, rep = caption_scene(far, fs, vlm=vlm, progress=steps.append)
+        assert sum(steps) == far.n
+        assert rep["objects"][0]["caption"] is None and rep["objects"][0]["note"].startswith("not visible")
+        if vlm is not None:
+            assert max(steps) == 3 and len(state.requests) == far.n - 1  # batches of 3; no request for object 0

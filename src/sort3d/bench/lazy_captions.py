@@ -3,7 +3,7 @@
 For each synthetic painted scene (``sort3d.captions.bench.render_bench_scene``): ``queries`` requests
 "the <painted colour> <label>" for random objects, grounded offline with a fresh
 ``LazyCaptioner`` (each request captions the objects whose label it names, once); then, in the same
-run, ``caption_scene`` on every object (the eager alternative). Figures: caption time of the
+run, ``caption_scene`` on every object from a freshly loaded frame set (the eager alternative). Figures: caption time of the
 requests that captioned something and of those that only reused captions, objects captioned per
 request, share of the scene captioned after all requests, and accuracy on the requests whose colour
 + label pair names exactly one object.
@@ -69,7 +69,7 @@ def run_lazy_caption_bench(
                     hits += int(res.target_id == int(scene.ids[row]))
             covered.append(lazy.captioned / scene.n)
             t0 = time.perf_counter()
-            caption_scene(scene, fs)
+            caption_scene(scene, load_frames(d))  # fresh frames: nothing read by the requests is reused
             eager_s.append(time.perf_counter() - t0)
             if log:
                 log(f"scene {seed}: {queries} requests captioned {lazy.captioned}/{scene.n} objects; "
