@@ -230,3 +230,27 @@ def test_bench_lazy_caption_small(tmp_path) -> None:
     assert res["caption_ms_p50_captioning_requests"] > (res["caption_ms_p50_reusing_requests"] or 0)
     bad = CliRunner().invoke(app, ["bench", "lazy-caption", "--queries", "0"])
     assert bad.exit_code == 2 and "must be positive" in bad.output
+
+
+def test_cli_ground_frames(painted, tmp_path) -> None:
+    import json as _json
+
+    from typer.testing import CliRunner
+
+    from sort3d.cli import app
+    from sort3d.scene.io_native import save_native
+
+    scene, names, fs = painted
+    save_native(scene, tmp_path / "s.json")
+    k = [r for r, lab in enumerate(scene.labels) if lab == "chair"][1]
+    r = CliRunner().invoke(app, ["ground", f"the {names[k]} chair", "--scene", str(tmp_path / "s.json"),
+                                 "--frames", str(fs.root)])
+    assert r.exit_code == 0, r.output
+    out = _json.loads(r.stdout)
+    assert out["target_id"] == int(scene.ids[k]) and out["captions"]["backend"] == "offline"
+    r = CliRunner().invoke(app, ["ground", "the chair", "--scene", str(tmp_path / "s.json"), "--vlm-model", "x"])
+    assert r.exit_code == 2 and "--vlm-model needs --frames DIR" in r.output
+    bad = tmp_path / "empty"
+    bad.mkdir()
+    r = CliRunner().invoke(app, ["ground", "the chair", "--scene", str(tmp_path / "s.json"), "--frames", str(bad)])
+    assert r.exit_code == 2 and "color" in r.output and "Traceback" not in r.output

@@ -40,14 +40,19 @@ def captioner_options(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def caption_config(frames: Path | None, cap: dict[str, Any]) -> Any:
-    """The ``CaptionerConfig`` of a command's ``--frames`` and captioner options (exits on bad ones)."""
+    """The ``CaptionerConfig`` of a command's ``--frames`` and captioner options, None without
+    ``--frames`` (exits on bad options, and on captioner options without ``--frames``)."""
     from ..captions.config import CaptionerConfig
     from ..captions.errors import CaptionError
 
-    if frames is not None and not frames.is_dir():
+    if frames is None:
+        if cap:
+            _fail(f"--{sorted(cap)[0].replace('_', '-')} needs --frames DIR (the captioner options apply to the frames)")
+        return None
+    if not frames.is_dir():
         _fail(f"--frames {str(frames)!r} is not a folder")
     try:
-        return CaptionerConfig(frames=None if frames is None else str(frames), **cap)
+        return CaptionerConfig(frames=str(frames), **cap)
     except CaptionError as e:
         _fail(str(e))
 
@@ -89,7 +94,7 @@ def caption(
     from ..scene.io_native import save_native
 
     ids = _parse_ids(objects)
-    cfg = caption_config(None, cap or {})
+    cfg = caption_config(frames, cap or {})
     sc = _load_scene(scene)
     try:
         fs = load_frames(frames, camera=cfg.camera, depth_scale=cfg.depth_scale, stride=cfg.stride)

@@ -21,11 +21,13 @@ from .base import (
     console,
     llm_options,
 )
+from .caption import caption_config, captioner_options
 from .text import printable, safe
 
 
 @app.command()
 @llm_options
+@captioner_options
 def ground(
     utterance: Annotated[str, typer.Argument(help="The sentence, e.g. \"the chair closest to the closet door\".")],
     scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
@@ -34,6 +36,8 @@ def ground(
     llm: LLMOptions = LLMOptions(),
     llm_transcript: Annotated[bool, typer.Option("--llm-transcript", help="Keep the whole LLM conversation in the JSON output.")] = False,
     robot: Annotated[str | None, typer.Option("--robot", help="Robot position 'x,y' for reachability of waypoints.")] = None,
+    frames: Annotated[Path | None, typer.Option("--frames", help="Posed frames of the scene (docs/captions.md): caption the objects the request needs first (lazy mode).")] = None,
+    cap: dict | None = None,
 ) -> None:
     """Ground one sentence in a scene: prints one JSON object (target_id, label, candidates, program,
     trace, and for navigation `steps` with waypoints)."""
@@ -45,7 +49,10 @@ def ground(
     sc = _load_scene(scene)
     cfg = llm.settings(engine)
     robot_pos = _parse_robot(robot)
-    result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos)  # errors: base.py
+    cap_cfg = caption_config(frames, cap or {})
+    captioner = None if cap_cfg is None else cap_cfg.lazy()  # a bad frames folder: CaptionError, base.py
+    result = ground_fn(sc, utterance, engine=engine, llm_config=cfg, robot_position=robot_pos,
+                       captioner=captioner)  # errors: base.py
     d = result.to_dict()
     if not llm_transcript and isinstance(d.get("llm"), dict):
         d["llm"].pop("transcript", None)

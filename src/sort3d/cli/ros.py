@@ -43,10 +43,7 @@ def ros(
         _fail(f"unexpected argument(s) {' '.join(extra)!r}; ROS arguments go after --ros-args")
     if scene is not None and not scene.exists():
         _fail(f"scene path {str(scene)!r} does not exist")
-    if cap and frames is None:
-        _fail(f"--{sorted(cap)[0].replace('_', '-')} needs --frames DIR (the captioner options apply to the frames)")
-    if frames is not None:
-        caption_config(frames, cap or {})  # checks the options before ROS starts
+    caption_config(frames, cap or {})  # checks the options before ROS starts
     try:
         from ..ros.node import NodeSetupError, run
     except ImportError as e:

@@ -73,9 +73,8 @@ def serve(
                     ("--max-objects", max_objects)):
         if v < 1:
             _fail(f"{name} must be positive, got {v}")
-    if cap and frames is None:
-        _fail(f"--{sorted(cap)[0].replace('_', '-')} needs --frames DIR (the captioner options apply to the frames)")
-    captions = None if frames is None else caption_config(frames.resolve(), cap or {}).to_dict()
+    cap_cfg = caption_config(None if frames is None else frames.resolve(), cap or {})
+    captions = None if cap_cfg is None else cap_cfg.to_dict()
     overrides = {LLM_FLAGS[k][0]: v for k, v in llm.flags.items() if v is not None}
     if "cache_path" in overrides:
         overrides["cache_path"] = str(overrides["cache_path"])
