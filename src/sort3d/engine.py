@@ -549,8 +549,6 @@ def ground(
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
         return result
     lazy = _LazyCaptions(captioner, result) if captioner is not None else None
-    if lazy is not None and engine != "llm":
-        scene = lazy.utterance(scene, text)
     tc = time.perf_counter()
     program: Any = None
     parse: Any = None
@@ -581,6 +579,10 @@ def ground(
     if intent_text:
         compile_text = intent_text
         result.notes.append(f"indirect request: '{result.intent['need']}' -> {intent_text!r}")  # type: ignore[index]
+    if lazy is not None and engine != "llm":  # the text as compiled (a follow-up / indirect request rewritten)
+        t_cap = time.perf_counter()
+        scene = lazy.utterance(scene, compile_text)
+        tc += time.perf_counter() - t_cap  # counted in timing_ms["caption"], not in "compile"
     if engine == "hybrid":
         _ground_hybrid(scene, compile_text, llm_config, robot_position, result, tc, lazy)
         result.latency_ms = (time.perf_counter() - t0) * 1000.0
