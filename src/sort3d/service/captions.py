@@ -44,13 +44,14 @@ class SceneCaptioners:
         does not validate (the message names the file)."""
         with self._lock:
             lazy = self._lazy.get(scene_id)
-            if lazy is not None:
-                return lazy
-            where = self.folder(scene_id)
-            if where is None:
-                return None
-            lazy = self._lazy[scene_id] = self.config.lazy(where, self.backends)
+        if lazy is not None:
             return lazy
+        where = self.folder(scene_id)
+        if where is None:
+            return None
+        made = self.config.lazy(where, self.backends)  # validates the folder (outside the lock: other scenes go on)
+        with self._lock:
+            return self._lazy.setdefault(scene_id, made)
 
     def report(self, scene_id: str) -> dict[str, Any]:
         """``GET /scenes/{scene_id}/captions``: the frames and the captions made so far in this worker."""
