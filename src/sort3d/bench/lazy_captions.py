@@ -31,18 +31,10 @@ def _p50(xs: list[float]) -> float | None:
     return round(float(np.median(xs)), 2) if xs else None
 
 
-def run_lazy_caption_bench(
-    n_objects: int = 50,
-    n_frames: int = 300,
-    n_scenes: int = 1,
-    queries: int = 20,
-    camera: str = "pinhole",
-    width: int = 320,
-    height: int = 240,
-    work: str | Path | None = None,
-    frame_cache: int = 16,
-    log: Callable[[str], None] | None = None,
-) -> dict[str, Any]:
+def run_lazy_caption_bench(n_objects: int = 50, n_frames: int = 300, n_scenes: int = 1, queries: int = 20,
+                           camera: str = "pinhole", width: int = 320, height: int = 240,
+                           work: str | Path | None = None, frame_cache: int = 16,
+                           log: Callable[[str], None] | None = None) -> dict[str, Any]:
     tmp = tempfile.TemporaryDirectory(prefix="sort3d_lazy_bench_") if work is None else None
     root = Path(tmp.name if tmp is not None else work)  # type: ignore[arg-type]
     first_ms: list[float] = []
