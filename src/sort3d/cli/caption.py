@@ -18,7 +18,7 @@ CAPTION_FLAGS: dict[str, tuple[Any, str]] = {
     "depth_scale": (float, "Depth units per metre (default: camera.json, else 1000 = millimetres)."),
     "stride": (int, "Use every n-th frame (default 1)."),
     "k": (int, "Best views kept per object (default 3)."),
-    "frame_cache": (int, "Decoded frames kept in memory (default 16); lazy mode: as many as there are frames makes later requests ~3x faster (docs/results.md)."),
+    "frame_cache": (int, "Decoded frames kept in memory (default 16); lazy mode: as many as there are frames makes later captioning requests faster (docs/results.md)."),
     "clip_model": (str, "open_clip architecture for best-view scoring, e.g. ViT-H-14-378-quickgelu (DFN5B); needs --clip-weights."),
     "clip_weights": (Path, "Local CLIP weights file (never downloaded)."),
     "vlm_base_url": (str, "OpenAI-compatible server for VLM captions, e.g. http://127.0.0.1:8000/v1 (default: the offline captioner)."),
