@@ -168,3 +168,21 @@ def test_progress_counts_every_object_once(server, painted) -> None:
         assert rep["objects"][0]["caption"] is None and rep["objects"][0]["note"].startswith("not visible")
         if vlm is not None:
             assert max(steps) == 3 and len(state.requests) == far.n - 1  # batches of 3; no request for object 0
+
+
+def test_lazy_captions_fall_back_to_offline_while_the_vlm_is_down(server, painted) -> None:
+    from sort3d.captions.pipeline import LazyCaptioner
+    from sort3d.engine import ground
+
+    url, state = server
+    scene, names, fs = painted
+    rows = [k for k, lab in enumerate(scene.labels) if lab == scene.labels[0]]
+    lazy = LazyCaptioner(fs, vlm=VLMCaptioner(VLMConfig(base_url=url, model="fake-vl", max_retries=0)))
+    state.fail = [503] * len(rows)
+    res = ground(scene, f"the {scene.labels[0]}", captioner=lazy).to_dict()
+    assert any("the VLM failed, offline captions used" in e and "HTTP 503" in e for e in res["errors"])
+    assert res["captions"]["captioned"] == sorted(int(scene.ids[k]) for k in rows)
+    assert lazy.known(scene.scene_id) == []  # not kept: the next request asks the VLM again
+    res2 = ground(scene, f"the {scene.labels[0]}", captioner=lazy).to_dict()
+    assert not res2["errors"] and res2["captions"]["captioned"] == res["captions"]["captioned"]
+    assert all(r.backend == "vlm" for r in lazy.known(scene.scene_id))

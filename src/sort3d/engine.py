@@ -433,6 +433,8 @@ class _LazyCaptions:
         finally:
             res.timing_ms["caption"] = res.timing_ms.get("caption", 0.0) + (time.perf_counter() - t0) * 1000.0
         got = rep.to_dict()
+        if got.get("vlm_error"):
+            res.errors.append(f"captions ({stage}): the VLM failed, offline captions used: {got['vlm_error']}")
         asked = ids if ids is not None else [*got["captioned"], *got["reused"], *got["kept"], *got["not_visible"]]
         for key, vals in (("requested", asked), *((k, got[k]) for k in ("captioned", "reused", "kept", "not_visible"))):
             block[key] = sorted({*block[key], *(int(v) for v in vals)})

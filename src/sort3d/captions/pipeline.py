@@ -276,7 +276,8 @@ def ids_in_utterance(scene: Scene, utterance: str) -> list[int]:
 class LazyReport:
     """What one ``LazyCaptioner.ensure_report`` call did: the scene with the captions, the ids captioned
     for this call, those reused from earlier calls, those left with the caption the scene already had,
-    and those not visible in any frame."""
+    and those not visible in any frame. ``vlm_error``: the VLM failed, so this call's captions are the
+    offline captioner's (kept for this call only: the next call asks the VLM again)."""
 
     scene: Scene
     backend: str
@@ -285,10 +286,14 @@ class LazyReport:
     kept: list[int] = field(default_factory=list)
     not_visible: list[int] = field(default_factory=list)
     seconds: float = 0.0
+    vlm_error: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"backend": self.backend, "captioned": list(self.captioned), "reused": list(self.reused),
-                "kept": list(self.kept), "not_visible": list(self.not_visible)}
+        d: dict[str, Any] = {"backend": self.backend, "captioned": list(self.captioned), "reused": list(self.reused),
+                             "kept": list(self.kept), "not_visible": list(self.not_visible)}
+        if self.vlm_error is not None:
+            d["vlm_error"] = self.vlm_error
+        return d
 
 
 def _box_key(scene: Scene, row: int) -> tuple[Any, ...]:
@@ -338,14 +343,23 @@ class LazyCaptioner:
                     rep.kept.append(oid)  # the scene's own caption (from the map file) stays
                 else:
                     todo.append(oid)
+            fallback: list[ObjectCaption] = []
             if todo:
-                for res in caption_objects(scene, self.frames, todo, vlm=self.vlm, clip=self.clip,
-                                           options=self.options):
-                    self._done[(sid, res.id)] = (_box_key(scene, scene.index_of(res.id)), res)
+                try:
+                    made = caption_objects(scene, self.frames, todo, vlm=self.vlm, clip=self.clip, options=self.options)
+                except CaptionError as e:
+                    if self.vlm is None:
+                        raise
+                    # the VLM is down: the offline captioner's colours for this call, the VLM next time
+                    rep.vlm_error = str(e)
+                    made = fallback = caption_objects(scene, self.frames, todo, clip=self.clip, options=self.options)
+                for res in made:
+                    if not fallback:
+                        self._done[(sid, res.id)] = (_box_key(scene, scene.index_of(res.id)), res)
                     (rep.captioned if res.caption is not None else rep.not_visible).append(res.id)
                 self.captioned += len(todo)
             known = [r for (s, i), (key, r) in self._done.items()
-                     if s == sid and scene.has_id(i) and key == _box_key(scene, scene.index_of(i))]
+                     if s == sid and scene.has_id(i) and key == _box_key(scene, scene.index_of(i))] + fallback
         if known:
             rep.scene = apply_captions(scene, known, overwrite=self.options.overwrite, fill_rgb=self.options.fill_rgb)
         rep.seconds = time.perf_counter() - t0
