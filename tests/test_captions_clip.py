@@ -103,3 +103,28 @@ def test_clip_reranks_the_geometric_candidates(scorer: ClipScorer, painted) -> N
         assert [v["frame"] for v in o["views"]] == want
         checked += 1
     assert checked >= 2
+
+
+def test_lazy_captioner_from_settings_uses_local_clip_weights(scorer: ClipScorer, painted, tmp_path: Path) -> None:
+    """The settings of `sort3d serve / ros / ground --frames ... --clip-model --clip-weights`: the lazy
+    captioner ranks views with the local weights (the same similarities as the scorer they came from)."""
+    from sort3d.captions.config import CaptionerConfig
+
+    scene, fs = painted
+    path = tmp_path / "w.pt"
+    torch.save(scorer._net.state_dict(), path)
+    lazy = CaptionerConfig(frames=str(fs.root), clip_model=ARCH, clip_weights=str(path), k=2).lazy()
+    assert lazy.clip is not None and lazy.clip.weights == str(path) and lazy.vlm is None
+    oid = int(scene.ids[0])
+    rep = lazy.ensure_report(scene, [oid])
+    assert rep.captioned == [oid]
+    (done,) = lazy.known(scene.scene_id)
+    assert done.views and all(len(v["clip"]) == 3 for v in done.views)
+    f = fs.frame_ids.index(done.views[0]["frame"])
+    from sort3d.captions.views import crops
+
+    bbox = np.array(done.views[0]["bbox"])
+    want = scorer.similarity(crops(fs, f, bbox), scene.labels[0])
+    assert np.allclose(done.views[0]["clip"], np.round(want, 4), atol=1e-3)
+    with pytest.raises(CaptionError, match="go together"):
+        CaptionerConfig(frames=str(fs.root), clip_model=ARCH)
