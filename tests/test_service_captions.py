@@ -33,7 +33,7 @@ def _chairs(scene, names):
 
 
 def _client(root: Path | None) -> TestClient:
-    caps = None if root is None else CaptionerConfig(frames=str(root))
+    caps = None if root is None else CaptionerConfig(frames=str(root)).to_dict()  # a dict, as in the spec
     return TestClient(create_app(ServiceConfig(captions=caps)), raise_server_exceptions=False)
 
 

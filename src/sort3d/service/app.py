@@ -71,8 +71,15 @@ class ServiceConfig:
     token: str | None = field(default=None, repr=False)
     llm_config: Any = field(default=None, repr=False)
     extra_secrets: tuple[str, ...] = field(default=(), repr=False)
-    # lazy captions (sort3d.captions.CaptionerConfig; ``frames`` = the folder of per-scene frames folders)
+    # lazy captions (sort3d.captions.CaptionerConfig or its dict; ``frames`` = the folder of per-scene
+    # frames folders)
     captions: Any = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.captions, dict):
+            from ..captions.config import CaptionerConfig
+
+            self.captions = CaptionerConfig.from_dict(self.captions)
 
     def secrets(self) -> list[str]:
         """Every value that must never be shown: the token and the LLM API key (if set)."""
@@ -744,11 +751,6 @@ def app_from_spec(spec: dict[str, Any], environ: "Mapping[str, str] | None" = No
         from ..llm.config import load_config
 
         llm_cfg = load_config(spec.get("llm_config"), overrides=dict(spec.get("llm_overrides") or {}))
-    captions = None
-    if spec.get("captions"):
-        from ..captions.config import CaptionerConfig
-
-        captions = CaptionerConfig.from_dict(dict(spec["captions"]))
     cfg = ServiceConfig(
         max_body_bytes=int(spec.get("max_body_bytes", ServiceConfig.max_body_bytes)),
         max_utterance_chars=int(spec.get("max_utterance_chars", ServiceConfig.max_utterance_chars)),
@@ -757,7 +759,7 @@ def app_from_spec(spec: dict[str, Any], environ: "Mapping[str, str] | None" = No
         cache_size=int(spec.get("cache_size", ServiceConfig.cache_size)),
         token=token,
         llm_config=llm_cfg,
-        captions=captions,
+        captions=dict(spec["captions"]) if spec.get("captions") else None,
     )
     store = open_store(spec.get("store"), spec.get("redis"))
     return create_app(cfg, store)
