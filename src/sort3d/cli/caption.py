@@ -77,7 +77,7 @@ def _parse_ids(text: str | None) -> list[int] | None:
 @captioner_options
 def caption(
     scene: Annotated[Path, typer.Option("--scene", help="A native scene JSON file or an IRef-VLA scene folder.")],
-    frames: Annotated[Path, typer.Option("--frames", help="Frames folder: color/<i>.jpg, depth/<i>.png, pose/<i>.txt, intrinsic/ (docs/captions.md).")],
+    frames: Annotated[Path, typer.Option("--frames", metavar="DIR", help="Frames folder: color/<i>.jpg, depth/<i>.png, pose/<i>.txt, intrinsic/ (docs/captions.md).")],
     out: Annotated[Path, typer.Option("--out", help="Output scene JSON with caption and color_names filled in.")],
     objects: Annotated[str | None, typer.Option("--objects", help="Comma-separated object ids to caption (default: all).")] = None,
     crops: Annotated[Path | None, typer.Option("--crops", help="Write the chosen crops (3 zoom levels per view) and caption.json per object here.")] = None,
