@@ -9,11 +9,12 @@ one level being linked, and every point linked to its cell's representative.
 Building it costs what the map costs, so it is built once per scene revision and kept on the scene
 (``FREE_SPACE_GRAPH``); the neighbour search is cheap on the usual free space — points on a regular
 grid (estimated free space, voxelised maps): each point's neighbours are found among the few grid
-offsets within the link radius by a sorted-key search, with exactly the distances a KD-tree would
-test (other point sets take KD-trees per height band). Components are found on the representatives
-(every point is linked to its own), so the component search runs on a few times fewer nodes.
+offsets within the link radius in a dense index of the grid nodes, with exactly the distances a
+KD-tree would test (other point sets take KD-trees per height band). Components are found on the
+representatives (every point is linked to its own), so the component search runs on a few times fewer
+nodes; on a flat grid the point pairs are all inside a cell or bridged, and their search is skipped.
 
-After an edit of the scene's objects (``sort3d.scene.edit.patch_scene``) the new revision's graph is
+After an edit of the scene's objects (``sort3d.scene.edit.scene_after_patch``) the new revision's graph is
 updated from the previous one (:func:`update_graph`): the links of points far from every added or
 removed free point are kept, only those near a change are searched again, and the components are
 recomputed on the kept and new links — the same components as a full rebuild.
