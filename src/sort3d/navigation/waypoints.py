@@ -27,185 +27,33 @@ When the scene has no free space the estimate of ``sort3d.scene.freespace`` is u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from ..errors import Sort3DError
-from ..scene.freespace import estimate_free_space
 from ..scene.geometry import rect_gap, safe_div, to_box_local
 from ..scene.limits import MAX_COORD_M
-from ..scene.model import Scene, Slot
+from ..scene.model import Scene
+from .graph import FreeSpaceGraph, free_space_graph
+from .types import FAILED, Command, NavStep, PlannedCommand, Route, Waypoint
 
 STANDOFF_MIN = 0.4
 STANDOFF_MAX = 0.8
 STANDOFF_BEST = 0.6
 MAX_DISTANCE = 2.5  # no reachable free point closer than this to the target -> unreachable
-MAX_STEP_Z = 0.35  # free points further apart in z than this are not linked (different floors)
 BELOW_LIMIT = 2.6  # free points more than this below an object's bottom are on another floor
 MAJOR_FRACTION = 0.25  # components at least this fraction of the largest count as reachable ...
 MAJOR_AREA = 2.0  # ... and so do components of at least this area (m^2): rooms, not islands
-BRIDGE_GAP = 0.45  # free-space gaps narrower than this (doorways) are crossed
 START_SNAP = 1.5  # a robot start further than this from free space is reported
-OPEN_RADIUS = 0.3  # clearance radius (a robot's half width): points with free space all around win
 ROBOT_WEIGHT = 0.05  # cost per metre of distance from the robot (prefers the near side)
 OPEN_WEIGHT = 1.5  # cost (m) of a point with no free space around it vs a fully open one
 
 
 class NavigationError(Sort3DError):
     """A navigation request is malformed (unknown id, bad position)."""
-
-
-@dataclass
-class FreeSpaceGraph:
-    points: np.ndarray  # (M, 3)
-    spacing: float
-    labels: np.ndarray  # (M,) component id
-    sizes: np.ndarray  # (C,) points per component
-    tree: cKDTree  # xy tree
-    source: str  # "file" | "estimated"
-    open_radius: float  # radius of the openness test
-    open_count: float  # neighbour count of a point in fully open free space
-
-    def openness(self, xy: np.ndarray) -> np.ndarray:
-        """How open the free space around each point is, in [0, 1] (low next to walls / obstacles)."""
-        if len(xy) == 0:
-            return np.zeros(0)
-        counts = np.asarray(self.tree.query_ball_point(xy, self.open_radius, return_length=True), dtype=float)
-        # 90 % of a fully open neighbourhood counts as open (absorbs grid quantisation)
-        return np.clip(counts / max(0.9 * self.open_count, 1.0), 0.0, 1.0)
-
-
-def _estimate_spacing(xy: np.ndarray, tree: cKDTree) -> float:
-    m = len(xy)
-    if m < 2:
-        return 0.1
-    step = max(1, m // 2000)
-    d, _ = tree.query(xy[::step], k=2)
-    nn = d[:, 1]
-    nn = nn[nn > 1e-9]
-    return float(np.median(nn)) if len(nn) else 0.1
-
-
-def _free_points(scene: Scene) -> tuple[np.ndarray | None, str]:
-    fs = scene.free_space
-    if fs is not None and len(fs):
-        pts = np.asarray(fs, dtype=float).reshape(-1, 3)
-        pts = pts[np.isfinite(pts).all(axis=1)]
-        if len(pts):
-            return pts, scene.free_space_source if scene.free_space_source != "none" else "file"
-    try:
-        pts = estimate_free_space(scene)
-    except ValueError:
-        return None, "none"
-    if pts is None:
-        return None, "none"
-    pts = np.asarray(pts, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
-        return None, "none"
-    if pts.shape[1] == 2:
-        z0 = float(scene.aabb_min[:, 2].min()) if scene.n else 0.0
-        pts = np.column_stack([pts, np.full(len(pts), z0)])
-    pts = pts[:, :3]
-    pts = pts[np.isfinite(pts).all(axis=1)]
-    return (pts, "estimated") if len(pts) else (None, "none")
-
-
-def _level_pairs(pts: np.ndarray, radius: float, step: float) -> np.ndarray:
-    """(P, 2) index pairs of points at most ``radius`` apart in xy and ``step`` apart in z.
-
-    The points are cut into z bands ``step`` high and only a band and the two above it are searched
-    together, so the stacked floors of a building (same xy, another height) cost nothing — the same
-    pairs as one xy tree filtered by the height difference."""
-    z = pts[:, 2]
-    band = np.floor(z / step).astype(np.int64)
-    order = np.argsort(band, kind="stable")
-    bands, starts = np.unique(band[order], return_index=True)
-    ends = np.r_[starts[1:], len(order)]
-    members = {int(b): order[s0:e0] for b, s0, e0 in zip(bands, starts, ends, strict=True)}
-    trees = {b: cKDTree(pts[m, :2]) for b, m in members.items()}
-    out: list[np.ndarray] = []
-    for b, m in members.items():
-        p = trees[b].query_pairs(radius, output_type="ndarray")
-        if len(p):
-            out.append(m[p])
-        for nb in (b + 1, b + 2):
-            if nb not in trees:
-                continue
-            hits = trees[b].query_ball_tree(trees[nb], radius)
-            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-            if counts.sum():
-                j = np.fromiter((x for h in hits for x in h), dtype=np.int64, count=int(counts.sum()))
-                out.append(np.column_stack([np.repeat(m, counts), members[nb][j]]))
-    if not out:
-        return np.zeros((0, 2), dtype=np.int64)
-    pairs = np.concatenate(out)
-    return pairs[np.abs(z[pairs[:, 0]] - z[pairs[:, 1]]) <= step]
-
-
-def _first_of_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For integer cell rows (M, D): the first point of each distinct cell (in lexicographic cell order)
-    and each point's cell number — ``np.unique(cells, axis=0, return_index=True, return_inverse=True)``,
-    computed on one int64 key per row (a 1-D sort, several times faster) when the key cannot overflow."""
-    lo = cells.min(axis=0)
-    span = cells.max(axis=0) - lo + 1
-    if len(cells) and float(np.prod(span.astype(float))) < 2.0**62:
-        key = np.zeros(len(cells), dtype=np.int64)
-        for d in range(cells.shape[1]):  # row-major: preserves the lexicographic order of the rows
-            key = key * int(span[d]) + (cells[:, d] - lo[d])
-        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
-    else:
-        _, first, inv = np.unique(cells, axis=0, return_index=True, return_inverse=True)
-    return first, inv.reshape(-1)
-
-
-FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True)
-
-
-def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
-    """The free-space points of ``scene`` with their connected components (cached on the scene)."""
-
-    def build() -> FreeSpaceGraph | None:
-        pts, source = _free_points(scene)
-        if pts is None:
-            return None
-        xy = pts[:, :2]
-        tree = cKDTree(xy)
-        spacing = _estimate_spacing(xy, tree)
-        radius = 1.6 * spacing
-        pairs = _level_pairs(pts, radius, MAX_STEP_Z)
-        m = len(pts)
-        rows, cols = [pairs[:, 0]] if len(pairs) else [], [pairs[:, 1]] if len(pairs) else []
-        if BRIDGE_GAP > radius:
-            # bridge narrow gaps (doorways pinched off by the free-space erosion): one representative
-            # point per coarse cell, representatives closer than BRIDGE_GAP on the same level linked
-            cell = np.floor(xy / (BRIDGE_GAP / 3.0)).astype(np.int64)
-            zbin = np.floor(pts[:, 2] / MAX_STEP_Z).astype(np.int64)
-            first, inv = _first_of_cells(np.column_stack([cell, zbin]))
-            rows.append(np.arange(m))
-            cols.append(first[inv])
-            rep = pts[first]
-            rpairs = _level_pairs(rep, BRIDGE_GAP, MAX_STEP_Z)
-            if len(rpairs):
-                rows.append(first[rpairs[:, 0]])
-                cols.append(first[rpairs[:, 1]])
-        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        adj = coo_matrix((np.ones(len(r)), (r, c)), shape=(m, m))
-        _, labels = connected_components(adj, directed=False)
-        sizes = np.bincount(labels)
-        open_radius = max(OPEN_RADIUS, 2.5 * spacing)
-        sample = xy[:: max(1, m // 2000)]
-        counts = np.asarray(tree.query_ball_point(sample, open_radius, return_length=True), dtype=float)
-        open_count = float(np.percentile(counts, 95)) if len(counts) else 1.0
-        return FreeSpaceGraph(pts, spacing, labels, sizes, tree, source, open_radius, open_count)
-
-    return scene.cache.slot(FREE_SPACE_GRAPH, build)
 
 
 def parse_position(robot_position: Any) -> np.ndarray | None:
@@ -274,24 +122,19 @@ def _level_ok(points_z: np.ndarray, zmin: float, zmax: float) -> np.ndarray:
     return (points_z <= zmax + 0.5) & (points_z >= zmin - BELOW_LIMIT)
 
 
-def _waypoint(status: str, reason: str = "", **kw: Any) -> dict[str, Any]:
-    wp: dict[str, Any] = {"x": None, "y": None, "z": None, "yaw": None, "distance_to_target": None, "status": status}
-    if reason:
-        wp["reason"] = reason
-    for k, v in kw.items():
-        if isinstance(v, float | np.floating):
-            v = round(float(v), 4)
-        wp[k] = v
-    return wp
-
-
-def _no_free_space(scene: Scene, what: str) -> dict[str, Any]:
-    return _waypoint(
+def _no_free_space(scene: Scene, what: str) -> Waypoint:
+    return Waypoint(
         "no_free_space",
-        f"scene {scene.scene_id} has no free-space points and none could be estimated, so no safe "
+        reason=f"scene {scene.scene_id} has no free-space points and none could be estimated, so no safe "
         f"waypoint can be chosen for {what}",
         free_space_source="none",
     )
+
+
+def _start_note(snap: float | None) -> str | None:
+    if snap is not None and snap > START_SNAP:
+        return f"the robot position is {snap:.2f} m from the nearest free-space point"
+    return None
 
 
 def go_near(
@@ -301,10 +144,10 @@ def go_near(
     *,
     standoff: tuple[float, float] = (STANDOFF_MIN, STANDOFF_MAX),
     max_distance: float = MAX_DISTANCE,
-) -> dict[str, Any]:
+) -> Waypoint:
     """A reachable free-space point near object ``obj_id``, facing it.
 
-    Returns ``{"x", "y", "z", "yaw", "distance_to_target", "status", ...}``; status is "ok",
+    Returns a ``Waypoint`` whose status is "ok",
     "too_close" / "far" (reachable but outside the standoff band), "unreachable" or "no_free_space".
     """
     lo, hi = float(standoff[0]), float(standoff[1])
@@ -321,9 +164,7 @@ def go_near(
     dist = footprint_distance_to_points(center, size, heading, g.points[:, :2])
     level = _level_ok(g.points[:, 2], zmin, zmax)
     cand = reach & level & (dist <= max_distance)
-    extra: dict[str, Any] = {"free_space_source": g.source}
-    if snap is not None and snap > START_SNAP:
-        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    note = _start_note(snap)
     if not cand.any():
         other = (~reach) & level & (dist <= max_distance)
         if other.any():
@@ -335,7 +176,7 @@ def go_near(
             near = reach & level
             nearest = f"{float(dist[near].min()):.2f} m" if near.any() else "none on its level"
             reason = f"no reachable free space within {max_distance:.1f} m of {what} (nearest: {nearest})"
-        return _waypoint("unreachable", reason, **extra)
+        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
     idx = np.flatnonzero(cand)
     d = dist[idx]
     p = g.points[idx]
@@ -364,14 +205,11 @@ def go_near(
         yaw = 0.0
     dj = float(d[j])
     status = "ok" if lo <= dj <= hi else ("too_close" if dj < lo else "far")
-    wp = _waypoint(
-        status,
-        "" if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
-        **extra,
+    return Waypoint(
+        status, x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4),
+        reason=None if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
+        free_space_source=g.source, start_note=note, target_id=int(obj_id),
     )
-    wp.update(x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4))
-    wp["target_id"] = int(obj_id)
-    return wp
 
 
 def go_between(
@@ -382,7 +220,7 @@ def go_between(
     *,
     clearance: float = 0.3,
     max_distance: float = MAX_DISTANCE,
-) -> dict[str, Any]:
+) -> Waypoint:
     """A reachable free-space point between objects ``a`` and ``b`` (near their midpoint).
 
     ``distance_to_target`` is the distance to the midpoint of the two centres; ``distance_to_a`` /
@@ -409,9 +247,7 @@ def go_between(
     d_mid = np.linalg.norm(xy - mid, axis=1)
     level = _level_ok(g.points[:, 2], min(za0, zb0), max(za1, zb1))
     cand = reach & level & (d_mid <= max_distance + length / 2.0)
-    extra: dict[str, Any] = {"free_space_source": g.source}
-    if snap is not None and snap > START_SNAP:
-        extra["start_note"] = f"the robot position is {snap:.2f} m from the nearest free-space point"
+    note = _start_note(snap)
     if not cand.any():
         other = (~reach) & level & (d_mid <= max_distance + length / 2.0)
         reason = (
@@ -419,7 +255,7 @@ def go_between(
             if other.any()
             else f"no reachable free space within {max_distance:.1f} m of the midpoint of {what}"
         )
-        return _waypoint("unreachable", reason, **extra)
+        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
     idx = np.flatnonzero(cand)
     p = xy[idx]
     da = footprint_distance_to_points(ca, sa, ha, p)
@@ -452,29 +288,28 @@ def go_between(
         status = "ok"
     else:
         status = "approximate"
-    reason = ""
-    if status == "approximate":
-        reason = "no free point lies strictly between the two objects and clear of both; this is the closest"
-    elif status == "unreachable":
-        reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
-    wp = _waypoint(status, reason, **extra)
     if status == "unreachable":
-        return wp
-    wp.update(
+        reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
+        return Waypoint(status, reason=reason, free_space_source=g.source, start_note=note)
+    return Waypoint(
+        status,
         x=round(px, 4),
         y=round(py, 4),
         z=round(pz, 4),
         yaw=round(yaw, 4),
         distance_to_target=round(float(d_mid[idx[j]]), 4),
+        reason="no free point lies strictly between the two objects and clear of both; this is the closest"
+        if status == "approximate" else None,
+        free_space_source=g.source,
+        start_note=note,
         distance_to_a=round(float(da[j]), 4),
         distance_to_b=round(float(db[j]), 4),
+        target_ids=[int(a), int(b)],
     )
-    wp["target_ids"] = [int(a), int(b)]
-    return wp
 
 
-def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: Any = None) -> list[dict[str, Any]]:
-    """Waypoints for a sequence of navigation commands ``{"command", "ids"}``.
+def waypoints_for(scene: Scene, commands: Sequence[Command], robot_position: Any = None) -> list[Waypoint]:
+    """Waypoints for a sequence of navigation commands (``command``: go_near | go_between, ``ids``).
 
     Each leg starts where the previous one ended (the first from ``robot_position`` when given), so
     reachability is chained along the route.
@@ -482,14 +317,34 @@ def waypoints_for(scene: Scene, commands: list[dict[str, Any]], robot_position: 
     pos = parse_position(robot_position)
     out = []
     for cmd in commands:
-        name, ids = cmd.get("command"), list(cmd.get("ids") or [])
+        name, ids = cmd.command, list(cmd.ids)
         if name == "go_near" and len(ids) >= 1:
             wp = go_near(scene, ids[0], pos)
         elif name == "go_between" and len(ids) >= 2:
             wp = go_between(scene, ids[0], ids[1], pos)
         else:
-            raise NavigationError(f"unknown navigation command {cmd!r}")
+            raise NavigationError(f"unknown navigation command {name!r} on ids {ids!r}")
         out.append(wp)
-        if wp.get("x") is not None:
-            pos = np.array([wp["x"], wp["y"], wp["z"]], dtype=float)
+        at = wp.position()
+        if at is not None:
+            pos = at
     return out
+
+
+def plan_route(scene: Scene, commands: Sequence[PlannedCommand], robot_position: Any = None) -> Route:
+    """The route of ``commands``: one ``NavStep`` a command with its waypoint (status "error" and no
+    waypoint for every step when the request itself is malformed), and an error line for each leg
+    that leaves the robot nowhere to go."""
+    route = Route()
+    wps: list[Waypoint | None]
+    try:
+        wps = list(waypoints_for(scene, commands, robot_position))
+    except NavigationError as e:
+        route.errors.append(f"navigation: {e}")
+        wps = [None for _ in commands]
+    for cmd, wp in zip(commands, wps, strict=True):
+        status = wp.status if wp else "error"
+        route.steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
+        if wp and status in FAILED:
+            route.errors.append(f"{cmd.command} {list(cmd.ids)}: {status}: {wp.reason or ''}")
+    return route

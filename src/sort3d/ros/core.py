@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..engine import ENGINES, GroundingError, ground
-from ..scene.edit import apply_object_patch
+from ..scene.edit import apply_object_patch, scene_after_patch
 from ..scene.io import SceneFormatError, scene_from_dict
 from ..scene.model import Scene
 from .convert import (
@@ -40,6 +40,7 @@ class Settings:
     non_yaw_rotation: str = "flatten"
     scene_id: str = "ros_map"
     llm_config: Any = None  # sort3d.llm.config.LLMConfig when engine == "llm"
+    captioner: Any = None  # sort3d.captions.LazyCaptioner over the robot's frames (sort3d ros --frames DIR)
 
     def check(self) -> None:
         if self.engine not in ENGINES:
@@ -169,7 +170,9 @@ class GroundingCore:
         if self.doc is None:
             return None
         if self._scene is None or self._scene[0] != self.revision:
-            self._scene = (self.revision, scene_from_dict(self.doc, source=f"map revision {self.revision}"))
+            # the previous revision's free-space graph is carried over and updated locally
+            previous = self._scene[1] if self._scene is not None else None
+            self._scene = (self.revision, scene_after_patch(previous, self.doc, source=f"map revision {self.revision}"))
         return self._scene[1]
 
     # ------------------------------------------------------------------ queries
@@ -189,7 +192,7 @@ class GroundingCore:
         s = self.settings
         try:
             result = ground(scene, utterance, engine=s.engine, llm_config=s.llm_config,
-                            robot_position=self.robot_position).to_dict()
+                            robot_position=self.robot_position, captioner=s.captioner).to_dict()
         except GroundingError as e:
             return Reply(self.error(str(e), utterance=utterance if isinstance(utterance, str) else ""))
         result["revision"] = self.revision
@@ -208,16 +211,16 @@ class GroundingCore:
                         wp = go_between(scene, ids[0], ids[1], pos)
                     else:
                         continue
-                    st["waypoint"], st["status"] = wp, wp["status"]
-                    if wp.get("x") is not None:
-                        pos = [wp["x"], wp["y"], wp["z"]]
+                    st["waypoint"], st["status"] = wp.to_dict(), wp.status
+                    if wp.has_pose:
+                        pos = wp.position()
                 result["notes"].append(f"go_near waypoints use the node's standoff {standoff[0]}-{standoff[1]} m")
             elif not result.get("steps") and isinstance(result.get("target_id"), int):
                 # a refer request: "go near it"
                 wp = go_near(scene, result["target_id"], self.robot_position, standoff=standoff)
-                result["approach"] = wp
-                if wp.get("x") is None:
-                    result["errors"].append(f"approach: {wp['status']}: {wp.get('reason', '')}")
+                result["approach"] = wp.to_dict()
+                if not wp.has_pose:
+                    result["errors"].append(f"approach: {wp.status}: {wp.reason or ''}")
         except NavigationError as e:
             result["errors"].append(f"navigation: {e}")
         goal = goal_pose(result)
