@@ -309,7 +309,7 @@ def test_tool_subset_setting(scene):
         ("tool", "pick_object", {"object_id": 2}),
     ], tools=["order_by_distance"])
     names = [t["function"]["name"] for t in p.requests[2]["tools"]]
-    assert names == ["order_by_distance", "notepad", "pick_object"]
+    assert names == ["order_by_distance", "notepad", "report_not_found", "ask_question", "pick_object"]
     assert "unknown tool 'find_near'" in g.meta["tool_errors"][0]
     with pytest.raises(ValueError, match="unknown tool"):
         tool_definitions("pick_object", only=["no_such_tool"])

@@ -473,13 +473,13 @@ def test_per_request_tool_subset_comes_from_the_engine_hint(scene):
                                       ("tool", "pick_object", {"object_id": 2})], config=cfg())
     run = ground_llm(scene, "the chair next to the door", provider=p, tool_hint=lambda sc, u: ["find_near"])
     names = [t["function"]["name"] for t in p.requests[2]["tools"]]
-    assert names == ["find_near", "order_by_distance", "notepad", "pick_object"]
+    assert names == ["find_near", "order_by_distance", "notepad", "report_not_found", "ask_question", "pick_object"]
     assert run.tools_offered == ["find_near", "order_by_distance"] and run.program is not None
     # through the engine: the offline parser's relations name the tools
     p = ScriptedProvider(FILTER_OK + [("tool", "pick_object", {"object_id": 2})], config=cfg())
     ground(scene, "the chair closest to the door", engine="llm", llm_config=p)
     offered = {t["function"]["name"] for t in p.requests[2]["tools"]}
-    assert "order_by_distance" in offered and len(offered) <= 6
+    assert "order_by_distance" in offered and len(offered) <= 8
 
 
 def test_rows_object_list_is_compact_and_complete(scene):

@@ -174,8 +174,17 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
         assert m["fallback_reason"] == "step_limit" and m["fallback_detail"] == "no pick_object call within 1 steps"
         assert m["tool_errors"] or m["finals"] == []
     else:
-        assert isinstance(g.program, Program)
-        assert g.program.engine == "llm" and g.program.steps[-1].source[0] in (1, 2, 3)
+        assert isinstance(g.program, Program) and g.program.engine == "llm"
+        final = m["finals"][-1]
+        assert final["tool"] in ("pick_object", "report_not_found", "ask_question")
+        if final["tool"] == "report_not_found":  # the model's own verdict, validated
+            assert g.verdict is not None and g.verdict["status"] == "not_found" and g.verdict["reason"]
+        elif final["tool"] == "ask_question":
+            assert g.verdict is not None and {o["id"] for o in g.verdict["options"]} <= {1, 2, 3}
+        else:
+            assert g.verdict is None
+        if final["tool"] != "report_not_found" or "best_guess_id" in g.verdict:
+            assert g.program.steps[-1].source[0] in (1, 2, 3)
     # a rerun is served from the cache: no request reaches the server, same numbers
     p2 = OpenAIProvider(_cfg(url, model, tool_mode=mode, cache_path=cache))
     g2 = ground_llm(scene, "the chair closest to the door", provider=p2)

@@ -234,6 +234,25 @@ def _verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str]) -
     result.verdict = v.to_dict()
 
 
+def _llm_verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str]) -> None:
+    """The verdict on an LLM (or escalated hybrid) answer: the model's own ``report_not_found`` /
+    ``ask_question`` when it ended with one, the project's checks on the offline parse of the same
+    request otherwise (``sort3d.language.verdict.check_model_answer``)."""
+    model = (result.llm or {}).get("model_verdict")
+    if result.steps and not isinstance(model, dict):
+        _verdict(scene, result, parse, notes)
+        return
+    from .language.verdict import check_model_answer
+
+    if isinstance(model, dict) and model.get("status") == "not_found" and not (result.program or {}).get("steps"):
+        # no tool calls, no guess: the empty program is the model's answer, not a parse failure
+        result.errors = [e for e in result.errors if not e.startswith("nothing in the sentence could be matched")]
+    ranked = [(int(c.id), float(c.score or 0.0)) for c in result.candidates]
+    v = check_model_answer(scene, parse, result.target_id, ranked, notes, result.utterance,
+                           model if isinstance(model, dict) else None)
+    result.verdict = v.to_dict()
+
+
 def _intent_answer(scene: Scene, text: str, robot_position: Any, result: GroundResult, embedder: Any = None) -> str | None:
     """An indirect request ("I want to make some toast"): the text to compile instead ("the toaster"),
     or None when the request is not one. When nothing here serves the need the answer is made here:
@@ -345,7 +364,8 @@ def offline_fallback(scene: Scene, utterance: str) -> Program:
 
 
 def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | None = None,
-                 draft_ids: list[int] | None = None) -> tuple[Program | None, dict[str, Any], list[str]]:
+                 draft_ids: list[int] | None = None,
+                 offline: _OfflineOnce | None = None) -> tuple[Program | None, dict[str, Any], list[str]]:
     """The LLM path: the agent's run record, then (when the model gave no program) the offline fallback.
 
     Returns (program, the ``llm`` block of the result, errors). The fallback decision lives here, not in
@@ -357,7 +377,7 @@ def _compile_llm(scene: Scene, utterance: str, llm_config: Any, *, draft: str | 
         from .llm.config import LLMConfigError
     except ImportError as e:
         raise GroundingError(f"the LLM engine needs `pip install sort3d[llm]` ({e})") from None
-    offline = _OfflineOnce(scene, utterance)
+    offline = offline or _OfflineOnce(scene, utterance)
     try:
         run = ground_llm(scene, utterance, llm_config, tool_hint=offline.tools, draft=draft,
                          draft_ids=draft_ids or [])
@@ -380,12 +400,19 @@ class _OfflineOnce:
         self._done = False
         self._program: Program | None = None
         self._error: str | None = None
+        self._parse: Any = None
+        self._notes: list[str] = []
+
+    def parse(self) -> tuple[Any, list[str]]:
+        """The offline parse and the compiler's notes (None when it failed): the LLM answer's verdict."""
+        self.program()
+        return self._parse, self._notes
 
     def program(self) -> tuple[Program | None, str | None]:
         if not self._done:
             self._done = True
             try:
-                self._program = _compile_offline(self.scene, self.utterance)
+                self._program, self._parse, self._notes = _compile_offline_debug(self.scene, self.utterance)
             except GroundingError as e:
                 self._error = str(e)
             except ValueError as e:
@@ -501,6 +528,7 @@ def ground(
     program: Any = None
     parse: Any = None
     parse_notes: list[str] = []
+    once: _OfflineOnce | None = None  # the LLM engine's offline reading (tool hint, fallback, verdict)
     compile_text = text
     followup: Any = None
     if context is not None:
@@ -535,7 +563,8 @@ def ground(
         if engine == "offline":
             program, parse, parse_notes = _compile_offline_debug(scene, compile_text)
         else:
-            program, result.llm, errs = _compile_llm(scene, compile_text, llm_config)
+            once = _OfflineOnce(scene, compile_text)
+            program, result.llm, errs = _compile_llm(scene, compile_text, llm_config, offline=once)
             result.errors.extend(errs)
     except GroundingError:
         raise
@@ -561,6 +590,8 @@ def ground(
             program = Program(steps=[first, *program.steps], utterance=program.utterance, engine=program.engine,
                               ignored_words=list(program.ignored_words))
         _run(scene, program, robot_position, result)
+        if engine == "llm" and once is not None:
+            _llm_verdict(scene, result, *once.parse())
         if engine == "offline":
             _verdict(scene, result, parse, parse_notes)
             if (result.intent is not None and robot_position is not None and result.verdict
@@ -633,6 +664,8 @@ class HybridTriage:
     why: str | None
     draft: str = ""
     draft_ids: list[int] = field(default_factory=list)
+    parse: Any = None  # the offline parse and compiler notes: the verdict on an escalated answer
+    parse_notes: list[str] = field(default_factory=list)
 
     @property
     def escalate(self) -> bool:
@@ -653,7 +686,7 @@ def hybrid_triage(scene: Scene, utterance: str, robot_position: Any = None) -> H
     if why is None:
         return HybridTriage(program, offline, None)
     draft, ids = _draft_text(offline)
-    return HybridTriage(program, offline, why, draft, ids)
+    return HybridTriage(program, offline, why, draft, ids, parse, parse_notes)
 
 
 def llm_tool_hint(scene: Scene, utterance: str) -> list[str] | None:
@@ -683,6 +716,7 @@ def _ground_hybrid(scene: Scene, text: str, llm_config: Any, robot_position: Any
     result.hybrid = {"escalated": True, "why": tri.why}
     if llm_program is not None:
         _run_compiled(scene, llm_program, text, "hybrid", robot_position, result)
+        _llm_verdict(scene, result, tri.parse, tri.parse_notes)
 
 
 def explain(result: GroundResult | dict[str, Any]) -> str:

@@ -47,7 +47,7 @@ from . import lexicon as lx
 from .mentions import Mention, Parse
 from .nouns import STRUCTURES, noun_index
 
-__all__ = ["Mismatch", "Option", "Verdict", "assess", "describe_object"]
+__all__ = ["Mismatch", "Option", "Verdict", "assess", "check_model_answer", "describe_object"]
 
 #: a colour is contradicted when no object of the class scores above these (names / mean RGB only)
 COLOUR_MIN_NAMED = 0.5
@@ -377,3 +377,109 @@ def assess(
         if q is not None:
             return Verdict(status="ambiguous", question=q, options=opts, notes=tuple(notes))
     return Verdict(status="found", notes=tuple(notes))
+
+
+# ----------------------------------------------------------------------------------- LLM answers
+_MODEL_KINDS = ("class", "colour", "size", "shape", "relation")
+
+
+def _model_mismatches(raw: Any) -> tuple[Mismatch, ...]:
+    """The model's mismatches (already schema-checked by the agent), checked again field by field:
+    anything malformed is dropped, never trusted."""
+    out = []
+    for m in raw if isinstance(raw, list) else []:
+        if not isinstance(m, dict):
+            continue
+        role, kind = m.get("role"), m.get("kind")
+        phrase, detail = m.get("phrase"), m.get("detail", "")
+        if role in ("target", "anchor") and kind in _MODEL_KINDS and isinstance(phrase, str) and phrase.strip() \
+                and isinstance(detail, str):
+            out.append(Mismatch(str(role), " ".join(phrase.split())[:120], str(kind), " ".join(detail.split())[:300]))
+    return tuple(out)
+
+
+def check_model_answer(
+    scene: Scene,
+    parse: Parse | None,
+    answer_id: int | None,
+    ranked: Sequence[tuple[int, float]] = (),
+    compiler_notes: Sequence[str] = (),
+    utterance: str = "",
+    model: dict[str, Any] | None = None,
+) -> Verdict:
+    """The verdict on an LLM answer to a referring request.
+
+    The project's own checks (``assess``) run on the offline parse of the same request, whatever the
+    model answered: a missing class, a contradicted colour, a missing anchor and ambiguity are
+    properties of the request and the scene, not of who picked the object. A pick outside the class the
+    request names is a note. ``model`` is the model's own verdict when it ended with
+    ``report_not_found`` or ``ask_question``; it then decides the status (the model saw the scene and
+    the tools' numbers), with the offline reading added as a note when it differs:
+
+    - ``ambiguous``: the model's question; its options are the ids that are in this scene (at least
+      two, else the offline verdict stands), described by the model or, when it gave no words, from
+      the scene;
+    - ``not_found``: the model's mismatches (or the offline ones when it gave none and the offline
+      checks agree), its reason as a note, and the alternatives from the offline checks or its best
+      guess.
+    """
+    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+    if parse is None:
+        own = Verdict(status="found" if answer_id is not None else "not_found",
+                      notes=("the request could not be read offline; the model's answer was not checked",))
+    else:
+        target = parse.target
+        row = id_to_row.get(int(answer_id)) if answer_id is not None else None
+        probe = answer_id
+        if row is None and isinstance(model, dict) and target is not None:
+            # the model gave no guess: check the request itself, on the first object of its class
+            first = _rows_of(scene, target.head)
+            if len(first):
+                row = int(first[0])
+                probe = int(scene.ids[row])
+        if len(ranked) < 2 and row is not None and target is not None:
+            # a model's pick names one object: the options of a question are the pick and its class
+            others = [int(scene.ids[int(r)]) for r in _rows_of(scene, target.head) if int(r) != row]
+            ranked = [(int(scene.ids[row]), 1.0)] + [(i, 0.0) for i in others]
+        own = assess(scene, parse, probe, ranked, compiler_notes, utterance)
+        if row is not None and target is not None and target.head and not parse.nav:
+            rows = _rows_of(scene, target.head)
+            if len(rows) and row not in {int(r) for r in rows}:
+                own = Verdict(own.status, own.mismatches, own.alternatives, own.question, own.options,
+                              own.notes + (f"the model picked {scene.labels[row]} {int(scene.ids[row])}, not one of "
+                                           f"the {len(rows)} {target.head}(s) the request names",))
+    if not isinstance(model, dict) or model.get("status") not in ("not_found", "ambiguous"):
+        return own
+    differs = () if own.status == model["status"] else (
+        f"the offline checks read this request as {own.status}"
+        + (": " + "; ".join(m.detail for m in own.mismatches) if own.mismatches else ""),)
+    if model["status"] == "ambiguous":
+        opts: list[Option] = []
+        raw_opts = model.get("options")
+        for o in raw_opts if isinstance(raw_opts, list) else []:
+            oid = o.get("id") if isinstance(o, dict) else None
+            if not isinstance(oid, int) or isinstance(oid, bool) or oid not in id_to_row \
+                    or any(x.id == oid for x in opts):
+                continue
+            words = o.get("description")
+            desc = " ".join(words.split())[:120] if isinstance(words, str) and words.strip() else \
+                describe_object(scene, id_to_row[oid])
+            opts.append(Option(id=oid, label=scene.labels[id_to_row[oid]], description=desc))
+        q = model.get("question")
+        if len(opts) < 2 or not isinstance(q, str) or not q.strip():
+            return Verdict(own.status, own.mismatches, own.alternatives, own.question, own.options,
+                           own.notes + ("the model's question named fewer than two objects of this scene; "
+                                        "the offline verdict stands",))
+        return Verdict(status="ambiguous", question=" ".join(q.split())[:300], options=tuple(opts),
+                       notes=own.notes + differs)
+    mismatches = _model_mismatches(model.get("mismatches"))
+    if not mismatches and own.status == "not_found":
+        mismatches = own.mismatches
+    alternatives = own.alternatives
+    guess = model.get("best_guess_id")
+    if not alternatives and isinstance(guess, int) and guess in id_to_row:
+        alternatives = _options(scene, [id_to_row[guess]])
+    reason = model.get("reason")
+    said = (f"the model: {' '.join(reason.split())[:300]}",) if isinstance(reason, str) and reason.strip() else ()
+    return Verdict(status="not_found", mismatches=mismatches, alternatives=alternatives,
+                   notes=said + own.notes + differs)

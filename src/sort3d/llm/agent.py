@@ -11,13 +11,15 @@ Protocol per statement:
 1. filter (``sort3d.llm.filter``): two model queries + label recall net -> the objects shown;
 2. one chat: system prompt, one in-context example whose tool replies are produced by running our
    real tools on a small built-in scene, then the filtered object list (metric, right-handed, JSON)
-   and the instruction; tools = the registry's tools + ``notepad`` + the final tool
-   (``pick_object`` for referring expressions, ``command_robot`` for navigation);
+   and the instruction; tools = the registry's tools + ``notepad`` + the final tools
+   (``pick_object`` for referring expressions, ``command_robot`` for navigation, and for both
+   ``report_not_found`` and ``ask_question``: the model's own verdict, see ``LLMRun.verdict``);
 3. loop, at most ``max_agent_steps`` model turns: every tool call is validated (known tool, JSON
    arguments matching the schema, ids from the object list or earlier tool results); errors go back
    to the model as the tool reply so it can retry; the run ends only on a successful final call;
 4. the successful toolbox calls become ``CallStep`` s1, s2, ...; the final call becomes a ``PickStep``
-   with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s;
+   with the explicit id, or ``GoNearStep`` / ``GoBetweenStep`` s; ``ask_question`` a ``PickStep`` on its
+   first option and ``report_not_found`` one on its ``best_guess_id`` (when given; not for navigation);
 5. no final call within the bound, or the server unreachable after retries -> ``program=None`` with
    ``fallback_reason`` (step_limit, timeout, connection, auth, ...).
 
@@ -39,7 +41,7 @@ from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..program.interpreter import Interpreter, StepError
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
@@ -86,13 +88,83 @@ class CommandArgs(BaseModel):
     commands: list[RobotCommand] = Field(..., min_length=1, description="The stops, in order.")
 
 
+MISMATCH_KINDS = ("class", "colour", "size", "shape", "relation")
+
+
+class MismatchArg(BaseModel):
+    """One part of the instruction the scene contradicts (the verdict's ``mismatches`` entry)."""
+
+    model_config = ConfigDict(extra="forbid")
+    role: Literal["target", "anchor"] = Field(..., description="target: the object asked for; anchor: an "
+                                                               "object it is described by")
+    phrase: str = Field(..., min_length=1, max_length=120, description="the words of the instruction")
+    kind: Literal["class", "colour", "size", "shape", "relation"] = Field(
+        ..., description="what does not hold")
+    detail: str = Field("", max_length=300, description="what the scene has instead, with values")
+
+    @field_validator("kind", mode="before")
+    @classmethod
+    def _british(cls, v: Any) -> Any:
+        return "colour" if isinstance(v, str) and v.strip().lower() == "color" else v
+
+    @field_validator("phrase", "detail")
+    @classmethod
+    def _one_line(cls, v: str) -> str:
+        return " ".join(v.split())
+
+
+class NotFoundArgs(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    reason: str = Field(..., min_length=1, max_length=300,
+                        description="Why no listed object fits, in one sentence.")
+    mismatches: list[MismatchArg] = Field(default_factory=list, max_length=6,
+                                          description="the parts of the instruction that do not hold")
+    best_guess_id: int | None = Field(None, description="the closest object, if any")
+
+    @field_validator("reason")
+    @classmethod
+    def _text(cls, v: str) -> str:
+        v = " ".join(v.split())
+        if not v:
+            raise ValueError("the reason is empty")
+        return v
+
+
+class QuestionOption(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    id: int = Field(..., description="a listed object id")
+    description: str = Field("", max_length=120, description="how the question names it")
+
+
+class AskArgs(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    question: str = Field(..., min_length=1, max_length=300,
+                          description="One question that tells the options apart.")
+    options: list[QuestionOption] = Field(..., min_length=2, max_length=6,
+                                          description="the objects the question chooses between, best guess first")
+
+    @field_validator("question")
+    @classmethod
+    def _text(cls, v: str) -> str:
+        v = " ".join(v.split())
+        if not v:
+            raise ValueError("the question is empty")
+        return v
+
+
 META_TOOLS: dict[str, tuple[type[BaseModel], str]] = {
     "notepad": (NotepadArgs, "Write down a short reasoning step (no effect on the scene)."),
     "pick_object": (PickArgs, "Give the final answer: the id of the one object the instruction refers to. "
                               "Ends the task."),
     "command_robot": (CommandArgs, "Send the robot its route: a list of go_near / go_between commands on "
                                    "object ids, in order. Ends the task."),
+    "report_not_found": (NotFoundArgs, "Say that no object here fits the instruction (a named object, colour "
+                                       "or relation is not in the scene), with the reason. Ends the task."),
+    "ask_question": (AskArgs, "Ask the user which object they mean when several fit equally and the "
+                              "instruction does not tell them apart. Ends the task."),
 }
+#: final tools offered with every task besides its own (pick_object / command_robot)
+VERDICT_TOOLS = ("report_not_found", "ask_question")
 
 
 def _strip_titles(schema: Any) -> Any:
@@ -152,7 +224,8 @@ def _compact_schema(schema: Any) -> Any:
 
 
 def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | None = None) -> list[dict]:
-    """OpenAI tool schemas: the registry's tools, ``notepad`` and the final tool.
+    """OpenAI tool schemas: the registry's tools, ``notepad``, the verdict tools (``report_not_found``,
+    ``ask_question``) and the task's final tool (last).
 
     ``style="full"``: the registry's descriptions; argument descriptions repeated in three or more tools
     (the object-reference docs, which the system prompt explains once) are dropped. ``"compact"`` (the
@@ -185,7 +258,7 @@ def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | 
             for v in t["function"]["parameters"].get("properties", {}).values():
                 if isinstance(v, dict) and counts.get(v.get("description", ""), 0) >= 3:
                     v.pop("description")
-    meta = [_meta_tool("notepad"), _meta_tool(final_tool)]
+    meta = [_meta_tool("notepad"), *(_meta_tool(v) for v in VERDICT_TOOLS), _meta_tool(final_tool)]
     if style == "compact":
         for t in meta:
             t["function"]["parameters"] = _compact_schema(t["function"]["parameters"])
@@ -334,6 +407,10 @@ def _notepad_reply() -> str:
 def _final_reply(name: str, args: dict) -> str:
     if name == "pick_object":
         return f"picked object {args['object_id']}; task complete"
+    if name == "report_not_found":
+        return "reported as not found; task complete"
+    if name == "ask_question":
+        return f"question asked ({len(args['options'])} options); task complete"
     return f"route accepted ({len(args['commands'])} command(s)); task complete"
 
 
@@ -456,6 +533,9 @@ class LLMRun:
     tool_errors: list[str] = field(default_factory=list)
     finals: list[dict[str, Any]] = field(default_factory=list)
     tools_offered: list[str] = field(default_factory=list)
+    # the model's own verdict when it ended with report_not_found ({status: not_found, reason, mismatches,
+    # best_guess_id?}) or ask_question ({status: ambiguous, question, options [{id, description}]})
+    verdict: dict[str, Any] | None = None
 
     @property
     def answered(self) -> bool:
@@ -471,6 +551,8 @@ class LLMRun:
             "tool_errors": list(self.tool_errors), "finals": list(self.finals),
             "tools_offered": list(self.tools_offered), "transcript": self.transcript,
         }
+        if self.verdict is not None:
+            meta["model_verdict"] = self.verdict
         if self.filter is not None:
             meta.update(self.filter.to_meta())
         else:
@@ -494,6 +576,7 @@ class _Run:
     done: bool = False
     offered: set[str] | None = None  # tool names offered to the model (None = every registered tool)
     interp: Interpreter | None = None  # runs the model's tool calls (one per run)
+    verdict: dict[str, Any] | None = None  # report_not_found / ask_question: the model's own verdict
 
     def handle(self, name: str, raw_args: str | dict) -> str:
         """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
@@ -509,7 +592,7 @@ class _Run:
                                  "send a JSON object")
         if not isinstance(args, dict):
             return self._err(f"error: the arguments of {name} must be a JSON object")
-        if name in ("notepad", final):
+        if name in ("notepad", final, *VERDICT_TOOLS):
             model = META_TOOLS[name][0]
             try:
                 parsed = model.model_validate(args)
@@ -548,6 +631,8 @@ class _Run:
         return msg
 
     def _final(self, name: str, parsed: BaseModel) -> str:
+        if isinstance(parsed, NotFoundArgs | AskArgs):
+            return self._verdict_final(name, parsed)
         if isinstance(parsed, PickArgs):
             oid = parsed.object_id
             if oid not in self.allowed:
@@ -568,6 +653,34 @@ class _Run:
                            else GoBetweenStep(a=[c.ids[0]], b=[c.ids[1]], why=self.note))
             self.steps.extend(new)
             self.finals.append({"tool": name, "commands": [c.model_dump() for c in parsed.commands]})
+        self.done = True
+        return _final_reply(name, parsed.model_dump())
+
+    def _verdict_final(self, name: str, parsed: NotFoundArgs | AskArgs) -> str:
+        """``report_not_found`` / ``ask_question``: validated (ids from the object list or tool results,
+        no repeated options), recorded as the model's verdict; the best guess becomes the pick."""
+        if isinstance(parsed, AskArgs):
+            ids = [o.id for o in parsed.options]
+            bad = sorted({i for i in ids if i not in self.allowed})
+            if bad:
+                return self._err(f"error: option id(s) {bad} are not in the object list; offer listed ids")
+            if len(set(ids)) != len(ids):
+                return self._err(f"error: the options repeat an id ({ids}); offer different objects")
+            self.verdict = {"status": "ambiguous", "question": parsed.question,
+                            "options": [o.model_dump() for o in parsed.options]}
+            guess: int | None = ids[0]
+        else:
+            guess = parsed.best_guess_id
+            if guess is not None and guess not in self.allowed:
+                return self._err(f"error: best_guess_id {guess} is not in the object list; give a listed id or "
+                                 "leave it out")
+            self.verdict = {"status": "not_found", "reason": parsed.reason,
+                            "mismatches": [m.model_dump() for m in parsed.mismatches]}
+            if guess is not None:
+                self.verdict["best_guess_id"] = guess
+        if guess is not None and self.task != "navigate":
+            self.steps.append(PickStep(source=[guess], index=0, why=self.note))
+        self.finals.append({"tool": name, **parsed.model_dump()})
         self.done = True
         return _final_reply(name, parsed.model_dump())
 
@@ -770,6 +883,7 @@ def ground_llm(scene: Scene, utterance: str,
         rec.tools_offered = sorted(only) if only is not None else sorted(all_tools())
         if out.run.done:
             rec.program = Program(steps=out.run.steps, utterance=utterance, engine="llm")
+            rec.verdict = out.run.verdict
         else:
             rec.fallback_reason = "step_limit"
             rec.fallback_detail = (f"no {('command_robot' if task == 'navigate' else 'pick_object')} call "
