@@ -386,3 +386,44 @@ def test_bench_ros_runs_end_to_end(tmp_path: Path):
     res = json.loads(out.read_text())
     assert res["queries"] == 6 and res["timeouts"] == 0 and res["goals"] + res["no_goal"] == 6
     assert res["goals"] >= 1 and res["goal_p50_ms"] > 0 and res["goal_p95_ms"] >= res["goal_p50_ms"]
+
+
+def test_a_conversation_over_ros_with_a_session_id(harness: Harness):
+    """JSON queries with a session_id: a clarifying question, its answer, a correction, a confirmation;
+    a second session and plain-text queries stay independent."""
+    h = harness
+    h.send(h.pub_objects, _room(), revision=1)
+
+    def turn(text: str, session: str | None, expect_goal: bool, **extra: Any) -> dict[str, Any]:
+        q: dict[str, Any] = {"utterance": text, **extra}
+        if session is not None:
+            q["session_id"] = session
+        return h.ask(json.dumps(q), expect_goal=expect_goal)
+
+    r = turn("the chair", "robot-1", expect_goal=False, request_id=1)
+    assert r["status"] == "ambiguous" and r["session_id"] == "robot-1" and r["request_id"] == 1
+    assert {o["id"] for o in r["options"]} == {2, 3}
+    r = turn("the one by the lamp", "robot-1", expect_goal=True)
+    assert r["target_id"] == 3 and r["status"] == "found" and r["context"]["followup"] == "refine"
+    assert math.hypot(h.goals[-1].pose.position.x - 4.2, h.goals[-1].pose.position.y - 5.0) < 1.5
+    r = turn("no, the other one", "robot-1", expect_goal=True)
+    assert r["target_id"] == 2 and r["context"]["excluded"] == [3]
+    assert math.hypot(h.goals[-1].pose.position.x - 2.9, h.goals[-1].pose.position.y - 2.0) < 1.5
+    assert [m.id for m in h.markers[-1].markers if m.ns == "sort3d/target"] == [2]
+    r = turn("yes", "robot-1", expect_goal=True)
+    assert r["target_id"] == 2 and r["context"]["followup"] == "confirm"
+    # another session has its own history; a plain-text query has none
+    r = turn("the chair closest to the lamp", "robot-2", expect_goal=True)
+    assert r["target_id"] == 3
+    r = h.ask("no, the other one", expect_goal=False)
+    assert "context" not in r and "session_id" not in r
+    r = turn("no, the other one", "robot-2", expect_goal=True)
+    assert r["target_id"] == 2 and r["session_id"] == "robot-2"
+    # new_session starts over; a bad session id is an error result naming it
+    r = turn("yes", "robot-1", expect_goal=False, new_session=True)
+    assert "context" not in r and r["target_id"] is None
+    n = len(h.results)
+    h.pub_query.publish(String(data=json.dumps({"utterance": "yes", "session_id": "no spaces"})))
+    assert h.spin_until(lambda: len(h.results) > n)
+    assert "session_id must be" in h.results[-1]["errors"][0]
+    assert set(h.node.core.sessions) == {"robot-1", "robot-2"}

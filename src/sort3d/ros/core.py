@@ -7,7 +7,9 @@
 from __future__ import annotations
 
 import json
+import re
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,6 +100,8 @@ class GroundingCore:
         self.revision = 0
         self.robot_position: list[float] | None = None
         self._scene: tuple[int, Scene] | None = None
+        # conversations: session id -> the previous answer (the last MAX_SESSIONS sessions used)
+        self.sessions: OrderedDict[str, dict[str, Any]] = OrderedDict()
 
     # ------------------------------------------------------------------ map input
     @property
@@ -178,18 +182,25 @@ class GroundingCore:
         return error_result(message, utterance=utterance, scene_id=str(sid) if sid is not None else None,
                             engine=self.settings.engine, revision=self.revision, source=source)
 
-    def answer(self, utterance: str) -> Reply:
-        """Ground ``utterance`` on the current map: result (``to_dict()`` + ``revision``), goal, route, markers."""
+    def answer(self, utterance: str, session_id: str | None = None, new_session: bool = False) -> Reply:
+        """Ground ``utterance`` on the current map: result (``to_dict()`` + ``revision``), goal, route, markers.
+
+        ``session_id``: a conversation; the turn is read against that session's previous answer ("no,
+        the other one", "the red one", "yes", "and then go to the sofa") and the answer becomes the
+        session's new previous one. ``new_session`` forgets the session's previous answer first."""
         t0 = time.perf_counter()
+        if session_id is not None and new_session:
+            self.sessions.pop(session_id, None)
         scene = self.scene()
         if scene is None:
             return Reply(self.error(
                 "no map yet: publish the objects on the objects topic (visualization_msgs/MarkerArray) or "
                 "a native scene JSON on the scene_json topic before querying", utterance=utterance))
         s = self.settings
+        context = self.sessions.get(session_id) if session_id is not None else None
         try:
             result = ground(scene, utterance, engine=s.engine, llm_config=s.llm_config,
-                            robot_position=self.robot_position).to_dict()
+                            robot_position=self.robot_position, context=context).to_dict()
         except GroundingError as e:
             return Reply(self.error(str(e), utterance=utterance if isinstance(utterance, str) else ""))
         result["revision"] = self.revision
@@ -224,28 +235,51 @@ class GroundingCore:
         reply = Reply(result, goal=goal, route=route_poses(result),
                       markers=result_markers(result, scene, frame_id=s.frame_id))
         result.setdefault("timing_ms", {})["node"] = round((time.perf_counter() - t0) * 1000.0, 3)
+        if session_id is not None:
+            self._remember(session_id, result)
         return reply
+
+    def _remember(self, session_id: str, result: dict[str, Any]) -> None:
+        """Keep the answer as the session's previous one (without the bulky trace and program)."""
+        self.sessions[session_id] = {k: v for k, v in result.items() if k not in ("trace", "program", "llm")}
+        self.sessions.move_to_end(session_id)
+        while len(self.sessions) > MAX_SESSIONS:
+            self.sessions.popitem(last=False)
 
 
 MAX_REQUEST_ID_CHARS = 200
+MAX_SESSIONS = 100  # conversations a node keeps (least recently used forgotten first)
+SESSION_ID = re.compile(r"^[A-Za-z0-9_.:-]{1,128}$")  # as the service's session_id
+QUERY_FIELDS = ("utterance", "request_id", "session_id", "new_session")
 
 
-def parse_query(text: str) -> tuple[str, str | int | None]:
-    """The utterance and request id of a query message: plain text, or a JSON object
-    ``{"utterance": "...", "request_id": "..."}`` whose id is echoed in the result. ValueError names the
-    problem of a malformed JSON query."""
+@dataclass(frozen=True)
+class Query:
+    """One query message: the utterance, and from a JSON query the request id (echoed), the session id
+    (a conversation) and ``new_session`` (forget the session's previous answer first)."""
+
+    utterance: str
+    request_id: str | int | None = None
+    session_id: str | None = None
+    new_session: bool = False
+
+
+def parse_request(text: str) -> Query:
+    """A query message: plain text, or a JSON object ``{"utterance": "...", "request_id": "...",
+    "session_id": "...", "new_session": false}`` (every field but the utterance optional). ValueError
+    names the problem of a malformed JSON query."""
     stripped = text.strip()
     if not stripped.startswith("{"):
-        return text, None
+        return Query(text)
     try:
         d = json.loads(stripped)
     except json.JSONDecodeError as e:
         raise ValueError(f"the query looks like JSON but is not valid ({e.msg} at column {e.colno})") from None
     if not isinstance(d, dict):
         raise ValueError("a JSON query must be an object with an 'utterance'")
-    unknown = sorted(set(d) - {"utterance", "request_id"})
+    unknown = sorted(set(d) - set(QUERY_FIELDS))
     if unknown:
-        raise ValueError(f"unknown field(s) in the JSON query: {', '.join(unknown)} (use utterance, request_id)")
+        raise ValueError(f"unknown field(s) in the JSON query: {', '.join(unknown)} (use {', '.join(QUERY_FIELDS)})")
     utt = d.get("utterance")
     if not isinstance(utt, str):
         raise ValueError(f"the JSON query's utterance must be a string, got {type(utt).__name__}")
@@ -254,7 +288,22 @@ def parse_query(text: str) -> tuple[str, str | int | None]:
         raise ValueError(f"request_id must be a string or an integer, got {type(rid).__name__}")
     if isinstance(rid, str) and len(rid) > MAX_REQUEST_ID_CHARS:
         raise ValueError(f"request_id has {len(rid)} characters, more than {MAX_REQUEST_ID_CHARS}")
-    return utt, rid
+    sid = d.get("session_id")
+    if sid is not None and (not isinstance(sid, str) or not SESSION_ID.match(sid)):
+        shown = repr(sid)[:60]
+        raise ValueError(f"session_id must be 1-128 letters, digits or _ . : - (got {shown})")
+    new = d.get("new_session", False)
+    if not isinstance(new, bool):
+        raise ValueError(f"new_session must be true or false, got {type(new).__name__}")
+    if new and sid is None:
+        raise ValueError("new_session needs a session_id")
+    return Query(utt, rid, sid, new)
+
+
+def parse_query(text: str) -> tuple[str, str | int | None]:
+    """The utterance and request id of a query message (see ``parse_request``)."""
+    q = parse_request(text)
+    return q.utterance, q.request_id
 
 
 def summary(result: dict[str, Any]) -> str:
@@ -283,4 +332,5 @@ def summary(result: dict[str, Any]) -> str:
     return "  ".join(parts)
 
 
-__all__ = ["DEFAULT_STANDOFF", "GroundingCore", "Reply", "Settings", "error_result", "parse_query", "summary"]
+__all__ = ["DEFAULT_STANDOFF", "MAX_SESSIONS", "GroundingCore", "Query", "Reply", "Settings", "error_result",
+           "parse_query", "parse_request", "summary"]

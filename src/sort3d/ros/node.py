@@ -21,7 +21,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..errors import Sort3DError
 from ..scene.io import SceneFormatError
 from .convert import DELETEALL, MarkerData, PoseData
-from .core import GroundingCore, Reply, Settings, parse_query, summary
+from .core import GroundingCore, Reply, Settings, parse_request, summary
 
 NODE_NAME = "sort3d"
 TOPICS = {
@@ -234,14 +234,16 @@ class Sort3dNode(Node):
         text = str(msg.data)
         try:
             try:
-                utterance, request_id = parse_query(text)
+                q = parse_request(text)
             except ValueError as e:
                 self._publish_error(str(e), src, utterance=text[:200])
                 return
-            reply = self.core.answer(utterance)
+            reply = self.core.answer(q.utterance, session_id=q.session_id, new_session=q.new_session)
             r = reply.result
-            if request_id is not None:
-                r["request_id"] = request_id
+            if q.request_id is not None:
+                r["request_id"] = q.request_id
+            if q.session_id is not None:
+                r["session_id"] = q.session_id
             if r.get("errors"):
                 self.get_logger().warning(summary(r))
             else:
