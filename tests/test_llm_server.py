@@ -81,7 +81,7 @@ def server(tmp_path_factory):
     log = tmp_path_factory.mktemp("llama") / "server.log"
     with open(log, "w") as fh:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "sort3d.llm.llama_server", "--port", str(port), "--n_ctx", "2048"],
+            [sys.executable, "-m", "sort3d.llm.llama_server", "--port", str(port), "--n_ctx", "4096"],
             stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
         )
     url = f"http://127.0.0.1:{port}/v1"
@@ -164,7 +164,7 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
     g = ground_llm(scene, "the chair closest to the door", provider=p)
     assert isinstance(g, LLMRun) and (g.program is None) == g.meta["fallback"]
     m = g.meta
-    assert m["tool_mode"] == mode and m["steps_used"] == 1
+    assert m["tool_mode"] == mode and m["steps_used"] == 1, (m["fallback_reason"], m["fallback_detail"])
     assert m["usage"]["requests"] == 1 and m["usage"]["prompt_tokens"] > 200 and not m["usage"]["estimated"]
     assert m["cost_usd"] == 0.0  # a local model
     assert m["filtered_ids"] == [1, 2, 3]

@@ -211,3 +211,15 @@ def test_hybrid_escalation_gets_the_model_question(scene):
     p = provider([("tool", "ask_question", ASK)])
     d = ground(scene, "the chair by the flibbertigibbet", engine="hybrid", llm_config=p).to_dict()
     assert d["hybrid"]["escalated"] is True and d["status"] == "ambiguous" and d["question"] == ASK["question"]
+
+
+def test_verdict_tools_can_be_switched_off(scene, monkeypatch):
+    p = provider([("tool", "ask_question", ASK), ("tool", "pick_object", {"object_id": 1})], verdict_tools=False)
+    run = ground_llm(scene, "the chair", provider=p)
+    names = [t["function"]["name"] for t in p.requests[0]["tools"]]
+    assert "ask_question" not in names and "report_not_found" not in names and names[-1] == "pick_object"
+    assert run.verdict is None and "ask_question is not available" in run.tool_errors[0]
+    monkeypatch.setenv("SORT3D_LLM_VERDICT_TOOLS", "false")
+    from sort3d.llm.config import load_config
+
+    assert load_config().verdict_tools is False and "verdict_tools" in load_config().answer_settings()

@@ -91,12 +91,17 @@ def test_llm_engine_fields_match_recorded_json(demo, monkeypatch):
     monkeypatch.setitem(sys.modules, "sort3d.llm.agent", mod)
     cases = [g for g in GOLDEN if g.get("engine") == "llm"]
     assert len(cases) == 2
+    verdict_keys = ("status", "mismatches", "alternatives", "question", "options", "verdict_notes")
     for case in cases:
         d = ground(demo, case["utterance"], engine="llm").to_dict()
-        assert list(d) == case["keys"]
+        # the LLM engine's results now carry the verdict too (recorded before it did): the other keys
+        # are unchanged, in order
+        assert [k for k in d if k not in verdict_keys] == case["keys"]
+        assert d["status"] in ("found", "not_found", "ambiguous") and isinstance(d["mismatches"], list)
         got, want = scrub(d), case["result"]
-        skip = ("llm", "usage")
+        skip = ("llm", "usage", *verdict_keys)
         assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}
+        assert all(k not in want for k in verdict_keys)
         for k, v in want["llm"].items():
             if k == "usage":
                 assert {x: got["llm"]["usage"][x] for x in v} == v

@@ -221,7 +221,7 @@ def _compile_offline_debug(scene: Scene, utterance: str) -> tuple[Program, Any, 
 
 def _verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str]) -> None:
     """Attach status / mismatches / alternatives / question / options (sort3d.language.verdict)."""
-    from .language.verdict import assess
+    from .language.verdict import assess, check_relations
 
     if result.steps:
         # a navigation command: each step carries its own status; the command is found when every
@@ -231,6 +231,7 @@ def _verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str]) -
         return
     ranked = [(int(c.id), float(c.score or 0.0)) for c in result.candidates]
     v = assess(scene, parse, result.target_id, ranked, notes, result.utterance)
+    v = check_relations(scene, parse, v, result.trace)
     result.verdict = v.to_dict()
 
 

@@ -44,10 +44,10 @@ from ..scene.attributes import (
 )
 from ..scene.model import Scene
 from . import lexicon as lx
-from .mentions import Mention, Parse
+from .mentions import Mention, Mod, Parse
 from .nouns import STRUCTURES, noun_index
 
-__all__ = ["Mismatch", "Option", "Verdict", "assess", "check_model_answer", "describe_object"]
+__all__ = ["Mismatch", "Option", "Verdict", "assess", "check_model_answer", "check_relations", "describe_object"]
 
 #: a colour is contradicted when no object of the class scores above these (names / mean RGB only)
 COLOUR_MIN_NAMED = 0.5
@@ -483,3 +483,154 @@ def check_model_answer(
     said = (f"the model: {' '.join(reason.split())[:300]}",) if isinstance(reason, str) and reason.strip() else ()
     return Verdict(status="not_found", mismatches=mismatches, alternatives=alternatives,
                    notes=said + own.notes + differs)
+
+
+# ----------------------------------------------------------------------------------- relations
+#: how far from holding a relation must be for the best candidate before "no X is <rel> the Y" is
+#: claimed: the toolbox's own ``holds`` is strict (a table resting on a rug is not "above" it by a
+#: hair), so only a clear miss counts. Tool -> test on the best candidate's evidence.
+RELATION_MARGIN_NEAR_M = 1.0  # near: the gap exceeds the tool's threshold by this much
+RELATION_MARGIN_VERTICAL_M = 0.3  # on / above / below: the vertical gap misses by this much
+RELATION_MARGIN_BETWEEN_M = 1.0  # between: this far from the line joining the two anchors
+
+
+def _num_ev(ev: dict[str, Any], key: str) -> float | None:
+    v = ev.get(key)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) else None
+
+
+def _clearly_false(tool: str, ev: dict[str, Any]) -> bool:
+    """Does the best candidate's evidence miss the relation by a clear margin (not just the tool's
+    threshold)? Relations without a test here (viewpoint sides, orderings, groups) are never claimed."""
+    if tool == "find_near":
+        d, thr = _num_ev(ev, "distance_m"), _num_ev(ev, "threshold_m")
+        return d is not None and thr is not None and d > thr + RELATION_MARGIN_NEAR_M
+    if tool in ("find_above", "find_below"):
+        gap, overlap = _num_ev(ev, "gap_m"), _num_ev(ev, "overlap")
+        return (overlap is not None and overlap <= 0.01) or (gap is not None and gap < -RELATION_MARGIN_VERTICAL_M)
+    if tool in ("find_on", "find_supporting"):
+        gap, cover = _num_ev(ev, "gap_m"), _num_ev(ev, "cover")
+        return (cover is not None and cover <= 0.01) or (gap is not None and abs(gap) > RELATION_MARGIN_VERTICAL_M)
+    if tool == "find_inside":
+        frac = _num_ev(ev, "inside_fraction")
+        return frac is not None and frac <= 0.05
+    if tool == "find_between":
+        occ, dist = _num_ev(ev, "occupancy"), _num_ev(ev, "distance_to_line_m")
+        return occ is not None and occ <= 0.01 and dist is not None and dist > RELATION_MARGIN_BETWEEN_M
+    return False
+
+
+_EVIDENCE_FIRST = {"find_near": ("distance_m",), "find_between": ("distance_to_line_m", "occupancy"),
+                   "find_inside": ("inside_fraction",)}
+
+
+def _evidence_words(tool: str, ev: dict[str, Any]) -> str:
+    """The best candidate's measured values, the relation's own first ("distance 1.41 m")."""
+    bits = []
+    first = _EVIDENCE_FIRST.get(tool, ())
+    for k in [*first, *(x for x in ev if x not in first)]:
+        if k in ("holds", "anchor_id", "anchor_ids", "mode", "stacked", "aligned", "center_inside"):
+            continue
+        x = _num_ev(ev, k)
+        if x is None:
+            continue
+        bits.append(f"{k[:-2].replace('_', ' ')} {x:.2f} m" if k.endswith("_m") else f"{k.replace('_', ' ')} {x:.2f}")
+    return ", ".join(bits[:2])
+
+
+def _relation_mods(parse: Parse) -> list[tuple[str, Mention, Mod]]:
+    """(role, owner, mod) for every stated relation: the target's, and its anchors' own ("the table by
+    the window" in "the chair next to the table by the window")."""
+    from .relations import RELATION_KINDS
+
+    out: list[tuple[str, Mention, Mod]] = []
+    target = parse.target
+    if target is None:
+        return out
+    stack: list[tuple[str, Mention]] = [("target", target)]
+    seen: set[int] = set()
+    while stack:
+        role, m = stack.pop(0)
+        if id(m) in seen:
+            continue
+        seen.add(id(m))
+        for mod in m.mods:
+            spec = RELATION_KINDS.get(mod.kind)
+            if spec is not None and spec.tool is not None:
+                out.append((role, m, mod))
+            stack.extend(("anchor", a) for a in mod.anchors)
+    return out
+
+
+def check_relations(scene: Scene, parse: Parse | None, verdict: Verdict, trace: Sequence[Any]) -> Verdict:
+    """Relation falsity: a stated relation that holds for none of the candidates ("the lamp above the
+    piano" where no lamp is above it) becomes a ``relation`` mismatch with the measured detail, and the
+    alternatives are the candidates that match the rest, best first.
+
+    Read from the executed program's ``trace`` (no extra tool calls): a call step of a relation tool
+    that holds for 0 of its candidates, whose best candidate misses by a clear margin
+    (``_clearly_false``), matched to a non-negated relation of the parse with the same tool and anchor
+    word. In a complete map that is ``not_found``; in a scan (``map_is_complete`` false) only a
+    ``verdict_note``: speakers' relations are loose and scans' boxes noisy. Verdicts that are already
+    ``not_found`` and navigation commands are left as they are."""
+    if parse is None or parse.nav or parse.nav_between is not None or verdict.status == "not_found" or not trace:
+        return verdict
+    from .relations import RELATION_KINDS
+
+    mods = _relation_mods(parse)
+    if not mods:
+        return verdict
+    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+    complete = map_is_complete(scene)
+    mismatches: list[Mismatch] = []
+    notes: list[str] = []
+    alt_rows: list[int] = []
+    done: set[int] = set()
+    for t in trace:
+        if getattr(t, "op", None) != "call" or getattr(t, "holds", None) != 0 or not getattr(t, "evidence", None):
+            continue
+        if getattr(t, "error", None) or getattr(t, "skipped", False) or not t.ids:
+            continue
+        args = t.args or {}
+        anchor_arg = args.get("anchor", args.get("anchor_a"))
+        match = None
+        for k, (role, owner, mod) in enumerate(mods):
+            if k in done or RELATION_KINDS[mod.kind].tool != t.tool:
+                continue
+            heads = [a.head for a in mod.anchors if a.head]
+            if isinstance(anchor_arg, str) and heads and L.normalize(anchor_arg) not in {L.normalize(h) for h in heads}:
+                continue
+            match = (k, role, owner, mod)
+            break
+        if match is None:
+            continue
+        k, role, owner, mod = match
+        done.add(k)
+        if mod.neg or not _clearly_false(str(t.tool), t.evidence[0]):
+            continue
+        best = id_to_row.get(int(t.ids[0]))
+        if best is None:
+            continue
+        anchors = " and ".join(f"the {a.head}" for a in mod.anchors if a.head) or "it"
+        words = " ".join(mod.words) or mod.kind
+        head = owner.head or scene.labels[best]
+        n = int(t.n_ids)
+        who = f"{scene.labels[best]} {int(scene.ids[best])}"
+        measured = _evidence_words(str(t.tool), t.evidence[0])
+        detail = (f"no {head} is {words} {anchors}: " + (f"the best of the {n} {head}s, {who}" if n > 1 else who)
+                  + (f", has {measured}" if measured else ""))
+        phrase = f"{_phrase(owner)} {words} {anchors}".strip()
+        if complete:
+            mismatches.append(Mismatch(role, phrase, "relation", detail))
+            if role == "target" and not alt_rows:
+                alt_rows = [id_to_row[int(i)] for i in t.ids if int(i) in id_to_row]
+        else:
+            notes.append(f"{detail}; not confirmed (a scan's relations are loose)")
+    if not mismatches:
+        if not notes:
+            return verdict
+        return Verdict(verdict.status, verdict.mismatches, verdict.alternatives, verdict.question, verdict.options,
+                       verdict.notes + tuple(notes))
+    alternatives = _options(scene, alt_rows) if alt_rows else verdict.alternatives
+    return Verdict(status="not_found", mismatches=verdict.mismatches + tuple(mismatches), alternatives=alternatives,
+                   notes=verdict.notes + tuple(notes))

@@ -158,10 +158,9 @@ META_TOOLS: dict[str, tuple[type[BaseModel], str]] = {
                               "Ends the task."),
     "command_robot": (CommandArgs, "Send the robot its route: a list of go_near / go_between commands on "
                                    "object ids, in order. Ends the task."),
-    "report_not_found": (NotFoundArgs, "Say that no object here fits the instruction (a named object, colour "
-                                       "or relation is not in the scene), with the reason. Ends the task."),
-    "ask_question": (AskArgs, "Ask the user which object they mean when several fit equally and the "
-                              "instruction does not tell them apart. Ends the task."),
+    "report_not_found": (NotFoundArgs, "No listed object fits (an object, colour or relation named is not "
+                                       "here): say why. Ends the task."),
+    "ask_question": (AskArgs, "Several objects fit equally: ask which one. Ends the task."),
 }
 #: final tools offered with every task besides its own (pick_object / command_robot)
 VERDICT_TOOLS = ("report_not_found", "ask_question")
@@ -223,7 +222,8 @@ def _compact_schema(schema: Any) -> Any:
     return out
 
 
-def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | None = None) -> list[dict]:
+def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | None = None,
+                     verdict: bool = True) -> list[dict]:
     """OpenAI tool schemas: the registry's tools, ``notepad``, the verdict tools (``report_not_found``,
     ``ask_question``) and the task's final tool (last).
 
@@ -231,6 +231,7 @@ def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | 
     (the object-reference docs, which the system prompt explains once) are dropped. ``"compact"`` (the
     default): each tool description cut to its first sentence and the argument schemas shortened by
     ``_compact_schema``. ``only`` restricts the toolbox tools offered (order kept: sorted by name).
+    ``verdict=False`` leaves out ``report_not_found`` and ``ask_question`` (the ``verdict_tools`` setting).
     """
     registry = all_tools()
     if only is not None:
@@ -258,11 +259,24 @@ def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | 
             for v in t["function"]["parameters"].get("properties", {}).values():
                 if isinstance(v, dict) and counts.get(v.get("description", ""), 0) >= 3:
                     v.pop("description")
-    meta = [_meta_tool("notepad"), *(_meta_tool(v) for v in VERDICT_TOOLS), _meta_tool(final_tool)]
+    meta = [_meta_tool("notepad"), *(_meta_tool(v) for v in (VERDICT_TOOLS if verdict else ())),
+            _meta_tool(final_tool)]
     if style == "compact":
         for t in meta:
-            t["function"]["parameters"] = _compact_schema(t["function"]["parameters"])
+            t["function"]["parameters"] = _strip_bounds(_compact_schema(t["function"]["parameters"]))
     return tools + meta
+
+
+def _strip_bounds(schema: Any) -> Any:
+    """The meta tools' schemas without length / count bounds and defaults (the agent checks them on
+    every call; the model is told the shape, not the limits)."""
+    if isinstance(schema, list):
+        return [_strip_bounds(v) for v in schema]
+    if not isinstance(schema, dict):
+        return schema
+    return {k: _strip_bounds(v) for k, v in schema.items()
+            if k not in ("minLength", "maxLength", "minItems", "maxItems", "default")
+            or (k == "default" and isinstance(v, dict))}
 
 
 # ------------------------------------------------------------------------------------ task
@@ -581,6 +595,7 @@ class _Run:
     def handle(self, name: str, raw_args: str | dict) -> str:
         """Run one model tool call; returns the reply for the model. Sets ``done`` on a valid final call."""
         final = "command_robot" if self.task == "navigate" else "pick_object"
+        finals = (final, *VERDICT_TOOLS) if self.offered is None or VERDICT_TOOLS[0] in self.offered else (final,)
         if isinstance(raw_args, dict):
             args = raw_args
         else:
@@ -592,7 +607,7 @@ class _Run:
                                  "send a JSON object")
         if not isinstance(args, dict):
             return self._err(f"error: the arguments of {name} must be a JSON object")
-        if name in ("notepad", final, *VERDICT_TOOLS):
+        if name == "notepad" or name in finals:
             model = META_TOOLS[name][0]
             try:
                 parsed = model.model_validate(args)
@@ -603,7 +618,7 @@ class _Run:
                 return _notepad_reply()
             return self._final(name, parsed)
         if name in META_TOOLS:
-            return self._err(f"error: {name} is not available in this task; finish with {final}")
+            return self._err(f"error: {name} is not available in this task; finish with {' or '.join(finals)}")
         tools = set(all_tools()) if self.offered is None else self.offered - set(META_TOOLS)
         if name not in tools:
             return self._err(f"error: unknown tool {name!r}; available: {', '.join(sorted(tools))}, notepad, {final}")
@@ -754,7 +769,8 @@ def run_agent(provider: Provider, scene: Scene, utterance: str, ids: list[int], 
     one under the provider's lock and the statement restarts in that mode."""
     cfg = provider.config
     final = "command_robot" if task == "navigate" else "pick_object"
-    tools = tool_definitions(final, cfg.tool_schema, tools_only if tools_only is not None else cfg.tools)
+    tools = tool_definitions(final, cfg.tool_schema, tools_only if tools_only is not None else cfg.tools,
+                             verdict=cfg.verdict_tools)
     offered = {t["function"]["name"] for t in tools}
     call_schema = tool_call_schema(tools, cfg.strict_json_args)
     use_example = cfg.example if example is None else example

@@ -22,6 +22,7 @@ Config file (``--llm-config path.toml``), all keys optional, either at top level
     object_format = "rows"            # rows (compact arrays) | json (one keyed object per row)
     example = true                    # include the worked in-context example
     strict_json_args = true           # JSON modes: per-tool argument schemas in the response format
+    verdict_tools = true              # offer report_not_found / ask_question (the model's own verdict)
     [llm.prices]                      # USD per 1M tokens: [prompt, completion]
     "my-model" = [0.5, 1.5]
 
@@ -30,6 +31,7 @@ SORT3D_LLM_SEED, SORT3D_LLM_MAX_STEPS, SORT3D_LLM_TIMEOUT, SORT3D_LLM_MAX_RETRIE
 SORT3D_LLM_CONCURRENCY, SORT3D_LLM_TOOL_MODE, SORT3D_LLM_CACHE, SORT3D_LLM_FILTER, SORT3D_LLM_TASK,
 SORT3D_LLM_MAX_TOKENS, SORT3D_LLM_TOOL_SCHEMA, SORT3D_LLM_TOOLS (comma-separated), SORT3D_LLM_EXAMPLE
 (true/false), SORT3D_LLM_STRICT_JSON_ARGS, SORT3D_LLM_TOOL_SUBSET, SORT3D_LLM_OBJECT_FORMAT,
+SORT3D_LLM_VERDICT_TOOLS,
 SORT3D_LLM_CONFIG (path of the TOML file). A loopback base_url defaults to concurrency 1 and a 600 s
 timeout (a local CPU server); hosted APIs keep 4 and 60 s.
 """
@@ -95,6 +97,7 @@ class LLMConfig(BaseModel):
     object_format: Literal["rows", "json"] = "rows"  # rows: one compact array per object
     example: bool = True  # include the in-context worked example
     strict_json_args: bool = True  # JSON modes: constrain each tool's arguments to its own schema
+    verdict_tools: bool = True  # offer report_not_found / ask_question besides pick_object / command_robot
     prices: dict[str, tuple[float, float]] = Field(default_factory=dict)  # USD / 1M tokens (prompt, completion)
 
     @field_validator("base_url", "cache_path")
@@ -139,7 +142,7 @@ class LLMConfig(BaseModel):
 
         keys = ("base_url", "model", "tool_mode", "tools", "tool_schema", "object_format", "tool_subset",
                 "filter", "task", "max_agent_steps", "temperature", "seed", "max_tokens", "example",
-                "strict_json_args")
+                "strict_json_args", "verdict_tools")
         d = {k: getattr(self, k) for k in keys}
         d["prompt_version"] = prompt_version()
         return d
@@ -189,6 +192,7 @@ _ENV = {
     "SORT3D_LLM_STRICT_JSON_ARGS": "strict_json_args",
     "SORT3D_LLM_TOOL_SUBSET": "tool_subset",
     "SORT3D_LLM_OBJECT_FORMAT": "object_format",
+    "SORT3D_LLM_VERDICT_TOOLS": "verdict_tools",
 }
 
 
