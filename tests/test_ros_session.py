@@ -8,8 +8,8 @@ import json
 import pytest
 
 from sort3d.ros import core as ros_core
-from sort3d.ros.core import GroundingCore, Query, parse_request
 from sort3d.ros.convert import CUBE, MarkerData, yaw_to_quaternion
+from sort3d.ros.core import GroundingCore, Query, parse_request
 
 
 def cube(i: int, label: str, x: float, y: float, sx: float = 0.5, sy: float = 0.5, sz: float = 0.9,
