@@ -520,7 +520,7 @@ def _clearly_false(tool: str, ev: dict[str, Any]) -> bool:
     return False
 
 
-_EVIDENCE_FIRST = {"find_near": ("distance_m",), "find_between": ("distance_to_line_m", "occupancy"),
+_EVIDENCE_FIRST = {"find_near": ("distance_m", "threshold_m"), "find_between": ("distance_to_line_m", "occupancy"),
                    "find_inside": ("inside_fraction",)}
 
 
@@ -562,18 +562,48 @@ def _relation_mods(parse: Parse) -> list[tuple[str, Mention, Mod]]:
     return out
 
 
+_CHECKED_TOOLS = ("find_near", "find_above", "find_below", "find_on", "find_supporting", "find_inside",
+                  "find_between")
+
+
+def _direct_check(scene: Scene, owner: Mention, mod: Mod) -> tuple[list[int], int, list[dict[str, Any]]] | None:
+    """The relation tool run once on the target's class, for a relation the program did not use (a
+    single candidate needs no relation to be picked): (ids best first, how many hold, evidence)."""
+    from ..toolbox.registry import ToolError, call_tool
+    from .relations import RELATION_KINDS
+
+    spec = RELATION_KINDS[mod.kind]
+    heads = [a.head for a in mod.anchors if a.head and not a.pronoun]
+    rows = _rows_of(scene, owner.head)
+    if spec.tool not in _CHECKED_TOOLS or len(heads) != spec.n_anchors or not len(rows):
+        return None
+    if any(not len(_rows_of(scene, h)) or L.normalize(h) in _STRUCTURE_WORDS for h in heads):
+        return None
+    ids = [int(scene.ids[int(r)]) for r in rows]
+    args: dict[str, Any] = ({"target": ids, "anchor_a": heads[0], "anchor_b": heads[1]} if spec.n_anchors == 2
+                            else {"target": ids, "anchor": heads[0]})
+    try:
+        res = call_tool(scene, str(spec.tool), args)
+    except (ToolError, ValueError):
+        return None
+    if res.holds is None or not res.ids or not res.evidence:
+        return None
+    return [int(i) for i in res.ids], int(sum(res.holds)), [dict(e) for e in res.evidence[:1]]
+
+
 def check_relations(scene: Scene, parse: Parse | None, verdict: Verdict, trace: Sequence[Any]) -> Verdict:
     """Relation falsity: a stated relation that holds for none of the candidates ("the lamp above the
     piano" where no lamp is above it) becomes a ``relation`` mismatch with the measured detail, and the
     alternatives are the candidates that match the rest, best first.
 
-    Read from the executed program's ``trace`` (no extra tool calls): a call step of a relation tool
-    that holds for 0 of its candidates, whose best candidate misses by a clear margin
-    (``_clearly_false``), matched to a non-negated relation of the parse with the same tool and anchor
-    word. In a complete map that is ``not_found``; in a scan (``map_is_complete`` false) only a
-    ``verdict_note``: speakers' relations are loose and scans' boxes noisy. Verdicts that are already
-    ``not_found`` and navigation commands are left as they are."""
-    if parse is None or parse.nav or parse.nav_between is not None or verdict.status == "not_found" or not trace:
+    Read from the executed program's ``trace``: a call step of a relation tool that holds for 0 of its
+    candidates, whose best candidate misses by a clear margin (``_clearly_false``), matched to a
+    non-negated relation of the parse with the same tool and anchor word. In a complete map, a relation
+    of the target the program did not use (one candidate needs none) is checked with one direct tool
+    call. In a complete map a false relation is ``not_found``; in a scan (``map_is_complete`` false)
+    only a ``verdict_note``: speakers' relations are loose and scans' boxes noisy. Verdicts that are
+    already ``not_found`` and navigation commands are left as they are."""
+    if parse is None or parse.nav or parse.nav_between is not None or verdict.status == "not_found":
         return verdict
     from .relations import RELATION_KINDS
 
@@ -582,48 +612,51 @@ def check_relations(scene: Scene, parse: Parse | None, verdict: Verdict, trace: 
         return verdict
     id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
     complete = map_is_complete(scene)
-    mismatches: list[Mismatch] = []
-    notes: list[str] = []
-    alt_rows: list[int] = []
+    # (mod index, tool, ids best first, number of candidates, evidence of the best) of false relations
+    seen: list[tuple[int, str, list[int], int, dict[str, Any]]] = []
     done: set[int] = set()
     for t in trace:
-        if getattr(t, "op", None) != "call" or getattr(t, "holds", None) != 0 or not getattr(t, "evidence", None):
-            continue
-        if getattr(t, "error", None) or getattr(t, "skipped", False) or not t.ids:
+        if getattr(t, "op", None) != "call" or getattr(t, "error", None) or getattr(t, "skipped", False):
             continue
         args = t.args or {}
         anchor_arg = args.get("anchor", args.get("anchor_a"))
-        match = None
-        for k, (role, owner, mod) in enumerate(mods):
+        for k, (_role, _owner, mod) in enumerate(mods):
             if k in done or RELATION_KINDS[mod.kind].tool != t.tool:
                 continue
             heads = [a.head for a in mod.anchors if a.head]
             if isinstance(anchor_arg, str) and heads and L.normalize(anchor_arg) not in {L.normalize(h) for h in heads}:
                 continue
-            match = (k, role, owner, mod)
+            done.add(k)
+            if t.holds == 0 and t.ids and t.evidence:
+                seen.append((k, str(t.tool), [int(i) for i in t.ids], int(t.n_ids), t.evidence[0]))
             break
-        if match is None:
-            continue
-        k, role, owner, mod = match
-        done.add(k)
-        if mod.neg or not _clearly_false(str(t.tool), t.evidence[0]):
-            continue
-        best = id_to_row.get(int(t.ids[0]))
-        if best is None:
+    if complete:
+        for k, (role, owner, mod) in enumerate(mods):
+            if k in done or role != "target" or owner is not parse.target or mod.neg:
+                continue
+            got = _direct_check(scene, owner, mod)
+            if got is not None and got[1] == 0:
+                seen.append((k, str(RELATION_KINDS[mod.kind].tool), got[0], len(got[0]), got[2][0]))
+    mismatches: list[Mismatch] = []
+    notes: list[str] = []
+    alt_rows: list[int] = []
+    for k, tool, ids, n, ev in seen:
+        role, owner, mod = mods[k]
+        best = id_to_row.get(ids[0])
+        if mod.neg or best is None or not _clearly_false(tool, ev):
             continue
         anchors = " and ".join(f"the {a.head}" for a in mod.anchors if a.head) or "it"
         words = " ".join(mod.words) or mod.kind
         head = owner.head or scene.labels[best]
-        n = int(t.n_ids)
         who = f"{scene.labels[best]} {int(scene.ids[best])}"
-        measured = _evidence_words(str(t.tool), t.evidence[0])
+        measured = _evidence_words(tool, ev)
         detail = (f"no {head} is {words} {anchors}: " + (f"the best of the {n} {head}s, {who}" if n > 1 else who)
                   + (f", has {measured}" if measured else ""))
         phrase = f"{_phrase(owner)} {words} {anchors}".strip()
         if complete:
             mismatches.append(Mismatch(role, phrase, "relation", detail))
             if role == "target" and not alt_rows:
-                alt_rows = [id_to_row[int(i)] for i in t.ids if int(i) in id_to_row]
+                alt_rows = [id_to_row[i] for i in ids if i in id_to_row]
         else:
             notes.append(f"{detail}; not confirmed (a scan's relations are loose)")
     if not mismatches:
