@@ -271,6 +271,12 @@ def as_result_dict(result: Any) -> Any:
     return result
 
 
+def _unconfirmed_relation(rec: dict) -> bool:
+    from ..language.verdict import UNCONFIRMED_RELATION
+
+    return any(UNCONFIRMED_RELATION in str(n) for n in rec.get("verdict_notes") or [])
+
+
 def _fill_from_result(rec: dict, st: Statement, result: Any, wall_ms: float) -> None:
     rec["wall_ms"] = round(wall_ms, 3)
     result = as_result_dict(result)
@@ -294,6 +300,10 @@ def _fill_from_result(rec: dict, st: Statement, result: Any, wall_ms: float) -> 
         rec["correct"] = pred is not None and pred == int(st.target_id)
     if result.get("label") is not None:
         rec["label"] = str(result["label"])
+    if result.get("mismatches"):
+        rec["mismatch_kinds"] = sorted({str(m.get("kind")) for m in result["mismatches"] if isinstance(m, dict)})
+    if result.get("verdict_notes"):
+        rec["verdict_notes"] = [str(n)[:300] for n in list(result["verdict_notes"])[:5]]
     cands = result.get("candidates")
     if cands:
         rec["candidates"] = _jsonable(list(cands)[:_MAX_CANDIDATES])
@@ -528,6 +538,9 @@ def summarize(records: Iterable[dict], meta: dict | None = None) -> dict:
             "found_rate_of_correct": _pct(sum(1 for r in right if r["status"] == "found"), len(right)),
             "wrong_by_status": {k: sum(1 for r in wrong if r["status"] == k) for k in ("found", "not_found", "ambiguous")},
             "false_alarm_rate": _pct(sum(1 for r in recs if r.get("status") not in (None, "found")), len(statuses)),
+            # a scan's false relations are notes, not verdicts: how often they would have fired
+            "unconfirmed_relation": {"correct": sum(1 for r in right if _unconfirmed_relation(r)),
+                                     "wrong": sum(1 for r in wrong if _unconfirmed_relation(r))},
         }
     if false_recs:
         kinds = sorted({str(r["variant"]) for r in false_recs})

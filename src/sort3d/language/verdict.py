@@ -47,7 +47,8 @@ from . import lexicon as lx
 from .mentions import Mention, Mod, Parse
 from .nouns import STRUCTURES, noun_index
 
-__all__ = ["Mismatch", "Option", "Verdict", "assess", "check_model_answer", "check_relations", "describe_object"]
+__all__ = ["UNCONFIRMED_RELATION", "Mismatch", "Option", "Verdict", "assess", "check_model_answer", "check_relations",
+           "describe_object"]
 
 #: a colour is contradicted when no object of the class scores above these (names / mean RGB only)
 COLOUR_MIN_NAMED = 0.5
@@ -492,6 +493,8 @@ def check_model_answer(
 RELATION_MARGIN_NEAR_M = 1.0  # near: the gap exceeds the tool's threshold by this much
 RELATION_MARGIN_VERTICAL_M = 0.3  # on / above / below: the vertical gap misses by this much
 RELATION_MARGIN_BETWEEN_M = 1.0  # between: this far from the line joining the two anchors
+#: the end of the note a false relation gets in a scan (the benchmark summary counts them)
+UNCONFIRMED_RELATION = "not confirmed (a scan's relations are loose)"
 
 
 def _num_ev(ev: dict[str, Any], key: str) -> float | None:
@@ -658,7 +661,7 @@ def check_relations(scene: Scene, parse: Parse | None, verdict: Verdict, trace: 
             if role == "target" and not alt_rows:
                 alt_rows = [id_to_row[i] for i in ids if i in id_to_row]
         else:
-            notes.append(f"{detail}; not confirmed (a scan's relations are loose)")
+            notes.append(f"{detail}; {UNCONFIRMED_RELATION}")
     if not mismatches:
         if not notes:
             return verdict
