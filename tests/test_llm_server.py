@@ -180,7 +180,7 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
         if final["tool"] == "report_not_found":  # the model's own verdict, validated
             assert g.verdict is not None and g.verdict["status"] == "not_found" and g.verdict["reason"]
         elif final["tool"] == "ask_question":
-            assert g.verdict is not None and {o["id"] for o in g.verdict["options"]} <= {1, 2, 3}
+            assert g.verdict is not None and set(g.verdict["options"]) <= {1, 2, 3}
         else:
             assert g.verdict is None
         if final["tool"] != "report_not_found" or "best_guess_id" in g.verdict:

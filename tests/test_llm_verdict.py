@@ -39,8 +39,7 @@ def provider(script, **kw):
 
 NOT_FOUND = {"reason": "there is no piano in the scene",
              "mismatches": [{"role": "anchor", "phrase": "piano", "kind": "class", "detail": "no piano here"}]}
-ASK = {"question": "The chair by the window or the one by the door?",
-       "options": [{"id": 1, "description": "the chair by the window"}, {"id": 2}]}
+ASK = {"question": "The chair by the window or the one by the door?", "options": [1, 2]}
 
 
 # ------------------------------------------------------------------ the agent: tools and validation
@@ -68,7 +67,7 @@ def test_report_not_found_is_recorded_as_the_model_verdict(scene):
 
 def test_ask_question_is_recorded_and_its_first_option_is_the_best_guess(scene):
     run = ground_llm(scene, "the chair", provider=provider([("tool", "ask_question", ASK)]))
-    assert run.verdict["status"] == "ambiguous" and [o["id"] for o in run.verdict["options"]] == [1, 2]
+    assert run.verdict["status"] == "ambiguous" and run.verdict["options"] == [1, 2]
     assert run.program.steps[-1].source == [1]
 
 
@@ -91,12 +90,13 @@ def test_malformed_not_found_calls_are_rejected_and_the_model_retries(scene, arg
 
 
 @pytest.mark.parametrize("args, complaint", [
-    ({"question": "which?", "options": [{"id": 1}, {"id": 77}]}, "option id(s) [77] are not in the object list"),
-    ({"question": "which?", "options": [{"id": 1}, {"id": 1}]}, "repeat an id"),
-    ({"question": "which?", "options": [{"id": 1}]}, "options"),
-    ({"question": "which?", "options": [{"id": "one"}, {"id": 2}]}, "options.0.id"),
-    ({"question": "", "options": [{"id": 1}, {"id": 2}]}, "question"),
-    ({"options": [{"id": 1}, {"id": 2}]}, "question"),
+    ({"question": "which?", "options": [1, 77]}, "option id(s) [77] are not in the object list"),
+    ({"question": "which?", "options": [1, 1]}, "repeat an id"),
+    ({"question": "which?", "options": [1]}, "options"),
+    ({"question": "which?", "options": ["one", 2]}, "options.0"),
+    ({"question": "which?", "options": [{"id": 1}, {"id": 2}]}, "options.0"),
+    ({"question": "", "options": [1, 2]}, "question"),
+    ({"options": [1, 2]}, "question"),
 ])
 def test_malformed_questions_are_rejected_and_the_model_retries(scene, args, complaint):
     p = provider([("tool", "ask_question", args), ("tool", "pick_object", {"object_id": 2})])
@@ -158,8 +158,8 @@ def test_engine_not_found_when_the_offline_checks_disagree_says_so(scene):
 def test_engine_question_from_the_model(scene):
     d = ground(scene, "the chair", engine="llm", llm_config=provider([("tool", "ask_question", ASK)])).to_dict()
     assert d["status"] == "ambiguous" and d["question"] == ASK["question"] and d["target_id"] == 1
-    assert d["options"][0] == {"id": 1, "label": "chair", "description": "the chair by the window"}
-    assert d["options"][1]["id"] == 2 and d["options"][1]["description"].startswith("the red chair")
+    assert [o["id"] for o in d["options"]] == [1, 2]
+    assert d["options"][1]["label"] == "chair" and d["options"][1]["description"].startswith("the red chair")
 
 
 def test_engine_pick_gets_the_project_checks(scene):

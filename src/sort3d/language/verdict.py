@@ -418,8 +418,8 @@ def check_model_answer(
     the tools' numbers), with the offline reading added as a note when it differs:
 
     - ``ambiguous``: the model's question; its options are the ids that are in this scene (at least
-      two, else the offline verdict stands), described by the model or, when it gave no words, from
-      the scene;
+      two, else the offline verdict stands), each described from the scene ("the red chair by the
+      table");
     - ``not_found``: the model's mismatches (or the offline ones when it gave none and the offline
       checks agree), its reason as a note, and the alternatives from the offline checks or its best
       guess.
@@ -457,15 +457,12 @@ def check_model_answer(
     if model["status"] == "ambiguous":
         opts: list[Option] = []
         raw_opts = model.get("options")
-        for o in raw_opts if isinstance(raw_opts, list) else []:
-            oid = o.get("id") if isinstance(o, dict) else None
+        for oid in raw_opts if isinstance(raw_opts, list) else []:
             if not isinstance(oid, int) or isinstance(oid, bool) or oid not in id_to_row \
                     or any(x.id == oid for x in opts):
                 continue
-            words = o.get("description")
-            desc = " ".join(words.split())[:120] if isinstance(words, str) and words.strip() else \
-                describe_object(scene, id_to_row[oid])
-            opts.append(Option(id=oid, label=scene.labels[id_to_row[oid]], description=desc))
+            opts.append(Option(id=oid, label=scene.labels[id_to_row[oid]],
+                               description=describe_object(scene, id_to_row[oid])))
         q = model.get("question")
         if len(opts) < 2 or not isinstance(q, str) or not q.strip():
             return Verdict(own.status, own.mismatches, own.alternatives, own.question, own.options,

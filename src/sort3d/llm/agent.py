@@ -130,18 +130,12 @@ class NotFoundArgs(BaseModel):
         return v
 
 
-class QuestionOption(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    id: int = Field(..., description="a listed object id")
-    description: str = Field("", max_length=120, description="how the question names it")
-
-
 class AskArgs(BaseModel):
     model_config = ConfigDict(extra="forbid")
     question: str = Field(..., min_length=1, max_length=300,
                           description="One question that tells the options apart.")
-    options: list[QuestionOption] = Field(..., min_length=2, max_length=6,
-                                          description="the objects the question chooses between, best guess first")
+    options: list[int] = Field(..., min_length=2, max_length=6,
+                               description="the ids the question chooses between, best guess first")
 
     @field_validator("question")
     @classmethod
@@ -158,7 +152,7 @@ META_TOOLS: dict[str, tuple[type[BaseModel], str]] = {
                               "Ends the task."),
     "command_robot": (CommandArgs, "Send the robot its route: a list of go_near / go_between commands on "
                                    "object ids, in order. Ends the task."),
-    "report_not_found": (NotFoundArgs, "No listed object fits (an object, colour or relation named is not "
+    "report_not_found": (NotFoundArgs, "Nothing listed fits (a named object, colour or relation is not "
                                        "here): say why. Ends the task."),
     "ask_question": (AskArgs, "Several objects fit equally: ask which one. Ends the task."),
 }
@@ -267,16 +261,24 @@ def tool_definitions(final_tool: str, style: str = "compact", only: list[str] | 
     return tools + meta
 
 
-def _strip_bounds(schema: Any) -> Any:
-    """The meta tools' schemas without length / count bounds and defaults (the agent checks them on
-    every call; the model is told the shape, not the limits)."""
+def _strip_bounds(schema: Any, defs: dict[str, Any] | None = None) -> Any:
+    """The meta tools' schemas, shorter: ``$defs`` inlined, no length / count bounds or defaults (the
+    agent checks them on every call; the model is told the shape, not the limits), no ``type`` beside
+    an ``enum``."""
+    if defs is None and isinstance(schema, dict):
+        defs = schema.get("$defs", {})
     if isinstance(schema, list):
-        return [_strip_bounds(v) for v in schema]
+        return [_strip_bounds(v, defs) for v in schema]
     if not isinstance(schema, dict):
         return schema
-    return {k: _strip_bounds(v) for k, v in schema.items()
-            if k not in ("minLength", "maxLength", "minItems", "maxItems", "default")
-            or (k == "default" and isinstance(v, dict))}
+    ref = schema.get("$ref")
+    if isinstance(ref, str) and ref.startswith("#/$defs/") and defs and ref[8:] in defs:
+        return _strip_bounds(defs[ref[8:]], defs)
+    out = {k: _strip_bounds(v, defs) for k, v in schema.items()
+           if k not in ("minLength", "maxLength", "minItems", "maxItems", "default", "$defs")}
+    if "enum" in out:
+        out.pop("type", None)
+    return out
 
 
 # ------------------------------------------------------------------------------------ task
@@ -548,7 +550,7 @@ class LLMRun:
     finals: list[dict[str, Any]] = field(default_factory=list)
     tools_offered: list[str] = field(default_factory=list)
     # the model's own verdict when it ended with report_not_found ({status: not_found, reason, mismatches,
-    # best_guess_id?}) or ask_question ({status: ambiguous, question, options [{id, description}]})
+    # best_guess_id?}) or ask_question ({status: ambiguous, question, options: [ids]})
     verdict: dict[str, Any] | None = None
 
     @property
@@ -675,14 +677,13 @@ class _Run:
         """``report_not_found`` / ``ask_question``: validated (ids from the object list or tool results,
         no repeated options), recorded as the model's verdict; the best guess becomes the pick."""
         if isinstance(parsed, AskArgs):
-            ids = [o.id for o in parsed.options]
+            ids = list(parsed.options)
             bad = sorted({i for i in ids if i not in self.allowed})
             if bad:
                 return self._err(f"error: option id(s) {bad} are not in the object list; offer listed ids")
             if len(set(ids)) != len(ids):
                 return self._err(f"error: the options repeat an id ({ids}); offer different objects")
-            self.verdict = {"status": "ambiguous", "question": parsed.question,
-                            "options": [o.model_dump() for o in parsed.options]}
+            self.verdict = {"status": "ambiguous", "question": parsed.question, "options": ids}
             guess: int | None = ids[0]
         else:
             guess = parsed.best_guess_id
