@@ -223,3 +223,21 @@ def test_verdict_tools_can_be_switched_off(scene, monkeypatch):
     from sort3d.llm.config import load_config
 
     assert load_config().verdict_tools is False and "verdict_tools" in load_config().answer_settings()
+
+
+def test_engine_pick_gets_the_relation_check():
+    scene = make_scene("p", [
+        dict(id=1, label="piano", center=[2.0, 2.0, 0.5], size=[1.5, 0.6, 1.0]),
+        dict(id=2, label="lamp", center=[4.0, 4.0, 0.8], size=[0.3, 0.3, 1.6]),
+        dict(id=3, label="lamp", center=[0.5, 4.5, 0.8], size=[0.3, 0.3, 1.6]),
+    ])
+    # the model ranked the lamps with the relation tool (0 of 2 hold) and picked one anyway
+    p = provider([("tool", "find_above", {"target": "lamp", "anchor": "piano"}),
+                  ("tool", "pick_object", {"object_id": 2})])
+    d = ground(scene, "the lamp above the piano", engine="llm", llm_config=p).to_dict()
+    assert d["target_id"] == 2 and d["status"] == "not_found"
+    assert d["mismatches"][0]["kind"] == "relation" and d["mismatches"][0]["detail"].startswith("no lamp is above")
+    # no tool call at all: the verdict checks the relation itself
+    p = provider([("tool", "pick_object", {"object_id": 3})])
+    d = ground(scene, "the lamp above the piano", engine="llm", llm_config=p).to_dict()
+    assert d["status"] == "not_found" and d["mismatches"][0]["kind"] == "relation"

@@ -243,7 +243,7 @@ def _llm_verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str
     if result.steps and not isinstance(model, dict):
         _verdict(scene, result, parse, notes)
         return
-    from .language.verdict import check_model_answer
+    from .language.verdict import check_model_answer, check_relations
 
     if isinstance(model, dict) and model.get("status") == "not_found" and not (result.program or {}).get("steps"):
         # no tool calls, no guess: the empty program is the model's answer, not a parse failure
@@ -251,6 +251,8 @@ def _llm_verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str
     ranked = [(int(c.id), float(c.score or 0.0)) for c in result.candidates]
     v = check_model_answer(scene, parse, result.target_id, ranked, notes, result.utterance,
                            model if isinstance(model, dict) else None)
+    if not isinstance(model, dict):
+        v = check_relations(scene, parse, v, result.trace)  # the model's own tool calls, or one direct call
     result.verdict = v.to_dict()
 
 
