@@ -562,8 +562,9 @@ def _relation_mods(parse: Parse) -> list[tuple[str, Mention, Mod]]:
     return out
 
 
-_CHECKED_TOOLS = ("find_near", "find_above", "find_below", "find_on", "find_supporting", "find_inside",
-                  "find_between")
+#: relation tools the verdict runs itself when the program did not (cheap ones: find_between's corridor
+#: test costs ~10 ms a call, so "between" is only judged from the program's own calls)
+_DIRECT_TOOLS = ("find_near", "find_above", "find_below", "find_on", "find_supporting", "find_inside")
 
 
 def _direct_check(scene: Scene, owner: Mention, mod: Mod) -> tuple[list[int], int, list[dict[str, Any]]] | None:
@@ -575,13 +576,12 @@ def _direct_check(scene: Scene, owner: Mention, mod: Mod) -> tuple[list[int], in
     spec = RELATION_KINDS[mod.kind]
     heads = [a.head for a in mod.anchors if a.head and not a.pronoun]
     rows = _rows_of(scene, owner.head)
-    if spec.tool not in _CHECKED_TOOLS or len(heads) != spec.n_anchors or not len(rows):
+    if spec.tool not in _DIRECT_TOOLS or len(heads) != spec.n_anchors or not len(rows):
         return None
     if any(not len(_rows_of(scene, h)) or L.normalize(h) in _STRUCTURE_WORDS for h in heads):
         return None
     ids = [int(scene.ids[int(r)]) for r in rows]
-    args: dict[str, Any] = ({"target": ids, "anchor_a": heads[0], "anchor_b": heads[1]} if spec.n_anchors == 2
-                            else {"target": ids, "anchor": heads[0]})
+    args: dict[str, Any] = {"target": ids, "anchor": heads[0]}
     try:
         res = call_tool(scene, str(spec.tool), args)
     except (ToolError, ValueError):
