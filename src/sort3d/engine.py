@@ -205,8 +205,8 @@ def _llm_verdict(scene: Scene, result: GroundResult, parse: Any, notes: list[str
         # no tool calls, no guess: the empty program is the model's answer, not a parse failure
         result.errors = [e for e in result.errors if not e.startswith("nothing in the sentence could be matched")]
     ranked = [(int(c.id), float(c.score or 0.0)) for c in result.candidates]
-    v = check_model_answer(scene, parse, result.target_id, ranked, notes, result.utterance,
-                           model if isinstance(model, dict) else None)
+    v = check_model_answer(scene, parse, result.target_id, model if isinstance(model, dict) else None,
+                           ranked=ranked, compiler_notes=notes, utterance=result.utterance)
     if not isinstance(model, dict):
         v = check_relations(scene, parse, v, result.trace)  # the model's own tool calls, or one direct call
     result.verdict = v.to_dict()

@@ -399,15 +399,9 @@ def _model_mismatches(raw: Any) -> tuple[Mismatch, ...]:
     return tuple(out)
 
 
-def check_model_answer(
-    scene: Scene,
-    parse: Parse | None,
-    answer_id: int | None,
-    ranked: Sequence[tuple[int, float]] = (),
-    compiler_notes: Sequence[str] = (),
-    utterance: str = "",
-    model: dict[str, Any] | None = None,
-) -> Verdict:
+def check_model_answer(scene: Scene, parse: Parse | None, answer_id: int | None, model: dict[str, Any] | None = None,
+                       *, ranked: Sequence[tuple[int, float]] = (), compiler_notes: Sequence[str] = (),
+                       utterance: str = "") -> Verdict:
     """The verdict on an LLM answer to a referring request.
 
     The project's own checks (``assess``) run on the offline parse of the same request, whatever the

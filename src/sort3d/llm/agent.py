@@ -38,10 +38,10 @@ import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..program.interpreter import Interpreter, StepError
 from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program
@@ -113,37 +113,30 @@ class MismatchArg(BaseModel):
         return " ".join(v.split())
 
 
+def _sentence(v: str) -> str:
+    v = " ".join(v.split())
+    if not v:
+        raise ValueError("the text is empty")
+    return v
+
+
+#: one line of text from the model: 1-300 characters, whitespace runs folded, not blank
+Sentence = Annotated[str, Field(min_length=1, max_length=300), AfterValidator(_sentence)]
+
+
 class NotFoundArgs(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    reason: str = Field(..., min_length=1, max_length=300,
-                        description="Why no listed object fits, in one sentence.")
+    reason: Sentence = Field(..., description="Why no listed object fits, in one sentence.")
     mismatches: list[MismatchArg] = Field(default_factory=list, max_length=6,
                                           description="the parts of the instruction that do not hold")
     best_guess_id: int | None = Field(None, description="the closest object, if any")
 
-    @field_validator("reason")
-    @classmethod
-    def _text(cls, v: str) -> str:
-        v = " ".join(v.split())
-        if not v:
-            raise ValueError("the reason is empty")
-        return v
-
 
 class AskArgs(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    question: str = Field(..., min_length=1, max_length=300,
-                          description="One question that tells the options apart.")
+    question: Sentence = Field(..., description="One question that tells the options apart.")
     options: list[int] = Field(..., min_length=2, max_length=6,
                                description="the ids the question chooses between, best guess first")
-
-    @field_validator("question")
-    @classmethod
-    def _text(cls, v: str) -> str:
-        v = " ".join(v.split())
-        if not v:
-            raise ValueError("the question is empty")
-        return v
 
 
 META_TOOLS: dict[str, tuple[type[BaseModel], str]] = {
