@@ -298,20 +298,40 @@ class Sort3dNode(Node):
 
 def run(ros_args: list[str] | None = None, defaults: dict[str, Any] | None = None) -> int:
     """Start the node and spin until Ctrl-C / SIGTERM. ``ros_args``: e.g. ``["--ros-args", "-p",
-    "engine:=llm", "-r", "/sort3d/query:=/speech"]``. Returns the exit code."""
-    from rclpy.executors import ExternalShutdownException
+    "engine:=llm", "-r", "/sort3d/query:=/speech"]``. Returns the exit code.
 
-    rclpy.init(args=["sort3d", *(ros_args or [])])
+    Ctrl-C / SIGTERM only set a flag that the spin loop checks between callbacks (rclpy's own signal
+    handler is not installed): a request being answered finishes and publishes before the node
+    stops, so a signal can never land inside a callback or after the context is gone."""
+    import signal
+    import threading
+
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+
+    def _request_stop(signum: int, frame: Any) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=["sort3d", *(ros_args or [])], signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = Sort3dNode(defaults=defaults)
-        rclpy.spin(node)
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 
