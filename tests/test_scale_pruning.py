@@ -10,7 +10,6 @@ from hypothesis import strategies as st
 from sort3d.bench import scale
 from sort3d.engine import ground
 from sort3d.navigation import graph as G
-from sort3d.navigation import waypoints as W
 from sort3d.scene import observer as vp
 from sort3d.scene.io import scene_from_dict
 from sort3d.scene.model import Scene, make_scene
@@ -172,12 +171,12 @@ def test_tiled_map_has_the_requested_size_and_labels():
 
 
 def test_free_space_graph_is_reused_and_invalidated(tiled):
-    g = W.free_space_graph(tiled)
-    assert W.free_space_graph(tiled) is g  # one build per revision
+    g = G.free_space_graph(tiled)
+    assert G.free_space_graph(tiled) is g  # one build per revision
     rev = tiled.revision
     tiled.free_space = tiled.free_space[: len(tiled.free_space) // 2]  # an update: a new revision
     assert tiled.revision == rev + 1
-    g2 = W.free_space_graph(tiled)
+    g2 = G.free_space_graph(tiled)
     assert g2 is not g and len(g2.points) == len(tiled.free_space)
 
 

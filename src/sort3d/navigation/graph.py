@@ -6,17 +6,20 @@ they are at most ``1.6`` grid spacings apart in xy and at most ``MAX_STEP_Z`` ap
 coarse cell (``BRIDGE_GAP / 3`` wide, per height band), representatives at most ``BRIDGE_GAP`` apart on
 one level being linked, and every point linked to its cell's representative.
 
-Building it costs what the map costs, so it is built once per scene revision and kept on the scene
-(``FREE_SPACE_GRAPH``); the neighbour search is cheap on the usual free space — points on a regular
+No link joins two *floors* (runs of free-point heights without a gap wider than ``FLOOR_GAP``), so the
+free points are cut into floors (:class:`FreeSpaceMap`, kept on the scene per revision:
+``FREE_SPACE_MAP``) and each floor's graph is built on first use: a navigation command builds the floors
+at its targets' heights (and the robot's), not the whole building. A floor's graph is :func:`build_graph`
+of its points; the neighbour search is cheap on the usual free space — points on a regular
 grid (estimated free space, voxelised maps): each point's neighbours are found among the few grid
 offsets within the link radius in a dense index of the grid nodes, with exactly the distances a
 KD-tree would test (other point sets take KD-trees per height band). Components are found on the
 representatives (every point is linked to its own), so the component search runs on a few times fewer
 nodes; on a flat grid the point pairs are all inside a cell or bridged, and their search is skipped.
 
-After an edit of the scene's objects (``sort3d.scene.edit.scene_after_patch``) the new revision's graph is
-updated from the previous one (:func:`update_graph`): the links of points far from every added or
-removed free point are kept, only those near a change are searched again, and the components are
+After an edit of the scene's objects (``sort3d.scene.edit.scene_after_patch``) each floor's graph of the
+new revision is updated from the previous revision's graph at its heights (:func:`update_graph`): the
+links of points far from every added or removed free point are kept, only those near a change are searched again, and the components are
 recomputed on the kept and new links — the same components as a full rebuild.
 """
 
@@ -537,19 +540,136 @@ def _same_links(s_old: float, s_new: float, on_grid: bool) -> bool:
     return True
 
 
-def _graph_of(scene: Scene) -> FreeSpaceGraph | None:
+# ------------------------------------------------------------------------------ floors, built lazily
+FLOOR_GAP = 1.5  # free points whose heights are more than this apart, with no height between, are on two floors
+
+
+@dataclass
+class FloorSeed:
+    """A previous revision's graph of one floor, offered to the floor of the next revision at its heights."""
+
+    zlo: float
+    zhi: float
+    graph: FreeSpaceGraph
+
+
+class FreeSpaceMap:
+    """The free-space points of a scene cut into *floors*, with each floor's graph built on first use.
+
+    A floor is a run of free-point heights without a gap wider than ``FLOOR_GAP``: no link joins two floors
+    (links need ``MAX_STEP_Z`` < ``FLOOR_GAP`` in z), so the components of the whole map are those of its
+    floors, and a query builds only the graphs of the floors it touches. A floor's graph is
+    :func:`build_graph` of its points in their order in the map (a map of one floor: the graph of all
+    points, as before). After an object edit the previous revision's floor graphs are offered as seeds:
+    a floor at the same heights is updated from its seed (:func:`update_graph`: the graph a rebuild gives).
+    """
+
+    def __init__(self, points: np.ndarray, source: str, seeds: list[FloorSeed] | None = None) -> None:
+        self.points = points
+        self.source = source
+        z = points[:, 2]
+        levels = np.unique(z)
+        cut = np.flatnonzero(np.diff(levels) > FLOOR_GAP)
+        self.zlo = levels[np.r_[0, cut + 1]]  # (F,) lowest and highest free-point height of each floor
+        self.zhi = levels[np.r_[cut, len(levels) - 1]]
+        if len(self.zlo) == 1:
+            self.rows = [np.arange(len(points))]
+        else:
+            floor = np.searchsorted(self.zlo, z, side="right") - 1
+            order = np.argsort(floor, kind="stable")
+            bounds = np.searchsorted(floor[order], np.arange(len(self.zlo) + 1))
+            self.rows = [order[bounds[f]:bounds[f + 1]] for f in range(len(self.zlo))]
+        self.counts = np.array([len(r) for r in self.rows])
+        self._graphs: dict[int, FreeSpaceGraph] = {}
+        self._seeds = list(seeds or [])
+        self._whole: FreeSpaceGraph | None = None
+
+    @property
+    def n_floors(self) -> int:
+        return len(self.rows)
+
+    def built(self) -> list[int]:
+        """The floors whose graph has been built."""
+        return sorted(self._graphs)
+
+    def graph(self, f: int) -> FreeSpaceGraph:
+        """The graph of floor ``f`` (built on first use, from a seed of the previous revision when one
+        lies at its heights)."""
+        g = self._graphs.get(f)
+        if g is None:
+            pts = self.points[self.rows[f]] if self.n_floors > 1 else self.points
+            seed = next((s for s in self._seeds if s.zlo <= self.zhi[f] and s.zhi >= self.zlo[f]), None)
+            if seed is not None:
+                self._seeds.remove(seed)
+                g = update_graph(seed.graph, pts, self.source)
+            else:
+                g = build_graph(pts, self.source)
+            self._graphs[f] = g
+        return g
+
+    def seeds(self) -> list[FloorSeed]:
+        """This revision's floor graphs (and the seeds it has not used) for the next revision."""
+        own = [FloorSeed(float(self.zlo[f]), float(self.zhi[f]), g) for f, g in self._graphs.items()]
+        return own + [s for s in self._seeds if not any(s.zlo <= o.zhi and s.zhi >= o.zlo for o in own)]
+
+    def floors_at(self, zlo: float, zhi: float) -> list[int]:
+        """The floors with free-point heights inside [zlo, zhi] (possibly: a floor's range overlaps it)."""
+        return [int(f) for f in np.flatnonzero((self.zhi >= zlo) & (self.zlo <= zhi))]
+
+    def floor_of(self, row: int) -> tuple[int, int]:
+        """The floor of map row ``row`` and its position in that floor's graph."""
+        if self.n_floors == 1:
+            return 0, row
+        f = int(np.searchsorted(self.zlo, self.points[row, 2], side="right") - 1)
+        return f, int(np.searchsorted(self.rows[f], row))
+
+    def largest_component(self, unsure: Callable[[int, int], bool]) -> tuple[int, int]:
+        """Bounds (lo, hi) of the largest component of the whole map, tightened by building the unbuilt
+        floor with the most points while ``unsure(lo, hi)``: lo is the largest component among the built
+        floors, hi also counts every unbuilt floor's points (a component never has more)."""
+        while True:
+            lo = max((int(g.sizes.max()) for g in self._graphs.values() if len(g.sizes)), default=0)
+            rest = [f for f in range(self.n_floors) if f not in self._graphs]
+            hi = max([lo, *(int(self.counts[f]) for f in rest)])
+            if lo == hi or not rest or not unsure(lo, hi):
+                return lo, hi
+            self.graph(max(rest, key=lambda f: (int(self.counts[f]), -f)))
+
+    def whole(self) -> FreeSpaceGraph:
+        """The graph of the whole map (every floor built): the floor's graph itself on a one-floor map,
+        otherwise the floors' graphs side by side (points in floor order, component ids made distinct)."""
+        if self.n_floors == 1:
+            return self.graph(0)
+        if self._whole is None:
+            graphs = [self.graph(f) for f in range(self.n_floors)]
+            offsets = np.cumsum([0] + [len(g.sizes) for g in graphs])
+            pts = np.concatenate([g.points for g in graphs])
+            g0 = graphs[0]
+            self._whole = FreeSpaceGraph(
+                pts, min(g.spacing for g in graphs), np.concatenate([g.labels + o for g, o in zip(graphs, offsets, strict=False)]),
+                np.concatenate([g.sizes for g in graphs]), _xy_tree(pts[:, :2]), self.source, g0.open_radius,
+                g0.open_count, built="floors")
+        return self._whole
+
+
+def _map_of(scene: Scene) -> FreeSpaceMap | None:
     pts, source = free_points(scene)
     if pts is None:
         return None
-    prev = scene.cache.inherited(FREE_SPACE_GRAPH)
-    if isinstance(prev, FreeSpaceGraph):
-        return update_graph(prev, pts, source)
-    return build_graph(pts, source)
+    prev = scene.cache.inherited(FREE_SPACE_MAP)
+    return FreeSpaceMap(pts, source, prev.seeds() if isinstance(prev, FreeSpaceMap) else None)
 
 
-FREE_SPACE_GRAPH: Slot[FreeSpaceGraph | None] = Slot("navigation free-space graph", uses_free_space=True, carry=True)
+FREE_SPACE_MAP: Slot[FreeSpaceMap | None] = Slot("navigation free-space map", uses_free_space=True, carry=True)
+
+
+def free_space_map(scene: Scene) -> FreeSpaceMap | None:
+    """The free-space points of ``scene`` by floor, each floor's graph built on first use (cached on the scene)."""
+    return scene.cache.slot(FREE_SPACE_MAP, lambda: _map_of(scene))
 
 
 def free_space_graph(scene: Scene) -> FreeSpaceGraph | None:
-    """The free-space points of ``scene`` with their connected components (cached on the scene)."""
-    return scene.cache.slot(FREE_SPACE_GRAPH, lambda: _graph_of(scene))
+    """The free-space points of ``scene`` with their connected components, over every floor (cached on the
+    scene). Navigation builds only the floors a command touches (:func:`free_space_map`)."""
+    m = free_space_map(scene)
+    return None if m is None else m.whole()

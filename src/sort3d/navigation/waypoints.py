@@ -18,8 +18,11 @@ Reachability: free-space points are linked when closer than ~1.6 grid spacings i
 step height in z), and gaps narrower than 0.45 m on one level (doorways pinched off by the erosion
 of the free space) are bridged; connected components come from ``scipy.sparse.csgraph``. With a robot start
 position the reachable set is the start's component; without one it is every *major* component
-(at least a quarter of the largest — the other floors of a building — so isolated islands of
-free space under tables do not count). A target with no reachable free point within
+(at least a quarter of the largest of the whole map, or 2 m^2 — the other floors of a building — so
+isolated islands of free space under tables do not count). Only the graphs of the floors a command
+touches are built (``graph.FreeSpaceMap``): those at the target's heights, the robot's, and — only when
+its bounds cannot decide a small component — more floors, largest first, for the largest component.
+Openness and the open-side test count the free points of the waypoint's own floor. A target with no reachable free point within
 ``max_distance`` (2.5 m) gets ``status="unreachable"`` and a reason, never an exception.
 When the scene has no free space the estimate of ``sort3d.scene.freespace`` is used if present.
 """
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -37,7 +41,7 @@ from ..errors import Sort3DError
 from ..scene.geometry import rect_gap, safe_div, to_box_local
 from ..scene.limits import MAX_COORD_M
 from ..scene.model import Scene
-from .graph import FreeSpaceGraph, free_space_graph
+from .graph import FreeSpaceMap, free_space_map
 from .types import FAILED, Command, NavStep, PlannedCommand, Route, Waypoint
 
 STANDOFF_MIN = 0.4
@@ -78,23 +82,99 @@ def parse_position(robot_position: Any) -> np.ndarray | None:
     return p
 
 
-def _reachable_mask(g: FreeSpaceGraph, start: np.ndarray | None) -> tuple[np.ndarray, str, float | None]:
-    """Mask of reachable free points, a description, and the start's snap distance."""
-    if start is None:
-        area = g.sizes * g.spacing**2
-        major = np.flatnonzero((g.sizes >= MAJOR_FRACTION * g.sizes.max()) | (area >= MAJOR_AREA))
-        return np.isin(g.labels, major), f"{len(major)} major free-space component(s)", None
+@dataclass
+class _View:
+    """The free points of the floors a command touches, with the robot's reachable ones marked."""
+
+    fmap: FreeSpaceMap
+    floors: list[int]
+    rows: np.ndarray  # (V,) map row of each point (the tie-break: a point's place in the map)
+    points: np.ndarray  # (V, 3)
+    floor: np.ndarray  # (V,) position in ``floors`` of each point's floor
+    reach: np.ndarray  # (V,) reachable
+    desc: str
+    snap: float | None
+
+    def openness(self, idx: np.ndarray) -> np.ndarray:
+        """:meth:`FreeSpaceGraph.openness` of the points ``idx``, each on its own floor's graph."""
+        out = np.zeros(len(idx))
+        for k, f in enumerate(self.floors):
+            on = np.flatnonzero(self.floor[idx] == k)
+            if len(on):
+                out[on] = self.fmap.graph(f).openness(self.points[idx[on], :2])
+        return out
+
+
+def _start_point(fmap: FreeSpaceMap, start: np.ndarray) -> tuple[int, int, float]:
+    """The robot's free point: its floor, its position in that floor's graph and the snap distance (xy).
+
+    With a height, the nearest free point in xy among those within 1.5 m of it in z (any point when
+    there is none): only floors within 1.5 m are searched unless none of their points qualifies."""
+    pts = fmap.points
     if start.size == 3:
-        # the nearest free point in xy among those on the start's level
-        d_xy = np.linalg.norm(g.points[:, :2] - start[:2], axis=1)
-        d = d_xy + np.where(np.abs(g.points[:, 2] - start[2]) > 1.5, 1e3, 0.0)
-        k = int(np.argmin(d))
-        snap = float(d_xy[k])
+        near = fmap.floors_at(float(start[2]) - 1.5, float(start[2]) + 1.5)
+        rows = None
+        if 0 < len(near) < fmap.n_floors:
+            rows = np.sort(np.concatenate([fmap.rows[f] for f in near]))
+        for cand in ([rows, None] if rows is not None else [None]):
+            p = pts if cand is None else pts[cand]
+            d_xy = np.linalg.norm(p[:, :2] - start[:2], axis=1)
+            d = d_xy + np.where(np.abs(p[:, 2] - start[2]) > 1.5, 1e3, 0.0)
+            k = int(np.argmin(d))
+            if cand is None or d[k] < 1e3:  # off these floors every point pays 1e3: the nearest is here
+                row = k if cand is None else int(cand[k])
+                f, local = fmap.floor_of(row)
+                return f, local, float(d_xy[k])
+    if fmap.n_floors == 1:
+        snap, k = fmap.graph(0).tree.query(start[:2])
+        return 0, int(k), float(snap)
+    d2 = ((pts[:, :2] - start[:2]) ** 2).sum(axis=1)
+    f, _ = fmap.floor_of(int(np.argmin(d2)))
+    snap, k = fmap.graph(f).tree.query(start[:2])
+    return f, int(k), float(snap)
+
+
+def _major(fmap: FreeSpaceMap, floors: list[int]) -> dict[int, np.ndarray]:
+    """The major components of each floor in ``floors``: at least ``MAJOR_FRACTION`` of the largest
+    component of the whole map, or ``MAJOR_AREA`` square metres. The largest one is only bounded from
+    the floors built so far (and the point counts of the others) until the bound decides every component."""
+    graphs = {f: fmap.graph(f) for f in floors}
+    by_area = {f: g.sizes * g.spacing**2 >= MAJOR_AREA for f, g in graphs.items()}
+
+    def unsure(lo: int, hi: int) -> bool:
+        return any(bool((~by_area[f] & (g.sizes >= MAJOR_FRACTION * lo) & (g.sizes < MAJOR_FRACTION * hi)).any())
+                   for f, g in graphs.items())
+
+    largest, _ = fmap.largest_component(unsure)
+    return {f: by_area[f] | (g.sizes >= MAJOR_FRACTION * largest) for f, g in graphs.items()}
+
+
+def _view(fmap: FreeSpaceMap, zlo: float, zhi: float, start: np.ndarray | None) -> _View:
+    """The free points of the floors with heights in [zlo, zhi], and which of them the robot reaches: the
+    start's component, or (no start) every major component."""
+    floors = fmap.floors_at(zlo, zhi) if fmap.n_floors > 1 else [0]
+    if fmap.n_floors == 1:
+        rows, points, floor = np.arange(len(fmap.points)), fmap.points, np.zeros(len(fmap.points), dtype=np.int64)
     else:
-        snap, k = g.tree.query(start[:2])
-        k, snap = int(k), float(snap)
-    comp = g.labels[k]
-    return g.labels == comp, f"the robot's component ({int(g.sizes[comp])} points)", snap
+        parts = [fmap.rows[f] for f in floors]
+        rows = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        points = fmap.points[rows]
+        floor = np.repeat(np.arange(len(floors)), [len(r) for r in parts]).astype(np.int64)
+    reach = np.zeros(len(rows), dtype=bool)
+    offsets = np.cumsum([0] + [len(fmap.rows[f]) for f in floors])
+    if start is None:
+        major = _major(fmap, floors)
+        for k, f in enumerate(floors):
+            reach[offsets[k]:offsets[k + 1]] = major[f][fmap.graph(f).labels]
+        n = sum(int(m.sum()) for m in major.values())
+        return _View(fmap, floors, rows, points, floor, reach, f"{n} major free-space component(s)", None)
+    sf, local, snap = _start_point(fmap, start)
+    g = fmap.graph(sf)
+    comp = g.labels[local]
+    if sf in floors:
+        k = floors.index(sf)
+        reach[offsets[k]:offsets[k + 1]] = g.labels == comp
+    return _View(fmap, floors, rows, points, floor, reach, f"the robot's component ({int(g.sizes[comp])} points)", snap)
 
 
 def _box(scene: Scene, obj_id: int) -> tuple[np.ndarray, np.ndarray, float, float, float]:
@@ -157,12 +237,13 @@ def go_near(
     start = parse_position(robot_position)
     label = scene.label_of(int(obj_id))
     what = f"{label} {int(obj_id)}"
-    g = free_space_graph(scene)
-    if g is None:
+    fmap = free_space_map(scene)
+    if fmap is None:
         return _no_free_space(scene, what)
-    reach, reach_desc, snap = _reachable_mask(g, start)
-    dist = footprint_distance_to_points(center, size, heading, g.points[:, :2])
-    level = _level_ok(g.points[:, 2], zmin, zmax)
+    v = _view(fmap, zmin - BELOW_LIMIT, zmax + 0.5, start)
+    reach, reach_desc, snap, source = v.reach, v.desc, v.snap, fmap.source
+    dist = footprint_distance_to_points(center, size, heading, v.points[:, :2])
+    level = _level_ok(v.points[:, 2], zmin, zmax)
     cand = reach & level & (dist <= max_distance)
     note = _start_note(snap)
     if not cand.any():
@@ -176,14 +257,14 @@ def go_near(
             near = reach & level
             nearest = f"{float(dist[near].min()):.2f} m" if near.any() else "none on its level"
             reason = f"no reachable free space within {max_distance:.1f} m of {what} (nearest: {nearest})"
-        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
+        return Waypoint("unreachable", reason=reason, free_space_source=source, start_note=note)
     idx = np.flatnonzero(cand)
     d = dist[idx]
-    p = g.points[idx]
+    p = v.points[idx]
     # standoff cost: ideal at the band's middle, steep penalty when closer than the band
     best = min(max(STANDOFF_BEST, lo), hi)
     cost = np.abs(d - best) + 2.0 * np.maximum(lo - d, 0.0) + np.maximum(d - hi, 0.0)
-    cost = cost + OPEN_WEIGHT * (1.0 - g.openness(p[:, :2]))
+    cost = cost + OPEN_WEIGHT * (1.0 - v.openness(idx))
     to_pt = p[:, :2] - center[:2]
     k_obj = scene.index_of(int(obj_id))
     front = scene.fronts[k_obj]
@@ -193,7 +274,7 @@ def go_near(
         cost = cost + 0.3 * (1.0 - cosang) / 2.0  # approach from the front when it is known
     if start is not None:
         cost = cost + ROBOT_WEIGHT * np.linalg.norm(p[:, :2] - start[:2], axis=1)
-    order = np.lexsort((idx, d, np.round(cost, 9)))
+    order = np.lexsort((v.rows[idx], d, np.round(cost, 9)))
     j = order[0]
     px, py, pz = (float(v) for v in p[j])
     dx, dy = float(center[0] - px), float(center[1] - py)
@@ -208,7 +289,7 @@ def go_near(
     return Waypoint(
         status, x=round(px, 4), y=round(py, 4), z=round(pz, 4), yaw=round(yaw, 4), distance_to_target=round(dj, 4),
         reason=None if status == "ok" else f"the closest reachable point is {dj:.2f} m from {what}, outside {lo:.1f}–{hi:.1f} m",
-        free_space_source=g.source, start_note=note, target_id=int(obj_id),
+        free_space_source=source, start_note=note, target_id=int(obj_id),
     )
 
 
@@ -234,18 +315,19 @@ def go_between(
     cb, sb, hb, zb0, zb1 = _box(scene, b)
     start = parse_position(robot_position)
     what = f"{scene.label_of(int(a))} {int(a)} and {scene.label_of(int(b))} {int(b)}"
-    g = free_space_graph(scene)
-    if g is None:
+    fmap = free_space_map(scene)
+    if fmap is None:
         return _no_free_space(scene, what)
-    reach, reach_desc, snap = _reachable_mask(g, start)
+    v = _view(fmap, min(za0, zb0) - BELOW_LIMIT, max(za1, zb1) + 0.5, start)
+    reach, reach_desc, snap, source = v.reach, v.desc, v.snap, fmap.source
     mid = (ca[:2] + cb[:2]) / 2.0
     axis = cb[:2] - ca[:2]
     length = float(np.linalg.norm(axis))
     u = axis / length if length > 1e-9 else np.array([1.0, 0.0])
     perp = np.array([-u[1], u[0]])
-    xy = g.points[:, :2]
+    xy = v.points[:, :2]
     d_mid = np.linalg.norm(xy - mid, axis=1)
-    level = _level_ok(g.points[:, 2], min(za0, zb0), max(za1, zb1))
+    level = _level_ok(v.points[:, 2], min(za0, zb0), max(za1, zb1))
     cand = reach & level & (d_mid <= max_distance + length / 2.0)
     note = _start_note(snap)
     if not cand.any():
@@ -255,7 +337,7 @@ def go_between(
             if other.any()
             else f"no reachable free space within {max_distance:.1f} m of the midpoint of {what}"
         )
-        return Waypoint("unreachable", reason=reason, free_space_source=g.source, start_note=note)
+        return Waypoint("unreachable", reason=reason, free_space_source=source, start_note=note)
     idx = np.flatnonzero(cand)
     p = xy[idx]
     da = footprint_distance_to_points(ca, sa, ha, p)
@@ -268,17 +350,18 @@ def go_between(
         d_mid[idx]
         + 2.0 * np.maximum(np.maximum(-t, t - 1.0), 0.0) * max(length, 1.0)
         + 3.0 * (np.maximum(clearance - da, 0.0) + np.maximum(clearance - db, 0.0))
-        + OPEN_WEIGHT * (1.0 - g.openness(p))
+        + OPEN_WEIGHT * (1.0 - v.openness(idx))
     )
-    order = np.lexsort((idx, np.round(cost, 9)))
+    order = np.lexsort((v.rows[idx], np.round(cost, 9)))
     j = order[0]
     px, py = float(p[j, 0]), float(p[j, 1])
-    pz = float(g.points[idx[j], 2])
+    pz = float(v.points[idx[j], 2])
     # heading: along the perpendicular, in the direction of travel or toward the more open side
     if start is not None and np.linalg.norm(np.array([px, py]) - start[:2]) > 1e-6:
         sign = 1.0 if (np.array([px, py]) - start[:2]) @ perp >= 0 else -1.0
     else:
-        near = reach & (np.linalg.norm(xy - [px, py], axis=1) <= 1.5)
+        # the reachable points within 1.5 m on the waypoint's floor
+        near = reach & (v.floor == v.floor[idx[j]]) & (np.linalg.norm(xy - [px, py], axis=1) <= 1.5)
         side = (xy[near] - [px, py]) @ perp
         sign = 1.0 if (side > 0).sum() >= (side < 0).sum() else -1.0
     yaw = math.atan2(sign * perp[1], sign * perp[0])
@@ -290,7 +373,7 @@ def go_between(
         status = "approximate"
     if status == "unreachable":
         reason = f"the closest reachable point is {float(d_mid[idx[j]]):.2f} m from the midpoint of {what}"
-        return Waypoint(status, reason=reason, free_space_source=g.source, start_note=note)
+        return Waypoint(status, reason=reason, free_space_source=source, start_note=note)
     return Waypoint(
         status,
         x=round(px, 4),
@@ -300,7 +383,7 @@ def go_between(
         distance_to_target=round(float(d_mid[idx[j]]), 4),
         reason="no free point lies strictly between the two objects and clear of both; this is the closest"
         if status == "approximate" else None,
-        free_space_source=g.source,
+        free_space_source=source,
         start_note=note,
         distance_to_a=round(float(da[j]), 4),
         distance_to_b=round(float(db[j]), 4),
