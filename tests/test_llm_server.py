@@ -81,7 +81,7 @@ def server(tmp_path_factory):
     log = tmp_path_factory.mktemp("llama") / "server.log"
     with open(log, "w") as fh:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "sort3d.llm.llama_server", "--port", str(port), "--n_ctx", "2048"],
+            [sys.executable, "-m", "sort3d.llm.llama_server", "--port", str(port), "--n_ctx", "4096"],
             stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
         )
     url = f"http://127.0.0.1:{port}/v1"
@@ -164,7 +164,7 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
     g = ground_llm(scene, "the chair closest to the door", provider=p)
     assert isinstance(g, LLMRun) and (g.program is None) == g.meta["fallback"]
     m = g.meta
-    assert m["tool_mode"] == mode and m["steps_used"] == 1
+    assert m["tool_mode"] == mode and m["steps_used"] == 1, (m["fallback_reason"], m["fallback_detail"])
     assert m["usage"]["requests"] == 1 and m["usage"]["prompt_tokens"] > 200 and not m["usage"]["estimated"]
     assert m["cost_usd"] == 0.0  # a local model
     assert m["filtered_ids"] == [1, 2, 3]
@@ -174,8 +174,17 @@ def test_ground_llm_end_to_end(server, scene, mode, tmp_path):
         assert m["fallback_reason"] == "step_limit" and m["fallback_detail"] == "no pick_object call within 1 steps"
         assert m["tool_errors"] or m["finals"] == []
     else:
-        assert isinstance(g.program, Program)
-        assert g.program.engine == "llm" and g.program.steps[-1].source[0] in (1, 2, 3)
+        assert isinstance(g.program, Program) and g.program.engine == "llm"
+        final = m["finals"][-1]
+        assert final["tool"] in ("pick_object", "report_not_found", "ask_question")
+        if final["tool"] == "report_not_found":  # the model's own verdict, validated
+            assert g.verdict is not None and g.verdict["status"] == "not_found" and g.verdict["reason"]
+        elif final["tool"] == "ask_question":
+            assert g.verdict is not None and set(g.verdict["options"]) <= {1, 2, 3}
+        else:
+            assert g.verdict is None
+        if final["tool"] != "report_not_found" or "best_guess_id" in g.verdict:
+            assert g.program.steps[-1].source[0] in (1, 2, 3)
     # a rerun is served from the cache: no request reaches the server, same numbers
     p2 = OpenAIProvider(_cfg(url, model, tool_mode=mode, cache_path=cache))
     g2 = ground_llm(scene, "the chair closest to the door", provider=p2)

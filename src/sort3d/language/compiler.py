@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..scene.labels import normalize
 from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
@@ -41,7 +42,9 @@ from .constraints import (
 from .lexicon import ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
+from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
+from .regions import region_key, region_marker_ids
 from .relations import RELATION_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
@@ -73,6 +76,7 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
+_ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
@@ -89,6 +93,11 @@ def _index_into(ids: list[int], index: int | str) -> int:
         return ids[(len(ids) - 1) // 2]
     k = max(-len(ids), min(len(ids) - 1, int(index)))
     return ids[k]
+
+
+def _compares(plan: ConstraintPlan) -> bool:
+    """Does the noun phrase compare its class's members ("the lower cabinet", "the second chair")?"""
+    return any(isinstance(it, (SuperlativeConstraint, OrdinalConstraint)) for it in plan.items)
 
 
 def _half(n: int | None) -> int | None:
@@ -181,6 +190,14 @@ class _Compiler:
                     return
             return
         if v.obj is None:
+            return
+        if v.role in {"side_left", "side_right"}:
+            r = self.resolve_head(v.obj, "anchor")
+            y = side_facing_object(self.scene, r.rows, v.role[5:]) if r is not None else None
+            if y is not None:
+                self.views.args.setdefault("facing", [y])
+                self.notes.append(f"viewpoint: facing {self.scene.label_of(y)} {y} puts the {v.obj.head} on "
+                                  f"your {v.role[5:]}")
             return
         key = {"facing": "facing", "standing_at": "standing_at", "back_to": "standing_at"}.get(v.role)
         if key is None and v.role != "front_of":
@@ -322,6 +339,8 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = plan_constraints(m)
+        if final and self.b.count(base) == 1 and _compares(plan):
+            base = self._with_variants(m, r, base)
         if self.b.count(base) == 1 and final:
             out = self.b.call("select", {"target": base}, why_np)
             return (out, 0) if out else None
@@ -365,6 +384,18 @@ class _Compiler:
             if own2 is not None:
                 base = own2  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
         return base
+
+    def _with_variants(self, m: Mention, r: NounRef, base: Any) -> Any:
+        """"The lower cabinet" with one "cabinet" and two "kitchen cabinets": a comparison needs at least two
+        objects, so the speaker's class takes in the scene's labels with the same head word."""
+        head = (m.head or "").split()[-1:]
+        if not head:
+            return base
+        rows = [k for k in range(self.scene.n) if normalize(self.scene.labels[k]).split()[-1:] == head]
+        if len(rows) <= r.n:
+            return base
+        self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")
+        return [int(self.scene.ids[k]) for k in rows]
 
     def _held(self, var: str, idx: int | str | None, n_now: int | None) -> list[int]:
         """The candidates a constraint's result holds for (an ordering: its best end, ``h`` long)."""
@@ -528,13 +559,53 @@ class _Compiler:
                 # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
                 out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
                 return (out, level) if out else None
+        if anchors and not refs and room_only:
+            got = self.region_step(kind, rc, target, anchors)
+            if got is not None:
+                return got
         if anchors and not refs and not (room_only and kind in _SIDE_KINDS):
             # ("on the left side of the room" falls through to the anchorless ordering)
             self.notes.append(f"relation {rc.why!r} dropped: anchor not in the scene")
             return None
+        if refs and kind in _ORIENTATION_KINDS:
+            got = self.facing_step(kind, rc, target, refs)
+            if got is not None:
+                return got
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
+
+    def region_step(self, kind: str, rc: RelationConstraint, target: Any, anchors: list[Mention]) -> Step | None:
+        """"the sink in the bathroom", "far from the kitchen": distance to the objects that mark the region."""
+        region = next((k for a in anchors if (k := region_key(a.words or [a.head or ""]))), None)
+        ids = self.b.ids_of(target)
+        if region is None or not ids or len(ids) < 2 or kind in _SIDE_KINDS:
+            return None
+        markers = region_marker_ids(self.scene, region, ids)
+        if not markers:
+            return None
+        order = "farthest" if kind in {"far", "farthest"} else "closest"
+        out = self.b.call("order_by_distance", {"target": target, "anchor": markers, "order": order},
+                          f"{rc.why} the {region} (by its {', '.join(sorted({self.scene.label_of(i) for i in markers}))})")
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"the chair facing the tv", "with its back to the window": the candidates ranked by how well their
+        own front (the scene's, else estimated: seats face their table, the rest the room centre) points at
+        (away from) the anchor, as an explicit order intersected with the candidates."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        order, held = facing_order(self.scene, ids, anchor_ids, away=kind == "back_to")
+        if held == len(ids) or (kind == "facing" and is_table_like(self.scene, anchor_ids)
+                                and not has_known_fronts(self.scene, ids)):
+            # all of them face it, or seats facing a table (their estimated fronts come from that table):
+            # the facing says nothing, keep the positional reading
+            return None
+        why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
+        out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def _is_room(self, a: Mention) -> bool:
         head = a.head

@@ -48,18 +48,29 @@ _FRAME_RES = [re.compile(p) for p in (
     r"^\s*(?:where|how|what)\b.*\b(?:i|we|you|go|goes|belong|belongs|put|keep|find)\b",
     r"\bmy\b",
     r"\b(?:somewhere|something|someplace|some place|anywhere|a place|a spot|place)\s+(?:to|for|i can|where)\b",
-    r"\b(?:it'?s|it is|this room is|the room is|too)\s+(?:too\s+)?(?:dark|hot|cold|stuffy|warm|chilly|bright)\b",
+    r"\b(?:it'?s|it is|this room is|the room is|too)\s+(?:too\s+)?(?:hot|cold|stuffy|warm|chilly)\b",
+    # light levels are needs when intensified or about the room ("too dark in here"); a bare "it is dark"
+    # describes an object's colour ("this basket is by the back wall. it is dark.")
+    r"\b(?:too|so|very|really)\s+(?:dark|bright|dim)\b",
+    r"\b(?:dark|bright|dim)\s+in\s+(?:here|this room|the room)\b",
+    r"\b(?:this room|the room|it in here|in here)\s+(?:is|'s|gets|looks)\s+(?:dark|bright|dim)\b",
     r"\b(?:help me|let me|let's|lets|time to|time for|can you help|is there)\b",
     r"^\s*(?:need|want|gotta|going to)\b",
     r"^\s*i\s+[a-z]+",  # "I smell smoke", "I spilled my coffee"
     r"^\s*(?:where|what|which|did|do|does|is there|are there|can|could|how|should|would)\b",  # questions
     r"^\s*(?:turn|switch)\b",  # "turn the lights off"
     r"\b(?:is|are|looks?|seems?|feels?|got|gets|went)\s+(?:so\s+|too\s+|very\s+|all\s+|really\s+)?"
-    r"(?:clogged|blocked|broken|dirty|wet|dry|dusty|cold|hot|dark|stuffy|sticky|wrinkled|empty|full|low|dead|"
+    r"(?:clogged|blocked|broken|dirty|wet|dry|dusty|cold|hot|stuffy|sticky|wrinkled|empty|full|low|dead|"
     r"overflowing|freezing|messy|damp|dripping|tired|hungry|thirsty|sweaty|smelly|boiling)\b",
     r"\bthere(?:'s| is| are)\b.*\b(?:everywhere|all over|fire|smoke|spill|leak)\b",
-    r"\b(?:it'?s|it is)\s+(?:so\s+|too\s+|very\s+|really\s+)?(?:freezing|boiling|hot|cold|dark|stuffy|late|bright)\b",
+    r"\b(?:it'?s|it is)\s+(?:so\s+|too\s+|very\s+|really\s+)?(?:freezing|boiling|hot|cold|stuffy|late)\b",
 )]
+
+_LOCATING_RE = re.compile(
+    r"\b(?:it|they)(?:'s| is| are)\s+(?:placed\s+|located\s+|situated\s+|sitting\s+|right\s+|just\s+)?"
+    r"(?:to the (?:left|right)|on the (?:left|right)|next to|in front of|behind|between|beside|under|above|below|"
+    r"near|against|across from|opposite|by the)\b")
+_FIRST_PERSON_RE = re.compile(r"\b(?:i|we|my|our|me|us)\b|\bi'")
 
 #: words that start the relational part kept for the compiler ("somewhere to work near the window")
 _RELATION_START = re.compile(
@@ -172,9 +183,13 @@ def load_needs() -> tuple[Need, ...]:
 
 
 def is_need_frame(utterance: str) -> bool:
-    """Does the request read as a need (first person, a where-question, "somewhere to …")?"""
+    """Does the request read as a need (first person, a where-question, "somewhere to …")? A description
+    that locates its object ("… it is to the left of the trash can") is a referring expression, unless it
+    speaks in the first person."""
     t = " " + utterance.lower().replace("’", "'") + " "
-    return any(r.search(t) for r in _FRAME_RES)
+    if not any(r.search(t) for r in _FRAME_RES):
+        return False
+    return not (_LOCATING_RE.search(t) and not _FIRST_PERSON_RE.search(t))
 
 
 def _present_classes(need: Need, labels: Sequence[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:

@@ -51,6 +51,11 @@ FILLER = {
 }
 
 PRONOUN_HEADS = {"one", "ones", "it", "object", "item", "thing", "things", "objects", "items", "stuff"}
+# extents that only say an object is tall or wide ("floor to ceiling curtains"): understood, no constraint
+EXTENT_PHRASES = {tuple(p.split()) for p in (
+    "floor to ceiling", "from floor to ceiling", "floor to the ceiling", "from the floor to the ceiling",
+    "from floor to the ceiling", "ceiling to floor", "from ceiling to floor", "wall to wall", "from wall to wall")}
+MAX_EXTENT_LEN = max(len(p) for p in EXTENT_PHRASES)
 ANAPHORA = {"it", "them", "this", "that", "these", "those", "its", "their", "itself", "themselves"}
 
 NEGATIONS = {"not", "no", "never", "n't", "nor", "except", "excluding", "unlike", "instead"}
@@ -189,7 +194,7 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "dresser": ("dresser", "cabinet", "drawer"),
     "drawer": ("drawer", "dresser", "cabinet"),
     "cupboard": ("cabinet", "kitchen cabinet", "cabinets", "kitchen cabinets"),
-    "cabinet": ("cabinet", "cabinets", "kitchen cabinet", "kitchen cabinets", "file cabinet"),
+    "cabinet": ("cabinet", "cabinets", "kitchen cabinet", "kitchen cabinets", "file cabinet", "bathroom vanity"),
     "kitchen cabinet": ("kitchen cabinet", "kitchen cabinets", "cabinet"),
     "file cabinet": ("file cabinet", "filing cabinet", "cabinet"),
     "filing cabinet": ("file cabinet", "filing cabinet", "cabinet"),
@@ -275,6 +280,9 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "staircase": ("stairs", "staircase"),
     "bottle": ("bottle", "bottles", "water bottle"),
     "cup": ("cup", "mug"),
+    "jug": ("jug", "jar", "pitcher", "vase", "bottle", "kettle"),
+    "pitcher": ("pitcher", "jug", "jar", "vase", "kettle"),
+    "jar": ("jar", "jug", "container", "bottle"),
     "mug": ("mug", "cup"),
     "book": ("book", "books"),
     "books": ("books", "book"),

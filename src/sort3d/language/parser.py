@@ -65,6 +65,14 @@ _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame"
 _ENTER_LEAD = {"through", "by", "from", "at", "via", "into", "in"}
 _ORDINAL_GAP = {"from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
 _STRUCTURES = {"wall", "floor", "ceiling"}
+_SIDE_OPENERS = {"keeping", "keep", "having", "put", "putting", "place", "placing"}  # "keeping the door on your left"
+_SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
+# "below it is a copier": the object named after "it is" stands in the relation to the target, so the target
+# stands in the inverse relation to it
+_INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
+                 "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
+                 "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
+_PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
 def _int(v: object) -> int:
@@ -88,6 +96,7 @@ class _Parser:
         self.mentions: list[Mention] = []  # noun phrases read so far (for pronoun antecedents)
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
+        self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -174,13 +183,23 @@ class _Parser:
                 return False
             if w in _SELECT_CUES:
                 return True
-            if w == "is" and j > 0 and self.c[j - 1].word in {"it", "this", "that", "one"}:
-                return True
+            if w == "is" and j > 0 and (self.c[j - 1].word in {"it", "this", "that", "one"}
+                                        or self.c[j - 1].toks[-1] in GENERIC_HEADS):
+                # "it is the door", "the highlighted object is the office chair": a cue;
+                # "below it is a copier": "it" is an anchor, the noun another object
+                return not (j > 1 and self.c[j - 2].kind == K.REL)
             if ch.kind not in {K.FILL, K.DET, K.PRON}:
                 return False
             j -= 1
             steps += 1
         return False
+
+    def _names_same_class(self, short: str, full: str) -> bool:
+        """"paper" for "toilet paper": the last word of the target's class naming the same objects."""
+        if full.split()[-1] != short.split()[-1]:
+            return False
+        a, b = self.index.resolve(short), self.index.resolve(full)
+        return a is not None and b is not None and set(a.rows.tolist()) == set(b.rows.tolist())
 
     def _class_count(self, head: str) -> int:
         r = self.index.resolve(head)
@@ -244,6 +263,9 @@ class _Parser:
             elif k == K.ORD:
                 m.ordinal = _int(ch.value)
                 seen_any = True
+            elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
+                    and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
+                pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
             elif not self._is_partitive_of(ch, j, start):
                 break
             j += 1
@@ -452,6 +474,16 @@ class _Parser:
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
+        if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
+                and not self._room_mention(anchors[0]):
+            mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+            prev = self._rel_mod
+            if prev is not None and prev[1].kind == "on" and not prev[1].anchors \
+                    and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx)):
+                mod.kind = "on"  # "on the corner of the desk": on the desk
+                for mods in (self.p.target.mods if self.p.target is not None else [], self.pending):
+                    if prev[1] in mods:
+                        mods.remove(prev[1])
         if kind == "between" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
@@ -459,7 +491,14 @@ class _Parser:
         if anchors:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
+        self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    @staticmethod
+    def _room_mention(m: Mention) -> bool:
+        """"the room", "the kitchen area", "the wall": a part of the room, not an object."""
+        words = (m.head or "").split()
+        return bool(words) and (words[-1] in lx.ROOM_WORDS or words[-1] in _STRUCTURES)
 
     def _skip_direction(self) -> bool:
         """After "facing" with no object: consume a bare direction ("left", "the top left", "away", "down")."""
@@ -523,7 +562,11 @@ class _Parser:
             self.pending.append(mod)
             return
         host = t
-        if prev_is_anchor and mod.anchors:
+        if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
+                and self._anchor_before is self._loose and self._anchor_before is not t \
+                and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
+            host = self._loose  # "there is a nightstand on the right side": about the nightstand
+        elif prev_is_anchor and mod.anchors:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
@@ -665,6 +708,9 @@ class _Parser:
             if set(ch.toks) & {"middle", "center", "centre"}:
                 self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
             return
+        if role == "back_to" and ch.word == "facing" and not self.clause_start():
+            self.c[self.i] = replace(ch, kind=K.REL, value="back_to")  # "the chair facing away from the desk"
+            return
         if role in CLAUSE_ONLY_ROLES and ch.word not in VIEW_OPENERS and not self.clause_start():
             as_rel = self._view_as_relation(ch, role)
             if as_rel is not None:
@@ -697,6 +743,8 @@ class _Parser:
             return
         save = self.i
         m = self.parse_np()
+        if m is not None and m.head and t.head and m.head != t.head and self._names_same_class(m.head, t.head):
+            m.head = t.head  # "the toilet paper ..., not the paper behind the toilet": the target's class
         if m is not None and m.head and m.head != t.head:
             # "on the windowsill, not the table": the previous relation, negated
             kind = t.mods[-1].kind if t.mods else "near"
@@ -746,6 +794,8 @@ class _Parser:
             if m.number and not t.number:
                 t.number = m.number
             return
+        if self._inverted_relation(m):
+            return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
         if not m.unknown and self.c[m.start].kind != K.NOUN and self._after_cue(m.start) and m.start > t.start:
@@ -758,6 +808,31 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+
+    def _inverted_relation(self, m: Mention) -> bool:
+        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
+        that opens with a relation to "it" (the target) and then names another object: the target stands in
+        the inverse relation to that object."""
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind == K.DET:
+            j -= 1
+        if j < 1 or self.c[j].word not in _PLACED_VERBS:
+            return False
+        j -= 1
+        if j >= 1 and self.c[j].word == "there":
+            j -= 1
+        if self.kind_at(j) != K.PRON or self.c[j].word != "it" or self._rel_mod is None:
+            return False
+        rel_idx, mod = self._rel_mod
+        if rel_idx != j - 1 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT) or mod.kind not in _INVERSE_KIND:
+            return False
+        t = self.p.target
+        if t is None or mod not in t.mods:
+            return False
+        mod.kind = _INVERSE_KIND[mod.kind]
+        mod.anchors = [m]
+        self.last_anchor, self.last_anchor_end = m, self.i
+        return True
 
     def _predicative(self, start: int) -> bool:
         """Is the noun phrase at ``start`` the complement of "is" / "are" ("the object is a table")?"""
@@ -819,10 +894,50 @@ class _Parser:
         return self.p
 
     # -------------------------------------------------------------- main loop
+    def _side_view(self) -> bool:
+        """"with the closet on your right", "when the bed is on your left", "keeping the door to your left":
+        a viewpoint given by the side an object is on."""
+        ch = self.c[self.i]
+        if not (ch.kind in {K.FILL, K.UNK} and (ch.word in VIEW_OPENERS or ch.word in _SIDE_OPENERS)
+                or ch.kind == K.REL and ch.toks == ("with",)):
+            return False
+        j = self.i + 1
+        while self.kind_at(j) in {K.DET, K.ATTR, K.NUM, K.NOUN, K.UNK, K.FILL} and j < self.i + 8:
+            if self.kind_at(j) == K.FILL and self.c[j].word not in _SIDE_LINKS:
+                return False
+            j += 1
+        rel = self.c[j] if j < len(self.c) else None
+        if rel is None or rel.kind != K.REL or rel.value not in {"left", "right"} or "your" not in rel.toks:
+            return False
+        save, n_mentions = self.i, len(self.mentions)
+        self.mark(self.i)
+        self.i += 1
+        m = self.parse_np()
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            del self.mentions[n_mentions:]
+            return False
+        while self.i < j and self.kind_at(self.i) == K.FILL:
+            self.mark(self.i)
+            self.i += 1
+        if self.i != j:
+            self.i = save
+            del self.mentions[n_mentions:]
+            return False
+        self.mark(j)
+        self.i = j + 1
+        m.view_index = len(self.p.views)
+        self.p.views.append(View(role=f"side_{rel.value}", obj=m))
+        self.view_obj = self.last_anchor = m
+        self.last_anchor_end = self.i
+        return True
+
     def step(self) -> None:
         """Read the chunk at ``self.i`` (and whatever it governs)."""
         ch = self.c[self.i]
         k = ch.kind
+        if k in {K.FILL, K.REL, K.UNK} and self._side_view():
+            return
         if k == K.VIEW:
             self._on_view(ch)
         elif k == K.REL and self._is_position_adjective(ch, self.i, self.i):

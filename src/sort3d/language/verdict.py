@@ -44,10 +44,11 @@ from ..scene.attributes import (
 )
 from ..scene.model import Scene
 from . import lexicon as lx
-from .mentions import Mention, Parse
+from .mentions import Mention, Mod, Parse
 from .nouns import STRUCTURES, noun_index
 
-__all__ = ["Mismatch", "Option", "Verdict", "assess", "describe_object"]
+__all__ = ["UNCONFIRMED_RELATION", "Mismatch", "Option", "Verdict", "assess", "check_model_answer", "check_relations",
+           "describe_object"]
 
 #: a colour is contradicted when no object of the class scores above these (names / mean RGB only)
 COLOUR_MIN_NAMED = 0.5
@@ -377,3 +378,286 @@ def assess(
         if q is not None:
             return Verdict(status="ambiguous", question=q, options=opts, notes=tuple(notes))
     return Verdict(status="found", notes=tuple(notes))
+
+
+# ----------------------------------------------------------------------------------- LLM answers
+_MODEL_KINDS = ("class", "colour", "size", "shape", "relation")
+
+
+def _model_mismatches(raw: Any) -> tuple[Mismatch, ...]:
+    """The model's mismatches (already schema-checked by the agent), checked again field by field:
+    anything malformed is dropped, never trusted."""
+    out = []
+    for m in raw if isinstance(raw, list) else []:
+        if not isinstance(m, dict):
+            continue
+        role, kind = m.get("role"), m.get("kind")
+        phrase, detail = m.get("phrase"), m.get("detail", "")
+        if role in ("target", "anchor") and kind in _MODEL_KINDS and isinstance(phrase, str) and phrase.strip() \
+                and isinstance(detail, str):
+            out.append(Mismatch(str(role), " ".join(phrase.split())[:120], str(kind), " ".join(detail.split())[:300]))
+    return tuple(out)
+
+
+def check_model_answer(scene: Scene, parse: Parse | None, answer_id: int | None, model: dict[str, Any] | None = None,
+                       *, ranked: Sequence[tuple[int, float]] = (), compiler_notes: Sequence[str] = (),
+                       utterance: str = "") -> Verdict:
+    """The verdict on an LLM answer to a referring request.
+
+    The project's own checks (``assess``) run on the offline parse of the same request, whatever the
+    model answered: a missing class, a contradicted colour, a missing anchor and ambiguity are
+    properties of the request and the scene, not of who picked the object. A pick outside the class the
+    request names is a note. ``model`` is the model's own verdict when it ended with
+    ``report_not_found`` or ``ask_question``; it then decides the status (the model saw the scene and
+    the tools' numbers), with the offline reading added as a note when it differs:
+
+    - ``ambiguous``: the model's question; its options are the ids that are in this scene (at least
+      two, else the offline verdict stands), each described from the scene ("the red chair by the
+      table");
+    - ``not_found``: the model's mismatches (or the offline ones when it gave none and the offline
+      checks agree), its reason as a note, and the alternatives from the offline checks or its best
+      guess.
+    """
+    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+    if parse is None:
+        own = Verdict(status="found" if answer_id is not None else "not_found",
+                      notes=("the request could not be read offline; the model's answer was not checked",))
+    else:
+        target = parse.target
+        row = id_to_row.get(int(answer_id)) if answer_id is not None else None
+        probe = answer_id
+        if row is None and isinstance(model, dict) and target is not None:
+            # the model gave no guess: check the request itself, on the first object of its class
+            first = _rows_of(scene, target.head)
+            if len(first):
+                row = int(first[0])
+                probe = int(scene.ids[row])
+        if len(ranked) < 2 and row is not None and target is not None:
+            # a model's pick names one object: the options of a question are the pick and its class
+            others = [int(scene.ids[int(r)]) for r in _rows_of(scene, target.head) if int(r) != row]
+            ranked = [(int(scene.ids[row]), 1.0)] + [(i, 0.0) for i in others]
+        own = assess(scene, parse, probe, ranked, compiler_notes, utterance)
+        if row is not None and target is not None and target.head and not parse.nav:
+            rows = _rows_of(scene, target.head)
+            if len(rows) and row not in {int(r) for r in rows}:
+                own = Verdict(own.status, own.mismatches, own.alternatives, own.question, own.options,
+                              own.notes + (f"the model picked {scene.labels[row]} {int(scene.ids[row])}, not one of "
+                                           f"the {len(rows)} {target.head}(s) the request names",))
+    if not isinstance(model, dict) or model.get("status") not in ("not_found", "ambiguous"):
+        return own
+    differs = () if own.status == model["status"] else (
+        f"the offline checks read this request as {own.status}"
+        + (": " + "; ".join(m.detail for m in own.mismatches) if own.mismatches else ""),)
+    if model["status"] == "ambiguous":
+        opts: list[Option] = []
+        raw_opts = model.get("options")
+        for oid in raw_opts if isinstance(raw_opts, list) else []:
+            if not isinstance(oid, int) or isinstance(oid, bool) or oid not in id_to_row \
+                    or any(x.id == oid for x in opts):
+                continue
+            opts.append(Option(id=oid, label=scene.labels[id_to_row[oid]],
+                               description=describe_object(scene, id_to_row[oid])))
+        q = model.get("question")
+        if len(opts) < 2 or not isinstance(q, str) or not q.strip():
+            return Verdict(own.status, own.mismatches, own.alternatives, own.question, own.options,
+                           own.notes + ("the model's question named fewer than two objects of this scene; "
+                                        "the offline verdict stands",))
+        return Verdict(status="ambiguous", question=" ".join(q.split())[:300], options=tuple(opts),
+                       notes=own.notes + differs)
+    mismatches = _model_mismatches(model.get("mismatches"))
+    if not mismatches and own.status == "not_found":
+        mismatches = own.mismatches
+    alternatives = own.alternatives
+    guess = model.get("best_guess_id")
+    if not alternatives and isinstance(guess, int) and guess in id_to_row:
+        alternatives = _options(scene, [id_to_row[guess]])
+    reason = model.get("reason")
+    said = (f"the model: {' '.join(reason.split())[:300]}",) if isinstance(reason, str) and reason.strip() else ()
+    return Verdict(status="not_found", mismatches=mismatches, alternatives=alternatives,
+                   notes=said + own.notes + differs)
+
+
+# ----------------------------------------------------------------------------------- relations
+#: how far from holding a relation must be for the best candidate before "no X is <rel> the Y" is
+#: claimed: the toolbox's own ``holds`` is strict (a table resting on a rug is not "above" it by a
+#: hair), so only a clear miss counts. Tool -> test on the best candidate's evidence.
+RELATION_MARGIN_NEAR_M = 1.0  # near: the gap exceeds the tool's threshold by this much
+RELATION_MARGIN_VERTICAL_M = 0.3  # on / above / below: the vertical gap misses by this much
+RELATION_MARGIN_BETWEEN_M = 1.0  # between: this far from the line joining the two anchors
+#: the end of the note a false relation gets in a scan (the benchmark summary counts them)
+UNCONFIRMED_RELATION = "not confirmed (a scan's relations are loose)"
+
+
+def _num_ev(ev: dict[str, Any], key: str) -> float | None:
+    v = ev.get(key)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) else None
+
+
+def _clearly_false(tool: str, ev: dict[str, Any]) -> bool:
+    """Does the best candidate's evidence miss the relation by a clear margin (not just the tool's
+    threshold)? Relations without a test here (viewpoint sides, orderings, groups) are never claimed."""
+    if tool == "find_near":
+        d, thr = _num_ev(ev, "distance_m"), _num_ev(ev, "threshold_m")
+        return d is not None and thr is not None and d > thr + RELATION_MARGIN_NEAR_M
+    if tool in ("find_above", "find_below"):
+        gap, overlap = _num_ev(ev, "gap_m"), _num_ev(ev, "overlap")
+        return (overlap is not None and overlap <= 0.01) or (gap is not None and gap < -RELATION_MARGIN_VERTICAL_M)
+    if tool in ("find_on", "find_supporting"):
+        gap, cover = _num_ev(ev, "gap_m"), _num_ev(ev, "cover")
+        return (cover is not None and cover <= 0.01) or (gap is not None and abs(gap) > RELATION_MARGIN_VERTICAL_M)
+    if tool == "find_inside":
+        frac = _num_ev(ev, "inside_fraction")
+        return frac is not None and frac <= 0.05
+    if tool == "find_between":
+        occ, dist = _num_ev(ev, "occupancy"), _num_ev(ev, "distance_to_line_m")
+        return occ is not None and occ <= 0.01 and dist is not None and dist > RELATION_MARGIN_BETWEEN_M
+    return False
+
+
+_EVIDENCE_FIRST = {"find_near": ("distance_m", "threshold_m"), "find_between": ("distance_to_line_m", "occupancy"),
+                   "find_inside": ("inside_fraction",)}
+
+
+def _evidence_words(tool: str, ev: dict[str, Any]) -> str:
+    """The best candidate's measured values, the relation's own first ("distance 1.41 m")."""
+    bits = []
+    first = _EVIDENCE_FIRST.get(tool, ())
+    for k in [*first, *(x for x in ev if x not in first)]:
+        if k in ("holds", "anchor_id", "anchor_ids", "mode", "stacked", "aligned", "center_inside"):
+            continue
+        x = _num_ev(ev, k)
+        if x is None:
+            continue
+        bits.append(f"{k[:-2].replace('_', ' ')} {x:.2f} m" if k.endswith("_m") else f"{k.replace('_', ' ')} {x:.2f}")
+    return ", ".join(bits[:2])
+
+
+def _relation_mods(parse: Parse) -> list[tuple[str, Mention, Mod]]:
+    """(role, owner, mod) for every stated relation: the target's, and its anchors' own ("the table by
+    the window" in "the chair next to the table by the window")."""
+    from .relations import RELATION_KINDS
+
+    out: list[tuple[str, Mention, Mod]] = []
+    target = parse.target
+    if target is None:
+        return out
+    stack: list[tuple[str, Mention]] = [("target", target)]
+    seen: set[int] = set()
+    while stack:
+        role, m = stack.pop(0)
+        if id(m) in seen:
+            continue
+        seen.add(id(m))
+        for mod in m.mods:
+            spec = RELATION_KINDS.get(mod.kind)
+            if spec is not None and spec.tool is not None:
+                out.append((role, m, mod))
+            stack.extend(("anchor", a) for a in mod.anchors)
+    return out
+
+
+#: relation tools the verdict runs itself when the program did not (cheap ones: find_between's corridor
+#: test costs ~10 ms a call, so "between" is only judged from the program's own calls)
+_DIRECT_TOOLS = ("find_near", "find_above", "find_below", "find_on", "find_supporting", "find_inside")
+
+
+def _direct_check(scene: Scene, owner: Mention, mod: Mod) -> tuple[list[int], int, list[dict[str, Any]]] | None:
+    """The relation tool run once on the target's class, for a relation the program did not use (a
+    single candidate needs no relation to be picked): (ids best first, how many hold, evidence)."""
+    from ..toolbox.registry import ToolError, call_tool
+    from .relations import RELATION_KINDS
+
+    spec = RELATION_KINDS[mod.kind]
+    heads = [a.head for a in mod.anchors if a.head and not a.pronoun]
+    rows = _rows_of(scene, owner.head)
+    if spec.tool not in _DIRECT_TOOLS or len(heads) != spec.n_anchors or not len(rows):
+        return None
+    if any(not len(_rows_of(scene, h)) or L.normalize(h) in _STRUCTURE_WORDS for h in heads):
+        return None
+    ids = [int(scene.ids[int(r)]) for r in rows]
+    args: dict[str, Any] = {"target": ids, "anchor": heads[0]}
+    try:
+        res = call_tool(scene, str(spec.tool), args)
+    except (ToolError, ValueError):
+        return None
+    if res.holds is None or not res.ids or not res.evidence:
+        return None
+    return [int(i) for i in res.ids], int(sum(res.holds)), [dict(e) for e in res.evidence[:1]]
+
+
+def check_relations(scene: Scene, parse: Parse | None, verdict: Verdict, trace: Sequence[Any]) -> Verdict:
+    """Relation falsity: a stated relation that holds for none of the candidates ("the lamp above the
+    piano" where no lamp is above it) becomes a ``relation`` mismatch with the measured detail, and the
+    alternatives are the candidates that match the rest, best first.
+
+    Read from the executed program's ``trace``: a call step of a relation tool that holds for 0 of its
+    candidates, whose best candidate misses by a clear margin (``_clearly_false``), matched to a
+    non-negated relation of the parse with the same tool and anchor word. In a complete map, a relation
+    of the target the program did not use (one candidate needs none) is checked with one direct tool
+    call. In a complete map a false relation is ``not_found``; in a scan (``map_is_complete`` false)
+    only a ``verdict_note``: speakers' relations are loose and scans' boxes noisy. Verdicts that are
+    already ``not_found`` and navigation commands are left as they are."""
+    if parse is None or parse.nav or parse.nav_between is not None or verdict.status == "not_found":
+        return verdict
+    from .relations import RELATION_KINDS
+
+    mods = _relation_mods(parse)
+    if not mods:
+        return verdict
+    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+    complete = map_is_complete(scene)
+    # (mod index, tool, ids best first, number of candidates, evidence of the best) of false relations
+    seen: list[tuple[int, str, list[int], int, dict[str, Any]]] = []
+    done: set[int] = set()
+    for t in trace:
+        if getattr(t, "op", None) != "call" or getattr(t, "error", None) or getattr(t, "skipped", False):
+            continue
+        args = t.args or {}
+        anchor_arg = args.get("anchor", args.get("anchor_a"))
+        for k, (_role, _owner, mod) in enumerate(mods):
+            if k in done or RELATION_KINDS[mod.kind].tool != t.tool:
+                continue
+            heads = [a.head for a in mod.anchors if a.head]
+            if isinstance(anchor_arg, str) and heads and L.normalize(anchor_arg) not in {L.normalize(h) for h in heads}:
+                continue
+            done.add(k)
+            if t.holds == 0 and t.ids and t.evidence:
+                seen.append((k, str(t.tool), [int(i) for i in t.ids], int(t.n_ids), t.evidence[0]))
+            break
+    if complete:
+        for k, (role, owner, mod) in enumerate(mods):
+            if k in done or role != "target" or owner is not parse.target or mod.neg:
+                continue
+            got = _direct_check(scene, owner, mod)
+            if got is not None and got[1] == 0:
+                seen.append((k, str(RELATION_KINDS[mod.kind].tool), got[0], len(got[0]), got[2][0]))
+    mismatches: list[Mismatch] = []
+    notes: list[str] = []
+    alt_rows: list[int] = []
+    for k, tool, ids, n, ev in seen:
+        role, owner, mod = mods[k]
+        best = id_to_row.get(ids[0])
+        if mod.neg or best is None or not _clearly_false(tool, ev):
+            continue
+        anchors = " and ".join(f"the {a.head}" for a in mod.anchors if a.head) or "it"
+        words = " ".join(mod.words) or mod.kind
+        head = owner.head or scene.labels[best]
+        who = f"{scene.labels[best]} {int(scene.ids[best])}"
+        measured = _evidence_words(tool, ev)
+        detail = (f"no {head} is {words} {anchors}: " + (f"the best of the {n} {head}s, {who}" if n > 1 else who)
+                  + (f", has {measured}" if measured else ""))
+        phrase = f"{_phrase(owner)} {words} {anchors}".strip()
+        if complete:
+            mismatches.append(Mismatch(role, phrase, "relation", detail))
+            if role == "target" and not alt_rows:
+                alt_rows = [id_to_row[i] for i in ids if i in id_to_row]
+        else:
+            notes.append(f"{detail}; {UNCONFIRMED_RELATION}")
+    if not mismatches:
+        if not notes:
+            return verdict
+        return Verdict(verdict.status, verdict.mismatches, verdict.alternatives, verdict.question, verdict.options,
+                       verdict.notes + tuple(notes))
+    alternatives = _options(scene, alt_rows) if alt_rows else verdict.alternatives
+    return Verdict(status="not_found", mismatches=verdict.mismatches + tuple(mismatches), alternatives=alternatives,
+                   notes=verdict.notes + tuple(notes))
