@@ -461,3 +461,44 @@ def test_session_follow_ups(client, demo_doc):
     assert d.get("context") is None
     r = client.post("/scenes/demo_studio/ground", json={"utterance": "the chair", "session_id": "bad id!"})
     assert r.status_code == 422 and "session_id" in r.text
+
+
+def test_a_follow_up_on_another_instance_reads_the_session(tmp_path, demo_doc):
+    """Two app instances (two workers) on one sqlite file: turn 1 on one, the follow-ups on the other."""
+    path = tmp_path / "shared.db"
+    one, two = _client(store=SqliteStore(path)), _client(store=SqliteStore(path))
+    sid = demo_doc["scene_id"]
+    assert one.put(f"/scenes/{sid}", json=demo_doc).status_code == 201
+    a = one.post(f"/scenes/{sid}/ground", json={"utterance": "the chair", "session_id": "k1"}).json()
+    b = two.post(f"/scenes/{sid}/ground", json={"utterance": "no, the other one", "session_id": "k1"}).json()
+    assert a["status"] == "ambiguous" and b["context"]["previous_target_id"] == a["target_id"]
+    assert b["label"] == "chair" and b["target_id"] not in (None, a["target_id"])
+    c = one.post(f"/scenes/{sid}/ground", json={"utterance": "yes", "session_id": "k1"}).json()
+    assert c["status"] == "found" and c["target_id"] == b["target_id"]
+    # deleting the scene (on either instance) drops its sessions: a re-created scene starts afresh
+    assert two.delete(f"/scenes/{sid}").status_code == 200
+    assert one.put(f"/scenes/{sid}", json=demo_doc).status_code == 201
+    d = two.post(f"/scenes/{sid}/ground", json={"utterance": "yes", "session_id": "k1"}).json()
+    assert d.get("context") is None
+
+
+@pytest.mark.parametrize("value", ["not json {", "[1, 2]", json.dumps({"target_id": "seven", "candidates": []}),
+                                   json.dumps({"target_id": 20, "candidates": [{"id": "x"}]}),
+                                   json.dumps({"target_id": 20, "candidates": [], "steps": [{"ids": ["a"]}]}),
+                                   json.dumps({"target_id": 20, "candidates": [], "context": {"excluded": 3}})])
+def test_a_damaged_session_reads_as_no_session(tmp_path, demo_doc, value):
+    import sqlite3
+
+    path = tmp_path / "s.db"
+    c = _client(store=SqliteStore(path))
+    sid = demo_doc["scene_id"]
+    assert c.put(f"/scenes/{sid}", json=demo_doc).status_code == 201
+    assert c.post(f"/scenes/{sid}/ground", json={"utterance": "the chair", "session_id": "z"}).status_code == 200
+    with sqlite3.connect(path) as con:
+        assert con.execute("UPDATE sessions SET value=? WHERE session_id='z'", (value,)).rowcount == 1
+    r = c.post(f"/scenes/{sid}/ground", json={"utterance": "no, the other one", "session_id": "z"})
+    assert r.status_code == 200 and r.json().get("context") is None
+    # the damaged turn is replaced by this answer: the conversation goes on from here
+    r2 = c.post(f"/scenes/{sid}/ground", json={"utterance": "the chair", "session_id": "z"}).json()
+    r3 = c.post(f"/scenes/{sid}/ground", json={"utterance": "no, the other one", "session_id": "z"}).json()
+    assert r3["context"]["previous_target_id"] == r2["target_id"] != r3["target_id"]

@@ -126,9 +126,27 @@ def test_two_workers_share_the_sqlite_store(tmp_path, demo_doc):
                     res = c.post(f"/scenes/{sid}/ground", json={"utterance": "the largest plant"}).json()
                     assert res["revision"] == rev
                     assert res["target_id"] not in ids[: k + 1]
+            _converse(clients)  # a conversation whose turns land on different workers
         finally:
             for c in clients:
                 c.close()
+
+
+def _converse(clients: list, sid: str = "demo_studio") -> None:
+    """Turn k of one session goes to clients[k % len(clients)]: each follow-up must read the turn before."""
+    def turn(k: int, utt: str) -> dict:
+        r = clients[k % len(clients)].post(f"/scenes/{sid}/ground", json={"utterance": utt, "session_id": "conv-1"})
+        assert r.status_code == 200, r.text
+        return r.json()
+
+    a = turn(0, "the chair")
+    b = turn(1, "no, the other one")
+    c = turn(2, "no, the other one")
+    d = turn(3, "yes")
+    assert a["status"] == "ambiguous" and b["context"]["previous_target_id"] == a["target_id"]
+    assert c["context"]["previous_target_id"] == b["target_id"]
+    assert len({a["target_id"], b["target_id"], c["target_id"]}) == 3  # the rejected chairs stay rejected
+    assert d["status"] == "found" and d["target_id"] == c["target_id"]
 
 
 @pytest.fixture(scope="module")
@@ -155,6 +173,7 @@ def test_two_instances_share_one_map_through_redis(redis_url, demo_doc):
             second = ca.post(f"/scenes/{sid}/ground", json={"utterance": utt}).json()
             assert second["revision"] == 2 and second["target_id"] not in (None, first["target_id"])
             assert [s["scene_id"] for s in ca.get("/scenes").json()["scenes"]] == [sid]
+            _converse([ca, cb], sid)  # turn 1 on one instance, the follow-up on the other
             assert cb.delete(f"/scenes/{sid}").status_code == 200
             assert ca.get(f"/scenes/{sid}").status_code == 404
 

@@ -209,3 +209,51 @@ def test_redis_going_away_is_a_503_not_a_500(tmp_path):
     r = c.get("/health")  # a load balancer takes this instance out
     assert r.status_code == 503 and r.json()["status"] == "unavailable"
     s.close()
+
+
+def test_sessions_keyed_bounded_and_dropped_with_the_scene(store):
+    store.put("a", _doc(1, "a"))
+    store.put("b", _doc(1, "b"))
+    assert store.get_session("a", "s") is None
+    store.put_session("a", "s", {"target_id": 1, "label": "box"})
+    store.put_session("b", "s", {"target_id": 2})
+    store.put_session("a", "t:x", {"target_id": 3})
+    assert store.get_session("a", "s") == {"target_id": 1, "label": "box"}
+    assert store.get_session("b", "s") == {"target_id": 2} and store.get_session("a", "t:x") == {"target_id": 3}
+    got = store.get_session("a", "s")
+    got["target_id"] = 99  # the caller's copy
+    assert store.get_session("a", "s")["target_id"] == 1
+    store.put_session("a", "s", {"target_id": 4})  # a new turn replaces the previous one
+    assert store.get_session("a", "s") == {"target_id": 4}
+    store.delete("a")
+    assert store.get_session("a", "s") is None and store.get_session("a", "t:x") is None
+    assert store.get_session("b", "s") == {"target_id": 2}  # another scene's session stays
+
+
+def test_sessions_are_bounded_in_number_and_time(store):
+    store.max_sessions = 3
+    for k in range(5):
+        store.put_session("a", f"s{k}", {"k": k})
+    assert [store.get_session("a", f"s{k}") for k in range(5)] == [None, None, {"k": 2}, {"k": 3}, {"k": 4}]
+    store.put_session("a", "s2", {"k": 22})  # written again: now the newest, s3 is the oldest
+    store.put_session("a", "s5", {"k": 5})
+    assert store.get_session("a", "s3") is None and store.get_session("a", "s2") == {"k": 22}
+    store.max_sessions, store.session_ttl_s = 1000, 0.2
+    store.put_session("a", "short", {"k": 0})
+    assert store.get_session("a", "short") == {"k": 0}
+    import time
+
+    time.sleep(0.5)
+    assert store.get_session("a", "short") is None
+
+
+def test_a_damaged_stored_session_reads_as_none(tmp_path):
+    s = SqliteStore(tmp_path / "d.db")
+    s.put_session("a", "s", {"ok": 1})
+    with sqlite3.connect(tmp_path / "d.db") as con:
+        con.execute("UPDATE sessions SET value='{broken'")
+    assert s.get_session("a", "s") is None
+    with sqlite3.connect(tmp_path / "d.db") as con:
+        con.execute("UPDATE sessions SET value='[1]'")
+    assert s.get_session("a", "s") is None
+    s.close()

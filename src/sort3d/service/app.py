@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from ..errors import Sort3DError
 from .models import GroundRequest, ObjectPatch, RobotPose, StatelessGroundRequest
+from .sessions import session_context, session_value
 from .store import (
     MemoryStore,
     RevisionConflict,
@@ -437,11 +438,6 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
             return
         cache.put((stored.scene_id, stored.revision), sc)
 
-    # conversations: (scene key, session id) -> the previous answer (a bounded LRU in this worker)
-    sessions: OrderedDict[tuple[str, str], dict[str, Any]] = OrderedDict()
-    sessions_lock = threading.Lock()
-    max_sessions = 1000
-
     def scene_captioner(scene_id: str) -> tuple[Any, str | None]:
         """The stored scene's lazy captioner (None without frames) and the error of a bad frames folder."""
         if captioners is None:
@@ -481,23 +477,16 @@ def create_app(config: "ServiceConfig | None" = None, store: SceneStore | None =
                 if len(rp) not in (2, 3):
                     raise ApiError(422, f"robot_pose must be {{x, y}} or a list of 2 or 3 numbers, got {len(rp)} numbers")
                 pos = list(rp)
-        key = (scene_key, req.session_id) if req.session_id else None
-        context = None
-        if key is not None:
-            with sessions_lock:
-                context = sessions.get(key)
+        # conversations live in the scene store (shared by every worker / instance): see store.py
+        context = session_context(st.get_session(scene_key, req.session_id)) if req.session_id else None
         try:
             result = ground_fn(scene, req.utterance, engine=engine, llm_config=llm_cfg, robot_position=pos,
                                context=context, captioner=captioner)
         except Sort3DError as e:  # GroundingError and every other domain error: bad input, named
             raise ApiError(422, str(e)) from None
         out = result.to_dict()
-        if key is not None:
-            with sessions_lock:
-                sessions[key] = {k: v for k, v in out.items() if k not in ("trace", "program")}
-                sessions.move_to_end(key)
-                while len(sessions) > max_sessions:
-                    sessions.popitem(last=False)
+        if req.session_id:
+            st.put_session(scene_key, req.session_id, session_value(out))
             out["session_id"] = req.session_id
         llm = out.get("llm")
         if isinstance(llm, dict) and "transcript" in llm:

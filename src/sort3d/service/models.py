@@ -34,7 +34,9 @@ class GroundRequest(BaseModel):
     session_id: str | None = Field(
         default=None, min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$",
         description="A conversation: follow-ups ('no, the other one', 'yes', 'and then go to the sofa') are "
-        "read against this session's previous answer in the same scene (kept in the worker's memory).",
+        "read against this session's previous answer in the same scene. Sessions live in the scene store "
+        "(memory, sqlite or Redis), so every worker and instance sharing it sees them; at most 1000, each "
+        "expiring 1 hour after its last turn; deleting the scene drops them.",
     )
 
 

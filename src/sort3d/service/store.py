@@ -14,6 +14,12 @@ of a scene and are never reused for the same scene id, not even after a delete (
 keyed by (scene_id, revision) can therefore never serve a stale scene). ``expected`` arguments give
 optimistic concurrency: the change happens only if the scene's current revision is ``expected``
 (``0`` means "the scene must not exist"), otherwise ``RevisionConflict``.
+
+The store also keeps the conversations of the ground endpoints' ``session_id``: per (scene id, session
+id) the previous answer (a JSON object), so a follow-up that lands on another worker or instance reads
+the same conversation. Sessions are bounded: at most ``SceneStore.max_sessions`` (1,000; the least
+recently written go first) and each one expires ``SceneStore.session_ttl_s`` (1 hour) after its last
+turn. Deleting a scene drops its sessions. A damaged or foreign stored value reads as no session.
 """
 
 from __future__ import annotations
@@ -21,7 +27,9 @@ from __future__ import annotations
 import json
 import sqlite3
 import threading
+import time
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,6 +93,17 @@ def _check(scene_id: str, expected: int | None, actual: int | None) -> None:
         raise RevisionConflict(scene_id, expected, actual)
 
 
+def _load_session(text: Any) -> dict[str, Any] | None:
+    """A stored session value, or None when it is not a JSON object (damaged or written by something else)."""
+    if not isinstance(text, (str, bytes)):
+        return None
+    try:
+        value = json.loads(text)
+    except (ValueError, RecursionError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
 Updater = Callable[[dict[str, Any]], dict[str, Any]]
 
 
@@ -119,6 +138,17 @@ class SceneStore(ABC):
     def list(self) -> list[SceneInfo]:
         """Every scene (sorted by id) with its revision and object count."""
 
+    @abstractmethod
+    def get_session(self, scene_id: str, session_id: str) -> dict[str, Any] | None:
+        """The session's previous answer; None when there is none, it expired or its value is damaged."""
+
+    @abstractmethod
+    def put_session(self, scene_id: str, session_id: str, value: dict[str, Any]) -> None:
+        """Store the session's latest answer (restarts its time to live; prunes beyond ``max_sessions``)."""
+
+    max_sessions: int = 1000
+    session_ttl_s: float = 3600.0
+
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release connections."""
 
@@ -134,6 +164,8 @@ class MemoryStore(SceneStore):
         self._lock = threading.Lock()
         self._scenes: dict[str, tuple[int, int, str]] = {}  # id -> (revision, n_objects, json text)
         self._last: dict[str, int] = {}  # id -> last revision ever used
+        # (scene id, session id) -> (expiry time, json text): an LRU, oldest first
+        self._sessions: OrderedDict[tuple[str, str], tuple[float, str]] = OrderedDict()
 
     def revision(self, scene_id: str) -> int | None:
         entry = self._scenes.get(scene_id)
@@ -173,11 +205,35 @@ class MemoryStore(SceneStore):
                 raise SceneNotFound(scene_id)
             _check(scene_id, expected, rev)
             del self._scenes[scene_id]
+            for key in [k for k in self._sessions if k[0] == scene_id]:
+                del self._sessions[key]
             return rev
 
     def list(self) -> list[SceneInfo]:
         items = list(self._scenes.items())
         return [SceneInfo(k, v[0], v[1]) for k, v in sorted(items)]
+
+    def get_session(self, scene_id: str, session_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            entry = self._sessions.get((scene_id, session_id))
+        if entry is None or entry[0] < time.time():
+            return None
+        return _load_session(entry[1])
+
+    def put_session(self, scene_id: str, session_id: str, value: dict[str, Any]) -> None:
+        text = _dump(value)
+        now = time.time()
+        with self._lock:
+            key = (scene_id, session_id)
+            self._sessions[key] = (now + self.session_ttl_s, text)
+            self._sessions.move_to_end(key)
+            while len(self._sessions) > self.max_sessions:
+                self._sessions.popitem(last=False)
+            while self._sessions:  # expired ones are the oldest (every write moves to the end)
+                first = next(iter(self._sessions))
+                if self._sessions[first][0] >= now:
+                    break
+                del self._sessions[first]
 
 
 # ----------------------------------------------------------------------------------------------- sqlite
@@ -192,6 +248,14 @@ CREATE TABLE IF NOT EXISTS revisions (
     scene_id TEXT PRIMARY KEY,
     last_revision INTEGER NOT NULL
 );
+CREATE TABLE IF NOT EXISTS sessions (
+    scene_id TEXT NOT NULL,
+    session_id TEXT NOT NULL,
+    expires REAL NOT NULL,
+    value TEXT NOT NULL,
+    PRIMARY KEY (scene_id, session_id)
+);
+CREATE INDEX IF NOT EXISTS sessions_by_expiry ON sessions(expires);
 """
 
 
@@ -304,6 +368,7 @@ class SqliteStore(SceneStore):
                 raise SceneNotFound(scene_id)
             _check(scene_id, expected, int(row[0]))
             con.execute("DELETE FROM scenes WHERE scene_id=?", (scene_id,))
+            con.execute("DELETE FROM sessions WHERE scene_id=?", (scene_id,))
             return int(row[0])
 
         return self._txn(scene_id, body)
@@ -311,6 +376,31 @@ class SqliteStore(SceneStore):
     def list(self) -> list[SceneInfo]:
         rows = self._con().execute("SELECT scene_id, revision, n_objects FROM scenes ORDER BY scene_id").fetchall()
         return [SceneInfo(str(r[0]), int(r[1]), int(r[2])) for r in rows]
+
+    def get_session(self, scene_id: str, session_id: str) -> dict[str, Any] | None:
+        row = self._con().execute(
+            "SELECT value FROM sessions WHERE scene_id=? AND session_id=? AND expires>=?",
+            (scene_id, session_id, time.time()),
+        ).fetchone()
+        return None if row is None else _load_session(row[0])
+
+    def put_session(self, scene_id: str, session_id: str, value: dict[str, Any]) -> None:
+        text = _dump(value)
+
+        def body(con: sqlite3.Connection) -> None:
+            now = time.time()
+            con.execute(
+                "INSERT INTO sessions(scene_id, session_id, expires, value) VALUES(?,?,?,?) "
+                "ON CONFLICT(scene_id, session_id) DO UPDATE SET expires=excluded.expires, value=excluded.value",
+                (scene_id, session_id, now + self.session_ttl_s, text),
+            )
+            con.execute("DELETE FROM sessions WHERE expires<?", (now,))
+            con.execute(  # beyond the bound: the least recently written go (every write restarts the expiry)
+                "DELETE FROM sessions WHERE rowid IN (SELECT rowid FROM sessions ORDER BY expires DESC "
+                "LIMIT -1 OFFSET ?)", (self.max_sessions,),
+            )
+
+        self._txn(scene_id, body)
 
     def close(self) -> None:
         with self._all_lock:
@@ -329,7 +419,10 @@ class SqliteStore(SceneStore):
 # ------------------------------------------------------------------------------------------------ redis
 class RedisStore(SceneStore):
     """Redis (redis-py): a hash per scene {revision, n_objects, doc}, a never-reset revision counter
-    per scene, a set of scene ids; changes are WATCH / MULTI / EXEC transactions (retried on a race)."""
+    per scene, a set of scene ids; changes are WATCH / MULTI / EXEC transactions (retried on a race).
+
+    A session is a string key with a TTL (``session_ttl_s``), indexed in a sorted set by expiry (to
+    prune beyond ``max_sessions``) and in a per-scene set (dropped with the scene)."""
 
     kind = "redis"
     MAX_RETRIES = 50
@@ -443,7 +536,64 @@ class RedisStore(SceneStore):
             _check(scene_id, expected, int(cur))
             return "delete", int(cur)
 
-        return self._transact(scene_id, decide)
+        rev = self._transact(scene_id, decide)
+        try:
+            members = [str(m) for m in self.r.smembers(self._ssk(scene_id))]
+            self._drop_sessions(members)
+            self.r.delete(self._ssk(scene_id))
+        except self._redis_mod.exceptions.RedisError as e:
+            raise self._err(e) from None
+        return int(rev)
+
+    # sessions: member = JSON [scene id, session id] (unambiguous whatever the ids contain); keys:
+    # session:<member> (the value, with a TTL), scene-sessions:<scene id> (a set), sessions (by expiry)
+    def _sk(self, member: str) -> str:
+        return f"{self.prefix}session:{member}"
+
+    def _ssk(self, scene_id: str) -> str:
+        return f"{self.prefix}scene-sessions:{scene_id}"
+
+    def _drop_sessions(self, members: list[str]) -> None:
+        if not members:
+            return
+        pipe = self.r.pipeline(transaction=False)
+        for m in members:
+            pipe.delete(self._sk(m))
+            pipe.zrem(f"{self.prefix}sessions", m)
+            try:
+                scene_id = json.loads(m)[0]
+            except (ValueError, IndexError, KeyError, TypeError):
+                continue
+            if isinstance(scene_id, str):
+                pipe.srem(self._ssk(scene_id), m)
+        pipe.execute()
+
+    def get_session(self, scene_id: str, session_id: str) -> dict[str, Any] | None:
+        try:
+            text = self.r.get(self._sk(json.dumps([scene_id, session_id])))
+        except self._redis_mod.exceptions.RedisError as e:
+            raise self._err(e) from None
+        return _load_session(text)
+
+    def put_session(self, scene_id: str, session_id: str, value: dict[str, Any]) -> None:
+        text = _dump(value)
+        member = json.dumps([scene_id, session_id])
+        ttl_ms = max(1, int(self.session_ttl_s * 1000))
+        now = time.time()
+        idx = f"{self.prefix}sessions"
+        try:
+            pipe = self.r.pipeline(transaction=True)
+            pipe.set(self._sk(member), text, px=ttl_ms)
+            pipe.zadd(idx, {member: now + self.session_ttl_s})
+            pipe.sadd(self._ssk(scene_id), member)
+            pipe.pexpire(self._ssk(scene_id), ttl_ms)
+            pipe.execute()
+            stale = [str(m) for m in self.r.zrangebyscore(idx, "-inf", now)]
+            if self.r.zcard(idx) > self.max_sessions:
+                stale += [str(m) for m in self.r.zrange(idx, 0, -(self.max_sessions + 1))]
+            self._drop_sessions(list(dict.fromkeys(stale)))
+        except self._redis_mod.exceptions.RedisError as e:
+            raise self._err(e) from None
 
     def list(self) -> list[SceneInfo]:
         try:
