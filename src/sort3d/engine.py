@@ -155,7 +155,7 @@ class GroundResult:
             "label": self.label,
             "candidates": json_safe([c.to_dict() for c in self.candidates]),
             "program": json_safe(self.program),
-            "trace": json_safe([t.to_dict() for t in self.trace]),
+            "trace": [t.to_dict() for t in self.trace],  # StepTrace.to_dict() is plain JSON already
             "ignored_words": list(self.ignored_words),
             "errors": list(self.errors),
             "notes": list(self.notes),

@@ -64,9 +64,26 @@ _DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
 _PRIO_VIEW, _PRIO_REL, _PRIO_NAV, _PRIO_NOUN, _PRIO_SUP = 3, 2, 1, 4, 5
 
 
+_FIRST_WORDS: dict[int, tuple[int, dict[str, int]]] = {}
+
+
+def _first_words(table: dict) -> dict[str, int]:
+    """First word of the keys of ``table`` -> the longest key starting with it (built once per table)."""
+    got = _FIRST_WORDS.get(id(table))
+    if got is None or got[0] != len(table):
+        firsts: dict[str, int] = {}
+        for key in table:
+            if key:
+                firsts[key[0]] = max(firsts.get(key[0], 0), len(key))
+        got = (len(table), firsts)
+        _FIRST_WORDS[id(table)] = got
+    return got[1]
+
+
 def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
     """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
-    for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
+    top = _first_words(table).get(toks[i], 0)  # no key starts with this word: nothing to try
+    for ln in range(min(max_len, top, len(toks) - i), min_len - 1, -1):
         if tuple(toks[i:i + ln]) in table:
             return ln
     return 0
@@ -75,15 +92,17 @@ def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: in
 def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:
     """The longest noun span at ``i`` (length, normalised phrase); (0, None) when none."""
     n = len(toks)
-    for ln in range(min(MAX_NOUN_LEN, n - i), 0, -1):
-        span = tuple(toks[i:i + ln])
-        if any(t in PUNCT for t in span):
-            continue
+    stop = min(MAX_NOUN_LEN, n - i)
+    for k in range(stop):  # spans that reach a punctuation mark are never nouns
+        if toks[i + k] in PUNCT:
+            stop = k
+            break
+    for ln in range(stop, 0, -1):
         if ln == 1 and toks[i] in {"light", "dark"} and (
                 i + 1 < n and (lx.is_attribute_word(toks[i + 1]) or toks[i + 1] in {"colored", "coloured"})
                 or i > 0 and toks[i - 1] in _COPULA):
             return 0, None  # "light gray", "it is light in color": a colour, not a lamp
-        p = index.is_noun(span)
+        p = index.is_noun(tuple(toks[i:i + ln]))
         if p is not None:
             return ln, p
     return 0, None
@@ -91,26 +110,23 @@ def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, st
 
 def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
     """The best multi-word table match at token ``i`` (longest, then priority), or None."""
-    offers: list[tuple[int, int, Chunk]] = []
-
-    def offer(ln: int, prio: int, kind: ChunkKind, table: dict | None = None, value: object = None) -> None:
-        if ln:
-            span = tuple(toks[i:i + ln])
-            offers.append((ln, prio, Chunk(kind, span, table[span] if table is not None else value, i)))
-
-    offer(_longest(toks, i, VIEW_PHRASES, MAX_VIEW_LEN), _PRIO_VIEW, K.VIEW, VIEW_PHRASES)
-    offer(_longest(toks, i, RELATION_PHRASES, MAX_RELATION_LEN), _PRIO_REL, K.REL, RELATION_PHRASES)
-    offer(_longest(toks, i, lx.NAV_VERBS, 4), _PRIO_NAV, K.NAV, lx.NAV_VERBS)
-    offer(_longest(toks, i, lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2), _PRIO_SUP, K.SUP, lx.SUPERLATIVE_PHRASES)
+    best: tuple[int, int, ChunkKind, dict | None, object] | None = None
+    for ln, prio, kind, table in (
+        (_longest(toks, i, VIEW_PHRASES, MAX_VIEW_LEN), _PRIO_VIEW, K.VIEW, VIEW_PHRASES),
+        (_longest(toks, i, RELATION_PHRASES, MAX_RELATION_LEN), _PRIO_REL, K.REL, RELATION_PHRASES),
+        (_longest(toks, i, lx.NAV_VERBS, 4), _PRIO_NAV, K.NAV, lx.NAV_VERBS),
+        (_longest(toks, i, lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2), _PRIO_SUP, K.SUP, lx.SUPERLATIVE_PHRASES),
+    ):
+        if ln and (best is None or (ln, prio) > best[:2]):
+            best = (ln, prio, kind, table, None)
     ln, phrase = _noun_length(toks, i, index)
-    offer(ln, _PRIO_NOUN, K.NOUN, value=phrase)
-    if not offers:
+    if ln and (best is None or (ln, _PRIO_NOUN) > best[:2]):
+        best = (ln, _PRIO_NOUN, K.NOUN, None, phrase)
+    if best is None:
         return None
-    best = offers[0]
-    for o in offers[1:]:
-        if (o[0], o[1]) > (best[0], best[1]):
-            best = o
-    return best[2]
+    ln, _, kind, table, value = best
+    span = tuple(toks[i:i + ln])
+    return Chunk(kind, span, table[span] if table is not None else value, i)
 
 
 def _joined_noun(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:

@@ -53,6 +53,7 @@ def _lexicon_keys() -> set[str]:
 
 
 _LEX_KEYS: set[str] | None = None
+_MAX_MEMO = 50_000  # is_noun answers kept per scene (cleared when full)
 _NOT_NOUNS = {"back", "front", "top", "bottom", "side", "end", "middle", "center", "left", "right", "one",
               "corner", "set", "stand", "can", "closet", "way", "area", "space", "part"}
 
@@ -85,13 +86,24 @@ class NounIndex:
         for lab in self.norm_labels:
             self.counts[lab] = self.counts.get(lab, 0) + 1
         self._resolved: dict[tuple, NounRef | None] = {}
+        self._nouns: dict[tuple[str, ...], str | None] = {}  # is_noun's answers (keys never change)
 
     def is_noun(self, toks: tuple[str, ...]) -> str | None:
-        """The normalised phrase if this token span names a known noun, else None."""
+        """The normalised phrase if this token span names a known noun, else None (memoised per span)."""
+        try:
+            return self._nouns[toks]
+        except KeyError:
+            pass
+        if len(self._nouns) >= _MAX_MEMO:
+            self._nouns.clear()
+        p: str | None
         if len(toks) == 1 and toks[0] in _NOT_NOUNS and L.normalize(toks[0]) not in self.scene_keys:
-            return None
-        p = L.normalize(" ".join(toks))
-        return p if p in self.keys else None
+            p = None
+        else:
+            p = L.normalize(" ".join(toks))
+            p = p if p in self.keys else None
+        self._nouns[toks] = p
+        return p
 
     def correct(self, word: str) -> str | None:
         """A misspelt scene noun ("chiar", "tabel", "dsk"): the one scene label word at edit distance 1

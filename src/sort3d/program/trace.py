@@ -9,6 +9,7 @@ the relation by the tool's own threshold (``holds``), the time it took and any e
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from math import isfinite as _isfinite
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,23 @@ MAX_TEXT = 500
 
 
 def json_safe(v: Any) -> Any:
-    """Convert numpy scalars / arrays, pydantic models and non-finite floats into plain JSON values."""
+    """Convert numpy scalars / arrays, pydantic models and non-finite floats into plain JSON values.
+
+    Floats are rounded to 4 decimals; tuples and sets become lists; dict keys become strings. Plain
+    values take the fast path (exact-type checks); anything else the general one."""
+    t = type(v)
+    if t is str or t is int or t is bool or v is None:
+        return v
+    if t is float:
+        return round(v, 4) if _isfinite(v) else None
+    if t is dict:
+        return {k if type(k) is str else str(k): json_safe(x) for k, x in v.items()}
+    if t is list or t is tuple:
+        return [json_safe(x) for x in v]
+    return _json_safe_general(v)
+
+
+def _json_safe_general(v: Any) -> Any:
     if hasattr(v, "model_dump"):
         return json_safe(v.model_dump(mode="json"))
     if isinstance(v, dict):
@@ -66,26 +83,27 @@ class StepTrace:
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        d = {
-            "index": self.index,
-            "op": self.op,
-            "tool": self.tool,
-            "out": self.out,
-            "why": self.why,
+        """The entry as plain JSON values (every field passed through ``json_safe``, so the dict needs
+        no further conversion)."""
+        return {
+            "index": json_safe(self.index),
+            "op": json_safe(self.op),
+            "tool": json_safe(self.tool),
+            "out": json_safe(self.out),
+            "why": json_safe(self.why),
             "args": json_safe(self.args),
             "resolved_args": json_safe(self.resolved_args),
             "ids": [int(i) for i in self.ids],
             "n_ids": int(self.n_ids),
-            "scores": [None if not np.isfinite(s) else round(float(s), 4) for s in self.scores],
+            "scores": [round(f, 4) if _isfinite(f := float(s)) else None for s in self.scores],
             "evidence": json_safe(self.evidence),
             "message": _short(self.message),
-            "holds": self.holds,
-            "elapsed_ms": round(float(self.elapsed_ms), 3),
-            "error": self.error,
-            "skipped": self.skipped,
-            "notes": list(self.notes),
+            "holds": json_safe(self.holds),
+            "elapsed_ms": json_safe(round(float(self.elapsed_ms), 3)),
+            "error": json_safe(self.error),
+            "skipped": json_safe(self.skipped),
+            "notes": json_safe(list(self.notes)),
         }
-        return d
 
     def set_output(self, ids: Any, scores: Any = (), evidence: Any = (), holds: list[bool] | None = None) -> None:
         """Record a step's output (truncated for readability); ``holds``: the tool's flags per id."""
