@@ -412,9 +412,14 @@ def _features(scene: Scene) -> dict[str, Any]:
             cap_atoms.append(_text_atoms(cap) if cap else None)
             label_atoms.append({x for x in _text_atoms(scene.labels[k]) if x in MATERIAL_WORDS or x in SHAPE_WORDS})
         names = [list(x) for x in scene.color_names] if scene.color_names else [[] for _ in range(n)]
+        # the rows whose score a text source can change (the per-row loops of _atom_scores visit only these)
+        has_cap = np.array([c is not None for c in cap_atoms], dtype=bool)
+        has_names = np.array([bool(x) for x in names], dtype=bool)
+        has_label_atoms = np.array([bool(x) for x in label_atoms], dtype=bool)
         return {"lab": lab, "known": known, "dist": dist, "sizes": sizes, "shape": shape, "cap": cap_atoms,
                 "label_atoms": label_atoms, "names": names, "metric": metric, "height": height,
-                "class_count": np.array([counts[g] for g in groups])}
+                "class_count": np.array([counts[g] for g in groups]),
+                "has_cap": has_cap, "has_names": has_names, "has_label_atoms": has_label_atoms}
 
     return scene.cache.slot(_FEATURES, mk)
 
@@ -465,7 +470,9 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
                 -d_word / _COLOR_TAU2
             )
         buckets = _BUCKETS.get(atom)
-        for j, k in enumerate(rows):
+        text = f["has_cap"][rows] | (f["has_names"][rows] if buckets else False)
+        for j in np.flatnonzero(text).tolist():  # rows without names or caption keep the colour score
+            k = int(rows[j])
             names = f["names"][k]
             if names and buckets:
                 hit = [p for p, nm in enumerate(names) if nm in buckets]
@@ -489,7 +496,8 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
         base = np.array([UNKNOWN if f["cap"][k] is None else 0.1 for k in rows])
     else:
         raise UnknownAttributeError(atom)
-    for j, k in enumerate(rows):
+    for j in np.flatnonzero(f["has_cap"][rows] | f["has_label_atoms"][rows]).tolist():
+        k = int(rows[j])
         cap = f["cap"][k]
         if (cap is not None and atom in cap) or atom in f["label_atoms"][k]:
             base[j] = max(base[j], 1.0 if atom in MATERIAL_WORDS or atom == "round" else 0.95)
@@ -516,38 +524,45 @@ def object_attributes(scene: Scene) -> list[dict[str, Any]]:
 
     def mk() -> list[dict[str, Any]]:
         f = _features(scene)
-        rows = np.arange(scene.n)
-        color_scores = {w: _atom_scores(scene, rows, w) for w in _NAME_LIST}
-        shape_scores = {w: _atom_scores(scene, rows, w) for w in sorted(SHAPE_WORDS)}
-        big = f["sizes"]["big"]
-        tall = f["sizes"]["tall"]
+        n = scene.n
+        rows = np.arange(n)
+        shape_words = sorted(SHAPE_WORDS)
+        # (word, object) -> score >= MATCH, as nested lists (one row per object)
+        colour_ok = (np.stack([_atom_scores(scene, rows, w) for w in _NAME_LIST]) >= MATCH).T.tolist() if n else []
+        shape_ok = (np.stack([_atom_scores(scene, rows, w) for w in shape_words]) >= MATCH).T.tolist() if n else []
+        big = f["sizes"]["big"].tolist()
+        tall = f["sizes"]["tall"].tolist()
+        known = f["known"].tolist()
+        # the palette name nearest to each known colour (np.nanargmin per row, all rows at once)
+        nearest = np.where(np.isnan(f["dist"]), np.inf, f["dist"]).argmin(axis=1).tolist() if n else []
+        ids = scene.ids.tolist()
+        metric = f["metric"].tolist()
+        height = f["height"].tolist()
+        class_count = f["class_count"].tolist()
         out = []
-        for k in range(scene.n):
+        for k in range(n):
             names = f["names"][k]
-            if f["known"][k]:
-                primary = _NAME_LIST[int(np.nanargmin(f["dist"][k]))]
-            else:
-                primary = None
+            primary = _NAME_LIST[nearest[k]] if known[k] else None
             colours = list(dict.fromkeys(
                 [nm for nm in names]
                 + ([primary] if primary else [])
-                + [w for w in _NAME_LIST if color_scores[w][k] >= MATCH]
+                + [w for w, ok in zip(_NAME_LIST, colour_ok[k], strict=True) if ok]
             ))
             cap = f["cap"][k]
             out.append({
-                "id": int(scene.ids[k]),
+                "id": int(ids[k]),
                 "label": scene.labels[k],
                 "color": names[0] if names else primary,
                 "colors": colours,
-                "rgb": None if not f["known"][k] else [int(round(x)) for x in scene.colors[k]],
+                "rgb": None if not known[k] else [int(round(x)) for x in scene.colors[k]],
                 "size": "big" if big[k] >= MATCH else ("small" if big[k] <= 1 - MATCH else "medium"),
                 "height": "tall" if tall[k] >= MATCH else ("short" if tall[k] <= 1 - MATCH else "medium"),
-                "shape": [w for w in sorted(SHAPE_WORDS) if shape_scores[w][k] >= MATCH],
+                "shape": [w for w, ok in zip(shape_words, shape_ok[k], strict=True) if ok],
                 "materials": sorted((cap or set()) & MATERIAL_WORDS | (f["label_atoms"][k] & MATERIAL_WORDS)),
                 "caption_words": sorted(cap) if cap else [],
-                "size_metric": round(float(f["metric"][k]), 4),
-                "height_m": round(float(f["height"][k]), 3),
-                "same_class_count": int(f["class_count"][k]),
+                "size_metric": round(float(metric[k]), 4),
+                "height_m": round(float(height[k]), 3),
+                "same_class_count": int(class_count[k]),
             })
         return out
 
