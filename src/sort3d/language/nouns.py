@@ -100,7 +100,7 @@ class NounIndex:
         if len(toks) == 1 and toks[0] in _NOT_NOUNS and L.normalize(toks[0]) not in self.scene_keys:
             p = None
         else:
-            p = L.normalize(" ".join(toks))
+            p = L.normalize_words(toks)
             p = p if p in self.keys else None
         self._nouns[toks] = p
         return p

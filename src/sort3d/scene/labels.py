@@ -13,6 +13,7 @@ if TYPE_CHECKING:
     from .model import Scene
 
 import re
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -97,6 +98,23 @@ def normalize(label: str) -> str:
     for t in toks:
         out.extend(_SPLIT_COMPOUNDS.get(t, (t,)))
     s = " ".join(out)
+    return _CANONICAL.get(s, s)
+
+
+@lru_cache(maxsize=65536)
+def _word_pieces(word: str) -> str:
+    """The normalised tokens one word contributes to ``normalize`` (before the whole-phrase canonical map)."""
+    out: list[str] = []
+    for t in tokens(word):
+        t = singular(t)
+        out.extend(_SPLIT_COMPOUNDS.get(t, (t,)))
+    return " ".join(out)
+
+
+def normalize_words(words: Sequence[str]) -> str:
+    """``normalize(" ".join(words))``, assembled from per-word pieces (cached per word): the same string
+    at a fraction of the cost for the many distinct word spans a sentence offers."""
+    s = " ".join(p for p in map(_word_pieces, words) if p)
     return _CANONICAL.get(s, s)
 
 
