@@ -519,6 +519,32 @@ def attribute_score(scene: Scene, rows: ArrayLike, word: str) -> np.ndarray:
     return out
 
 
+def _size_word(v: float, large: str, small: str) -> str:
+    return large if v >= MATCH else (small if v <= 1 - MATCH else "medium")
+
+
+def _nearest_names(f: dict[str, Any], rows: np.ndarray) -> list[int]:
+    """Per row, the index in ``_NAME_LIST`` of the palette name nearest its colour (np.nanargmin per row)."""
+    dist = f["dist"][rows]
+    return np.where(np.isnan(dist), np.inf, dist).argmin(axis=1).tolist() if len(rows) else []
+
+
+def summary_words(scene: Scene, rows: ArrayLike) -> tuple[list[str | None], list[str], list[str]]:
+    """The ``color``, ``size`` and ``height`` words ``object_attributes`` gives ``rows``, without building
+    the whole-scene summary (its per-colour scores)."""
+    f = _features(scene)
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    nearest = _nearest_names(f, rows)
+    known = f["known"][rows].tolist()
+    big = f["sizes"]["big"][rows].tolist()
+    tall = f["sizes"]["tall"][rows].tolist()
+    colour: list[str | None] = []
+    for j, k in enumerate(rows.tolist()):
+        names = f["names"][k]
+        colour.append(names[0] if names else (_NAME_LIST[nearest[j]] if known[j] else None))
+    return colour, [_size_word(v, "big", "small") for v in big], [_size_word(v, "tall", "short") for v in tall]
+
+
 def object_attributes(scene: Scene) -> list[dict[str, Any]]:
     """Per-object attribute summary (cached per scene): colour name(s), size / height words, shape hints."""
 
@@ -530,11 +556,9 @@ def object_attributes(scene: Scene) -> list[dict[str, Any]]:
         # (word, object) -> score >= MATCH, as nested lists (one row per object)
         colour_ok = (np.stack([_atom_scores(scene, rows, w) for w in _NAME_LIST]) >= MATCH).T.tolist() if n else []
         shape_ok = (np.stack([_atom_scores(scene, rows, w) for w in shape_words]) >= MATCH).T.tolist() if n else []
-        big = f["sizes"]["big"].tolist()
-        tall = f["sizes"]["tall"].tolist()
+        colour, size, height_w = summary_words(scene, rows)
         known = f["known"].tolist()
-        # the palette name nearest to each known colour (np.nanargmin per row, all rows at once)
-        nearest = np.where(np.isnan(f["dist"]), np.inf, f["dist"]).argmin(axis=1).tolist() if n else []
+        nearest = _nearest_names(f, rows)
         ids = scene.ids.tolist()
         metric = f["metric"].tolist()
         height = f["height"].tolist()
@@ -552,11 +576,11 @@ def object_attributes(scene: Scene) -> list[dict[str, Any]]:
             out.append({
                 "id": int(ids[k]),
                 "label": scene.labels[k],
-                "color": names[0] if names else primary,
+                "color": colour[k],
                 "colors": colours,
                 "rgb": None if not known[k] else [int(round(x)) for x in scene.colors[k]],
-                "size": "big" if big[k] >= MATCH else ("small" if big[k] <= 1 - MATCH else "medium"),
-                "height": "tall" if tall[k] >= MATCH else ("short" if tall[k] <= 1 - MATCH else "medium"),
+                "size": size[k],
+                "height": height_w[k],
                 "shape": [w for w, ok in zip(shape_words, shape_ok[k], strict=True) if ok],
                 "materials": sorted((cap or set()) & MATERIAL_WORDS | (f["label_atoms"][k] & MATERIAL_WORDS)),
                 "caption_words": sorted(cap) if cap else [],
@@ -579,5 +603,6 @@ __all__ = [
     "object_attributes",
     "parse_attribute",
     "srgb_to_lab",
+    "summary_words",
 ]
 

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, Field
 
-from ...scene.attributes import MATCH, attribute_score, object_attributes, parse_attribute, vocabulary_summary
+from ...scene.attributes import MATCH, attribute_score, parse_attribute, summary_words, vocabulary_summary
 from ...scene.model import Scene
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 from ._common import STRICT, ranked, target_field
@@ -46,12 +46,12 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> To
     mat = np.stack([per_word[w] for w in words], axis=0)  # (W, R)
     combined = np.exp(np.log(np.maximum(mat, 1e-6)).mean(axis=0))
     holds = (mat >= MATCH).all(axis=0)
-    attrs = object_attributes(scene)
-    colour = [attrs[k]["color"] or "unknown" for k in rows]
+    colour_w, size_w, height_w = summary_words(scene, rows)  # object_attributes' words, for these rows only
+    colour = [c or "unknown" for c in colour_w]
     evidence: dict[str, Any] = {f"score_{w}": per_word[w] for w in words}
     evidence["color"] = colour
-    evidence["size"] = [attrs[k]["size"] for k in rows]
-    evidence["height"] = [attrs[k]["height"] for k in rows]
+    evidence["size"] = size_w
+    evidence["height"] = height_w
     evidence["combined"] = combined
 
     def describe(j: int) -> str:
