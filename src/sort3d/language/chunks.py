@@ -64,34 +64,37 @@ _DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
 _PRIO_VIEW, _PRIO_REL, _PRIO_NAV, _PRIO_NOUN, _PRIO_SUP = 3, 2, 1, 4, 5
 
 
-_FIRST_WORDS: dict[int, tuple[int, dict[str, int]]] = {}
+# the phrase tables in the order their offers are compared: (table, max length, min length, priority, kind)
+_TABLES: tuple[tuple[dict, int, int, int, ChunkKind], ...] = (
+    (VIEW_PHRASES, MAX_VIEW_LEN, 1, _PRIO_VIEW, K.VIEW),
+    (RELATION_PHRASES, MAX_RELATION_LEN, 1, _PRIO_REL, K.REL),
+    (lx.NAV_VERBS, 4, 1, _PRIO_NAV, K.NAV),
+    (lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2, _PRIO_SUP, K.SUP),
+)
+# first word -> ((table number, longest key of that table starting with the word), ...); rebuilt when a
+# table's size changes
+_FIRSTS: tuple[tuple[int, ...], dict[str, tuple[tuple[int, int], ...]]] = ((), {})
 
 
-def _first_words(table: dict) -> dict[str, int]:
-    """First word of the keys of ``table`` -> the longest key starting with it (built once per table)."""
-    got = _FIRST_WORDS.get(id(table))
-    if got is None or got[0] != len(table):
-        firsts: dict[str, int] = {}
-        for key in table:
-            if key:
-                firsts[key[0]] = max(firsts.get(key[0], 0), len(key))
-        got = (len(table), firsts)
-        _FIRST_WORDS[id(table)] = got
-    return got[1]
-
-
-def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
-    """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
-    top = _first_words(table).get(toks[i], 0)  # no key starts with this word: nothing to try
-    for ln in range(min(max_len, top, len(toks) - i), min_len - 1, -1):
-        if tuple(toks[i:i + ln]) in table:
-            return ln
-    return 0
+def _first_words() -> dict[str, tuple[tuple[int, int], ...]]:
+    global _FIRSTS
+    sizes = tuple(len(t[0]) for t in _TABLES)
+    if _FIRSTS[0] != sizes:
+        longest: dict[str, dict[int, int]] = {}
+        for n, (table, *_rest) in enumerate(_TABLES):
+            for key in table:
+                if key:
+                    per = longest.setdefault(key[0], {})
+                    per[n] = max(per.get(n, 0), len(key))
+        _FIRSTS = (sizes, {w: tuple(sorted(per.items())) for w, per in longest.items()})
+    return _FIRSTS[1]
 
 
 def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:
     """The longest noun span at ``i`` (length, normalised phrase); (0, None) when none."""
     n = len(toks)
+    if not index.may_start(toks[i]):  # no known noun begins with this word
+        return 0, None
     stop = min(MAX_NOUN_LEN, n - i)
     for k in range(stop):  # spans that reach a punctuation mark are never nouns
         if toks[i + k] in PUNCT:
@@ -111,14 +114,14 @@ def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, st
 def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
     """The best multi-word table match at token ``i`` (longest, then priority), or None."""
     best: tuple[int, int, ChunkKind, dict | None, object] | None = None
-    for ln, prio, kind, table in (
-        (_longest(toks, i, VIEW_PHRASES, MAX_VIEW_LEN), _PRIO_VIEW, K.VIEW, VIEW_PHRASES),
-        (_longest(toks, i, RELATION_PHRASES, MAX_RELATION_LEN), _PRIO_REL, K.REL, RELATION_PHRASES),
-        (_longest(toks, i, lx.NAV_VERBS, 4), _PRIO_NAV, K.NAV, lx.NAV_VERBS),
-        (_longest(toks, i, lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2), _PRIO_SUP, K.SUP, lx.SUPERLATIVE_PHRASES),
-    ):
-        if ln and (best is None or (ln, prio) > best[:2]):
-            best = (ln, prio, kind, table, None)
+    room = len(toks) - i
+    for n, top in _first_words().get(toks[i], ()):  # only the tables with a key starting with this word
+        table, max_len, min_len, prio, kind = _TABLES[n]
+        for ln in range(min(max_len, top, room), min_len - 1, -1):
+            if tuple(toks[i:i + ln]) in table:
+                if best is None or (ln, prio) > best[:2]:
+                    best = (ln, prio, kind, table, None)
+                break
     ln, phrase = _noun_length(toks, i, index)
     if ln and (best is None or (ln, _PRIO_NOUN) > best[:2]):
         best = (ln, _PRIO_NOUN, K.NOUN, None, phrase)

@@ -87,6 +87,8 @@ class NounIndex:
             self.counts[lab] = self.counts.get(lab, 0) + 1
         self._resolved: dict[tuple, NounRef | None] = {}
         self._nouns: dict[tuple[str, ...], str | None] = {}  # is_noun's answers (keys never change)
+        self._starts = L.first_words(self.keys)  # a noun span's normalised text begins with one of these
+        self._may_start: dict[str, bool] = {}
 
     def is_noun(self, toks: tuple[str, ...]) -> str | None:
         """The normalised phrase if this token span names a known noun, else None (memoised per span)."""
@@ -104,6 +106,17 @@ class NounIndex:
             p = p if p in self.keys else None
         self._nouns[toks] = p
         return p
+
+    def may_start(self, word: str) -> bool:
+        """False when no span beginning with ``word`` can be a noun here (so ``is_noun`` need not be asked)."""
+        got = self._may_start.get(word)
+        if got is None:
+            piece = L.word_pieces(word)
+            got = not piece or piece.split(" ", 1)[0] in self._starts  # a word with no letters: cannot tell
+            if len(self._may_start) >= _MAX_MEMO:
+                self._may_start.clear()
+            self._may_start[word] = got
+        return got
 
     def correct(self, word: str) -> str | None:
         """A misspelt scene noun ("chiar", "tabel", "dsk"): the one scene label word at edit distance 1

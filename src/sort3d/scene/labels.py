@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from .model import Scene
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -102,8 +102,9 @@ def normalize(label: str) -> str:
 
 
 @lru_cache(maxsize=65536)
-def _word_pieces(word: str) -> str:
-    """The normalised tokens one word contributes to ``normalize`` (before the whole-phrase canonical map)."""
+def word_pieces(word: str) -> str:
+    """The normalised tokens one word contributes to ``normalize`` (before the whole-phrase canonical map):
+    ``normalize(" ".join(words)) == normalize_words(words)``, built from these."""
     out: list[str] = []
     for t in tokens(word):
         t = singular(t)
@@ -114,8 +115,18 @@ def _word_pieces(word: str) -> str:
 def normalize_words(words: Sequence[str]) -> str:
     """``normalize(" ".join(words))``, assembled from per-word pieces (cached per word): the same string
     at a fraction of the cost for the many distinct word spans a sentence offers."""
-    s = " ".join(p for p in map(_word_pieces, words) if p)
+    s = " ".join(p for p in map(word_pieces, words) if p)
     return _CANONICAL.get(s, s)
+
+
+def first_words(phrases: Iterable[str]) -> set[str]:
+    """The first words ``" ".join(word_pieces(w) for w in span)`` must start with for
+    ``normalize_words(span)`` to be one of ``phrases`` (normalised phrases): theirs, and those of the
+    spellings the canonical map sends to one of them."""
+    wanted = set(phrases)
+    out = {ph.split(" ", 1)[0] for ph in wanted if ph}
+    out |= {src.split(" ", 1)[0] for src, dst in _CANONICAL.items() if dst in wanted and src}
+    return out
 
 
 _SPLIT_COMPOUNDS = {
