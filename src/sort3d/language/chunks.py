@@ -90,6 +90,14 @@ def _first_words() -> dict[str, tuple[tuple[int, int], ...]]:
     return _FIRSTS[1]
 
 
+def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
+    """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
+    for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
+        if tuple(toks[i:i + ln]) in table:
+            return ln
+    return 0
+
+
 def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:
     """The longest noun span at ``i`` (length, normalised phrase); (0, None) when none."""
     n = len(toks)
@@ -114,14 +122,11 @@ def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, st
 def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
     """The best multi-word table match at token ``i`` (longest, then priority), or None."""
     best: tuple[int, int, ChunkKind, dict | None, object] | None = None
-    room = len(toks) - i
     for n, top in _first_words().get(toks[i], ()):  # only the tables with a key starting with this word
         table, max_len, min_len, prio, kind = _TABLES[n]
-        for ln in range(min(max_len, top, room), min_len - 1, -1):
-            if tuple(toks[i:i + ln]) in table:
-                if best is None or (ln, prio) > best[:2]:
-                    best = (ln, prio, kind, table, None)
-                break
+        ln = _longest(toks, i, table, min(max_len, top), min_len)
+        if ln and (best is None or (ln, prio) > best[:2]):
+            best = (ln, prio, kind, table, None)
     ln, phrase = _noun_length(toks, i, index)
     if ln and (best is None or (ln, _PRIO_NOUN) > best[:2]):
         best = (ln, _PRIO_NOUN, K.NOUN, None, phrase)

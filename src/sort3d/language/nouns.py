@@ -53,6 +53,14 @@ def _lexicon_keys() -> set[str]:
 
 
 _LEX_KEYS: set[str] | None = None
+_LEX_STARTS: set[str] | None = None
+
+
+def _lex_starts() -> set[str]:
+    global _LEX_STARTS
+    if _LEX_STARTS is None:
+        _LEX_STARTS = L.first_words(_LEX_KEYS or _lexicon_keys())
+    return _LEX_STARTS
 _MAX_MEMO = 50_000  # is_noun answers kept per scene (cleared when full)
 _NOT_NOUNS = {"back", "front", "top", "bottom", "side", "end", "middle", "center", "left", "right", "one",
               "corner", "set", "stand", "can", "closet", "way", "area", "space", "part"}
@@ -87,7 +95,8 @@ class NounIndex:
             self.counts[lab] = self.counts.get(lab, 0) + 1
         self._resolved: dict[tuple, NounRef | None] = {}
         self._nouns: dict[tuple[str, ...], str | None] = {}  # is_noun's answers (keys never change)
-        self._starts = L.first_words(self.keys)  # a noun span's normalised text begins with one of these
+        # a noun span's normalised text begins with one of these (first_words distributes over a union)
+        self._starts = _lex_starts() | L.first_words(self.scene_keys | suffixes)
         self._may_start: dict[str, bool] = {}
 
     def is_noun(self, toks: tuple[str, ...]) -> str | None:
