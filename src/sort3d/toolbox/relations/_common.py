@@ -7,6 +7,7 @@ formats results so every tool follows the same conventions.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from math import isfinite
 from typing import Any
 
 import numpy as np
@@ -46,8 +47,10 @@ def resolve_targets_anchors(
     t = resolve_ref(scene, target, "target")
     arows = [resolve_ref(scene, ref, role) for role, ref in anchors]
     if arows:
-        excl = np.unique(np.concatenate(arows))
-        t = t[~np.isin(t, excl)]
+        excl = np.zeros(scene.n, dtype=bool)  # rows are scene row indices: a mask replaces np.isin
+        for a in arows:
+            excl[a] = True
+        t = t[~excl[t]]
     if len(t) == 0:
         names = ", ".join(role for role, _ in anchors)
         raise ToolError(f"no target candidates left: every object matching the target is also the {names}")
@@ -91,20 +94,13 @@ def ranked(
     rows = np.asarray(rows, dtype=np.int64)
     ids = scene.ids[rows]
     perm = order(scores, ids, secondary)
-    ev_list = []
-    for k in perm:
-        e: dict[str, Any] = {}
-        for key, col in evidence.items():
-            v = col[k]
-            if isinstance(v, np.bool_ | bool):
-                e[key] = bool(v)
-            elif isinstance(v, np.integer | int):
-                e[key] = int(v)
-            elif isinstance(v, np.floating | float):
-                e[key] = _r(float(v), 4) if np.isfinite(v) else None
-            else:
-                e[key] = v
-        e["holds"] = bool(holds[k])
+    hold_list = [bool(h) for h in np.asarray(holds)[perm].tolist()]
+    keys = list(evidence)
+    cols = [_column(evidence[key], perm) for key in keys]
+    ev_list: list[dict[str, Any]] = []
+    for vals, h in zip(zip(*cols, strict=True) if cols else ((),) * len(perm), hold_list, strict=True):
+        e: dict[str, Any] = dict(zip(keys, vals, strict=True))
+        e["holds"] = h
         ev_list.append(e)
     n_hold = int(np.count_nonzero(holds))
     parts = []
@@ -116,13 +112,35 @@ def ranked(
     msg = f"{headline}: {n_hold} of {len(rows)} candidates hold. Best first: " + "; ".join(parts) + "."
     return ToolResult(
         tool=tool,
-        ids=[int(i) for i in ids[perm]],
-        scores=[float(s) for s in np.asarray(scores, float)[perm]],
+        ids=[int(i) for i in ids[perm].tolist()],
+        scores=np.asarray(scores, float)[perm].tolist(),
         evidence=ev_list,
         message=msg,
         notes=notes or {},
-        holds=[bool(holds[k]) for k in perm],
+        holds=hold_list,
     )
+
+
+def _plain(v: Any) -> Any:
+    """One evidence value as a plain one: bools and ints as such, floats rounded (non-finite: None)."""
+    if isinstance(v, np.bool_ | bool):
+        return bool(v)
+    if isinstance(v, np.integer | int):
+        return int(v)
+    if isinstance(v, np.floating | float):
+        return _r(float(v), 4) if np.isfinite(v) else None
+    return v
+
+
+def _column(col: np.ndarray | list[Any], perm: np.ndarray) -> list[Any]:
+    """An evidence column in ranking order as plain values (:func:`_plain` per value; a numeric array is
+    converted as a whole)."""
+    if isinstance(col, np.ndarray) and col.ndim == 1 and col.dtype.kind in "biuf":
+        vals = col[perm].tolist()  # Python bools / ints / floats
+        if col.dtype.kind == "f":
+            return [round(v, 4) if isfinite(v) else None for v in vals]
+        return vals
+    return [_plain(col[k]) for k in perm]
 
 
 def anchor_ids_of(scene: Scene, a_rows: np.ndarray, k: np.ndarray) -> np.ndarray:
