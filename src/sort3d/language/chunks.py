@@ -71,23 +71,22 @@ _TABLES: tuple[tuple[dict, int, int, int, ChunkKind], ...] = (
     (lx.NAV_VERBS, 4, 1, _PRIO_NAV, K.NAV),
     (lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2, _PRIO_SUP, K.SUP),
 )
-# first word -> ((table number, longest key of that table starting with the word), ...); rebuilt when a
-# table's size changes
-_FIRSTS: tuple[tuple[int, ...], dict[str, tuple[tuple[int, int], ...]]] = ((), {})
+# first word -> ((table number, longest key of that table starting with the word), ...), built on first
+# use (the tables are constants)
+_FIRSTS: dict[str, tuple[tuple[int, int], ...]] | None = None
 
 
 def _first_words() -> dict[str, tuple[tuple[int, int], ...]]:
     global _FIRSTS
-    sizes = tuple(len(t[0]) for t in _TABLES)
-    if _FIRSTS[0] != sizes:
+    if _FIRSTS is None:
         longest: dict[str, dict[int, int]] = {}
         for n, (table, *_rest) in enumerate(_TABLES):
             for key in table:
                 if key:
                     per = longest.setdefault(key[0], {})
                     per[n] = max(per.get(n, 0), len(key))
-        _FIRSTS = (sizes, {w: tuple(sorted(per.items())) for w, per in longest.items()})
-    return _FIRSTS[1]
+        _FIRSTS = {w: tuple(sorted(per.items())) for w, per in longest.items()}
+    return _FIRSTS
 
 
 def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
@@ -132,9 +131,9 @@ def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
         best = (ln, _PRIO_NOUN, K.NOUN, None, phrase)
     if best is None:
         return None
-    ln, _, kind, table, value = best
+    ln, _, kind, found, value = best
     span = tuple(toks[i:i + ln])
-    return Chunk(kind, span, table[span] if table is not None else value, i)
+    return Chunk(kind, span, found[span] if found is not None else value, i)
 
 
 def _joined_noun(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:

@@ -214,7 +214,7 @@ class ToolCache:
     def call(self, scene: Scene, tool: str, args: dict[str, Any]) -> ToolResult:
         spec, kwargs = validate_args(tool, args)
         fs = scene.free_space
-        canon = json.dumps(kwargs, sort_keys=True, default=str)
+        canon = _KEY_ENCODER.encode(kwargs)  # what json.dumps(kwargs, sort_keys=True, default=str) gives
         with self._lock:
             key = (self._scene_key(scene), scene.revision, None if fs is None else (id(fs), len(fs)), tool, canon)
             hit = self._entries.get(key)
@@ -232,6 +232,7 @@ class ToolCache:
 
 
 DEFAULT_CACHE = ToolCache()
+_KEY_ENCODER = json.JSONEncoder(sort_keys=True, default=str)  # one encoder for every cache key
 
 
 def _call_uncached(scene: Scene, tool: str, args: dict[str, Any]) -> ToolResult:
