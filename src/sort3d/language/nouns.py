@@ -54,14 +54,16 @@ def _lexicon_keys() -> set[str]:
 
 _LEX_KEYS: set[str] | None = None
 _LEX_STARTS: set[str] | None = None
+_MAX_MEMO = 50_000  # is_noun / may_start answers kept per scene (cleared when full)
 
 
 def _lex_starts() -> set[str]:
+    """``first_words`` of the lexicon nouns (the same for every scene)."""
     global _LEX_STARTS
     if _LEX_STARTS is None:
         _LEX_STARTS = L.first_words(_LEX_KEYS or _lexicon_keys())
     return _LEX_STARTS
-_MAX_MEMO = 50_000  # is_noun answers kept per scene (cleared when full)
+
 _NOT_NOUNS = {"back", "front", "top", "bottom", "side", "end", "middle", "center", "left", "right", "one",
               "corner", "set", "stand", "can", "closet", "way", "area", "space", "part"}
 
