@@ -274,7 +274,7 @@ def assess(
     target = parse.target
     mismatches: list[Mismatch] = []
     alternatives: tuple[Option, ...] = ()
-    id_to_row = {int(i): k for k, i in enumerate(scene.ids)}
+    id_to_row = dict(zip(scene.ids.tolist(), range(scene.n), strict=True))
 
     # 1. the target class
     # the compiler guessed the target from the anchors with no pronoun to refer to them: the request's
