@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from .errors import Sort3DError
 from .program.executor import ExecutionResult, execute
@@ -24,6 +24,10 @@ from .program.ir import Program
 from .program.trace import StepTrace, format_trace, json_safe
 from .scene.model import Scene
 
+if TYPE_CHECKING:
+    from .navigation.types import NavStep
+
+T = TypeVar("T")
 MAX_UTTERANCE_CHARS = 2000
 ENGINES = ("offline", "llm", "hybrid")
 # hybrid: the offline answer stands when the best candidate leads the runner-up by at least this score
@@ -34,58 +38,19 @@ class GroundingError(Sort3DError):
     """A grounding request cannot be served (bad input, unknown engine, missing optional dependency)."""
 
 
-@dataclass
-class Waypoint:
-    """Where the robot should stand for one navigation command (``sort3d.navigation`` computes it).
-
-    ``x, y, z, yaw`` are ``None`` when no waypoint could be chosen (``status`` says why: ok |
-    unreachable | no_free_space | ...; ``reason`` explains). ``extra``: the planner's other figures
-    (target ids, clearance, free-space source, ...), kept in order in ``to_dict()``.
-    """
-
-    status: str
-    x: float | None = None
-    y: float | None = None
-    z: float | None = None
-    yaw: float | None = None
-    distance_to_target: float | None = None
-    reason: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Waypoint:
-        known = ("x", "y", "z", "yaw", "distance_to_target", "status", "reason")
-        return cls(**{k: d[k] for k in known if k in d}, extra={k: v for k, v in d.items() if k not in known})
-
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"x": self.x, "y": self.y, "z": self.z, "yaw": self.yaw,
-                               "distance_to_target": self.distance_to_target, "status": self.status}
-        if self.reason is not None:
-            out["reason"] = self.reason
-        out.update(self.extra)
-        return json_safe(out)
-
-
-@dataclass
-class NavStep:
-    """One navigation command of the result, with its waypoint (``None`` when planning failed)."""
-
-    command: str  # go_near | go_between
-    ids: list[int]
-    labels: list[str]
-    step: int
-    why: str
-    waypoint: Waypoint | None
-    status: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"command": self.command, "ids": list(self.ids), "labels": list(self.labels), "step": self.step,
-                "why": self.why, "waypoint": None if self.waypoint is None else self.waypoint.to_dict(),
-                "status": self.status}
-
-
 # the LLM figures the benchmark reads, copied to the top level of to_dict()
 LLM_TOP_LEVEL = ("usage", "cost_usd", "fallback", "filtered_ids")  # the reason stays in llm.fallback_reason
+
+
+class _FromVerdict(Generic[T]):
+    """A read-only attribute of a ``GroundResult``: the verdict's value of the same name (None when
+    the result has no verdict or the verdict lacks it)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.key = name
+
+    def __get__(self, result: GroundResult, owner: type | None = None) -> T | None:
+        return None if result.verdict is None else result.verdict.get(self.key)
 
 
 @dataclass
@@ -121,25 +86,11 @@ class GroundResult:
     intent: dict[str, Any] | None = None  # an indirect request's need and the class that serves it
     context: dict[str, Any] | None = None  # how a follow-up was read against the previous turn
 
-    @property
-    def status(self) -> str | None:
-        return None if self.verdict is None else self.verdict.get("status")
-
-    @property
-    def mismatches(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("mismatches")
-
-    @property
-    def alternatives(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("alternatives")
-
-    @property
-    def question(self) -> str | None:
-        return None if self.verdict is None else self.verdict.get("question")
-
-    @property
-    def options(self) -> list[dict[str, Any]] | None:
-        return None if self.verdict is None else self.verdict.get("options")
+    status = _FromVerdict[str]()
+    mismatches = _FromVerdict[list[dict[str, Any]]]()
+    alternatives = _FromVerdict[list[dict[str, Any]]]()
+    question = _FromVerdict[str]()
+    options = _FromVerdict[list[dict[str, Any]]]()
     hybrid: dict[str, Any] | None = None  # the hybrid engine's decision: {"escalated": bool, "why": ...}
 
     @property
@@ -426,25 +377,13 @@ def _run(scene: Scene, program: Program, robot_position: Any, result: GroundResu
     result.errors.extend(ex.errors)
     result.notes.extend(ex.notes)
     result.ignored_words = list(program.ignored_words)
-    commands = [c.to_dict() for c in ex.steps]
-    if commands:
+    if ex.steps:
         t1 = time.perf_counter()
-        from .navigation.waypoints import NavigationError, waypoints_for  # scipy: only when navigating
+        from .navigation.waypoints import plan_route  # scipy: only when navigating
 
-        wps: list[dict[str, Any] | None]
-        try:
-            wps = list(waypoints_for(scene, commands, robot_position))
-        except NavigationError as e:
-            result.errors.append(f"navigation: {e}")
-            wps = [None for _ in commands]
-        steps = []
-        for cmd, wpd in zip(ex.steps, wps, strict=True):
-            wp = Waypoint.from_dict(wpd) if wpd else None
-            status = wp.status if wp else "error"
-            steps.append(NavStep(cmd.command, list(cmd.ids), list(cmd.labels), cmd.step, cmd.why, wp, status))
-            if wp and status in ("unreachable", "no_free_space"):
-                result.errors.append(f"{cmd.command} {cmd.ids}: {status}: {wp.reason or ''}")
-        result.steps = steps
+        route = plan_route(scene, ex.steps, robot_position)
+        result.steps = route.steps
+        result.errors.extend(route.errors)
         result.timing_ms["navigation"] = (time.perf_counter() - t1) * 1000.0
     ids: set[int] = set()
     for t in result.trace:
@@ -548,12 +487,7 @@ def ground(
         result.errors.append(f"the LLM engine failed: {type(e).__name__}: {e}")
     result.timing_ms["compile"] = (time.perf_counter() - tc) * 1000.0
     if program is not None:
-        if not isinstance(program, Program):
-            raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
-        if not program.utterance:
-            program = program.model_copy(update={"utterance": text})
-        if not program.engine:
-            program = program.model_copy(update={"engine": engine})
+        program = _checked_program(program, text, engine)
         if followup is not None and followup.go_first:
             from .program.ir import GoNearStep
 
@@ -572,14 +506,19 @@ def ground(
     return result
 
 
-def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: GroundResult) -> None:
+def _checked_program(program: Any, text: str, engine: str) -> Program:
+    """The engine's program, with the utterance and the engine's name filled in when it lacks them."""
     if not isinstance(program, Program):
         raise GroundingError(f"the {engine} engine returned {type(program).__name__}, not a Program")
     if not program.utterance:
         program = program.model_copy(update={"utterance": text})
     if not program.engine:
         program = program.model_copy(update={"engine": engine})
-    _run(scene, program, robot_position, result)
+    return program
+
+
+def _run_compiled(scene: Scene, program: Any, text: str, engine: str, robot_position: Any, result: GroundResult) -> None:
+    _run(scene, _checked_program(program, text, engine), robot_position, result)
 
 
 def _offline_verdict(program: Program, result: GroundResult) -> str | None:
