@@ -369,6 +369,41 @@ def hull_of_footprints(scene: Scene, rows: ArrayLike, box: str = "obb") -> Any:
     return shapely.convex_hull(shapely.multipoints(fp))
 
 
+def pair_hulls(scene: Scene, pairs: np.ndarray, box: str = "obb") -> np.ndarray:
+    """(P,) convex hulls of the footprints of each row pair: :func:`hull_of_footprints` of every pair at once."""
+    fp = footprints(scene, box)
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    return np.asarray(shapely.convex_hull(shapely.multipoints(np.concatenate([fp[pairs[:, 0]], fp[pairs[:, 1]]], axis=1))))
+
+
+def hull_occupancy_pairs(scene: Scene, hulls: np.ndarray, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
+    """(P, T) :func:`hull_occupancy` of the targets in each of ``hulls`` (one vectorised GEOS call)."""
+    t = _rows(rows_t)
+    hulls = np.asarray(hulls, dtype=object)
+    out = np.zeros((len(hulls), len(t)))
+    if len(t) == 0 or len(hulls) == 0:
+        return out
+    area = footprint_areas(scene, box)[t]
+    b = np.asarray(shapely.bounds(hulls), dtype=float)  # NaN for empty hulls: meets nothing
+    lo, hi = (r[t] for r in footprint_rects(scene, box))
+    meet = ((lo[None, :, 0] <= b[:, None, 2]) & (hi[None, :, 0] >= b[:, None, 0])
+            & (lo[None, :, 1] <= b[:, None, 3]) & (hi[None, :, 1] >= b[:, None, 1]))
+    hp, ht = np.nonzero(meet)
+    inter = np.zeros((len(hulls), len(t)))
+    if len(hp):
+        polys = footprint_polygons(scene, box)[t]
+        inter[hp, ht] = np.asarray(shapely.area(shapely.intersection(polys[ht], hulls[hp])), dtype=float)
+        inter = np.nan_to_num(inter)
+    out = safe_div(inter, area[None, :], eps=1e-12)
+    small = area <= 1e-12
+    if small.any():
+        pts = shapely.points(scene.centers[t[small], :2])
+        cov = np.asarray(shapely.covers(hulls[:, None], pts[None, :]), dtype=float)
+        empty = np.asarray(shapely.is_empty(hulls), dtype=bool)
+        out[:, small] = np.where(empty[:, None], out[:, small], cov)
+    return np.clip(out, 0.0, 1.0)
+
+
 def hull_occupancy(scene: Scene, hull: Any, rows_t: ArrayLike, box: str = "obb") -> np.ndarray:
     """Fraction of each target footprint inside ``hull`` (centre-in-hull for zero-area footprints)."""
     t = _rows(rows_t)
@@ -446,12 +481,40 @@ def _simplify_ring(ring: np.ndarray, tol: float) -> np.ndarray:
     return ring
 
 
+def _drop_straight(ring: np.ndarray) -> np.ndarray:
+    """A convex ring without the vertices that lie on the line through their neighbours up to rounding
+    (within 1e-9 of the ring's size): an exact hull leaves such points out, a hull of turned (rounded)
+    coordinates may keep them, and a kept one would change which short edges are merged."""
+    ring = np.asarray(ring, float)
+    tol = 1e-9 * (1.0 + float(np.ptp(ring, axis=0).max(initial=0.0)))
+    while len(ring) > 3:
+        prev, nxt = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+        chord = nxt - prev
+        cross = np.abs(chord[:, 0] * (ring[:, 1] - prev[:, 1]) - chord[:, 1] * (ring[:, 0] - prev[:, 0]))
+        off = cross / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-300)  # distance from the chord
+        k = int(np.argmin(off))
+        if off[k] > tol:
+            break
+        ring = np.delete(ring, k, axis=0)
+    return ring
+
+
+def has_area(poly: Any) -> bool:
+    """Whether a shapely geometry is a polygon with an area beyond rounding: a hull of collinear points
+    (a line of thin boxes) is exactly empty, but the same hull of turned coordinates can come out as a
+    sliver of area ~1e-20; both must count as no area (scale-free: area against the squared perimeter)."""
+    if poly is None or poly.is_empty or poly.geom_type != "Polygon":
+        return False
+    return bool(poly.area > 1e-9 * poly.length**2)
+
+
 def polygon_corners(poly: Any, max_angle_deg: float = 150.0, min_edge: float = 0.3) -> np.ndarray:
     """Corner vertices (K,2) of a convex polygon: vertices whose interior angle is below ``max_angle_deg``
-    after merging vertices closer than ``min_edge`` (wall thickness, scan noise)."""
-    if poly is None or poly.is_empty or poly.geom_type != "Polygon":
+    after merging vertices closer than ``min_edge`` (wall thickness, scan noise). A polygon without an
+    area (:func:`has_area`) has no corners."""
+    if not has_area(poly):
         return np.zeros((0, 2))
-    ring = np.asarray(poly.exterior.coords)[:-1, :2]
+    ring = _drop_straight(np.asarray(poly.exterior.coords)[:-1, :2])
     if len(ring) < 3:
         return np.zeros((0, 2))
     # simplify away short edges and almost-straight vertices (keeps the shape's real corners)
@@ -497,24 +560,24 @@ def _room_polygon(scene: Scene, region_id: int | None) -> tuple[Any, str]:
     ]
     if struct:
         hull = hull_of_footprints(scene, struct, "obb")
-        if hull.geom_type == "Polygon" and hull.area > 0.25:
+        if has_area(hull) and hull.area > 0.25:
             return hull, "walls/floor"
     if region_id is not None:
         for reg in scene.regions:
             if int(reg.id) == int(region_id):
                 poly = region_polygon(reg)
-                if poly.area > 0:
+                if has_area(poly):
                     return poly, "region box"
     if scene.free_space is not None and len(scene.free_space) >= 3:
         fs = scene.free_space
         if region_id is not None and fs.shape[1] > 3:
             fs = fs[fs[:, 3] == region_id]
         hull = shapely.convex_hull(shapely.multipoints(np.asarray(fs)[:, :2]))
-        if hull.geom_type == "Polygon" and hull.area > 0:
+        if has_area(hull):
             return hull, "free space"
     if len(rows):
         hull = hull_of_footprints(scene, rows, "obb")
-        if hull.geom_type == "Polygon" and hull.area > 0:
+        if has_area(hull):
             return hull, "object extent"
     return None, "none"
 
@@ -647,9 +710,10 @@ def axis_betweenness(
 
 
 def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overlap_max: float = 0.3,
-                        footprint_iom: float = 0.5) -> np.ndarray:
+                        footprint_iom: float = 0.5, iom_both: np.ndarray | None = None) -> np.ndarray:
     """Per target: stacked between a lower and an upper anchor (centre height strictly between theirs,
-    little vertical overlap with either, footprint overlap with both)."""
+    little vertical overlap with either, footprint overlap with both). ``iom_both``: the targets' smaller
+    footprint IoM with the two anchors (obb), when the caller has it already."""
     t = _rows(rows_t)
     zlo, zhi = z_bounds(scene)
     cz = (zlo + zhi) / 2
@@ -657,7 +721,7 @@ def stacked_betweenness(scene: Scene, rows_t: ArrayLike, ia: int, ib: int, overl
     h = zhi - zlo
     r_up = _ratio_or_inf(zhi[t] - zlo[hi], np.minimum(h[t], h[hi]))
     r_dn = _ratio_or_inf(zhi[lo] - zlo[t], np.minimum(h[t], h[lo]))
-    ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0)
+    ov = overlap_ratios(scene, t, [lo, hi], "obb")["iom"].min(axis=0) if iom_both is None else iom_both
     e = EPS
     return (
         (cz[t] > cz[lo] + e) & (cz[t] < cz[hi] - e) & (r_up < overlap_max - e) & (r_dn < overlap_max - e)
