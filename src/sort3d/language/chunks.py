@@ -64,6 +64,14 @@ _DEMONSTRATIVES = frozenset({"that", "this", "these", "those"})
 _PRIO_VIEW, _PRIO_REL, _PRIO_NAV, _PRIO_NOUN, _PRIO_SUP = 3, 2, 1, 4, 5
 
 
+def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
+    """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
+    for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
+        if tuple(toks[i:i + ln]) in table:
+            return ln
+    return 0
+
+
 # the phrase tables in the order their offers are compared: (table, max length, min length, priority, kind)
 _TABLES: tuple[tuple[dict, int, int, int, ChunkKind], ...] = (
     (VIEW_PHRASES, MAX_VIEW_LEN, 1, _PRIO_VIEW, K.VIEW),
@@ -87,14 +95,6 @@ def _first_words() -> dict[str, tuple[tuple[int, int], ...]]:
                     per[n] = max(per.get(n, 0), len(key))
         _FIRSTS = {w: tuple(sorted(per.items())) for w, per in longest.items()}
     return _FIRSTS
-
-
-def _longest(toks: Sequence[str], i: int, table: dict, max_len: int, min_len: int = 1) -> int:
-    """Length of the longest span starting at ``i`` that is a key of ``table`` (0 when none)."""
-    for ln in range(min(max_len, len(toks) - i), min_len - 1, -1):
-        if tuple(toks[i:i + ln]) in table:
-            return ln
-    return 0
 
 
 def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:

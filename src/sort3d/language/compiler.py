@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from ..scene.model import Scene, Slot
+from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -89,16 +89,6 @@ def _index_into(ids: list[int], index: int | str) -> int:
         return ids[(len(ids) - 1) // 2]
     k = max(-len(ids), min(len(ids) - 1, int(index)))
     return ids[k]
-
-
-_SURFACE_IDS: Slot[dict[str, list[int]]] = Slot("ids by lower-case raw label")
-
-
-def _surface_index(scene: Scene) -> dict[str, list[int]]:
-    out: dict[str, list[int]] = {}
-    for i, lab in zip(scene.ids.tolist(), scene.labels, strict=True):
-        out.setdefault(lab.lower(), []).append(int(i))
-    return out
 
 
 def _half(n: int | None) -> int | None:
@@ -257,7 +247,7 @@ class _Compiler:
 
     def surface_ids(self, words: list[str]) -> list[int]:
         """Ids whose raw label is exactly the words as written (case-insensitive)."""
-        return list(self.scene.cache.slot(_SURFACE_IDS, lambda: _surface_index(self.scene)).get(" ".join(words), ()))
+        return list(self.index.surface.get(" ".join(words), ()))
 
     def _distinct_surface(self, a: list[str], b: list[str]) -> list[int] | None:
         """The ids labelled exactly ``a`` when the scene also has ``b`` as a disjoint raw label."""

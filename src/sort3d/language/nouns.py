@@ -96,6 +96,10 @@ class NounIndex:
         for lab in self.norm_labels:
             self.counts[lab] = self.counts.get(lab, 0) + 1
         self._resolved: dict[tuple, NounRef | None] = {}
+        # lower-case raw label -> ids, in scene order (the compiler's exact-label lookup)
+        self.surface: dict[str, list[int]] = {}
+        for i, lab in zip(scene.ids.tolist(), scene.labels, strict=True):
+            self.surface.setdefault(lab.lower(), []).append(int(i))
         self._nouns: dict[tuple[str, ...], str | None] = {}  # is_noun's answers (keys never change)
         # a noun span's normalised text begins with one of these (first_words distributes over a union)
         self._starts = _lex_starts() | L.first_words(self.scene_keys | suffixes)
