@@ -1,0 +1,233 @@
+"""Whole descriptions (issue 12): constructions of multi-sentence, human-written referring expressions,
+each on a small hand-built scene (our own sentences)."""
+
+from __future__ import annotations
+
+import pytest
+
+from sort3d.language import compile_utterance
+from sort3d.language.chunks import chunk
+from sort3d.language.nouns import noun_index
+from sort3d.language.parser import parse_chunks
+from sort3d.language.tokens import tokenize
+from sort3d.program.executor import execute
+from sort3d.scene.model import make_scene
+
+
+@pytest.fixture(scope="module")
+def room():
+    objs = [
+        dict(id=1, label="lamp", center=[0.0, 0.0, 1.2], size=[0.3, 0.3, 0.4]),
+        dict(id=2, label="lamp", center=[3.0, 0.0, 1.2], size=[0.3, 0.3, 0.4]),
+        dict(id=3, label="box", center=[0.0, 0.0, 0.2], size=[0.4, 0.4, 0.4]),
+        dict(id=4, label="chair", center=[3.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[1.5, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="whiteboard", center=[1.5, 4.0, 1.5], size=[1.5, 0.05, 1.0]),
+        dict(id=7, label="copier", center=[1.5, 3.7, 0.5], size=[0.6, 0.5, 1.0]),
+        dict(id=8, label="curtain", center=[-1.0, 2.0, 1.3], size=[0.1, 1.0, 2.4]),
+        dict(id=9, label="jar", center=[-0.5, 3.0, 0.3], size=[0.3, 0.3, 0.6]),
+    ]
+    return make_scene("descriptions", objs)
+
+
+def parse_of(text, scene):
+    index = noun_index(scene)
+    return parse_chunks(chunk(tokenize(text), index), index)
+
+
+def answer(text, scene):
+    return execute(compile_utterance(text, scene), scene).target_id
+
+
+# ------------------------------------------------------------------ "below it is a box"
+def test_relation_to_it_naming_another_object_is_inverted(room):
+    p = parse_of("this is a lamp. below it is a box.", room)
+    assert p.target.head == "lamp"
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])]
+    assert answer("this is a lamp. below it is a box.", room) == 1
+    assert answer("there is a whiteboard on the wall. below it is a copier.", room) == 6
+
+
+def test_no_target_switch_after_a_pronoun_anchor(room):
+    """"next to that is a chair": "that" is an anchor, so "is a chair" is no selection cue."""
+    p = parse_of("this is a whiteboard. next to that is a chair.", room)
+    assert p.target.head == "whiteboard"
+    p = parse_of("there are two lamps. it is the lamp on the left.", room)
+    assert p.target.head == "lamp"  # a real cue still switches
+
+
+def test_anchorless_relation_after_a_loose_noun_phrase_describes_it(room):
+    p = parse_of("this is a lamp. there is a chair on the right side.", room)
+    assert p.target.head == "lamp" and p.target.mods == []
+
+
+# ------------------------------------------------------------------ appearance and extent words
+def test_colour_looking_is_appearance_not_a_viewpoint(room):
+    p = parse_of("this is a grey looking chair. it is next to the copier.", room)
+    assert p.target.head == "chair" and p.views == []
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert answer("this is a grey looking chair. it is next to the copier.", room) == 5
+
+
+def test_floor_to_ceiling_is_no_noun(room):
+    p = parse_of("these are floor to ceiling curtains covering the wall.", room)
+    assert p.target.head == "curtain"
+    assert "floor" not in p.ignored and "ceiling" not in p.ignored
+
+
+def test_speaker_words_for_scene_labels(room):
+    assert answer("a brown metallic jug, about two feet tall", room) == 9  # jug -> jar
+
+
+# ------------------------------------------------------------------ corners of objects
+def test_corner_of_an_object_is_by_that_object(room):
+    def mods(text):
+        return [(m.kind, [a.head for a in m.anchors]) for m in parse_of(text, room).target.mods]
+
+    assert mods("the chair at the corner of the copier") == [("near", ["copier"])]
+    assert mods("the lamp on the corner of the box") == [("on", ["box"])]
+    assert mods("the chair in the corner of the room")[0][0] == "corner"
+
+
+def test_not_the_short_name_of_the_target_class():
+    objs = [dict(id=1, label="toilet paper", center=[0.0, 0.0, 0.8], size=[0.1, 0.1, 0.1]),
+            dict(id=2, label="toilet paper", center=[2.0, 0.0, 0.8], size=[0.1, 0.1, 0.1]),
+            dict(id=3, label="sink", center=[0.0, 0.2, 0.4], size=[0.6, 0.5, 0.8]),
+            dict(id=4, label="toilet", center=[2.0, 0.5, 0.4], size=[0.5, 0.7, 0.8])]
+    sc = make_scene("tp", objs)
+    p = parse_of("the toilet paper on the sink, not the paper behind the toilet", sc)
+    assert [(m.kind, m.neg) for m in p.target.mods] == [("on", False), ("behind", True)]
+
+
+# ------------------------------------------------------------------ objects' own facing
+@pytest.fixture(scope="module")
+def dining():
+    """A table with a chair on each long side, a tv north of it and a window east of the room."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.6, 0.9, 0.8]),
+        dict(id=2, label="chair", center=[0.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),  # south side: faces north
+        dict(id=3, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),  # north side: faces south
+        dict(id=4, label="tv", center=[0.0, 3.0, 1.2], size=[1.2, 0.1, 0.7]),
+        dict(id=5, label="armchair", center=[3.0, 0.0, 0.45], size=[0.8, 0.8, 0.9], front=[-1.0, 0.0]),
+        dict(id=6, label="armchair", center=[3.0, 2.0, 0.45], size=[0.8, 0.8, 0.9], front=[0.0, -1.0]),
+    ]
+    return make_scene("dining", objs)
+
+
+def test_estimated_fronts_seats_face_their_table(dining):
+    from sort3d.language.orientation import estimated_fronts
+
+    f = estimated_fronts(dining)
+    assert f[1] == pytest.approx([0.0, 1.0]) and f[2] == pytest.approx([0.0, -1.0])
+    assert f[4] == pytest.approx([-1.0, 0.0])  # a known front is kept
+
+
+def test_facing_and_back_to_use_the_object_front(dining):
+    assert answer("the chair facing the tv", dining) == 2
+    assert answer("the chair with its back to the tv", dining) == 3
+    assert answer("the chair facing away from the tv", dining) == 3
+    assert answer("the armchair facing the table", dining) == 5  # known fronts: 5 looks west at the table
+    assert answer("the armchair with its back to the table", dining) == 6  # 6 looks south, its back north
+    p = parse_of("this is a chair. it is facing away from the tv.", dining)
+    assert p.views == [] and [m.kind for m in p.target.mods] == ["back_to"]
+
+
+# ------------------------------------------------------------------ viewpoints given by a side
+@pytest.fixture(scope="module")
+def square_room():
+    objs = [
+        dict(id=1, label="closet", center=[2.7, 0.0, 1.0], size=[0.6, 1.2, 2.0]),
+        dict(id=2, label="wall", center=[0.0, 3.0, 1.2], size=[6.0, 0.1, 2.4]),
+        dict(id=3, label="wall", center=[0.0, -3.0, 1.2], size=[6.0, 0.1, 2.4]),
+        dict(id=4, label="wall", center=[-3.0, 0.0, 1.2], size=[0.1, 6.0, 2.4]),
+        dict(id=10, label="chair", center=[-1.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=11, label="chair", center=[1.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    return make_scene("square", objs)
+
+
+@pytest.mark.parametrize(("text", "side"), [
+    ("with the closet on your right, the chair on the left", "side_right"),
+    ("when the closet is to your left, pick the chair on the left", "side_left"),
+    ("keeping the closet on your right, it is the left chair", "side_right"),
+])
+def test_side_viewpoint_parse(square_room, text, side):
+    p = parse_of(text, square_room)
+    assert p.target.head == "chair"
+    assert [(v.role, v.obj.head) for v in p.views] == [(side, "closet")]
+
+
+def test_side_viewpoint_turns_the_observer(square_room):
+    # closet (east) on your right: you face north, so the west chair is on the left; on your left: the east one
+    assert answer("with the closet on your right, the chair on the left", square_room) == 10
+    assert answer("with the closet on your left, the chair on the left", square_room) == 11
+    assert answer("if the closet is on your left, choose the chair on the right", square_room) == 10
+
+
+def test_the_target_on_your_left_is_no_side_viewpoint(square_room):
+    p = parse_of("the chair on your left", square_room)
+    assert p.views == [] and [m.kind for m in p.target.mods] == ["left"]
+
+
+# ------------------------------------------------------------------ regions that are not objects
+@pytest.fixture(scope="module")
+def flat():
+    """A kitchen (fridge, stove) in the west, a bathroom (toilet, tub) in the east, a sink in each."""
+    objs = [
+        dict(id=1, label="refrigerator", center=[-4.0, 0.0, 0.9], size=[0.8, 0.7, 1.8]),
+        dict(id=2, label="stove", center=[-3.0, 1.0, 0.45], size=[0.7, 0.6, 0.9]),
+        dict(id=3, label="sink", center=[-3.5, 1.0, 0.85], size=[0.6, 0.5, 0.2]),
+        dict(id=4, label="toilet", center=[4.0, 0.0, 0.4], size=[0.4, 0.7, 0.8]),
+        dict(id=5, label="bathtub", center=[4.0, 2.0, 0.3], size=[0.8, 1.7, 0.6]),
+        dict(id=6, label="sink", center=[3.2, 1.0, 0.85], size=[0.5, 0.4, 0.2]),
+        dict(id=7, label="towel", center=[3.3, 1.0, 1.2], size=[0.3, 0.1, 0.5]),
+        dict(id=8, label="towel", center=[-3.4, 1.2, 1.0], size=[0.3, 0.1, 0.4]),
+    ]
+    return make_scene("flat", objs)
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("the sink in the bathroom", 6),
+    ("select the sink in the kitchen area", 3),
+    ("the sink furthest from the kitchen", 6),
+    ("the towel that is not in the bathroom", 8),
+])
+def test_named_rooms_are_read_through_their_objects(flat, text, expected):
+    assert answer(text, flat) == expected
+
+
+def test_region_markers_exclude_the_target_class(flat):
+    from sort3d.language.regions import region_key, region_marker_ids
+
+    assert region_key(["the", "kitchen", "area"]) == "kitchen" and region_key(["the", "room"]) is None
+    assert region_marker_ids(flat, "bathroom", [4]) == [5]  # "the toilet in the bathroom": the tub only
+
+
+# ------------------------------------------------------------------ comparisons need two objects
+def test_a_comparison_among_one_takes_in_label_variants():
+    objs = [dict(id=1, label="cabinet", center=[0.0, 0.0, 1.8], size=[0.6, 0.4, 0.6]),
+            dict(id=2, label="kitchen cabinets", center=[1.0, 0.0, 0.4], size=[0.6, 0.6, 0.8]),
+            dict(id=3, label="kitchen cabinets", center=[2.0, 0.0, 1.8], size=[0.6, 0.4, 0.6])]
+    sc = make_scene("cabinets", objs)
+    assert answer("the lower cabinet", sc) == 2
+    assert answer("the cabinet", sc) == 1  # no comparison: the class as said
+    assert answer("the cabinet next to the kitchen cabinets", sc) == 1
+
+
+# ------------------------------------------------------------------ noun phrases across commas, generic cues
+def test_attributes_joined_by_a_comma_stay_one_noun_phrase(room):
+    p = parse_of("a tall, metallic jar next to the curtain", room)
+    assert p.target.head == "jar" and p.target.attrs == ["tall", "metallic"]
+
+
+def test_the_object_is_the_x_switches_the_target(room):
+    p = parse_of("there is a copier in this room. the highlighted object is the grey, small lamp.", room)
+    assert p.target.head == "lamp"
+
+
+def test_through_the_door_is_an_entering_viewpoint():
+    objs = [dict(id=1, label="door", center=[0.0, -3.0, 1.0], size=[1.0, 0.1, 2.0]),
+            dict(id=2, label="jar", center=[1.0, 1.0, 0.3], size=[0.3, 0.3, 0.6])]
+    sc = make_scene("hall", objs)
+    p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
+    assert p.target.head == "jug" and [v.role for v in p.views] == ["enter"]  # jug: the jar at compile time
