@@ -73,18 +73,47 @@ def _longest(toks: Sequence[str], i: int, table: Collection[tuple[str, ...]], ma
     return 0
 
 
+# the phrase tables in the order their offers are compared: (table, max length, min length, priority, kind)
+_TABLES: tuple[tuple[dict, int, int, int, ChunkKind], ...] = (
+    (VIEW_PHRASES, MAX_VIEW_LEN, 1, _PRIO_VIEW, K.VIEW),
+    (RELATION_PHRASES, MAX_RELATION_LEN, 1, _PRIO_REL, K.REL),
+    (lx.NAV_VERBS, 4, 1, _PRIO_NAV, K.NAV),
+    (lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2, _PRIO_SUP, K.SUP),
+)
+# first word -> ((table number, longest key of that table starting with the word), ...), built on first
+# use (the tables are constants)
+_FIRSTS: dict[str, tuple[tuple[int, int], ...]] | None = None
+
+
+def _first_words() -> dict[str, tuple[tuple[int, int], ...]]:
+    global _FIRSTS
+    if _FIRSTS is None:
+        longest: dict[str, dict[int, int]] = {}
+        for n, (table, *_rest) in enumerate(_TABLES):
+            for key in table:
+                if key:
+                    per = longest.setdefault(key[0], {})
+                    per[n] = max(per.get(n, 0), len(key))
+        _FIRSTS = {w: tuple(sorted(per.items())) for w, per in longest.items()}
+    return _FIRSTS
+
+
 def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, str | None]:
     """The longest noun span at ``i`` (length, normalised phrase); (0, None) when none."""
     n = len(toks)
-    for ln in range(min(MAX_NOUN_LEN, n - i), 0, -1):
-        span = tuple(toks[i:i + ln])
-        if any(t in PUNCT for t in span):
-            continue
+    if not index.may_start(toks[i]):  # no known noun begins with this word
+        return 0, None
+    stop = min(MAX_NOUN_LEN, n - i)
+    for k in range(stop):  # spans that reach a punctuation mark are never nouns
+        if toks[i + k] in PUNCT:
+            stop = k
+            break
+    for ln in range(stop, 0, -1):
         if ln == 1 and toks[i] in {"light", "dark"} and (
                 i + 1 < n and (lx.is_attribute_word(toks[i + 1]) or toks[i + 1] in {"colored", "coloured"})
                 or i > 0 and toks[i - 1] in _COPULA):
             return 0, None  # "light gray", "it is light in color": a colour, not a lamp
-        p = index.is_noun(span)
+        p = index.is_noun(tuple(toks[i:i + ln]))
         if p is not None:
             return ln, p
     return 0, None
@@ -92,26 +121,20 @@ def _noun_length(toks: Sequence[str], i: int, index: NounIndex) -> tuple[int, st
 
 def _phrase_at(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:
     """The best multi-word table match at token ``i`` (longest, then priority), or None."""
-    offers: list[tuple[int, int, Chunk]] = []
-
-    def offer(ln: int, prio: int, kind: ChunkKind, table: dict | None = None, value: object = None) -> None:
-        if ln:
-            span = tuple(toks[i:i + ln])
-            offers.append((ln, prio, Chunk(kind, span, table[span] if table is not None else value, i)))
-
-    offer(_longest(toks, i, VIEW_PHRASES, MAX_VIEW_LEN), _PRIO_VIEW, K.VIEW, VIEW_PHRASES)
-    offer(_longest(toks, i, RELATION_PHRASES, MAX_RELATION_LEN), _PRIO_REL, K.REL, RELATION_PHRASES)
-    offer(_longest(toks, i, lx.NAV_VERBS, 4), _PRIO_NAV, K.NAV, lx.NAV_VERBS)
-    offer(_longest(toks, i, lx.SUPERLATIVE_PHRASES, lx.MAX_SUP_LEN, 2), _PRIO_SUP, K.SUP, lx.SUPERLATIVE_PHRASES)
+    best: tuple[int, int, ChunkKind, dict | None, object] | None = None
+    for n, top in _first_words().get(toks[i], ()):  # only the tables with a key starting with this word
+        table, max_len, min_len, prio, kind = _TABLES[n]
+        ln = _longest(toks, i, table, min(max_len, top), min_len)
+        if ln and (best is None or (ln, prio) > best[:2]):
+            best = (ln, prio, kind, table, None)
     ln, phrase = _noun_length(toks, i, index)
-    offer(ln, _PRIO_NOUN, K.NOUN, value=phrase)
-    if not offers:
+    if ln and (best is None or (ln, _PRIO_NOUN) > best[:2]):
+        best = (ln, _PRIO_NOUN, K.NOUN, None, phrase)
+    if best is None:
         return None
-    best = offers[0]
-    for o in offers[1:]:
-        if (o[0], o[1]) > (best[0], best[1]):
-            best = o
-    return best[2]
+    ln, _, kind, found, value = best
+    span = tuple(toks[i:i + ln])
+    return Chunk(kind, span, found[span] if found is not None else value, i)
 
 
 def _joined_noun(toks: Sequence[str], i: int, index: NounIndex) -> Chunk | None:

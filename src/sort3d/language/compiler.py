@@ -264,8 +264,7 @@ class _Compiler:
 
     def surface_ids(self, words: list[str]) -> list[int]:
         """Ids whose raw label is exactly the words as written (case-insensitive)."""
-        text = " ".join(words)
-        return [int(self.scene.ids[k]) for k, lab in enumerate(self.scene.labels) if lab.lower() == text]
+        return list(self.index.surface.get(" ".join(words), ()))
 
     def _distinct_surface(self, a: list[str], b: list[str]) -> list[int] | None:
         """The ids labelled exactly ``a`` when the scene also has ``b`` as a disjoint raw label."""

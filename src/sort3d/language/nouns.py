@@ -53,6 +53,17 @@ def _lexicon_keys() -> set[str]:
 
 
 _LEX_KEYS: set[str] | None = None
+_LEX_STARTS: set[str] | None = None
+_MAX_MEMO = 50_000  # is_noun / may_start answers kept per scene (cleared when full)
+
+
+def _lex_starts() -> set[str]:
+    """``first_words`` of the lexicon nouns (the same for every scene)."""
+    global _LEX_STARTS
+    if _LEX_STARTS is None:
+        _LEX_STARTS = L.first_words(_LEX_KEYS or _lexicon_keys())
+    return _LEX_STARTS
+
 _NOT_NOUNS = {"back", "front", "top", "bottom", "side", "end", "middle", "center", "left", "right", "one",
               "corner", "set", "stand", "can", "closet", "way", "area", "space", "part"}
 
@@ -85,13 +96,42 @@ class NounIndex:
         for lab in self.norm_labels:
             self.counts[lab] = self.counts.get(lab, 0) + 1
         self._resolved: dict[tuple, NounRef | None] = {}
+        # lower-case raw label -> ids, in scene order (the compiler's exact-label lookup)
+        self.surface: dict[str, list[int]] = {}
+        for i, lab in zip(scene.ids.tolist(), scene.labels, strict=True):
+            self.surface.setdefault(lab.lower(), []).append(int(i))
+        self._nouns: dict[tuple[str, ...], str | None] = {}  # is_noun's answers (keys never change)
+        # a noun span's normalised text begins with one of these (first_words distributes over a union)
+        self._starts = _lex_starts() | L.first_words(self.scene_keys | suffixes)
+        self._may_start: dict[str, bool] = {}
 
     def is_noun(self, toks: tuple[str, ...]) -> str | None:
-        """The normalised phrase if this token span names a known noun, else None."""
+        """The normalised phrase if this token span names a known noun, else None (memoised per span)."""
+        try:
+            return self._nouns[toks]
+        except KeyError:
+            pass
+        if len(self._nouns) >= _MAX_MEMO:
+            self._nouns.clear()
+        p: str | None
         if len(toks) == 1 and toks[0] in _NOT_NOUNS and L.normalize(toks[0]) not in self.scene_keys:
-            return None
-        p = L.normalize(" ".join(toks))
-        return p if p in self.keys else None
+            p = None
+        else:
+            p = L.normalize_words(toks)
+            p = p if p in self.keys else None
+        self._nouns[toks] = p
+        return p
+
+    def may_start(self, word: str) -> bool:
+        """False when no span beginning with ``word`` can be a noun here (so ``is_noun`` need not be asked)."""
+        got = self._may_start.get(word)
+        if got is None:
+            piece = L.word_pieces(word)
+            got = not piece or piece.split(" ", 1)[0] in self._starts  # a word with no letters: cannot tell
+            if len(self._may_start) >= _MAX_MEMO:
+                self._may_start.clear()
+            self._may_start[word] = got
+        return got
 
     def correct(self, word: str) -> str | None:
         """A misspelt scene noun ("chiar", "tabel", "dsk"): the one scene label word at edit distance 1
