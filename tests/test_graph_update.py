@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
@@ -168,6 +168,7 @@ def test_service_patch_carries_the_graph_to_the_new_revision():
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), w=st.integers(3, 30), h=st.integers(3, 30), floors=st.integers(1, 2))
+@example(seed=33341, w=3, h=3, floors=1)  # two points 0.2 m apart: a 0.2 m lattice, no skip
 def test_skipping_the_point_search_on_flat_grids_keeps_the_components(seed, w, h, floors):
     p = _grid_points(seed, w, h, floors, jitter=False)
     assume(len(p) >= 2)
@@ -179,5 +180,7 @@ def test_skipping_the_point_search_on_flat_grids_keeps_the_components(seed, w, h
     finally:
         G._point_pairs_are_bridges = orig  # type: ignore[assignment]
     assert fast.reps is not None and fast.rep_of is not None
-    assert orig(fast.spacing, p[:, 2], p[fast.reps[fast.rep_of], 2])  # the skip applies on a flat grid
+    if abs(fast.spacing - 0.1) < 1e-9:  # the skip applies on a flat 0.1 m grid (a few scattered points can
+        # read as a coarser lattice, e.g. two points 0.2 m apart, where it must not apply)
+        assert orig(fast.spacing, p[:, 2], p[fast.reps[fast.rep_of], 2])
     assert np.array_equal(_partition(fast.labels), _partition(slow.labels))
