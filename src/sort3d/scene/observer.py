@@ -283,7 +283,8 @@ def clear_of(scene: Scene, pts: np.ndarray, rows: np.ndarray, min_gap: float, pr
     return ok
 
 
-PIECE_M = 3.0  # on large maps sight lines are looked up in the blocker index in pieces of this length
+PIECE_M = 1.5  # on large maps sight lines are looked up in the blocker index in pieces of this length
+# (1.5 m: shorter pieces meet fewer blockers each, and lines between rooms are blocked within a few pieces)
 PIECES_MIN_BLOCKERS = 64  # below this many blockers (a room) the plain STRtree query is cheapest
 SMALL_VIEW_ELEMS = 100_000  # candidate x object matrices up to this size take the plain arctangent
 MAX_SIGHT_OBJECTS = 24  # sight lines are checked to the anchor(s) and at most this many focus objects
