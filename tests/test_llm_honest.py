@@ -10,12 +10,12 @@ import json
 import socket
 import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
+from llm_support import ScriptedServer
 from sort3d.bench.runner import BenchError, read_results, run_ground_bench
 from sort3d.cli import app
 from sort3d.engine import GroundingError, ground
@@ -55,44 +55,9 @@ def free_port() -> int:
     return port
 
 
-class Server:
-    """A scripted HTTP endpoint on 127.0.0.1: each POST gets the next (status, content type, body)."""
-
-    def __init__(self, replies, repeat_last=False):
-        self.replies = list(replies)
-        self.repeat_last = repeat_last
-        self.bodies: list[dict] = []
-        outer = self
-
-        class H(BaseHTTPRequestHandler):
-            def do_POST(self):  # noqa: N802
-                n = int(self.headers.get("content-length", 0))
-                outer.bodies.append(json.loads(self.rfile.read(n)))
-                if outer.repeat_last and len(outer.replies) == 1:
-                    status, ctype, body = outer.replies[0]
-                else:
-                    status, ctype, body = outer.replies.pop(0) if outer.replies else (500, "application/json", {})
-                data = body if isinstance(body, bytes) else json.dumps(body).encode()
-                self.send_response(status)
-                self.send_header("content-type", ctype)
-                self.send_header("content-length", str(len(data)))
-                self.end_headers()
-                self.wfile.write(data)
-
-            def log_message(self, *a):
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), H)
-        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *a):
-        self.httpd.shutdown()
-        self.httpd.server_close()
+def Server(replies, repeat_last=False):  # noqa: N802 - reads as the class it builds
+    """The shared scripted endpoint (``llm_support``); an exhausted script answers 500 with ``{}``."""
+    return ScriptedServer(replies, repeat_last=repeat_last, exhausted=(500, "application/json", {}))
 
 
 def completion(content="OK"):

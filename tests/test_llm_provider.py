@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import json
 import threading
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
+from llm_support import ScriptedServer
 from sort3d.llm.agent import ground_llm
 from sort3d.llm.cache import RequestCache, request_key
 from sort3d.llm.config import LLMConfig, LLMConfigError, load_config
@@ -163,40 +163,7 @@ def test_cache_bad_path_is_a_clear_error(tmp_path):
 
 
 # ------------------------------------------------------------------ the real OpenAI client, fake HTTP server
-class _FakeServer:
-    """A scripted OpenAI-compatible HTTP endpoint on 127.0.0.1. Each reply: (status, json body)."""
-
-    def __init__(self, replies):
-        self.replies = list(replies)
-        self.bodies = []
-        outer = self
-
-        class H(BaseHTTPRequestHandler):
-            def do_POST(self):  # noqa: N802
-                n = int(self.headers.get("content-length", 0))
-                outer.bodies.append(json.loads(self.rfile.read(n)))
-                status, body = outer.replies.pop(0) if outer.replies else (500, {"error": "script exhausted"})
-                data = json.dumps(body).encode()
-                self.send_response(status)
-                self.send_header("content-type", "application/json")
-                self.send_header("content-length", str(len(data)))
-                self.end_headers()
-                self.wfile.write(data)
-
-            def log_message(self, *a):
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), H)
-        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *a):
-        self.httpd.shutdown()
-        self.httpd.server_close()
+_FakeServer = ScriptedServer  # each reply: (status, json body)
 
 
 def _completion(message, usage=(12, 3)):

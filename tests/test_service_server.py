@@ -4,10 +4,8 @@ workers, two instances sharing a real redis-server, consistency under concurrent
 from __future__ import annotations
 
 import os
-import shutil
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -21,7 +19,7 @@ from typer.testing import CliRunner  # noqa: E402
 from sort3d.cli import app  # noqa: E402
 from sort3d.scene.io import load_demo_scene, scene_to_dict  # noqa: E402
 from sort3d.service.app import StartupError, is_loopback, resolve_token  # noqa: E402
-from sort3d.service.procs import redis_server, sort3d_server  # noqa: E402
+from sort3d.service.procs import sort3d_server  # noqa: E402
 
 runner = CliRunner()
 TOKEN = "srv-token-6c1f0e9a4b2d"
@@ -147,16 +145,6 @@ def _converse(clients: list, sid: str = "demo_studio") -> None:
     assert c["context"]["previous_target_id"] == b["target_id"]
     assert len({a["target_id"], b["target_id"], c["target_id"]}) == 3  # the rejected chairs stay rejected
     assert d["status"] == "found" and d["target_id"] == c["target_id"]
-
-
-@pytest.fixture(scope="module")
-def redis_url(tmp_path_factory) -> Iterator[str]:
-    if shutil.which("redis-server") is None:
-        if REDIS_REQUIRED:
-            pytest.fail("SORT3D_REQUIRE_REDIS=1 but redis-server is not installed")
-        pytest.skip("redis-server is not installed (apt-get install -y redis-server)")
-    with redis_server(tmp_path_factory.mktemp("redis")) as rs:
-        yield rs.url
 
 
 def test_two_instances_share_one_map_through_redis(redis_url, demo_doc):

@@ -6,6 +6,7 @@ import os
 import shutil
 import sqlite3
 import threading
+import uuid
 from collections.abc import Iterator
 
 import pytest
@@ -29,19 +30,6 @@ def _doc(n: int = 2, sid: str = "s") -> dict:
                                           for i in range(n)]}
 
 
-@pytest.fixture(scope="module")
-def redis_url(tmp_path_factory) -> Iterator[str]:
-    if shutil.which("redis-server") is None:
-        if REDIS_REQUIRED:
-            pytest.fail("SORT3D_REQUIRE_REDIS=1 but redis-server is not installed")
-        pytest.skip("redis-server is not installed (apt-get install -y redis-server)")
-    pytest.importorskip("redis")
-    from sort3d.service.procs import redis_server
-
-    with redis_server(tmp_path_factory.mktemp("redis")) as rs:
-        yield rs.url
-
-
 @pytest.fixture(params=["memory", "sqlite", "redis"])
 def store(request, tmp_path) -> Iterator[SceneStore]:
     if request.param == "memory":
@@ -51,7 +39,7 @@ def store(request, tmp_path) -> Iterator[SceneStore]:
     else:
         from sort3d.service.store import RedisStore
 
-        s = RedisStore(request.getfixturevalue("redis_url"), prefix=f"t{id(tmp_path)}:")
+        s = RedisStore(request.getfixturevalue("redis_url"), prefix=f"t{uuid.uuid4().hex}:")  # unique: id() values are reused
     yield s
     s.close()
 
