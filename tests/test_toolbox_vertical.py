@@ -128,3 +128,23 @@ def test_on_the_wall_is_hanging():
     assert {e["holds"] for e in r.evidence[1:]} == {False}
     w = call_tool(s, "find_supporting", {"target": "wall", "anchor": [2]})
     assert w.ids == [1] and w.evidence[0]["mode"] == "hanging"
+
+
+def test_below_and_above_with_no_overlap_rank_the_objects_beside_the_anchor_first():
+    # a wall-side sink with a bin beside its cabinet and another bin across the room that sits lower;
+    # a window with a bed just in front of the wall and a taller bed far away: nothing is directly
+    # above / below, so closeness to the anchor decides, not the larger vertical gap
+    sc = make_scene("side", [
+        box(1, "sink", (0, 0, 0.85), (0.6, 0.5, 0.2)),
+        box(2, "trash can", (0.45, -0.05, 0.25), (0.3, 0.3, 0.5)),  # beside, just under the rim
+        box(3, "trash can", (0.2, -3.0, 0.15), (0.3, 0.3, 0.3)),  # far away, lower
+        box(4, "window", (3, 2.0, 1.6), (1.2, 0.05, 1.0)),
+        box(5, "bed", (3, 1.0, 0.3), (1.6, 1.9, 0.6)),  # in front of the window wall
+        box(6, "bed", (3, -2.5, 0.2), (1.6, 1.9, 0.4)),  # lower, far away
+    ])
+    r = call_tool(sc, "find_below", {"target": "trash can", "anchor": "sink"})
+    assert r.ids[0] == 2 and not any(e["holds"] for e in r.evidence)
+    r2 = call_tool(sc, "find_above", {"target": "window", "anchor": "bed"})
+    assert r2.evidence[0]["anchor_id"] == 5
+    r3 = call_tool(sc, "find_below", {"target": "bed", "anchor": "window"})
+    assert r3.ids[0] == 5

@@ -32,6 +32,8 @@ HANG_GAP_M = 0.05  # hanging: footprints within 5 cm (IRef-VLA hanging_on: 1 cm)
 HANG_RAISE_M = 0.5  # hanging: bottom more than 0.5 m above the supporter's bottom (IRef-VLA)
 # inside
 INSIDE_FRACTION = 0.5
+# above / below with no footprint overlap: the vertical-gap term fades with the 2-D footprint gap
+SIDE_FADE_M = 1.0
 # bottom-to-top
 LEVEL_TOL_M = 0.05
 E = geo.EPS
@@ -74,13 +76,22 @@ def _pair_tool(description: str) -> Callable[[_PairKernel], Callable[..., ToolRe
     return deco
 
 
+def _gap_term(scene: Scene, lower: np.ndarray, upper: np.ndarray, gap: np.ndarray, box: str) -> np.ndarray:
+    """(len(lower), len(upper)) vertical-gap term of the above / below score: sigmoid(gap / 0.1 m), faded by
+    the 2-D gap between the footprints (1 when they overlap). With nothing directly above or below (a window
+    over a bed, a bin under a wall-side sink), the objects just beside the anchor rank first, not the ones
+    far away that merely sit lower or higher."""
+    fp = geo.pairwise_footprint_distance(scene, lower, upper, box)
+    return 0.4 * _sig(gap / 0.1) * np.exp(-fp / SIDE_FADE_M)
+
+
 def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(len(lower), len(upper)) score that `upper` is above `lower` + components."""
     ov = geo.overlap_ratios(scene, upper, lower, box)  # (L, U)
     gap = geo.z_gap(scene, lower, upper)  # (L, U): zmin(upper) - zmax(lower)
     iom = ov["iom"]
     holds = (gap >= VERTICAL_GAP_M - E) & (iom > VERTICAL_OVERLAP + E)
-    score = holds + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
+    score = holds + 0.5 * np.minimum(iom, 1.0) + _gap_term(scene, lower, upper, gap, box)
     return score, holds, gap, iom
 
 
@@ -109,7 +120,7 @@ def find_below(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResu
         & (iom > 0.5 + E)
     )
     holds = strict | under
-    score = strict + 0.5 * under + 0.5 * np.minimum(iom, 1.0) + 0.4 * _sig(gap / 0.1)
+    score = strict + 0.5 * under + 0.5 * np.minimum(iom, 1.0) + _gap_term(scene, t, a, gap_t, box).T
     k = _best_anchor(score)
     return _vertical_result("find_below", scene, t, a, k, score, holds, gap, iom, "below")
 
