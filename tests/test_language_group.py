@@ -117,3 +117,43 @@ def test_middle_with_a_viewpoint_stays_the_viewers_order():
 def test_middle_of_the_room_is_not_the_groups_middle():
     _got, prog = _answer("the chair in the middle of the room", _scene())
     assert all(getattr(st, "tool", None) != "rank_within_group" for st in prog.steps)
+
+
+def _walls_scene():
+    objs = [
+        # wall A (y = -1.5, two segments) with three chairs against it; wall B (y = 1.5) with two chairs and a
+        # window; a fourth chair stands in the middle of the room between the walls
+        dict(id=1, label="wall", center=[-1.0, -1.55, 1.25], size=[2.0, 0.1, 2.5]),
+        dict(id=2, label="wall", center=[1.0, -1.55, 1.25], size=[2.0, 0.1, 2.5]),
+        dict(id=3, label="wall", center=[0.0, 1.55, 1.25], size=[4.0, 0.1, 2.5]),
+        dict(id=4, label="window", center=[2.0, 1.55, 1.5], size=[1.0, 0.1, 1.0]),
+        dict(id=10, label="chair", center=[-1.0, -1.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=11, label="chair", center=[1.0, -1.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=12, label="chair", center=[0.0, -1.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=13, label="chair", center=[-0.3, 1.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=14, label="chair", center=[2.0, 1.2, 0.6], size=[0.5, 0.5, 1.2]),
+        dict(id=15, label="chair", center=[0.4, 0.3, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    return make_scene("walls-lang", objs)
+
+
+@pytest.mark.parametrize("text", [
+    "There are three chairs on a wall. It is the one in the middle.",
+    "the middle one of the three chairs against the wall",
+    "the chair in the middle of the three chairs by the wall",
+])
+def test_ordering_within_the_counted_group(text):
+    # the middle of the three chairs standing together against one wall, not of all the chairs (15), nor
+    # of those within a relation's threshold
+    s = _walls_scene()
+    got, prog = _answer(text, s)
+    assert got == 12, (text, prog.steps)
+
+
+def test_floor_objects_on_a_wall_stand_against_it():
+    # nothing hangs on the walls: "on the wall" ranks by closeness (the chair in the middle of the room is
+    # not on a wall)
+    s = _walls_scene()
+    prog = compile_utterance("the chair on the wall", s)
+    assert any(getattr(st, "tool", None) == "find_near" for st in prog.steps)
+    assert execute(prog, s).target_id != 15

@@ -26,6 +26,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numpy as np
+
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.labels import normalize
 from ..scene.model import Scene
@@ -302,6 +304,13 @@ class _Compiler:
         return self.anchor_ref(ante, host)
 
     def _constrained_anchor(self, m: Mention, r: NounRef) -> Any:
+        if m.number and m.number >= 2 and m.mods and not (m.sup or m.ordinal or m.attrs or m.neg_attrs):
+            # "between the three chairs by the wall": the counted group, as for a target
+            plan = plan_constraints(m)
+            if plan.items and not plan.exclusions and not any(it.is_ordering for it in plan.items):
+                group = self._counted_group(plan, r.ref, m, m.number, plan.items)
+                if group is not r.ref:
+                    return group
         res = self.compile_np(m, final=False)
         if res is None:
             return r.ref
@@ -350,6 +359,13 @@ class _Compiler:
             got = self._joint(plan, cur, m)
             if got is not None:
                 return got
+        if m.number and m.number >= 2 and plan.primary is not None and plan.primary.is_ordering \
+                and len(plan.items) + bool(plan.attrs) > 1:
+            group = self._counted_group(plan, cur, m, m.number)
+            if group is not cur:
+                got = self.constraint_step(plan.primary, group, m)
+                if got is not None:
+                    return got
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
@@ -420,7 +436,6 @@ class _Compiler:
         ids_all = self.b.ids_of(cur)
         if not ids_all or len(ids_all) < 2:
             return None
-        n = len(ids_all)
         results: list[tuple[str, int | str]] = []
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
@@ -433,7 +448,19 @@ class _Compiler:
                 results.append(got)
         if len(results) < 2:
             return results[-1] if results else None
+        order = self._joint_order(results, ids_all)
+        out = self.b.call("intersect", {"target": order, "other": cur},
+                          f"all {len(results)} constraints together (joint score)")
+        return (out, 0) if out else None
+
+    def _joint_scores(self, results: list[tuple[str, int | str]], ids_all: list[int]
+                      ) -> tuple[dict[int, float], dict[int, int]]:
+        """Per candidate: the joint score (per constraint result, 1 when it holds, if it holds for some but
+        not all, plus up to ``JOINT_RANK_WEIGHT`` for the rank in its ordering) and the number of such
+        informative constraints that hold."""
+        n = len(ids_all)
         score = dict.fromkeys(ids_all, 0.0)
+        nheld = dict.fromkeys(ids_all, 0)
         for var, idx in results:
             held = set(self._held(var, idx, n))
             rank = [i for i in (self.b.ranking(var) or []) if i in score]
@@ -441,13 +468,68 @@ class _Compiler:
                 rank = rank[::-1]  # an ordering read from its end
             informative = 0 < len(held) < n
             for k, i in enumerate(rank):
-                score[i] += (1.0 if informative and i in held else 0.0)
+                if informative and i in held:
+                    score[i] += 1.0
+                    nheld[i] += 1
                 if len(rank) > 1:
                     score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
+        return score, nheld
+
+    def _joint_order(self, results: list[tuple[str, int | str]], ids_all: list[int]) -> list[int]:
+        """The candidates by joint score (:meth:`_joint_scores`); ties keep the input order."""
+        score, _ = self._joint_scores(results, ids_all)
+        return sorted(ids_all, key=lambda i: -score[i])
+
+    def _counted_group(self, plan: ConstraintPlan, cur: Any, m: Mention, size: int,
+                       items: tuple[Constraint, ...] | None = None) -> Any:
+        """"The middle one of the three chairs against the wall", "the left one of the two by the door", "There
+        are three chairs on a wall. It is the one in the middle": the ordering picks within the group the
+        sentence counts, not within those a relation's threshold keeps (often one, or none) nor the whole
+        class. The group is ``size`` candidates that fit the other constraints best (scored jointly) and stand
+        together: of the candidates that fit best, the ``size`` closest to one another."""
+        ids_all = self.b.ids_of(cur)
+        if not ids_all or len(ids_all) <= size:
+            return cur
+        results: list[tuple[str, int | str]] = []
+        if plan.attrs:
+            out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
+                              " ".join(plan.attrs))
+            if out is not None:
+                results.append((out, 0))
+        items = plan.soft if items is None else items
+        for it in items:
+            got = self.constraint_step(it, cur, m)
+            if got is not None:
+                results.append(got)
+        if not results:
+            return cur
+        score, nheld = self._joint_scores(results, ids_all)
         order = sorted(ids_all, key=lambda i: -score[i])
+        best = max(nheld.values())
+        pool = [i for i in order if nheld[i] == best]
+        if len(pool) > size and any(not it.is_ordering for it in items):
+            # (a group given by orderings only, "the two tables on the left", is their first ``size``)
+            group = self._tightest(pool, size, score)
+            order = group + [i for i in order if i not in group]
         out = self.b.call("intersect", {"target": order, "other": cur},
-                          f"all {len(results)} constraints together (joint score)")
-        return (out, 0) if out else None
+                          f"the {size} that fit the other constraints best and stand together (the group the "
+                          f"sentence counts)")
+        return VarRef(var=out, take=size) if out else cur
+
+    def _tightest(self, pool: list[int], size: int, score: dict[int, float]) -> list[int]:
+        """The ``size`` members of ``pool`` standing closest together: each member with its ``size - 1``
+        nearest (centre distance on the floor), the group with the smallest sum of pairwise distances
+        (then the best joint score). Returned in ``pool`` order."""
+        xy = self.scene.centers[self.scene.indices(pool)][:, :2]
+        d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+        best_key: tuple[float, float] | None = None
+        best: list[int] = pool[:size]
+        for k in range(len(pool)):
+            members = np.argsort(d[k], kind="stable")[:size]
+            key = (float(d[np.ix_(members, members)].sum()), -sum(score[pool[j]] for j in members))
+            if best_key is None or key < best_key:
+                best_key, best = key, [pool[j] for j in sorted(members)]
+        return best
 
     def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
         """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""
@@ -549,6 +631,10 @@ class _Compiler:
             ref = self.anchor_ref(a, host)
             if ref is None:
                 continue
+            if isinstance(ref, VarRef) and a.number and a.head == host.head and _GROUP_RELATION.get(kind) == "middle" \
+                    and not self._same_class(target, ref):
+                # "the one in the middle of the three chairs by the wall": the middle member of the counted group
+                return self.same_class_step(kind, rc, ref, ref)
             if self._same_class(target, ref):
                 return self.same_class_step(kind, rc, target, ref)
             refs.append(ref)
@@ -705,7 +791,13 @@ class _Compiler:
             out = self.b.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
             return (out, _ord_index(ordinal, 0)) if out else None
         tool = {"top": "find_on", "bottom": "find_near"}.get(kind, spec.tool)
-        return self._simple(tool, target, ref, why, ordinal)
+        got = self._simple(tool, target, ref, why, ordinal)
+        if kind == "on" and got is not None and anchor_m is not None and (anchor_m.head or "").endswith("wall") \
+                and self.b.holds(got[0]) == 0 and (self.b.count(target) or 0) > 1:
+            # nothing hangs on the wall ("the chairs on the wall", "the bed on the far wall"): floor-standing
+            # objects are "on" a wall when they stand against it, so the candidates rank by closeness
+            return self._simple("find_near", target, ref, why + " (against the wall: nothing hangs on it)", ordinal)
+        return got
 
     def _simple(self, tool: str, target: Any, anchor: Any, why: str, ordinal: int | None) -> Step | None:
         out = self.b.call(tool, {"target": target, "anchor": anchor}, why)
