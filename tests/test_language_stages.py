@@ -119,6 +119,15 @@ def test_parse_negation_and_viewpoint(scene):
     assert p.target.mods[0].neg and p.target.mods[0].kind == "near"
 
 
+def test_parse_negation_stops_at_the_sentence_end(scene):
+    # "no" before an unknown word negates nothing in the next sentence
+    p = parse_of("a chair with no frills. it is next to the desk.", scene)
+    assert p.target.head == "chair"
+    assert [(m.kind, m.neg, m.anchors[0].head) for m in p.target.mods] == [("near", False, "desk")]
+    p2 = parse_of("the chair that is not. next to the desk", scene)
+    assert not any(m.neg for m in p2.target.mods)
+
+
 def test_parse_facing_mid_sentence_is_a_relation(scene):
     p = parse_of("the chair facing the desk", scene)
     assert p.views == [] and p.target.mods[0].kind == "facing"

@@ -965,12 +965,17 @@ class _Parser:
         else:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
+            if k == K.PUNCT and ch.word in _SENTENCE_END:
+                self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
 
     def run(self) -> Parse:
         while self.i < len(self.c):
             self.step()
         return self.finish()
+
+
+_SENTENCE_END = {".", ";", "!", "?"}
 
 
 def _merge_into(t: Mention, m: Mention) -> None:
