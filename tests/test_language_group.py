@@ -157,3 +157,14 @@ def test_floor_objects_on_a_wall_stand_against_it():
     prog = compile_utterance("the chair on the wall", s)
     assert any(getattr(st, "tool", None) == "find_near" for st in prog.steps)
     assert execute(prog, s).target_id != 15
+
+
+@pytest.mark.parametrize("text", [
+    "It is a chair against the wall, the middle one of the three.",
+    "the chair by the wall, in the middle of the three",
+])
+def test_bare_count_after_of_is_the_group_size(text):
+    s = _walls_scene()
+    got, prog = _answer(text, s)
+    assert got == 12, (text, prog.steps)
+    assert "three" not in prog.ignored_words

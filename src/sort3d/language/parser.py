@@ -758,6 +758,26 @@ class _Parser:
         else:
             self.i = save
 
+    def _partitive_count(self) -> bool:
+        """"the right one of the two (on the wall)", "one of three": a bare count after "of" is the size of
+        the target's group (``Mention.number``), read by the compiler as a counted group."""
+        t = self.p.target
+        j = self.i - 1
+        while j >= 0 and self.c[j].kind == K.DET:
+            j -= 1
+        if t is None or j < 0 or self.c[j].toks[-1] != "of" or self._noun_follows(self.i + 1):
+            return False
+        if self.c[j].kind == K.REL and not (t.mods and not t.mods[-1].anchors):
+            return False  # ("in the middle of the three": the relation took no noun phrase, the count is the group)
+        n = _int(self.c[self.i].value)
+        if n < 2:
+            return False
+        if not t.number:
+            t.number = n
+        self.mark(self.i)
+        self.i += 1
+        return True
+
     def _on_trailing_sup(self, ch: Chunk) -> None:
         """"the one that is tallest": a superlative after the target noun."""
         self.mark(self.i)
@@ -952,6 +972,8 @@ class _Parser:
                 self.parse_rel()
         elif k == K.NEG:
             self._on_neg()
+        elif k == K.NUM and self._partitive_count():
+            pass
         elif k == K.ORD and self._ordinal_relation():
             pass
         elif k == K.SUP and self.p.target is not None and self._next_is_not_np_start():
