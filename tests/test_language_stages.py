@@ -128,6 +128,19 @@ def test_parse_negation_stops_at_the_sentence_end(scene):
     assert not any(m.neg for m in p2.target.mods)
 
 
+@pytest.mark.parametrize("text, mods", [
+    ("the chair on the far side", [("farthest", None)]),
+    ("the chair on this side", []),
+    ("the chair on either side", []),
+    ("the chair on one side of the desk", [("near", "desk")]),
+    ("the chair on the desk", [("on", "desk")]),
+])
+def test_parse_on_a_side_is_no_support(scene, text, mods):
+    # "on the far side" / "on this side" name no support ("on top"): only what the side words say is read
+    p = parse_of(text, scene)
+    assert [(m.kind, m.anchors[0].head if m.anchors else None) for m in p.target.mods] == mods
+
+
 def test_parse_facing_mid_sentence_is_a_relation(scene):
     p = parse_of("the chair facing the desk", scene)
     assert p.views == [] and p.target.mods[0].kind == "facing"

@@ -52,6 +52,7 @@ _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "for
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
@@ -457,6 +458,8 @@ class _Parser:
         mod = Mod(kind=kind, neg=self.neg, ordinal=ordinal, words=list(ch.toks), pos=self.next_pos())
         self.neg = False
         anchors: list[Mention] = []
+        if kind == "on" and self._on_a_side(mod):
+            return
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
@@ -493,6 +496,40 @@ class _Parser:
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    def _on_a_side(self, mod: Mod) -> bool:
+        """"on the far side", "on this side", "on one side of the window": "on" names no support here. "On
+        <det> side of X" is by X; with a position word ("on the far side") or nothing after "side", the
+        "on" is dropped and the rest is read as it stands. Returns True when the relation was handled."""
+        j = self.i
+        plain = True
+        while self.kind_at(j) in {K.DET, K.PRON, K.FILL, K.REL, K.SUP} and self.c[j].word not in _SIDE_WORDS:
+            if self.kind_at(j) in {K.REL, K.SUP}:
+                plain = False  # "on the far side", "on the near side of the table"
+            elif self.kind_at(j) == K.FILL and self.c[j].word not in {"either", "each", "other"}:
+                return False
+            elif self.kind_at(j) == K.PRON and self.c[j].word != "one":
+                return False
+            j += 1
+        if j >= len(self.c) or self.c[j].word not in _SIDE_WORDS or len(self.c[j].toks) != 1:
+            return False
+        if plain and self.kind_at(j + 1) == K.FILL and self.c[j + 1].word == "of":
+            # "on one side of the window", "on this side of the table": by it
+            self.mark_range(self.i, j + 2)
+            self.i = j + 2
+            a = self.parse_anchor()
+            if a is None or (a.head is None and not a.pronoun):
+                self.i = j + 2
+                return True
+            mod.kind, mod.anchors = "near", [a]
+            self.last_anchor, self.last_anchor_end = a, self.i
+            self._rel_mod = (self.i, mod)
+            self.attach(mod, False)
+            return True
+        if plain:
+            self.mark_range(self.i, j + 1)
+            self.i = j + 1  # "on this side", "on either side": no constraint we can read
+        return True
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
