@@ -134,6 +134,7 @@ def test_parse_negation_stops_at_the_sentence_end(scene):
     ("the chair on either side", []),
     ("the chair on one side of the desk", [("near", "desk")]),
     ("the chair on the desk", [("on", "desk")]),
+    ("the chair on the middle left.", [("middle", None), ("left", None)]),
 ])
 def test_parse_on_a_side_is_no_support(scene, text, mods):
     # "on the far side" / "on this side" name no support ("on top"): only what the side words say is read

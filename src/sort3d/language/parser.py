@@ -498,9 +498,10 @@ class _Parser:
         self.attach(mod, prev_is_anchor)
 
     def _on_a_side(self, mod: Mod) -> bool:
-        """"on the far side", "on this side", "on one side of the window": "on" names no support here. "On
-        <det> side of X" is by X; with a position word ("on the far side") or nothing after "side", the
-        "on" is dropped and the rest is read as it stands. Returns True when the relation was handled."""
+        """"on the far side", "on this side", "on one side of the window", "on the middle left": "on" names no
+        support here. "On <det> side of X" is by X; with a position word ("on the far side", "on the middle
+        left") or nothing after "side", the "on" is dropped and the rest is read as it stands. Returns True
+        when the relation was handled."""
         j = self.i
         plain = True
         while self.kind_at(j) in {K.DET, K.PRON, K.FILL, K.REL, K.SUP} and self.c[j].word not in _SIDE_WORDS:
@@ -511,6 +512,8 @@ class _Parser:
             elif self.kind_at(j) == K.PRON and self.c[j].word != "one":
                 return False
             j += 1
+        if not plain and j > self.i and self.kind_at(j) not in {K.NOUN, K.ATTR, K.UNK, K.NUM, K.PRON}:
+            return True  # "on the middle left", "on the far right.": position words only, read as they stand
         if j >= len(self.c) or self.c[j].word not in _SIDE_WORDS or len(self.c[j].toks) != 1:
             return False
         if plain and self.kind_at(j + 1) == K.FILL and self.c[j + 1].word == "of":
