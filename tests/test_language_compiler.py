@@ -635,3 +635,10 @@ def test_back_to_the_wall_viewpoint():
     assert answer(p, s) == 7
     q = compile_utterance("facing the wall, the lamp on the left", s)
     assert answer(q, s) == 8
+
+
+@pytest.mark.parametrize("text", ["the chair next to the white one", "the brown chair closest to the white one"])
+def test_described_one_is_another_of_the_class(room, text):
+    # "the white one" has no antecedent: it is the white chair (3), and the target is the chair next to it
+    p = compile_utterance(text, room)
+    assert answer(p, room) == 2, p.steps

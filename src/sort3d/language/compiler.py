@@ -277,7 +277,8 @@ class _Compiler:
     def anchor_ref(self, m: Mention, host: Mention | None = None) -> Any:
         """A reference to the anchor object(s): label phrase, VarRef (take 1) or explicit ids; None if unknown."""
         if m.bare_pronoun:
-            return self._pronoun_ref(m, host)
+            own = self._own_class_one(m, host)
+            return own if own is not None else self._pronoun_ref(m, host)
         if m.head and m.head.split()[-1] in {"room"}:
             return None
         has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
@@ -290,6 +291,21 @@ class _Compiler:
                 self.last_anchor_ref = own
                 return own
         ref: Any = r.ref if not has_constraints or r.n == 1 else self._constrained_anchor(m, r)
+        self.last_anchor_ref = ref
+        return ref
+
+    def _own_class_one(self, m: Mention, host: Mention | None) -> Any:
+        """"the shelf next to the tall skinny one", "the chair beside the black one": a "one" described by
+        attributes, with no other antecedent, is another member of the host's own class, picked by them."""
+        ante = m.antecedent
+        if not (m.one and m.attrs) or m.sup or m.plural or host is None or not host.head \
+                or not (ante is None or ante is m or ante is host or ante.head == host.head):
+            return None
+        one = Mention(head=host.head, attrs=list(m.attrs), words=list(m.attrs) + host.head.split())
+        r = self.resolve_head(one, "anchor", None)
+        if r is None or r.n < 2:
+            return None
+        ref = self._constrained_anchor(one, r)
         self.last_anchor_ref = ref
         return ref
 

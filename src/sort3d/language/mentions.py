@@ -18,6 +18,7 @@ class Mention:
     number: int | None = None  # "two chairs"
     plural: bool = False
     pronoun: bool = False  # "it", "them", "this one"
+    one: bool = False  # the pronoun is "one" ("the tall one"), not "it" / "them"
     mods: list[Mod] = field(default_factory=list)
     words: list[str] = field(default_factory=list)
     view_index: int | None = None  # set when this mention is the object of a viewpoint clause

@@ -310,6 +310,7 @@ class _Parser:
             return self._noun_head(m, start, j)
         if ch.kind == K.PRON:
             m.pronoun = True
+            m.one = ch.word == "one"
             m.plural = m.plural or ch.word in _PLURAL_PRONOUNS
             self.mark_range(start, j + 1)
             self.i = j + 1
