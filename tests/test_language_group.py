@@ -168,3 +168,13 @@ def test_bare_count_after_of_is_the_group_size(text):
     got, prog = _answer(text, s)
     assert got == 12, (text, prog.steps)
     assert "three" not in prog.ignored_words
+
+
+def test_the_side_with_a_count_names_the_group():
+    # "the side with three chairs": the three standing together against wall A, their middle one (12); the
+    # "with" is no relation to the other chairs (the clustered reading would pick another)
+    s = _walls_scene()
+    got, prog = _answer("On the side with 3 chairs pushed against the wall, the middle chair.", s)
+    assert got == 12, prog.steps
+    assert not any(getattr(st, "tool", None) == "rank_within_group" and st.args.get("relation") == "clustered"
+                   for st in prog.steps)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -42,7 +42,7 @@ from .constraints import (
     plan_constraints,
 )
 from .lexicon import ROOM_WORDS
-from .mentions import Mention, Parse, View
+from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
@@ -375,11 +375,18 @@ class _Compiler:
             got = self._joint(plan, cur, m)
             if got is not None:
                 return got
-        if m.number and m.number >= 2 and plan.primary is not None and plan.primary.is_ordering \
-                and len(plan.items) + bool(plan.attrs) > 1:
-            group = self._counted_group(plan, cur, m, m.number)
+        gplan, size = plan, m.number
+        side = self._side_with_count(m)
+        if side is not None:
+            # "on the side with three chairs (pushed against the wall), the middle chair": the count names the
+            # target's group; the "with" is not a relation to the other chairs
+            gplan = plan_constraints(replace(m, mods=[x for x in m.mods if x is not side]))
+            size = size or side.anchors[0].number
+        if size and size >= 2 and gplan.primary is not None and gplan.primary.is_ordering \
+                and len(gplan.items) + bool(gplan.attrs) > 1:
+            group = self._counted_group(gplan, cur, m, size)
             if group is not cur:
-                got = self.constraint_step(plan.primary, group, m)
+                got = self.constraint_step(gplan.primary, group, m)
                 if got is not None:
                     return got
         if plan.attrs:
@@ -495,6 +502,16 @@ class _Compiler:
         """The candidates by joint score (:meth:`_joint_scores`); ties keep the input order."""
         score, _ = self._joint_scores(results, ids_all)
         return sorted(ids_all, key=lambda i: -score[i])
+
+    @staticmethod
+    def _side_with_count(m: Mention) -> Mod | None:
+        """The "with N <the target's own class>" relation of "the side with three chairs, the middle chair"."""
+        for x in m.mods:
+            if x.kind == "with" and not x.neg and len(x.anchors) == 1:
+                a = x.anchors[0]
+                if a.head == m.head and a.number and a.number >= 2 and not (a.mods or a.sup or a.ordinal):
+                    return x
+        return None
 
     def _counted_group(self, plan: ConstraintPlan, cur: Any, m: Mention, size: int,
                        items: tuple[Constraint, ...] | None = None) -> Any:
