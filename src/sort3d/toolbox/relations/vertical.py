@@ -85,12 +85,18 @@ def _gap_term(scene: Scene, lower: np.ndarray, upper: np.ndarray, gap: np.ndarra
     return 0.4 * _sig(gap / 0.1) * np.exp(-fp / SIDE_FADE_M)
 
 
-def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(len(lower), len(upper)) score that `upper` is above `lower` + components."""
+def _above_parts(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(len(lower), len(upper)) holds that `upper` is above `lower`, vertical gap and footprint IoM."""
     ov = geo.overlap_ratios(scene, upper, lower, box)  # (L, U)
     gap = geo.z_gap(scene, lower, upper)  # (L, U): zmin(upper) - zmax(lower)
     iom = ov["iom"]
     holds = (gap >= VERTICAL_GAP_M - E) & (iom > VERTICAL_OVERLAP + E)
+    return holds, gap, iom
+
+
+def _above_scores(scene: Scene, lower: np.ndarray, upper: np.ndarray, box: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(len(lower), len(upper)) score that `upper` is above `lower` + components."""
+    holds, gap, iom = _above_parts(scene, lower, upper, box)
     score = holds + 0.5 * np.minimum(iom, 1.0) + _gap_term(scene, lower, upper, gap, box)
     return score, holds, gap, iom
 
@@ -108,7 +114,7 @@ def find_above(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResu
             "overlapping footprints, or the target stands under the anchor's top within its footprint (a chair "
             "under a table). All candidates best first; evidence gap_m and overlap.")
 def find_below(scene: Scene, t: np.ndarray, a: np.ndarray, box: str) -> ToolResult:
-    s_up, strict, gap_t, iom_t = _above_scores(scene, t, a, box)  # (T, A): anchor above target
+    strict, gap_t, iom_t = _above_parts(scene, t, a, box)  # (T, A): anchor above target
     strict, gap, iom = strict.T, gap_t.T, iom_t.T  # (A, T)
     zlo, zhi = geo.z_bounds(scene)
     ov = geo.overlap_ratios(scene, t, a, box)
