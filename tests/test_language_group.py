@@ -178,3 +178,24 @@ def test_the_side_with_a_count_names_the_group():
     assert got == 12, prog.steps
     assert not any(getattr(st, "tool", None) == "rank_within_group" and st.args.get("relation") == "clustered"
                    for st in prog.steps)
+
+
+def test_a_counted_group_with_no_other_constraint_stands_together():
+    # "the side with two monitors, the bigger one": one of the two standing together (21, 22), not the
+    # largest monitor of the room (33)
+    s = make_scene("monitors", [
+        dict(id=21, label="monitor", center=[0.0, 0.0, 1.0], size=[0.4, 0.1, 0.3]),
+        dict(id=22, label="monitor", center=[0.5, 0.0, 1.0], size=[0.6, 0.1, 0.4]),
+        dict(id=31, label="monitor", center=[4.0, 0.0, 1.0], size=[0.4, 0.1, 0.3]),
+        dict(id=32, label="monitor", center=[5.5, 0.0, 1.0], size=[0.4, 0.1, 0.3]),
+        dict(id=33, label="monitor", center=[7.0, 0.0, 1.0], size=[0.8, 0.1, 0.5]),
+    ])
+    got, prog = _answer("The side with two monitors, the bigger one.", s)
+    assert got == 22, prog.steps
+
+
+def test_the_others_count_is_not_the_group():
+    s = _scene()
+    p, parse, _ = compile_debug("the monitor in the middle of the other two", s)
+    assert parse.target.number is None
+    assert execute(p, s).target_id == 12

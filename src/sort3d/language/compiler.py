@@ -383,7 +383,8 @@ class _Compiler:
             gplan = plan_constraints(replace(m, mods=[x for x in m.mods if x is not side]))
             size = size or side.anchors[0].number
         if size and size >= 2 and gplan.primary is not None and gplan.primary.is_ordering \
-                and len(gplan.items) + bool(gplan.attrs) > 1:
+                and not (isinstance(gplan.primary, RelationConstraint) and gplan.primary.kind == "alone"):
+            # (an isolation, "the one by itself", is against the whole class, not within a counted group)
             group = self._counted_group(gplan, cur, m, size)
             if group is not cur:
                 got = self.constraint_step(gplan.primary, group, m)
@@ -534,13 +535,12 @@ class _Compiler:
             got = self.constraint_step(it, cur, m)
             if got is not None:
                 results.append(got)
-        if not results:
-            return cur
         score, nheld = self._joint_scores(results, ids_all)
         order = sorted(ids_all, key=lambda i: -score[i])
         best = max(nheld.values())
         pool = [i for i in order if nheld[i] == best]
-        if len(pool) > size and any(not it.is_ordering for it in items):
+        if len(pool) > size and (not results or any(not it.is_ordering for it in items)):
+            # (no other constraint: "the bigger of the two monitors" among five is one of the two standing together)
             # (a group given by orderings only, "the two tables on the left", is their first ``size``)
             group = self._tightest(pool, size, score)
             order = group + [i for i in order if i not in group]

@@ -805,6 +805,8 @@ class _Parser:
         t = self.p.target
         j = self.i - 1
         while j >= 0 and self.c[j].kind == K.DET:
+            if self.c[j].word in {"other", "another"}:
+                return False  # "in the middle of the other two": the others' count, not the group's
             j -= 1
         if t is None or j < 0 or self.c[j].toks[-1] != "of" or self._noun_follows(self.i + 1):
             return False
@@ -938,6 +940,7 @@ class _Parser:
         t = Mention(head=cand.head, words=list(cand.words), attrs=list(cand.attrs), sup=cand.sup,
                     ordinal=cand.ordinal, mods=list(cand.mods), plural=cand.plural)
         if pron is not None:
+            t.number = cand.number  # "the side with two monitors, the bigger one": one of those two
             t.attrs = t.attrs + [a for a in pron.attrs if a not in t.attrs]
             t.sup = pron.sup or t.sup
             t.ordinal = pron.ordinal or t.ordinal
