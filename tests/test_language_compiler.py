@@ -642,3 +642,17 @@ def test_described_one_is_another_of_the_class(room, text):
     # "the white one" has no antecedent: it is the white chair (3), and the target is the chair next to it
     p = compile_utterance(text, room)
     assert answer(p, room) == 2, p.steps
+
+
+def test_ordinal_of_a_missing_floor_or_ceiling_counts_from_that_end():
+    # no floor / ceiling objects: "second closest to the ground" is the second lowest, "second closest to the
+    # ceiling" the second highest
+    s = make_scene("levels", [
+        dict(id=1, label="book", center=[0.0, 0.0, 0.2], size=[0.3, 0.2, 0.3]),
+        dict(id=2, label="book", center=[0.0, 0.0, 0.7], size=[0.3, 0.2, 0.3]),
+        dict(id=3, label="book", center=[0.0, 0.0, 1.2], size=[0.3, 0.2, 0.3]),
+        dict(id=4, label="book", center=[0.0, 0.0, 1.7], size=[0.3, 0.2, 0.3]),
+    ])
+    assert answer(compile_utterance("the books second closest to the ground", s), s) == 2
+    assert answer(compile_utterance("the book closest to the floor", s), s) == 1
+    assert answer(compile_utterance("the book second closest to the ceiling", s), s) == 3

@@ -676,6 +676,8 @@ class _Compiler:
             if level is not None:
                 # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
                 out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
+                if rc.ordinal and rc.ordinal > 1:  # "the second closest to the ground"
+                    level = rc.ordinal - 1 if level == 0 else -rc.ordinal
                 return (out, level) if out else None
         if anchors and not refs and room_only:
             got = self.region_step(kind, rc, target, anchors)
