@@ -142,6 +142,22 @@ def test_parse_on_a_side_is_no_support(scene, text, mods):
     assert [(m.kind, m.anchors[0].head if m.anchors else None) for m in p.target.mods] == mods
 
 
+@pytest.mark.parametrize("text, mods", [
+    ("it is the chair closest to the corner.", [("corner", None)]),
+    ("the chair further from the corner", [("corner", -1)]),
+    ("the chair closest to the corner of the room", [("corner", None)]),
+])
+def test_parse_closest_to_the_corner_ranks_by_the_room_corner(scene, text, mods):
+    p = parse_of(text, scene)
+    assert p.target.head == "chair"
+    assert [(m.kind, m.ordinal) for m in p.target.mods] == mods
+
+
+def test_parse_closest_to_the_corner_of_an_object_is_no_room_corner(scene):
+    p = parse_of("the chair closest to the corner of the desk", scene)
+    assert [m.kind for m in p.target.mods] != ["corner"]
+
+
 def test_parse_facing_mid_sentence_is_a_relation(scene):
     p = parse_of("the chair facing the desk", scene)
     assert p.views == [] and p.target.mods[0].kind == "facing"

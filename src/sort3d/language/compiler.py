@@ -654,7 +654,7 @@ class _Compiler:
             return None
         if kind == "corner":
             out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
-            return (out, 0) if out else None
+            return (out, _ord_index(rc.ordinal, 0)) if out else None
         anchors = list(rc.mod.anchors)
         room_only = bool(anchors) and all(self._is_room(a) for a in anchors)
         refs: list[Any] = []

@@ -461,6 +461,8 @@ class _Parser:
         anchors: list[Mention] = []
         if kind == "on" and self._on_a_side(mod):
             return
+        if kind in {"closest", "farthest"} and self._to_the_corner(mod):
+            return
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
@@ -497,6 +499,30 @@ class _Parser:
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    def _to_the_corner(self, mod: Mod) -> bool:
+        """"the one closest to the corner", "further from the corner (of the room)": ranked by the distance to
+        the nearest room corner (a ``corner`` relation; "farther" reads it from its far end)."""
+        j = self.i
+        while self.kind_at(j) == K.DET:
+            j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value != "corner" or j == self.i:
+            return False
+        k = j + 1
+        if self.c[j].toks[-1] == "of":  # "the corner of the room" (a corner of an object is no room corner)
+            while self.kind_at(k) == K.DET:
+                k += 1
+            if self.kind_at(k) != K.NOUN or self.c[k].word.split()[-1] not in lx.ROOM_WORDS:
+                return False
+            k += 1
+        self.mark_range(self.i, k)
+        self.i = k
+        if mod.kind == "farthest" and not mod.ordinal:
+            mod.ordinal = -1  # the far end of the corner ranking
+        mod.kind = "corner"
+        self._rel_mod = (j, mod)
+        self.attach(mod, False)
+        return True
 
     def _on_a_side(self, mod: Mod) -> bool:
         """"on the far side", "on this side", "on one side of the window", "on the middle left": "on" names no
