@@ -134,6 +134,20 @@ def test_shapes():
     assert attribute_score(s, rows, "square")[2] == 1.0 and attribute_score(s, rows, "square")[0] == 0.0
 
 
+def test_square_is_the_main_face():
+    """"the square pillow" standing up: its largest face is square, its footprint is not; a tall cabinet with
+    a square footprint is not square."""
+    s = make_scene("s", [
+        {"id": 1, "label": "pillow", "center": [0, 0, 0.5], "size": [0.15, 0.5, 0.48]},
+        {"id": 2, "label": "pillow", "center": [1, 0, 0.5], "size": [0.15, 0.6, 0.3]},
+        {"id": 3, "label": "cabinet", "center": [3, 0, 0.9], "size": [0.5, 0.5, 1.8]},
+    ])
+    sq = attribute_score(s, [0, 1, 2], "square")
+    assert sq[0] >= MATCH > sq[1]
+    assert sq[2] < MATCH
+    assert attribute_score(s, [2], "round")[0] == 0.8  # round-ish stays a square footprint
+
+
 def test_colour_scores_and_light_dark():
     s = chairs()
     rows = np.arange(5)

@@ -16,7 +16,9 @@
 - **High / low** (higher, lowest, ...): the top of the box above the floor, relative to the same class
   (so a tall floor-standing object is high, and so is a shelf mounted higher on the wall).
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
-  (round-ish: a square footprint, capped at 0.8 unless a caption / label says round).
+  ("square": the two largest box dimensions about equal, i.e. the object's main face is square — a table
+  top, an upright pillow, a picture; round-ish: a square footprint, capped at 0.8 unless a caption / label
+  says round).
 - **Caption / label words**: colour, material and shape words in a caption count as attributes (score
   1); material words (wooden, metal, glass, ...) can only come from captions or labels (0.1 when a
   caption exists without the word, 0.3 when the object has no caption).
@@ -416,7 +418,10 @@ def _features(scene: Scene) -> dict[str, Any]:
         long_s = np.where(multi, 0.5 * aspect + 0.5 * rel_len, aspect)
         wide_aspect = _clip01((a / np.maximum(height, eps) - 1.0) / 1.5)
         wide = np.where(multi, 0.5 * wide_aspect + 0.5 * rel_len, wide_aspect)
-        square = _clip01((b / np.maximum(a, eps) - 0.7) / 0.25)
+        square_fp = _clip01((b / np.maximum(a, eps) - 0.7) / 0.25)  # a square footprint
+        # "square" describes the object's main face (a pillow standing up, a picture, a table top): the two
+        # largest box dimensions are about equal
+        square = _clip01((dims[:, 1] / np.maximum(dims[:, 2], eps) - 0.7) / 0.25)
         shape = {
             "long": long_s,
             "wide": wide,
@@ -426,7 +431,7 @@ def _features(scene: Scene) -> dict[str, Any]:
             "square": square,
             "rectangular": _clip01((0.85 - b / np.maximum(a, eps)) / 0.25),
             "cube": _clip01((dims[:, 0] / np.maximum(dims[:, 2], eps) - 0.6) / 0.3),
-            "round": 0.8 * square,
+            "round": 0.8 * square_fp,
         }
         sizes = {"big": big, "small": 1.0 - big, "medium": 1.0 - np.abs(2 * big - 1.0), "tall": tall,
                  "short": 1.0 - tall, "high": high, "low": 1.0 - high}
