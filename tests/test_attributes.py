@@ -227,6 +227,23 @@ def test_filter_attributes_tool_orders_and_explains():
     assert r2.ids == [3, 1]
 
 
+def test_a_word_every_target_has_does_not_rank_them():
+    """"the big brown chair" among brown chairs: brown is shared, so the size decides (not how close each
+    brown is to the palette's brown)."""
+    s = make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.4, 0.4, 0.8], "color": [130, 85, 50]},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.5], "size": [0.7, 0.7, 1.0], "color": [105, 75, 55]},
+        {"id": 3, "label": "chair", "center": [4, 0, 0.45], "size": [0.5, 0.5, 0.9], "color": [120, 88, 60]},
+    ])
+    r = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["brown"]})
+    assert all(e["holds"] for e in r.evidence) and len(set(r.scores)) == 1
+    r2 = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["big", "brown"]})
+    assert r2.ids[0] == 2 and r2.evidence[0]["score_brown"] < max(e["score_brown"] for e in r2.evidence)
+    # one target alone keeps its score (nothing to tell apart)
+    r3 = call_tool(s, "filter_attributes", {"target": [1], "attributes": ["brown"]})
+    assert r3.scores[0] == pytest.approx(float(attribute_score(s, [0], "brown")[0]))
+
+
 def test_filter_attributes_errors():
     s = chairs()
     with pytest.raises(ToolError, match=r"unknown attribute word\(s\) \['sparkly'\]; accepted: colours"):

@@ -203,6 +203,23 @@ def test_compile_does_not_change_the_parse(scene):
     assert prog.steps
 
 
+def test_joint_scoring_gives_tied_attribute_scores_the_same_credit():
+    """"the wooden chair next to the desk" with no captions: "wooden" cannot tell the chairs apart, so it
+    must not favour the lower id; the closer chair wins."""
+    objs = [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
+        dict(id=2, label="chair", center=[1.9, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
+        dict(id=3, label="chair", center=[8.0, 6.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
+        dict(id=10, label="desk", center=[1.0, 0.0, 0.4], size=[1.2, 0.6, 0.8]),
+    ]
+    sc = make_scene("tied", objs)
+    from sort3d.program.executor import execute
+
+    prog, _, _ = compile_debug("the wooden chair next to the desk", sc)
+    assert any(isinstance(s, CallStep) and s.tool == "intersect" for s in prog.steps)
+    assert execute(prog, sc).target_id == 2
+
+
 def test_joint_scoring_of_several_constraints():
     objs = [
         dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[250, 250, 250]),

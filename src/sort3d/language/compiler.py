@@ -422,11 +422,13 @@ class _Compiler:
             return None
         n = len(ids_all)
         results: list[tuple[str, int | str]] = []
+        attr_var = None
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
             if out is not None:
                 results.append((out, 0))
+                attr_var = out
         for it in plan.items:
             got = self.constraint_step(it, cur, m)
             if got is not None:
@@ -440,7 +442,8 @@ class _Compiler:
             if idx not in (0, None):
                 rank = rank[::-1]  # an ordering read from its end
             informative = 0 < len(held) < n
-            for k, i in enumerate(rank):
+            pos = self._tied_positions(var, rank) if var == attr_var else list(range(len(rank)))
+            for k, i in zip(pos, rank, strict=True):
                 score[i] += (1.0 if informative and i in held else 0.0)
                 if len(rank) > 1:
                     score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
@@ -448,6 +451,24 @@ class _Compiler:
         out = self.b.call("intersect", {"target": order, "other": cur},
                           f"all {len(results)} constraints together (joint score)")
         return (out, 0) if out else None
+
+    def _tied_positions(self, var: str, rank: list[int]) -> list[float]:
+        """Rank positions of ``rank`` (ids, best first) where equal scores share their mean position: an
+        attribute that does not tell two candidates apart ("wooden" with no caption, a colour they all have)
+        gives them the same rank credit instead of favouring the lower id."""
+        b = self.b.interp.bindings.get(var)
+        by_id = {} if b is None else dict(zip(b.ids, b.scores, strict=False))
+        if any(i not in by_id for i in rank):
+            return [float(k) for k in range(len(rank))]
+        out: list[float] = []
+        k = 0
+        while k < len(rank):
+            j = k
+            while j + 1 < len(rank) and abs(by_id[rank[j + 1]] - by_id[rank[k]]) <= 1e-9:
+                j += 1
+            out.extend([(k + j) / 2.0] * (j - k + 1))
+            k = j + 1
+        return out
 
     def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
         """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""

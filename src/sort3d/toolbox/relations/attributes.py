@@ -30,7 +30,8 @@ class AttributeArgs(BaseModel):
     AttributeArgs,
     "All targets ordered by how well they match the attribute words (colour from the object's RGB or "
     "dataset colour names, size / height relative to objects of the same class, shape from box "
-    "proportions, caption words). Evidence: a 0-1 score per word; holds when every word matches.",
+    "proportions, caption words). Evidence: a 0-1 score per word; holds when every word matches. A word "
+    "every target matches does not rank them.",
     category="select",
 )
 def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> ToolResult:
@@ -44,7 +45,10 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> To
     rows = resolve_ref(scene, target, "target")
     per_word = {w: attribute_score(scene, rows, w) for w in words}
     mat = np.stack([per_word[w] for w in words], axis=0)  # (W, R)
-    combined = np.exp(np.log(np.maximum(mat, 1e-6)).mean(axis=0))
+    # a word that every target has ("the brown chair" among brown chairs) does not tell them apart: its
+    # closeness to the word's prototype is noise, so it does not rank them (ties stay ties)
+    shared = (mat >= MATCH).all(axis=1) if len(rows) > 1 else np.zeros(len(words), dtype=bool)
+    combined = np.exp(np.log(np.maximum(np.where(shared[:, None], 1.0, mat), 1e-6)).mean(axis=0))
     holds = (mat >= MATCH).all(axis=0)
     colour_w, size_w, height_w = summary_words(scene, rows)  # object_attributes' words, for these rows only
     colour = [c or "unknown" for c in colour_w]
