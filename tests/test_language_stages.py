@@ -204,8 +204,8 @@ def test_compile_does_not_change_the_parse(scene):
 
 
 def test_joint_scoring_gives_tied_attribute_scores_the_same_credit():
-    """"the wooden chair next to the desk" with no captions: "wooden" cannot tell the chairs apart, so it
-    must not favour the lower id; the closer chair wins."""
+    """"the brown chair next to the desk" among chairs of one colour: the colour cannot tell them apart, so
+    it must not favour the lower id; the closer chair wins."""
     objs = [
         dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
         dict(id=2, label="chair", center=[1.9, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[90, 50, 20]),
@@ -215,9 +215,27 @@ def test_joint_scoring_gives_tied_attribute_scores_the_same_credit():
     sc = make_scene("tied", objs)
     from sort3d.program.executor import execute
 
-    prog, _, _ = compile_debug("the wooden chair next to the desk", sc)
+    prog, _, _ = compile_debug("the brown chair next to the desk", sc)
     assert any(isinstance(s, CallStep) and s.tool == "intersect" for s in prog.steps)
     assert execute(prog, sc).target_id == 2
+
+
+def test_material_word_the_scene_cannot_judge_is_ignored():
+    """"the lamp on the wooden table" with no captions: "wooden" cannot pick one table, so the anchor is any
+    table (not the lowest id of a tie), and the word is reported as ignored."""
+    objs = [
+        dict(id=1, label="lamp", center=[0.0, 0.0, 0.95], size=[0.2, 0.2, 0.3]),
+        dict(id=2, label="lamp", center=[5.0, 1.2, 0.15], size=[0.2, 0.2, 0.3]),
+        dict(id=10, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=11, label="table", center=[5.0, 0.0, 0.4], size=[1.2, 0.6, 0.8]),
+    ]
+    sc = make_scene("wood", objs)
+    from sort3d.program.executor import execute
+
+    prog, _, _ = compile_debug("the lamp on the wooden table", sc)
+    assert not any(isinstance(s, CallStep) and s.tool == "filter_attributes" for s in prog.steps)
+    assert execute(prog, sc).target_id == 1
+    assert "wooden" in prog.ignored_words
 
 
 def test_joint_scoring_of_several_constraints():

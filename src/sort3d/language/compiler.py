@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..scene.attributes import attribute_evident
 from ..scene.labels import normalize
 from ..scene.model import Scene
 from .builder import ProgramBuilder
@@ -278,7 +279,10 @@ class _Compiler:
             return self._pronoun_ref(m, host)
         if m.head and m.head.split()[-1] in {"room"}:
             return None
-        has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
+        attrs = self._evident(m.attrs)
+        if len(attrs) < len(m.attrs) and not (m.mods or m.sup or m.ordinal):
+            self.ignored.extend(a for a in m.attrs if a not in attrs)  # (compile_np lists them otherwise)
+        has_constraints = bool(attrs or m.mods or m.sup or m.ordinal)
         r = self.resolve_head(m, "anchor", host)
         if r is None:
             return None
@@ -290,6 +294,19 @@ class _Compiler:
         ref: Any = r.ref if not has_constraints or r.n == 1 else self._constrained_anchor(m, r)
         self.last_anchor_ref = ref
         return ref
+
+    def _evident(self, attrs: Any) -> tuple[str, ...]:
+        """The attribute words this scene can judge (material words no caption of the scene names are not)."""
+        return tuple(a for a in attrs if a and attribute_evident(self.scene, a))
+
+    def _plan(self, m: Mention) -> ConstraintPlan:
+        """``plan_constraints`` without the attribute words the scene cannot judge (listed as ignored)."""
+        plan = plan_constraints(m)
+        attrs = self._evident(plan.attrs)
+        if attrs == plan.attrs:
+            return plan
+        dropped = tuple(a for a in plan.attrs if a not in attrs)
+        return replace(plan, attrs=attrs, rejected_attrs=plan.rejected_attrs + dropped)
 
     def _pronoun_ref(self, m: Mention, host: Mention | None) -> Any:
         ante = m.antecedent
@@ -337,7 +354,7 @@ class _Compiler:
             return (out, 0) if out else None
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
-        plan = plan_constraints(m)
+        plan = self._plan(m)
         if final and self.b.count(base) == 1 and _compares(plan):
             base = self._with_variants(m, r, base)
         if self.b.count(base) == 1 and final:

@@ -550,6 +550,18 @@ def attribute_score(scene: Scene, rows: ArrayLike, word: str) -> np.ndarray:
     return out
 
 
+def attribute_evident(scene: Scene, word: str) -> bool:
+    """Can this scene tell its objects apart by ``word``? False for a phrase made only of material / style
+    words ("wooden", "leather") when no caption or label of the scene names them: every object would get
+    the same "unknown" score, and ranking on it would pick an arbitrary one."""
+    atoms = parse_attribute(word)
+    if not atoms or not all(a in MATERIAL_WORDS for a in atoms):
+        return True
+    f = _features(scene)
+    return any(c is not None and a in c for a in atoms for c in f["cap"]) or any(
+        a in la for a in atoms for la in f["label_atoms"])
+
+
 def _size_word(v: float, large: str, small: str) -> str:
     return large if v >= MATCH else (small if v <= 1 - MATCH else "medium")
 
@@ -627,6 +639,7 @@ def object_attributes(scene: Scene) -> list[dict[str, Any]]:
 __all__ = [
     "MATCH",
     "UnknownAttributeError",
+    "attribute_evident",
     "attribute_score",
     "attribute_vocabulary",
     "color_name",
