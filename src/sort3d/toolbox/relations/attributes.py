@@ -47,7 +47,7 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> To
     mat = np.stack([per_word[w] for w in words], axis=0)  # (W, R)
     # a word that every target has ("the brown chair" among brown chairs) does not tell them apart: its
     # closeness to the word's prototype is noise, so it does not rank them (ties stay ties)
-    shared: np.ndarray = (mat >= MATCH).all(axis=1) if len(rows) > 1 else np.zeros(len(words), dtype=bool)
+    shared = np.asarray((mat >= MATCH).all(axis=1)) & (len(rows) > 1)
     combined = np.exp(np.log(np.maximum(np.where(shared[:, None], 1.0, mat), 1e-6)).mean(axis=0))
     holds = (mat >= MATCH).all(axis=0)
     colour_w, size_w, height_w = summary_words(scene, rows)  # object_attributes' words, for these rows only
