@@ -134,6 +134,21 @@ def test_shapes():
     assert attribute_score(s, rows, "square")[2] == 1.0 and attribute_score(s, rows, "square")[0] == 0.0
 
 
+def test_skinny_is_narrow_not_thin():
+    """"the tall skinny cabinet": skinny / slim / slender say the object is narrow for its height; "thin"
+    stays the smallest dimension (a thin board)."""
+    s = make_scene("s", [
+        {"id": 1, "label": "cabinet", "center": [0, 0, 0.9], "size": [0.4, 0.5, 1.8]},
+        {"id": 2, "label": "cabinet", "center": [3, 0, 0.9], "size": [0.06, 1.2, 1.8]},
+    ])
+    for word in ("skinny", "slim", "slender"):
+        sk = attribute_score(s, [0, 1], word)
+        assert sk[0] > sk[1], word
+    assert np.allclose(attribute_score(s, [0, 1], "skinny"), attribute_score(s, [0, 1], "narrow"))
+    th = attribute_score(s, [0, 1], "thin")
+    assert th[1] > th[0]
+
+
 def test_square_is_the_main_face():
     """"the square pillow" standing up: its largest face is square, its footprint is not; a tall cabinet with
     a square footprint is not square."""

@@ -144,7 +144,7 @@ SYNONYMS = _by_canonical({
     "big": "large, huge, giant, enormous, massive, oversized",
     "small": "little, tiny, mini, miniature, compact",
     "medium": "mid, average, moderate",
-    "thin": "skinny, slim, slender",
+    "narrow": "skinny, slim, slender",  # an object's width ("the tall skinny cabinet"); "thin" is its depth
     "wide": "broad",
     "long": "elongated, lengthy",
     "round": "circular, rounded, cylindrical, oval",
