@@ -231,3 +231,13 @@ def test_through_the_door_is_an_entering_viewpoint():
     sc = make_scene("hall", objs)
     p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
     assert p.target.head == "jug" and [v.role for v in p.views] == ["enter"]  # jug: the jar at compile time
+
+
+def test_a_shape_noun_predicate_keeps_its_colour():
+    """"the door is a blue rectangle": the shape noun is an attribute, so the colour before it counts."""
+    objs = [dict(id=1, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.1, 2.0], color=[200, 200, 200]),
+            dict(id=2, label="door", center=[3.0, 0.0, 1.0], size=[0.9, 0.1, 2.0], color=[40, 70, 190])]
+    sc = make_scene("doors", objs)
+    p = parse_of("this is a door. the door is a blue rectangle.", sc)
+    assert p.target.head == "door" and "blue" in p.target.attrs
+    assert answer("this is a door. the door is a blue rectangle.", sc) == 2

@@ -150,7 +150,7 @@ SYNONYMS = _by_canonical({
     "round": "circular, rounded, cylindrical, oval",
     "cube": "cubic, cuboid, boxy",
     "square": "squared",
-    "rectangular": "oblong",
+    "rectangular": "oblong, rectangle",
     "light": "bright, pale",
     "dark": "deep",
     "wooden": "wood",
