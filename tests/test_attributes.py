@@ -134,6 +134,14 @@ def test_shapes():
     assert attribute_score(s, rows, "square")[2] == 1.0 and attribute_score(s, rows, "square")[0] == 0.0
 
 
+def test_misspelt_colour_words():
+    assert parse_attribute("bronw") == ["brown"] and parse_attribute("balck") == ["black"]
+    assert parse_attribute("yello") == ["yellow"] and parse_attribute("biege") == ["beige"]
+    assert parse_attribute("dark bronw") == ["dark brown"]
+    for word in ("back", "brow", "while", "bed", "lack", "whit"):  # real words (or too short to tell) stay
+        assert parse_attribute(word) is None, word
+
+
 def test_skinny_is_narrow_not_thin():
     """"the tall skinny cabinet": skinny / slim / slender say the object is narrow for its height; "thin"
     stays the smallest dimension (a thin board)."""

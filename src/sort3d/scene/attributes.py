@@ -193,12 +193,33 @@ _FILLER = {"very", "really", "quite", "slightly", "rather", "somewhat", "the", "
 _ATOMS = COLOR_WORDS | COLOR_BASES | LIGHTNESS_WORDS | SIZE_WORDS | SHAPE_WORDS | MATERIAL_WORDS
 
 
+def _colour_typos() -> dict[str, str]:
+    """Misspelt colour words -> the colour: two neighbouring letters swapped ("bronw", "balck"), or one letter
+    left out with at least 5 letters left ("yello", "purpl"; shorter ones are often real words: "back",
+    "brow"), never at the first letter, and not itself a word this module knows."""
+    out: dict[str, str] = {}
+    for w in sorted(COLOR_BASES | {"grey"}):
+        if len(w) < 4:
+            continue
+        forms = {w[:i] + w[i + 1] + w[i] + w[i + 2:] for i in range(1, len(w) - 1)}
+        forms |= {f for f in (w[:i] + w[i + 1:] for i in range(1, len(w))) if len(f) >= 5}
+        for f in forms:
+            if f != w and f not in SYNONYMS and f not in _ATOMS:
+                out.setdefault(f, SYNONYMS.get(w, w))
+    return out
+
+
+_COLOUR_TYPOS = _colour_typos()
+
+
 def _canon_token(t: str) -> str | None:
     t = t.lower()
     for table in (_COMPARATIVES, _ISH):
         if t in table:
             return table[t]
     t = SYNONYMS.get(t, t)
+    if t not in _ATOMS:
+        t = _COLOUR_TYPOS.get(t, t)
     return t if t in _ATOMS else None
 
 
