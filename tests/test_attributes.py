@@ -137,7 +137,7 @@ def test_shapes():
 def test_misspelt_colour_words():
     assert parse_attribute("bronw") == ["brown"] and parse_attribute("balck") == ["black"]
     assert parse_attribute("yello") == ["yellow"] and parse_attribute("biege") == ["beige"]
-    assert parse_attribute("dark bronw") == ["dark brown"]
+    assert parse_attribute("dark bronw") == ["dark brown"] and parse_attribute("redish") == ["red"]
     for word in ("back", "brow", "while", "bed", "lack", "whit"):  # real words (or too short to tell) stay
         assert parse_attribute(word) is None, word
 

@@ -174,7 +174,7 @@ _COMPARATIVES = _by_canonical({
     "flat": "flatter, flattest",
 })
 _ISH = _by_canonical({
-    "red": "reddish",
+    "red": "reddish, redish",
     "brown": "brownish",
     "gray": "grayish, greyish",
     "blue": "bluish, blueish",
