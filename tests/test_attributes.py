@@ -267,6 +267,18 @@ def test_a_word_every_target_has_does_not_rank_them():
     assert r3.scores[0] == pytest.approx(float(attribute_score(s, [0], "brown")[0]))
 
 
+def test_a_comparative_still_compares_when_every_target_has_the_attribute():
+    s = make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [60, 50, 45]},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [20, 20, 22]},
+    ])
+    assert (attribute_score(s, [0, 1], "dark") >= MATCH).all()  # both read dark
+    r = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["darker"]})
+    assert r.ids[0] == 2 and r.scores[0] > r.scores[1]
+    r2 = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["dark"]})
+    assert r2.scores[0] == r2.scores[1]  # the plain word does not rank them
+
+
 def test_filter_attributes_errors():
     s = chairs()
     with pytest.raises(ToolError, match=r"unknown attribute word\(s\) \['sparkly'\]; accepted: colours"):

@@ -264,6 +264,12 @@ def parse_attribute(word: str) -> list[str] | None:
     return list(dict.fromkeys(atoms))
 
 
+def is_comparative(word: str) -> bool:
+    """Is some word of the phrase a comparative / superlative ("darker", "the lightest", "bigger")? Those
+    compare the candidates, even when every one of them has the plain attribute."""
+    return isinstance(word, str) and any(t in _COMPARATIVES for t in re.findall(r"[a-z]+", word.lower()))
+
+
 def is_attribute_word(word: str) -> bool:
     """Does ``attribute_score`` understand this word / phrase?"""
     return parse_attribute(word) is not None
@@ -665,6 +671,7 @@ __all__ = [
     "attribute_vocabulary",
     "color_name",
     "is_attribute_word",
+    "is_comparative",
     "object_attributes",
     "parse_attribute",
     "srgb_to_lab",

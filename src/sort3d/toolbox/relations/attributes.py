@@ -7,7 +7,14 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, Field
 
-from ...scene.attributes import MATCH, attribute_score, parse_attribute, summary_words, vocabulary_summary
+from ...scene.attributes import (
+    MATCH,
+    attribute_score,
+    is_comparative,
+    parse_attribute,
+    summary_words,
+    vocabulary_summary,
+)
 from ...scene.model import Scene
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
 from ._common import STRICT, ranked, target_field
@@ -46,8 +53,10 @@ def filter_attributes(scene: Scene, target: ObjRef, attributes: list[str]) -> To
     per_word = {w: attribute_score(scene, rows, w) for w in words}
     mat = np.stack([per_word[w] for w in words], axis=0)  # (W, R)
     # a word that every target has ("the brown chair" among brown chairs) does not tell them apart: its
-    # closeness to the word's prototype is noise, so it does not rank them (ties stay ties)
-    shared = np.asarray((mat >= MATCH).all(axis=1)) & (len(rows) > 1)
+    # closeness to the word's prototype is noise, so it does not rank them (ties stay ties); a comparative
+    # ("the darker one") still compares them
+    plain = np.array([not is_comparative(w) for w in words], dtype=bool)
+    shared = np.asarray((mat >= MATCH).all(axis=1)) & plain & (len(rows) > 1)
     combined = np.exp(np.log(np.maximum(np.where(shared[:, None], 1.0, mat), 1e-6)).mean(axis=0))
     holds = (mat >= MATCH).all(axis=0)
     colour_w, size_w, height_w = summary_words(scene, rows)  # object_attributes' words, for these rows only
