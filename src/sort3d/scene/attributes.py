@@ -18,10 +18,14 @@
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
   ("square": the two largest box dimensions about equal, i.e. the object's main face is square — a table
   top, an upright pillow, a picture; round-ish: a square footprint, capped at 0.8 unless a caption / label
-  says round).
+  says round). "Skinny" / "slim" / "slender" are *narrow* (width for the height); "thin" is the smallest
+  dimension; "rectangle" is rectangular.
 - **Caption / label words**: colour, material and shape words in a caption count as attributes (score
   1); material words (wooden, metal, glass, ...) can only come from captions or labels (0.1 when a
-  caption exists without the word, 0.3 when the object has no caption).
+  caption exists without the word, 0.3 when the object has no caption); ``attribute_evident`` says
+  whether a scene can judge a word at all (a material word no caption or label names: no).
+- **Misspellings**: a colour word with two neighbouring letters swapped, or one letter (not the first)
+  left out of a word of 6+ letters ("bronw", "balck", "yello", "biege"), unless that is a known word.
 
 ``attribute_score(scene, rows, word)`` returns scores in [0, 1]; a word "holds" at ``>= MATCH``.
 Multi-word phrases combine their words by product ("big brown"); "light"/"dark" + colour uses the
