@@ -134,6 +134,43 @@ def test_shapes():
     assert attribute_score(s, rows, "square")[2] == 1.0 and attribute_score(s, rows, "square")[0] == 0.0
 
 
+def test_misspelt_colour_words():
+    assert parse_attribute("bronw") == ["brown"] and parse_attribute("balck") == ["black"]
+    assert parse_attribute("yello") == ["yellow"] and parse_attribute("biege") == ["beige"]
+    assert parse_attribute("dark bronw") == ["dark brown"] and parse_attribute("redish") == ["red"]
+    for word in ("back", "brow", "while", "bed", "lack", "whit"):  # real words (or too short to tell) stay
+        assert parse_attribute(word) is None, word
+
+
+def test_skinny_is_narrow_not_thin():
+    """"the tall skinny cabinet": skinny / slim / slender say the object is narrow for its height; "thin"
+    stays the smallest dimension (a thin board)."""
+    s = make_scene("s", [
+        {"id": 1, "label": "cabinet", "center": [0, 0, 0.9], "size": [0.4, 0.5, 1.8]},
+        {"id": 2, "label": "cabinet", "center": [3, 0, 0.9], "size": [0.06, 1.2, 1.8]},
+    ])
+    for word in ("skinny", "slim", "slender"):
+        sk = attribute_score(s, [0, 1], word)
+        assert sk[0] > sk[1], word
+    assert np.allclose(attribute_score(s, [0, 1], "skinny"), attribute_score(s, [0, 1], "narrow"))
+    th = attribute_score(s, [0, 1], "thin")
+    assert th[1] > th[0]
+
+
+def test_square_is_the_main_face():
+    """"the square pillow" standing up: its largest face is square, its footprint is not; a tall cabinet with
+    a square footprint is not square."""
+    s = make_scene("s", [
+        {"id": 1, "label": "pillow", "center": [0, 0, 0.5], "size": [0.15, 0.5, 0.48]},
+        {"id": 2, "label": "pillow", "center": [1, 0, 0.5], "size": [0.15, 0.6, 0.3]},
+        {"id": 3, "label": "cabinet", "center": [3, 0, 0.9], "size": [0.5, 0.5, 1.8]},
+    ])
+    sq = attribute_score(s, [0, 1, 2], "square")
+    assert sq[0] >= MATCH > sq[1]
+    assert sq[2] < MATCH
+    assert attribute_score(s, [2], "round")[0] == 0.8  # round-ish stays a square footprint
+
+
 def test_colour_scores_and_light_dark():
     s = chairs()
     rows = np.arange(5)
@@ -211,6 +248,35 @@ def test_filter_attributes_tool_orders_and_explains():
     assert "chair 2" in r.message
     r2 = call_tool(s, "filter_attributes", {"target": [1, 3], "attributes": ["red"]})
     assert r2.ids == [3, 1]
+
+
+def test_a_word_every_target_has_does_not_rank_them():
+    """"the big brown chair" among brown chairs: brown is shared, so the size decides (not how close each
+    brown is to the palette's brown)."""
+    s = make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.4, 0.4, 0.8], "color": [130, 85, 50]},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.5], "size": [0.7, 0.7, 1.0], "color": [105, 75, 55]},
+        {"id": 3, "label": "chair", "center": [4, 0, 0.45], "size": [0.5, 0.5, 0.9], "color": [120, 88, 60]},
+    ])
+    r = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["brown"]})
+    assert all(e["holds"] for e in r.evidence) and len(set(r.scores)) == 1
+    r2 = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["big", "brown"]})
+    assert r2.ids[0] == 2 and r2.evidence[0]["score_brown"] < max(e["score_brown"] for e in r2.evidence)
+    # one target alone keeps its score (nothing to tell apart)
+    r3 = call_tool(s, "filter_attributes", {"target": [1], "attributes": ["brown"]})
+    assert r3.scores[0] == pytest.approx(float(attribute_score(s, [0], "brown")[0]))
+
+
+def test_a_comparative_still_compares_when_every_target_has_the_attribute():
+    s = make_scene("s", [
+        {"id": 1, "label": "chair", "center": [0, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [60, 50, 45]},
+        {"id": 2, "label": "chair", "center": [2, 0, 0.4], "size": [0.5, 0.5, 0.8], "color": [20, 20, 22]},
+    ])
+    assert (attribute_score(s, [0, 1], "dark") >= MATCH).all()  # both read dark
+    r = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["darker"]})
+    assert r.ids[0] == 2 and r.scores[0] > r.scores[1]
+    r2 = call_tool(s, "filter_attributes", {"target": "chair", "attributes": ["dark"]})
+    assert r2.scores[0] == r2.scores[1]  # the plain word does not rank them
 
 
 def test_filter_attributes_errors():

@@ -29,6 +29,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..scene.attributes import attribute_evident
 from ..scene.labels import normalize
 from ..scene.model import Scene
 from .builder import ProgramBuilder
@@ -281,7 +282,10 @@ class _Compiler:
             return own if own is not None else self._pronoun_ref(m, host)
         if m.head and m.head.split()[-1] in {"room"}:
             return None
-        has_constraints = bool(m.attrs or m.mods or m.sup or m.ordinal)
+        attrs = self._evident(m.attrs)
+        if len(attrs) < len(m.attrs) and not (m.mods or m.sup or m.ordinal):
+            self.ignored.extend(a for a in m.attrs if a not in attrs)  # (compile_np lists them otherwise)
+        has_constraints = bool(attrs or m.mods or m.sup or m.ordinal)
         r = self.resolve_head(m, "anchor", host)
         if r is None:
             return None
@@ -308,6 +312,19 @@ class _Compiler:
         ref = self._constrained_anchor(one, r)
         self.last_anchor_ref = ref
         return ref
+
+    def _evident(self, attrs: Any) -> tuple[str, ...]:
+        """The attribute words this scene can judge (material words no caption of the scene names are not)."""
+        return tuple(a for a in attrs if a and attribute_evident(self.scene, a))
+
+    def _plan(self, m: Mention) -> ConstraintPlan:
+        """``plan_constraints`` without the attribute words the scene cannot judge (listed as ignored)."""
+        plan = plan_constraints(m)
+        attrs = self._evident(plan.attrs)
+        if attrs == plan.attrs:
+            return plan
+        dropped = tuple(a for a in plan.attrs if a not in attrs)
+        return replace(plan, attrs=attrs, rejected_attrs=plan.rejected_attrs + dropped)
 
     def _pronoun_ref(self, m: Mention, host: Mention | None) -> Any:
         ante = m.antecedent
@@ -362,7 +379,7 @@ class _Compiler:
             return (out, 0) if out else None
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
-        plan = plan_constraints(m)
+        plan = self._plan(m)
         if final and self.b.count(base) == 1 and _compares(plan):
             base = self._with_variants(m, r, base)
         if self.b.count(base) == 1 and final:
@@ -380,7 +397,7 @@ class _Compiler:
         if side is not None:
             # "on the side with three chairs (pushed against the wall), the middle chair": the count names the
             # target's group; the "with" is not a relation to the other chairs
-            gplan = plan_constraints(replace(m, mods=[x for x in m.mods if x is not side]))
+            gplan = self._plan(replace(m, mods=[x for x in m.mods if x is not side]))
             size = size or side.anchors[0].number
         if size and size >= 2 and gplan.primary is not None and gplan.primary.is_ordering \
                 and not (isinstance(gplan.primary, RelationConstraint) and gplan.primary.kind == "alone"):
@@ -461,27 +478,30 @@ class _Compiler:
         if not ids_all or len(ids_all) < 2:
             return None
         results: list[tuple[str, int | str]] = []
+        attr_var = None
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
             if out is not None:
                 results.append((out, 0))
+                attr_var = out
         for it in plan.items:
             got = self.constraint_step(it, cur, m)
             if got is not None:
                 results.append(got)
         if len(results) < 2:
             return results[-1] if results else None
-        order = self._joint_order(results, ids_all)
+        order = self._joint_order(results, ids_all, attr_var)
         out = self.b.call("intersect", {"target": order, "other": cur},
                           f"all {len(results)} constraints together (joint score)")
         return (out, 0) if out else None
 
-    def _joint_scores(self, results: list[tuple[str, int | str]], ids_all: list[int]
-                      ) -> tuple[dict[int, float], dict[int, int]]:
+    def _joint_scores(self, results: list[tuple[str, int | str]], ids_all: list[int],
+                      attr_var: str | None = None) -> tuple[dict[int, float], dict[int, int]]:
         """Per candidate: the joint score (per constraint result, 1 when it holds, if it holds for some but
-        not all, plus up to ``JOINT_RANK_WEIGHT`` for the rank in its ordering) and the number of such
-        informative constraints that hold."""
+        not all, plus up to ``JOINT_RANK_WEIGHT`` for the rank in its ordering; the attribute result
+        ``attr_var`` gives tied scores the same rank credit) and the number of such informative
+        constraints that hold."""
         n = len(ids_all)
         score = dict.fromkeys(ids_all, 0.0)
         nheld = dict.fromkeys(ids_all, 0)
@@ -491,7 +511,8 @@ class _Compiler:
             if idx not in (0, None):
                 rank = rank[::-1]  # an ordering read from its end
             informative = 0 < len(held) < n
-            for k, i in enumerate(rank):
+            pos = self._tied_positions(var, rank) if var == attr_var else list(range(len(rank)))
+            for k, i in zip(pos, rank, strict=True):
                 if informative and i in held:
                     score[i] += 1.0
                     nheld[i] += 1
@@ -499,9 +520,10 @@ class _Compiler:
                     score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
         return score, nheld
 
-    def _joint_order(self, results: list[tuple[str, int | str]], ids_all: list[int]) -> list[int]:
+    def _joint_order(self, results: list[tuple[str, int | str]], ids_all: list[int],
+                     attr_var: str | None = None) -> list[int]:
         """The candidates by joint score (:meth:`_joint_scores`); ties keep the input order."""
-        score, _ = self._joint_scores(results, ids_all)
+        score, _ = self._joint_scores(results, ids_all, attr_var)
         return sorted(ids_all, key=lambda i: -score[i])
 
     @staticmethod
@@ -525,17 +547,19 @@ class _Compiler:
         if not ids_all or len(ids_all) <= size:
             return cur
         results: list[tuple[str, int | str]] = []
+        attr_var = None
         if plan.attrs:
             out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
                               " ".join(plan.attrs))
             if out is not None:
                 results.append((out, 0))
+                attr_var = out
         items = plan.soft if items is None else items
         for it in items:
             got = self.constraint_step(it, cur, m)
             if got is not None:
                 results.append(got)
-        score, nheld = self._joint_scores(results, ids_all)
+        score, nheld = self._joint_scores(results, ids_all, attr_var)
         order = sorted(ids_all, key=lambda i: -score[i])
         best = max(nheld.values())
         pool = [i for i in order if nheld[i] == best]
@@ -563,6 +587,24 @@ class _Compiler:
             if best_key is None or key < best_key:
                 best_key, best = key, [pool[j] for j in sorted(members)]
         return best
+
+    def _tied_positions(self, var: str, rank: list[int]) -> list[float]:
+        """Rank positions of ``rank`` (ids, best first) where equal scores share their mean position: an
+        attribute that does not tell two candidates apart ("wooden" with no caption, a colour they all have)
+        gives them the same rank credit instead of favouring the lower id."""
+        b = self.b.interp.bindings.get(var)
+        by_id = {} if b is None else dict(zip(b.ids, b.scores, strict=False))
+        if any(i not in by_id for i in rank):
+            return [float(k) for k in range(len(rank))]
+        out: list[float] = []
+        k = 0
+        while k < len(rank):
+            j = k
+            while j + 1 < len(rank) and abs(by_id[rank[j + 1]] - by_id[rank[k]]) <= 1e-9:
+                j += 1
+            out.extend([(k + j) / 2.0] * (j - k + 1))
+            k = j + 1
+        return out
 
     def _narrow(self, cur: Any, var: str, h: int | None) -> Any:
         """Keep the ``h`` best of ``var`` when that is fewer than the current candidates (half when unknown)."""

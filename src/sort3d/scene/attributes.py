@@ -16,10 +16,16 @@
 - **High / low** (higher, lowest, ...): the top of the box above the floor, relative to the same class
   (so a tall floor-standing object is high, and so is a shelf mounted higher on the wall).
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
-  (round-ish: a square footprint, capped at 0.8 unless a caption / label says round).
+  ("square": the two largest box dimensions about equal, i.e. the object's main face is square — a table
+  top, an upright pillow, a picture; round-ish: a square footprint, capped at 0.8 unless a caption / label
+  says round). "Skinny" / "slim" / "slender" are *narrow* (width for the height); "thin" is the smallest
+  dimension; "rectangle" is rectangular.
 - **Caption / label words**: colour, material and shape words in a caption count as attributes (score
   1); material words (wooden, metal, glass, ...) can only come from captions or labels (0.1 when a
-  caption exists without the word, 0.3 when the object has no caption).
+  caption exists without the word, 0.3 when the object has no caption); ``attribute_evident`` says
+  whether a scene can judge a word at all (a material word no caption or label names: no).
+- **Misspellings**: a colour word with two neighbouring letters swapped, or one letter (not the first)
+  left out of a word of 6+ letters ("bronw", "balck", "yello", "biege"), unless that is a known word.
 
 ``attribute_score(scene, rows, word)`` returns scores in [0, 1]; a word "holds" at ``>= MATCH``.
 Multi-word phrases combine their words by product ("big brown"); "light"/"dark" + colour uses the
@@ -142,13 +148,13 @@ SYNONYMS = _by_canonical({
     "big": "large, huge, giant, enormous, massive, oversized",
     "small": "little, tiny, mini, miniature, compact",
     "medium": "mid, average, moderate",
-    "thin": "skinny, slim, slender",
+    "narrow": "skinny, slim, slender",  # an object's width ("the tall skinny cabinet"); "thin" is its depth
     "wide": "broad",
     "long": "elongated, lengthy",
     "round": "circular, rounded, cylindrical, oval",
     "cube": "cubic, cuboid, boxy",
     "square": "squared",
-    "rectangular": "oblong",
+    "rectangular": "oblong, rectangle",
     "light": "bright, pale",
     "dark": "deep",
     "wooden": "wood",
@@ -172,7 +178,7 @@ _COMPARATIVES = _by_canonical({
     "flat": "flatter, flattest",
 })
 _ISH = _by_canonical({
-    "red": "reddish",
+    "red": "reddish, redish",
     "brown": "brownish",
     "gray": "grayish, greyish",
     "blue": "bluish, blueish",
@@ -191,12 +197,33 @@ _FILLER = {"very", "really", "quite", "slightly", "rather", "somewhat", "the", "
 _ATOMS = COLOR_WORDS | COLOR_BASES | LIGHTNESS_WORDS | SIZE_WORDS | SHAPE_WORDS | MATERIAL_WORDS
 
 
+def _colour_typos() -> dict[str, str]:
+    """Misspelt colour words -> the colour: two neighbouring letters swapped ("bronw", "balck"), or one letter
+    left out with at least 5 letters left ("yello", "purpl"; shorter ones are often real words: "back",
+    "brow"), never at the first letter, and not itself a word this module knows."""
+    out: dict[str, str] = {}
+    for w in sorted(COLOR_BASES | {"grey"}):
+        if len(w) < 4:
+            continue
+        forms = {w[:i] + w[i + 1] + w[i] + w[i + 2:] for i in range(1, len(w) - 1)}
+        forms |= {f for f in (w[:i] + w[i + 1:] for i in range(1, len(w))) if len(f) >= 5}
+        for f in forms:
+            if f != w and f not in SYNONYMS and f not in _ATOMS:
+                out.setdefault(f, SYNONYMS.get(w, w))
+    return out
+
+
+_COLOUR_TYPOS = _colour_typos()
+
+
 def _canon_token(t: str) -> str | None:
     t = t.lower()
     for table in (_COMPARATIVES, _ISH):
         if t in table:
             return table[t]
     t = SYNONYMS.get(t, t)
+    if t not in _ATOMS:
+        t = _COLOUR_TYPOS.get(t, t)
     return t if t in _ATOMS else None
 
 
@@ -239,6 +266,12 @@ def parse_attribute(word: str) -> list[str] | None:
         i += 1
     # dedupe, keep order
     return list(dict.fromkeys(atoms))
+
+
+def is_comparative(word: str) -> bool:
+    """Is some word of the phrase a comparative / superlative ("darker", "the lightest", "bigger")? Those
+    compare the candidates, even when every one of them has the plain attribute."""
+    return isinstance(word, str) and any(t in _COMPARATIVES for t in re.findall(r"[a-z]+", word.lower()))
 
 
 def is_attribute_word(word: str) -> bool:
@@ -416,7 +449,10 @@ def _features(scene: Scene) -> dict[str, Any]:
         long_s = np.where(multi, 0.5 * aspect + 0.5 * rel_len, aspect)
         wide_aspect = _clip01((a / np.maximum(height, eps) - 1.0) / 1.5)
         wide = np.where(multi, 0.5 * wide_aspect + 0.5 * rel_len, wide_aspect)
-        square = _clip01((b / np.maximum(a, eps) - 0.7) / 0.25)
+        square_fp = _clip01((b / np.maximum(a, eps) - 0.7) / 0.25)  # a square footprint
+        # "square" describes the object's main face (a pillow standing up, a picture, a table top): the two
+        # largest box dimensions are about equal
+        square = _clip01((dims[:, 1] / np.maximum(dims[:, 2], eps) - 0.7) / 0.25)
         shape = {
             "long": long_s,
             "wide": wide,
@@ -426,7 +462,7 @@ def _features(scene: Scene) -> dict[str, Any]:
             "square": square,
             "rectangular": _clip01((0.85 - b / np.maximum(a, eps)) / 0.25),
             "cube": _clip01((dims[:, 0] / np.maximum(dims[:, 2], eps) - 0.6) / 0.3),
-            "round": 0.8 * square,
+            "round": 0.8 * square_fp,
         }
         sizes = {"big": big, "small": 1.0 - big, "medium": 1.0 - np.abs(2 * big - 1.0), "tall": tall,
                  "short": 1.0 - tall, "high": high, "low": 1.0 - high}
@@ -545,6 +581,18 @@ def attribute_score(scene: Scene, rows: ArrayLike, word: str) -> np.ndarray:
     return out
 
 
+def attribute_evident(scene: Scene, word: str) -> bool:
+    """Can this scene tell its objects apart by ``word``? False for a phrase made only of material / style
+    words ("wooden", "leather") when no caption or label of the scene names them: every object would get
+    the same "unknown" score, and ranking on it would pick an arbitrary one."""
+    atoms = parse_attribute(word)
+    if not atoms or not all(a in MATERIAL_WORDS for a in atoms):
+        return True
+    f = _features(scene)
+    return any(c is not None and a in c for a in atoms for c in f["cap"]) or any(
+        a in la for a in atoms for la in f["label_atoms"])
+
+
 def _size_word(v: float, large: str, small: str) -> str:
     return large if v >= MATCH else (small if v <= 1 - MATCH else "medium")
 
@@ -622,10 +670,12 @@ def object_attributes(scene: Scene) -> list[dict[str, Any]]:
 __all__ = [
     "MATCH",
     "UnknownAttributeError",
+    "attribute_evident",
     "attribute_score",
     "attribute_vocabulary",
     "color_name",
     "is_attribute_word",
+    "is_comparative",
     "object_attributes",
     "parse_attribute",
     "srgb_to_lab",
