@@ -231,3 +231,40 @@ def test_through_the_door_is_an_entering_viewpoint():
     sc = make_scene("hall", objs)
     p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
     assert p.target.head == "jug" and [v.role for v in p.views] == ["enter"]  # jug: the jar at compile time
+
+
+# ------------------------------------------------------------------ parts of a table's footprint
+@pytest.fixture(scope="module")
+def long_table():
+    """A 2.4 m x 1.0 m table along x with a chair at each short end and two along a long side."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[2.4, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[1.55, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=3, label="chair", center=[-0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north side
+        dict(id=4, label="chair", center=[0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north side
+        dict(id=5, label="chair", center=[0.4, -2.5, 0.45], size=[0.5, 0.5, 0.9]),  # far away
+        dict(id=6, label="lamp", center=[0.9, 0.75, 0.8], size=[0.3, 0.3, 1.6]),
+        dict(id=7, label="box", center=[3.0, 3.0, 0.2], size=[0.4, 0.4, 0.4]),  # square: no ends
+        dict(id=8, label="cup", center=[3.45, 3.0, 0.1], size=[0.1, 0.1, 0.1]),
+        dict(id=9, label="cup", center=[3.0, 3.45, 0.1], size=[0.1, 0.1, 0.1]),
+    ]
+    return make_scene("long_table", objs)
+
+
+@pytest.mark.parametrize("text", ["the chair at the end of the table", "the chair on the end of the table",
+                                  "the chair at the head of the table", "the chair on the short side of the table",
+                                  "this is a chair. it is at the end of the table."])
+def test_end_of_a_table_is_beyond_its_short_side(long_table, text):
+    assert answer(text, long_table) == 2, text
+
+
+def test_long_side_of_a_table_is_beside_it(long_table):
+    p = parse_of("the chair at the long side of the table", long_table)
+    assert [m.kind for m in p.target.mods] == ["long_side"]
+    assert answer("the chair at the long side of the table near the lamp", long_table) == 4
+
+
+def test_end_of_a_square_object_is_by_it(long_table):
+    """A footprint with no ends: the plain "near" reading (both cups are by the box)."""
+    p = compile_utterance("the cup at the end of the box", long_table)
+    assert any(s.tool == "find_near" for s in p.steps if getattr(s, "op", "") == "call")

@@ -44,6 +44,7 @@ from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
+from .placement import end_order
 from .regions import region_key, region_marker_ids
 from .relations import RELATION_KINDS, KindSpec
 from .tokens import tokenize
@@ -62,7 +63,7 @@ _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "foo
 _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
-    "between": "middle", "middle": "middle",
+    "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
@@ -78,6 +79,7 @@ _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
+_END_KINDS = {"end_of": "end", "long_side": "long"}  # parts of the anchor's footprint (placement.py)
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
 
@@ -570,6 +572,11 @@ class _Compiler:
             got = self.facing_step(kind, rc, target, refs)
             if got is not None:
                 return got
+        if refs and kind in _END_KINDS:
+            got = self.end_step(kind, rc, target, refs)
+            if got is not None:
+                return got
+            kind, spec = "near", RELATION_KINDS["near"]  # an anchor with no ends: by it
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
@@ -604,6 +611,22 @@ class _Compiler:
             return None
         why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def end_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"the chair at the end of the table", "at the long side of the desk": the candidates beyond one of
+        the anchor's short ends (beside a long side) and near it, as an explicit order of those that hold,
+        best first. None (the plain "near" reading) when the anchor has no ends or none holds."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        got = end_order(self.scene, ids, anchor_ids, _END_KINDS[kind])
+        if got is None or got[1] == 0:
+            return None
+        order, held = got
+        part = "short ends" if kind == "end_of" else "long sides"
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} (by its {part})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def _is_room(self, a: Mention) -> bool:

@@ -54,6 +54,10 @@ _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
+# parts of a footprint that are relations of their own (placement.py): "at the end of the table"
+_PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end_of", "short side": "end_of",
+               "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
+               "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
@@ -443,6 +447,9 @@ class _Parser:
         if m2 is not None and m2.head and not m2.unknown:
             m2.attrs = [a for a in m.attrs if a not in _PART_SHAPES] + m2.attrs
             m2.part = self.c[j - 1].word if j > save else (m.words or [""])[-1]
+            shape = next((a for a in m.attrs if a in _PART_SHAPES), None)
+            if shape is not None:
+                m2.part = f"{shape} {m2.part}"  # "the short side of the table"
             return m2
         self.i = save
         return m
@@ -474,6 +481,8 @@ class _Parser:
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
+        if mod.kind == "near" and anchors and anchors[0].part in _PART_KINDS:
+            mod.kind = _PART_KINDS[anchors[0].part]  # "on the end of the table", "at the long side of the desk"
         if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
                 and not self._room_mention(anchors[0]):
             mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner

@@ -47,6 +47,10 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "has_on": KindSpec("find_supporting"),  # "with X on top", "has X on it"
     "contains": KindSpec("find_supporting"),  # "containing X": X on or in it
     "far": KindSpec("order_by_distance", superlative=True, order="farthest"),
+    # "at the end of the table", "at the long side of the table": by that part of the anchor's footprint
+    # (placement.py); the plain "near" reading when the anchor has no ends
+    "end_of": KindSpec("find_near"),
+    "long_side": KindSpec("find_near"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
 }
@@ -63,10 +67,10 @@ _RAW: dict[str, list[str]] = {
     "near": ["near", "near to", "nearby", "next to", "right next to", "directly next to", "beside", "besides",
              "by", "right by", "close to", "very close to", "adjacent to", "adjacent", "alongside",
              "along", "against", "up against", "pushed against", "leaning against", "touching", "in contact with",
-             "at the end of", "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
+             "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
              "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
              "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
-             "towards", "toward", "up to", "next", "on the edge of", "at the foot of", "at the head of",
+             "towards", "toward", "up to", "next", "on the edge of",
              "in the vicinity of", "within reach of", "flush with", "nestled by", "hugging", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
@@ -147,6 +151,12 @@ _RAW: dict[str, list[str]] = {
               "apart from the rest", "away from the others", "away from the rest", "far from the others",
               "farthest from the others", "furthest from the others", "set apart", "off by itself",
               "off on its own", "away from all the others", "away from everything"],
+    "end_of": ["at the end of", "at the foot of", "at the head of", "at either end of", "at one end of",
+               "on either end of", "at the ends of", "at the short end of", "at the short side of",
+               "on the short side of", "at the narrow end of", "on the short end of", "at the shorter side of",
+               "on the shorter side of", "sitting at the end of", "at the very end of"],
+    "long_side": ["at the long side of", "on the long side of", "along the long side of", "at the longer side of",
+                  "on the longer side of"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
 }
 

@@ -1,0 +1,97 @@
+"""Where an object stands against another one's footprint: "at the end of the table", "at the long side of
+the table", "pushed in / tucked under the desk", "pulled out from the table".
+
+These phrases name a part of the anchor's footprint (its short ends, its long sides) or how far the object
+reaches into it, not only nearness. Each is read in the anchor's own box frame (the oriented box when the
+scene has one, its long axis as the length):
+
+- *end* ("at the end / head / foot of", "on the short side of"): the object is beyond one of the anchor's
+  short ends rather than beside a long side — its excess past the length is larger than its excess past the
+  width — and within ``NEAR_GAP`` of the footprint;
+- *long side* ("at the long side of"): the opposite;
+- *tucked* ("pushed in", "tucked under", "pulled into", "pulled up to"): the object's centre is at most
+  ``TUCKED_DEPTH`` outside the anchor's footprint (a chair pushed under a table has its centre at or inside
+  the table's edge; a pulled-out one stands half a chair further out);
+- *pulled out* ("pulled out from", "pushed away from", "pulled back from"): among the objects within
+  ``NEAR_GAP`` of the anchor, the ones whose centres are farthest out.
+
+An anchor whose footprint is about square (``MIN_ELONGATION``) has no ends: the compiler then keeps the plain
+"near" reading. Every function returns the candidates best first and how many of them hold.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene.model import Scene
+
+__all__ = ["MIN_ELONGATION", "NEAR_GAP", "TUCKED_DEPTH", "end_order", "tucked_order"]
+
+NEAR_GAP = 0.8  # metres between an object's footprint and the anchor's for "at the end of" to hold
+TUCKED_DEPTH = 0.2  # metres: a tucked-in object's centre is at most this far outside the anchor's footprint
+MIN_ELONGATION = 1.25  # length / width below which a footprint has no ends
+
+
+def _local(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Targets in each anchor's box frame: (T, A) |offset along the long axis|, |offset across it|,
+    the half length and half width (A,), and (T, A) footprint gaps along and across (negative inside)."""
+    c = scene.centers[t_rows, :2][:, None, :] - scene.obb_center[a_rows, :2][None]  # (T, A, 2)
+    h = scene.obb_heading[a_rows]
+    cos, sin = np.cos(h)[None], np.sin(h)[None]
+    x = c[..., 0] * cos + c[..., 1] * sin
+    y = -c[..., 0] * sin + c[..., 1] * cos
+    sx, sy = scene.obb_size[a_rows, 0] / 2.0, scene.obb_size[a_rows, 1] / 2.0
+    long_x = sx >= sy
+    u = np.abs(np.where(long_x[None], x, y))
+    v = np.abs(np.where(long_x[None], y, x))
+    hl, hw = np.maximum(sx, sy), np.minimum(sx, sy)
+    # the target's own half extents shrink the gaps (a chair's centre is half a chair away from its edge)
+    t_half = np.minimum(scene.obb_size[t_rows, 0], scene.obb_size[t_rows, 1])[:, None] / 2.0
+    return u, v, hl, hw, u - hl[None] - t_half, v - hw[None] - t_half
+
+
+def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: str = "end"
+              ) -> tuple[list[int], int] | None:
+    """Candidates at the short ends (``side="end"``) or the long sides (``"long"``) of the anchors, best first,
+    and how many hold; None when no anchor is elongated enough to have ends."""
+    t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
+    if not len(t_rows) or not len(a_rows):
+        return None
+    u, v, hl, hw, along, across = _local(scene, t_rows, a_rows)
+    elongated = hl >= MIN_ELONGATION * np.maximum(hw, 1e-6)
+    if not elongated.any():
+        return None
+    gap = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))  # (T, A) footprint to footprint, about
+    excess = along - across if side == "end" else across - along
+    ok = elongated[None] & (gap <= NEAR_GAP) & (excess > 0)
+    # per target: its best anchor (holding first, then the nearest)
+    score = np.where(ok, 1.0 + excess - 0.5 * gap, -gap)
+    score = np.where(elongated[None], score, -np.inf)
+    best = score.max(axis=1)
+    order = np.argsort(-best, kind="stable")
+    held = int(ok.any(axis=1).sum())
+    return [int(target_ids[k]) for k in order], held
+
+
+def tucked_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], out: bool = False
+                 ) -> tuple[list[int], int] | None:
+    """Candidates pushed in under the anchors (``out``: pulled out from them), best first, and how many hold."""
+    t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
+    if not len(t_rows) or not len(a_rows):
+        return None
+    u, v, hl, hw, _, _ = _local(scene, t_rows, a_rows)
+    du, dv = u - hl[None], v - hw[None]
+    # signed distance of the target's centre to the anchor's footprint rectangle (negative inside)
+    sd = np.where((du <= 0) & (dv <= 0), np.maximum(du, dv), np.hypot(np.maximum(du, 0), np.maximum(dv, 0)))
+    depth = sd.min(axis=1)  # (T,) at the anchor it reaches furthest into
+    if not out:
+        order = np.argsort(depth, kind="stable")
+        held = int((depth <= TUCKED_DEPTH).sum())
+    else:
+        t_half = np.maximum(scene.obb_size[t_rows, 0], scene.obb_size[t_rows, 1]) / 2.0
+        near = depth - t_half <= NEAR_GAP
+        key = np.where(near, -depth, np.inf)
+        order = np.argsort(key, kind="stable")
+        held = int((near & (depth > TUCKED_DEPTH)).sum())
+    return [int(target_ids[k]) for k in order], held
