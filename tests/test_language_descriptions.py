@@ -268,3 +268,35 @@ def test_end_of_a_square_object_is_by_it(long_table):
     """A footprint with no ends: the plain "near" reading (both cups are by the box)."""
     p = compile_utterance("the cup at the end of the box", long_table)
     assert any(s.tool == "find_near" for s in p.steps if getattr(s, "op", "") == "call")
+
+
+# ------------------------------------------------------------------ anchors the scene does not have
+@pytest.fixture(scope="module")
+def no_window():
+    objs = [
+        dict(id=1, label="radiator", center=[0.0, 3.9, 0.4], size=[1.2, 0.15, 0.6]),
+        dict(id=2, label="chair", center=[0.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[0.0, 3.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="kitchen counter", center=[3.0, 0.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=5, label="stool", center=[1.0, 2.0, 0.35], size=[0.4, 0.4, 0.7]),
+        dict(id=6, label="stool", center=[3.0, 0.6, 0.35], size=[0.4, 0.4, 0.7]),
+        dict(id=7, label="massage chair", center=[-2.0, 0.5, 0.5], size=[0.8, 0.9, 1.0]),
+    ]
+    return make_scene("no_window", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair closest to the window", 3),  # the radiator stands under it
+    ("the chair nearest the air conditioner", 3),
+    ("the stool at the bar", 6),  # a bar is a counter
+    ("the stool next to the coffee maker", 6),  # appliances stand on the counter
+    ("the chair closest to the recliner", 2),
+])
+def test_a_missing_anchor_is_read_through_what_stands_there(no_window, text, expected):
+    assert answer(text, no_window) == expected, text
+
+
+def test_a_proxy_is_never_a_target(no_window):
+    """A radiator is no window: "the window" itself stays not found."""
+    p = compile_utterance("the window on the left", no_window)
+    assert execute(p, no_window).target_id is None

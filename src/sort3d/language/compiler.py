@@ -39,7 +39,7 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
-from .lexicon import ROOM_WORDS
+from .lexicon import ANCHOR_PROXIES, ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
@@ -254,6 +254,8 @@ class _Compiler:
                     break
         if r is not None and r.how in {"overlap", "embedding"} and is_own(r):
             r = None
+        if r is None and role == "anchor":
+            r = self._proxy(m, is_own)
         if r is None:
             self.ignored.extend(m.words or m.head.split())
             self.notes.append(f"no scene object for {m.head!r} ({role})")
@@ -263,6 +265,20 @@ class _Compiler:
         if m.unknown:
             self.understood.update(m.words)
         return r
+
+    def _proxy(self, m: Mention, is_own: Callable[[NounRef | None], bool]) -> NounRef | None:
+        """An anchor the scene does not have, read through an object that stands where it is ("the chair
+        closest to the window" with no window but a radiator under it; "the chair at the bar": the counter)."""
+        head = m.head or ""
+        for key in dict.fromkeys((head, head.split()[-1] if head else "")):
+            for alt in ANCHOR_PROXIES.get(key, ()):
+                r = self.index.resolve(alt)
+                if r is not None and r.how in {"exact", "synonym"} and not is_own(r):
+                    self.notes.append(f"{head!r} not in the scene; read through the {alt} (anchor)")
+                    if m.unknown:
+                        self.understood.update(m.words)
+                    return r
+        return None
 
     def surface_ids(self, words: list[str]) -> list[int]:
         """Ids whose raw label is exactly the words as written (case-insensitive)."""

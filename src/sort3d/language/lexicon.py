@@ -216,7 +216,11 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "stool": ("stool", "footstool", "ottoman"),
     "ottoman": ("ottoman", "footstool", "stool"),
     "armchair": ("armchair", "sofa chair", "chair"),
-    "recliner": ("recliner", "armchair", "sofa chair"),
+    "recliner": ("recliner", "massage chair", "armchair", "sofa chair"),
+    "massage chair": ("massage chair", "recliner", "armchair"),
+    "bunk": ("bunk bed", "loft bed"),
+    "bunk bed": ("bunk bed", "loft bed", "bed"),
+    "loft bed": ("loft bed", "bunk bed", "bed"),
     "rug": ("rug", "carpet", "mat"),
     "carpet": ("carpet", "rug", "mat"),
     "mat": ("mat", "rug", "bath mat"),
@@ -301,6 +305,25 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     # parts of objects: nouns, but never objects of their own
     "backrest": (), "back rest": (), "armrest": (), "arm rest": (), "headboard": (), "head board": (),
     "footboard": (), "foot board": (), "handle": (), "knob": (), "leg": (), "drawer handle": (),
+}
+
+# anchors the scene may not have, read through the objects that stand where they are (anchors only, never a
+# target: a radiator is no window). Radiators and heaters stand under windows (in the ScanNet scans that have
+# both, 89 % of radiators are within 0.3 m of a window); a bar is a counter; counter tops sit on the base
+# cabinets; kitchen appliances stand on the counter.
+ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
+    "window": ("radiator", "heater"),
+    "windows": ("radiator", "heater"),
+    "air conditioner": ("radiator", "heater"),
+    "air conditioning": ("radiator", "heater"),
+    "ac": ("radiator", "heater"),
+    "bar": ("counter", "kitchen counter", "kitchen island"),
+    "counter": ("kitchen island", "kitchen cabinets", "kitchen cabinet", "cabinet", "cabinets"),
+    "countertop": ("kitchen island", "kitchen cabinets", "kitchen cabinet", "cabinet", "cabinets"),
+    "coffee maker": ("kitchen counter", "counter"),
+    "coffee machine": ("kitchen counter", "counter"),
+    "toaster": ("kitchen counter", "counter"),
+    "kettle": ("kitchen counter", "counter"),
 }
 
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be
