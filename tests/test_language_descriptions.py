@@ -300,3 +300,32 @@ def test_a_proxy_is_never_a_target(no_window):
     """A radiator is no window: "the window" itself stays not found."""
     p = compile_utterance("the window on the left", no_window)
     assert execute(p, no_window).target_id is None
+
+
+# ------------------------------------------------------------------ contact and height
+@pytest.fixture(scope="module")
+def wall_room():
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.5], size=[6.0, 0.1, 3.0]),
+        dict(id=2, label="chair", center=[-1.0, 2.3, 0.45], size=[0.5, 0.5, 0.9]),  # 0.45 m off the wall
+        dict(id=3, label="chair", center=[1.0, 2.7, 0.45], size=[0.5, 0.5, 0.9]),  # touching it
+        dict(id=4, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="book", center=[2.0, 0.0, 0.1], size=[0.3, 0.2, 0.05]),
+        dict(id=6, label="book", center=[2.0, 0.0, 0.5], size=[0.3, 0.2, 0.05]),
+        dict(id=7, label="book", center=[2.0, 0.0, 0.9], size=[0.3, 0.2, 0.05]),
+        dict(id=8, label="lamp", center=[-1.8, 2.3, 0.8], size=[0.3, 0.3, 1.6]),
+    ]
+    return make_scene("wall_room", objs)
+
+
+def test_against_the_wall_is_contact_not_nearness(wall_room):
+    """Both chairs by the wall are "near" it (within the adaptive 0.5-1 m); only one is against it."""
+    assert answer("the chair against the wall", wall_room) == 3
+    assert answer("the chair that is up against the wall", wall_room) == 3
+    assert answer("the chair against the wall closest to the lamp", wall_room) == 3
+    assert answer("the chair that is not against the wall", wall_room) != 3
+
+
+def test_second_closest_to_a_missing_ground_is_second_lowest(wall_room):
+    assert answer("the book second closest to the ground", wall_room) == 6
+    assert answer("the book closest to the ground", wall_room) == 5

@@ -46,7 +46,7 @@ from .orientation import facing_order, has_known_fronts, is_table_like, side_fac
 from .parser import parse_chunks
 from .placement import end_order
 from .regions import region_key, region_marker_ids
-from .relations import RELATION_KINDS, KindSpec
+from .relations import CONTACT_GAP, RELATION_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -64,6 +64,7 @@ _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
     "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered",
+    "against": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
@@ -575,6 +576,9 @@ class _Compiler:
             if level is not None:
                 # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
                 out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
+                self.understood.update(anchors[0].words)
+                if rc.ordinal and rc.ordinal > 0:  # "the second closest to the ground"
+                    level = rc.ordinal - 1 if level == 0 else -rc.ordinal
                 return (out, level) if out else None
         if anchors and not refs and room_only:
             got = self.region_step(kind, rc, target, anchors)
@@ -744,6 +748,9 @@ class _Compiler:
             out = self.b.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
             return (out, _ord_index(ordinal, 0)) if out else None
         tool = {"top": "find_on", "bottom": "find_near"}.get(kind, spec.tool)
+        if kind == "against":  # in contact: the smallest gap, holding within CONTACT_GAP
+            out = self.b.call(tool, {"target": target, "anchor": ref, "max_distance": CONTACT_GAP}, why)
+            return (out, _ord_index(ordinal, 0)) if out else None
         return self._simple(tool, target, ref, why, ordinal)
 
     def _simple(self, tool: str, target: Any, anchor: Any, why: str, ordinal: int | None) -> Step | None:

@@ -61,7 +61,7 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
-_MULTI_ANCHOR_KINDS = {"near", "closest", "farthest", "with", "on", "above", "below"}
+_MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
 _PLURAL_PRONOUNS = {"them", "ones", "these", "those", "their"}
 _ANCHOR_LEAD = {"of", "to", "the", "from", "with", "at", "in", "on", "by"}
@@ -75,7 +75,7 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 # stands in the inverse relation to it
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
-                 "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
+                 "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 

@@ -50,6 +50,8 @@ RELATION_KINDS: dict[str, KindSpec] = {
     # "at the end of the table", "at the long side of the table": by that part of the anchor's footprint
     # (placement.py); the plain "near" reading when the anchor has no ends
     "end_of": KindSpec("find_near"),
+    # "against the wall", "touching the desk": in contact, a gap of at most CONTACT_GAP
+    "against": KindSpec("find_near"),
     "long_side": KindSpec("find_near"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
@@ -66,12 +68,12 @@ def _p(text: str) -> tuple[str, ...]:
 _RAW: dict[str, list[str]] = {
     "near": ["near", "near to", "nearby", "next to", "right next to", "directly next to", "beside", "besides",
              "by", "right by", "close to", "very close to", "adjacent to", "adjacent", "alongside",
-             "along", "against", "up against", "pushed against", "leaning against", "touching", "in contact with",
+             "along",
              "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
              "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
              "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
              "towards", "toward", "up to", "next", "on the edge of",
-             "in the vicinity of", "within reach of", "flush with", "nestled by", "hugging", "the nearest to",
+             "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
              "covering", "covers", "surrounded by", "straddled by", "flanked by"],
@@ -155,6 +157,10 @@ _RAW: dict[str, list[str]] = {
                "on either end of", "at the ends of", "at the short end of", "at the short side of",
                "on the short side of", "at the narrow end of", "on the short end of", "at the shorter side of",
                "on the shorter side of", "sitting at the end of", "at the very end of"],
+    "against": ["against", "up against", "pushed against", "leaning against", "touching", "in contact with",
+                "flush with", "hugging", "right against", "directly against", "pushed up against", "butted against",
+                "butted up against", "tight against", "flat against", "resting against", "placed against",
+                "sitting against", "standing against", "backed against", "flush against", "pressed against"],
     "long_side": ["at the long side of", "on the long side of", "along the long side of", "at the longer side of",
                   "on the longer side of"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
@@ -180,6 +186,8 @@ SUPPORT_TAILS: list[tuple[str, ...]] = [
                     "in it", "inside it", "inside", "in them", "on", "over it"]
 ]
 SUPPORT_TAILS.sort(key=len, reverse=True)
+
+CONTACT_GAP = 0.3  # metres between two boxes that still touch ("against the wall"): scans leave gaps
 
 # relation kinds whose anchor is a room structure that may be absent from the scene: near the wall
 STRUCTURE_FALLBACK = {"wall": "near", "floor": "bottom", "ceiling": "top"}
