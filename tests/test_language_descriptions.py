@@ -329,3 +329,9 @@ def test_against_the_wall_is_contact_not_nearness(wall_room):
 def test_second_closest_to_a_missing_ground_is_second_lowest(wall_room):
     assert answer("the book second closest to the ground", wall_room) == 6
     assert answer("the book closest to the ground", wall_room) == 5
+
+
+def test_the_opposite_side_of_the_room_from_x_is_far_from_x(wall_room):
+    p = parse_of("the chair on the opposite side of the room from the lamp", wall_room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("farthest", ["lamp"])]
+    assert answer("the chair on the opposite side of the room from the lamp", wall_room) == 3

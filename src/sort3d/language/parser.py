@@ -478,6 +478,7 @@ class _Parser:
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
+        self._room_side_anchor(mod, anchors)
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
@@ -502,6 +503,24 @@ class _Parser:
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
+        """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":
+        the object after "from" / "as" is the anchor, not the room."""
+        nxt = self.peek()
+        if len(anchors) != 1 or not self._room_mention(anchors[0]) or nxt is None or len(nxt.toks) != 1 \
+                or nxt.word not in {"from", "as"}:
+            return
+        save = self.i
+        self.mark(self.i)
+        self.i += 1
+        a = self.parse_anchor()
+        if a is None or not a.head or self._room_mention(a):
+            self.i = save
+            return
+        anchors[0] = a
+        if mod.kind not in {"farthest", "far", "across"}:
+            mod.kind = "near"  # "the same side of the room as X", "the part of the room with X"
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
