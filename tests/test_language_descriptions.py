@@ -335,3 +335,12 @@ def test_the_opposite_side_of_the_room_from_x_is_far_from_x(wall_room):
     p = parse_of("the chair on the opposite side of the room from the lamp", wall_room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("farthest", ["lamp"])]
     assert answer("the chair on the opposite side of the room from the lamp", wall_room) == 3
+
+
+def test_far_left_side_of_the_table_is_an_ordering_at_the_table(long_table):
+    p = parse_of("it is a chair. it is on the far left side of the table.", long_table)
+    assert p.target.sup == ("left", 0)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["table"])]
+    assert "table" not in compile_utterance("the chair to the far right of the table", long_table).ignored_words
+    p = parse_of("the chair on the far left side of the room", long_table)
+    assert p.target.mods == []  # a room side is no anchor

@@ -794,6 +794,27 @@ class _Parser:
             t.sup = ch.value  # type: ignore[assignment]
             t.sup_pos = self.next_pos()
         self.i += 1
+        if t is not None and isinstance(ch.value, tuple) and ch.value[0] in {"left", "front"}:
+            self._sup_side_of(t)
+
+    def _sup_side_of(self, t: Mention) -> None:
+        """"on the far left side of the table", "to the far right of the desk": the ordering is among the objects
+        at that anchor, so the anchor is a "near" relation of the target too."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _PART_FILLERS:
+            j += 1
+        if self.kind_at(j) != K.FILL or self.c[j].word != "of":
+            return
+        save = self.i
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        a = self.parse_anchor()
+        if a is None or not a.head or a.unknown or self._room_mention(a):
+            self.i = save
+            return
+        words = [c.word for c in self.c[save:j + 1]]
+        t.mods.append(Mod(kind="near", anchors=[a], words=words, pos=self.next_pos()))
+        self.last_anchor, self.last_anchor_end = a, self.i
 
     # -------------------------------------------------------------- the target
     def take_np(self, m: Mention) -> None:
