@@ -71,6 +71,8 @@ _RAW: dict[str, list[str]] = {
              "along",
              "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
              "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
+             "pulled into", "pulled under", "pulled up to", "pulled in to", "pushed in to", "slid under", "slid into",
+             "tucked in to", "tucked beneath", "pushed beneath", "pulled up against",
              "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
              "towards", "toward", "up to", "next", "on the edge of",
              "in the vicinity of", "within reach of", "nestled by", "the nearest to",
