@@ -344,3 +344,25 @@ def test_far_left_side_of_the_table_is_an_ordering_at_the_table(long_table):
     assert "table" not in compile_utterance("the chair to the far right of the table", long_table).ignored_words
     p = parse_of("the chair on the far left side of the room", long_table)
     assert p.target.mods == []  # a room side is no anchor
+
+
+@pytest.fixture(scope="module")
+def desk_chairs():
+    objs = [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.38], size=[1.6, 0.8, 0.76]),
+        dict(id=2, label="chair", center=[1.05, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # touching the desk's end
+        dict(id=3, label="chair", center=[0.3, 0.3, 0.45], size=[0.5, 0.5, 0.9]),  # pushed in under the desk
+        dict(id=4, label="chair", center=[-0.5, 0.85, 0.45], size=[0.5, 0.5, 0.9]),  # pulled out
+        dict(id=5, label="chair", center=[3.0, 2.0, 0.45], size=[0.5, 0.5, 0.9]),  # elsewhere
+        dict(id=6, label="lamp", center=[1.5, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
+    ]
+    return make_scene("desk_chairs", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair pushed under the desk closest to the lamp", 3), ("the chair tucked into the desk nearest the lamp", 3),
+    ("the chair that is pulled into the desk, closest to the lamp", 3), ("the chair pulled out from the desk", 4),
+    ("the chair pushed away from the desk", 4),
+])
+def test_how_far_a_seat_is_pushed_in(desk_chairs, text, expected):
+    assert answer(text, desk_chairs) == expected, text

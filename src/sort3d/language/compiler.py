@@ -44,7 +44,7 @@ from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
 from .parser import parse_chunks
-from .placement import end_order
+from .placement import end_order, tucked_order
 from .regions import region_key, region_marker_ids
 from .relations import CONTACT_GAP, RELATION_KINDS, KindSpec
 from .tokens import tokenize
@@ -63,7 +63,7 @@ _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "foo
 _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
-    "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered",
+    "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered", "tucked": "clustered", "untucked": "clustered",
     "against": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
@@ -80,7 +80,7 @@ _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
-_END_KINDS = {"end_of": "end", "long_side": "long"}  # parts of the anchor's footprint (placement.py)
+_END_KINDS = {"end_of": "end", "long_side": "long", "tucked": "tucked", "untucked": "untucked"}  # parts of the anchor's footprint (placement.py)
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
 
@@ -634,19 +634,22 @@ class _Compiler:
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def end_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
-        """"the chair at the end of the table", "at the long side of the desk": the candidates beyond one of
-        the anchor's short ends (beside a long side) and near it, as an explicit order of those that hold,
-        best first. None (the plain "near" reading) when the anchor has no ends or none holds."""
+        """"the chair at the end of the table", "at the long side of the desk", "pushed in under the table",
+        "pulled out from the desk": the candidates beyond one of the anchor's short ends (beside a long side;
+        with their centre at or inside its footprint; at it but farthest out), as an explicit order of those
+        that hold, best first. None (the plain "near" reading) when the anchor has no ends or none holds."""
         ids = self.b.ids_of(target)
         anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
         if not ids or not anchor_ids or len(ids) < 2:
             return None
-        got = end_order(self.scene, ids, anchor_ids, _END_KINDS[kind])
+        got = (tucked_order(self.scene, ids, anchor_ids, out=kind == "untucked") if kind in {"tucked", "untucked"}
+               else end_order(self.scene, ids, anchor_ids, _END_KINDS[kind]))
         if got is None or got[1] == 0:
             return None
         order, held = got
-        part = "short ends" if kind == "end_of" else "long sides"
-        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} (by its {part})")
+        how = {"end_of": "by its short ends", "long_side": "by its long sides", "tucked": "pushed in under it",
+               "untucked": "at it, pulled out"}[kind]
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def _is_room(self, a: Mention) -> bool:

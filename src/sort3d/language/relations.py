@@ -50,6 +50,8 @@ RELATION_KINDS: dict[str, KindSpec] = {
     # "at the end of the table", "at the long side of the table": by that part of the anchor's footprint
     # (placement.py); the plain "near" reading when the anchor has no ends
     "end_of": KindSpec("find_near"),
+    "tucked": KindSpec("find_near"),
+    "untucked": KindSpec("find_near"),  # "the chair pulled out from the table": at it, the farthest out
     # "against the wall", "touching the desk": in contact, a gap of at most CONTACT_GAP
     "against": KindSpec("find_near"),
     "long_side": KindSpec("find_near"),
@@ -70,10 +72,8 @@ _RAW: dict[str, list[str]] = {
              "by", "right by", "close to", "very close to", "adjacent to", "adjacent", "alongside",
              "along",
              "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
-             "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
-             "pulled into", "pulled under", "pulled up to", "pulled in to", "pushed in to", "slid under", "slid into",
-             "tucked in to", "tucked beneath", "pushed beneath", "pulled up against",
-             "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
+             "hanging on", "mounted on", "attached to",
+             "in line with", "lined up with", "by the side of", "closeby", "close by",
              "towards", "toward", "up to", "next", "on the edge of",
              "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
@@ -163,6 +163,11 @@ _RAW: dict[str, list[str]] = {
                 "flush with", "hugging", "right against", "directly against", "pushed up against", "butted against",
                 "butted up against", "tight against", "flat against", "resting against", "placed against",
                 "sitting against", "standing against", "backed against", "flush against", "pressed against"],
+    "tucked": ["pushed into", "tucked under", "tucked into", "pushed under",
+               "pulled into", "pulled under", "pulled up to", "pulled in to", "pushed in to", "slid under", "slid into",
+               "tucked in to", "tucked beneath", "pushed beneath", "pulled up against"],
+    "untucked": ["pulled out from", "pulled out from under", "pushed away from", "pulled away from", "pulled back from",
+                 "pulled back away from", "pulled out of", "pushed out from", "pulled out away from"],
     "long_side": ["at the long side of", "on the long side of", "along the long side of", "at the longer side of",
                   "on the longer side of"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
