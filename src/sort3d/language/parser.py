@@ -58,7 +58,9 @@ _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the tab
 _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end_of", "short side": "end_of",
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
-_ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
+_ON_PARTS = {"top", "surface", "seat"}
+# "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
+_RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
 _MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
@@ -425,11 +427,35 @@ class _Parser:
         if self.kind_at(j) == K.PRON and self.c[j].word in {"one", "ones"} and not self._noun_follows(j + 1):
             self.i = save
             return None  # "the middle one": not an anchor ("on one wall" is)
+        part = self._filler_part_of(j)
+        if part is not None:
+            return part
         m = self.parse_np(allow_bare=True)
         if m is None:
             self.i = save
             return None
         return self._part_of(m)
+
+    def _filler_part_of(self, j: int) -> Mention | None:
+        """"on the side of the tub", "the short side of the desk": a part word the chunker reads as a filler,
+        then "of" and the object it is a part of (the anchor, with the part recorded)."""
+        k = j
+        shape = None
+        if self.kind_at(k) == K.ATTR and self.c[k].word in _PART_SHAPES:
+            shape = self.c[k].word
+            k += 1
+        if self.kind_at(k) != K.FILL or self.c[k].word not in _PART_FILLERS or self.kind_at(k + 1) != K.FILL \
+                or self.c[k + 1].word != "of":
+            return None
+        save = self.i
+        self.mark_range(self.i, k + 2)
+        self.i = k + 2
+        m = self.parse_np(allow_bare=True)
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            return None
+        m.part = f"{shape} {self.c[k].word}" if shape else self.c[k].word
+        return m
 
     def _part_of(self, m: Mention) -> Mention:
         """"the headboard of the bed", "the foot of the bed", "the southern side of the table", "the short side
@@ -480,7 +506,8 @@ class _Parser:
             return  # a bare "with": nothing to use
         self._room_side_anchor(mod, anchors)
         mod.anchors = anchors
-        if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
+        if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS \
+                and not (len(ch.toks) > 1 and anchors[0].part in _RIM_PARTS):
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
         if mod.kind == "near" and anchors and anchors[0].part in _PART_KINDS:
             mod.kind = _PART_KINDS[anchors[0].part]  # "on the end of the table", "at the long side of the desk"
