@@ -377,3 +377,17 @@ def test_a_part_word_read_as_a_filler_still_names_its_object(long_table):
     assert [m.kind for m in p.target.mods] == ["on"]
     p = parse_of("the chair on the short side of the table", long_table)
     assert [m.kind for m in p.target.mods] == ["end_of"]
+
+
+def test_shape_words_link_to_the_anchor_noun(long_table):
+    p = parse_of("the cup on an oval shaped white table", long_table)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("on", ["table"])]
+    p = parse_of("the lamp next to the l shaped table", long_table)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["table"])]
+
+
+def test_a_part_of_the_target_is_no_anchor(long_table):
+    """"the chair has a cream colored seat": the seat is the chair's own, not another seat in the room."""
+    p = compile_utterance("the chair has a cream colored seat", long_table)
+    assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
+    assert "seat" not in p.ignored_words

@@ -43,7 +43,7 @@ from .lexicon import ANCHOR_PROXIES, ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
-from .parser import parse_chunks
+from .parser import PART_WORDS, parse_chunks
 from .placement import end_order, tucked_order
 from .regions import region_key, region_marker_ids
 from .relations import CONTACT_GAP, RELATION_KINDS, KindSpec
@@ -560,6 +560,12 @@ class _Compiler:
             out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
             return (out, 0) if out else None
         anchors = list(rc.mod.anchors)
+        if kind in {"with", "has_on", "contains"} and anchors and all(
+                a.head and a.head.split()[-1] in PART_WORDS for a in anchors):
+            # "the chair has a cream colored seat", "with a black back": a part of the target describes it
+            self.notes.append(f"relation {rc.why!r} names a part of the object; not an anchor")
+            self.understood.update(w for a in anchors for w in a.words)
+            return None
         room_only = bool(anchors) and all(self._is_room(a) for a in anchors)
         refs: list[Any] = []
         for a in anchors:

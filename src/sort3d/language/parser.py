@@ -272,6 +272,8 @@ class _Parser:
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
+            elif self._is_style_word(j) and j > start and self.c[j - 1].kind == K.ATTR and self._noun_follows(j + 1):
+                pass  # "an oval shaped gray couch", "an l shaped desk": the shape word links to the noun
             elif not self._is_partitive_of(ch, j, start):
                 break
             j += 1
