@@ -281,6 +281,7 @@ def no_window():
         dict(id=5, label="stool", center=[1.0, 2.0, 0.35], size=[0.4, 0.4, 0.7]),
         dict(id=6, label="stool", center=[3.0, 0.6, 0.35], size=[0.4, 0.4, 0.7]),
         dict(id=7, label="massage chair", center=[-2.0, 0.5, 0.5], size=[0.8, 0.9, 1.0]),
+        dict(id=8, label="bathroom vanity", center=[0.0, 4.6, 0.45], size=[1.0, 0.5, 0.9]),
     ]
     return make_scene("no_window", objs)
 
@@ -291,6 +292,7 @@ def no_window():
     ("the stool at the bar", 6),  # a bar is a counter
     ("the stool next to the coffee maker", 6),  # appliances stand on the counter
     ("the chair closest to the recliner", 2),
+    ("the chair nearest the sink", 3),  # a sink stands in its vanity
 ])
 def test_a_missing_anchor_is_read_through_what_stands_there(no_window, text, expected):
     assert answer(text, no_window) == expected, text

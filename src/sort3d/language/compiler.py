@@ -274,7 +274,7 @@ class _Compiler:
         for key in dict.fromkeys((head, head.split()[-1] if head else "")):
             for alt in ANCHOR_PROXIES.get(key, ()):
                 r = self.index.resolve(alt)
-                if r is not None and r.how in {"exact", "synonym"} and not is_own(r):
+                if r is not None and r.how == "exact" and not is_own(r):
                     self.notes.append(f"{head!r} not in the scene; read through the {alt} (anchor)")
                     if m.unknown:
                         self.understood.update(m.words)

@@ -308,9 +308,12 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
 }
 
 # anchors the scene may not have, read through the objects that stand where they are (anchors only, never a
-# target: a radiator is no window). Radiators and heaters stand under windows (in the ScanNet scans that have
-# both, 89 % of radiators are within 0.3 m of a window); a bar is a counter; counter tops sit on the base
-# cabinets; kitchen appliances stand on the counter.
+# target: a radiator is no window). Each pair is a co-location measured over all ScanNet scans that have both
+# labels (share of the first within 0.3 m of the second, box footprints): radiators stand under windows (89 %
+# of radiators), counter tops on the base cabinets (kitchen counter / kitchen cabinets 97 %), kitchen appliances
+# on the counter (coffee maker 91 %, stove 92 %, microwave 77 %), a stove under its range hood (100 %), a sink in
+# its vanity or counter (90 / 85 %), a tv on its stand (100 %), a monitor on a desk (90 %), a keyboard at its
+# monitor (98 %), toilet paper by the toilet (85 %); a bar is a counter.
 ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
     "window": ("radiator", "heater"),
     "windows": ("radiator", "heater"),
@@ -324,6 +327,16 @@ ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
     "coffee machine": ("kitchen counter", "counter"),
     "toaster": ("kitchen counter", "counter"),
     "kettle": ("kitchen counter", "counter"),
+    "stove": ("range hood", "kitchen counter", "counter"),
+    "oven": ("range hood", "kitchen counter", "counter"),
+    "microwave": ("kitchen counter", "counter"),
+    "sink": ("bathroom counter", "bathroom vanity", "kitchen counter", "counter"),
+    "tv": ("tv stand",),
+    "television": ("tv stand",),
+    "monitor": ("desk",),
+    "screen": ("desk",),
+    "keyboard": ("monitor", "computer monitor", "desk"),
+    "toilet": ("toilet paper", "toilet paper holder"),
 }
 
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be
