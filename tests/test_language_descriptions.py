@@ -393,3 +393,24 @@ def test_a_part_of_the_target_is_no_anchor(long_table):
     p = compile_utterance("the chair has a cream colored seat", long_table)
     assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
     assert "seat" not in p.ignored_words
+
+
+@pytest.mark.parametrize("text", ["the chair with a black back", "the chair has four legs and a bent back",
+                                  "the couch with no back", "the table with a curved top"])
+def test_a_part_read_as_a_relation_word_describes_the_object(long_table, text):
+    """"back" / "top" after an adjective or "with (no)" is a part of the object, not "in the back"."""
+    p = parse_of(text, long_table)
+    assert not [m for m in p.target.mods if m.kind in {"behind", "top"}], p.target
+    assert parse_of("the chair in the back", long_table).target.mods[0].kind == "behind"
+
+
+def test_the_parts_of_its_own_class_are_no_anchor():
+    """"the shelf has three shelves": its own shelves, not the shelves next to it."""
+    objs = [dict(id=1, label="shelf", center=[0.0, 0.0, 1.0], size=[1.0, 0.4, 2.0]),
+            dict(id=2, label="shelf", center=[3.0, 0.0, 1.0], size=[1.0, 0.4, 2.0]),
+            dict(id=3, label="shelf", center=[3.8, 0.0, 1.0], size=[0.5, 0.4, 2.0])]
+    scene = make_scene("shelves", objs)
+    p = compile_utterance("the shelf has three shelves", scene)
+    assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
+    assert "table" in parse_of("the table with a black top", make_scene("t", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.0, 1.0, 0.8])])).target.head

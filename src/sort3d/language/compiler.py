@@ -575,6 +575,11 @@ class _Compiler:
             if ref is None:
                 continue
             if self._same_class(target, ref):
+                if kind in {"with", "has_on", "contains"} and (a.number or a.plural) and not a.pronoun:
+                    # "the shelf has 3 shelves", "the cabinet with 5 drawers": its own parts, not others
+                    self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
+                    self.understood.update(a.words)
+                    return None
                 return self.same_class_step(kind, rc, target, ref)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:

@@ -59,6 +59,8 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+# part words the chunker reads as (anchorless) relations: "a black back", "a curved top"
+_PART_RELS = {"back", "top", "bottom", "front", "side"}
 # "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
 _RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
@@ -493,6 +495,15 @@ class _Parser:
         self.neg = False
         anchors: list[Mention] = []
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
+        if kind in {"with", "contains"} and a is not None and a.head is None and a.attrs \
+                and (nxt := self.peek()) is not None and nxt.kind == K.REL and len(nxt.toks) == 1 \
+                and nxt.word in _PART_RELS and self.kind_at(self.i + 1) not in {K.NOUN, K.ATTR}:
+            self.mark(self.i)
+            self.i += 1
+            t = self.p.target
+            if t is not None:  # "the table with a black top": its colour is the object's
+                t.attrs.extend(x for x in a.attrs if x not in t.attrs)
+            return  # "a chair with a black back": a part of the object, which describes it
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and (a.head is not None or a.pronoun):
@@ -1024,6 +1035,8 @@ class _Parser:
                 self.i += 1
             else:
                 self.take_np(m)
+        elif k == K.REL and self._part_noun_phrase():
+            pass
         elif k == K.REL:
             if not self._adjectival_superlative():
                 self._anchor_before = self.last_anchor if self.last_anchor_end == self.i else None
@@ -1044,6 +1057,31 @@ class _Parser:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             self.i += 1
+
+    def _part_noun_phrase(self) -> bool:
+        """"a chair with a black back", "has four legs and a bent back", "the couch with no back": a part word
+        the chunker reads as a relation ("back", "top") after an adjective or after "with (no)" is a part of
+        the object, which describes it; it is no anchorless relation ("in the back")."""
+        ch = self.c[self.i]
+        if len(ch.toks) != 1 or ch.word not in _PART_RELS:
+            return False
+        nxt = self.kind_at(self.i + 1)
+        if nxt in {K.NOUN, K.ATTR} or (nxt == K.FILL and self.c[self.i + 1].word == "of"):
+            return False  # "the back wall", "the top of the shelf"
+        j = self.i - 1
+        while j >= 0 and self.c[j].kind in {K.ATTR, K.UNK}:
+            j -= 1
+        prev = self.c[j] if j >= 0 else None
+        after_adjective = j < self.i - 1 and prev is not None and prev.kind in {K.DET, K.NUM}
+        after_with = prev is not None and (prev.kind == K.NEG and prev.word == "no" and j > 0
+                                           and self.c[j - 1].kind == K.REL and self.c[j - 1].value == "with")
+        if not (after_adjective or after_with):
+            return False
+        if after_with:
+            self.neg = False  # "with no back": the negation was about the part
+        self.mark_range(max(j, 0), self.i + 1)
+        self.i += 1
+        return True
 
     def run(self) -> Parse:
         while self.i < len(self.c):
