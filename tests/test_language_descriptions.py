@@ -414,3 +414,14 @@ def test_the_parts_of_its_own_class_are_no_anchor():
     assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
     assert "table" in parse_of("the table with a black top", make_scene("t", [
         dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.0, 1.0, 0.8])])).target.head
+
+
+def test_the_foot_of_a_bed_is_the_end_away_from_the_wall():
+    objs = [dict(id=1, label="wall", center=[0.0, 2.0, 1.5], size=[0.1, 4.0, 3.0]),
+            dict(id=2, label="wall", center=[6.0, 2.0, 1.5], size=[0.1, 4.0, 3.0]),
+            dict(id=3, label="bed", center=[1.3, 2.0, 0.3], size=[2.0, 1.4, 0.6]),  # head at the west wall
+            dict(id=4, label="box", center=[0.15, 2.0, 0.2], size=[0.1, 0.1, 0.4]),  # between the wall and the head
+            dict(id=5, label="box", center=[2.7, 2.0, 0.2], size=[0.4, 0.4, 0.4])]  # at the foot
+    scene = make_scene("bedroom", objs)
+    assert answer("the box at the foot of the bed", scene) == 5
+    assert answer("the box at the head of the bed", scene) == 4

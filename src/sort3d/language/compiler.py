@@ -653,8 +653,11 @@ class _Compiler:
         anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
         if not ids or not anchor_ids or len(ids) < 2:
             return None
+        words = set(rc.mod.words) | {a.part for a in rc.mod.anchors if a.part}
+        beds = all("bed" in self.scene.label_of(i).split() for i in anchor_ids)
+        which = next((w for w in ("foot", "head") if w in words), None) if beds else None  # a bed's head is at a wall
         got = (tucked_order(self.scene, ids, anchor_ids, out=kind == "untucked") if kind in {"tucked", "untucked"}
-               else end_order(self.scene, ids, anchor_ids, _END_KINDS[kind]))
+               else end_order(self.scene, ids, anchor_ids, _END_KINDS[kind], which))
         if got is None or got[1] == 0:
             return None
         order, held = got

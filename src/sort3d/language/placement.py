@@ -51,10 +51,27 @@ def _local(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray
     return u, v, hl, hw, u - hl[None] - t_half, v - hw[None] - t_half
 
 
-def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: str = "end"
-              ) -> tuple[list[int], int] | None:
+def _head_sign(scene: Scene, a_rows: np.ndarray) -> np.ndarray:
+    """(A,) +1 / -1: which end of each anchor's long axis is its head — the end nearer the room's boundary
+    (a bed stands with its head against a wall)."""
+    lo, hi = scene.extent()
+    h = scene.obb_heading[a_rows]
+    sx, sy = scene.obb_size[a_rows, 0] / 2.0, scene.obb_size[a_rows, 1] / 2.0
+    axis = np.where((sx >= sy)[:, None], np.stack([np.cos(h), np.sin(h)], 1), np.stack([-np.sin(h), np.cos(h)], 1))
+    hl = np.maximum(sx, sy)[:, None]
+    c = scene.obb_center[a_rows, :2]
+
+    def to_boundary(p: np.ndarray) -> np.ndarray:
+        return np.minimum(p - lo[:2], hi[:2] - p).min(axis=1)
+
+    return np.where(to_boundary(c + hl * axis) <= to_boundary(c - hl * axis), 1.0, -1.0)
+
+
+def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: str = "end",
+              which: str | None = None) -> tuple[list[int], int] | None:
     """Candidates at the short ends (``side="end"``) or the long sides (``"long"``) of the anchors, best first,
-    and how many hold; None when no anchor is elongated enough to have ends."""
+    and how many hold; None when no anchor is elongated enough to have ends. ``which="head"`` / ``"foot"``
+    keeps only the end nearer to / farther from the room's boundary ("the foot of the bed")."""
     t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
     if not len(t_rows) or not len(a_rows):
         return None
@@ -65,6 +82,8 @@ def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: 
     gap = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))  # (T, A) footprint to footprint, about
     excess = along - across if side == "end" else across - along
     ok = elongated[None] & (gap <= NEAR_GAP) & (excess > 0)
+    if which in {"head", "foot"} and side == "end":
+        ok &= _end_sign(scene, t_rows, a_rows) == _head_sign(scene, a_rows)[None] * (1.0 if which == "head" else -1.0)
     # per target: its best anchor (holding first, then the nearest)
     score = np.where(ok, 1.0 + excess - 0.5 * gap, -gap)
     score = np.where(elongated[None], score, -np.inf)
@@ -72,6 +91,16 @@ def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: 
     order = np.argsort(-best, kind="stable")
     held = int(ok.any(axis=1).sum())
     return [int(target_ids[k]) for k in order], held
+
+
+def _end_sign(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> np.ndarray:
+    """(T, A) +1 / -1: on which half of each anchor's long axis each target's centre lies."""
+    c = scene.centers[t_rows, :2][:, None, :] - scene.obb_center[a_rows, :2][None]
+    h = scene.obb_heading[a_rows]
+    sx, sy = scene.obb_size[a_rows, 0], scene.obb_size[a_rows, 1]
+    x = c[..., 0] * np.cos(h)[None] + c[..., 1] * np.sin(h)[None]
+    y = -c[..., 0] * np.sin(h)[None] + c[..., 1] * np.cos(h)[None]
+    return np.where(np.where((sx >= sy)[None], x, y) >= 0, 1.0, -1.0)
 
 
 def tucked_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], out: bool = False
