@@ -282,6 +282,7 @@ def no_window():
         dict(id=6, label="stool", center=[3.0, 0.6, 0.35], size=[0.4, 0.4, 0.7]),
         dict(id=7, label="massage chair", center=[-2.0, 0.5, 0.5], size=[0.8, 0.9, 1.0]),
         dict(id=8, label="bathroom vanity", center=[0.0, 4.6, 0.45], size=[1.0, 0.5, 0.9]),
+        dict(id=9, label="footstool", center=[0.8, 3.4, 0.2], size=[0.4, 0.4, 0.4]),
     ]
     return make_scene("no_window", objs)
 
@@ -293,6 +294,7 @@ def no_window():
     ("the stool next to the coffee maker", 6),  # appliances stand on the counter
     ("the chair closest to the recliner", 2),
     ("the chair nearest the sink", 3),  # a sink stands in its vanity
+    ("the chair closest to the footrest", 3),  # a footrest is a footstool
 ])
 def test_a_missing_anchor_is_read_through_what_stands_there(no_window, text, expected):
     assert answer(text, no_window) == expected, text
