@@ -427,3 +427,19 @@ def test_the_foot_of_a_bed_is_the_end_away_from_the_wall():
     scene = make_scene("bedroom", objs)
     assert answer("the box at the foot of the bed", scene) == 5
     assert answer("the box at the head of the bed", scene) == 4
+
+
+def test_a_room_word_before_the_noun_is_a_region():
+    """"the kitchen sink" when the scene only says "sink": the sink by the kitchen's objects."""
+    objs = [dict(id=1, label="sink", center=[0.0, 0.0, 0.8], size=[0.6, 0.5, 0.3]),
+            dict(id=2, label="sink", center=[6.0, 0.0, 0.8], size=[0.6, 0.5, 0.3]),
+            dict(id=3, label="refrigerator", center=[7.0, 0.0, 0.9], size=[0.8, 0.8, 1.8]),
+            dict(id=4, label="stove", center=[5.0, 0.0, 0.45], size=[0.7, 0.6, 0.9]),
+            dict(id=5, label="toilet", center=[1.0, 0.5, 0.4], size=[0.5, 0.7, 0.8]),
+            dict(id=6, label="chair", center=[0.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+            dict(id=7, label="chair", center=[3.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+            dict(id=8, label="desk", center=[6.0, 3.0, 0.4], size=[1.2, 0.6, 0.8])]
+    scene = make_scene("flat2", objs)
+    assert answer("the kitchen sink", scene) == 2
+    assert answer("the bathroom sink", scene) == 1
+    assert parse_of("the office chair", scene).target.mods == []  # a kind of chair, not a room

@@ -22,6 +22,7 @@ from . import lexicon as lx
 from .chunks import Chunk, ChunkKind, chunk
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex
+from .regions import region_key
 from .relations import NO_ANCHOR_KINDS, RELATION_PHRASES, SUPPORT_TAILS
 from .tokens import tokenize
 from .view_phrases import CLAUSE_ONLY_ROLES, VIEW_OPENERS
@@ -219,6 +220,7 @@ class _Parser:
         m = self._read_np(allow_bare)
         if m is not None and m.head:
             m = self._group_member(m)
+            self._region_modifier(m)
         if m is not None:
             if m.bare_pronoun:
                 # "it", "them": the most recent noun phrase that is not the target
@@ -229,6 +231,18 @@ class _Parser:
             else:
                 self.mentions.append(m)
         return m
+
+    def _region_modifier(self, m: Mention) -> None:
+        """"the bathroom door", "the kitchen sink" when the scene has no such label: the door in (by) the
+        bathroom — a region relation of the noun, read through the region's marker objects."""
+        words = (m.head or "").split()
+        if len(words) < 2 or region_key(words[:1]) in {None, "office"} or words[0] in _STRUCTURES:
+            return  # "office chair", "office desk" name a kind of chair, not a room
+        r = self.index.resolve(m.head or "")
+        if r is None or r.how == "exact" or words[0] in r.ref.split():
+            return
+        room = Mention(head=words[0], words=[words[0]], start=m.start)
+        m.mods.append(Mod(kind="inside", anchors=[room], words=["in"], pos=self.next_pos()))
 
     def _read_np(self, allow_bare: bool) -> Mention | None:
         start = self.i
