@@ -443,3 +443,10 @@ def test_a_room_word_before_the_noun_is_a_region():
     assert answer("the kitchen sink", scene) == 2
     assert answer("the bathroom sink", scene) == 1
     assert parse_of("the office chair", scene).target.mods == []  # a kind of chair, not a room
+
+
+def test_the_seating_area_is_where_the_couch_is():
+    objs = [dict(id=1, label="couch", center=[0.0, 0.0, 0.4], size=[2.0, 0.9, 0.8]),
+            dict(id=2, label="lamp", center=[5.0, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
+            dict(id=3, label="lamp", center=[1.5, 0.5, 0.8], size=[0.3, 0.3, 1.6])]
+    assert answer("the lamp in the seating area", make_scene("living", objs)) == 3

@@ -668,8 +668,8 @@ class _Compiler:
 
     def _is_room(self, a: Mention) -> bool:
         head = a.head
-        return bool(head) and head is not None and head.split()[-1] in ROOM_WORDS and not a.mods \
-            and self.index.resolve(head) is None
+        return bool(head) and head is not None and (head.split()[-1] in ROOM_WORDS or region_key(head.split()[-1:])
+                                                    is not None) and not a.mods and self.index.resolve(head) is None
 
     def _same_class(self, target: Any, ref: Any) -> bool:
         tids, aids = self.b.ids_of(target), self.b.ids_of(ref)

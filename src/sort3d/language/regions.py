@@ -29,7 +29,8 @@ REGION_MARKERS: dict[str, tuple[str, ...]] = {
     "dining": ("dining table",),
 }
 _ALIASES = {"restroom": "bathroom", "washroom": "bathroom", "toilet room": "bathroom", "lounge": "living",
-            "study": "office", "pantry": "kitchen"}
+            "study": "office", "pantry": "kitchen", "seating": "living", "sitting": "living",
+            "sleeping": "bedroom", "eating": "dining"}  # "the seating area", "the sleeping area"
 
 
 def region_key(words: list[str]) -> str | None:
