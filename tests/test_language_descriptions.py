@@ -241,3 +241,222 @@ def test_a_shape_noun_predicate_keeps_its_colour():
     p = parse_of("this is a door. the door is a blue rectangle.", sc)
     assert p.target.head == "door" and "blue" in p.target.attrs
     assert answer("this is a door. the door is a blue rectangle.", sc) == 2
+
+
+# ------------------------------------------------------------------ parts of a table's footprint
+@pytest.fixture(scope="module")
+def long_table():
+    """A 2.4 m x 1.0 m table along x with a chair at each short end and two along a long side."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[2.4, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[1.55, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=3, label="chair", center=[-0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north side
+        dict(id=4, label="chair", center=[0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north side
+        dict(id=5, label="chair", center=[0.4, -2.5, 0.45], size=[0.5, 0.5, 0.9]),  # far away
+        dict(id=6, label="lamp", center=[0.9, 0.75, 0.8], size=[0.3, 0.3, 1.6]),
+        dict(id=7, label="box", center=[3.0, 3.0, 0.2], size=[0.4, 0.4, 0.4]),  # square: no ends
+        dict(id=8, label="cup", center=[3.45, 3.0, 0.1], size=[0.1, 0.1, 0.1]),
+        dict(id=9, label="cup", center=[3.0, 3.45, 0.1], size=[0.1, 0.1, 0.1]),
+    ]
+    return make_scene("long_table", objs)
+
+
+@pytest.mark.parametrize("text", ["the chair at the end of the table", "the chair on the end of the table",
+                                  "the chair at the head of the table", "the chair on the short side of the table",
+                                  "this is a chair. it is at the end of the table."])
+def test_end_of_a_table_is_beyond_its_short_side(long_table, text):
+    assert answer(text, long_table) == 2, text
+
+
+def test_long_side_of_a_table_is_beside_it(long_table):
+    p = parse_of("the chair at the long side of the table", long_table)
+    assert [m.kind for m in p.target.mods] == ["long_side"]
+    assert answer("the chair at the long side of the table near the lamp", long_table) == 4
+
+
+def test_end_of_a_square_object_is_by_it(long_table):
+    """A footprint with no ends: the plain "near" reading (both cups are by the box)."""
+    p = compile_utterance("the cup at the end of the box", long_table)
+    assert any(s.tool == "find_near" for s in p.steps if getattr(s, "op", "") == "call")
+
+
+# ------------------------------------------------------------------ anchors the scene does not have
+@pytest.fixture(scope="module")
+def no_window():
+    objs = [
+        dict(id=1, label="radiator", center=[0.0, 3.9, 0.4], size=[1.2, 0.15, 0.6]),
+        dict(id=2, label="chair", center=[0.0, 0.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[0.0, 3.2, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="kitchen counter", center=[3.0, 0.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=5, label="stool", center=[1.0, 2.0, 0.35], size=[0.4, 0.4, 0.7]),
+        dict(id=6, label="stool", center=[3.0, 0.6, 0.35], size=[0.4, 0.4, 0.7]),
+        dict(id=7, label="massage chair", center=[-2.0, 0.5, 0.5], size=[0.8, 0.9, 1.0]),
+        dict(id=8, label="bathroom vanity", center=[0.0, 4.6, 0.45], size=[1.0, 0.5, 0.9]),
+        dict(id=9, label="footstool", center=[0.8, 3.4, 0.2], size=[0.4, 0.4, 0.4]),
+    ]
+    return make_scene("no_window", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair closest to the window", 3),  # the radiator stands under it
+    ("the chair nearest the air conditioner", 3),
+    ("the stool at the bar", 6),  # a bar is a counter
+    ("the stool next to the coffee maker", 6),  # appliances stand on the counter
+    ("the chair closest to the recliner", 2),
+    ("the chair nearest the sink", 3),  # a sink stands in its vanity
+    ("the chair closest to the footrest", 3),  # a footrest is a footstool
+])
+def test_a_missing_anchor_is_read_through_what_stands_there(no_window, text, expected):
+    assert answer(text, no_window) == expected, text
+
+
+def test_a_proxy_is_never_a_target(no_window):
+    """A radiator is no window: "the window" itself stays not found."""
+    p = compile_utterance("the window on the left", no_window)
+    assert execute(p, no_window).target_id is None
+
+
+# ------------------------------------------------------------------ contact and height
+@pytest.fixture(scope="module")
+def wall_room():
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.5], size=[6.0, 0.1, 3.0]),
+        dict(id=2, label="chair", center=[-1.0, 2.3, 0.45], size=[0.5, 0.5, 0.9]),  # 0.45 m off the wall
+        dict(id=3, label="chair", center=[1.0, 2.7, 0.45], size=[0.5, 0.5, 0.9]),  # touching it
+        dict(id=4, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="book", center=[2.0, 0.0, 0.1], size=[0.3, 0.2, 0.05]),
+        dict(id=6, label="book", center=[2.0, 0.0, 0.5], size=[0.3, 0.2, 0.05]),
+        dict(id=7, label="book", center=[2.0, 0.0, 0.9], size=[0.3, 0.2, 0.05]),
+        dict(id=8, label="lamp", center=[-1.8, 2.3, 0.8], size=[0.3, 0.3, 1.6]),
+    ]
+    return make_scene("wall_room", objs)
+
+
+def test_against_the_wall_is_contact_not_nearness(wall_room):
+    """Both chairs by the wall are "near" it (within the adaptive 0.5-1 m); only one is against it."""
+    assert answer("the chair against the wall", wall_room) == 3
+    assert answer("the chair that is up against the wall", wall_room) == 3
+    assert answer("the chair against the wall closest to the lamp", wall_room) == 3
+    assert answer("the chair that is not against the wall", wall_room) != 3
+
+
+def test_second_closest_to_a_missing_ground_is_second_lowest(wall_room):
+    assert answer("the book second closest to the ground", wall_room) == 6
+    assert answer("the book closest to the ground", wall_room) == 5
+
+
+def test_the_opposite_side_of_the_room_from_x_is_far_from_x(wall_room):
+    p = parse_of("the chair on the opposite side of the room from the lamp", wall_room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("farthest", ["lamp"])]
+    assert answer("the chair on the opposite side of the room from the lamp", wall_room) == 3
+
+
+def test_far_left_side_of_the_table_is_an_ordering_at_the_table(long_table):
+    p = parse_of("it is a chair. it is on the far left side of the table.", long_table)
+    assert p.target.sup == ("left", 0)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["table"])]
+    assert "table" not in compile_utterance("the chair to the far right of the table", long_table).ignored_words
+    p = parse_of("the chair on the far left side of the room", long_table)
+    assert p.target.mods == []  # a room side is no anchor
+
+
+@pytest.fixture(scope="module")
+def desk_chairs():
+    objs = [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.38], size=[1.6, 0.8, 0.76]),
+        dict(id=2, label="chair", center=[1.05, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # touching the desk's end
+        dict(id=3, label="chair", center=[0.3, 0.3, 0.45], size=[0.5, 0.5, 0.9]),  # pushed in under the desk
+        dict(id=4, label="chair", center=[-0.5, 0.85, 0.45], size=[0.5, 0.5, 0.9]),  # pulled out
+        dict(id=5, label="chair", center=[3.0, 2.0, 0.45], size=[0.5, 0.5, 0.9]),  # elsewhere
+        dict(id=6, label="lamp", center=[1.5, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
+    ]
+    return make_scene("desk_chairs", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair pushed under the desk closest to the lamp", 3), ("the chair tucked into the desk nearest the lamp", 3),
+    ("the chair that is pulled into the desk, closest to the lamp", 3), ("the chair pulled out from the desk", 4),
+    ("the chair pushed away from the desk", 4),
+])
+def test_how_far_a_seat_is_pushed_in(desk_chairs, text, expected):
+    assert answer(text, desk_chairs) == expected, text
+
+
+def test_a_part_word_read_as_a_filler_still_names_its_object(long_table):
+    """"on the side of the table": "side" is a filler word, the anchor is the table (by it); with a posture
+    verb ("resting on the side of") the object is on that rim."""
+    p = parse_of("the cup close to the side of the table", long_table)
+    assert [(m.kind, [(a.head, a.part) for a in m.anchors]) for m in p.target.mods] == [("near", [("table", "side")])]
+    p = parse_of("the cup resting on the side of the table", long_table)
+    assert [m.kind for m in p.target.mods] == ["on"]
+    p = parse_of("the chair on the short side of the table", long_table)
+    assert [m.kind for m in p.target.mods] == ["end_of"]
+
+
+def test_shape_words_link_to_the_anchor_noun(long_table):
+    p = parse_of("the cup on an oval shaped white table", long_table)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("on", ["table"])]
+    p = parse_of("the lamp next to the l shaped table", long_table)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["table"])]
+
+
+def test_a_part_of_the_target_is_no_anchor(long_table):
+    """"the chair has a cream colored seat": the seat is the chair's own, not another seat in the room."""
+    p = compile_utterance("the chair has a cream colored seat", long_table)
+    assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
+    assert "seat" not in p.ignored_words
+
+
+@pytest.mark.parametrize("text", ["the chair with a black back", "the chair has four legs and a bent back",
+                                  "the couch with no back", "the table with a curved top"])
+def test_a_part_read_as_a_relation_word_describes_the_object(long_table, text):
+    """"back" / "top" after an adjective or "with (no)" is a part of the object, not "in the back"."""
+    p = parse_of(text, long_table)
+    assert not [m for m in p.target.mods if m.kind in {"behind", "top"}], p.target
+    assert parse_of("the chair in the back", long_table).target.mods[0].kind == "behind"
+
+
+def test_the_parts_of_its_own_class_are_no_anchor():
+    """"the shelf has three shelves": its own shelves, not the shelves next to it."""
+    objs = [dict(id=1, label="shelf", center=[0.0, 0.0, 1.0], size=[1.0, 0.4, 2.0]),
+            dict(id=2, label="shelf", center=[3.0, 0.0, 1.0], size=[1.0, 0.4, 2.0]),
+            dict(id=3, label="shelf", center=[3.8, 0.0, 1.0], size=[0.5, 0.4, 2.0])]
+    scene = make_scene("shelves", objs)
+    p = compile_utterance("the shelf has three shelves", scene)
+    assert not any(getattr(s, "tool", "") == "rank_within_group" for s in p.steps)
+    assert "table" in parse_of("the table with a black top", make_scene("t", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.0, 1.0, 0.8])])).target.head
+
+
+def test_the_foot_of_a_bed_is_the_end_away_from_the_wall():
+    objs = [dict(id=1, label="wall", center=[0.0, 2.0, 1.5], size=[0.1, 4.0, 3.0]),
+            dict(id=2, label="wall", center=[6.0, 2.0, 1.5], size=[0.1, 4.0, 3.0]),
+            dict(id=3, label="bed", center=[1.3, 2.0, 0.3], size=[2.0, 1.4, 0.6]),  # head at the west wall
+            dict(id=4, label="box", center=[0.15, 2.0, 0.2], size=[0.1, 0.1, 0.4]),  # between the wall and the head
+            dict(id=5, label="box", center=[2.7, 2.0, 0.2], size=[0.4, 0.4, 0.4])]  # at the foot
+    scene = make_scene("bedroom", objs)
+    assert answer("the box at the foot of the bed", scene) == 5
+    assert answer("the box at the head of the bed", scene) == 4
+
+
+def test_a_room_word_before_the_noun_is_a_region():
+    """"the kitchen sink" when the scene only says "sink": the sink by the kitchen's objects."""
+    objs = [dict(id=1, label="sink", center=[0.0, 0.0, 0.8], size=[0.6, 0.5, 0.3]),
+            dict(id=2, label="sink", center=[6.0, 0.0, 0.8], size=[0.6, 0.5, 0.3]),
+            dict(id=3, label="refrigerator", center=[7.0, 0.0, 0.9], size=[0.8, 0.8, 1.8]),
+            dict(id=4, label="stove", center=[5.0, 0.0, 0.45], size=[0.7, 0.6, 0.9]),
+            dict(id=5, label="toilet", center=[1.0, 0.5, 0.4], size=[0.5, 0.7, 0.8]),
+            dict(id=6, label="chair", center=[0.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+            dict(id=7, label="chair", center=[3.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+            dict(id=8, label="desk", center=[6.0, 3.0, 0.4], size=[1.2, 0.6, 0.8])]
+    scene = make_scene("flat2", objs)
+    assert answer("the kitchen sink", scene) == 2
+    assert answer("the bathroom sink", scene) == 1
+    assert parse_of("the office chair", scene).target.mods == []  # a kind of chair, not a room
+
+
+def test_the_seating_area_is_where_the_couch_is():
+    objs = [dict(id=1, label="couch", center=[0.0, 0.0, 0.4], size=[2.0, 0.9, 0.8]),
+            dict(id=2, label="lamp", center=[5.0, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
+            dict(id=3, label="lamp", center=[1.5, 0.5, 0.8], size=[0.3, 0.3, 1.6])]
+    assert answer("the lamp in the seating area", make_scene("living", objs)) == 3

@@ -42,13 +42,14 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
-from .lexicon import ROOM_WORDS
+from .lexicon import ANCHOR_PROXIES, ROOM_WORDS
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
-from .parser import parse_chunks
+from .parser import PART_WORDS, parse_chunks
+from .placement import end_order, tucked_order
 from .regions import region_key, region_marker_ids
-from .relations import RELATION_KINDS, KindSpec
+from .relations import CONTACT_GAP, RELATION_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -65,7 +66,8 @@ _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "foo
 _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
-    "between": "middle", "middle": "middle",
+    "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered", "tucked": "clustered", "untucked": "clustered",
+    "against": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
@@ -81,6 +83,7 @@ _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
+_END_KINDS = {"end_of": "end", "long_side": "long", "tucked": "tucked", "untucked": "untucked"}  # parts of the anchor's footprint (placement.py)
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
 
@@ -255,6 +258,8 @@ class _Compiler:
                     break
         if r is not None and r.how in {"overlap", "embedding"} and is_own(r):
             r = None
+        if r is None and role == "anchor":
+            r = self._proxy(m, is_own)
         if r is None:
             self.ignored.extend(m.words or m.head.split())
             self.notes.append(f"no scene object for {m.head!r} ({role})")
@@ -264,6 +269,20 @@ class _Compiler:
         if m.unknown:
             self.understood.update(m.words)
         return r
+
+    def _proxy(self, m: Mention, is_own: Callable[[NounRef | None], bool]) -> NounRef | None:
+        """An anchor the scene does not have, read through an object that stands where it is ("the chair
+        closest to the window" with no window but a radiator under it; "the chair at the bar": the counter)."""
+        head = m.head or ""
+        for key in dict.fromkeys((head, head.split()[-1] if head else "")):
+            for alt in ANCHOR_PROXIES.get(key, ()):
+                r = self.index.resolve(alt)
+                if r is not None and r.how == "exact" and not is_own(r):
+                    self.notes.append(f"{head!r} not in the scene; read through the {alt} (anchor)")
+                    if m.unknown:
+                        self.understood.update(m.words)
+                    return r
+        return None
 
     def surface_ids(self, words: list[str]) -> list[int]:
         """Ids whose raw label is exactly the words as written (case-insensitive)."""
@@ -698,6 +717,12 @@ class _Compiler:
             out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
             return (out, _ord_index(rc.ordinal, 0)) if out else None
         anchors = list(rc.mod.anchors)
+        if kind in {"with", "has_on", "contains"} and anchors and all(
+                a.head and a.head.split()[-1] in PART_WORDS for a in anchors):
+            # "the chair has a cream colored seat", "with a black back": a part of the target describes it
+            self.notes.append(f"relation {rc.why!r} names a part of the object; not an anchor")
+            self.understood.update(w for a in anchors for w in a.words)
+            return None
         room_only = bool(anchors) and all(self._is_room(a) for a in anchors)
         refs: list[Any] = []
         for a in anchors:
@@ -711,6 +736,11 @@ class _Compiler:
                 # "the one in the middle of the three chairs by the wall": the middle member of the counted group
                 return self.same_class_step(kind, rc, ref, ref)
             if self._same_class(target, ref):
+                if kind in {"with", "has_on", "contains"} and (a.number or a.plural) and not a.pronoun:
+                    # "the shelf has 3 shelves", "the cabinet with 5 drawers": its own parts, not others
+                    self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
+                    self.understood.update(a.words)
+                    return None
                 return self.same_class_step(kind, rc, target, ref)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:
@@ -718,7 +748,8 @@ class _Compiler:
             if level is not None:
                 # "near the ceiling", "on the ground" with no such object in the scene: the highest / lowest
                 out = self.b.call("order_bottom_to_top", {"target": target}, rc.why + " (height)")
-                if rc.ordinal and rc.ordinal > 1:  # "the second closest to the ground"
+                self.understood.update(anchors[0].words)
+                if rc.ordinal and rc.ordinal > 0:  # "the second closest to the ground"
                     level = rc.ordinal - 1 if level == 0 else -rc.ordinal
                 return (out, level) if out else None
         if anchors and not refs and room_only:
@@ -733,6 +764,11 @@ class _Compiler:
             got = self.facing_step(kind, rc, target, refs)
             if got is not None:
                 return got
+        if refs and kind in _END_KINDS:
+            got = self.end_step(kind, rc, target, refs)
+            if got is not None:
+                return got
+            kind, spec = "near", RELATION_KINDS["near"]  # an anchor with no ends: by it
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
@@ -769,10 +805,32 @@ class _Compiler:
         out = self.b.call("intersect", {"target": order, "other": target}, why)
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
+    def end_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"the chair at the end of the table", "at the long side of the desk", "pushed in under the table",
+        "pulled out from the desk": the candidates beyond one of the anchor's short ends (beside a long side;
+        with their centre at or inside its footprint; at it but farthest out), as an explicit order of those
+        that hold, best first. None (the plain "near" reading) when the anchor has no ends or none holds."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        words = set(rc.mod.words) | {a.part for a in rc.mod.anchors if a.part}
+        beds = all("bed" in self.scene.label_of(i).split() for i in anchor_ids)
+        which = next((w for w in ("foot", "head") if w in words), None) if beds else None  # a bed's head is at a wall
+        got = (tucked_order(self.scene, ids, anchor_ids, out=kind == "untucked") if kind in {"tucked", "untucked"}
+               else end_order(self.scene, ids, anchor_ids, _END_KINDS[kind], which))
+        if got is None or got[1] == 0:
+            return None
+        order, held = got
+        how = {"end_of": "by its short ends", "long_side": "by its long sides", "tucked": "pushed in under it",
+               "untucked": "at it, pulled out"}[kind]
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
     def _is_room(self, a: Mention) -> bool:
         head = a.head
-        return bool(head) and head is not None and head.split()[-1] in ROOM_WORDS and not a.mods \
-            and self.index.resolve(head) is None
+        return bool(head) and head is not None and (head.split()[-1] in ROOM_WORDS or region_key(head.split()[-1:])
+                                                    is not None) and not a.mods and self.index.resolve(head) is None
 
     def _same_class(self, target: Any, ref: Any) -> bool:
         tids, aids = self.b.ids_of(target), self.b.ids_of(ref)
@@ -868,6 +926,9 @@ class _Compiler:
             out = self.b.call(spec.tool, {"target": target, "anchor": ref, **kw}, why)
             return (out, _ord_index(ordinal, 0)) if out else None
         tool = {"top": "find_on", "bottom": "find_near"}.get(kind, spec.tool)
+        if kind == "against":  # in contact: the smallest gap, holding within CONTACT_GAP
+            out = self.b.call(tool, {"target": target, "anchor": ref, "max_distance": CONTACT_GAP}, why)
+            return (out, _ord_index(ordinal, 0)) if out else None
         got = self._simple(tool, target, ref, why, ordinal)
         if kind == "on" and got is not None and anchor_m is not None and (anchor_m.head or "").endswith("wall") \
                 and self.b.holds(got[0]) == 0 and (self.b.count(target) or 0) > 1:

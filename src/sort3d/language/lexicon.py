@@ -215,8 +215,15 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "seat": ("chair", "seat", "office chair", "armchair", "sofa chair", "stool", "sofa", "couch", "bench"),
     "stool": ("stool", "footstool", "ottoman"),
     "ottoman": ("ottoman", "footstool", "stool"),
+    "footrest": ("footstool", "ottoman", "foot rest", "stool"),
+    "foot rest": ("footstool", "ottoman", "footrest", "stool"),
+    "footstool": ("footstool", "ottoman", "stool"),
     "armchair": ("armchair", "sofa chair", "chair"),
-    "recliner": ("recliner", "armchair", "sofa chair"),
+    "recliner": ("recliner", "massage chair", "armchair", "sofa chair"),
+    "massage chair": ("massage chair", "recliner", "armchair"),
+    "bunk": ("bunk bed", "loft bed"),
+    "bunk bed": ("bunk bed", "loft bed", "bed"),
+    "loft bed": ("loft bed", "bunk bed", "bed"),
     "rug": ("rug", "carpet", "mat"),
     "carpet": ("carpet", "rug", "mat"),
     "mat": ("mat", "rug", "bath mat"),
@@ -301,6 +308,38 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     # parts of objects: nouns, but never objects of their own
     "backrest": (), "back rest": (), "armrest": (), "arm rest": (), "headboard": (), "head board": (),
     "footboard": (), "foot board": (), "handle": (), "knob": (), "leg": (), "drawer handle": (),
+}
+
+# anchors the scene may not have, read through the objects that stand where they are (anchors only, never a
+# target: a radiator is no window). Each pair is a co-location measured over all ScanNet scans that have both
+# labels (share of the first within 0.3 m of the second, box footprints): radiators stand under windows (89 %
+# of radiators), counter tops on the base cabinets (kitchen counter / kitchen cabinets 97 %), kitchen appliances
+# on the counter (coffee maker 91 %, stove 92 %, microwave 77 %), a stove under its range hood (100 %), a sink in
+# its vanity or counter (90 / 85 %), a tv on its stand (100 %), a monitor on a desk (90 %), a keyboard at its
+# monitor (98 %), toilet paper by the toilet (85 %); a bar is a counter.
+ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
+    "window": ("radiator", "heater"),
+    "windows": ("radiator", "heater"),
+    "air conditioner": ("radiator", "heater"),
+    "air conditioning": ("radiator", "heater"),
+    "ac": ("radiator", "heater"),
+    "bar": ("counter", "kitchen counter", "kitchen island"),
+    "counter": ("kitchen island", "kitchen cabinets", "kitchen cabinet", "cabinet", "cabinets"),
+    "countertop": ("kitchen island", "kitchen cabinets", "kitchen cabinet", "cabinet", "cabinets"),
+    "coffee maker": ("kitchen counter", "counter"),
+    "coffee machine": ("kitchen counter", "counter"),
+    "toaster": ("kitchen counter", "counter"),
+    "kettle": ("kitchen counter", "counter"),
+    "stove": ("range hood", "kitchen counter", "counter"),
+    "oven": ("range hood", "kitchen counter", "counter"),
+    "microwave": ("kitchen counter", "counter"),
+    "sink": ("bathroom counter", "bathroom vanity", "kitchen counter", "counter"),
+    "tv": ("tv stand",),
+    "television": ("tv stand",),
+    "monitor": ("desk",),
+    "screen": ("desk",),
+    "keyboard": ("monitor", "computer monitor", "desk"),
+    "toilet": ("toilet paper", "toilet paper holder"),
 }
 
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be

@@ -22,6 +22,7 @@ from . import lexicon as lx
 from .chunks import Chunk, ChunkKind, chunk
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex
+from .regions import region_key
 from .relations import NO_ANCHOR_KINDS, RELATION_PHRASES, SUPPORT_TAILS
 from .tokens import tokenize
 from .view_phrases import CLAUSE_ONLY_ROLES, VIEW_OPENERS
@@ -55,10 +56,18 @@ _BETWEEN_KINDS = {"between", "middle"}
 _SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
-_ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
+# parts of a footprint that are relations of their own (placement.py): "at the end of the table"
+_PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end_of", "short side": "end_of",
+               "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
+               "wide side": "long_side", "long edge": "long_side"}
+_ON_PARTS = {"top", "surface", "seat"}
+# part words the chunker reads as (anchorless) relations: "a black back", "a curved top"
+_PART_RELS = {"back", "top", "bottom", "front", "side"}
+# "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
+_RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
-_MULTI_ANCHOR_KINDS = {"near", "closest", "farthest", "with", "on", "above", "below"}
+_MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
 _PLURAL_PRONOUNS = {"them", "ones", "these", "those", "their"}
 _ANCHOR_LEAD = {"of", "to", "the", "from", "with", "at", "in", "on", "by"}
@@ -72,7 +81,7 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 # stands in the inverse relation to it
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
-                 "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
+                 "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
@@ -212,6 +221,7 @@ class _Parser:
         m = self._read_np(allow_bare)
         if m is not None and m.head:
             m = self._group_member(m)
+            self._region_modifier(m)
         if m is not None:
             if m.bare_pronoun:
                 # "it", "them": the most recent noun phrase that is not the target
@@ -222,6 +232,18 @@ class _Parser:
             else:
                 self.mentions.append(m)
         return m
+
+    def _region_modifier(self, m: Mention) -> None:
+        """"the bathroom door", "the kitchen sink" when the scene has no such label: the door in (by) the
+        bathroom — a region relation of the noun, read through the region's marker objects."""
+        words = (m.head or "").split()
+        if len(words) < 2 or region_key(words[:1]) in {None, "office"} or words[0] in _STRUCTURES:
+            return  # "office chair", "office desk" name a kind of chair, not a room
+        r = self.index.resolve(m.head or "")
+        if r is None or r.how == "exact" or words[0] in r.ref.split():
+            return
+        room = Mention(head=words[0], words=[words[0]], start=m.start)
+        m.mods.append(Mod(kind="inside", anchors=[room], words=["in"], pos=self.next_pos()))
 
     def _read_np(self, allow_bare: bool) -> Mention | None:
         start = self.i
@@ -267,6 +289,8 @@ class _Parser:
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
+            elif self._is_style_word(j) and j > start and self.c[j - 1].kind == K.ATTR and self._noun_follows(j + 1):
+                pass  # "an oval shaped gray couch", "an l shaped desk": the shape word links to the noun
             elif not self._is_partitive_of(ch, j, start):
                 break
             j += 1
@@ -423,11 +447,35 @@ class _Parser:
         if self.kind_at(j) == K.PRON and self.c[j].word in {"one", "ones"} and not self._noun_follows(j + 1):
             self.i = save
             return None  # "the middle one": not an anchor ("on one wall" is)
+        part = self._filler_part_of(j)
+        if part is not None:
+            return part
         m = self.parse_np(allow_bare=True)
         if m is None:
             self.i = save
             return None
         return self._part_of(m)
+
+    def _filler_part_of(self, j: int) -> Mention | None:
+        """"on the side of the tub", "the short side of the desk": a part word the chunker reads as a filler,
+        then "of" and the object it is a part of (the anchor, with the part recorded)."""
+        k = j
+        shape = None
+        if self.kind_at(k) == K.ATTR and self.c[k].word in _PART_SHAPES:
+            shape = self.c[k].word
+            k += 1
+        if self.kind_at(k) != K.FILL or self.c[k].word not in _PART_FILLERS or self.kind_at(k + 1) != K.FILL \
+                or self.c[k + 1].word != "of":
+            return None
+        save = self.i
+        self.mark_range(self.i, k + 2)
+        self.i = k + 2
+        m = self.parse_np(allow_bare=True)
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            return None
+        m.part = f"{shape} {self.c[k].word}" if shape else self.c[k].word
+        return m
 
     def _part_of(self, m: Mention) -> Mention:
         """"the headboard of the bed", "the foot of the bed", "the southern side of the table", "the short side
@@ -445,6 +493,9 @@ class _Parser:
         if m2 is not None and m2.head and not m2.unknown:
             m2.attrs = [a for a in m.attrs if a not in _PART_SHAPES] + m2.attrs
             m2.part = self.c[j - 1].word if j > save else (m.words or [""])[-1]
+            shape = next((a for a in m.attrs if a in _PART_SHAPES), None)
+            if shape is not None:
+                m2.part = f"{shape} {m2.part}"  # "the short side of the table"
             return m2
         self.i = save
         return m
@@ -459,11 +510,21 @@ class _Parser:
         mod = Mod(kind=kind, neg=self.neg, ordinal=ordinal, words=list(ch.toks), pos=self.next_pos())
         self.neg = False
         anchors: list[Mention] = []
-        if kind == "on" and self._on_a_side(mod):
+        if kind == "on" and not (len(ch.toks) > 1 and ch.toks[0] != "on") and self._on_a_side(mod):
+            # (a posture verb, "resting on the side of the tub", puts it on that rim: read below)
             return
         if kind in {"closest", "farthest"} and self._to_the_corner(mod):
             return
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
+        if kind in {"with", "contains"} and a is not None and a.head is None and a.attrs \
+                and (nxt := self.peek()) is not None and nxt.kind == K.REL and len(nxt.toks) == 1 \
+                and nxt.word in _PART_RELS and self.kind_at(self.i + 1) not in {K.NOUN, K.ATTR}:
+            self.mark(self.i)
+            self.i += 1
+            t = self.p.target
+            if t is not None:  # "the table with a black top": its colour is the object's
+                t.attrs.extend(x for x in a.attrs if x not in t.attrs)
+            return  # "a chair with a black back": a part of the object, which describes it
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and (a.head is not None or a.pronoun):
@@ -477,9 +538,13 @@ class _Parser:
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
+        self._room_side_anchor(mod, anchors)
         mod.anchors = anchors
-        if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS:
+        if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS \
+                and not (len(ch.toks) > 1 and anchors[0].part in _RIM_PARTS):
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
+        if mod.kind == "near" and anchors and anchors[0].part in _PART_KINDS:
+            mod.kind = _PART_KINDS[anchors[0].part]  # "on the end of the table", "at the long side of the desk"
         if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
                 and not self._room_mention(anchors[0]):
             mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
@@ -560,6 +625,24 @@ class _Parser:
             self.mark_range(self.i, j + 1)
             self.i = j + 1  # "on this side", "on either side": no constraint we can read
         return True
+
+    def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
+        """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":
+        the object after "from" / "as" is the anchor, not the room."""
+        nxt = self.peek()
+        if len(anchors) != 1 or not self._room_mention(anchors[0]) or nxt is None or len(nxt.toks) != 1 \
+                or nxt.word not in {"from", "as"}:
+            return
+        save = self.i
+        self.mark(self.i)
+        self.i += 1
+        a = self.parse_anchor()
+        if a is None or not a.head or self._room_mention(a):
+            self.i = save
+            return
+        anchors[0] = a
+        if mod.kind not in {"farthest", "far", "across"}:
+            mod.kind = "near"  # "the same side of the room as X", "the part of the room with X"
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
@@ -855,6 +938,27 @@ class _Parser:
             t.sup = ch.value  # type: ignore[assignment]
             t.sup_pos = self.next_pos()
         self.i += 1
+        if t is not None and isinstance(ch.value, tuple) and ch.value[0] in {"left", "front"}:
+            self._sup_side_of(t)
+
+    def _sup_side_of(self, t: Mention) -> None:
+        """"on the far left side of the table", "to the far right of the desk": the ordering is among the objects
+        at that anchor, so the anchor is a "near" relation of the target too."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _PART_FILLERS:
+            j += 1
+        if self.kind_at(j) != K.FILL or self.c[j].word != "of":
+            return
+        save = self.i
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        a = self.parse_anchor()
+        if a is None or not a.head or a.unknown or self._room_mention(a):
+            self.i = save
+            return
+        words = [c.word for c in self.c[save:j + 1]]
+        t.mods.append(Mod(kind="near", anchors=[a], words=words, pos=self.next_pos()))
+        self.last_anchor, self.last_anchor_end = a, self.i
 
     # -------------------------------------------------------------- the target
     def take_np(self, m: Mention) -> None:
@@ -1036,6 +1140,8 @@ class _Parser:
                 self.i += 1
             else:
                 self.take_np(m)
+        elif k == K.REL and self._part_noun_phrase():
+            pass
         elif k == K.REL:
             if not self._adjectival_superlative():
                 self._anchor_before = self.last_anchor if self.last_anchor_end == self.i else None
@@ -1060,6 +1166,31 @@ class _Parser:
             if k == K.PUNCT and ch.word in _SENTENCE_END:
                 self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
+
+    def _part_noun_phrase(self) -> bool:
+        """"a chair with a black back", "has four legs and a bent back", "the couch with no back": a part word
+        the chunker reads as a relation ("back", "top") after an adjective or after "with (no)" is a part of
+        the object, which describes it; it is no anchorless relation ("in the back")."""
+        ch = self.c[self.i]
+        if len(ch.toks) != 1 or ch.word not in _PART_RELS:
+            return False
+        nxt = self.kind_at(self.i + 1)
+        if nxt in {K.NOUN, K.ATTR} or (nxt == K.FILL and self.c[self.i + 1].word == "of"):
+            return False  # "the back wall", "the top of the shelf"
+        j = self.i - 1
+        while j >= 0 and self.c[j].kind in {K.ATTR, K.UNK}:
+            j -= 1
+        prev = self.c[j] if j >= 0 else None
+        after_adjective = j < self.i - 1 and prev is not None and prev.kind in {K.DET, K.NUM}
+        after_with = prev is not None and (prev.kind == K.NEG and prev.word == "no" and j > 0
+                                           and self.c[j - 1].kind == K.REL and self.c[j - 1].value == "with")
+        if not (after_adjective or after_with):
+            return False
+        if after_with:
+            self.neg = False  # "with no back": the negation was about the part
+        self.mark_range(max(j, 0), self.i + 1)
+        self.i += 1
+        return True
 
     def run(self) -> Parse:
         while self.i < len(self.c):

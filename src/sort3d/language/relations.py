@@ -47,6 +47,14 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "has_on": KindSpec("find_supporting"),  # "with X on top", "has X on it"
     "contains": KindSpec("find_supporting"),  # "containing X": X on or in it
     "far": KindSpec("order_by_distance", superlative=True, order="farthest"),
+    # "at the end of the table", "at the long side of the table": by that part of the anchor's footprint
+    # (placement.py); the plain "near" reading when the anchor has no ends
+    "end_of": KindSpec("find_near"),
+    "tucked": KindSpec("find_near"),
+    "untucked": KindSpec("find_near"),  # "the chair pulled out from the table": at it, the farthest out
+    # "against the wall", "touching the desk": in contact, a gap of at most CONTACT_GAP
+    "against": KindSpec("find_near"),
+    "long_side": KindSpec("find_near"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
 }
@@ -62,12 +70,12 @@ def _p(text: str) -> tuple[str, ...]:
 _RAW: dict[str, list[str]] = {
     "near": ["near", "near to", "nearby", "next to", "right next to", "directly next to", "beside", "besides",
              "by", "right by", "close to", "very close to", "adjacent to", "adjacent", "alongside",
-             "along", "against", "up against", "pushed against", "leaning against", "touching", "in contact with",
-             "at the end of", "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
-             "hanging on", "mounted on", "attached to", "pushed into", "tucked under", "tucked into",
-             "pushed under", "in line with", "lined up with", "by the side of", "closeby", "close by",
-             "towards", "toward", "up to", "next", "on the edge of", "at the foot of", "at the head of",
-             "in the vicinity of", "within reach of", "flush with", "nestled by", "hugging", "the nearest to",
+             "along",
+             "at the side of", "on the side of", "at", "neighboring", "neighbouring", "around",
+             "hanging on", "mounted on", "attached to",
+             "in line with", "lined up with", "by the side of", "closeby", "close by",
+             "towards", "toward", "up to", "next", "on the edge of",
+             "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
              "covering", "covers", "surrounded by", "straddled by", "flanked by"],
@@ -147,6 +155,21 @@ _RAW: dict[str, list[str]] = {
               "apart from the rest", "away from the others", "away from the rest", "far from the others",
               "farthest from the others", "furthest from the others", "set apart", "off by itself",
               "off on its own", "away from all the others", "away from everything"],
+    "end_of": ["at the end of", "at the foot of", "at the head of", "at either end of", "at one end of",
+               "on either end of", "at the ends of", "at the short end of", "at the short side of",
+               "on the short side of", "at the narrow end of", "on the short end of", "at the shorter side of",
+               "on the shorter side of", "sitting at the end of", "at the very end of"],
+    "against": ["against", "up against", "pushed against", "leaning against", "touching", "in contact with",
+                "flush with", "hugging", "right against", "directly against", "pushed up against", "butted against",
+                "butted up against", "tight against", "flat against", "resting against", "placed against",
+                "sitting against", "standing against", "backed against", "flush against", "pressed against"],
+    "tucked": ["pushed into", "tucked under", "tucked into", "pushed under",
+               "pulled into", "pulled under", "pulled up to", "pulled in to", "pushed in to", "slid under", "slid into",
+               "tucked in to", "tucked beneath", "pushed beneath", "pulled up against"],
+    "untucked": ["pulled out from", "pulled out from under", "pushed away from", "pulled away from", "pulled back from",
+                 "pulled back away from", "pulled out of", "pushed out from", "pulled out away from"],
+    "long_side": ["at the long side of", "on the long side of", "along the long side of", "at the longer side of",
+                  "on the longer side of"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
 }
 
@@ -170,6 +193,8 @@ SUPPORT_TAILS: list[tuple[str, ...]] = [
                     "in it", "inside it", "inside", "in them", "on", "over it"]
 ]
 SUPPORT_TAILS.sort(key=len, reverse=True)
+
+CONTACT_GAP = 0.3  # metres between two boxes that still touch ("against the wall"): scans leave gaps
 
 # relation kinds whose anchor is a room structure that may be absent from the scene: near the wall
 STRUCTURE_FALLBACK = {"wall": "near", "floor": "bottom", "ceiling": "top"}
