@@ -463,3 +463,50 @@ def test_viewer_left_is_the_sign_of_the_projection_at_any_depth():
     objs[0] = {**objs[0], "heading": 0.0, "front": [-1, 0]}
     r = call_tool(make_scene("proj2", objs), "find_left", {"target": "lamp", "anchor": "table", "frame": "intrinsic"})
     assert r.evidence[r.ids.index(3)]["holds"] is False
+
+
+# ------------------------------------------------------------------ flat anchors (no front, no viewpoint)
+def _wall_room(extra=()):
+    """A 6 x 6 m room; a window on the north wall (thin along y), pictures either side of it and one on the
+    south wall. Facing the window from the room (looking +y), left = -x."""
+    objs = [
+        {"id": 1, "label": "window", "center": [0.0, 2.9, 1.5], "size": [1.5, 0.1, 1.0]},
+        {"id": 30, "label": "picture", "center": [-1.5, 2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 31, "label": "picture", "center": [1.5, 2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 32, "label": "picture", "center": [2.5, -2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 40, "label": "table", "center": [0.0, 0.0, 0.4], "size": [1.0, 1.0, 0.8]},
+        {"id": 50, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 51, "label": "wall", "center": [0.0, -3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        *extra,
+    ]
+    return make_scene("wall-room", objs)
+
+
+def test_flat_front_points_into_the_room():
+    s = _wall_room()
+    f = vp.flat_front(s, s.index_of(1))
+    assert f is not None and np.allclose(f, [0.0, -1.0])
+    assert vp.flat_front(s, s.index_of(40)) is None  # a square table is not flat
+    assert vp.flat_front(s, s.index_of(50)) is None  # the room's own walls are not looked at
+
+
+@pytest.mark.parametrize(("tool", "expected"), [("find_left", 30), ("find_right", 31)])
+def test_side_of_a_flat_anchor_is_seen_from_the_room(tool, expected):
+    s = _wall_room()
+    r = call_tool(s, tool, {"target": "picture", "anchor": "window"})
+    assert r.ids[0] == expected
+    assert r.evidence[0]["frame"] == "flat"
+    assert r.evidence[0]["holds"] is True
+    assert "from the room" in r.message
+
+
+def test_flat_anchor_keeps_an_explicit_viewpoint_and_a_known_front():
+    s = _wall_room()
+    # with the viewpoint said ("standing at the table"), the viewer frame decides as before
+    r = call_tool(s, "find_left", {"target": "picture", "anchor": "window", "standing_at": "table"})
+    assert r.evidence[0]["frame"] == "viewer"
+    # a known front (the window seen from outside: front = +y) is the intrinsic frame: left = +x
+    s2 = _wall_room()
+    s2.fronts[s2.index_of(1)] = [0.0, 1.0]
+    r2 = call_tool(s2, "find_left", {"target": "picture", "anchor": "window"})
+    assert r2.evidence[0]["frame"] == "intrinsic" and r2.ids[0] == 31

@@ -119,6 +119,47 @@ def _object_name(scene: Scene, rows: ArrayLike) -> str:
     return ", ".join(names) + ("..." if len(rows) > 3 else "")
 
 
+# a flat object (its footprint at most this thin, and this many times longer than thick) stands against a
+# wall or stands like one (windows, whiteboards, pictures, doors, radiators, tvs): it is looked at from the
+# room, facing its broad side (see docs/viewpoint.md "Flat anchors")
+FLAT_MAX_THICKNESS = 0.6
+FLAT_MIN_ASPECT = 2.5
+ROOM_WALL_LABELS = frozenset({"wall", "walls"})
+
+
+def flat_front(scene: Scene, row: int) -> np.ndarray | None:
+    """For a flat object without a known front: the unit xy normal of its broad side that points toward
+    the room centre (where an observer looks at it from); None for an object that is not flat and for the
+    room's own walls."""
+    r = int(row)
+    if scene.labels[r].lower().replace("_", " ").strip() in ROOM_WALL_LABELS:
+        return None  # the room's own walls bound the room: "left of the wall" is the room's side, not this
+    if scene.obb_size is not None and np.all(np.isfinite(scene.obb_size[r, :2])):
+        sx, sy = (float(v) for v in scene.obb_size[r, :2])
+        h = float(scene.obb_heading[r]) if np.isfinite(scene.obb_heading[r]) else 0.0
+    else:
+        sx, sy = (float(v) for v in scene.aabb_size[r, :2])
+        h = 0.0
+    thin, long_ = min(sx, sy), max(sx, sy)
+    if not (thin <= FLAT_MAX_THICKNESS and long_ >= FLAT_MIN_ASPECT * max(thin, 1e-3)):
+        return None
+    # the normal of the broad side = the box axis along the thin extent
+    ang = h if sx <= sy else h + np.pi / 2.0
+    n = np.array([np.cos(ang), np.sin(ang)])
+    d = room_centre(scene) - scene.centers[r, :2]
+    if float(n @ d) < 0:
+        n = -n
+    return n
+
+
+def viewer_facing_flat(scene: Scene, row: int, front: np.ndarray) -> ViewerFrame:
+    """Observer 1.5 m off the broad side of a flat object (``front`` from :func:`flat_front`), facing it."""
+    half = _half_extent_along(scene, int(row), front)
+    pos = scene.centers[int(row), :2] + front * (half + 1.5)
+    return ViewerFrame(pos, -front, "default-facing-flat",
+                       f"default viewpoint: facing {_object_name(scene, [row])} from the room")
+
+
 # ------------------------------------------------------------------ explicit observers
 def viewer_facing(scene: Scene, facing_rows: ArrayLike | None) -> ViewerFrame:
     """Observer looking toward the ``facing`` object(s).

@@ -143,14 +143,19 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
     explicit = f_rows is not None or s_rows is not None
 
     frames: list[str] = []
+    flat: dict[int, np.ndarray | None] = {}
     for a in a_rows:
         has_front = vp.known_front(scene, a) is not None
         if frame == "intrinsic":
             frames.append("intrinsic" if has_front else "viewer")
         elif frame == "viewer":
             frames.append("viewer")
+        elif explicit or has_front:
+            frames.append("viewer" if explicit else "intrinsic")
         else:
-            frames.append("viewer" if explicit or not has_front else "intrinsic")
+            # no viewpoint said and no front known: a flat anchor is looked at from the room, else the default
+            flat[int(a)] = vp.flat_front(scene, a)
+            frames.append("viewer" if flat[int(a)] is None else "flat")
     notes: dict[str, Any] = {"side": side}
     viewer = None
     if "viewer" in frames:
@@ -172,6 +177,12 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
             assert front is not None  # the intrinsic frame is chosen only for anchors with a known front
             toward = front
             max_front = None
+        elif fr == "flat":
+            ff = flat[int(a)]
+            assert ff is not None  # the flat frame is chosen only for flat anchors
+            toward = ff
+            max_front = None
+            notes.setdefault("flat_viewpoints", {})[int(scene.ids[a])] = vp.viewer_facing_flat(scene, a, toward).to_dict()
         else:
             assert viewer is not None  # the viewer frame is chosen only when there is a viewer
             toward = -viewer.forward
@@ -187,7 +198,7 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
             max_front = None
             notes["egocentric"] = f"the observer stands at {_name(scene, a)}: front = ahead, behind = behind them"
         ev = _side_evidence(scene, int(a), t_rows, toward, eff_side, max_front,
-                            projection=fr == "viewer" and side in ("left", "right"))
+                            projection=fr in ("viewer", "flat") and side in ("left", "right"))
         ev["anchor"] = np.full(len(t_rows), int(a))
         ev["frame"] = np.array([fr] * len(t_rows), dtype=object)
         if fr == "intrinsic":
@@ -231,6 +242,8 @@ def _side_message(scene: Scene, side: str, ids: list[int], evidence: list[dict[s
     anchors = ", ".join(_name(scene, a) for a in a_rows[:3])
     if all(f == "intrinsic" for f in frames):
         how = f"seen from the front of {anchors}"
+    elif all(f == "flat" for f in frames):
+        how = f"facing {anchors} from the room"
     elif viewer is not None:
         how = f"from a viewer at ({viewer.position[0]:.1f}, {viewer.position[1]:.1f}) ({viewer.source})"
     else:
