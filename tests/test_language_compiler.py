@@ -635,3 +635,28 @@ def test_back_to_the_wall_viewpoint():
     assert answer(p, s) == 7
     q = compile_utterance("facing the wall, the lamp on the left", s)
     assert answer(q, s) == 8
+
+
+@pytest.mark.parametrize(
+    "text,index",
+    [
+        ("this chair is on the far side.", -1),
+        ("the chair at the far end", -1),
+        ("the chair on the near side", 0),
+        ("the chair closest to us", 0),
+        ("it is the chair closest to the viewer", 0),
+        ("the chair on our side", 0),
+    ],
+)
+def test_viewer_side_phrases_are_orderings_from_the_viewer(room, text, index):
+    p = compile_utterance(text, room)
+    assert tools(p) == ["order_front_to_back"], (text, [s.model_dump() for s in p.steps])
+    assert pick(p).index == index
+    assert p.ignored_words == []
+    order = execute(p, room).trace[0].ids
+    assert answer(p, room) == order[index]
+
+
+def test_near_side_of_an_object_is_by_it(room):
+    p = compile_utterance("the chair on the near side of the desk", room)
+    assert call(p, "find_near").args["anchor"] == "desk"
