@@ -660,3 +660,37 @@ def test_viewer_side_phrases_are_orderings_from_the_viewer(room, text, index):
 def test_near_side_of_an_object_is_by_it(room):
     p = compile_utterance("the chair on the near side of the desk", room)
     assert call(p, "find_near").args["anchor"] == "desk"
+
+
+def _table_with_two_chairs():
+    """A table at the origin with a chair on each side (seats face their table); the only open floor is
+    south of it, so the default observer looks north: chair 1 (south) shows its back, chair 2 its front."""
+    objs = [
+        dict(id=10, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=1, label="chair", center=[0.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    free = [[x, y, 0.0] for x in np.linspace(-2.0, 2.0, 9) for y in (-3.0, -2.5)]
+    return make_scene("facing-viewer", objs, free_space=free)
+
+
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("this is a chair. it is facing away.", 1),
+        ("the chair facing away from us", 1),
+        ("this chair is facing the viewer.", 2),
+        ("the chair facing us", 2),
+    ],
+)
+def test_facing_the_viewer_uses_the_objects_front(text, expected):
+    scene = _table_with_two_chairs()
+    p = compile_utterance(text, scene)
+    assert "intersect" in tools(p), (text, [s.model_dump() for s in p.steps])
+    assert answer(p, scene) == expected
+
+
+def test_facing_away_from_an_object_is_not_the_viewer():
+    scene = _table_with_two_chairs()
+    p = compile_utterance("the chair facing away from the table", scene)
+    assert p.steps and "the viewer" not in " ".join(s.why for s in p.steps)

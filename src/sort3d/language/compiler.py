@@ -42,10 +42,10 @@ from .constraints import (
 from .lexicon import ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
-from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
+from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object, viewer_facing_order
 from .parser import parse_chunks
 from .regions import region_key, region_marker_ids
-from .relations import RELATION_KINDS, KindSpec
+from .relations import RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -537,6 +537,8 @@ class _Compiler:
         spec = RELATION_KINDS.get(kind)
         if spec is None:
             return None
+        if kind in VIEWER_FACING_KINDS:
+            return self.viewer_facing_step(kind, rc, target)
         if kind == "corner":
             out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
             return (out, 0) if out else None
@@ -603,6 +605,20 @@ class _Compiler:
             # the facing says nothing, keep the positional reading
             return None
         why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
+        out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def viewer_facing_step(self, kind: str, rc: RelationConstraint, target: Any) -> Step | None:
+        """"it is facing the viewer", "this chair is facing away": the candidates ranked by how well their
+        own front (known, else estimated) points at (away from) the default observer, as an explicit order
+        intersected with the candidates; nothing when every candidate or none faces that way."""
+        ids = self.b.ids_of(target)
+        if not ids or len(ids) < 2:
+            return None
+        order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer")
+        if held in (0, len(ids)):
+            return None
+        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the room centre)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 

@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene.model import Scene, Slot
-from ..scene.observer import room_centre
+from ..scene.observer import default_viewer, room_centre
 
 __all__ = ["FACING_HALF_ANGLE_DEG", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
-           "is_table_like", "side_facing_object"]
+           "is_table_like", "side_facing_object", "viewer_facing_order"]
 
 SEAT_TABLE_GAP = 1.2  # metres between a seat's centre and a table's footprint for the seat to face it
 FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
@@ -102,6 +102,22 @@ def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], awa
     score = np.where(dist > 1e-6, cos - _DISTANCE_PENALTY * dist, -np.inf).max(axis=1)
     order = np.argsort(-score, kind="stable")
     held = int((cos.max(axis=1) >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))).sum())
+    return [int(target_ids[k]) for k in order], held
+
+
+def viewer_facing_order(scene: Scene, target_ids: list[int], away: bool = False) -> tuple[list[int], int]:
+    """"It is facing the viewer" / "this chair is facing away": the candidates ranked by the cosine between
+    their front (known or estimated) and the direction to the default observer of the candidates (``away``:
+    from it), best first, and how many face that way (the observer in front of them: cosine > 0)."""
+    if len(target_ids) < 2:
+        return list(target_ids), len(target_ids)
+    rows = scene.indices(target_ids)
+    viewer = default_viewer(scene, rows)
+    f = estimated_fronts(scene)[rows] * (-1.0 if away else 1.0)
+    d = viewer.position[None, :] - scene.centers[rows, :2]
+    cos = np.einsum("td,td->t", d, f) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
+    order = np.lexsort((np.asarray(target_ids), -np.round(cos, 9)))
+    held = int((cos > 0.0).sum())
     return [int(target_ids[k]) for k in order], held
 
 

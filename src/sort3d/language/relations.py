@@ -49,10 +49,14 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "far": KindSpec("order_by_distance", superlative=True, order="farthest"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
+    # the object's own front against the viewer: "it is facing the viewer", "this chair is facing away"
+    "faces_viewer": KindSpec(None, n_anchors=0),
+    "back_to_viewer": KindSpec(None, n_anchors=0),
 }
 
 # relation kinds that never take an anchor noun phrase ("the lone chair": chair is the target)
-NO_ANCHOR_KINDS = {"alone"}
+NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer"}
+VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer"}  # the object's own front against the viewer
 
 
 def _p(text: str) -> tuple[str, ...]:
@@ -160,6 +164,16 @@ _RAW: dict[str, list[str]] = {
               "farthest from the others", "furthest from the others", "set apart", "off by itself",
               "off on its own", "away from all the others", "away from everything"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
+    "faces_viewer": ["facing the viewer", "facing us", "facing you", "facing me", "facing toward us",
+                     "facing towards us", "facing toward you", "facing towards you", "facing toward the viewer",
+                     "facing towards the viewer", "faces the viewer", "faces us", "faces you", "facing the camera",
+                     "faces the camera", "facing forward", "facing forwards", "faces forward", "facing front",
+                     "facing out toward us", "facing out towards us", "pointed toward us", "turned toward us",
+                     "turned towards us"],
+    "back_to_viewer": ["facing away", "faces away", "facing away from us", "facing away from you",
+                       "facing away from the viewer", "turned away", "turned away from us", "with its back to us",
+                       "with its back to you", "with its back to the viewer", "its back to us", "back to us",
+                       "its back facing us", "with its back facing us", "facing backwards", "facing backward"],
 }
 
 RELATION_PHRASES: dict[tuple[str, ...], str] = {}
