@@ -42,7 +42,13 @@ from .constraints import (
 from .lexicon import ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
-from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object, viewer_facing_order
+from .orientation import (
+    facing_order,
+    has_known_fronts,
+    is_table_like,
+    side_facing_object,
+    viewer_facing_order,
+)
 from .parser import parse_chunks
 from .regions import region_key, region_marker_ids
 from .relations import RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
