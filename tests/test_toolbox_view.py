@@ -510,3 +510,27 @@ def test_flat_anchor_keeps_an_explicit_viewpoint_and_a_known_front():
     s2.fronts[s2.index_of(1)] = [0.0, 1.0]
     r2 = call_tool(s2, "find_left", {"target": "picture", "anchor": "window"})
     assert r2.evidence[0]["frame"] == "intrinsic" and r2.ids[0] == 31
+
+
+def test_several_anchors_each_target_uses_the_nearest():
+    """'the lamp right of the window' with two windows: each lamp is read against the window next to it,
+    not against whichever window it happens to be right of somewhere across the room."""
+    objs = [
+        {"id": 1, "label": "window", "center": [-2.0, 2.9, 1.5], "size": [1.5, 0.1, 1.0]},  # north wall
+        {"id": 2, "label": "window", "center": [2.9, 0.0, 1.5], "size": [0.1, 1.5, 1.0]},  # east wall
+        # lamp 30 half past window 1's right edge (facing north, right = +x)
+        {"id": 30, "label": "lamp", "center": [-1.25, 2.8, 1.0], "size": [0.3, 0.3, 0.4]},
+        # lamp 31 by window 2, on its left (facing east, left = +y); right of window 1 only from afar
+        {"id": 31, "label": "lamp", "center": [2.8, 1.2, 1.0], "size": [0.3, 0.3, 0.4]},
+        {"id": 50, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 51, "label": "wall", "center": [0.0, -3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 52, "label": "wall", "center": [3.0, 0.0, 1.5], "size": [0.1, 6.0, 3.0]},
+        {"id": 53, "label": "wall", "center": [-3.0, 0.0, 1.5], "size": [0.1, 6.0, 3.0]},
+    ]
+    s = make_scene("two-windows", objs)
+    r = call_tool(s, "find_right", {"target": "lamp", "anchor": "window"})
+    assert r.ids[0] == 30
+    assert r.evidence[0]["anchor"] == 1
+    assert [e["anchor"] for e in r.evidence] == [1, 2]
+    r = call_tool(s, "find_left", {"target": "lamp", "anchor": "window"})
+    assert r.ids[0] == 31 and r.evidence[0]["anchor"] == 2

@@ -131,6 +131,14 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     }
 
 
+def _footprint_gap(scene: Scene, rows: np.ndarray, anchor: int) -> np.ndarray:
+    """(K,) xy gap (m) between each target's axis-aligned footprint and the anchor's (0 when they overlap)."""
+    lo = np.maximum(scene.aabb_min[rows, :2], scene.aabb_min[anchor, :2])
+    hi = np.minimum(scene.aabb_max[rows, :2], scene.aabb_max[anchor, :2])
+    d = np.clip(lo - hi, 0.0, None)
+    return np.asarray(np.hypot(d[:, 0], d[:, 1]))
+
+
 _PHRASE = {"left": "left of", "right": "right of", "front": "in front of", "back": "behind"}
 
 
@@ -200,13 +208,18 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
         ev = _side_evidence(scene, int(a), t_rows, toward, eff_side, max_front,
                             projection=fr in ("viewer", "flat") and side in ("left", "right"))
         ev["anchor"] = np.full(len(t_rows), int(a))
+        ev["gap"] = _footprint_gap(scene, t_rows, int(a))
         ev["frame"] = np.array([fr] * len(t_rows), dtype=object)
         if fr == "intrinsic":
             notes.setdefault("intrinsic_fronts", {})[int(scene.ids[a])] = [round(float(x), 3) for x in toward]
         if best is None:
             best = ev
         else:
-            better = ev["score"] > best["score"]
+            # several anchors ("right of the window" with three windows): each target is read against the
+            # anchor nearest to it (footprint gap; equal gaps: the better score)
+            closer = ev["gap"] < best["gap"] - 1e-9
+            tie = np.abs(ev["gap"] - best["gap"]) <= 1e-9
+            better = closer | (tie & (ev["score"] > best["score"]))
             for k in best:
                 best[k] = np.where(better, ev[k], best[k])
     assert best is not None  # a_rows is never empty
