@@ -694,3 +694,26 @@ def test_facing_away_from_an_object_is_not_the_viewer():
     scene = _table_with_two_chairs()
     p = compile_utterance("the chair facing away from the table", scene)
     assert p.steps and "the viewer" not in " ".join(s.why for s in p.steps)
+
+
+@pytest.mark.parametrize("text", ["the towel on the right wall", "the towel is on the right side wall",
+                                  "a towel hanging along the left wall"])
+def test_side_phrase_straight_before_a_noun_picks_that_noun(text):
+    scene = make_scene("walls", [
+        dict(id=1, label="wall", center=[-3.0, 0.0, 1.5], size=[0.1, 6.0, 3.0]),
+        dict(id=2, label="wall", center=[3.0, 0.0, 1.5], size=[0.1, 6.0, 3.0]),
+        dict(id=10, label="towel", center=[-2.9, 0.0, 1.2], size=[0.05, 0.4, 0.6]),
+        dict(id=11, label="towel", center=[2.9, 0.0, 1.2], size=[0.05, 0.4, 0.6]),
+    ])
+    p = compile_utterance(text, scene)
+    assert "find_left" not in tools(p) and "find_right" not in tools(p), [s.model_dump() for s in p.steps]
+    walls = call(p, "order_left_to_right")
+    assert walls.args["target"] == "wall"
+    order = execute(p, scene).trace[0].ids
+    wall = order[-1] if "right" in text else order[0]
+    assert answer(p, scene) == (10 if wall == 1 else 11)
+
+
+def test_side_phrase_with_a_determiner_stays_a_side(room):
+    p = compile_utterance("the chair on the left of the desk", room)
+    assert call(p, "find_left").args["anchor"] == "desk"

@@ -52,6 +52,7 @@ _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "for
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_ONTO_WORDS = {"on", "at", "along", "against", "by", "near"}  # "on the right wall": a position word before the noun
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
 _ON_PARTS = {"top", "surface", "seat"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
@@ -457,7 +458,12 @@ class _Parser:
         mod = Mod(kind=kind, neg=self.neg, ordinal=ordinal, words=list(ch.toks), pos=self.next_pos())
         self.neg = False
         anchors: list[Mention] = []
+        side_words = self._side_of_next_noun(ch)
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
+        if side_words and a is not None and a.head is not None and a.sup is None:
+            # "on the right wall", "on the left side table": the wall on the right, not right of the wall
+            mod.kind = "on" if ch.toks[0] == "on" else "near"
+            self._position_adjective(a, side_words)
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and (a.head is not None or a.pronoun):
@@ -493,6 +499,18 @@ class _Parser:
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    def _side_of_next_noun(self, ch: Chunk) -> list[str] | None:
+        """The position words of a side phrase that ends in them and runs straight into a noun, with no
+        determiner between ("on the right wall", "along the left side wall", "at the back table"): they say
+        which of those nouns, not where from it."""
+        if str(ch.value) not in {"left", "right", "front", "behind"} or ch.toks[0] not in _ONTO_WORDS \
+                or ch.toks[-1] not in _POSITION_TOKENS:
+            return None
+        if self.kind_at(self.i) != K.NOUN:
+            return None
+        words = [w for w in ch.toks[1:] if w in _POSITION_ADJ]
+        return words or None
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
