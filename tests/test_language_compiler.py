@@ -717,3 +717,21 @@ def test_side_phrase_straight_before_a_noun_picks_that_noun(text):
 def test_side_phrase_with_a_determiner_stays_a_side(room):
     p = compile_utterance("the chair on the left of the desk", room)
     assert call(p, "find_left").args["anchor"] == "desk"
+
+
+def test_position_phrase_from_a_viewpoint_is_among_the_objects_in_view():
+    """Facing the bed from its foot (looking -x, left = -y): lamp 3 is far to the left but beside the
+    observer, out of view; of the lamps in view, lamp 1 is the left one."""
+    scene = make_scene("bed-lamps", [
+        dict(id=10, label="bed", center=[-0.56, 1.49, 0.5], size=[2.43, 1.78, 1.0], front=[1.0, 0.0]),
+        dict(id=1, label="lamp", center=[-1.47, 0.41, 0.7], size=[0.2, 0.2, 0.3]),
+        dict(id=2, label="lamp", center=[-1.48, 2.5, 0.7], size=[0.2, 0.2, 0.3]),
+        dict(id=3, label="lamp", center=[1.27, -1.36, 0.7], size=[0.2, 0.2, 0.4]),
+    ])
+    p = compile_utterance("When facing the bed choose the lamp on the left side.", scene)
+    assert call(p, "intersect").args["target"] == [1, 2]
+    assert call(p, "order_left_to_right").args["facing"] == "bed"
+    assert answer(p, scene) == 1
+    # a superlative keeps every candidate: the left-most lamp is lamp 3
+    p = compile_utterance("When facing the bed choose the left-most lamp.", scene)
+    assert "intersect" not in tools(p) and answer(p, scene) == 3

@@ -26,9 +26,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numpy as np
+
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.labels import normalize
 from ..scene.model import Scene
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -82,6 +85,7 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
+_ROOM_STRUCTURES = {"wall", "floor", "ceiling"}
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
@@ -712,8 +716,43 @@ class _Compiler:
             idx = -1 if idx == 0 else 0
         elif ordinal and ordinal > 0 and idx != "middle":
             idx = (ordinal - 1) if idx == 0 else -ordinal
-        out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, rc.why)
+        kw = self._ordering_kwargs(tool)
+        target = self._in_view(target, kw, rc.why)
+        out = self.b.call(tool, {"target": target, **kw}, rc.why)
         return (out, idx) if out else None
+
+    def _in_view(self, target: Any, kw: dict[str, Any], why: str) -> Any:
+        """With a viewpoint said ("facing the bed, the lamp on the left"), a position phrase is among the
+        candidates the observer sees: within +-60 deg of the viewing direction, ahead of them. Applied when
+        at least two of three or more are in view and some are not (an explicit intersect step); never to
+        the room's walls (the side walls are the ones out of view). Superlatives ("the left-most one") keep
+        every candidate."""
+        if not kw:
+            return target
+        ids = self.b.ids_of(target)
+        f_ids = self.b.ids_of(kw["facing"]) if "facing" in kw else None
+        s_ids = self.b.ids_of(kw["standing_at"]) if "standing_at" in kw else None
+        if not ids or len(ids) < 3 or (f_ids is None and s_ids is None) or set(f_ids or []) & set(ids):
+            return target
+        t_rows = self.scene.indices(ids)
+        if any(normalize(str(self.scene.labels[r])) in _ROOM_STRUCTURES for r in t_rows):
+            return target  # "the wall on the right": the side walls are the ones out of view
+        f_rows = None if not f_ids else self.scene.indices(f_ids)
+        s_rows = None if not s_ids else self.scene.indices(s_ids)
+        if s_rows is not None:
+            t_rows = t_rows[~np.isin(t_rows, s_rows)]
+            if len(t_rows) < 3:
+                return target
+        viewer = viewer_from_refs(self.scene, f_rows, s_rows, t_rows)
+        if viewer is None:
+            return target
+        c = self.scene.centers[t_rows, :2]
+        seen = (np.abs(viewer.bearing_deg(c)) <= VIEW_HALF_ANGLE_DEG) & (viewer.depth(c) > 0)
+        if seen.sum() < 2 or seen.all():
+            return target
+        keep = [int(self.scene.ids[r]) for r in t_rows[seen]]
+        out = self.b.call("intersect", {"target": keep, "other": target}, f"{why} (the ones in view)")
+        return VarRef(var=out, take=None) if out else target
 
     def anchored(self, kind: str, spec: KindSpec, target: Any, ref: Any, anchor_m: Mention | None, why: str,
                  ordinal: int | None) -> Step | None:
