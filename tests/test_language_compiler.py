@@ -735,3 +735,13 @@ def test_position_phrase_from_a_viewpoint_is_among_the_objects_in_view():
     # a superlative keeps every candidate: the left-most lamp is lamp 3
     p = compile_utterance("When facing the bed choose the left-most lamp.", scene)
     assert "intersect" not in tools(p) and answer(p, scene) == 3
+
+
+def test_standing_in_front_of_is_facing_it(room):
+    for text in ["if standing in front of the desk, the chair on the left",
+                 "the chair on the left when you are standing in front of the desk"]:
+        p = compile_utterance(text, room)
+        st = call(p, "order_left_to_right")
+        assert st.args.get("facing") == "desk" and "standing_at" not in st.args, text
+    p = compile_utterance("standing at the desk, the chair on the left", room)
+    assert "standing_at" in call(p, "order_left_to_right").args
