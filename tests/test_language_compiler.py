@@ -745,3 +745,16 @@ def test_standing_in_front_of_is_facing_it(room):
         assert st.args.get("facing") == "desk" and "standing_at" not in st.args, text
     p = compile_utterance("standing at the desk, the chair on the left", room)
     assert "standing_at" in call(p, "order_left_to_right").args
+
+
+def test_standing_at_the_foot_of_an_object_is_facing_it():
+    scene = make_scene("bed", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.4], size=[2.0, 1.6, 0.8], front=[-1.0, 0.0]),
+        dict(id=2, label="pillow", center=[0.8, 0.5, 0.7], size=[0.3, 0.5, 0.2]),
+        dict(id=3, label="pillow", center=[0.8, -0.5, 0.7], size=[0.3, 0.5, 0.2]),
+    ])
+    p = compile_utterance("the pillow on the left side of the bed, if you are standing at the foot of the bed", scene)
+    st = call(p, "find_left")
+    assert st.args.get("facing") == "bed" and "standing_at" not in st.args
+    # at the foot (-x) looking +x, left = +y
+    assert answer(p, scene) == 2

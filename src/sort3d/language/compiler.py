@@ -86,6 +86,7 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _ROOM_STRUCTURES = {"wall", "floor", "ceiling"}
+_FACING_PARTS = {"foot", "front", "end"}  # standing at these parts of X is looking at X
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 
@@ -210,6 +211,8 @@ class _Compiler:
                                   f"your {v.role[5:]}")
             return
         key = {"facing": "facing", "standing_at": "standing_at", "back_to": "standing_at"}.get(v.role)
+        if key == "standing_at" and v.role == "standing_at" and v.obj.part in _FACING_PARTS:
+            key = "facing"  # "standing at the foot of the bed": at its end, looking along it (facing it)
         if key is None and v.role != "front_of":
             return
         r = self.anchor_ref(v.obj)
