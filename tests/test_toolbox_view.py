@@ -534,3 +534,22 @@ def test_several_anchors_each_target_uses_the_nearest():
     assert [e["anchor"] for e in r.evidence] == [1, 2]
     r = call_tool(s, "find_left", {"target": "lamp", "anchor": "window"})
     assert r.ids[0] == 31 and r.evidence[0]["anchor"] == 2
+
+
+def test_standing_at_one_of_the_targets_keeps_the_others():
+    """'Sitting in one of the chairs facing the wall, the one on the left': the observer sits in one chair
+    (the one nearest what they face; ties: lowest id) and only that chair stops being a candidate."""
+    objs = [
+        {"id": 1, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 10, "label": "chair", "center": [-1.0, 1.0, 0.45], "size": [0.5, 0.5, 0.9]},
+        {"id": 11, "label": "chair", "center": [1.0, 1.0, 0.45], "size": [0.5, 0.5, 0.9]},
+        {"id": 12, "label": "chair", "center": [-2.0, -0.5, 0.45], "size": [0.5, 0.5, 0.9]},
+    ]
+    s = make_scene("chairs-wall", objs)
+    r = call_tool(s, "order_left_to_right", {"target": "chair", "facing": "wall", "standing_at": "chair"})
+    # in chair 10 looking at the wall centre: chair 12 is on the left, chair 11 on the right
+    assert r.ids == [12, 11]
+    assert r.notes["viewpoint"]["source"] == "standing-at+facing"
+    assert r.notes["viewpoint"]["position"] == [-1.0, 1.0]
+    with pytest.raises(ToolError):
+        call_tool(s, "order_left_to_right", {"target": [10], "standing_at": [10]})

@@ -214,6 +214,22 @@ def viewer_standing_at(scene: Scene, standing_rows: ArrayLike | None, look_rows:
     return ViewerFrame(y, np.array([0.0, 1.0]), "standing-at-fallback", f"standing at {name}, looking along +y")
 
 
+def one_standing_place(scene: Scene, standing_rows: ArrayLike, facing_rows: ArrayLike | None,
+                       look_rows: ArrayLike) -> np.ndarray:
+    """One observer: of several ``standing_at`` objects the one nearest what is looked at (the ``facing``
+    objects, else the ``look_rows`` that are not themselves standing places), ties by lowest id; (1,) rows."""
+    standing_rows = np.asarray(standing_rows, dtype=np.int64)
+    look = np.asarray(look_rows, dtype=np.int64)
+    facing = None if facing_rows is None else np.asarray(facing_rows, dtype=np.int64)
+    if facing is not None and len(facing) > 0:
+        look = facing
+    elif np.isin(look, standing_rows).any() and not np.isin(look, standing_rows).all():
+        look = look[~np.isin(look, standing_rows)]  # "sitting in one of the chairs, the chair on the left"
+    goal = focus_point(scene, look)
+    d = np.round(np.hypot(*(scene.centers[standing_rows, :2] - goal).T), 9)
+    return standing_rows[np.lexsort((scene.ids[standing_rows], d))[:1]]
+
+
 def viewer_from_refs(scene: Scene, facing_rows: np.ndarray | None, standing_rows: np.ndarray | None,
                      look_rows: np.ndarray) -> ViewerFrame | None:
     """Explicit observer from ``facing`` and/or ``standing_at`` (None when neither is given).
@@ -224,11 +240,7 @@ def viewer_from_refs(scene: Scene, facing_rows: np.ndarray | None, standing_rows
     has_f = facing_rows is not None and len(facing_rows) > 0
     has_s = standing_rows is not None and len(standing_rows) > 0
     if standing_rows is not None and len(standing_rows) > 1:
-        # one observer: of several matching objects stand at the one nearest what is looked at (then lowest id)
-        standing_rows = np.asarray(standing_rows, dtype=np.int64)
-        goal = focus_point(scene, facing_rows if facing_rows is not None and has_f else look_rows)
-        d = np.round(np.hypot(*(scene.centers[standing_rows, :2] - goal).T), 9)
-        standing_rows = standing_rows[np.lexsort((scene.ids[standing_rows], d))[:1]]
+        standing_rows = one_standing_place(scene, standing_rows, facing_rows, look_rows)
     if has_f and has_s:
         assert facing_rows is not None and standing_rows is not None
         fr = make_frame(

@@ -147,6 +147,8 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
     a_rows = resolve_ref(scene, anchor, "anchor")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
+    if s_rows is not None and len(s_rows) > 1:
+        s_rows = vp.one_standing_place(scene, s_rows, f_rows, a_rows)  # only that one is not a candidate
     t_rows = _exclude(scene, t_rows, [a_rows, s_rows], "anchor / standing_at")
     explicit = f_rows is not None or s_rows is not None
 
@@ -280,6 +282,8 @@ def _order(scene: Scene, tool: str, target: ObjRef, facing: ObjRef | None, stand
     t_rows = resolve_ref(scene, target, "target")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
+    if s_rows is not None and len(s_rows) > 1:
+        s_rows = vp.one_standing_place(scene, s_rows, f_rows, t_rows)  # only that one is not a candidate
     t_rows = _exclude(scene, t_rows, [s_rows], "standing_at")
     viewer = vp.viewer_from_refs(scene, f_rows, s_rows, t_rows)
     if viewer is None:
