@@ -758,3 +758,10 @@ def test_standing_at_the_foot_of_an_object_is_facing_it():
     assert st.args.get("facing") == "bed" and "standing_at" not in st.args
     # at the foot (-x) looking +x, left = +y
     assert answer(p, scene) == 2
+
+
+def test_filler_words_before_a_noun_keep_the_noun_phrase(room):
+    p = compile_utterance("facing the 2 single couches, the pillow on the left", room)
+    assert call(p, "order_left_to_right").args.get("facing") == "sofa"
+    p = compile_utterance("the only window", room)
+    assert p.ignored_words == [] and answer(p, room) == 20

@@ -52,6 +52,7 @@ _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "for
 _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
+_PRENOUN_FILLERS = {"single", "only", "same", "whole", "entire", "own", "several", "many", "few"}
 _ONTO_WORDS = {"on", "at", "along", "against", "by", "near"}  # "on the right wall": a position word before the noun
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
@@ -264,6 +265,8 @@ class _Parser:
             elif k == K.ORD:
                 m.ordinal = _int(ch.value)
                 seen_any = True
+            elif k == K.FILL and ch.word in _PRENOUN_FILLERS and self._noun_follows(j + 1):
+                pass  # "the 2 single armchairs", "the only chair": no content, the noun follows
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
