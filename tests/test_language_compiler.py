@@ -765,3 +765,14 @@ def test_filler_words_before_a_noun_keep_the_noun_phrase(room):
     assert call(p, "order_left_to_right").args.get("facing") == "sofa"
     p = compile_utterance("the only window", room)
     assert p.ignored_words == [] and answer(p, room) == 20
+
+
+def test_front_of_viewpoint_with_an_ordering_faces_the_object(room):
+    p = compile_utterance("looking at the front of the desk, the chair on the left", room)
+    st = call(p, "order_left_to_right")
+    assert st.args.get("facing") == "desk" and "frame" not in st.args
+    p = compile_utterance("facing the front parts of the couches, the right most pillow", room)
+    assert call(p, "order_left_to_right").args.get("facing") == "sofa"
+    # with an anchor the intrinsic frame is kept
+    p = compile_utterance("looking at the front of the desk, choose the chair that is to the right of it", room)
+    assert call(p, "find_right").args["frame"] == "intrinsic"

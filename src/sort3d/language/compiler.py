@@ -241,6 +241,10 @@ class _Compiler:
         if tool not in _VIEW_ORDERINGS:
             return {}
         kw = self.view_kwargs()
+        if kw.get("frame") == "intrinsic" and self.views.front_of_ref is not None:
+            # "looking at the front of the chairs, the right most one": an ordering has no anchor to take
+            # the front from; the observer faces those objects (from their front where it is known)
+            return {"facing": self.views.front_of_ref}
         kw.pop("frame", None)
         return kw
 
