@@ -776,3 +776,25 @@ def test_front_of_viewpoint_with_an_ordering_faces_the_object(room):
     # with an anchor the intrinsic frame is kept
     p = compile_utterance("looking at the front of the desk, choose the chair that is to the right of it", room)
     assert call(p, "find_right").args["frame"] == "intrinsic"
+
+
+@pytest.mark.parametrize(("text", "expected"), [("this chair is facing right.", 1),
+                                                ("the chair is facing to the left.", 2)])
+def test_facing_left_or_right_is_the_front_against_the_viewer(text, expected):
+    """Chairs either side of a table face it (chair 1 faces +x, chair 2 -x); the open floor is south, so the
+    default observer looks north and its right is +x."""
+    objs = [
+        dict(id=10, label="table", center=[0.0, 0.0, 0.4], size=[0.8, 1.2, 0.8]),
+        dict(id=1, label="chair", center=[-0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    free = [[x, -3.0, 0.0] for x in np.linspace(-0.5, 0.5, 5)]
+    scene = make_scene("facing-sides", objs, free_space=free)
+    p = compile_utterance(text, scene)
+    assert "intersect" in tools(p), [s.model_dump() for s in p.steps]
+    assert answer(p, scene) == expected
+
+
+def test_facing_the_right_side_of_an_object_is_not_a_direction(room):
+    p = compile_utterance("the chair facing the right side of the desk", room)
+    assert call(p, "find_right").args["anchor"] == "desk"

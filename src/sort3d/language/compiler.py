@@ -632,7 +632,8 @@ class _Compiler:
         ids = self.b.ids_of(target)
         if not ids or len(ids) < 2:
             return None
-        order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer")
+        side = {"faces_left": "left", "faces_right": "right"}.get(kind)
+        order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer", side=side)
         if held in (0, len(ids)):
             return None
         why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the room centre)"

@@ -105,17 +105,23 @@ def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], awa
     return [int(target_ids[k]) for k in order], held
 
 
-def viewer_facing_order(scene: Scene, target_ids: list[int], away: bool = False) -> tuple[list[int], int]:
+def viewer_facing_order(scene: Scene, target_ids: list[int], away: bool = False, side: str | None = None
+                        ) -> tuple[list[int], int]:
     """"It is facing the viewer" / "this chair is facing away": the candidates ranked by the cosine between
     their front (known or estimated) and the direction to the default observer of the candidates (``away``:
-    from it), best first, and how many face that way (the observer in front of them: cosine > 0)."""
+    from it; ``side``: along the observer's left / right vector), best first, and how many face that way
+    (cosine > 0)."""
     if len(target_ids) < 2:
         return list(target_ids), len(target_ids)
     rows = scene.indices(target_ids)
     viewer = default_viewer(scene, rows)
     f = estimated_fronts(scene)[rows] * (-1.0 if away else 1.0)
-    d = viewer.position[None, :] - scene.centers[rows, :2]
-    cos = np.einsum("td,td->t", d, f) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
+    if side is not None:
+        # "facing left / right": the front along the viewer's left / right vector
+        cos = f @ (viewer.right if side == "right" else viewer.left)
+    else:
+        d = viewer.position[None, :] - scene.centers[rows, :2]
+        cos = np.einsum("td,td->t", d, f) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
     order = np.lexsort((np.asarray(target_ids), -np.round(cos, 9)))
     held = int((cos > 0.0).sum())
     return [int(target_ids[k]) for k in order], held

@@ -52,11 +52,14 @@ RELATION_KINDS: dict[str, KindSpec] = {
     # the object's own front against the viewer: "it is facing the viewer", "this chair is facing away"
     "faces_viewer": KindSpec(None, n_anchors=0),
     "back_to_viewer": KindSpec(None, n_anchors=0),
+    "faces_left": KindSpec(None, n_anchors=0),  # "this chair is facing left": its front to the viewer's left
+    "faces_right": KindSpec(None, n_anchors=0),
 }
 
 # relation kinds that never take an anchor noun phrase ("the lone chair": chair is the target)
-NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer"}
-VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer"}  # the object's own front against the viewer
+NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
+# the object's own front against the viewer
+VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
 
 
 def _p(text: str) -> tuple[str, ...]:
@@ -170,6 +173,12 @@ _RAW: dict[str, list[str]] = {
                      "faces the camera", "facing forward", "facing forwards", "faces forward", "facing front",
                      "facing out toward us", "facing out towards us", "pointed toward us", "turned toward us",
                      "turned towards us"],
+    # not "facing the left / right": "the door facing the right side of the desk" faces the desk
+    "faces_left": ["facing left", "facing to the left", "faces left", "faces to the left", "turned to the left",
+                   "turned left", "pointing left", "pointing to the left", "facing leftward", "facing leftwards"],
+    "faces_right": ["facing right", "facing to the right", "faces right", "faces to the right",
+                    "turned to the right", "turned right", "pointing right", "pointing to the right",
+                    "facing rightward", "facing rightwards"],
     "back_to_viewer": ["facing away", "faces away", "facing away from us", "facing away from you",
                        "facing away from the viewer", "turned away", "turned away from us", "with its back to us",
                        "with its back to you", "with its back to the viewer", "its back to us", "back to us",
