@@ -798,3 +798,10 @@ def test_facing_left_or_right_is_the_front_against_the_viewer(text, expected):
 def test_facing_the_right_side_of_an_object_is_not_a_direction(room):
     p = compile_utterance("the chair facing the right side of the desk", room)
     assert call(p, "find_right").args["anchor"] == "desk"
+
+
+def test_coming_from_an_object_is_standing_there(room):
+    for text in ["the chair 2nd from the left when coming directly from the door",
+                 "coming in from the door, the chair on the left"]:
+        p = compile_utterance(text, room)
+        assert call(p, "order_left_to_right").args.get("standing_at") == "door", text
