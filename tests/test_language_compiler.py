@@ -656,3 +656,173 @@ def test_ordinal_of_a_missing_floor_or_ceiling_counts_from_that_end():
     assert answer(compile_utterance("the books second closest to the ground", s), s) == 2
     assert answer(compile_utterance("the book closest to the floor", s), s) == 1
     assert answer(compile_utterance("the book second closest to the ceiling", s), s) == 3
+
+
+@pytest.mark.parametrize(
+    "text,index",
+    [
+        ("this chair is on the far side.", -1),
+        ("the chair at the far end", -1),
+        ("the chair on the near side", 0),
+        ("the chair closest to us", 0),
+        ("it is the chair closest to the viewer", 0),
+        ("the chair on our side", 0),
+    ],
+)
+def test_viewer_side_phrases_are_orderings_from_the_viewer(room, text, index):
+    p = compile_utterance(text, room)
+    assert tools(p) == ["order_front_to_back"], (text, [s.model_dump() for s in p.steps])
+    assert pick(p).index == index
+    assert p.ignored_words == []
+    order = execute(p, room).trace[0].ids
+    assert answer(p, room) == order[index]
+
+
+def test_near_side_of_an_object_is_by_it(room):
+    p = compile_utterance("the chair on the near side of the desk", room)
+    assert call(p, "find_near").args["anchor"] == "desk"
+
+
+def _table_with_two_chairs():
+    """A table at the origin with a chair on each side (seats face their table); the only open floor is
+    south of it, so the default observer looks north: chair 1 (south) shows its back, chair 2 its front."""
+    objs = [
+        dict(id=10, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=1, label="chair", center=[0.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    free = [[x, y, 0.0] for x in np.linspace(-2.0, 2.0, 9) for y in (-3.0, -2.5)]
+    return make_scene("facing-viewer", objs, free_space=free)
+
+
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("this is a chair. it is facing away.", 1),
+        ("the chair facing away from us", 1),
+        ("this chair is facing the viewer.", 2),
+        ("the chair facing us", 2),
+    ],
+)
+def test_facing_the_viewer_uses_the_objects_front(text, expected):
+    scene = _table_with_two_chairs()
+    p = compile_utterance(text, scene)
+    assert "intersect" in tools(p), (text, [s.model_dump() for s in p.steps])
+    assert answer(p, scene) == expected
+
+
+def test_facing_away_from_an_object_is_not_the_viewer():
+    scene = _table_with_two_chairs()
+    p = compile_utterance("the chair facing away from the table", scene)
+    assert p.steps and "the viewer" not in " ".join(s.why for s in p.steps)
+
+
+@pytest.mark.parametrize("text", ["the towel on the right wall", "the towel is on the right side wall",
+                                  "a towel hanging along the left wall"])
+def test_side_phrase_straight_before_a_noun_picks_that_noun(text):
+    scene = make_scene("walls", [
+        dict(id=1, label="wall", center=[-3.0, 0.0, 1.5], size=[0.1, 6.0, 3.0]),
+        dict(id=2, label="wall", center=[3.0, 0.0, 1.5], size=[0.1, 6.0, 3.0]),
+        dict(id=10, label="towel", center=[-2.9, 0.0, 1.2], size=[0.05, 0.4, 0.6]),
+        dict(id=11, label="towel", center=[2.9, 0.0, 1.2], size=[0.05, 0.4, 0.6]),
+    ])
+    p = compile_utterance(text, scene)
+    assert "find_left" not in tools(p) and "find_right" not in tools(p), [s.model_dump() for s in p.steps]
+    walls = call(p, "order_left_to_right")
+    assert walls.args["target"] == "wall"
+    order = execute(p, scene).trace[0].ids
+    wall = order[-1] if "right" in text else order[0]
+    assert answer(p, scene) == (10 if wall == 1 else 11)
+
+
+def test_side_phrase_with_a_determiner_stays_a_side(room):
+    p = compile_utterance("the chair on the left of the desk", room)
+    assert call(p, "find_left").args["anchor"] == "desk"
+
+
+def test_position_phrase_from_a_viewpoint_is_among_the_objects_in_view():
+    """Facing the bed from its foot (looking -x, left = -y): lamp 3 is far to the left but beside the
+    observer, out of view; of the lamps in view, lamp 1 is the left one."""
+    scene = make_scene("bed-lamps", [
+        dict(id=10, label="bed", center=[-0.56, 1.49, 0.5], size=[2.43, 1.78, 1.0], front=[1.0, 0.0]),
+        dict(id=1, label="lamp", center=[-1.47, 0.41, 0.7], size=[0.2, 0.2, 0.3]),
+        dict(id=2, label="lamp", center=[-1.48, 2.5, 0.7], size=[0.2, 0.2, 0.3]),
+        dict(id=3, label="lamp", center=[1.27, -1.36, 0.7], size=[0.2, 0.2, 0.4]),
+    ])
+    p = compile_utterance("When facing the bed choose the lamp on the left side.", scene)
+    assert call(p, "intersect").args["target"] == [1, 2]
+    assert call(p, "order_left_to_right").args["facing"] == "bed"
+    assert answer(p, scene) == 1
+    # a superlative keeps every candidate: the left-most lamp is lamp 3
+    p = compile_utterance("When facing the bed choose the left-most lamp.", scene)
+    assert "intersect" not in tools(p) and answer(p, scene) == 3
+
+
+def test_standing_in_front_of_is_facing_it(room):
+    for text in ["if standing in front of the desk, the chair on the left",
+                 "the chair on the left when you are standing in front of the desk"]:
+        p = compile_utterance(text, room)
+        st = call(p, "order_left_to_right")
+        assert st.args.get("facing") == "desk" and "standing_at" not in st.args, text
+    p = compile_utterance("standing at the desk, the chair on the left", room)
+    assert "standing_at" in call(p, "order_left_to_right").args
+
+
+def test_standing_at_the_foot_of_an_object_is_facing_it():
+    scene = make_scene("bed", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.4], size=[2.0, 1.6, 0.8], front=[-1.0, 0.0]),
+        dict(id=2, label="pillow", center=[0.8, 0.5, 0.7], size=[0.3, 0.5, 0.2]),
+        dict(id=3, label="pillow", center=[0.8, -0.5, 0.7], size=[0.3, 0.5, 0.2]),
+    ])
+    p = compile_utterance("the pillow on the left side of the bed, if you are standing at the foot of the bed", scene)
+    st = call(p, "find_left")
+    assert st.args.get("facing") == "bed" and "standing_at" not in st.args
+    # at the foot (-x) looking +x, left = +y
+    assert answer(p, scene) == 2
+
+
+def test_filler_words_before_a_noun_keep_the_noun_phrase(room):
+    p = compile_utterance("facing the 2 single couches, the pillow on the left", room)
+    assert call(p, "order_left_to_right").args.get("facing") == "sofa"
+    p = compile_utterance("the only window", room)
+    assert p.ignored_words == [] and answer(p, room) == 20
+
+
+def test_front_of_viewpoint_with_an_ordering_faces_the_object(room):
+    p = compile_utterance("looking at the front of the desk, the chair on the left", room)
+    st = call(p, "order_left_to_right")
+    assert st.args.get("facing") == "desk" and "frame" not in st.args
+    p = compile_utterance("facing the front parts of the couches, the right most pillow", room)
+    assert call(p, "order_left_to_right").args.get("facing") == "sofa"
+    # with an anchor the intrinsic frame is kept
+    p = compile_utterance("looking at the front of the desk, choose the chair that is to the right of it", room)
+    assert call(p, "find_right").args["frame"] == "intrinsic"
+
+
+@pytest.mark.parametrize(("text", "expected"), [("this chair is facing right.", 1),
+                                                ("the chair is facing to the left.", 2)])
+def test_facing_left_or_right_is_the_front_against_the_viewer(text, expected):
+    """Chairs either side of a table face it (chair 1 faces +x, chair 2 -x); the open floor is south, so the
+    default observer looks north and its right is +x."""
+    objs = [
+        dict(id=10, label="table", center=[0.0, 0.0, 0.4], size=[0.8, 1.2, 0.8]),
+        dict(id=1, label="chair", center=[-0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ]
+    free = [[x, -3.0, 0.0] for x in np.linspace(-0.5, 0.5, 5)]
+    scene = make_scene("facing-sides", objs, free_space=free)
+    p = compile_utterance(text, scene)
+    assert "intersect" in tools(p), [s.model_dump() for s in p.steps]
+    assert answer(p, scene) == expected
+
+
+def test_facing_the_right_side_of_an_object_is_not_a_direction(room):
+    p = compile_utterance("the chair facing the right side of the desk", room)
+    assert call(p, "find_right").args["anchor"] == "desk"
+
+
+def test_coming_from_an_object_is_standing_there(room):
+    for text in ["the chair 2nd from the left when coming directly from the door",
+                 "coming in from the door, the chair on the left"]:
+        p = compile_utterance(text, room)
+        assert call(p, "order_left_to_right").args.get("standing_at") == "door", text

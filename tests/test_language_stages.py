@@ -130,7 +130,7 @@ def test_parse_negation_stops_at_the_sentence_end(scene):
 
 @pytest.mark.parametrize("text, mods", [
     ("the chair on the far side", [("farthest", None)]),
-    ("the chair on this side", []),
+    ("the chair on this side", [("closest", None)]),  # the viewer's near side (front-to-back from the viewer)
     ("the chair on either side", []),
     ("the chair on one side of the desk", [("near", "desk")]),
     ("the chair on the desk", [("on", "desk")]),

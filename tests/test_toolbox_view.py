@@ -463,3 +463,93 @@ def test_viewer_left_is_the_sign_of_the_projection_at_any_depth():
     objs[0] = {**objs[0], "heading": 0.0, "front": [-1, 0]}
     r = call_tool(make_scene("proj2", objs), "find_left", {"target": "lamp", "anchor": "table", "frame": "intrinsic"})
     assert r.evidence[r.ids.index(3)]["holds"] is False
+
+
+# ------------------------------------------------------------------ flat anchors (no front, no viewpoint)
+def _wall_room(extra=()):
+    """A 6 x 6 m room; a window on the north wall (thin along y), pictures either side of it and one on the
+    south wall. Facing the window from the room (looking +y), left = -x."""
+    objs = [
+        {"id": 1, "label": "window", "center": [0.0, 2.9, 1.5], "size": [1.5, 0.1, 1.0]},
+        {"id": 30, "label": "picture", "center": [-1.5, 2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 31, "label": "picture", "center": [1.5, 2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 32, "label": "picture", "center": [2.5, -2.95, 1.5], "size": [0.6, 0.05, 0.5]},
+        {"id": 40, "label": "table", "center": [0.0, 0.0, 0.4], "size": [1.0, 1.0, 0.8]},
+        {"id": 50, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 51, "label": "wall", "center": [0.0, -3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        *extra,
+    ]
+    return make_scene("wall-room", objs)
+
+
+def test_flat_front_points_into_the_room():
+    s = _wall_room()
+    f = vp.flat_front(s, s.index_of(1))
+    assert f is not None and np.allclose(f, [0.0, -1.0])
+    assert vp.flat_front(s, s.index_of(40)) is None  # a square table is not flat
+    assert vp.flat_front(s, s.index_of(50)) is None  # the room's own walls are not looked at
+
+
+@pytest.mark.parametrize(("tool", "expected"), [("find_left", 30), ("find_right", 31)])
+def test_side_of_a_flat_anchor_is_seen_from_the_room(tool, expected):
+    s = _wall_room()
+    r = call_tool(s, tool, {"target": "picture", "anchor": "window"})
+    assert r.ids[0] == expected
+    assert r.evidence[0]["frame"] == "flat"
+    assert r.evidence[0]["holds"] is True
+    assert "from the room" in r.message
+
+
+def test_flat_anchor_keeps_an_explicit_viewpoint_and_a_known_front():
+    s = _wall_room()
+    # with the viewpoint said ("standing at the table"), the viewer frame decides as before
+    r = call_tool(s, "find_left", {"target": "picture", "anchor": "window", "standing_at": "table"})
+    assert r.evidence[0]["frame"] == "viewer"
+    # a known front (the window seen from outside: front = +y) is the intrinsic frame: left = +x
+    s2 = _wall_room()
+    s2.fronts[s2.index_of(1)] = [0.0, 1.0]
+    r2 = call_tool(s2, "find_left", {"target": "picture", "anchor": "window"})
+    assert r2.evidence[0]["frame"] == "intrinsic" and r2.ids[0] == 31
+
+
+def test_several_anchors_each_target_uses_the_nearest():
+    """'the lamp right of the window' with two windows: each lamp is read against the window next to it,
+    not against whichever window it happens to be right of somewhere across the room."""
+    objs = [
+        {"id": 1, "label": "window", "center": [-2.0, 2.9, 1.5], "size": [1.5, 0.1, 1.0]},  # north wall
+        {"id": 2, "label": "window", "center": [2.9, 0.0, 1.5], "size": [0.1, 1.5, 1.0]},  # east wall
+        # lamp 30 half past window 1's right edge (facing north, right = +x)
+        {"id": 30, "label": "lamp", "center": [-1.25, 2.8, 1.0], "size": [0.3, 0.3, 0.4]},
+        # lamp 31 by window 2, on its left (facing east, left = +y); right of window 1 only from afar
+        {"id": 31, "label": "lamp", "center": [2.8, 1.2, 1.0], "size": [0.3, 0.3, 0.4]},
+        {"id": 50, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 51, "label": "wall", "center": [0.0, -3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 52, "label": "wall", "center": [3.0, 0.0, 1.5], "size": [0.1, 6.0, 3.0]},
+        {"id": 53, "label": "wall", "center": [-3.0, 0.0, 1.5], "size": [0.1, 6.0, 3.0]},
+    ]
+    s = make_scene("two-windows", objs)
+    r = call_tool(s, "find_right", {"target": "lamp", "anchor": "window"})
+    assert r.ids[0] == 30
+    assert r.evidence[0]["anchor"] == 1
+    assert [e["anchor"] for e in r.evidence] == [1, 2]
+    r = call_tool(s, "find_left", {"target": "lamp", "anchor": "window"})
+    assert r.ids[0] == 31 and r.evidence[0]["anchor"] == 2
+
+
+def test_standing_at_one_of_the_targets_keeps_the_others():
+    """'Sitting in one of the chairs facing the wall, the one on the left': the observer sits in one chair
+    (the one nearest what they face; ties: lowest id) and only that chair stops being a candidate."""
+    objs = [
+        {"id": 1, "label": "wall", "center": [0.0, 3.0, 1.5], "size": [6.0, 0.1, 3.0]},
+        {"id": 10, "label": "chair", "center": [-1.0, 1.0, 0.45], "size": [0.5, 0.5, 0.9]},
+        {"id": 11, "label": "chair", "center": [1.0, 1.0, 0.45], "size": [0.5, 0.5, 0.9]},
+        {"id": 12, "label": "chair", "center": [-2.0, -0.5, 0.45], "size": [0.5, 0.5, 0.9]},
+    ]
+    s = make_scene("chairs-wall", objs)
+    r = call_tool(s, "order_left_to_right", {"target": "chair", "facing": "wall", "standing_at": "chair"})
+    # in chair 10 looking at the wall centre: chair 12 is on the left, chair 11 on the right
+    assert r.ids == [12, 11]
+    assert r.notes["viewpoint"]["source"] == "standing-at+facing"
+    assert r.notes["viewpoint"]["position"] == [-1.0, 1.0]
+    with pytest.raises(ToolError):
+        call_tool(s, "order_left_to_right", {"target": [10], "standing_at": [10]})

@@ -32,6 +32,7 @@ from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident
 from ..scene.labels import normalize
 from ..scene.model import Scene
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -45,11 +46,17 @@ from .constraints import (
 from .lexicon import ANCHOR_PROXIES, ROOM_WORDS
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
-from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
+from .orientation import (
+    facing_order,
+    has_known_fronts,
+    is_table_like,
+    side_facing_object,
+    viewer_facing_order,
+)
 from .parser import PART_WORDS, parse_chunks
 from .placement import end_order, tucked_order
 from .regions import region_key, region_marker_ids
-from .relations import CONTACT_GAP, RELATION_KINDS, KindSpec
+from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -81,6 +88,8 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
+_ROOM_STRUCTURES = {"wall", "floor", "ceiling"}
+_FACING_PARTS = {"foot", "front", "end"}  # standing at these parts of X is looking at X
 _ORIENTATION_KINDS = {"facing", "back_to"}  # relations read from the target's own front (orientation.py)
 _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 _END_KINDS = {"end_of": "end", "long_side": "long", "tucked": "tucked", "untucked": "untucked"}  # parts of the anchor's footprint (placement.py)
@@ -206,6 +215,8 @@ class _Compiler:
                                   f"your {v.role[5:]}")
             return
         key = {"facing": "facing", "standing_at": "standing_at", "back_to": "standing_at"}.get(v.role)
+        if key == "standing_at" and v.role == "standing_at" and v.obj.part in _FACING_PARTS:
+            key = "facing"  # "standing at the foot of the bed": at its end, looking along it (facing it)
         if key is None and v.role != "front_of":
             return
         r = self.anchor_ref(v.obj)
@@ -234,6 +245,10 @@ class _Compiler:
         if tool not in _VIEW_ORDERINGS:
             return {}
         kw = self.view_kwargs()
+        if kw.get("frame") == "intrinsic" and self.views.front_of_ref is not None:
+            # "looking at the front of the chairs, the right most one": an ordering has no anchor to take
+            # the front from; the observer faces those objects (from their front where it is known)
+            return {"facing": self.views.front_of_ref}
         kw.pop("frame", None)
         return kw
 
@@ -713,6 +728,8 @@ class _Compiler:
         spec = RELATION_KINDS.get(kind)
         if spec is None:
             return None
+        if kind in VIEWER_FACING_KINDS:
+            return self.viewer_facing_step(kind, rc, target)
         if kind == "corner":
             out = self.b.call("find_objects_near_room_corner", {"target": target}, rc.why)
             return (out, _ord_index(rc.ordinal, 0)) if out else None
@@ -827,6 +844,21 @@ class _Compiler:
         out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
+    def viewer_facing_step(self, kind: str, rc: RelationConstraint, target: Any) -> Step | None:
+        """"it is facing the viewer", "this chair is facing away": the candidates ranked by how well their
+        own front (known, else estimated) points at (away from) the default observer, as an explicit order
+        intersected with the candidates; nothing when every candidate or none faces that way."""
+        ids = self.b.ids_of(target)
+        if not ids or len(ids) < 2:
+            return None
+        side = {"faces_left": "left", "faces_right": "right"}.get(kind)
+        order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer", side=side)
+        if held in (0, len(ids)):
+            return None
+        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the room centre)"
+        out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
     def _is_room(self, a: Mention) -> bool:
         head = a.head
         return bool(head) and head is not None and (head.split()[-1] in ROOM_WORDS or region_key(head.split()[-1:])
@@ -911,8 +943,43 @@ class _Compiler:
             idx = -1 if idx == 0 else 0
         elif ordinal and ordinal > 0 and idx != "middle":
             idx = (ordinal - 1) if idx == 0 else -ordinal
-        out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, rc.why)
+        kw = self._ordering_kwargs(tool)
+        target = self._in_view(target, kw, rc.why)
+        out = self.b.call(tool, {"target": target, **kw}, rc.why)
         return (out, idx) if out else None
+
+    def _in_view(self, target: Any, kw: dict[str, Any], why: str) -> Any:
+        """With a viewpoint said ("facing the bed, the lamp on the left"), a position phrase is among the
+        candidates the observer sees: within +-60 deg of the viewing direction, ahead of them. Applied when
+        at least two of three or more are in view and some are not (an explicit intersect step); never to
+        the room's walls (the side walls are the ones out of view). Superlatives ("the left-most one") keep
+        every candidate."""
+        if not kw:
+            return target
+        ids = self.b.ids_of(target)
+        f_ids = self.b.ids_of(kw["facing"]) if "facing" in kw else None
+        s_ids = self.b.ids_of(kw["standing_at"]) if "standing_at" in kw else None
+        if not ids or len(ids) < 3 or (f_ids is None and s_ids is None) or set(f_ids or []) & set(ids):
+            return target
+        t_rows = self.scene.indices(ids)
+        if any(normalize(str(self.scene.labels[r])) in _ROOM_STRUCTURES for r in t_rows):
+            return target  # "the wall on the right": the side walls are the ones out of view
+        f_rows = None if not f_ids else self.scene.indices(f_ids)
+        s_rows = None if not s_ids else self.scene.indices(s_ids)
+        if s_rows is not None:
+            t_rows = t_rows[~np.isin(t_rows, s_rows)]
+            if len(t_rows) < 3:
+                return target
+        viewer = viewer_from_refs(self.scene, f_rows, s_rows, t_rows)
+        if viewer is None:
+            return target
+        c = self.scene.centers[t_rows, :2]
+        seen = (np.abs(viewer.bearing_deg(c)) <= VIEW_HALF_ANGLE_DEG) & (viewer.depth(c) > 0)
+        if seen.sum() < 2 or seen.all():
+            return target
+        keep = [int(self.scene.ids[r]) for r in t_rows[seen]]
+        out = self.b.call("intersect", {"target": keep, "other": target}, f"{why} (the ones in view)")
+        return VarRef(var=out, take=None) if out else target
 
     def anchored(self, kind: str, spec: KindSpec, target: Any, ref: Any, anchor_m: Mention | None, why: str,
                  ordinal: int | None) -> Step | None:

@@ -54,6 +54,8 @@ _SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer",
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
+_PRENOUN_FILLERS = {"single", "only", "same", "whole", "entire", "own", "several", "many", "few"}
+_ONTO_WORDS = {"on", "at", "along", "against", "by", "near"}  # "on the right wall": a position word before the noun
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
 # parts of a footprint that are relations of their own (placement.py): "at the end of the table"
@@ -286,6 +288,8 @@ class _Parser:
             elif k == K.ORD:
                 m.ordinal = _int(ch.value)
                 seen_any = True
+            elif k == K.FILL and ch.word in _PRENOUN_FILLERS and self._noun_follows(j + 1):
+                pass  # "the 2 single armchairs", "the only chair": no content, the noun follows
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
@@ -515,7 +519,12 @@ class _Parser:
             return
         if kind in {"closest", "farthest"} and self._to_the_corner(mod):
             return
+        side_words = self._side_of_next_noun(ch)
         a = None if kind in NO_ANCHOR_KINDS else self.parse_anchor()
+        if side_words and a is not None and a.head is not None and a.sup is None:
+            # "on the right wall", "on the left side table": the wall on the right, not right of the wall
+            mod.kind = "on" if ch.toks[0] == "on" else "near"
+            self._position_adjective(a, side_words)
         if kind in {"with", "contains"} and a is not None and a.head is None and a.attrs \
                 and (nxt := self.peek()) is not None and nxt.kind == K.REL and len(nxt.toks) == 1 \
                 and nxt.word in _PART_RELS and self.kind_at(self.i + 1) not in {K.NOUN, K.ATTR}:
@@ -643,6 +652,18 @@ class _Parser:
         anchors[0] = a
         if mod.kind not in {"farthest", "far", "across"}:
             mod.kind = "near"  # "the same side of the room as X", "the part of the room with X"
+
+    def _side_of_next_noun(self, ch: Chunk) -> list[str] | None:
+        """The position words of a side phrase that ends in them and runs straight into a noun, with no
+        determiner between ("on the right wall", "along the left side wall", "at the back table"): they say
+        which of those nouns, not where from it."""
+        if str(ch.value) not in {"left", "right", "front", "behind"} or ch.toks[0] not in _ONTO_WORDS \
+                or ch.toks[-1] not in _POSITION_TOKENS:
+            return None
+        if self.kind_at(self.i) != K.NOUN:
+            return None
+        words = [w for w in ch.toks[1:] if w in _POSITION_ADJ]
+        return words or None
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:

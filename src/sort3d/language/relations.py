@@ -57,10 +57,17 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "long_side": KindSpec("find_near"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
+    # the object's own front against the viewer: "it is facing the viewer", "this chair is facing away"
+    "faces_viewer": KindSpec(None, n_anchors=0),
+    "back_to_viewer": KindSpec(None, n_anchors=0),
+    "faces_left": KindSpec(None, n_anchors=0),  # "this chair is facing left": its front to the viewer's left
+    "faces_right": KindSpec(None, n_anchors=0),
 }
 
 # relation kinds that never take an anchor noun phrase ("the lone chair": chair is the target)
-NO_ANCHOR_KINDS = {"alone"}
+NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
+# the object's own front against the viewer
+VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
 
 
 def _p(text: str) -> tuple[str, ...]:
@@ -78,17 +85,29 @@ _RAW: dict[str, list[str]] = {
              "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
-             "covering", "covers", "surrounded by", "straddled by", "flanked by"],
+             "covering", "covers", "surrounded by", "straddled by", "flanked by", "on the near side of",
+             "near side of", "on the close side of"],
     "closest": ["closest to", "closest", "nearest to", "nearest", "the closest to", "closer to", "closer",
                 "nearer to", "nearer", "most near", "the nearest", "closes to", "clostest to", "closet to",
-                "closests to", "closest from", "nearest from", "closer from", "closest by", "closest with"],
+                "closests to", "closest from", "nearest from", "closer from", "closest by", "closest with",
+                # the viewer's side (anchorless: nearest the observer): "on the near side", "closest to us"
+                "on the near side", "near side", "on the close side", "close side", "on our side",
+                "on your side", "on this side", "closest to us", "closest to you", "closest to me",
+                "closest to the viewer", "nearest to us", "nearest to you", "nearest to the viewer",
+                "nearest the viewer", "closer to us", "closer to you", "closer to the viewer",
+                "closest to the camera", "nearest to the camera"],
     "farthest": ["farthest from", "furthest from", "farthest", "furthest", "farther from", "further from",
                  "farther", "further", "far from", "far away from", "far away", "away from", "most distant from",
                  "most distant", "distant from", "furthest away from", "farthest away from", "furthest to",
                  "farthest to", "far", "furthest away", "farthest away", "the farthest from",
                  "on the far side of", "at the far end of", "on the opposite side of", "opposite side of",
                  "at the opposite end of", "on the other side of", "other side of", "opposite end of",
-                 "separate from", "separated from"],
+                 "separate from", "separated from",
+                 # the side away from the viewer (anchorless): "this radiator is on the far side"
+                 "on the far side", "at the far side", "far side", "in the far side", "to the far side",
+                 "at the far end", "on the far end", "far end", "farthest from us", "farthest from you",
+                 "furthest from us", "furthest from you", "farthest from the viewer",
+                 "furthest from the viewer"],
     "between": ["between", "in between", "inbetween", "betwixt", "sandwiched between", "in the middle of",
                 "in the center of", "in the centre of", "middle of", "center of", "centre of", "amongst",
                 "among"],
@@ -171,6 +190,22 @@ _RAW: dict[str, list[str]] = {
     "long_side": ["at the long side of", "on the long side of", "along the long side of", "at the longer side of",
                   "on the longer side of"],
     "contains": ["containing", "contains", "that contains", "full of", "filled with", "holding"],
+    "faces_viewer": ["facing the viewer", "facing us", "facing you", "facing me", "facing toward us",
+                     "facing towards us", "facing toward you", "facing towards you", "facing toward the viewer",
+                     "facing towards the viewer", "faces the viewer", "faces us", "faces you", "facing the camera",
+                     "faces the camera", "facing forward", "facing forwards", "faces forward", "facing front",
+                     "facing out toward us", "facing out towards us", "pointed toward us", "turned toward us",
+                     "turned towards us"],
+    # not "facing the left / right": "the door facing the right side of the desk" faces the desk
+    "faces_left": ["facing left", "facing to the left", "faces left", "faces to the left", "turned to the left",
+                   "turned left", "pointing left", "pointing to the left", "facing leftward", "facing leftwards"],
+    "faces_right": ["facing right", "facing to the right", "faces right", "faces to the right",
+                    "turned to the right", "turned right", "pointing right", "pointing to the right",
+                    "facing rightward", "facing rightwards"],
+    "back_to_viewer": ["facing away", "faces away", "facing away from us", "facing away from you",
+                       "facing away from the viewer", "turned away", "turned away from us", "with its back to us",
+                       "with its back to you", "with its back to the viewer", "its back to us", "back to us",
+                       "its back facing us", "with its back facing us", "facing backwards", "facing backward"],
 }
 
 RELATION_PHRASES: dict[tuple[str, ...], str] = {}

@@ -131,6 +131,14 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     }
 
 
+def _footprint_gap(scene: Scene, rows: np.ndarray, anchor: int) -> np.ndarray:
+    """(K,) xy gap (m) between each target's axis-aligned footprint and the anchor's (0 when they overlap)."""
+    lo = np.maximum(scene.aabb_min[rows, :2], scene.aabb_min[anchor, :2])
+    hi = np.minimum(scene.aabb_max[rows, :2], scene.aabb_max[anchor, :2])
+    d = np.clip(lo - hi, 0.0, None)
+    return np.asarray(np.hypot(d[:, 0], d[:, 1]))
+
+
 _PHRASE = {"left": "left of", "right": "right of", "front": "in front of", "back": "behind"}
 
 
@@ -139,18 +147,25 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
     a_rows = resolve_ref(scene, anchor, "anchor")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
+    if s_rows is not None and len(s_rows) > 1:
+        s_rows = vp.one_standing_place(scene, s_rows, f_rows, a_rows)  # only that one is not a candidate
     t_rows = _exclude(scene, t_rows, [a_rows, s_rows], "anchor / standing_at")
     explicit = f_rows is not None or s_rows is not None
 
     frames: list[str] = []
+    flat: dict[int, np.ndarray | None] = {}
     for a in a_rows:
         has_front = vp.known_front(scene, a) is not None
         if frame == "intrinsic":
             frames.append("intrinsic" if has_front else "viewer")
         elif frame == "viewer":
             frames.append("viewer")
+        elif explicit or has_front:
+            frames.append("viewer" if explicit else "intrinsic")
         else:
-            frames.append("viewer" if explicit or not has_front else "intrinsic")
+            # no viewpoint said and no front known: a flat anchor is looked at from the room, else the default
+            flat[int(a)] = vp.flat_front(scene, a)
+            frames.append("viewer" if flat[int(a)] is None else "flat")
     notes: dict[str, Any] = {"side": side}
     viewer = None
     if "viewer" in frames:
@@ -172,6 +187,12 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
             assert front is not None  # the intrinsic frame is chosen only for anchors with a known front
             toward = front
             max_front = None
+        elif fr == "flat":
+            ff = flat[int(a)]
+            assert ff is not None  # the flat frame is chosen only for flat anchors
+            toward = ff
+            max_front = None
+            notes.setdefault("flat_viewpoints", {})[int(scene.ids[a])] = vp.viewer_facing_flat(scene, a, toward).to_dict()
         else:
             assert viewer is not None  # the viewer frame is chosen only when there is a viewer
             toward = -viewer.forward
@@ -187,15 +208,20 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
             max_front = None
             notes["egocentric"] = f"the observer stands at {_name(scene, a)}: front = ahead, behind = behind them"
         ev = _side_evidence(scene, int(a), t_rows, toward, eff_side, max_front,
-                            projection=fr == "viewer" and side in ("left", "right"))
+                            projection=fr in ("viewer", "flat") and side in ("left", "right"))
         ev["anchor"] = np.full(len(t_rows), int(a))
+        ev["gap"] = _footprint_gap(scene, t_rows, int(a))
         ev["frame"] = np.array([fr] * len(t_rows), dtype=object)
         if fr == "intrinsic":
             notes.setdefault("intrinsic_fronts", {})[int(scene.ids[a])] = [round(float(x), 3) for x in toward]
         if best is None:
             best = ev
         else:
-            better = ev["score"] > best["score"]
+            # several anchors ("right of the window" with three windows): each target is read against the
+            # anchor nearest to it (footprint gap; equal gaps: the better score)
+            closer = ev["gap"] < best["gap"] - 1e-9
+            tie = np.abs(ev["gap"] - best["gap"]) <= 1e-9
+            better = closer | (tie & (ev["score"] > best["score"]))
             for k in best:
                 best[k] = np.where(better, ev[k], best[k])
     assert best is not None  # a_rows is never empty
@@ -231,6 +257,8 @@ def _side_message(scene: Scene, side: str, ids: list[int], evidence: list[dict[s
     anchors = ", ".join(_name(scene, a) for a in a_rows[:3])
     if all(f == "intrinsic" for f in frames):
         how = f"seen from the front of {anchors}"
+    elif all(f == "flat" for f in frames):
+        how = f"facing {anchors} from the room"
     elif viewer is not None:
         how = f"from a viewer at ({viewer.position[0]:.1f}, {viewer.position[1]:.1f}) ({viewer.source})"
     else:
@@ -254,6 +282,8 @@ def _order(scene: Scene, tool: str, target: ObjRef, facing: ObjRef | None, stand
     t_rows = resolve_ref(scene, target, "target")
     f_rows = _resolve_optional(scene, facing, "facing")
     s_rows = _resolve_optional(scene, standing_at, "standing_at")
+    if s_rows is not None and len(s_rows) > 1:
+        s_rows = vp.one_standing_place(scene, s_rows, f_rows, t_rows)  # only that one is not a candidate
     t_rows = _exclude(scene, t_rows, [s_rows], "standing_at")
     viewer = vp.viewer_from_refs(scene, f_rows, s_rows, t_rows)
     if viewer is None:
