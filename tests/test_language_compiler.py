@@ -635,3 +635,35 @@ def test_back_to_the_wall_viewpoint():
     assert answer(p, s) == 7
     q = compile_utterance("facing the wall, the lamp on the left", s)
     assert answer(q, s) == 8
+
+
+def _office():
+    return make_scene("variants", [
+        dict(id=1, label="table", center=[0, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=2, label="desk", center=[3, 0, 0.4], size=[1.4, 0.7, 0.8]),
+        dict(id=3, label="desk", center=[6, 0, 0.4], size=[1.4, 0.7, 0.8]),
+        dict(id=4, label="monitor", center=[3, 0, 1.05], size=[0.5, 0.1, 0.4]),
+        dict(id=5, label="door", center=[-2, 0, 1.0], size=[0.1, 0.9, 2.0]),
+        dict(id=6, label="doorframe", center=[6, 1, 1.0], size=[0.1, 1.0, 2.1]),
+        dict(id=7, label="plant", center=[6, 1.2, 0.3], size=[0.3, 0.3, 0.6]),
+    ])
+
+
+def test_single_instance_class_yields_to_a_label_variant_that_fits():
+    # one "table", but the description holds for a desk only: the speaker's "table" names the desk
+    scene = _office()
+    assert answer(compile_utterance("the table with a monitor on it", scene), scene) == 2
+
+
+def test_single_instance_class_kept_when_the_description_fits_it_or_says_nothing():
+    scene = _office()
+    assert answer(compile_utterance("the table", scene), scene) == 1
+    assert answer(compile_utterance("the table next to the door", scene), scene) == 1
+    # a relation that holds for no variant either: the exact label stays
+    assert answer(compile_utterance("the table with a plant on it", scene), scene) == 1
+
+
+def test_part_labels_are_no_label_variants():
+    # "doorframe" is a part of a door, not a kind of door: the one door stays the answer
+    scene = _office()
+    assert answer(compile_utterance("the door next to the plant", scene), scene) == 5

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from ..scene.labels import normalize
+from ..scene.labels import normalize, phrase_matches_label
 from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
@@ -39,7 +39,7 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
-from .lexicon import ROOM_WORDS
+from .lexicon import PART_LABEL_WORDS, ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
@@ -53,7 +53,8 @@ __all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
-JOINT_RANK_WEIGHT = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
+JOINT_RANK_WEIGHT = 0.5
+VARIANT_PRIOR = 0.5  # a label variant replaces the one object of the speaker's class only when it holds for more relations  # joint scoring: a constraint's rank counts up to half of its holding
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -340,6 +341,8 @@ class _Compiler:
         plan = plan_constraints(m)
         if final and self.b.count(base) == 1 and _compares(plan):
             base = self._with_variants(m, r, base)
+        elif final and self.b.count(base) == 1 and plan.items:
+            base = self._variant_choice(m, r, base, plan)
         if self.b.count(base) == 1 and final:
             out = self.b.call("select", {"target": base}, why_np)
             return (out, 0) if out else None
@@ -395,6 +398,57 @@ class _Compiler:
             return base
         self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")
         return [int(self.scene.ids[k]) for k in rows]
+
+    def _variant_ids(self, m: Mention, r: NounRef) -> list[int]:
+        """The scene's label variants of the speaker's class: labels ending with its head word, or members
+        of its broader class ("table": desk, end table, coffee table ...; ``scene.labels.BROADER``)."""
+        head = m.head or ""
+        if not head:
+            return []
+        labs = self.scene.labels
+        return [int(self.scene.ids[k]) for k in range(self.scene.n) if phrase_matches_label(head, labs[k])
+                and not set(self.index.norm_labels[k].split()) & PART_LABEL_WORDS]
+
+    def _variant_choice(self, m: Mention, r: NounRef, base: Any, plan: ConstraintPlan) -> Any:
+        """One object of the speaker's class, but the description constrains it ("the table with three
+        monitors on it" with one table and two desks): the label variants are scored on the relations
+        together with the exact one; the exact label keeps a prior (a variant must hold for more
+        relations than it)."""
+        exact = self.b.ids_of(base) or []
+        ids = self._variant_ids(m, r)
+        if len(exact) != 1 or len(ids) < 2 or exact[0] not in ids:
+            return base
+        # relations that depend on an unrecorded viewpoint (left / right / in front / behind) say little here
+        rels = [it for it in plan.items if isinstance(it, RelationConstraint) and it.mod.anchors
+                and it.kind not in _SIDE_KINDS]
+        if not rels:
+            return base
+        save = (len(self.b.steps), self.b.nvar, len(self.notes), len(self.ignored), set(self.understood),
+                self.last_anchor_ref)
+        n = len(ids)
+        score = dict.fromkeys(ids, 0.0)
+        score[exact[0]] += VARIANT_PRIOR
+        used = 0
+        for it in rels:
+            got = self.constraint_step(it, ids, m)
+            if got is None:
+                continue
+            var, idx = got
+            held = set(self._held(var, idx, n))
+            if 0 < len(held) < n:
+                used += 1
+                for i in held:
+                    score[i] += 1.0
+        best = max(ids, key=lambda i: (score[i], i == exact[0]))
+        if best == exact[0] or not used:
+            del self.b.steps[save[0]:]
+            self.b.nvar = save[1]
+            del self.notes[save[2]:]
+            del self.ignored[save[3]:]
+            self.understood, self.last_anchor_ref = save[4], save[5]
+            return base
+        self.notes.append(f"one {m.head} in the scene, but its label variants fit the description better")
+        return [i for i in ids if i != exact[0]]
 
     def _held(self, var: str, idx: int | str | None, n_now: int | None) -> list[int]:
         """The candidates a constraint's result holds for (an ordering: its best end, ``h`` long)."""

@@ -303,6 +303,10 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "footboard": (), "foot board": (), "handle": (), "knob": (), "leg": (), "drawer handle": (),
 }
 
+# label words of object parts ("doorframe", "window frame", "trash can lid"): such a label is never a label
+# variant of the whole object's class
+PART_LABEL_WORDS = {"frame", "doorframe", "lid", "sill", "windowsill", "handle", "knob", "leg"}
+
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be
 # resolved to objects ("in the middle of the room")
 ROOM_WORDS = {"room", "bathroom", "kitchen", "bedroom", "office", "space", "area", "hallway", "hall", "house",
