@@ -231,3 +231,21 @@ def test_through_the_door_is_an_entering_viewpoint():
     sc = make_scene("hall", objs)
     p = parse_of("through the door, on the right side, sits a brown, metallic jug.", sc)
     assert p.target.head == "jug" and [v.role for v in p.views] == ["enter"]  # jug: the jar at compile time
+
+
+def test_there_is_x_by_this_y_makes_y_the_target():
+    sc = make_scene("existential", [
+        dict(id=1, label="cabinet", center=[0.0, 0.0, 0.5], size=[0.8, 0.5, 1.0]),
+        dict(id=2, label="cabinet", center=[4.0, 0.0, 0.5], size=[0.8, 0.5, 1.0]),
+        dict(id=3, label="plant", center=[4.0, 0.6, 0.3], size=[0.3, 0.3, 0.6]),
+        dict(id=4, label="trash can", center=[0.0, 2.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="trash can", center=[4.0, 2.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=6, label="dispenser", center=[0.0, 2.0, 1.4], size=[0.3, 0.2, 0.4]),
+    ])
+    p = parse_of("there are some plants next to this cabinet", sc)
+    assert p.target is not None and p.target.head == "cabinet"
+    assert answer("there are some plants next to this cabinet", sc) == 2
+    # "there is no X above this Y": the Y with no X above it
+    assert answer("there is no dispenser above this trash can.", sc) == 5
+    # no "this": the existential's object stays the target
+    assert answer("there is a plant next to the cabinet", sc) == 3

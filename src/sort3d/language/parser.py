@@ -488,11 +488,53 @@ class _Parser:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "middle_of"
+        if anchors and self._existential_demonstrative(mod):
+            return
         if anchors:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
         self.attach(mod, prev_is_anchor)
+
+    def _existential_negated(self, t: Mention) -> bool | None:
+        """Was the target introduced by "there is / are (no / some)" at a sentence start? None when not;
+        True when negated ("there is no sofa ...")."""
+        j = t.start - 1
+        neg = False
+        while j >= 0 and (self.c[j].kind in {K.DET, K.NUM} or self.c[j].word in {"no", "some"}):
+            neg = neg or self.c[j].word == "no"
+            j -= 1
+        if j < 1 or self.c[j].word not in {"is", "are"} or self.c[j - 1].word != "there":
+            return None
+        k = j - 2
+        if k >= 0 and self.c[k].kind != K.PUNCT:
+            return None
+        return neg
+
+    def _existential_demonstrative(self, mod: Mod) -> bool:
+        """"There are some plants next to this cabinet", "there is no dispenser above this trash can": the
+        object pointed at with "this" is the target; the existential's object is its anchor, in the inverse
+        relation (negated with "no")."""
+        t = self.p.target
+        a = mod.anchors[0]
+        if t is None or t.unknown or not t.head or a.unknown or not a.head or a.head == t.head \
+                or mod.kind not in _INVERSE_KIND or len(mod.anchors) != 1:
+            return False
+        if self.c[a.start].word not in {"this", "these"} or (a.head.split()[-1] in lx.ROOM_WORDS):
+            return False
+        neg = self._existential_negated(t)
+        if neg is None:
+            return False
+        if neg:
+            for x in t.mods:
+                x.neg = False  # "there is no sofa along the wall behind this desk": the "no" is the existential's
+        a.mods.append(Mod(kind=_INVERSE_KIND[mod.kind], anchors=[t], neg=neg or mod.neg, words=list(mod.words),
+                          pos=mod.pos))
+        self.p.ignored = [w for w in self.p.ignored if w not in a.words]
+        self.p.target = a
+        self.p.notes.append(f"target {a.head!r}: pointed at with 'this' after 'there is {t.head}'")
+        self.last_anchor, self.last_anchor_end = t, self.i
+        return True
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
