@@ -249,3 +249,18 @@ def test_there_is_x_by_this_y_makes_y_the_target():
     assert answer("there is no dispenser above this trash can.", sc) == 5
     # no "this": the existential's object stays the target
     assert answer("there is a plant next to the cabinet", sc) == 3
+
+
+def test_what_can_be_seen_is_not_the_target():
+    sc = make_scene("seen", [
+        dict(id=1, label="table", center=[0.0, 1.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=2, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=3, label="door", center=[5.0, 4.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=4, label="chair", center=[3.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="lamp", center=[0.0, 3.5, 0.3], size=[0.3, 0.3, 0.6]),
+    ])
+    p = parse_of("a table can be seen next to the door.", sc)
+    assert p.target is not None and p.target.head == "door"
+    assert answer("a table can be seen next to the door.", sc) == 2
+    assert answer("it is a chair. a lamp can also be seen next to it.", sc) == 5

@@ -72,6 +72,7 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
+_SEEN_LEAD = {"can", "could", "also", "be", "is", "are", "clearly", "easily"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
@@ -97,6 +98,7 @@ class _Parser:
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
+        self._seen: tuple[int, Mention] | None = None  # "a sink can be seen ...": (chunk index after it, the phrase)
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -488,7 +490,7 @@ class _Parser:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "middle_of"
-        if anchors and self._existential_demonstrative(mod):
+        if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
             return
         if anchors:
             self.last_anchor = anchors[-1]
@@ -813,6 +815,8 @@ class _Parser:
     def take_np(self, m: Mention) -> None:
         if m.head and m.head.split()[-1] in lx.ROOM_WORDS and not self.index.resolve(m.head):
             return  # "the room", "the kitchen area": not an object
+        if self._seen_phrase(m):
+            return
         t = self.p.target
         if t is None:
             self._first_np(m)
@@ -850,6 +854,49 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+
+    def _seen_phrase(self, m: Mention) -> bool:
+        """"a sink can be seen in front of it", "a table can also be seen ...": what "can be seen" is said of is
+        something seen from the target, never the target itself."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _SEEN_LEAD:
+            j += 1
+        if j == self.i or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
+            return False
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        self.p.ignored.extend(m.words)
+        self._seen = (self.i, m)
+        self._loose = m
+        self.last_anchor, self.last_anchor_end = m, self.i
+        return True
+
+    def _seen_relation(self, mod: Mod, rel_idx: int) -> bool:
+        """The relation right after "X can be seen": the target stands in the inverse relation to X ("a sink
+        can be seen in front of it": the target is behind the sink; "a table can be seen in front of the door"
+        with no target yet: the door, behind the table)."""
+        if self._seen is None or self._seen[0] != rel_idx or len(mod.anchors) != 1 or mod.kind not in _INVERSE_KIND:
+            return False
+        seen = self._seen[1]
+        self._seen = None
+        a, t = mod.anchors[0], self.p.target
+        inv = Mod(kind=_INVERSE_KIND[mod.kind], anchors=[seen], neg=mod.neg, words=list(mod.words), pos=mod.pos)
+        if a.bare_pronoun or (t is not None and a.head == t.head):
+            if t is None:
+                self.pending.append(inv)
+            else:
+                t.mods.append(inv)
+            return True
+        if t is None and a.head and not a.unknown and a.head not in _STRUCTURES \
+                and a.head.split()[-1] not in lx.ROOM_WORDS:
+            a.mods.append(inv)
+            self.p.target = a
+            a.mods.extend(self.pending)
+            self.pending = []
+            self.p.notes.append(f"target {a.head!r}: what the {seen.head} is seen {' '.join(mod.words)}")
+            self.last_anchor, self.last_anchor_end = seen, self.i
+            return True
+        return False
 
     def _inverted_relation(self, m: Mention) -> bool:
         """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
