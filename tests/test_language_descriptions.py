@@ -264,3 +264,25 @@ def test_what_can_be_seen_is_not_the_target():
     assert p.target is not None and p.target.head == "door"
     assert answer("a table can be seen next to the door.", sc) == 2
     assert answer("it is a chair. a lamp can also be seen next to it.", sc) == 5
+
+
+def test_looking_for_is_a_selection_cue_not_a_viewpoint():
+    sc = make_scene("looking-for", [
+        dict(id=1, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=2, label="door", center=[4.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=3, label="desk", center=[2.0, 3.0, 0.4], size=[1.2, 0.6, 0.8]),
+    ])
+    p = parse_of("in the room the left door opens into, you are looking for the desk", sc)
+    assert p.target is not None and p.target.head == "desk" and not p.views
+    assert answer("in the room the left door opens into, you are looking for the desk", sc) == 3
+
+
+def test_a_comparison_among_one_takes_in_labels_with_the_written_head_word():
+    # "bin" names the trash can, but "the lowest bin" compares: the storage bins are bins too
+    sc = make_scene("bins", [
+        dict(id=1, label="trash can", center=[0.0, 0.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=2, label="storage bin", center=[2.0, 0.0, 0.15], size=[0.4, 0.4, 0.3]),
+        dict(id=3, label="storage bin", center=[2.0, 0.0, 0.5], size=[0.4, 0.4, 0.3]),
+    ])
+    assert answer("the lowest bin", sc) == 2
+    assert answer("the bin", sc) == 1

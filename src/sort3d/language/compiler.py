@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from ..scene.labels import normalize, phrase_matches_label
+from ..scene.labels import phrase_matches_label
 from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
@@ -54,7 +54,8 @@ __all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
 JOINT_RANK_WEIGHT = 0.5
-VARIANT_PRIOR = 0.5  # a label variant replaces the one object of the speaker's class only when it holds for more relations  # joint scoring: a constraint's rank counts up to half of its holding
+# a label variant replaces the one object of the speaker's class only when it holds for more relations
+VARIANT_PRIOR = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -389,11 +390,15 @@ class _Compiler:
 
     def _with_variants(self, m: Mention, r: NounRef, base: Any) -> Any:
         """"The lower cabinet" with one "cabinet" and two "kitchen cabinets": a comparison needs at least two
-        objects, so the speaker's class takes in the scene's labels with the same head word."""
-        head = (m.head or "").split()[-1:]
-        if not head:
+        objects, so the speaker's class takes in the scene's labels with the same head word (the word as
+        written too: "the lowest bin" is a trash can or a storage bin)."""
+        written = m.words[-1:]
+        heads = {w for w in ((m.head or "").split()[-1:] + written + [w[:-1] for w in written if w.endswith("s")])
+                 if w}
+        if not heads:
             return base
-        rows = [k for k in range(self.scene.n) if normalize(self.scene.labels[k]).split()[-1:] == head]
+        labs = self.index.norm_labels
+        rows = [k for k in range(self.scene.n) if labs[k].split()[-1:] and labs[k].split()[-1] in heads]
         if len(rows) <= r.n:
             return base
         self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")

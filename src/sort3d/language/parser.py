@@ -49,7 +49,8 @@ GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later 
 _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "forward", "forwards", "outward",
                     "outwards", "inward", "inwards", "north", "south", "east", "west", "front", "back", "backward",
                     "backwards", "sideways", "upward", "upwards", "downward", "downwards", "straight", "ahead"}
-_SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
+_SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify",
+                "looking"}  # "looking for" (one chunk)
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
