@@ -198,8 +198,7 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
         ch = _phrase_at(toks, i, index) or _joined_noun(toks, i, index)
         if ch is not None and ch.kind == K.VIEW and ch.toks == ("looking",) and out and out[-1].kind == K.ATTR:
             ch = Chunk(K.FILL, ch.toks, None, i)  # "a grey looking couch": appearance, not a viewpoint
-        elif ch is not None and ch.kind == K.VIEW and ch.toks[-1] in {"looking", "look"} \
-                and toks[i + len(ch.toks):][:1] == ["for"]:
+        elif ch is not None and ch.kind == K.VIEW and ch.toks == ("looking",) and toks[i + 1:i + 2] == ["for"]:
             ch = Chunk(K.FILL, ("looking", "for"), None, i)  # "you are looking for the desk": a selection cue
             out.append(ch)
             i += len(ch.toks)
