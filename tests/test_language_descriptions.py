@@ -286,3 +286,16 @@ def test_a_comparison_among_one_takes_in_labels_with_the_written_head_word():
     ])
     assert answer("the lowest bin", sc) == 2
     assert answer("the bin", sc) == 1
+
+
+def test_the_one_takes_the_plural_group_of_its_own_sentence():
+    # "the correct one" waits for a noun, but not past its sentence: the next sentence's noun is another object
+    sc = make_scene("group-one", [
+        dict(id=1, label="table", center=[0.0, 3.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=2, label="table", center=[3.0, 3.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=3, label="person", center=[3.0, 3.8, 0.9], size=[0.5, 0.4, 1.8]),
+        dict(id=4, label="person", center=[-3.0, 0.0, 0.9], size=[0.5, 0.4, 1.8]),
+    ])
+    text = "facing the tables, the correct one is near the wall. there is a person by it."
+    p = parse_of(text, sc)
+    assert p.target is not None and p.target.head == "table"

@@ -945,9 +945,12 @@ class _Parser:
         m.mods.extend(self.pending)
         self.pending = []
 
-    def _fallback_target(self) -> None:
+    def _fallback_target(self, plural_only: bool = False) -> None:
         """No non-anchor noun: a plural mention names the group the target is in ("facing the radiators, the
-        correct one is on the right"); else the first anchor's / viewpoint object's class."""
+        correct one is on the right"); else the first anchor's / viewpoint object's class. At the end of a
+        sentence with "the one" still waiting for its noun (``plural_only``), only the plural mention: a
+        later sentence describes other objects ("... the correct one is on the right. There is a person
+        by it")."""
         pron = self._pron
         anchors = [a for mod in self.pending for a in mod.anchors]
         views = [v.obj for v in self.p.views if v.obj is not None]
@@ -959,6 +962,8 @@ class _Parser:
         cand = None
         if pron is not None:
             cand = next((a for a in views + anchors if ok(a) and (a.plural or a.number)), None)
+        if cand is None and plural_only:
+            return
         if cand is None:
             # without "the one": "look at the picture above the seat" -> what one looks at
             cand = next((a for a in (anchors + views if pron is not None else views + anchors) if ok(a)), None)
@@ -1053,6 +1058,8 @@ class _Parser:
             else:
                 self.take_np(m)
         else:
+            if k == K.PUNCT and ch.word in {".", "?", "!"} and self.p.target is None and self._pron is not None:
+                self._fallback_target(plural_only=True)
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             self.i += 1
