@@ -102,6 +102,12 @@ def _compares(plan: ConstraintPlan) -> bool:
     return any(isinstance(it, (SuperlativeConstraint, OrdinalConstraint)) for it in plan.items)
 
 
+def _relates_to_own_class(plan: ConstraintPlan, m: Mention) -> bool:
+    """Is the noun phrase related to another member of its own class ("the door next to the other door")?"""
+    return any(isinstance(it, RelationConstraint) and any(a.head == m.head for a in it.mod.anchors)
+               for it in plan.items)
+
+
 def _half(n: int | None) -> int | None:
     return max(1, math.ceil(n / 2)) if n else None
 
@@ -340,7 +346,7 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = plan_constraints(m)
-        if final and self.b.count(base) == 1 and _compares(plan):
+        if final and self.b.count(base) == 1 and (_compares(plan) or _relates_to_own_class(plan, m)):
             base = self._with_variants(m, r, base)
         elif final and self.b.count(base) == 1 and plan.items:
             base = self._variant_choice(m, r, base, plan)
