@@ -673,8 +673,8 @@ def test_relation_to_another_of_its_class_takes_in_label_variants():
     # "next to another door" with one door: the speaker's class has two members, the stall door is one
     scene = make_scene("stall", [
         dict(id=1, label="door", center=[0, 0, 1.0], size=[0.9, 0.1, 2.0]),
-        dict(id=2, label="bathroom stall door", center=[1.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
-        dict(id=3, label="bathroom stall door", center=[5.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
+        dict(id=2, label="bathroom stall door", center=[4.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
+        dict(id=3, label="bathroom stall door", center=[9.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
         dict(id=4, label="sink", center=[5.0, 2.0, 0.8], size=[0.5, 0.4, 0.2]),
     ])
     assert answer(compile_utterance("the door next to another door", scene), scene) == 2
