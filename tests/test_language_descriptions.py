@@ -299,3 +299,14 @@ def test_the_one_takes_the_plural_group_of_its_own_sentence():
     text = "facing the tables, the correct one is near the wall. there is a person by it."
     p = parse_of(text, sc)
     assert p.target is not None and p.target.head == "table"
+
+
+def test_a_structure_before_a_noun_is_a_modifier():
+    sc = make_scene("wall-compound", [
+        dict(id=1, label="wall", center=[0.0, 1.0, 1.5], size=[6.0, 0.1, 3.0]),
+        dict(id=2, label="paper towel dispenser", center=[0.0, 0.9, 1.3], size=[0.3, 0.15, 0.4]),
+        dict(id=3, label="sink", center=[0.0, 0.6, 0.8], size=[0.5, 0.4, 0.2]),
+    ])
+    p = parse_of("the wall paper dispenser. it is above the sink.", sc)
+    assert p.target is not None and p.target.head == "dispenser" and "wall" not in p.target.alt_heads
+    assert answer("the wall paper dispenser. it is above the sink.", sc) == 2

@@ -329,18 +329,29 @@ class _Parser:
         m.words = list(ch.toks)
         self.mark_range(start, j + 1)
         self.i = j + 1
-        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun
-        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)):
-            if self.c[self.i].kind == K.UNK:
+        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun;
+        # a structure before another noun is a modifier ("the wall paper dispenser", "a wall white clock")
+        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)
+                                        or m.head in _STRUCTURES and self._attrs_then_noun(self.i)):
+            if self.c[self.i].kind in {K.UNK, K.ATTR}:
                 m.words += list(self.c[self.i].toks)
                 self.i += 1
                 continue
-            m.alt_heads.insert(0, m.head)
+            if m.head not in _STRUCTURES:
+                m.alt_heads.insert(0, m.head)
             m.head = str(self.c[self.i].value)
             m.words += list(self.c[self.i].toks)
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _attrs_then_noun(self, j: int) -> bool:
+        """Attribute words at ``j`` directly followed by a known noun that is no structure ("paper dispenser")."""
+        if self.kind_at(j) != K.ATTR:
+            return False
+        while self.kind_at(j) == K.ATTR:
+            j += 1
+        return self.kind_at(j) == K.NOUN and str(self.c[j].value) not in _STRUCTURES
 
     def _unknown_then_noun(self, j: int) -> bool:
         """Unknown words at ``j`` directly followed by a known noun ("toilet *cover* dispenser")."""
