@@ -165,6 +165,18 @@ def test_surface_label_preferred_when_scene_has_both(room):
     assert answer(compile_utterance("the trash can", room), room) == 71
 
 
+def test_plural_as_written_names_its_singular_label():
+    scene = make_scene("bins2", [
+        dict(id=1, label="trash can", center=[0, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=2, label="trash can", center=[4, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=3, label="recycling bin", center=[0.8, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=4, label="recycling bin", center=[4.8, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="door", center=[-1.0, 0, 1.0], size=[0.1, 0.9, 2.0]),
+    ])
+    assert answer(compile_utterance("facing the trash cans, the one closest to the door", scene), scene) == 1
+    assert answer(compile_utterance("facing the recycling bins, the one closest to the door", scene), scene) == 3
+
+
 def test_absent_target_class_is_reported_not_guessed(room):
     p = compile_utterance("the piano next to the couch", room)
     res = execute(p, room)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from ..scene.labels import phrase_matches_label
+from ..scene.labels import phrase_matches_label, singular
 from ..scene.model import Scene
 from .builder import ProgramBuilder
 from .chunks import chunk
@@ -271,8 +271,12 @@ class _Compiler:
         return r
 
     def surface_ids(self, words: list[str]) -> list[int]:
-        """Ids whose raw label is exactly the words as written (case-insensitive)."""
-        return list(self.index.surface.get(" ".join(words), ()))
+        """Ids whose raw label is exactly the words as written (case-insensitive; a plural as written names
+        its singular label too: "the trash cans" -> "trash can", not "recycling bin")."""
+        got = self.index.surface.get(" ".join(words))
+        if got is None and words and singular(words[-1]) != words[-1]:
+            got = self.index.surface.get(" ".join(words[:-1] + [singular(words[-1])]))
+        return list(got or ())
 
     def _distinct_surface(self, a: list[str], b: list[str]) -> list[int] | None:
         """The ids labelled exactly ``a`` when the scene also has ``b`` as a disjoint raw label."""
