@@ -310,3 +310,16 @@ def test_a_structure_before_a_noun_is_a_modifier():
     p = parse_of("the wall paper dispenser. it is above the sink.", sc)
     assert p.target is not None and p.target.head == "dispenser" and "wall" not in p.target.alt_heads
     assert answer("the wall paper dispenser. it is above the sink.", sc) == 2
+
+
+def test_the_others_and_style_words_before_one_are_no_target_nouns():
+    sc = make_scene("others", [
+        dict(id=1, label="bag", center=[0.0, 0.0, 0.3], size=[0.3, 0.3, 0.4]),
+        dict(id=2, label="bag", center=[1.0, 0.0, 0.3], size=[0.8, 0.3, 0.4]),
+        dict(id=3, label="bag", center=[2.0, 0.0, 0.3], size=[0.3, 0.3, 0.4]),
+    ])
+    p = parse_of("facing the bags, it is wider than the others.", sc)
+    assert p.target is not None and p.target.head == "bag"
+    p = parse_of("facing the bags, it is the large sized one.", sc)
+    assert p.target is not None and p.target.head == "bag" and p.target.attrs == ["large"]
+    assert answer("facing the bags, it is the large sized one.", sc) == 2

@@ -266,6 +266,8 @@ class _Parser:
             elif k == K.ORD:
                 m.ordinal = _int(ch.value)
                 seen_any = True
+            elif k in {K.UNK, K.FILL} and seen_any and ch.word in _STYLE_WORDS and self.kind_at(j + 1) == K.PRON:
+                pass  # "the large sized one": a style word between the modifiers and "one"
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
@@ -382,6 +384,10 @@ class _Parser:
             for q in range(start, k):
                 if self.c[q].kind != K.UNK:
                     self.mark(q)
+        elif words in (["others"], ["rest"], ["other"]):
+            # "than the others", "in the middle of the rest": the target's own class, no noun of its own
+            m.pronoun = m.plural = True
+            self.mark_range(start, k)
         else:
             m.head = L.normalize(" ".join(words))
             m.unknown = True
