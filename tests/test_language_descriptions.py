@@ -323,3 +323,15 @@ def test_the_others_and_style_words_before_one_are_no_target_nouns():
     p = parse_of("facing the bags, it is the large sized one.", sc)
     assert p.target is not None and p.target.head == "bag" and p.target.attrs == ["large"]
     assert answer("facing the bags, it is the large sized one.", sc) == 2
+
+
+def test_a_label_written_in_two_words_before_the_phrase_tables():
+    # "the back pack": the scene's "backpack", not "the back" (behind)
+    sc = make_scene("backpack", [
+        dict(id=1, label="backpack", center=[0.0, 0.0, 0.3], size=[0.3, 0.2, 0.5]),
+        dict(id=2, label="chair", center=[0.5, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[4.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    p = parse_of("the back pack next to the chair", sc)
+    assert p.target is not None and p.target.head == "backpack"
+    assert answer("the back pack next to the chair", sc) == 1

@@ -195,7 +195,8 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             out.append(Chunk(K.FILL, tuple(toks[i:i + ext]), None, i))
             i += ext
             continue
-        ch = _phrase_at(toks, i, index) or _joined_noun(toks, i, index)
+        # a scene label written in two words ("back pack", "book shelf") before the phrase tables ("the back")
+        ch = _joined_noun(toks, i, index) or _phrase_at(toks, i, index)
         if ch is not None and ch.kind == K.VIEW and ch.toks == ("looking",) and out and out[-1].kind == K.ATTR:
             ch = Chunk(K.FILL, ch.toks, None, i)  # "a grey looking couch": appearance, not a viewpoint
         elif ch is not None and ch.kind == K.VIEW and ch.toks == ("looking",) and toks[i + 1:i + 2] == ["for"]:
