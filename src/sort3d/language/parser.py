@@ -73,7 +73,7 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "across": "across", "inside": "contains", "contains": "inside"}
-_SEEN_LEAD = {"can", "could", "also", "be", "is", "are", "clearly", "easily"}
+_SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
@@ -879,8 +879,9 @@ class _Parser:
         j = self.i
         while self.kind_at(j) == K.FILL and self.c[j].word in _SEEN_LEAD:
             j += 1
-        if j == self.i or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
-            return False
+        lead = {self.c[q].word for q in range(self.i, j)}
+        if not lead & {"can", "could"} or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
+            return False  # "can (also) be seen"; "the bathtub is seen from the top" is said of the target
         self.mark_range(self.i, j + 1)
         self.i = j + 1
         self.p.ignored.extend(m.words)
