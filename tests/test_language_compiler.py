@@ -691,3 +691,13 @@ def test_relation_to_another_of_its_class_takes_in_label_variants():
     ])
     assert answer(compile_utterance("the door next to another door", scene), scene) == 2
     assert answer(compile_utterance("the door", scene), scene) == 1
+
+
+def test_chairs_named_by_their_wheels_are_office_chairs():
+    scene = make_scene("chairs", [
+        dict(id=1, label="chair", center=[0, 0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="office chair", center=[3, 0, 0.5], size=[0.6, 0.6, 1.0]),
+    ])
+    assert answer(compile_utterance("the rolling chair", scene), scene) == 2
+    assert answer(compile_utterance("the swivel chair", scene), scene) == 2
+    assert answer(compile_utterance("the chair", scene), scene) == 1

@@ -216,6 +216,10 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "stool": ("stool", "footstool", "ottoman"),
     "ottoman": ("ottoman", "footstool", "stool"),
     "armchair": ("armchair", "sofa chair", "chair"),
+    # chairs named by their wheels or swivel: the office chairs when the scene has both kinds
+    "rolling chair": ("office chair", "chair"), "swivel chair": ("office chair", "chair"),
+    "wheeled chair": ("office chair", "chair"), "rolly chair": ("office chair", "chair"),
+    "computer chair": ("office chair", "chair"), "task chair": ("office chair", "chair"),
     "recliner": ("recliner", "armchair", "sofa chair"),
     "rug": ("rug", "carpet", "mat"),
     "carpet": ("carpet", "rug", "mat"),
