@@ -701,3 +701,12 @@ def test_chairs_named_by_their_wheels_are_office_chairs():
     assert answer(compile_utterance("the rolling chair", scene), scene) == 2
     assert answer(compile_utterance("the swivel chair", scene), scene) == 2
     assert answer(compile_utterance("the chair", scene), scene) == 1
+
+
+def test_upholstered_chairs_are_armchairs():
+    scene = make_scene("armchairs", [
+        dict(id=1, label="chair", center=[0, 0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="armchair", center=[3, 0, 0.45], size=[0.9, 0.9, 0.9]),
+    ])
+    assert answer(compile_utterance("the sofa chair", scene), scene) == 2
+    assert answer(compile_utterance("the lounge chair", scene), scene) == 2

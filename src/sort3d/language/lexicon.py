@@ -216,6 +216,9 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "stool": ("stool", "footstool", "ottoman"),
     "ottoman": ("ottoman", "footstool", "stool"),
     "armchair": ("armchair", "sofa chair", "chair"),
+    "sofa chair": ("sofa chair", "armchair", "chair"), "couch chair": ("sofa chair", "armchair", "chair"),
+    "lounge chair": ("armchair", "sofa chair", "chair"), "easy chair": ("armchair", "sofa chair", "chair"),
+    "arm chair": ("armchair", "sofa chair", "chair"), "accent chair": ("armchair", "sofa chair", "chair"),
     # chairs named by their wheels or swivel: the office chairs when the scene has both kinds
     "rolling chair": ("office chair", "chair"), "swivel chair": ("office chair", "chair"),
     "wheeled chair": ("office chair", "chair"), "rolly chair": ("office chair", "chair"),
