@@ -710,3 +710,17 @@ def test_upholstered_chairs_are_armchairs():
     ])
     assert answer(compile_utterance("the sofa chair", scene), scene) == 2
     assert answer(compile_utterance("the lounge chair", scene), scene) == 2
+
+
+def test_machine_names_every_machine_and_a_specific_noun_before_it_wins():
+    scene = make_scene("machines", [
+        dict(id=1, label="washing machine", center=[0, 0, 0.45], size=[0.6, 0.6, 0.9]),
+        dict(id=2, label="copier", center=[4, 0, 0.6], size=[0.8, 0.6, 1.2]),
+        dict(id=3, label="printer", center=[8, 0, 0.8], size=[0.5, 0.4, 0.3]),
+        dict(id=4, label="trash can", center=[4.6, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="trash can", center=[8.0, 3.0, 0.3], size=[0.4, 0.4, 0.6]),
+    ])
+    assert answer(compile_utterance("the trash can next to the copy machine", scene), scene) == 4
+    assert answer(compile_utterance("the printer machine", scene), scene) == 3
+    p = compile_utterance("the largest machine", scene)
+    assert answer(p, scene) == 2

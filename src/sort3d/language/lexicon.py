@@ -259,6 +259,8 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "laptop": ("laptop", "computer"),
     "printer": ("printer", "copier"),
     "copier": ("copier", "printer"),
+    "copy machine": ("copier", "printer"), "copying machine": ("copier", "printer"),
+    "photocopier": ("copier", "printer"), "xerox": ("copier", "printer"),
     "keyboard": ("keyboard", "piano"),
     "curtain": ("curtain", "curtains", "shower curtain", "blinds"),
     "curtains": ("curtain", "curtains"),
@@ -308,6 +310,12 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     # parts of objects: nouns, but never objects of their own
     "backrest": (), "back rest": (), "armrest": (), "arm rest": (), "headboard": (), "head board": (),
     "footboard": (), "foot board": (), "handle": (), "knob": (), "leg": (), "drawer handle": (),
+}
+
+# broad nouns naming every scene object of several labels at once (the union of those present)
+BROAD_NOUNS: dict[str, tuple[str, ...]] = {
+    "machine": ("washing machine", "clothes dryer", "dryer", "copier", "printer", "vending machine",
+                "sewing machine", "coffee maker", "dishwasher", "ice machine"),
 }
 
 # label words of object parts ("doorframe", "window frame", "trash can lid"): such a label is never a label

@@ -48,6 +48,8 @@ def _lexicon_keys() -> set[str]:
         keys.add(L.normalize(v))
     for w in lx.ROOM_WORDS:
         keys.add(L.normalize(w))
+    for k in lx.BROAD_NOUNS:
+        keys.add(L.normalize(k))
     keys.discard("")
     return keys
 
@@ -160,6 +162,12 @@ class NounIndex:
     def _resolve(self, phrase: str, embedder) -> NounRef | None:
         if not phrase:
             return None
+        broad = lx.BROAD_NOUNS.get(phrase)
+        if broad and phrase not in self.counts:
+            # "the machine": every machine of the scene (washing machine, copier, printer ...)
+            rows = np.unique(np.concatenate([self._rows(phrase)] + [self._rows(alt) for alt in broad]))
+            if len(rows):
+                return NounRef([int(self.scene.ids[k]) for k in rows], rows, "synonym", phrase)
         rows = self._rows(phrase)
         if len(rows):
             return NounRef(phrase, rows, "exact", phrase)

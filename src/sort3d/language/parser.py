@@ -339,6 +339,11 @@ class _Parser:
                 m.words += list(self.c[self.i].toks)
                 self.i += 1
                 continue
+            if str(self.c[self.i].value) in lx.BROAD_NOUNS and m.head not in _STRUCTURES:
+                m.words += list(self.c[self.i].toks)  # "the printer machine": the printer
+                self.mark(self.i)
+                self.i += 1
+                continue
             if m.head not in _STRUCTURES:
                 m.alt_heads.insert(0, m.head)
             m.head = str(self.c[self.i].value)
