@@ -724,3 +724,18 @@ def test_machine_names_every_machine_and_a_specific_noun_before_it_wins():
     assert answer(compile_utterance("the printer machine", scene), scene) == 3
     p = compile_utterance("the largest machine", scene)
     assert answer(p, scene) == 2
+
+
+def test_missing_curtains_and_cushions_name_what_they_belong_to():
+    scene = make_scene("no-curtains", [
+        dict(id=1, label="window", center=[0, 3, 1.5], size=[1.2, 0.1, 1.2]),
+        dict(id=2, label="couch", center=[0, 0, 0.4], size=[2.0, 0.9, 0.8]),
+        dict(id=3, label="table", center=[2, 0, 0.4], size=[0.8, 0.8, 0.8]),
+    ])
+    assert answer(compile_utterance("the white curtain", scene), scene) == 1
+    assert answer(compile_utterance("the brown cushions", scene), scene) == 2
+    with_pillow = make_scene("pillow", [
+        dict(id=1, label="couch", center=[0, 0, 0.4], size=[2.0, 0.9, 0.8]),
+        dict(id=2, label="pillow", center=[0, 0, 0.9], size=[0.4, 0.4, 0.2]),
+    ])
+    assert answer(compile_utterance("the cushion", with_pillow), with_pillow) == 2

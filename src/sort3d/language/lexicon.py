@@ -248,7 +248,7 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "flower": ("plant", "flower", "flowers"),
     "flowers": ("plant", "flower", "flowers"),
     "pillow": ("pillow", "cushion", "pillows"),
-    "cushion": ("pillow", "cushion"),
+    "cushion": ("pillow", "cushion", "couch", "sofa", "armchair"),  # else the seat the cushions are part of
     "backpack": ("backpack", "bag"),
     "bag": ("bag", "backpack", "purse", "suitcase"),
     "suitcase": ("suitcase", "luggage", "bag"),
@@ -262,9 +262,10 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "copy machine": ("copier", "printer"), "copying machine": ("copier", "printer"),
     "photocopier": ("copier", "printer"), "xerox": ("copier", "printer"),
     "keyboard": ("keyboard", "piano"),
-    "curtain": ("curtain", "curtains", "shower curtain", "blinds"),
-    "curtains": ("curtain", "curtains"),
-    "blinds": ("blinds", "curtain"),
+    # a scan without curtain labels has them in its windows
+    "curtain": ("curtain", "curtains", "shower curtain", "blinds", "window"),
+    "curtains": ("curtain", "curtains", "window"),
+    "blinds": ("blinds", "curtain", "window"),
     "windowsill": ("windowsill", "window"),
     "window sill": ("windowsill", "window"),
     "counter": ("counter", "kitchen counter", "bathroom counter"),
