@@ -249,6 +249,8 @@ def test_there_is_x_by_this_y_makes_y_the_target():
     assert answer("there is no dispenser above this trash can.", sc) == 5
     # no "this": the existential's object stays the target
     assert answer("there is a plant next to the cabinet", sc) == 3
+    p = parse_of("there is a plant on this wall", sc)
+    assert p.target is not None and p.target.head == "plant"
 
 
 def test_what_can_be_seen_is_not_the_target():

@@ -545,7 +545,8 @@ class _Parser:
         if t is None or t.unknown or not t.head or a.unknown or not a.head or a.head == t.head \
                 or mod.kind not in _INVERSE_KIND or len(mod.anchors) != 1:
             return False
-        if self.c[a.start].word not in {"this", "these"} or (a.head.split()[-1] in lx.ROOM_WORDS):
+        if self.c[a.start].word not in {"this", "these"} or a.head.split()[-1] in lx.ROOM_WORDS \
+                or a.head in _STRUCTURES:  # "there is a tv on this wall": the tv
             return False
         neg = self._existential_negated(t)
         if neg is None:
