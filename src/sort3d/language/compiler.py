@@ -53,9 +53,10 @@ __all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
-JOINT_RANK_WEIGHT = 0.5
-# a label variant replaces the one object of the speaker's class only when it holds for more relations
-VARIANT_PRIOR = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
+JOINT_RANK_WEIGHT = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
+# the one object of the speaker's class keeps this prior: a label variant replaces it only when it holds for
+# strictly more of the description's relations
+VARIANT_PRIOR = 0.5
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
