@@ -337,3 +337,13 @@ def test_a_label_written_in_two_words_before_the_phrase_tables():
     p = parse_of("the back pack next to the chair", sc)
     assert p.target is not None and p.target.head == "backpack"
     assert answer("the back pack next to the chair", sc) == 1
+
+
+def test_a_part_named_as_the_target_names_its_owner():
+    sc = make_scene("armrests", [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.6, 0.6, 0.9]),
+        dict(id=2, label="desk", center=[0.0, 1.0, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=3, label="bed", center=[4.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+    ])
+    assert answer("it is dark and in front of the desk. there are two armrests on it.", sc) == 1
+    assert answer("the headboard", sc) == 3

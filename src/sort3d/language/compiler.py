@@ -39,7 +39,7 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
-from .lexicon import PART_LABEL_WORDS, ROOM_WORDS
+from .lexicon import PART_LABEL_WORDS, PART_OWNERS, ROOM_WORDS
 from .mentions import Mention, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import facing_order, has_known_fronts, is_table_like, side_facing_object
@@ -261,6 +261,11 @@ class _Compiler:
                     break
         if r is not None and r.how in {"overlap", "embedding"} and is_own(r):
             r = None
+        if r is None and role == "target" and m.head in PART_OWNERS:
+            # "there are two armrests on it": the object that has them
+            r = next((x for x in map(self.index.resolve, PART_OWNERS[m.head]) if x is not None), None)
+            if r is not None:
+                self.notes.append(f"{m.head!r} is a part: the target is a {r.ref}")
         if r is None:
             self.ignored.extend(m.words or m.head.split())
             self.notes.append(f"no scene object for {m.head!r} ({role})")

@@ -319,6 +319,14 @@ BROAD_NOUNS: dict[str, tuple[str, ...]] = {
                 "sewing machine", "coffee maker", "dishwasher", "ice machine"),
 }
 
+# a part named as the target ("there are two armrests on it"): the objects that have it, in order
+PART_OWNERS: dict[str, tuple[str, ...]] = {
+    "armrest": ("armchair", "chair", "office chair", "sofa chair", "sofa"),
+    "arm rest": ("armchair", "chair", "office chair", "sofa chair", "sofa"),
+    "backrest": ("chair", "office chair", "armchair"), "back rest": ("chair", "office chair", "armchair"),
+    "headboard": ("bed",), "head board": ("bed",), "footboard": ("bed",), "foot board": ("bed",),
+}
+
 # label words of object parts ("doorframe", "window frame", "trash can lid"): such a label is never a label
 # variant of the whole object's class
 PART_LABEL_WORDS = {"frame", "doorframe", "lid", "sill", "windowsill", "handle", "knob", "leg"}
