@@ -165,6 +165,18 @@ def test_surface_label_preferred_when_scene_has_both(room):
     assert answer(compile_utterance("the trash can", room), room) == 71
 
 
+def test_plural_as_written_names_its_singular_label():
+    scene = make_scene("bins2", [
+        dict(id=1, label="trash can", center=[0, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=2, label="trash can", center=[4, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=3, label="recycling bin", center=[0.8, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=4, label="recycling bin", center=[4.8, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="door", center=[-1.0, 0, 1.0], size=[0.1, 0.9, 2.0]),
+    ])
+    assert answer(compile_utterance("facing the trash cans, the one closest to the door", scene), scene) == 1
+    assert answer(compile_utterance("facing the recycling bins, the one closest to the door", scene), scene) == 3
+
+
 def test_absent_target_class_is_reported_not_guessed(room):
     p = compile_utterance("the piano next to the couch", room)
     res = execute(p, room)
@@ -826,3 +838,95 @@ def test_coming_from_an_object_is_standing_there(room):
                  "coming in from the door, the chair on the left"]:
         p = compile_utterance(text, room)
         assert call(p, "order_left_to_right").args.get("standing_at") == "door", text
+
+
+def _office():
+    return make_scene("variants", [
+        dict(id=1, label="table", center=[0, 0, 0.4], size=[1, 1, 0.8]),
+        dict(id=2, label="desk", center=[3, 0, 0.4], size=[1.4, 0.7, 0.8]),
+        dict(id=3, label="desk", center=[6, 0, 0.4], size=[1.4, 0.7, 0.8]),
+        dict(id=4, label="monitor", center=[3, 0, 1.05], size=[0.5, 0.1, 0.4]),
+        dict(id=5, label="door", center=[-2, 0, 1.0], size=[0.1, 0.9, 2.0]),
+        dict(id=6, label="doorframe", center=[6, 1, 1.0], size=[0.1, 1.0, 2.1]),
+        dict(id=7, label="plant", center=[6, 1.2, 0.3], size=[0.3, 0.3, 0.6]),
+    ])
+
+
+def test_single_instance_class_yields_to_a_label_variant_that_fits():
+    # one "table", but the description holds for a desk only: the speaker's "table" names the desk
+    scene = _office()
+    assert answer(compile_utterance("the table with a monitor on it", scene), scene) == 2
+
+
+def test_single_instance_class_kept_when_the_description_fits_it_or_says_nothing():
+    scene = _office()
+    assert answer(compile_utterance("the table", scene), scene) == 1
+    assert answer(compile_utterance("the table next to the door", scene), scene) == 1
+    # a relation that holds for no variant either: the exact label stays
+    assert answer(compile_utterance("the table with a plant on it", scene), scene) == 1
+
+
+def test_part_labels_are_no_label_variants():
+    # "doorframe" is a part of a door, not a kind of door: the one door stays the answer
+    scene = _office()
+    assert answer(compile_utterance("the door next to the plant", scene), scene) == 5
+
+
+def test_relation_to_another_of_its_class_takes_in_label_variants():
+    # "next to another door" with one door: the speaker's class has two members, the stall door is one
+    scene = make_scene("stall", [
+        dict(id=1, label="door", center=[0, 0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=2, label="bathroom stall door", center=[4.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
+        dict(id=3, label="bathroom stall door", center=[9.0, 0, 1.0], size=[0.8, 0.1, 1.8]),
+        dict(id=4, label="sink", center=[5.0, 2.0, 0.8], size=[0.5, 0.4, 0.2]),
+    ])
+    assert answer(compile_utterance("the door next to another door", scene), scene) == 2
+    assert answer(compile_utterance("the door", scene), scene) == 1
+
+
+def test_chairs_named_by_their_wheels_are_office_chairs():
+    scene = make_scene("chairs", [
+        dict(id=1, label="chair", center=[0, 0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="office chair", center=[3, 0, 0.5], size=[0.6, 0.6, 1.0]),
+    ])
+    assert answer(compile_utterance("the rolling chair", scene), scene) == 2
+    assert answer(compile_utterance("the swivel chair", scene), scene) == 2
+    assert answer(compile_utterance("the chair", scene), scene) == 1
+
+
+def test_upholstered_chairs_are_armchairs():
+    scene = make_scene("armchairs", [
+        dict(id=1, label="chair", center=[0, 0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="armchair", center=[3, 0, 0.45], size=[0.9, 0.9, 0.9]),
+    ])
+    assert answer(compile_utterance("the sofa chair", scene), scene) == 2
+    assert answer(compile_utterance("the lounge chair", scene), scene) == 2
+
+
+def test_machine_names_every_machine_and_a_specific_noun_before_it_wins():
+    scene = make_scene("machines", [
+        dict(id=1, label="washing machine", center=[0, 0, 0.45], size=[0.6, 0.6, 0.9]),
+        dict(id=2, label="copier", center=[4, 0, 0.6], size=[0.8, 0.6, 1.2]),
+        dict(id=3, label="printer", center=[8, 0, 0.8], size=[0.5, 0.4, 0.3]),
+        dict(id=4, label="trash can", center=[4.6, 0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="trash can", center=[8.0, 3.0, 0.3], size=[0.4, 0.4, 0.6]),
+    ])
+    assert answer(compile_utterance("the trash can next to the copy machine", scene), scene) == 4
+    assert answer(compile_utterance("the printer machine", scene), scene) == 3
+    p = compile_utterance("the largest machine", scene)
+    assert answer(p, scene) == 2
+
+
+def test_missing_curtains_and_cushions_name_what_they_belong_to():
+    scene = make_scene("no-curtains", [
+        dict(id=1, label="window", center=[0, 3, 1.5], size=[1.2, 0.1, 1.2]),
+        dict(id=2, label="couch", center=[0, 0, 0.4], size=[2.0, 0.9, 0.8]),
+        dict(id=3, label="table", center=[2, 0, 0.4], size=[0.8, 0.8, 0.8]),
+    ])
+    assert answer(compile_utterance("the white curtain", scene), scene) == 1
+    assert answer(compile_utterance("the brown cushions", scene), scene) == 2
+    with_pillow = make_scene("pillow", [
+        dict(id=1, label="couch", center=[0, 0, 0.4], size=[2.0, 0.9, 0.8]),
+        dict(id=2, label="pillow", center=[0, 0, 0.9], size=[0.4, 0.4, 0.2]),
+    ])
+    assert answer(compile_utterance("the cushion", with_pillow), with_pillow) == 2

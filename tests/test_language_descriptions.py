@@ -460,3 +460,119 @@ def test_the_seating_area_is_where_the_couch_is():
             dict(id=2, label="lamp", center=[5.0, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
             dict(id=3, label="lamp", center=[1.5, 0.5, 0.8], size=[0.3, 0.3, 1.6])]
     assert answer("the lamp in the seating area", make_scene("living", objs)) == 3
+
+
+def test_there_is_x_by_this_y_makes_y_the_target():
+    sc = make_scene("existential", [
+        dict(id=1, label="cabinet", center=[0.0, 0.0, 0.5], size=[0.8, 0.5, 1.0]),
+        dict(id=2, label="cabinet", center=[4.0, 0.0, 0.5], size=[0.8, 0.5, 1.0]),
+        dict(id=3, label="plant", center=[4.0, 0.6, 0.3], size=[0.3, 0.3, 0.6]),
+        dict(id=4, label="trash can", center=[0.0, 2.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="trash can", center=[4.0, 2.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=6, label="dispenser", center=[0.0, 2.0, 1.4], size=[0.3, 0.2, 0.4]),
+    ])
+    p = parse_of("there are some plants next to this cabinet", sc)
+    assert p.target is not None and p.target.head == "cabinet"
+    assert answer("there are some plants next to this cabinet", sc) == 2
+    # "there is no X above this Y": the Y with no X above it
+    assert answer("there is no dispenser above this trash can.", sc) == 5
+    # no "this": the existential's object stays the target
+    assert answer("there is a plant next to the cabinet", sc) == 3
+    p = parse_of("there is a plant on this wall", sc)
+    assert p.target is not None and p.target.head == "plant"
+
+
+def test_what_can_be_seen_is_not_the_target():
+    sc = make_scene("seen", [
+        dict(id=1, label="table", center=[0.0, 1.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=2, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=3, label="door", center=[5.0, 4.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=4, label="chair", center=[3.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="lamp", center=[0.0, 3.5, 0.3], size=[0.3, 0.3, 0.6]),
+    ])
+    p = parse_of("a table can be seen next to the door.", sc)
+    assert p.target is not None and p.target.head == "door"
+    assert answer("a table can be seen next to the door.", sc) == 2
+    assert answer("it is a chair. a lamp can also be seen next to it.", sc) == 5
+
+
+def test_looking_for_is_a_selection_cue_not_a_viewpoint():
+    sc = make_scene("looking-for", [
+        dict(id=1, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=2, label="door", center=[4.0, 0.0, 1.0], size=[0.9, 0.1, 2.0]),
+        dict(id=3, label="desk", center=[2.0, 3.0, 0.4], size=[1.2, 0.6, 0.8]),
+    ])
+    p = parse_of("in the room the left door opens into, you are looking for the desk", sc)
+    assert p.target is not None and p.target.head == "desk" and not p.views
+    assert answer("in the room the left door opens into, you are looking for the desk", sc) == 3
+
+
+def test_a_comparison_among_one_takes_in_labels_with_the_written_head_word():
+    # "bin" names the trash can, but "the lowest bin" compares: the storage bins are bins too
+    sc = make_scene("bins", [
+        dict(id=1, label="trash can", center=[0.0, 0.0, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=2, label="storage bin", center=[2.0, 0.0, 0.15], size=[0.4, 0.4, 0.3]),
+        dict(id=3, label="storage bin", center=[2.0, 0.0, 0.5], size=[0.4, 0.4, 0.3]),
+    ])
+    assert answer("the lowest bin", sc) == 2
+    assert answer("the bin", sc) == 1
+
+
+def test_the_one_takes_the_plural_group_of_its_own_sentence():
+    # "the correct one" waits for a noun, but not past its sentence: the next sentence's noun is another object
+    sc = make_scene("group-one", [
+        dict(id=1, label="table", center=[0.0, 3.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=2, label="table", center=[3.0, 3.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=3, label="person", center=[3.0, 3.8, 0.9], size=[0.5, 0.4, 1.8]),
+        dict(id=4, label="person", center=[-3.0, 0.0, 0.9], size=[0.5, 0.4, 1.8]),
+    ])
+    text = "facing the tables, the correct one is near the wall. there is a person by it."
+    p = parse_of(text, sc)
+    assert p.target is not None and p.target.head == "table"
+
+
+def test_a_structure_before_a_noun_is_a_modifier():
+    sc = make_scene("wall-compound", [
+        dict(id=1, label="wall", center=[0.0, 1.0, 1.5], size=[6.0, 0.1, 3.0]),
+        dict(id=2, label="paper towel dispenser", center=[0.0, 0.9, 1.3], size=[0.3, 0.15, 0.4]),
+        dict(id=3, label="sink", center=[0.0, 0.6, 0.8], size=[0.5, 0.4, 0.2]),
+    ])
+    p = parse_of("the wall paper dispenser. it is above the sink.", sc)
+    assert p.target is not None and p.target.head == "dispenser" and "wall" not in p.target.alt_heads
+    assert answer("the wall paper dispenser. it is above the sink.", sc) == 2
+
+
+def test_the_others_and_style_words_before_one_are_no_target_nouns():
+    sc = make_scene("others", [
+        dict(id=1, label="bag", center=[0.0, 0.0, 0.3], size=[0.3, 0.3, 0.4]),
+        dict(id=2, label="bag", center=[1.0, 0.0, 0.3], size=[0.8, 0.3, 0.4]),
+        dict(id=3, label="bag", center=[2.0, 0.0, 0.3], size=[0.3, 0.3, 0.4]),
+    ])
+    p = parse_of("facing the bags, it is wider than the others.", sc)
+    assert p.target is not None and p.target.head == "bag"
+    p = parse_of("facing the bags, it is the large sized one.", sc)
+    assert p.target is not None and p.target.head == "bag" and p.target.attrs == ["large"]
+    assert answer("facing the bags, it is the large sized one.", sc) == 2
+
+
+def test_a_label_written_in_two_words_before_the_phrase_tables():
+    # "the back pack": the scene's "backpack", not "the back" (behind)
+    sc = make_scene("backpack", [
+        dict(id=1, label="backpack", center=[0.0, 0.0, 0.3], size=[0.3, 0.2, 0.5]),
+        dict(id=2, label="chair", center=[0.5, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[4.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    p = parse_of("the back pack next to the chair", sc)
+    assert p.target is not None and p.target.head == "backpack"
+    assert answer("the back pack next to the chair", sc) == 1
+
+
+def test_a_part_named_as_the_target_names_its_owner():
+    sc = make_scene("armrests", [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.6, 0.6, 0.9]),
+        dict(id=2, label="desk", center=[0.0, 1.0, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=3, label="bed", center=[4.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+    ])
+    assert answer("it is dark and in front of the desk. there are two armrests on it.", sc) == 1
+    assert answer("the headboard", sc) == 3

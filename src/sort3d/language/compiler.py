@@ -30,7 +30,7 @@ import numpy as np
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident
-from ..scene.labels import normalize
+from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
 from ..scene.observer import VIEW_HALF_ANGLE_DEG, viewer_from_refs
 from .builder import ProgramBuilder
@@ -43,7 +43,7 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
-from .lexicon import ANCHOR_PROXIES, ROOM_WORDS
+from .lexicon import ANCHOR_PROXIES, PART_LABEL_WORDS, PART_OWNERS, ROOM_WORDS
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import (
@@ -65,6 +65,9 @@ __all__ = ["MAX_TOKENS", "compile_debug", "compile_utterance", "explain_parse"]
 MAX_TOKENS = 160  # longer inputs are cut (the rest is listed as ignored)
 MAX_DEPTH = 4  # nesting depth of noun phrases compiled as sub-programs
 JOINT_RANK_WEIGHT = 0.5  # joint scoring: a constraint's rank counts up to half of its holding
+# the one object of the speaker's class keeps this prior: a label variant replaces it only when it holds for
+# strictly more of the description's relations
+VARIANT_PRIOR = 0.5
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -113,6 +116,12 @@ def _index_into(ids: list[int], index: int | str) -> int:
 def _compares(plan: ConstraintPlan) -> bool:
     """Does the noun phrase compare its class's members ("the lower cabinet", "the second chair")?"""
     return any(isinstance(it, (SuperlativeConstraint, OrdinalConstraint)) for it in plan.items)
+
+
+def _relates_to_own_class(plan: ConstraintPlan, m: Mention) -> bool:
+    """Is the noun phrase related to another member of its own class ("the door next to the other door")?"""
+    return any(isinstance(it, RelationConstraint) and any(a.head == m.head for a in it.mod.anchors)
+               for it in plan.items)
 
 
 def _half(n: int | None) -> int | None:
@@ -275,6 +284,11 @@ class _Compiler:
             r = None
         if r is None and role == "anchor":
             r = self._proxy(m, is_own)
+        if r is None and role == "target" and m.head in PART_OWNERS:
+            # "there are two armrests on it": the object that has them
+            r = next((x for x in map(self.index.resolve, PART_OWNERS[m.head]) if x is not None), None)
+            if r is not None:
+                self.notes.append(f"{m.head!r} is a part: the target is a {r.ref}")
         if r is None:
             self.ignored.extend(m.words or m.head.split())
             self.notes.append(f"no scene object for {m.head!r} ({role})")
@@ -300,8 +314,12 @@ class _Compiler:
         return None
 
     def surface_ids(self, words: list[str]) -> list[int]:
-        """Ids whose raw label is exactly the words as written (case-insensitive)."""
-        return list(self.index.surface.get(" ".join(words), ()))
+        """Ids whose raw label is exactly the words as written (case-insensitive; a plural as written names
+        its singular label too: "the trash cans" -> "trash can", not "recycling bin")."""
+        got = self.index.surface.get(" ".join(words))
+        if got is None and words and singular(words[-1]) != words[-1]:
+            got = self.index.surface.get(" ".join(words[:-1] + [singular(words[-1])]))
+        return list(got or ())
 
     def _distinct_surface(self, a: list[str], b: list[str]) -> list[int] | None:
         """The ids labelled exactly ``a`` when the scene also has ``b`` as a disjoint raw label."""
@@ -414,8 +432,10 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = self._plan(m)
-        if final and self.b.count(base) == 1 and _compares(plan):
+        if final and self.b.count(base) == 1 and (_compares(plan) or _relates_to_own_class(plan, m)):
             base = self._with_variants(m, r, base)
+        elif final and self.b.count(base) == 1 and plan.items:
+            base = self._variant_choice(m, r, base, plan)
         if self.b.count(base) == 1 and final:
             out = self.b.call("select", {"target": base}, why_np)
             return (out, 0) if out else None
@@ -477,15 +497,70 @@ class _Compiler:
 
     def _with_variants(self, m: Mention, r: NounRef, base: Any) -> Any:
         """"The lower cabinet" with one "cabinet" and two "kitchen cabinets": a comparison needs at least two
-        objects, so the speaker's class takes in the scene's labels with the same head word."""
-        head = (m.head or "").split()[-1:]
-        if not head:
+        objects, so the speaker's class takes in the scene's labels with the same head word (the word as
+        written too: "the lowest bin" is a trash can or a storage bin)."""
+        written = m.words[-1:]
+        heads = {w for w in ((m.head or "").split()[-1:] + written + [w[:-1] for w in written if w.endswith("s")])
+                 if w}
+        if not heads:
             return base
-        rows = [k for k in range(self.scene.n) if normalize(self.scene.labels[k]).split()[-1:] == head]
+        labs = self.index.norm_labels
+        rows = [k for k in range(self.scene.n) if labs[k].split()[-1:] and labs[k].split()[-1] in heads]
         if len(rows) <= r.n:
             return base
         self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")
         return [int(self.scene.ids[k]) for k in rows]
+
+    def _variant_ids(self, m: Mention, r: NounRef) -> list[int]:
+        """The scene's label variants of the speaker's class: labels ending with its head word, or members
+        of its broader class ("table": desk, end table, coffee table ...; ``scene.labels.BROADER``)."""
+        head = m.head or ""
+        if not head:
+            return []
+        labs = self.scene.labels
+        return [int(self.scene.ids[k]) for k in range(self.scene.n) if phrase_matches_label(head, labs[k])
+                and not set(self.index.norm_labels[k].split()) & PART_LABEL_WORDS]
+
+    def _variant_choice(self, m: Mention, r: NounRef, base: Any, plan: ConstraintPlan) -> Any:
+        """One object of the speaker's class, but the description constrains it ("the table with three
+        monitors on it" with one table and two desks): the label variants are scored on the relations
+        together with the exact one; the exact label keeps a prior (a variant must hold for more
+        relations than it)."""
+        exact = self.b.ids_of(base) or []
+        ids = self._variant_ids(m, r)
+        if len(exact) != 1 or len(ids) < 2 or exact[0] not in ids:
+            return base
+        # relations that depend on an unrecorded viewpoint (left / right / in front / behind) say little here
+        rels = [it for it in plan.items if isinstance(it, RelationConstraint) and it.mod.anchors
+                and it.kind not in _SIDE_KINDS]
+        if not rels:
+            return base
+        save = (len(self.b.steps), self.b.nvar, len(self.notes), len(self.ignored), set(self.understood),
+                self.last_anchor_ref)
+        n = len(ids)
+        score = dict.fromkeys(ids, 0.0)
+        score[exact[0]] += VARIANT_PRIOR
+        used = 0
+        for it in rels:
+            got = self.constraint_step(it, ids, m)
+            if got is None:
+                continue
+            var, idx = got
+            held = set(self._held(var, idx, n))
+            if 0 < len(held) < n:
+                used += 1
+                for i in held:
+                    score[i] += 1.0
+        best = max(ids, key=lambda i: (score[i], i == exact[0]))
+        if best == exact[0] or not used:
+            del self.b.steps[save[0]:]
+            self.b.nvar = save[1]
+            del self.notes[save[2]:]
+            del self.ignored[save[3]:]
+            self.understood, self.last_anchor_ref = save[4], save[5]
+            return base
+        self.notes.append(f"one {m.head} in the scene, but its label variants fit the description better")
+        return [i for i in ids if i != exact[0]]
 
     def _held(self, var: str, idx: int | str | None, n_now: int | None) -> list[int]:
         """The candidates a constraint's result holds for (an ordering: its best end, ``h`` long)."""

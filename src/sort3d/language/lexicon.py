@@ -224,6 +224,13 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "bunk": ("bunk bed", "loft bed"),
     "bunk bed": ("bunk bed", "loft bed", "bed"),
     "loft bed": ("loft bed", "bunk bed", "bed"),
+    "sofa chair": ("sofa chair", "armchair", "chair"), "couch chair": ("sofa chair", "armchair", "chair"),
+    "lounge chair": ("armchair", "sofa chair", "chair"), "easy chair": ("armchair", "sofa chair", "chair"),
+    "arm chair": ("armchair", "sofa chair", "chair"), "accent chair": ("armchair", "sofa chair", "chair"),
+    # chairs named by their wheels or swivel: the office chairs when the scene has both kinds
+    "rolling chair": ("office chair", "chair"), "swivel chair": ("office chair", "chair"),
+    "wheeled chair": ("office chair", "chair"), "rolly chair": ("office chair", "chair"),
+    "computer chair": ("office chair", "chair"), "task chair": ("office chair", "chair"),
     "rug": ("rug", "carpet", "mat"),
     "carpet": ("carpet", "rug", "mat"),
     "mat": ("mat", "rug", "bath mat"),
@@ -248,7 +255,7 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "flower": ("plant", "flower", "flowers"),
     "flowers": ("plant", "flower", "flowers"),
     "pillow": ("pillow", "cushion", "pillows"),
-    "cushion": ("pillow", "cushion"),
+    "cushion": ("pillow", "cushion", "couch", "sofa", "armchair"),  # else the seat the cushions are part of
     "backpack": ("backpack", "bag"),
     "bag": ("bag", "backpack", "purse", "suitcase"),
     "suitcase": ("suitcase", "luggage", "bag"),
@@ -259,10 +266,13 @@ NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "laptop": ("laptop", "computer"),
     "printer": ("printer", "copier"),
     "copier": ("copier", "printer"),
+    "copy machine": ("copier", "printer"), "copying machine": ("copier", "printer"),
+    "photocopier": ("copier", "printer"), "xerox": ("copier", "printer"),
     "keyboard": ("keyboard", "piano"),
-    "curtain": ("curtain", "curtains", "shower curtain", "blinds"),
-    "curtains": ("curtain", "curtains"),
-    "blinds": ("blinds", "curtain"),
+    # a scan without curtain labels has them in its windows
+    "curtain": ("curtain", "curtains", "shower curtain", "blinds", "window"),
+    "curtains": ("curtain", "curtains", "window"),
+    "blinds": ("blinds", "curtain", "window"),
     "windowsill": ("windowsill", "window"),
     "window sill": ("windowsill", "window"),
     "counter": ("counter", "kitchen counter", "bathroom counter"),
@@ -341,6 +351,24 @@ ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
     "keyboard": ("monitor", "computer monitor", "desk"),
     "toilet": ("toilet paper", "toilet paper holder"),
 }
+
+# broad nouns naming every scene object of several labels at once (the union of those present)
+BROAD_NOUNS: dict[str, tuple[str, ...]] = {
+    "machine": ("washing machine", "clothes dryer", "dryer", "copier", "printer", "vending machine",
+                "sewing machine", "coffee maker", "dishwasher", "ice machine"),
+}
+
+# a part named as the target ("there are two armrests on it"): the objects that have it, in order
+PART_OWNERS: dict[str, tuple[str, ...]] = {
+    "armrest": ("armchair", "chair", "office chair", "sofa chair", "sofa"),
+    "arm rest": ("armchair", "chair", "office chair", "sofa chair", "sofa"),
+    "backrest": ("chair", "office chair", "armchair"), "back rest": ("chair", "office chair", "armchair"),
+    "headboard": ("bed",), "head board": ("bed",), "footboard": ("bed",), "foot board": ("bed",),
+}
+
+# label words of object parts ("doorframe", "window frame", "trash can lid"): such a label is never a label
+# variant of the whole object's class
+PART_LABEL_WORDS = {"frame", "doorframe", "lid", "sill", "windowsill", "handle", "knob", "leg"}
 
 # words that are nouns of the room itself, not objects: phrases with these as anchors cannot be
 # resolved to objects ("in the middle of the room")

@@ -50,7 +50,8 @@ GENERIC_HEADS = {"object", "item", "thing"}  # "the object is a table": a later 
 _DIRECTION_WORDS = {"left", "right", "top", "bottom", "up", "down", "away", "forward", "forwards", "outward",
                     "outwards", "inward", "inwards", "north", "south", "east", "west", "front", "back", "backward",
                     "backwards", "sideways", "upward", "upwards", "downward", "downwards", "straight", "ahead"}
-_SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify"}
+_SELECT_CUES = {"choose", "select", "pick", "find", "correct", "want", "answer", "target", "locate", "identify",
+                "looking"}  # "looking for" (one chunk)
 _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
@@ -84,6 +85,7 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
+_SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
@@ -109,6 +111,7 @@ class _Parser:
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
+        self._seen: tuple[int, Mention] | None = None  # "a sink can be seen ...": (chunk index after it, the phrase)
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -290,6 +293,8 @@ class _Parser:
                 seen_any = True
             elif k == K.FILL and ch.word in _PRENOUN_FILLERS and self._noun_follows(j + 1):
                 pass  # "the 2 single armchairs", "the only chair": no content, the noun follows
+            elif k in {K.UNK, K.FILL} and seen_any and ch.word in _STYLE_WORDS and self.kind_at(j + 1) == K.PRON:
+                pass  # "the large sized one": a style word between the modifiers and "one"
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
@@ -356,18 +361,34 @@ class _Parser:
         m.words = list(ch.toks)
         self.mark_range(start, j + 1)
         self.i = j + 1
-        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun
-        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)):
-            if self.c[self.i].kind == K.UNK:
+        # a compound noun split by the chunker: "the desk chair", "the toilet cover dispenser" -> the last noun;
+        # a structure before another noun is a modifier ("the wall paper dispenser", "a wall white clock")
+        while self.i < len(self.c) and (self.c[self.i].kind == K.NOUN or self._unknown_then_noun(self.i)
+                                        or m.head in _STRUCTURES and self._attrs_then_noun(self.i)):
+            if self.c[self.i].kind in {K.UNK, K.ATTR}:
                 m.words += list(self.c[self.i].toks)
                 self.i += 1
                 continue
-            m.alt_heads.insert(0, m.head)
+            if str(self.c[self.i].value) in lx.BROAD_NOUNS and m.head not in _STRUCTURES:
+                m.words += list(self.c[self.i].toks)  # "the printer machine": the printer
+                self.mark(self.i)
+                self.i += 1
+                continue
+            if m.head not in _STRUCTURES:
+                m.alt_heads.insert(0, m.head)
             m.head = str(self.c[self.i].value)
             m.words += list(self.c[self.i].toks)
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _attrs_then_noun(self, j: int) -> bool:
+        """Attribute words at ``j`` directly followed by a known noun that is no structure ("paper dispenser")."""
+        if self.kind_at(j) != K.ATTR:
+            return False
+        while self.kind_at(j) == K.ATTR:
+            j += 1
+        return self.kind_at(j) == K.NOUN and str(self.c[j].value) not in _STRUCTURES
 
     def _unknown_then_noun(self, j: int) -> bool:
         """Unknown words at ``j`` directly followed by a known noun ("toilet *cover* dispenser")."""
@@ -398,6 +419,10 @@ class _Parser:
             for q in range(start, k):
                 if self.c[q].kind != K.UNK:
                     self.mark(q)
+        elif words in (["others"], ["rest"], ["other"]):
+            # "than the others", "in the middle of the rest": the target's own class, no noun of its own
+            m.pronoun = m.plural = True
+            self.mark_range(start, k)
         else:
             m.head = L.normalize(" ".join(words))
             m.unknown = True
@@ -568,6 +593,8 @@ class _Parser:
             mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "middle_of"
+        if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
+            return
         if anchors:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
@@ -664,6 +691,47 @@ class _Parser:
             return None
         words = [w for w in ch.toks[1:] if w in _POSITION_ADJ]
         return words or None
+
+    def _existential_negated(self, t: Mention) -> bool | None:
+        """Was the target introduced by "there is / are (no / some)" at a sentence start? None when not;
+        True when negated ("there is no sofa ...")."""
+        j = t.start - 1
+        neg = False
+        while j >= 0 and (self.c[j].kind in {K.DET, K.NUM} or self.c[j].word in {"no", "some"}):
+            neg = neg or self.c[j].word == "no"
+            j -= 1
+        if j < 1 or self.c[j].word not in {"is", "are"} or self.c[j - 1].word != "there":
+            return None
+        k = j - 2
+        if k >= 0 and self.c[k].kind != K.PUNCT:
+            return None
+        return neg
+
+    def _existential_demonstrative(self, mod: Mod) -> bool:
+        """"There are some plants next to this cabinet", "there is no dispenser above this trash can": the
+        object pointed at with "this" is the target; the existential's object is its anchor, in the inverse
+        relation (negated with "no")."""
+        t = self.p.target
+        a = mod.anchors[0]
+        if t is None or t.unknown or not t.head or a.unknown or not a.head or a.head == t.head \
+                or mod.kind not in _INVERSE_KIND or len(mod.anchors) != 1:
+            return False
+        if self.c[a.start].word not in {"this", "these"} or a.head.split()[-1] in lx.ROOM_WORDS \
+                or a.head in _STRUCTURES:  # "there is a tv on this wall": the tv
+            return False
+        neg = self._existential_negated(t)
+        if neg is None:
+            return False
+        if neg:
+            for x in t.mods:
+                x.neg = False  # "there is no sofa along the wall behind this desk": the "no" is the existential's
+        a.mods.append(Mod(kind=_INVERSE_KIND[mod.kind], anchors=[t], neg=neg or mod.neg, words=list(mod.words),
+                          pos=mod.pos))
+        self.p.ignored = [w for w in self.p.ignored if w not in a.words]
+        self.p.target = a
+        self.p.notes.append(f"target {a.head!r}: pointed at with 'this' after 'there is {t.head}'")
+        self.last_anchor, self.last_anchor_end = t, self.i
+        return True
 
     @staticmethod
     def _room_mention(m: Mention) -> bool:
@@ -985,6 +1053,8 @@ class _Parser:
     def take_np(self, m: Mention) -> None:
         if m.head and m.head.split()[-1] in lx.ROOM_WORDS and not self.index.resolve(m.head):
             return  # "the room", "the kitchen area": not an object
+        if self._seen_phrase(m):
+            return
         t = self.p.target
         if t is None:
             self._first_np(m)
@@ -1022,6 +1092,50 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+
+    def _seen_phrase(self, m: Mention) -> bool:
+        """"a sink can be seen in front of it", "a table can also be seen ...": what "can be seen" is said of is
+        something seen from the target, never the target itself."""
+        j = self.i
+        while self.kind_at(j) == K.FILL and self.c[j].word in _SEEN_LEAD:
+            j += 1
+        lead = {self.c[q].word for q in range(self.i, j)}
+        if not lead & {"can", "could"} or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
+            return False  # "can (also) be seen"; "the bathtub is seen from the top" is said of the target
+        self.mark_range(self.i, j + 1)
+        self.i = j + 1
+        self.p.ignored.extend(m.words)
+        self._seen = (self.i, m)
+        self._loose = m
+        self.last_anchor, self.last_anchor_end = m, self.i
+        return True
+
+    def _seen_relation(self, mod: Mod, rel_idx: int) -> bool:
+        """The relation right after "X can be seen": the target stands in the inverse relation to X ("a sink
+        can be seen in front of it": the target is behind the sink; "a table can be seen in front of the door"
+        with no target yet: the door, behind the table)."""
+        if self._seen is None or self._seen[0] != rel_idx or len(mod.anchors) != 1 or mod.kind not in _INVERSE_KIND:
+            return False
+        seen = self._seen[1]
+        self._seen = None
+        a, t = mod.anchors[0], self.p.target
+        inv = Mod(kind=_INVERSE_KIND[mod.kind], anchors=[seen], neg=mod.neg, words=list(mod.words), pos=mod.pos)
+        if a.bare_pronoun or (t is not None and a.head == t.head):
+            if t is None:
+                self.pending.append(inv)
+            else:
+                t.mods.append(inv)
+            return True
+        if t is None and a.head and not a.unknown and a.head not in _STRUCTURES \
+                and a.head.split()[-1] not in lx.ROOM_WORDS:
+            a.mods.append(inv)
+            self.p.target = a
+            a.mods.extend(self.pending)
+            self.pending = []
+            self.p.notes.append(f"target {a.head!r}: what the {seen.head} is seen {' '.join(mod.words)}")
+            self.last_anchor, self.last_anchor_end = seen, self.i
+            return True
+        return False
 
     def _inverted_relation(self, m: Mention) -> bool:
         """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
@@ -1069,9 +1183,12 @@ class _Parser:
         m.mods.extend(self.pending)
         self.pending = []
 
-    def _fallback_target(self) -> None:
+    def _fallback_target(self, plural_only: bool = False) -> None:
         """No non-anchor noun: a plural mention names the group the target is in ("facing the radiators, the
-        correct one is on the right"); else the first anchor's / viewpoint object's class."""
+        correct one is on the right"); else the first anchor's / viewpoint object's class. At the end of a
+        sentence with "the one" still waiting for its noun (``plural_only``), only the plural mention: a
+        later sentence describes other objects ("... the correct one is on the right. There is a person
+        by it")."""
         pron = self._pron
         anchors = [a for mod in self.pending for a in mod.anchors]
         views = [v.obj for v in self.p.views if v.obj is not None]
@@ -1083,6 +1200,8 @@ class _Parser:
         cand = None
         if pron is not None:
             cand = next((a for a in views + anchors if ok(a) and (a.plural or a.number)), None)
+        if cand is None and plural_only:
+            return
         if cand is None:
             # without "the one": "look at the picture above the seat" -> what one looks at
             cand = next((a for a in (anchors + views if pron is not None else views + anchors) if ok(a)), None)
@@ -1182,6 +1301,8 @@ class _Parser:
             else:
                 self.take_np(m)
         else:
+            if k == K.PUNCT and ch.word in {".", "?", "!"} and self.p.target is None and self._pron is not None:
+                self._fallback_target(plural_only=True)
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             if k == K.PUNCT and ch.word in _SENTENCE_END:
