@@ -245,7 +245,7 @@ class _Parser:
         if len(words) < 2 or region_key(words[:1]) in {None, "office"} or words[0] in _STRUCTURES:
             return  # "office chair", "office desk" name a kind of chair, not a room
         r = self.index.resolve(m.head or "")
-        if r is None or r.how == "exact" or words[0] in r.ref.split():
+        if r is None or r.how == "exact" or (isinstance(r.ref, str) and words[0] in r.ref.split()):
             return
         room = Mention(head=words[0], words=[words[0]], start=m.start)
         m.mods.append(Mod(kind="inside", anchors=[room], words=["in"], pos=self.next_pos()))
