@@ -576,3 +576,49 @@ def test_a_part_named_as_the_target_names_its_owner():
     ])
     assert answer("it is dark and in front of the desk. there are two armrests on it.", sc) == 1
     assert answer("the headboard", sc) == 3
+
+
+# ------------------------------------------------------------------ no target class named
+@pytest.fixture(scope="module")
+def washroom():
+    return make_scene("washroom", [
+        dict(id=1, label="sink", center=[0.0, 0.3, 0.85], size=[0.5, 0.4, 0.2]),
+        dict(id=2, label="paper towel dispenser", center=[0.0, 0.05, 1.5], size=[0.3, 0.1, 0.4]),
+        dict(id=3, label="soap dispenser", center=[3.0, 0.05, 1.2], size=[0.1, 0.1, 0.2]),
+        dict(id=4, label="trash can", center=[1.0, 0.4, 0.3], size=[0.4, 0.4, 0.6]),
+        dict(id=5, label="wall", center=[1.5, 0.0, 1.5], size=[5.0, 0.05, 3.0]),
+        dict(id=6, label="object", center=[1.0, 0.3, 0.65], size=[0.2, 0.2, 0.1]),
+        dict(id=7, label="towel rack", center=[3.0, 0.05, 0.9], size=[0.5, 0.1, 0.1]),
+    ])
+
+
+def test_a_pronoun_subject_with_no_class_is_any_object(washroom):
+    # "it is wall mounted": the wall is where it is fixed; "under it a sink can be seen": it is above the sink
+    p = parse_of("it is wall mounted. under it a sink can also be seen.", washroom)
+    assert p.target is not None and p.target.classless and p.target.head is None
+    assert sorted((m.kind, m.anchors[0].head) for m in p.target.mods) == [("above", "sink"), ("on", "wall")]
+    assert answer("it is wall mounted. under it a sink can also be seen.", washroom) == 2
+    # never a wall, never the anchor's own object
+    assert answer("it is above the sink.", washroom) == 2
+
+
+def test_a_generic_head_is_any_object_not_the_catch_all_label(washroom):
+    # the scene's "object" label is one class among others; "the object" names no class
+    assert answer("the object that is on the wall. it is next to the towel rack.", washroom) == 3
+    assert answer("the object is a trash can.", washroom) == 4
+
+
+def test_a_noun_described_against_it_is_not_the_class_less_target():
+    sc = make_scene("couch", [
+        dict(id=1, label="couch", center=[0.0, 0.0, 0.4], size=[2.0, 0.9, 0.8], front=[0.0, 1.0, 0.0]),
+        dict(id=2, label="coffee table", center=[0.0, 1.3, 0.25], size=[1.0, 0.6, 0.5]),
+        dict(id=3, label="lamp", center=[3.0, 0.0, 0.8], size=[0.3, 0.3, 1.6]),
+        dict(id=4, label="cup", center=[0.0, 1.3, 0.55], size=[0.1, 0.1, 0.1]),
+    ])
+    text = "this is low and is in front of the couch. there is a cup sitting on top of it."
+    p = parse_of(text, sc)
+    assert p.target is not None and p.target.classless
+    assert ("has_on", "cup") in [(m.kind, m.anchors[0].head) for m in p.target.mods]
+    assert answer(text, sc) == 2
+    # a facing / standing viewpoint keeps its object's class ("facing the lamps, it is the left one")
+    assert not parse_of("facing the couch, the one on the left", sc).target.classless

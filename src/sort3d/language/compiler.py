@@ -421,7 +421,7 @@ class _Compiler:
             self.active.discard(id(m))
 
     def _compile_np(self, m: Mention, final: bool) -> Step | None:
-        r = self.resolve_head(m, "target" if final else "anchor")
+        r = self._any_object(m) if m.classless and final else self.resolve_head(m, "target" if final else "anchor")
         if r is None:
             if not final or not m.head:
                 return None
@@ -476,6 +476,23 @@ class _Compiler:
                 return got
         out = self.b.call("select", {"target": cur}, why_np)
         return (out, 0) if out else None
+
+    def _any_object(self, m: Mention) -> NounRef | None:
+        """A target no noun names ("it is wall mounted ..."): every object but the room's walls, floors and
+        ceilings and the objects of its anchors' classes (what it is described against is something else)."""
+        anchor_rows: set[int] = set()
+        for mod in m.mods:
+            for a in mod.anchors:
+                r = self.index.resolve(a.head) if a.head and not a.unknown else None
+                if r is not None:
+                    anchor_rows.update(r.rows.tolist())
+        labs = self.index.norm_labels
+        rows = np.array([k for k in range(self.scene.n) if labs[k] not in _ROOM_STRUCTURES and k not in anchor_rows],
+                        dtype=int)
+        if not len(rows):
+            return None
+        self.notes.append("no target noun: every object is a candidate")
+        return NounRef([int(self.scene.ids[k]) for k in rows], rows, "classless", "")
 
     def _candidates(self, m: Mention, r: NounRef, final: bool) -> Any:
         """The target's candidate set: the resolved class, or the raw label exactly as written when the scene

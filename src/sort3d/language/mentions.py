@@ -29,9 +29,10 @@ class Mention:
     antecedent: Mention | None = None  # what a pronoun refers to
     part: str | None = None  # "the end of the table": the part word ("end") this anchor was named by
     sup_pos: int = -1  # sentence position of a superlative stated after the noun ("the one that is tallest")
+    classless: bool = False  # "it is wall mounted. under it a sink ...": no class named; any object
 
     def __repr__(self) -> str:  # compact, for debugging and docs
-        bits = [self.head or ("<pron>" if self.pronoun else "<none>")]
+        bits = [self.head or ("<any>" if self.classless else "<pron>" if self.pronoun else "<none>")]
         if self.attrs:
             bits.append(f"attrs={self.attrs}")
         if self.sup:

@@ -86,6 +86,7 @@ _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
+_FIXED_PARTICIPLES = {"mounted", "hung", "attached", "fixed", "bolted", "affixed"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
 
 
@@ -107,6 +108,8 @@ class _Parser:
         self.pos = 0
         self.used: set[int] = set()  # chunk indices understood
         self._pron: Mention | None = None  # "the one ..." before the target noun
+        self._said_one = False  # that pronoun was (also) "one" ("it is the one on the left")
+        self._against_it: Mention | None = None  # an object described against the class-less target
         self.mentions: list[Mention] = []  # noun phrases read so far (for pronoun antecedents)
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
@@ -595,6 +598,13 @@ class _Parser:
             mod.kind = "middle_of"
         if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
             return
+        if self._against_it is not None and len(anchors) == 1 and anchors[0].bare_pronoun \
+                and self.p.target is not None and mod.kind in _INVERSE_KIND:
+            # (see _described_against_it) the target stands in the inverse relation to that object
+            self.p.target.mods.append(Mod(kind=_INVERSE_KIND[mod.kind], anchors=[self._against_it], neg=mod.neg,
+                                          words=list(mod.words), pos=mod.pos))
+            self._against_it = None
+            return
         if anchors:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
@@ -1053,7 +1063,7 @@ class _Parser:
     def take_np(self, m: Mention) -> None:
         if m.head and m.head.split()[-1] in lx.ROOM_WORDS and not self.index.resolve(m.head):
             return  # "the room", "the kitchen area": not an object
-        if self._seen_phrase(m):
+        if self._seen_phrase(m) or self._structure_participle(m):
             return
         t = self.p.target
         if t is None:
@@ -1105,6 +1115,14 @@ class _Parser:
         self.mark_range(self.i, j + 1)
         self.i = j + 1
         self.p.ignored.extend(m.words)
+        if self._relation_to_it_before(m):
+            # "under it a sink can be seen": the sink is under the target; the target is above it
+            rel_idx, mod = self._rel_mod or (0, Mod(kind=""))
+            mod.kind = _INVERSE_KIND[mod.kind]
+            mod.anchors = [m]
+            self._loose = m
+            self.last_anchor, self.last_anchor_end = m, self.i
+            return True
         self._seen = (self.i, m)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
@@ -1136,6 +1154,34 @@ class _Parser:
             self.last_anchor, self.last_anchor_end = seen, self.i
             return True
         return False
+
+    def _relation_to_it_before(self, m: Mention) -> bool:
+        """Is ``m`` straight after a sentence-opening relation to "it" ("under it a sink ...", "next to it a
+        lamp ...")? That relation is said of ``m``, not of the target."""
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind == K.DET:
+            j -= 1
+        if self.kind_at(j) != K.PRON or self.c[j].word != "it" or self._rel_mod is None:
+            return False
+        rel_idx, mod = self._rel_mod
+        if rel_idx != j - 1 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT) or mod.kind not in _INVERSE_KIND:
+            return False
+        t = self.p.target
+        return mod in (t.mods if t is not None else self.pending) and len(mod.anchors) == 1 \
+            and mod.anchors[0].bare_pronoun
+
+    def _structure_participle(self, m: Mention) -> bool:
+        """"it is wall mounted", "microwave is wall mounted": a wall / ceiling / floor before a participle
+        with no noun after it is where the object is fixed (on it), never the object described."""
+        ch = self.peek()
+        if m.head not in _STRUCTURES or m.attrs or m.mods or ch is None or ch.word not in _FIXED_PARTICIPLES \
+                or self.kind_at(self.i + 1) in {K.NOUN, K.ATTR, K.UNK}:
+            return False
+        self.mark(self.i)
+        self.i += 1
+        self.attach(Mod(kind="on", anchors=[m], words=[*m.words, ch.word], pos=self.next_pos()), False)
+        self.last_anchor, self.last_anchor_end = m, self.i
+        return True
 
     def _inverted_relation(self, m: Mention) -> bool:
         """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
@@ -1169,13 +1215,22 @@ class _Parser:
     def _first_np(self, m: Mention) -> None:
         if m.bare_pronoun:
             # "the one ...", "it is the chair": wait for a noun; keep its modifiers
+            self._said_one = self._said_one or m.one
             if self._pron is None:
                 self._pron = m
             else:
                 _merge_into(self._pron, m)
             return
-        self.p.target = m
         pron = self._pron
+        if pron is not None and self._described_against_it(pron, m):
+            # "this is rectangular and in front of the couch. there is a pitcher on top of it": the pitcher is
+            # another object, described against the target ("it"), which no noun names
+            self._classless_target(pron)
+            self._loose = m
+            self._against_it = m
+            self.last_anchor, self.last_anchor_end = m, self.i
+            return
+        self.p.target = m
         if pron is not None:
             m.attrs = pron.attrs + m.attrs
             m.sup = m.sup or pron.sup
@@ -1202,6 +1257,11 @@ class _Parser:
             cand = next((a for a in views + anchors if ok(a) and (a.plural or a.number)), None)
         if cand is None and plural_only:
             return
+        if cand is None and pron is not None and not self._said_one and not views:
+            # "it is wall mounted. under it a sink can be seen", "this item is tall and narrow": a pronoun
+            # subject that no noun names and no viewpoint introduces; its anchors are other objects
+            self._classless_target(pron)
+            return
         if cand is None:
             # without "the one": "look at the picture above the seat" -> what one looks at
             cand = next((a for a in (anchors + views if pron is not None else views + anchors) if ok(a)), None)
@@ -1219,9 +1279,36 @@ class _Parser:
         self.p.notes.append(f"no target noun; guessed {cand.head!r} from the anchors")
         self.pending = []
 
+    def _described_against_it(self, pron: Mention, m: Mention) -> bool:
+        """A pronoun subject with a description of its own in an earlier sentence, then a noun phrase followed
+        by a relation to "it" ("... there is a pitcher sitting on top of it", "the couch is left of it")."""
+        if not (pron.attrs or self.pending) or m.unknown or not m.head or m.head in lx.PART_OWNERS \
+                or m.head in PART_WORDS or not any(self.c[q].word in _SENTENCE_END for q in range(pron.start, m.start)):
+            return False
+        j = self.i
+        while self.kind_at(j) in {K.FILL, K.UNK} and j < self.i + 3:
+            j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value not in _INVERSE_KIND:
+            return False
+        return self.kind_at(j + 1) == K.PRON and self.c[j + 1].word == "it"
+
+    def _classless_target(self, pron: Mention) -> None:
+        """The target is an object of any class, read from the description's relations and attributes."""
+        if not (pron.attrs or pron.sup or pron.ordinal or self.pending):
+            return
+        t = Mention(attrs=list(pron.attrs), sup=pron.sup, ordinal=pron.ordinal, mods=list(self.pending),
+                    pronoun=True, classless=True, words=list(pron.words), start=pron.start)
+        self.p.target = t
+        self.p.notes.append("no target noun: any object the description fits")
+        self.pending = []
+
     def finish(self) -> Parse:
         if self.p.target is None:
             self._fallback_target()
+        t = self.p.target
+        if t is not None and t.head in GENERIC_HEADS and not t.alt_heads:
+            # "the white oval shaped object on the wall": no class named (not the scene's catch-all "object")
+            t.head, t.classless = None, True
         for j, ch in enumerate(self.c):
             if j not in self.used and ch.kind in {K.UNK, K.ATTR, K.NOUN, K.SUP, K.ORD, K.NUM}:
                 self.p.ignored.extend(ch.toks)
