@@ -622,3 +622,15 @@ def test_a_noun_described_against_it_is_not_the_class_less_target():
     assert answer(text, sc) == 2
     # a facing / standing viewpoint keeps its object's class ("facing the lamps, it is the left one")
     assert not parse_of("facing the couch, the one on the left", sc).target.classless
+
+
+def test_a_relation_to_the_other_spelling_of_the_class_keeps_the_written_label():
+    # "recycling bin" and "trash can" are one normalised class; the scene labels both: the trash can is the
+    # anchor, not another member of the target's own class (no widening to the storage bins)
+    sc = make_scene("bins", [
+        dict(id=1, label="trash can", center=[1.0, 0.0, 0.3], size=[0.4, 0.4, 0.6], color=[120, 120, 120]),
+        dict(id=2, label="recycling bin", center=[0.4, 0.0, 0.3], size=[0.4, 0.4, 0.6], color=[120, 120, 120]),
+        dict(id=3, label="storage bin", center=[-1.0, 0.0, 0.3], size=[0.4, 0.4, 0.6], color=[20, 40, 200]),
+        dict(id=4, label="storage bin", center=[-2.0, 0.0, 0.3], size=[0.4, 0.4, 0.6], color=[20, 40, 200]),
+    ])
+    assert answer("the recycling bin is blue. it is to the left of the trash can.", sc) == 2

@@ -432,7 +432,8 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = self._plan(m)
-        if final and self.b.count(base) == 1 and (_compares(plan) or _relates_to_own_class(plan, m)):
+        if final and self.b.count(base) == 1 and (_compares(plan) or _relates_to_own_class(plan, m)
+                                                   and not self._other_spelling_anchor(m)):
             base = self._with_variants(m, r, base)
         elif final and self.b.count(base) == 1 and plan.items:
             base = self._variant_choice(m, r, base, plan)
@@ -476,6 +477,12 @@ class _Compiler:
                 return got
         out = self.b.call("select", {"target": cur}, why_np)
         return (out, 0) if out else None
+
+    def _other_spelling_anchor(self, m: Mention) -> bool:
+        """"the recycling bin left of the trash can" (one normalised class, two raw labels in the scene): the
+        anchor is the other label's object, not another member of the target's own class."""
+        return any(a.head == m.head and a.words != m.words and self._distinct_surface(m.words, a.words) is not None
+                   for x in m.mods for a in x.anchors)
 
     def _any_object(self, m: Mention) -> NounRef | None:
         """A target no noun names ("it is wall mounted ..."): every object but the room's walls, floors and
