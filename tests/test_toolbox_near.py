@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import box
 from sort3d.scene.model import Region, make_scene
@@ -93,3 +95,59 @@ def test_irefvla_convention_uses_centre_distance_and_region_rule():
     n = call_tool(s, "find_near", {"target": "chair", "anchor": [1]})
     assert n.evidence[0]["threshold_m"] == pytest.approx(0.5)
     assert not any(e["holds"] for e in n.evidence)  # centre distances 1.2 and 1.8 m exceed 0.5 m
+
+
+def test_pushed_in_deeper_ranks_closer_than_a_nearer_centre():
+    """"The chair pushed in at the head of the table": both chairs touch the table's box; the one reaching
+    0.35 m under it is closer than one grazing its side, whose centre is nearer the table's centre."""
+    s = make_scene("p", [box(1, "table", (0, 0, 0.4), (2.0, 1.0, 0.8)),
+                         box(2, "chair", (0.9, 0, 0.45), (0.5, 0.5, 0.9)),  # 0.35 m under the table's end
+                         box(3, "chair", (0, 0.7, 0.45), (0.5, 0.5, 0.9))])  # 0.05 m into its side
+    for tool in ("find_near", "order_by_distance"):
+        r = call_tool(s, tool, {"target": "chair", "anchor": "table"})
+        assert r.ids == [2, 3]
+        assert [e["distance_m"] for e in r.evidence] == [0.0, 0.0]
+        assert r.evidence[0]["overlap_depth_m"] == pytest.approx(0.35)
+    f = call_tool(s, "order_by_distance", {"target": "chair", "anchor": "table", "order": "farthest"})
+    assert f.ids == [3, 2]
+
+
+def test_larger_target_holding_a_small_anchor_is_not_ranked_by_depth():
+    """"The bed near the pillow": a pillow's depth in a bed's box is bounded by the pillow's own size, so
+    two beds each holding a pillow tie at 0 and the centre distance decides (bed 2's pillow lies at its
+    middle; bed 1's lies deeper but off to one end)."""
+    s = make_scene("b", [box(1, "bed", (0, 0, 0.3), (2.0, 1.6, 0.6)),
+                         box(2, "bed", (5, 0, 0.3), (2.0, 1.6, 0.6)),
+                         box(3, "pillow", (0.8, 0, 0.55), (0.4, 0.4, 0.3)),  # 0.2 m deep, 0.84 m off centre
+                         box(4, "pillow", (5, 0, 0.62), (0.3, 0.3, 0.2))])  # 0.08 m deep, 0.32 m off
+    r = call_tool(s, "find_near", {"target": "bed", "anchor": "pillow"})
+    assert r.ids == [2, 1]
+    # the pillows themselves (smaller than the beds) are ranked by depth
+    p = call_tool(s, "order_by_distance", {"target": "pillow", "anchor": "bed"})
+    assert p.ids == [3, 4]
+
+
+_side = st.integers(1, 64).map(lambda v: v / 32)
+_pos = st.integers(-96, 96).map(lambda v: v / 32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(big=st.tuples(_side, _side, _side), small=st.tuples(_side, _side, _side),
+       a=st.tuples(_pos, _pos, _pos), b=st.tuples(_pos, _pos, _pos))
+def test_signed_gap_properties(big, small, a, b):
+    """For any two candidate boxes: the ranking is the surface gap when boxes are apart (a candidate with a
+    smaller gap always ranks first), and a candidate touching or overlapping the anchor always ranks before
+    one that is apart from it."""
+    anchor_size = tuple(max(x, y) for x, y in zip(big, small, strict=True))  # the anchor is the larger box
+    s = make_scene("h", [box(1, "table", (0, 0, 0), anchor_size),
+                         box(2, "cup", a, small), box(3, "cup", b, small)])
+    r = call_tool(s, "order_by_distance", {"target": "cup", "anchor": "table"})
+    d = {i: e["distance_m"] for i, e in zip(r.ids, r.evidence, strict=True)}
+    score = dict(zip(r.ids, r.scores, strict=True))
+    for i in (2, 3):
+        if d[i] > 1e-9:
+            assert score[i] == pytest.approx(-d[i], abs=1e-4)  # (evidence is rounded)
+        else:
+            assert score[i] >= -1e-12
+    if min(d.values()) <= 0.0 < max(d.values()) or abs(d[2] - d[3]) > 1e-3:
+        assert d[r.ids[0]] == min(d.values())

@@ -1,7 +1,8 @@
 """Proximity: ``find_near`` and ``order_by_distance``.
 
 Distances are measured between box surfaces (0 when the boxes touch), not between centroids, so a
-chair touching a long table is near it. IRef-VLA scenes follow that dataset's own definition (3-D
+chair touching a long table is near it. Candidates are ranked by the signed gap (:func:`signed_gap`): of
+two objects pushed into the same larger anchor, the one reaching deeper into it is the closer. IRef-VLA scenes follow that dataset's own definition (3-D
 box-centre distance; "near" below 1 % of the region volume) — see docs/toolbox.md.
 """
 
@@ -43,11 +44,13 @@ def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray, prune: bool 
         return _distances_pruned(scene, t_rows, a_rows)
     surf = geo.pairwise_box_distance(scene, a_rows, t_rows, scene.conv.box)  # (A, T)
     cen = geo.pairwise_center_distance(scene, a_rows, t_rows)
+    pen = geo.pairwise_penetration(scene, a_rows, t_rows)
     if scene.conv.near_rule == "centre":
         primary, secondary = cen, surf
         metric = "centre"
     else:
-        primary, secondary = surf, cen
+        area = geo.footprint_areas(scene, scene.conv.box)
+        primary, secondary = signed_gap(surf, pen, area[t_rows][None, :], area[a_rows][:, None]), cen
         metric = "surface"
     # nearest anchor by (primary, secondary)
     key = primary + 1e-6 * secondary / (1.0 + secondary.max(initial=0.0))
@@ -57,18 +60,32 @@ def distances(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray, prune: bool 
         "primary": primary[k, cols],
         "secondary": secondary[k, cols],
         "surface": surf[k, cols],
-        "penetration": geo.pairwise_penetration(scene, a_rows, t_rows)[k, cols],
+        "penetration": pen[k, cols],
         "centre": cen[k, cols],
         "k": k,
         "metric": metric,
     }
 
 
+def signed_gap(surf: np.ndarray, pen: np.ndarray, area_t: np.ndarray, area_a: np.ndarray) -> np.ndarray:
+    """The ranking distance of the surface rule: the gap between the boxes, minus how deep the target's box
+    reaches into the anchor's (``pen``, the interpenetration depth) when the target is the smaller of the
+    two (footprint ``area_t`` <= ``area_a``). Touching or overlapping boxes all have a zero gap; of two
+    chairs pushed under one table, or two whiteboards hung on a wall's box, the one pushed in deeper is the
+    closer, not the one whose centre is nearer the anchor's centre (meaningless for a wall or a long
+    table). A larger target holding a small anchor (a bed and its pillow, a table and a chair tucked under
+    it) is not ranked by the depth: that depth is bounded by the anchor's own size, not by closeness."""
+    return surf - np.where(area_t <= area_a, pen, 0.0)
+
+
 def _primary_secondary(scene: Scene, ia: np.ndarray, it: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Primary and secondary metric of the (anchor, target) pairs, bit-identical to the matrices."""
     surf = geo.box_distance_pairs(scene, ia, it, scene.conv.box)
     cen = geo.center_distance_pairs(scene, ia, it)
-    return (cen, surf) if scene.conv.near_rule == "centre" else (surf, cen)
+    if scene.conv.near_rule == "centre":
+        return cen, surf
+    area = geo.footprint_areas(scene, scene.conv.box)
+    return signed_gap(surf, geo.penetration_pairs(scene, ia, it), area[it], area[ia]), cen
 
 
 def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> dict[str, Any]:
@@ -105,7 +122,8 @@ def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> d
     p0, _ = _primary_secondary(scene, a_rows[nn.ravel()], t_rows[tt])
     upper = p0.reshape(T, k0).min(axis=1)
     slack = 1e-6 * (1.0 + np.abs(pts).max(initial=0.0))  # float noise of the KD-tree distances
-    radius = upper + 2 * _KEY_EPS + slack + (0.0 if centre_rule else rad[t_rows] + rad[a_rows].max())
+    # (a negative signed gap is an overlap: such anchors lie within the two half diagonals)
+    radius = np.maximum(upper, 0.0) + 2 * _KEY_EPS + slack + (0.0 if centre_rule else rad[t_rows] + rad[a_rows].max())
     hits = tree.query_ball_point(pts[t_rows], radius)
     counts = np.array([len(h) for h in hits], dtype=np.int64)
     cj = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits]) if counts.sum() else np.zeros(0, np.int64)
@@ -127,12 +145,17 @@ def _distances_pruned(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> d
     ia, it = a_rows[k], t_rows
     surf = geo.box_distance_pairs(scene, ia, it, box)
     cen = geo.center_distance_pairs(scene, ia, it)
-    primary, secondary = (cen, surf) if centre_rule else (surf, cen)
+    pen = geo.penetration_pairs(scene, ia, it)
+    if centre_rule:
+        primary, secondary = cen, surf
+    else:
+        area = geo.footprint_areas(scene, box)
+        primary, secondary = signed_gap(surf, pen, area[it], area[ia]), cen
     return {
         "primary": primary,
         "secondary": secondary,
         "surface": surf,
-        "penetration": geo.penetration_pairs(scene, ia, it),
+        "penetration": pen,
         "centre": cen,
         "k": k,
         "metric": "centre" if centre_rule else "surface",
