@@ -2,7 +2,9 @@
 
 A target is between two anchors when most of its footprint lies inside the convex hull of the two
 anchor footprints (the "corridor" joining them), it shares their height band, and it is not mostly
-inside one of the anchors. A stacked target (e.g. a shelf between a cabinet below and one above) is
+inside one of the anchors. Of the targets inside the corridor, the ones filling the gap between the two
+anchors (a small sum of box gaps to both, against the anchors' own gap) rank first: a nightstand between
+the bed and the wall, not a chair somewhere in the large hull a bed and a far wall span. A stacked target (e.g. a shelf between a cabinet below and one above) is
 also between. Boxes: the oriented box when present (Sr3D uses the Scan2CAD OBB for this test).
 """
 
@@ -20,6 +22,7 @@ OCCUPANCY = 0.5  # share of the target footprint inside the anchors' hull (Sr3D:
 ANCHOR_OVERLAP_MAX = 0.1  # share of the target footprint inside an anchor footprint (Sr3D: 0.1)
 Z_OVERLAP_MIN = 0.2  # z overlap with each anchor as a share of the target height (Sr3D: 0.2)
 STACK_IOM = 0.5  # stacked case: footprint overlap with both anchors (IRef-VLA: 0.5)
+GAP_FILL_WEIGHT = 0.1  # score per unit of (gap to A + gap to B) / gap between A and B (capped at 2)
 MAX_PAIRS = 64  # anchor pairs examined when the anchors are label sets (closest pairs first)
 PAIRS_PRUNE_MIN = 4096  # label-set products above this size find the closest pairs with a KD-tree
 
@@ -111,6 +114,7 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
     occ_all = geo.hull_occupancy_pairs(scene, geo.pair_hulls(scene, pairs, "obb"), t, "obb")
     ov = geo.overlap_ratio_pairs(scene, t[None, None, :], pairs[:, :, None], "obb")  # (P, 2, T)
     zf_all = geo.z_overlap_fraction(scene, t, pairs.reshape(-1)).reshape(P, 2, T).min(axis=1)
+    fill_all = gap_fill(scene, t, pairs)
     for p, (ia, ib) in enumerate(pairs):
         occ = occ_all[p]
         a_ov = ov["r_t"][p].max(axis=0)
@@ -125,6 +129,7 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
             - 0.5 * np.maximum(a_ov - ANCHOR_OVERLAP_MAX, 0.0)
             - 0.3 * (zf < Z_OVERLAP_MIN - e)
             - 0.05 * np.minimum(dline / sep, 2.0)
+            - GAP_FILL_WEIGHT * fill_all[p]
         )
         axis = geo.axis_betweenness(scene, t, ia, ib)["holds"]
         stacked = geo.stacked_betweenness(scene, t, ia, ib, iom_both=ov["iom"][p].min(axis=0))
@@ -138,6 +143,18 @@ def between_scores(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> dict[str, 
         out["z_overlap"][p] = zf
         out["line_m"][p] = dline
     return out
+
+
+def gap_fill(scene: Scene, t: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """(P, T) how much of the gap between each anchor pair a target leaves open: its box gap to anchor A
+    plus its gap to anchor B, over the gap between A and B (at least 0.25 m), capped at 2. 0 for a target
+    touching both (it fills the gap); about 1 for a small thing standing midway in a wide gap; more for
+    one off to the side."""
+    box = scene.conv.box
+    ga = geo.pairwise_box_distance(scene, pairs[:, 0], t, box)
+    gb = geo.pairwise_box_distance(scene, pairs[:, 1], t, box)
+    gab = geo.box_distance_pairs(scene, pairs[:, 0], pairs[:, 1], box)
+    return np.minimum((ga + gb) / np.maximum(gab, 0.25)[:, None], 2.0)
 
 
 @register(
