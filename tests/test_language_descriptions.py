@@ -241,3 +241,35 @@ def test_a_shape_noun_predicate_keeps_its_colour():
     p = parse_of("this is a door. the door is a blue rectangle.", sc)
     assert p.target.head == "door" and "blue" in p.target.attrs
     assert answer("this is a door. the door is a blue rectangle.", sc) == 2
+
+
+# ------------------------------------------------------------------ sentences about other objects (branch srmulti)
+def test_a_sentence_about_another_object_adds_no_constraint_to_the_target(room):
+    """"this lamp is by the box. the chair is in the corner.": the second sentence describes the chair."""
+    p = parse_of("this is a lamp. the chair is next to the whiteboard.", room)
+    assert p.target.head == "lamp" and p.target.mods == []
+    assert answer("this is the lamp above the box. the chair is next to the whiteboard.", room) == 1
+    p = parse_of("this is a lamp. there is a chair in the room. it is above the box.", room)
+    assert [m.kind for m in p.target.mods] == ["above"]  # "it" is the target again
+
+
+def test_a_relation_of_another_object_to_the_target_is_inverted(room):
+    """"there is a box under the lamp" / "a box is below it": the lamp is above the box."""
+    for text in ("this is a lamp. there is a box below the lamp.", "this is a lamp. a box is under it."):
+        p = parse_of(text, room)
+        assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])], text
+        assert answer(text, room) == 1
+
+
+def test_the_target_class_again_as_a_later_subject_is_the_target():
+    """"the small armchair. the chair is next to the lamp": "the chair" is the armchair again;
+    "there is a chair ..." (indefinite) is another one."""
+    objs = [dict(id=1, label="armchair", center=[0.0, 0.0, 0.45], size=[0.8, 0.8, 0.9]),
+            dict(id=2, label="armchair", center=[4.0, 0.0, 0.45], size=[0.8, 0.8, 0.9]),
+            dict(id=3, label="lamp", center=[4.0, 1.0, 0.8], size=[0.3, 0.3, 1.6])]
+    sc = make_scene("armchairs", objs)
+    p = parse_of("this is an armchair. the chair is next to the lamp.", sc)
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert answer("this is an armchair. the chair is next to the lamp.", sc) == 2
+    p = parse_of("this is an armchair. there is a chair next to the lamp.", sc)
+    assert p.target.mods == []

@@ -98,6 +98,9 @@ class _Parser:
         self._anchor_before: Mention | None = None
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
+        # the subject of the current sentence when it is another object ("this table is in the corner.",
+        # "there is a couch in the room."): the sentence's relations describe it, not the target
+        self._subject: Mention | None = None
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -629,6 +632,19 @@ class _Parser:
             self.pending.append(mod)
             return
         host = t
+        subj = self._subject
+        if subj is not None and subj is not t and subj.head and not subj.unknown:
+            # a sentence about another object ("there is a couch in this room.", "this table is in the
+            # corner."): its relations describe that object; one to the target ("there is a lamp on it",
+            # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
+            # subject may be the target itself or a part of it: "the doorknob is on the right".)
+            if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
+                    and mod.kind not in _DIRECTIONAL:
+                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                t.mods.append(mod)
+                return
+            subj.mods.append(mod)
+            return
         if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
                 and self._anchor_before is self._loose and self._anchor_before is not t \
                 and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
@@ -878,8 +894,10 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
-        if m.head is None or m.head == t.head or m.bare_pronoun:
+        if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
+            if self._opens_sentence(m.start):
+                self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
             if m.number and not t.number:
                 t.number = m.number
             return
@@ -897,6 +915,8 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+        if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
+            self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
 
     def _inverted_relation(self, m: Mention) -> bool:
         """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
@@ -922,6 +942,39 @@ class _Parser:
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
         return True
+
+    def _opens_sentence(self, start: int) -> bool:
+        """Does the noun phrase at ``start`` open a sentence after the first ("... . this table is ...",
+        "... . there is a couch ...")?"""
+        j = start - 1
+        while j >= 0 and (self.c[j].kind == K.DET or self.c[j].kind == K.FILL and self.c[j].word in _SUBJECT_LEAD):
+            j -= 1
+        return j >= 0 and self.c[j].kind == K.PUNCT and self.c[j].word in _SENTENCE_END
+
+    def _target_again(self, m: Mention, t: Mention) -> bool:
+        """"the small office chair. the chair is under the table": a later sentence whose subject is the
+        target's head word (or the target's class for a head-word variant) with a definite determiner names
+        the target again, not another object ("there is a chair to the left" does not)."""
+        if not (m.head and t.head) or m.unknown or t.unknown or m.plural or m.number \
+                or not self._opens_sentence(m.start):
+            return False
+        det = self.c[m.start]
+        if det.kind == K.DET and det.word not in {"the", "this", "that"}:
+            return False
+        mw, tw = m.head.split(), t.head.split()
+        if mw[-1] == tw[-1] or m.head in t.alt_heads or tw[-1].endswith(mw[-1]):  # "armchair" ... "the chair"
+            return True
+        a, b = self.index.resolve(m.head), self.index.resolve(t.head)
+        return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
+
+    def _refers_to_target(self, a: Mention) -> bool:
+        """"it", "this", "the desk" (the target's own noun) as an anchor."""
+        t = self.p.target
+        if t is None:
+            return False
+        if a.bare_pronoun:
+            return not a.one and not a.plural
+        return bool(a.head) and a.head == t.head and not a.plural and not a.number
 
     def _predicative(self, start: int) -> bool:
         """Is the noun phrase at ``start`` the complement of "is" / "are" ("the object is a table")?"""
@@ -1058,6 +1111,7 @@ class _Parser:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             if k == K.PUNCT and ch.word in _SENTENCE_END:
+                self._subject = None
                 self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
 
@@ -1068,6 +1122,8 @@ class _Parser:
 
 
 _SENTENCE_END = {".", ";", "!", "?"}
+_DIRECTIONAL = {"left", "right", "front", "behind"}  # not inverted across sentences (the viewer's frame)
+_SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
 
 
 def _merge_into(t: Mention, m: Mention) -> None:
