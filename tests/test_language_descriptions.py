@@ -273,3 +273,13 @@ def test_the_target_class_again_as_a_later_subject_is_the_target():
     assert answer("this is an armchair. the chair is next to the lamp.", sc) == 2
     p = parse_of("this is an armchair. there is a chair next to the lamp.", sc)
     assert p.target.mods == []
+
+
+def test_a_sentence_opening_with_a_relation_to_the_target_noun_is_inverted(room):
+    """"directly above the box is a lamp" with the box the target: the box is below the lamp."""
+    text = "this is a box. directly below the box is a lamp."
+    p = parse_of("this is a box. directly above the box is a lamp.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("below", ["lamp"])]
+    p = parse_of("this is a chair. next to the chair a whiteboard is there.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert parse_of(text, room).target.mods[0].kind == "above"

@@ -919,24 +919,28 @@ class _Parser:
             self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
 
     def _inverted_relation(self, m: Mention) -> bool:
-        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
-        that opens with a relation to "it" (the target) and then names another object: the target stands in
-        the inverse relation to that object."""
-        j = m.start - 1
-        while j >= 0 and self.c[j].kind == K.DET:
-            j -= 1
-        if j < 1 or self.c[j].word not in _PLACED_VERBS:
-            return False
-        j -= 1
-        if j >= 1 and self.c[j].word == "there":
-            j -= 1
-        if self.kind_at(j) != K.PRON or self.c[j].word != "it" or self._rel_mod is None:
+        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp", "directly in
+        front of the desk is a chair" (the desk the target), "in front of the bench a chair is also there": a
+        sentence that opens with a relation to the target ("it" or the target's own noun) and then names
+        another object: the target stands in the inverse relation to that object."""
+        if self._rel_mod is None:
             return False
         rel_idx, mod = self._rel_mod
-        if rel_idx != j - 1 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT) or mod.kind not in _INVERSE_KIND:
-            return False
         t = self.p.target
-        if t is None or mod not in t.mods:
+        if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) != 1 \
+                or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT):
+            return False
+        a = mod.anchors[0]
+        if a is not self.last_anchor or not self._refers_to_target(a):
+            return False
+        gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+        after = self.c[self.i].word if self.i < len(self.c) else ""
+        if gap:
+            if gap[0] == "there":
+                gap = gap[1:]
+            if not gap or not all(w in _PLACED_VERBS for w in gap):
+                return False
+        elif after not in _PLACED_VERBS:
             return False
         mod.kind = _INVERSE_KIND[mod.kind]
         mod.anchors = [m]
