@@ -283,3 +283,13 @@ def test_a_sentence_opening_with_a_relation_to_the_target_noun_is_inverted(room)
     p = parse_of("this is a chair. next to the chair a whiteboard is there.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
     assert parse_of(text, room).target.mods[0].kind == "above"
+
+
+def test_other_members_of_the_class_in_a_later_sentence_are_not_the_target(room):
+    """"... . there is another lamp to the right of it": the other lamp is right of the target (so the target
+    is left of it); a plain count ("there are two lamps. it is the one on the left") stays the target's group."""
+    p = parse_of("this is a lamp. there is another lamp to the right of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+    p = parse_of("this is a lamp above a box. there are other lamps far from the box.", room)
+    assert [m.kind for m in p.target.mods] == ["above"]
+    assert answer("this is a lamp above a box. there are other lamps far from the box.", room) == 1

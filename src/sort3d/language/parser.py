@@ -639,7 +639,7 @@ class _Parser:
             # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
             # subject may be the target itself or a part of it: "the doorknob is on the right".)
             if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
-                    and mod.kind not in _DIRECTIONAL:
+                    and (mod.kind not in _DIRECTIONAL or subj.head == t.head):
                 mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
                 t.mods.append(mod)
                 return
@@ -894,6 +894,13 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
+        if m.head is not None and not m.bare_pronoun and self._others_of_the_class(m, t):
+            # "... . there are two chairs to the right", "there's other chairs to the left": other members of
+            # the target's class, placed relative to it; not the target
+            self.p.ignored.extend(m.words)
+            self._loose = self._subject = m
+            self.last_anchor, self.last_anchor_end = m, self.i
+            return
         if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
@@ -955,15 +962,24 @@ class _Parser:
             j -= 1
         return j >= 0 and self.c[j].kind == K.PUNCT and self.c[j].word in _SENTENCE_END
 
-    def _target_again(self, m: Mention, t: Mention) -> bool:
+    def _others_of_the_class(self, m: Mention, t: Mention) -> bool:
+        """A later sentence opening with other members of the target's class followed by a relation ("there
+        is another sink to the left", "there are two other monitors to the right of it"). A plain count ("there
+        are two monitors on the desk, this is the one on the left") stays the target's group."""
+        if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
+                or not self._opens_sentence(m.start) or not self._next_is_rel():
+            return False
+        return any(w in {"other", "another", "others"} for c in self.c[m.start:self.i] for w in c.toks)
+
+    def _target_again(self, m: Mention, t: Mention, plural_ok: bool = False) -> bool:
         """"the small office chair. the chair is under the table": a later sentence whose subject is the
         target's head word (or the target's class for a head-word variant) with a definite determiner names
         the target again, not another object ("there is a chair to the left" does not)."""
-        if not (m.head and t.head) or m.unknown or t.unknown or m.plural or m.number \
+        if not (m.head and t.head) or m.unknown or t.unknown or (m.plural or m.number) and not plural_ok \
                 or not self._opens_sentence(m.start):
             return False
         det = self.c[m.start]
-        if det.kind == K.DET and det.word not in {"the", "this", "that"}:
+        if det.kind == K.DET and det.word not in {"the", "this", "that"} and not plural_ok:
             return False
         mw, tw = m.head.split(), t.head.split()
         if mw[-1] == tw[-1] or m.head in t.alt_heads or tw[-1].endswith(mw[-1]):  # "armchair" ... "the chair"
