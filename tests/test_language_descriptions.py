@@ -293,3 +293,10 @@ def test_other_members_of_the_class_in_a_later_sentence_are_not_the_target(room)
     p = parse_of("this is a lamp above a box. there are other lamps far from the box.", room)
     assert [m.kind for m in p.target.mods] == ["above"]
     assert answer("this is a lamp above a box. there are other lamps far from the box.", room) == 1
+
+
+def test_an_anchorless_opening_relation_before_another_object_is_inverted(room):
+    """"this is a lamp. below, there is a box": the box is below the lamp, so the lamp is above it."""
+    p = parse_of("this is a lamp. below, there is a box.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])]
+    assert answer("this is a lamp. below, there is a box.", room) == 1

@@ -934,13 +934,19 @@ class _Parser:
             return False
         rel_idx, mod = self._rel_mod
         t = self.p.target
-        if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) != 1 \
+        if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) > 1 \
                 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT):
             return False
-        a = mod.anchors[0]
-        if a is not self.last_anchor or not self._refers_to_target(a):
-            return False
-        gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+        if mod.anchors:
+            a = mod.anchors[0]
+            if a is not self.last_anchor or not self._refers_to_target(a):
+                return False
+            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+        else:
+            # "... . in front, there is a black chair", "to the left is a lamp": the relation is to the target
+            gap = [c.word for c in self.c[rel_idx + 1:m.start] if c.kind != K.DET and c.word != ","]
+            if not gap:
+                return False
         after = self.c[self.i].word if self.i < len(self.c) else ""
         if gap:
             if gap[0] == "there":
