@@ -300,3 +300,12 @@ def test_an_anchorless_opening_relation_before_another_object_is_inverted(room):
     p = parse_of("this is a lamp. below, there is a box.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])]
     assert answer("this is a lamp. below, there is a box.", room) == 1
+
+
+def test_another_object_in_front_of_the_target_is_read_as_near(room):
+    """"this is a chair. there is a whiteboard behind it": in the chair's own frame, so only nearness counts
+    (the chair by the whiteboard); "to the left of it" of another class says nothing."""
+    p = parse_of("this is a chair. there is a whiteboard behind it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert answer("this is a chair. there is a whiteboard behind it.", room) == 5
+    assert parse_of("this is a chair. there is a whiteboard to the left of it.", room).target.mods == []

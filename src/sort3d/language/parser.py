@@ -639,8 +639,12 @@ class _Parser:
             # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
             # subject may be the target itself or a part of it: "the doorknob is on the right".)
             if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
-                    and (mod.kind not in _DIRECTIONAL or subj.head == t.head):
-                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                    and (mod.kind not in {"left", "right"} or subj.head == t.head):
+                # ("there is a table in front of it", "a bed behind the chair": in the target's own frame, so
+                # only nearness is read; left / right of another class is dropped, other members of the target's
+                # class are ranked: "there is another chair to the left of it")
+                frame = mod.kind in _DIRECTIONAL and subj.head != t.head
+                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], [subj]
                 t.mods.append(mod)
                 return
             subj.mods.append(mod)
@@ -1148,7 +1152,7 @@ class _Parser:
 
 
 _SENTENCE_END = {".", ";", "!", "?"}
-_DIRECTIONAL = {"left", "right", "front", "behind"}  # not inverted across sentences (the viewer's frame)
+_DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
 _SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
 
 
