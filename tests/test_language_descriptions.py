@@ -309,3 +309,17 @@ def test_another_object_in_front_of_the_target_is_read_as_near(room):
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
     assert answer("this is a chair. there is a whiteboard behind it.", room) == 5
     assert parse_of("this is a chair. there is a whiteboard to the left of it.", room).target.mods == []
+
+
+def test_an_anchor_named_again_is_constrained_by_its_sentence():
+    """"a chair at a table. the table is white.": the colour (and relations) constrain the table, not the chair."""
+    objs = [dict(id=1, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9], color=[200, 200, 200]),
+            dict(id=2, label="chair", center=[4.0, 0.8, 0.45], size=[0.5, 0.5, 0.9], color=[200, 200, 200]),
+            dict(id=3, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8], color=[40, 40, 40]),
+            dict(id=4, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8], color=[235, 235, 235])]
+    sc = make_scene("tables", objs)
+    text = "this is a chair at a table. the table is white."
+    p = parse_of(text, sc)
+    assert p.target.attrs == [] and p.target.mods[0].anchors[0].attrs == ["white"]
+    assert answer(text, sc) == 2
+    assert answer("this is a chair at a table. the table is black.", sc) == 1

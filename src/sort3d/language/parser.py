@@ -905,6 +905,11 @@ class _Parser:
             self._loose = self._subject = m
             self.last_anchor, self.last_anchor_end = m, self.i
             return
+        subj = self._subject
+        if m.head is None and m.attrs and subj is not None and subj is not t and subj.head and not subj.unknown \
+                and self._predicative(m.start) and all(c.kind == K.ATTR for c in self.c[m.start:self.i]):
+            _merge_into(subj, m)  # "... . the table is white": the subject's colour, not the target's
+            return
         if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
@@ -928,6 +933,14 @@ class _Parser:
         self.last_anchor, self.last_anchor_end = m, self.i
         if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
             self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            if self._opens_sentence(m.start) and m.head and not m.unknown and not (m.plural or m.number):
+                # "a chair at a table. the table is in the corner.": the anchor named again; the sentence
+                # constrains that anchor
+                det = self.c[m.start]
+                earlier = next((a for a in reversed(self.mentions[:-1]) if a.head == m.head and a is not t
+                                and a is not m and a.start < m.start), None)
+                if earlier is not None and not (det.kind == K.DET and det.word in {"a", "an", "another", "other"}):
+                    self._subject = earlier
 
     def _inverted_relation(self, m: Mention) -> bool:
         """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp", "directly in
