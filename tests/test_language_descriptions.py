@@ -323,3 +323,10 @@ def test_an_anchor_named_again_is_constrained_by_its_sentence():
     assert p.target.attrs == [] and p.target.mods[0].anchors[0].attrs == ["white"]
     assert answer(text, sc) == 2
     assert answer("this is a chair at a table. the table is black.", sc) == 1
+
+
+def test_another_of_the_class_after_a_relation_to_it_is_inverted(room):
+    """"this is a lamp. beside it is another lamp": that other lamp is no mention of the target."""
+    p = parse_of("this is a chair. to the left of it is another chair and below it is a copier.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["chair"]),
+                                                                              ("above", ["copier"])]

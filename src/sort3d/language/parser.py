@@ -898,6 +898,9 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
+        if m.head is not None and not m.bare_pronoun and m.start > t.start and self._names_others(m) \
+                and (m.head == t.head or self._target_again(m, t, plural_ok=True)) and self._inverted_relation(m):
+            return  # "above it is another white pillow": the target is below that other pillow
         if m.head is not None and not m.bare_pronoun and self._others_of_the_class(m, t):
             # "... . there are two chairs to the right", "there's other chairs to the left": other members of
             # the target's class, placed relative to it; not the target
@@ -952,7 +955,7 @@ class _Parser:
         rel_idx, mod = self._rel_mod
         t = self.p.target
         if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) > 1 \
-                or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT):
+                or (rel_idx > 0 and self.c[rel_idx - 1].kind not in {K.PUNCT, K.AND}):
             return False
         if mod.anchors:
             a = mod.anchors[0]
@@ -992,6 +995,10 @@ class _Parser:
         if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
                 or not self._opens_sentence(m.start) or not self._next_is_rel():
             return False
+        return self._names_others(m)
+
+    def _names_others(self, m: Mention) -> bool:
+        """"another lamp", "two other chairs": not the target."""
         return any(w in {"other", "another", "others"} for c in self.c[m.start:self.i] for w in c.toks)
 
     def _target_again(self, m: Mention, t: Mention, plural_ok: bool = False) -> bool:
