@@ -330,3 +330,11 @@ def test_another_of_the_class_after_a_relation_to_it_is_inverted(room):
     p = parse_of("this is a chair. to the left of it is another chair and below it is a copier.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["chair"]),
                                                                               ("above", ["copier"])]
+
+
+def test_a_sentence_opening_with_a_relation_to_an_anchor_describes_that_anchor(room):
+    """"the chair is next to the whiteboard. below the whiteboard is a copier.": a fact about the whiteboard."""
+    p = parse_of("the chair is next to the whiteboard. below the whiteboard is a copier.", room)
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods[0].anchors[0].mods] == [("above", ["copier"])]
+    assert parse_of("this is a chair. to the left of the box is a jar.", room).target.mods == []

@@ -957,10 +957,17 @@ class _Parser:
         if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) > 1 \
                 or (rel_idx > 0 and self.c[rel_idx - 1].kind not in {K.PUNCT, K.AND}):
             return False
+        about: Mention | None = None  # the earlier anchor the sentence is about ("... . on the table is a lamp")
         if mod.anchors:
             a = mod.anchors[0]
-            if a is not self.last_anchor or not self._refers_to_target(a):
+            if a is not self.last_anchor:
                 return False
+            if not self._refers_to_target(a):
+                if not (a.head and not a.unknown and m.head and not m.unknown and rel_idx > 0
+                        and self.c[rel_idx - 1].word in _SENTENCE_END):
+                    return False
+                about = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
+                              and e.start < rel_idx), a)
             gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
         else:
             # "... . in front, there is a black chair", "to the left is a lamp": the relation is to the target
@@ -978,6 +985,11 @@ class _Parser:
         mod.kind = _INVERSE_KIND[mod.kind]
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
+        if about is not None:
+            # "the chair is next to the table. on the table is a lamp.": a fact about the table, not the chair
+            t.mods.remove(mod)
+            if about is not a:
+                about.mods.append(mod)
         return True
 
     def _opens_sentence(self, start: int) -> bool:
