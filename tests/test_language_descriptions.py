@@ -338,3 +338,10 @@ def test_a_sentence_opening_with_a_relation_to_an_anchor_describes_that_anchor(r
     assert [m.kind for m in p.target.mods] == ["near"]
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods[0].anchors[0].mods] == [("above", ["copier"])]
     assert parse_of("this is a chair. to the left of the box is a jar.", room).target.mods == []
+
+
+def test_behind_it_is_another_object_is_read_as_near(room):
+    """"this is a chair. behind it is a whiteboard": the chair's own back, so only nearness is read."""
+    p = parse_of("this is a chair. behind it is a whiteboard.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert answer("this is a chair. behind it is a whiteboard.", room) == 5

@@ -982,7 +982,8 @@ class _Parser:
                 return False
         elif after not in _PLACED_VERBS:
             return False
-        mod.kind = _INVERSE_KIND[mod.kind]
+        frame = about is None and mod.kind in {"front", "behind"} and m.head != t.head
+        mod.kind = "near" if frame else _INVERSE_KIND[mod.kind]  # "behind it is a bed": the target's own frame
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
         if about is not None:
