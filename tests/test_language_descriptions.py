@@ -345,3 +345,11 @@ def test_behind_it_is_another_object_is_read_as_near(room):
     p = parse_of("this is a chair. behind it is a whiteboard.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
     assert answer("this is a chair. behind it is a whiteboard.", room) == 5
+
+
+def test_left_of_it_is_another_class_is_not_read(room):
+    """"this is a chair. to the left of it is a whiteboard": stated from the chair's side (an unrecorded
+    viewpoint), not read; the same for another chair is ("to the left of it is another chair")."""
+    assert parse_of("this is a chair. to the left of it is a whiteboard.", room).target.mods == []
+    assert [m.kind for m in parse_of("this is a chair. to the left of it is another chair.", room).target.mods] \
+        == ["right"]

@@ -986,6 +986,8 @@ class _Parser:
         mod.kind = "near" if frame else _INVERSE_KIND[mod.kind]  # "behind it is a bed": the target's own frame
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
+        if about is None and mod.kind in {"left", "right"} and m.head != t.head:
+            t.mods.remove(mod)  # "to the left of it is a table": as across sentences, another class's side is not read
         if about is not None:
             # "the chair is next to the table. on the table is a lamp.": a fact about the table, not the chair
             t.mods.remove(mod)
