@@ -353,3 +353,14 @@ def test_left_of_it_is_another_class_is_not_read(room):
     assert parse_of("this is a chair. to the left of it is a whiteboard.", room).target.mods == []
     assert [m.kind for m in parse_of("this is a chair. to the left of it is another chair.", room).target.mods] \
         == ["right"]
+
+
+def test_with_an_object_on_its_side_is_beside_it(room):
+    """"it has a whiteboard on its left" / "with a copier to its front": beside it, not on it nor an ordering;
+    another of its own class on one side ranks the target to the other side."""
+    for text in ("this is a chair. it has a copier on its left.", "this is a chair with a copier to its front."):
+        p = parse_of(text, room)
+        assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])], text
+        assert answer(text, room) == 5
+    p = parse_of("this is a lamp. it has another lamp on its right.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]

@@ -475,8 +475,18 @@ class _Parser:
                 self._second_between_anchor(anchors)
             elif kind in _MULTI_ANCHOR_KINDS:
                 self._conjoined_anchors(anchors)
-            if kind in {"with", "contains"} and self._support_tail():
+            side = self._own_side_tail() if kind in {"with", "contains"} else None
+            if side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
+            elif side is not None:
+                # "it has a table on its left", "with a desk to its front": beside it (the target's own
+                # frame); another of its own class there ranks the target to the other side ("it has another
+                # chair on its right": the target is left of it)
+                t = self.p.target
+                if t is not None and anchors[0].head == t.head and side in _INVERSE_KIND:
+                    mod.kind = _INVERSE_KIND[side]
+                else:
+                    mod.kind = "near"
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
@@ -610,6 +620,25 @@ class _Parser:
                 return
             self.mark(save)
             anchors.append(b)
+
+    def _own_side_tail(self) -> str | None:
+        """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
+        j = self.i
+        if self.kind_at(j) in {K.REL, K.FILL} and self.c[j].toks in {("on",), ("to",), ("at",)}:
+            j += 1
+        if self.kind_at(j) != K.PRON or self.c[j].word not in {"its", "it's"}:
+            return None
+        j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value not in {"left", "right", "front", "behind"} \
+                or len(self.c[j].toks) != 1:
+            return None
+        side = str(self.c[j].value)
+        j += 1
+        if self.kind_at(j) == K.FILL and self.c[j].word in {"side", "hand"}:
+            j += 1
+        self.mark_range(self.i, j)
+        self.i = j
+        return side
 
     def _support_tail(self) -> bool:
         """"with a lamp on top of it": the anchor is on the target. Consumes the tail when present."""
