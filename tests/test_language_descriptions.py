@@ -364,3 +364,13 @@ def test_with_an_object_on_its_side_is_beside_it(room):
         assert answer(text, room) == 5
     p = parse_of("this is a lamp. it has another lamp on its right.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+
+
+def test_on_its_side_is_a_side_of_the_object_its_names(room):
+    """"it is next to the whiteboard, on its left" is left of the whiteboard; "the copier is on its left"
+    (a sentence about another object) adds nothing to the target; "to its right is a copier" neither."""
+    p = parse_of("this is a chair. it is next to the whiteboard, on its left.", room)
+    assert [(m.kind, [getattr(a.antecedent, "head", None) for a in m.anchors]) for m in p.target.mods][-1] \
+        == ("left", ["whiteboard"])
+    assert parse_of("this is a chair. the copier is on its left.", room).target.mods == []
+    assert parse_of("this is a chair. to its right is a copier.", room).target.mods == []

@@ -621,6 +621,39 @@ class _Parser:
             self.mark(save)
             anchors.append(b)
 
+    def _on_its_side(self) -> bool:
+        """"the door is on its left", "it is by the bed, on its right": a side of the object "its" names
+        (the pronoun's antecedent; in a sentence about another object, the target)."""
+        ch = self.c[self.i]
+        j = self.i + 1
+        if ch.toks not in {("on",), ("to",), ("at",)} or self.kind_at(j) != K.PRON \
+                or self.c[j].word not in {"its", "it's"} or self.kind_at(j + 1) != K.REL \
+                or self.c[j + 1].value not in {"left", "right", "front", "behind"} or len(self.c[j + 1].toks) != 1:
+            return False
+        rel_idx = self.i
+        self.mark(self.i)
+        self.i = j
+        a = self.parse_np()
+        if a is None or not a.bare_pronoun or self.i != j + 1:
+            self.i = rel_idx
+            return False
+        side = self.c[j + 1]
+        self.mark(j + 1)
+        self.i = j + 2
+        if self.kind_at(self.i) == K.FILL and self.c[self.i].word in {"side", "hand"}:
+            self.mark(self.i)
+            self.i += 1
+        mod = Mod(kind=str(side.value), anchors=[a], neg=self.neg, words=[ch.word, "its", side.word],
+                  pos=self.next_pos())
+        self.neg = False
+        self._rel_mod = (rel_idx, mod)
+        self.last_anchor, self.last_anchor_end = a, self.i
+        subj, t = self._subject, self.p.target
+        if subj is not None and subj is not t and (subj.unknown or not subj.head):
+            return True  # "... and a closet is on its right" (an unknown noun): about it, beside the target
+        self.attach(mod, False)
+        return True
+
     def _own_side_tail(self) -> str | None:
         """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
         j = self.i
@@ -1174,6 +1207,8 @@ class _Parser:
         ch = self.c[self.i]
         k = ch.kind
         if k in {K.FILL, K.REL, K.UNK} and self._side_view():
+            return
+        if k in {K.FILL, K.REL} and self._on_its_side():
             return
         if k == K.VIEW:
             self._on_view(ch)
