@@ -374,3 +374,13 @@ def test_on_its_side_is_a_side_of_the_object_its_names(room):
         == ("left", ["whiteboard"])
     assert parse_of("this is a chair. the copier is on its left.", room).target.mods == []
     assert parse_of("this is a chair. to its right is a copier.", room).target.mods == []
+
+
+def test_got_an_object_to_its_side_is_beside_the_target(room):
+    """"it's got a copier to its left": the copier is beside the chair (not the chair left of the copier);
+    "it is by the whiteboard, to its left" stays the whiteboard's left."""
+    p = parse_of("this is a chair. it's got a copier to its left.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])]
+    assert answer("this is a chair. it's got a copier to its left.", room) == 5
+    p = parse_of("this is a chair. it is by the whiteboard, to its left.", room)
+    assert p.target.mods[-1].kind == "left" and p.target.mods[-1].anchors[0].antecedent.head == "whiteboard"

@@ -631,6 +631,7 @@ class _Parser:
                 or self.c[j + 1].value not in {"left", "right", "front", "behind"} or len(self.c[j + 1].toks) != 1:
             return False
         rel_idx = self.i
+        before = self.last_anchor if self.last_anchor_end == rel_idx else None
         self.mark(self.i)
         self.i = j
         a = self.parse_np()
@@ -649,10 +650,26 @@ class _Parser:
         self._rel_mod = (rel_idx, mod)
         self.last_anchor, self.last_anchor_end = a, self.i
         subj, t = self._subject, self.p.target
+        if t is not None and before is not None and before is not t and a.antecedent is before \
+                and before.head and not before.unknown and self._possessed(before):
+            # "it's got a table to its left": the object it has is on the target's side (a thing is not on its
+            # own left): beside the target, as for "with X on its left" ("it is by the bed, to its right" is
+            # the bed's right)
+            mod.kind = _INVERSE_KIND[mod.kind] if before.head == t.head else "near"
+            mod.anchors = [before]
+            t.mods.append(mod)
+            return True
         if subj is not None and subj is not t and (subj.unknown or not subj.head):
             return True  # "... and a closet is on its right" (an unknown noun): about it, beside the target
         self.attach(mod, False)
         return True
+
+    def _possessed(self, m: Mention) -> bool:
+        """Is ``m`` the object of "got" / "has" / "have" ("it's got a table")?"""
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind in {K.DET, K.ATTR, K.NUM}:
+            j -= 1
+        return j >= 0 and self.c[j].word in {"got", "has", "have", "having"}
 
     def _own_side_tail(self) -> str | None:
         """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
