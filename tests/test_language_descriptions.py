@@ -384,3 +384,15 @@ def test_got_an_object_to_its_side_is_beside_the_target(room):
     assert answer("this is a chair. it's got a copier to its left.", room) == 5
     p = parse_of("this is a chair. it is by the whiteboard, to its left.", room)
     assert p.target.mods[-1].kind == "left" and p.target.mods[-1].anchors[0].antecedent.head == "whiteboard"
+
+
+def test_with_an_object_to_the_side_of_it(room):
+    """"with another lamp to the right of it" ranks the target left of it; a part the scene does not have
+    ("the lamp with the switch on the right") keeps the ordering."""
+    p = parse_of("this is a lamp, with another lamp to the right of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+    p = parse_of("this is a chair with a copier to the left of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])]
+    assert answer("this is a chair with a copier to the left of it.", room) == 5
+    p = parse_of("the lamp with the switch on the right", room)
+    assert [m.kind for m in p.target.mods][-1] == "right"

@@ -475,7 +475,8 @@ class _Parser:
                 self._second_between_anchor(anchors)
             elif kind in _MULTI_ANCHOR_KINDS:
                 self._conjoined_anchors(anchors)
-            side = self._own_side_tail() if kind in {"with", "contains"} else None
+            side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
+                and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
             if side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
             elif side is not None:
@@ -674,6 +675,19 @@ class _Parser:
     def _own_side_tail(self) -> str | None:
         """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
         j = self.i
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is not None and ch.kind == K.REL and ch.value in {"left", "right", "front", "behind"} \
+                and ch.toks[0] in {"to", "on"} and len(ch.toks) > 2:
+            # "with a desk to the left of it", "has a pillow to the right"
+            if ch.toks[-1] == "of":
+                if self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "its"}:
+                    return None
+                j += 1
+            elif self.kind_at(j + 1) in _NP_START | {K.UNK}:
+                return None
+            self.mark_range(self.i, j + 1)
+            self.i = j + 1
+            return str(ch.value)
         if self.kind_at(j) in {K.REL, K.FILL} and self.c[j].toks in {("on",), ("to",), ("at",)}:
             j += 1
         if self.kind_at(j) != K.PRON or self.c[j].word not in {"its", "it's"}:
