@@ -396,3 +396,10 @@ def test_with_an_object_to_the_side_of_it(room):
     assert answer("this is a chair with a copier to the left of it.", room) == 5
     p = parse_of("the lamp with the switch on the right", room)
     assert [m.kind for m in p.target.mods][-1] == "right"
+
+
+def test_a_member_of_the_class_related_to_it_is_another_one(room):
+    """"this is a lamp. there is a lamp to the left of it": that lamp is another one (the target is right
+    of it), not a second mention of the target."""
+    p = parse_of("this is a lamp. there is a lamp to the left of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["lamp"])]

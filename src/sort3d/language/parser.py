@@ -1103,7 +1103,16 @@ class _Parser:
         if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
                 or not self._opens_sentence(m.start) or not self._next_is_rel():
             return False
-        return self._names_others(m)
+        if self._names_others(m):
+            return True
+        # "... . there is a chair to the immediate left of it": a chair related to "it" is another one
+        j = self.i
+        while self.kind_at(j) == K.FILL:
+            j += 1
+        det = self.c[m.start]
+        return (det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)) and self.kind_at(j) == K.REL \
+            and self.c[j].toks[-1] in {"of", "to", "from"} and self.kind_at(j + 1) == K.PRON \
+            and self.c[j + 1].word == "it"
 
     def _names_others(self, m: Mention) -> bool:
         """"another lamp", "two other chairs": not the target."""
