@@ -634,3 +634,165 @@ def test_a_relation_to_the_other_spelling_of_the_class_keeps_the_written_label()
         dict(id=4, label="storage bin", center=[-2.0, 0.0, 0.3], size=[0.4, 0.4, 0.6], color=[20, 40, 200]),
     ])
     assert answer("the recycling bin is blue. it is to the left of the trash can.", sc) == 2
+
+
+# ------------------------------------------------------------------ sentences about other objects (branch srmulti)
+def test_a_sentence_about_another_object_adds_no_constraint_to_the_target(room):
+    """"this lamp is by the box. the chair is in the corner.": the second sentence describes the chair."""
+    p = parse_of("this is a lamp. the chair is next to the whiteboard.", room)
+    assert p.target.head == "lamp" and p.target.mods == []
+    assert answer("this is the lamp above the box. the chair is next to the whiteboard.", room) == 1
+    p = parse_of("this is a lamp. there is a chair in the room. it is above the box.", room)
+    assert [m.kind for m in p.target.mods] == ["above"]  # "it" is the target again
+
+
+def test_a_relation_of_another_object_to_the_target_is_inverted(room):
+    """"there is a box under the lamp" / "a box is below it": the lamp is above the box."""
+    for text in ("this is a lamp. there is a box below the lamp.", "this is a lamp. a box is under it."):
+        p = parse_of(text, room)
+        assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])], text
+        assert answer(text, room) == 1
+
+
+def test_the_target_class_again_as_a_later_subject_is_the_target():
+    """"the small armchair. the chair is next to the lamp": "the chair" is the armchair again;
+    "there is a chair ..." (indefinite) is another one."""
+    objs = [dict(id=1, label="armchair", center=[0.0, 0.0, 0.45], size=[0.8, 0.8, 0.9]),
+            dict(id=2, label="armchair", center=[4.0, 0.0, 0.45], size=[0.8, 0.8, 0.9]),
+            dict(id=3, label="lamp", center=[4.0, 1.0, 0.8], size=[0.3, 0.3, 1.6])]
+    sc = make_scene("armchairs", objs)
+    p = parse_of("this is an armchair. the chair is next to the lamp.", sc)
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert answer("this is an armchair. the chair is next to the lamp.", sc) == 2
+    p = parse_of("this is an armchair. there is a chair next to the lamp.", sc)
+    assert p.target.mods == []
+
+
+def test_a_sentence_opening_with_a_relation_to_the_target_noun_is_inverted(room):
+    """"directly above the box is a lamp" with the box the target: the box is below the lamp."""
+    text = "this is a box. directly below the box is a lamp."
+    p = parse_of("this is a box. directly above the box is a lamp.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("below", ["lamp"])]
+    p = parse_of("this is a chair. next to the chair a whiteboard is there.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert parse_of(text, room).target.mods[0].kind == "above"
+
+
+def test_other_members_of_the_class_in_a_later_sentence_are_not_the_target(room):
+    """"... . there is another lamp to the right of it": the other lamp is right of the target (so the target
+    is left of it); a plain count ("there are two lamps. it is the one on the left") stays the target's group."""
+    p = parse_of("this is a lamp. there is another lamp to the right of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+    p = parse_of("this is a lamp above a box. there are other lamps far from the box.", room)
+    assert [m.kind for m in p.target.mods] == ["above"]
+    assert answer("this is a lamp above a box. there are other lamps far from the box.", room) == 1
+
+
+def test_an_anchorless_opening_relation_before_another_object_is_inverted(room):
+    """"this is a lamp. below, there is a box": the box is below the lamp, so the lamp is above it."""
+    p = parse_of("this is a lamp. below, there is a box.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("above", ["box"])]
+    assert answer("this is a lamp. below, there is a box.", room) == 1
+
+
+def test_another_object_in_front_of_the_target_is_read_as_near(room):
+    """"this is a chair. there is a whiteboard behind it": in the chair's own frame, so only nearness counts
+    (the chair by the whiteboard); "to the left of it" of another class says nothing."""
+    p = parse_of("this is a chair. there is a whiteboard behind it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert answer("this is a chair. there is a whiteboard behind it.", room) == 5
+    assert parse_of("this is a chair. there is a whiteboard to the left of it.", room).target.mods == []
+
+
+def test_an_anchor_named_again_is_constrained_by_its_sentence():
+    """"a chair at a table. the table is white.": the colour (and relations) constrain the table, not the chair."""
+    objs = [dict(id=1, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9], color=[200, 200, 200]),
+            dict(id=2, label="chair", center=[4.0, 0.8, 0.45], size=[0.5, 0.5, 0.9], color=[200, 200, 200]),
+            dict(id=3, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8], color=[40, 40, 40]),
+            dict(id=4, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8], color=[235, 235, 235])]
+    sc = make_scene("tables", objs)
+    text = "this is a chair at a table. the table is white."
+    p = parse_of(text, sc)
+    assert p.target.attrs == [] and p.target.mods[0].anchors[0].attrs == ["white"]
+    assert answer(text, sc) == 2
+    assert answer("this is a chair at a table. the table is black.", sc) == 1
+
+
+def test_another_of_the_class_after_a_relation_to_it_is_inverted(room):
+    """"this is a lamp. beside it is another lamp": that other lamp is no mention of the target."""
+    p = parse_of("this is a chair. to the left of it is another chair and below it is a copier.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["chair"]),
+                                                                              ("above", ["copier"])]
+
+
+def test_a_sentence_opening_with_a_relation_to_an_anchor_describes_that_anchor(room):
+    """"the chair is next to the whiteboard. below the whiteboard is a copier.": a fact about the whiteboard."""
+    p = parse_of("the chair is next to the whiteboard. below the whiteboard is a copier.", room)
+    assert [m.kind for m in p.target.mods] == ["near"]
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods[0].anchors[0].mods] == [("above", ["copier"])]
+    assert parse_of("this is a chair. to the left of the box is a jar.", room).target.mods == []
+
+
+def test_behind_it_is_another_object_is_read_as_near(room):
+    """"this is a chair. behind it is a whiteboard": the chair's own back, so only nearness is read."""
+    p = parse_of("this is a chair. behind it is a whiteboard.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["whiteboard"])]
+    assert answer("this is a chair. behind it is a whiteboard.", room) == 5
+
+
+def test_left_of_it_is_another_class_is_not_read(room):
+    """"this is a chair. to the left of it is a whiteboard": stated from the chair's side (an unrecorded
+    viewpoint), not read; the same for another chair is ("to the left of it is another chair")."""
+    assert parse_of("this is a chair. to the left of it is a whiteboard.", room).target.mods == []
+    assert [m.kind for m in parse_of("this is a chair. to the left of it is another chair.", room).target.mods] \
+        == ["right"]
+
+
+def test_with_an_object_on_its_side_is_beside_it(room):
+    """"it has a whiteboard on its left" / "with a copier to its front": beside it, not on it nor an ordering;
+    another of its own class on one side ranks the target to the other side."""
+    for text in ("this is a chair. it has a copier on its left.", "this is a chair with a copier to its front."):
+        p = parse_of(text, room)
+        assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])], text
+        assert answer(text, room) == 5
+    p = parse_of("this is a lamp. it has another lamp on its right.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+
+
+def test_on_its_side_is_a_side_of_the_object_its_names(room):
+    """"it is next to the whiteboard, on its left" is left of the whiteboard; "the copier is on its left"
+    (a sentence about another object) adds nothing to the target; "to its right is a copier" neither."""
+    p = parse_of("this is a chair. it is next to the whiteboard, on its left.", room)
+    assert [(m.kind, [getattr(a.antecedent, "head", None) for a in m.anchors]) for m in p.target.mods][-1] \
+        == ("left", ["whiteboard"])
+    assert parse_of("this is a chair. the copier is on its left.", room).target.mods == []
+    assert parse_of("this is a chair. to its right is a copier.", room).target.mods == []
+
+
+def test_got_an_object_to_its_side_is_beside_the_target(room):
+    """"it's got a copier to its left": the copier is beside the chair (not the chair left of the copier);
+    "it is by the whiteboard, to its left" stays the whiteboard's left."""
+    p = parse_of("this is a chair. it's got a copier to its left.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])]
+    assert answer("this is a chair. it's got a copier to its left.", room) == 5
+    p = parse_of("this is a chair. it is by the whiteboard, to its left.", room)
+    assert p.target.mods[-1].kind == "left" and p.target.mods[-1].anchors[0].antecedent.head == "whiteboard"
+
+
+def test_with_an_object_to_the_side_of_it(room):
+    """"with another lamp to the right of it" ranks the target left of it; a part the scene does not have
+    ("the lamp with the switch on the right") keeps the ordering."""
+    p = parse_of("this is a lamp, with another lamp to the right of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("left", ["lamp"])]
+    p = parse_of("this is a chair with a copier to the left of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("near", ["copier"])]
+    assert answer("this is a chair with a copier to the left of it.", room) == 5
+    p = parse_of("the lamp with the switch on the right", room)
+    assert [m.kind for m in p.target.mods][-1] == "right"
+
+
+def test_a_member_of_the_class_related_to_it_is_another_one(room):
+    """"this is a lamp. there is a lamp to the left of it": that lamp is another one (the target is right
+    of it), not a second mention of the target."""
+    p = parse_of("this is a lamp. there is a lamp to the left of it.", room)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["lamp"])]

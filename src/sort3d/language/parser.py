@@ -115,6 +115,9 @@ class _Parser:
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
         self._seen: tuple[int, Mention] | None = None  # "a sink can be seen ...": (chunk index after it, the phrase)
+        # the subject of the current sentence when it is another object ("this table is in the corner.",
+        # "there is a couch in the room."): the sentence's relations describe it, not the target
+        self._subject: Mention | None = None
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -570,8 +573,19 @@ class _Parser:
                 self._second_between_anchor(anchors)
             elif kind in _MULTI_ANCHOR_KINDS:
                 self._conjoined_anchors(anchors)
-            if kind in {"with", "contains"} and self._support_tail():
+            side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
+                and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
+            if side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
+            elif side is not None:
+                # "it has a table on its left", "with a desk to its front": beside it (the target's own
+                # frame); another of its own class there ranks the target to the other side ("it has another
+                # chair on its right": the target is left of it)
+                t = self.p.target
+                if t is not None and anchors[0].head == t.head and side in _INVERSE_KIND:
+                    mod.kind = _INVERSE_KIND[side]
+                else:
+                    mod.kind = "near"
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
@@ -790,6 +804,88 @@ class _Parser:
             self.mark(save)
             anchors.append(b)
 
+    def _on_its_side(self) -> bool:
+        """"the door is on its left", "it is by the bed, on its right": a side of the object "its" names
+        (the pronoun's antecedent; in a sentence about another object, the target)."""
+        ch = self.c[self.i]
+        j = self.i + 1
+        if ch.toks not in {("on",), ("to",), ("at",)} or self.kind_at(j) != K.PRON \
+                or self.c[j].word not in {"its", "it's"} or self.kind_at(j + 1) != K.REL \
+                or self.c[j + 1].value not in {"left", "right", "front", "behind"} or len(self.c[j + 1].toks) != 1:
+            return False
+        rel_idx = self.i
+        before = self.last_anchor if self.last_anchor_end == rel_idx else None
+        self.mark(self.i)
+        self.i = j
+        a = self.parse_np()
+        if a is None or not a.bare_pronoun or self.i != j + 1:
+            self.i = rel_idx
+            return False
+        side = self.c[j + 1]
+        self.mark(j + 1)
+        self.i = j + 2
+        if self.kind_at(self.i) == K.FILL and self.c[self.i].word in {"side", "hand"}:
+            self.mark(self.i)
+            self.i += 1
+        mod = Mod(kind=str(side.value), anchors=[a], neg=self.neg, words=[ch.word, "its", side.word],
+                  pos=self.next_pos())
+        self.neg = False
+        self._rel_mod = (rel_idx, mod)
+        self.last_anchor, self.last_anchor_end = a, self.i
+        subj, t = self._subject, self.p.target
+        if t is not None and before is not None and before is not t and a.antecedent is before \
+                and before.head and not before.unknown and self._possessed(before):
+            # "it's got a table to its left": the object it has is on the target's side (a thing is not on its
+            # own left): beside the target, as for "with X on its left" ("it is by the bed, to its right" is
+            # the bed's right)
+            mod.kind = _INVERSE_KIND[mod.kind] if before.head == t.head else "near"
+            mod.anchors = [before]
+            t.mods.append(mod)
+            return True
+        if subj is not None and subj is not t and (subj.unknown or not subj.head):
+            return True  # "... and a closet is on its right" (an unknown noun): about it, beside the target
+        self.attach(mod, False)
+        return True
+
+    def _possessed(self, m: Mention) -> bool:
+        """Is ``m`` the object of "got" / "has" / "have" ("it's got a table")?"""
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind in {K.DET, K.ATTR, K.NUM}:
+            j -= 1
+        return j >= 0 and self.c[j].word in {"got", "has", "have", "having"}
+
+    def _own_side_tail(self) -> str | None:
+        """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
+        j = self.i
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is not None and ch.kind == K.REL and ch.value in {"left", "right", "front", "behind"} \
+                and ch.toks[0] in {"to", "on"} and len(ch.toks) > 2:
+            # "with a desk to the left of it", "has a pillow to the right"
+            if ch.toks[-1] == "of":
+                if self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "its"}:
+                    return None
+                j += 1
+            elif self.kind_at(j + 1) in _NP_START | {K.UNK}:
+                return None
+            self.mark_range(self.i, j + 1)
+            self.i = j + 1
+            return str(ch.value)
+        if self.kind_at(j) in {K.REL, K.FILL} and self.c[j].toks in {("on",), ("to",), ("at",)}:
+            j += 1
+        if self.kind_at(j) != K.PRON or self.c[j].word not in {"its", "it's"}:
+            return None
+        j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value not in {"left", "right", "front", "behind"} \
+                or len(self.c[j].toks) != 1:
+            return None
+        side = str(self.c[j].value)
+        j += 1
+        if self.kind_at(j) == K.FILL and self.c[j].word in {"side", "hand"}:
+            j += 1
+        self.mark_range(self.i, j)
+        self.i = j
+        return side
+
     def _support_tail(self) -> bool:
         """"with a lamp on top of it": the anchor is on the target. Consumes the tail when present."""
         for tail in SUPPORT_TAILS:
@@ -811,6 +907,23 @@ class _Parser:
             self.pending.append(mod)
             return
         host = t
+        subj = self._subject
+        if subj is not None and subj is not t and subj.head and not subj.unknown:
+            # a sentence about another object ("there is a couch in this room.", "this table is in the
+            # corner."): its relations describe that object; one to the target ("there is a lamp on it",
+            # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
+            # subject may be the target itself or a part of it: "the doorknob is on the right".)
+            if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
+                    and (mod.kind not in {"left", "right"} or subj.head == t.head):
+                # ("there is a table in front of it", "a bed behind the chair": in the target's own frame, so
+                # only nearness is read; left / right of another class is dropped, other members of the target's
+                # class are ranked: "there is another chair to the left of it")
+                frame = mod.kind in _DIRECTIONAL and subj.head != t.head
+                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], [subj]
+                t.mods.append(mod)
+                return
+            subj.mods.append(mod)
+            return
         if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
                 and self._anchor_before is self._loose and self._anchor_before is not t \
                 and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
@@ -1083,8 +1196,25 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
-        if m.head is None or m.head == t.head or m.bare_pronoun:
+        if m.head is not None and not m.bare_pronoun and m.start > t.start and self._names_others(m) \
+                and (m.head == t.head or self._target_again(m, t, plural_ok=True)) and self._inverted_relation(m):
+            return  # "above it is another white pillow": the target is below that other pillow
+        if m.head is not None and not m.bare_pronoun and self._others_of_the_class(m, t):
+            # "... . there are two chairs to the right", "there's other chairs to the left": other members of
+            # the target's class, placed relative to it; not the target
+            self.p.ignored.extend(m.words)
+            self._loose = self._subject = m
+            self.last_anchor, self.last_anchor_end = m, self.i
+            return
+        subj = self._subject
+        if m.head is None and m.attrs and subj is not None and subj is not t and subj.head and not subj.unknown \
+                and self._predicative(m.start) and all(c.kind == K.ATTR for c in self.c[m.start:self.i]):
+            _merge_into(subj, m)  # "... . the table is white": the subject's colour, not the target's
+            return
+        if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
+            if self._opens_sentence(m.start):
+                self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
             if m.number and not t.number:
                 t.number = m.number
             return
@@ -1102,6 +1232,16 @@ class _Parser:
         self.p.ignored.extend(m.words)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
+        if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
+            self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            if self._opens_sentence(m.start) and m.head and not m.unknown and not (m.plural or m.number):
+                # "a chair at a table. the table is in the corner.": the anchor named again; the sentence
+                # constrains that anchor
+                det = self.c[m.start]
+                earlier = next((a for a in reversed(self.mentions[:-1]) if a.head == m.head and a is not t
+                                and a is not m and a.start < m.start), None)
+                if earlier is not None and not (det.kind == K.DET and det.word in {"a", "an", "another", "other"}):
+                    self._subject = earlier
 
     def _seen_phrase(self, m: Mention) -> bool:
         """"a sink can be seen in front of it", "a table can also be seen ...": what "can be seen" is said of is
@@ -1184,29 +1324,109 @@ class _Parser:
         return True
 
     def _inverted_relation(self, m: Mention) -> bool:
-        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp": a sentence
-        that opens with a relation to "it" (the target) and then names another object: the target stands in
-        the inverse relation to that object."""
-        j = m.start - 1
-        while j >= 0 and self.c[j].kind == K.DET:
-            j -= 1
-        if j < 1 or self.c[j].word not in _PLACED_VERBS:
-            return False
-        j -= 1
-        if j >= 1 and self.c[j].word == "there":
-            j -= 1
-        if self.kind_at(j) != K.PRON or self.c[j].word != "it" or self._rel_mod is None:
+        """"below it is a copier", "to the left of it are two chairs", "on top of it sits a lamp", "directly in
+        front of the desk is a chair" (the desk the target), "in front of the bench a chair is also there": a
+        sentence that opens with a relation to the target ("it" or the target's own noun) and then names
+        another object: the target stands in the inverse relation to that object."""
+        if self._rel_mod is None:
             return False
         rel_idx, mod = self._rel_mod
-        if rel_idx != j - 1 or (rel_idx > 0 and self.c[rel_idx - 1].kind != K.PUNCT) or mod.kind not in _INVERSE_KIND:
-            return False
         t = self.p.target
-        if t is None or mod not in t.mods:
+        if t is None or mod not in t.mods or mod.kind not in _INVERSE_KIND or len(mod.anchors) > 1 \
+                or (rel_idx > 0 and self.c[rel_idx - 1].kind not in {K.PUNCT, K.AND}):
             return False
-        mod.kind = _INVERSE_KIND[mod.kind]
+        about: Mention | None = None  # the earlier anchor the sentence is about ("... . on the table is a lamp")
+        if mod.anchors:
+            a = mod.anchors[0]
+            if a is not self.last_anchor:
+                return False
+            if not self._refers_to_target(a):
+                if not (a.head and not a.unknown and m.head and not m.unknown and rel_idx > 0
+                        and self.c[rel_idx - 1].word in _SENTENCE_END):
+                    return False
+                about = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
+                              and e.start < rel_idx), a)
+            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+        else:
+            # "... . in front, there is a black chair", "to the left is a lamp": the relation is to the target
+            gap = [c.word for c in self.c[rel_idx + 1:m.start] if c.kind != K.DET and c.word != ","]
+            if not gap:
+                return False
+        after = self.c[self.i].word if self.i < len(self.c) else ""
+        if gap:
+            if gap[0] == "there":
+                gap = gap[1:]
+            if not gap or not all(w in _PLACED_VERBS for w in gap):
+                return False
+        elif after not in _PLACED_VERBS:
+            return False
+        frame = about is None and mod.kind in {"front", "behind"} and m.head != t.head
+        mod.kind = "near" if frame else _INVERSE_KIND[mod.kind]  # "behind it is a bed": the target's own frame
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
+        if about is None and mod.kind in {"left", "right"} and m.head != t.head:
+            t.mods.remove(mod)  # "to the left of it is a table": as across sentences, another class's side is not read
+        if about is not None:
+            # "the chair is next to the table. on the table is a lamp.": a fact about the table, not the chair
+            t.mods.remove(mod)
+            if about is not a:
+                about.mods.append(mod)
         return True
+
+    def _opens_sentence(self, start: int) -> bool:
+        """Does the noun phrase at ``start`` open a sentence after the first ("... . this table is ...",
+        "... . there is a couch ...")?"""
+        j = start - 1
+        while j >= 0 and (self.c[j].kind == K.DET or self.c[j].kind == K.FILL and self.c[j].word in _SUBJECT_LEAD):
+            j -= 1
+        return j >= 0 and self.c[j].kind == K.PUNCT and self.c[j].word in _SENTENCE_END
+
+    def _others_of_the_class(self, m: Mention, t: Mention) -> bool:
+        """A later sentence opening with other members of the target's class followed by a relation ("there
+        is another sink to the left", "there are two other monitors to the right of it"). A plain count ("there
+        are two monitors on the desk, this is the one on the left") stays the target's group."""
+        if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
+                or not self._opens_sentence(m.start) or not self._next_is_rel():
+            return False
+        if self._names_others(m):
+            return True
+        # "... . there is a chair to the immediate left of it": a chair related to "it" is another one
+        j = self.i
+        while self.kind_at(j) == K.FILL:
+            j += 1
+        det = self.c[m.start]
+        return (det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)) and self.kind_at(j) == K.REL \
+            and self.c[j].toks[-1] in {"of", "to", "from"} and self.kind_at(j + 1) == K.PRON \
+            and self.c[j + 1].word == "it"
+
+    def _names_others(self, m: Mention) -> bool:
+        """"another lamp", "two other chairs": not the target."""
+        return any(w in {"other", "another", "others"} for c in self.c[m.start:self.i] for w in c.toks)
+
+    def _target_again(self, m: Mention, t: Mention, plural_ok: bool = False) -> bool:
+        """"the small office chair. the chair is under the table": a later sentence whose subject is the
+        target's head word (or the target's class for a head-word variant) with a definite determiner names
+        the target again, not another object ("there is a chair to the left" does not)."""
+        if not (m.head and t.head) or m.unknown or t.unknown or (m.plural or m.number) and not plural_ok \
+                or not self._opens_sentence(m.start):
+            return False
+        det = self.c[m.start]
+        if det.kind == K.DET and det.word not in {"the", "this", "that"} and not plural_ok:
+            return False
+        mw, tw = m.head.split(), t.head.split()
+        if mw[-1] == tw[-1] or m.head in t.alt_heads or tw[-1].endswith(mw[-1]):  # "armchair" ... "the chair"
+            return True
+        a, b = self.index.resolve(m.head), self.index.resolve(t.head)
+        return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
+
+    def _refers_to_target(self, a: Mention) -> bool:
+        """"it", "this", "the desk" (the target's own noun) as an anchor."""
+        t = self.p.target
+        if t is None:
+            return False
+        if a.bare_pronoun:
+            return not a.one and not a.plural
+        return bool(a.head) and a.head == t.head and not a.plural and not a.number
 
     def _predicative(self, start: int) -> bool:
         """Is the noun phrase at ``start`` the complement of "is" / "are" ("the object is a table")?"""
@@ -1359,6 +1579,8 @@ class _Parser:
         k = ch.kind
         if k in {K.FILL, K.REL, K.UNK} and self._side_view():
             return
+        if k in {K.FILL, K.REL} and self._on_its_side():
+            return
         if k == K.VIEW:
             self._on_view(ch)
         elif k == K.REL and self._is_position_adjective(ch, self.i, self.i):
@@ -1393,6 +1615,7 @@ class _Parser:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             if k == K.PUNCT and ch.word in _SENTENCE_END:
+                self._subject = None
                 self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
 
@@ -1428,6 +1651,8 @@ class _Parser:
 
 
 _SENTENCE_END = {".", ";", "!", "?"}
+_DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
+_SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
 
 
 def _merge_into(t: Mention, m: Mention) -> None:
