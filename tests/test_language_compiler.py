@@ -301,6 +301,24 @@ def test_relation_after_unique_anchor_attaches_to_target(room):
     assert st.args["anchor"] == "window"
 
 
+def test_vertical_relation_after_a_wall_constrains_the_target():
+    # two walls; "on the wall under the clock": a wall spans floor to ceiling, so "under the clock" says where
+    # the picture is on it (the picture right below the clock), not which wall is under the clock
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=2, label="wall", center=[3.0, 6.0, 1.3], size=[6.0, 0.1, 2.6]),
+        dict(id=10, label="picture", center=[0.1, 1.0, 1.2], size=[0.05, 0.6, 0.5]),
+        dict(id=11, label="picture", center=[0.1, 4.0, 1.2], size=[0.05, 0.6, 0.5]),
+        dict(id=12, label="picture", center=[2.0, 5.9, 1.2], size=[0.6, 0.05, 0.5]),
+        dict(id=20, label="clock", center=[0.1, 4.0, 2.1], size=[0.05, 0.4, 0.4]),
+    ]
+    scene = make_scene("wall-vertical", objs)
+    p = compile_utterance("the picture on the wall under the clock", scene)
+    below = call(p, "find_below")
+    assert below.args["target"] == "picture"
+    assert answer(p, scene) == 11
+
+
 def test_conjunction_of_anchors(room):
     p = compile_utterance("the chair near the desk and the door", room)
     anchors = [s.args.get("anchor") for s in p.steps if isinstance(s, CallStep) and s.tool == "find_near"]

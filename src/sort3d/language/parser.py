@@ -78,6 +78,9 @@ _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame"
 _ENTER_LEAD = {"through", "by", "from", "at", "via", "into", "in"}
 _ORDINAL_GAP = {"from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
 _STRUCTURES = {"wall", "floor", "ceiling"}
+# a wall spans floor to ceiling: "on the wall under a picture", "on a wall over the couch" say where the
+# target is on it, so a vertical relation after a structure anchor constrains the target, not the wall
+_VERTICAL_KINDS = {"above", "below"}
 _SIDE_OPENERS = {"keeping", "keep", "having", "put", "putting", "place", "placing"}  # "keeping the door on your left"
 _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 # "below it is a copier": the object named after "it is" stands in the relation to the target, so the target
@@ -811,7 +814,8 @@ class _Parser:
             prev = self._anchor_before
             if prev is not None and prev.head and prev is not t and (
                     mod.kind in _DESCRIBING_KINDS or prev is self._loose
-                    or prev.view_index is None and self._class_count(prev.head) > 1):
+                    or prev.view_index is None and self._class_count(prev.head) > 1
+                    and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):
                 host = prev
         host.mods.append(mod)
 
