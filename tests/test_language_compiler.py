@@ -948,3 +948,16 @@ def test_missing_curtains_and_cushions_name_what_they_belong_to():
         dict(id=2, label="pillow", center=[0, 0, 0.9], size=[0.4, 0.4, 0.2]),
     ])
     assert answer(compile_utterance("the cushion", with_pillow), with_pillow) == 2
+
+
+@pytest.mark.parametrize("rear, back", [
+    ("the desk against the rear wall", "the desk against the back wall"),
+    ("the box in the rear left corner", "the box in the back left corner"),
+    ("the chair at the rear", "the chair at the back"),
+])
+def test_rear_is_back(room, rear, back):
+    a, b = compile_utterance(rear, room), compile_utterance(back, room)
+    def plain(p: Program) -> list[dict]:
+        return [{k: v for k, v in s.model_dump().items() if k != "why"} for s in p.steps]
+    assert plain(a) == plain(b)
+    assert "rear" not in a.ignored_words

@@ -37,11 +37,11 @@ PART_WORDS = {"headboard", "foot", "foot board", "footboard", "head", "side", "e
 _POSITION_ADJ: dict[str, tuple[str, int | str]] = {
     "top": ("bottom", -1), "bottom": ("bottom", 0), "left": ("left", 0), "right": ("left", -1),
     "middle": ("left", "middle"), "center": ("left", "middle"), "centre": ("left", "middle"),
-    "front": ("front", 0), "back": ("front", -1), "far": ("front", -1),
+    "front": ("front", 0), "back": ("front", -1), "rear": ("front", -1), "far": ("front", -1),
 }
 _POSITION_TOKENS = set(_POSITION_ADJ) | {"side", "hand", "most"}
 _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "right", "middle": "middle",
-                  "center": "middle", "centre": "middle", "front": "front", "back": "behind"}
+                  "center": "middle", "centre": "middle", "front": "front", "back": "behind", "rear": "behind"}
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}

@@ -145,7 +145,7 @@ _RAW: dict[str, list[str]] = {
               "directly in front of", "right in front of", "just in front of", "front side of"],
     "behind": ["behind", "in back of", "on the back of", "at the back of", "back of", "in the back",
                "at the back", "back", "on the back side of", "behind of", "at the rear of", "rear of",
-               "in the rear", "to the back of", "directly behind", "right behind", "just behind",
+               "in the rear", "rear", "at the rear", "on the rear of", "to the back of", "directly behind", "right behind", "just behind",
                "back side of", "the back of"],
     "corner": ["in the corner", "in a corner", "in the corner of", "corner of", "in corner", "corner",
                "at the corner", "at the corner of", "into the corner", "cornered", "in the far corner",
