@@ -961,3 +961,35 @@ def test_rear_is_back(room, rear, back):
         return [{k: v for k, v in s.model_dump().items() if k != "why"} for s in p.steps]
     assert plain(a) == plain(b)
     assert "rear" not in a.ignored_words
+
+
+def _kitchen():
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=2, label="table", center=[3.0, 0.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=10, label="cup", center=[3.1, 0.1, 0.85], size=[0.1, 0.1, 0.1]),
+        dict(id=11, label="cup", center=[2.9, -0.1, 0.85], size=[0.1, 0.1, 0.1]),
+        dict(id=20, label="kitchen counter", center=[0.0, 3.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=21, label="kitchen counter", center=[3.0, 3.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=30, label="microwave", center=[0.2, 3.0, 1.05], size=[0.5, 0.4, 0.3]),
+    ]
+    return make_scene("kitchen-test", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the table that has several cups on top of it", 2),
+    ("the table near many cups", 2),
+    ("it is a table. it has several cups on it.", 2),
+])
+def test_quantifier_opens_an_anchor(text, expected):
+    scene = _kitchen()
+    p = compile_utterance(text, scene)
+    assert "cups" not in p.ignored_words
+    assert answer(p, scene) == expected
+
+
+def test_appliance_names_the_scenes_appliances():
+    scene = _kitchen()
+    p = compile_utterance("the kitchen counter with appliances on top of it", scene)
+    assert "appliances" not in p.ignored_words
+    assert answer(p, scene) == 20

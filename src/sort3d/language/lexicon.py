@@ -356,6 +356,9 @@ ANCHOR_PROXIES: dict[str, tuple[str, ...]] = {
 BROAD_NOUNS: dict[str, tuple[str, ...]] = {
     "machine": ("washing machine", "clothes dryer", "dryer", "copier", "printer", "vending machine",
                 "sewing machine", "coffee maker", "dishwasher", "ice machine"),
+    "appliance": ("microwave", "toaster", "toaster oven", "coffee maker", "kettle", "stove", "oven", "refrigerator",
+                  "mini fridge", "dishwasher", "washing machine", "clothes dryer", "dryer", "blender", "rice cooker",
+                  "water cooler", "range hood"),
 }
 
 # a part named as the target ("there are two armrests on it"): the objects that have it, in order

@@ -56,6 +56,7 @@ _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
 _PRENOUN_FILLERS = {"single", "only", "same", "whole", "entire", "own", "several", "many", "few"}
+_QUANTIFIERS = {"several", "many", "few", "lots", "multiple"}  # may open an anchor noun phrase (plural)
 _ONTO_WORDS = {"on", "at", "along", "against", "by", "near"}  # "on the right wall": a position word before the noun
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
@@ -295,7 +296,7 @@ class _Parser:
                 m.ordinal = _int(ch.value)
                 seen_any = True
             elif k == K.FILL and ch.word in _PRENOUN_FILLERS and self._noun_follows(j + 1):
-                pass  # "the 2 single armchairs", "the only chair": no content, the noun follows
+                m.plural = m.plural or ch.word in _QUANTIFIERS  # "the 2 single armchairs", "the only chair": no content, the noun follows
             elif k in {K.UNK, K.FILL} and seen_any and ch.word in _STYLE_WORDS and self.kind_at(j + 1) == K.PRON:
                 pass  # "the large sized one": a style word between the modifiers and "one"
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
@@ -470,7 +471,9 @@ class _Parser:
             self.mark(self.i)
             self.i += 1
         nxt = self.peek()
-        if nxt is None or nxt.kind not in _NP_START | {K.UNK}:
+        if nxt is None or nxt.kind not in _NP_START | {K.UNK} and not (
+                nxt.kind == K.FILL and nxt.word in _QUANTIFIERS and self._noun_follows(self.i + 1)):
+            # ("has several appliances on top", "near many chairs": a quantifier opens the anchor)
             self.i = save
             return None
         j = self.i
