@@ -993,3 +993,17 @@ def test_appliance_names_the_scenes_appliances():
     p = compile_utterance("the kitchen counter with appliances on top of it", scene)
     assert "appliances" not in p.ignored_words
     assert answer(p, scene) == 20
+
+
+def test_a_written_part_after_with_describes_the_object():
+    # "frame" resolves to the picture class, but "with a silver frame" is the picture's own part: no anchor
+    objs = [
+        dict(id=1, label="picture", center=[0.0, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=2, label="picture", center=[3.0, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=3, label="picture", center=[3.8, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=10, label="door", center=[0.0, 0.05, 1.0], size=[0.9, 0.1, 0.9]),
+    ]
+    scene = make_scene("frame-part", objs)
+    p = compile_utterance("the picture with a silver frame above the door", scene)
+    assert "find_near" not in tools(p)
+    assert answer(p, scene) == 1

@@ -124,6 +124,12 @@ def _relates_to_own_class(plan: ConstraintPlan, m: Mention) -> bool:
                for it in plan.items)
 
 
+# parts named as written that the noun index maps to an object class ("with a silver frame" is not a picture,
+# "with black handles", "with a lid", "on wheels"): after "with" / "has" they describe the object
+_WRITTEN_PARTS = {"frame", "frames", "handle", "handles", "knob", "knobs", "lid", "lids", "wheel", "wheels", "trim",
+                  "rim", "border", "legs"}
+
+
 def _half(n: int | None) -> int | None:
     return max(1, math.ceil(n / 2)) if n else None
 
@@ -810,7 +816,8 @@ class _Compiler:
             return (out, _ord_index(rc.ordinal, 0)) if out else None
         anchors = list(rc.mod.anchors)
         if kind in {"with", "has_on", "contains"} and anchors and all(
-                a.head and a.head.split()[-1] in PART_WORDS for a in anchors):
+                a.head and a.head.split()[-1] in PART_WORDS
+                or kind == "with" and a.words and a.words[-1] in _WRITTEN_PARTS for a in anchors):
             # "the chair has a cream colored seat", "with a black back": a part of the target describes it
             self.notes.append(f"relation {rc.why!r} names a part of the object; not an anchor")
             self.understood.update(w for a in anchors for w in a.words)
