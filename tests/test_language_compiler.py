@@ -1007,3 +1007,18 @@ def test_a_written_part_after_with_describes_the_object():
     p = compile_utterance("the picture with a silver frame above the door", scene)
     assert "find_near" not in tools(p)
     assert answer(p, scene) == 1
+
+
+def test_an_anchor_relation_that_holds_for_all_of_its_class_keeps_them_all():
+    # every mirror hangs on a wall: "the mirror on the wall" does not single one out, so the sink is below
+    # any mirror (the sink under mirror 21), not below whichever mirror ranks first on the wall
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=20, label="mirror", center=[0.08, 1.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=21, label="mirror", center=[0.1, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=10, label="sink", center=[0.3, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=11, label="sink", center=[2.5, 1.0, 0.8], size=[0.5, 0.5, 0.2]),
+    ]
+    scene = make_scene("any-anchor", objs)
+    p = compile_utterance("the sink is white. it is underneath the mirror on the wall.", scene)
+    assert answer(p, scene) == 10

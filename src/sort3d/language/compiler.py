@@ -413,6 +413,12 @@ class _Compiler:
             return VarRef(var=var, take=h if h else None)
         if index != 0 and ids:
             return [_index_into(ids, index)]
+        if not (m.attrs or m.neg_attrs) and plan.items and not any(it.is_ordering for it in plan.items):
+            h = self.b.holds(var)
+            if h and h > 1 and h == r.n:
+                # "underneath the mirror on the wall" with every mirror on a wall: the relation does not single
+                # one out, so any of them is the anchor (not the first in an arbitrary order)
+                return VarRef(var=var, take=h)
         return VarRef(var=var, take=1)
 
     # -------------------------------------------------------------- noun phrases
