@@ -1022,3 +1022,20 @@ def test_an_anchor_relation_that_holds_for_all_of_its_class_keeps_them_all():
     scene = make_scene("any-anchor", objs)
     p = compile_utterance("the sink is white. it is underneath the mirror on the wall.", scene)
     assert answer(p, scene) == 10
+
+
+def test_an_anchor_relation_that_holds_for_several_keeps_those():
+    # two of three mirrors hang on the wall: the sink is below either of them (10), not below the one
+    # that ranks first on the wall (20), and never below the free-standing mirror (22)
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=20, label="mirror", center=[0.08, 1.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=21, label="mirror", center=[0.1, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=22, label="mirror", center=[4.0, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=10, label="sink", center=[0.3, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=11, label="sink", center=[2.5, 1.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=12, label="sink", center=[4.0, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+    ]
+    scene = make_scene("any-anchor-some", objs)
+    p = compile_utterance("the sink underneath the mirror on the wall", scene)
+    assert answer(p, scene) == 10

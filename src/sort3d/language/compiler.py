@@ -415,9 +415,10 @@ class _Compiler:
             return [_index_into(ids, index)]
         if not (m.attrs or m.neg_attrs) and plan.items and not any(it.is_ordering for it in plan.items):
             h = self.b.holds(var)
-            if h and h > 1 and h == r.n:
-                # "underneath the mirror on the wall" with every mirror on a wall: the relation does not single
-                # one out, so any of them is the anchor (not the first in an arbitrary order)
+            if h and h > 1:
+                # "underneath the mirror on the wall" with every mirror on a wall: a relation (no ordering)
+                # says which objects qualify, not which one is meant, so any that qualify is the anchor (not
+                # the first of them in the relation's ranking)
                 return VarRef(var=var, take=h)
         return VarRef(var=var, take=1)
 
