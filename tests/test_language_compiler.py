@@ -1039,3 +1039,20 @@ def test_an_anchor_relation_that_holds_for_several_keeps_those():
     scene = make_scene("any-anchor-some", objs)
     p = compile_utterance("the sink underneath the mirror on the wall", scene)
     assert answer(p, scene) == 10
+
+
+@pytest.mark.parametrize("text", ["the bin on the corner of the room", "a bin. placed on the corner of the bathroom.",
+                                  "an orange bin. on the corner of the wall.", "the bin on the corner"])
+def test_on_the_corner_is_a_room_corner_not_on_top(text):
+    # the "on" of "on the corner (of the room)" names no support: no top-most ordering
+    objs = [
+        dict(id=1, label="trash can", center=[0.3, 0.3, 0.3], size=[0.3, 0.3, 0.5]),
+        dict(id=2, label="trash can", center=[2.5, 2.0, 0.9], size=[0.3, 0.3, 0.5]),
+        dict(id=3, label="wall", center=[0.0, 2.5, 1.3], size=[0.1, 5.0, 2.6]),
+        dict(id=4, label="wall", center=[2.5, 0.0, 1.3], size=[5.0, 0.1, 2.6]),
+        dict(id=5, label="table", center=[4.5, 4.5, 0.4], size=[1.0, 1.0, 0.8]),
+    ]
+    scene = make_scene("corner-on", objs)
+    p = compile_utterance(text, scene)
+    assert "order_bottom_to_top" not in tools(p)
+    assert answer(p, scene) == 1

@@ -585,13 +585,19 @@ class _Parser:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
         if mod.kind == "near" and anchors and anchors[0].part in _PART_KINDS:
             mod.kind = _PART_KINDS[anchors[0].part]  # "on the end of the table", "at the long side of the desk"
-        if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
-                and not self._room_mention(anchors[0]):
-            mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+        if kind == "corner":
             prev = self._rel_mod
-            if prev is not None and prev[1].kind == "on" and not prev[1].anchors \
-                    and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx)):
-                mod.kind = "on"  # "on the corner of the desk": on the desk
+            bare_on = prev is not None and prev[1].kind == "on" and not prev[1].anchors \
+                and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx))
+            if ch.toks[-1] == "of" and anchors and anchors[0].head and not self._room_mention(anchors[0]) \
+                    and anchors[0].head not in _STRUCTURES:
+                mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+                if bare_on:
+                    mod.kind = "on"  # "on the corner of the desk": on the desk
+            elif ch.toks[-1] == "of" and anchors and anchors[0].head in _STRUCTURES:
+                anchors.clear()  # "on the corner of the wall": a corner of the room
+            if bare_on and prev is not None:
+                # the "on" of "on the corner (of the room / desk)" is part of the phrase, no "on top" ordering
                 for mods in (self.p.target.mods if self.p.target is not None else [], self.pending):
                     if prev[1] in mods:
                         mods.remove(prev[1])
