@@ -1056,3 +1056,18 @@ def test_on_the_corner_is_a_room_corner_not_on_top(text):
     p = compile_utterance(text, scene)
     assert "order_bottom_to_top" not in tools(p)
     assert answer(p, scene) == 1
+
+
+@pytest.mark.parametrize("text", ["the ottoman in the middle", "this ottoman is in the center of the room."])
+def test_the_middle_of_two_is_the_one_nearer_the_room_centre(text):
+    objs = [
+        dict(id=1, label="ottoman", center=[0.5, 0.6, 0.2], size=[0.5, 0.5, 0.4]),
+        dict(id=2, label="ottoman", center=[3.1, 2.9, 0.2], size=[0.5, 0.5, 0.4]),
+        dict(id=3, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=4, label="wall", center=[6.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=5, label="wall", center=[3.0, 0.0, 1.3], size=[6.0, 0.1, 2.6]),
+        dict(id=6, label="wall", center=[3.0, 6.0, 1.3], size=[6.0, 0.1, 2.6]),
+    ]
+    scene = make_scene("middle-of-two", objs)
+    p = compile_utterance(text, scene)
+    assert answer(p, scene) == 2

@@ -32,7 +32,7 @@ from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -1022,6 +1022,15 @@ class _Compiler:
             return (out, 0) if out else None
         ordinal = rc.ordinal
         of_room = room_only or any(w in ROOM_WORDS for w in rc.mod.words)  # "in the middle of the room"
+        ids2 = self.b.ids_of(target) if idx == "middle" and not ordinal and not self.view_kwargs() else None
+        if ids2 is not None and len(ids2) == 2:
+            # "the ottoman in the middle", "the coffee table in the center of the room" with two of them: two
+            # objects have no middle one, so the middle is the room's (the one nearer the room centre)
+            rows = self.scene.indices(ids2)
+            d = np.hypot(*(self.scene.centers[rows, :2] - room_centre(self.scene)[None, :]).T)
+            order = [ids2[k] for k in np.argsort(d, kind="stable")]
+            out = self.b.call("intersect", {"target": order, "other": target}, rc.why + " (of the room: nearer its centre)")
+            return (out, 0) if out else None
         if idx == "middle" and not ordinal and not of_room and not self.view_kwargs():
             # "the bed in the middle" (of its group, not of the room) with no viewpoint: the member with
             # others on both sides along the group's main axis
