@@ -1071,3 +1071,13 @@ def test_the_middle_of_two_is_the_one_nearer_the_room_centre(text):
     scene = make_scene("middle-of-two", objs)
     p = compile_utterance(text, scene)
     assert answer(p, scene) == 2
+
+
+@pytest.mark.parametrize("text, kind", [("this chair is dark. it is facing viewer.",
+                                         "this chair is dark. it is facing the viewer."),
+                                        ("the chair. the back of it is facing the door.",
+                                         "the chair. its back is facing the door.")])
+def test_facing_phrases_without_determiner(room, text, kind):
+    a, b = compile_utterance(text, room), compile_utterance(kind, room)
+    assert tools(a) == tools(b)
+    assert "viewer" not in a.ignored_words
