@@ -1081,3 +1081,15 @@ def test_facing_phrases_without_determiner(room, text, kind):
     a, b = compile_utterance(text, room), compile_utterance(kind, room)
     assert tools(a) == tools(b)
     assert "viewer" not in a.ignored_words
+
+
+def test_middle_of_the_room_after_an_anchor_locates_the_anchor(room):
+    from sort3d.language.compiler import compile_debug
+
+    p, parse, _ = compile_debug("the leftmost chair by the desk in the middle of the room", room)
+    assert parse.target is not None
+    assert [m.kind for m in parse.target.mods] == ["near"]
+    assert [m.kind for m in parse.target.mods[0].anchors[0].mods] == ["middle"]
+    assert "rank_within_group" not in tools(p)  # no "middle" ordering of the chairs
+    p2, parse2, _ = compile_debug("the chair in the middle of the room", room)
+    assert parse2.target is not None and [m.kind for m in parse2.target.mods] == ["middle"]

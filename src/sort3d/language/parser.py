@@ -955,10 +955,17 @@ class _Parser:
         if role == "center" and ch.word in {"in", "at"} and not self._view_follows():
             # "the chair in the middle of the room" (a location, not where the observer stands); plain "in
             # the room" says nothing
+            after = self.last_anchor if self.last_anchor is not None and self.last_anchor_end == self.i else None
             self.mark(self.i)
             self.i += 1
             if set(ch.toks) & {"middle", "center", "centre"}:
-                self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
+                mod = Mod(kind="middle", words=list(ch.toks), pos=self.next_pos())
+                if after is not None and after is not self.p.target and after.head and after.view_index is None:
+                    # "the chair around the table in the middle of the room": the room's middle locates the
+                    # table (the chairs stand around it); with one table it says nothing more
+                    after.mods.append(mod)
+                else:
+                    self.attach(mod, False)
             return
         if role == "back_to" and ch.word == "facing" and not self.clause_start():
             self.c[self.i] = replace(ch, kind=K.REL, value="back_to")  # "the chair facing away from the desk"
