@@ -301,6 +301,24 @@ def test_relation_after_unique_anchor_attaches_to_target(room):
     assert st.args["anchor"] == "window"
 
 
+def test_vertical_relation_after_a_wall_constrains_the_target():
+    # two walls; "on the wall under the clock": a wall spans floor to ceiling, so "under the clock" says where
+    # the picture is on it (the picture right below the clock), not which wall is under the clock
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=2, label="wall", center=[3.0, 6.0, 1.3], size=[6.0, 0.1, 2.6]),
+        dict(id=10, label="picture", center=[0.1, 1.0, 1.2], size=[0.05, 0.6, 0.5]),
+        dict(id=11, label="picture", center=[0.1, 4.0, 1.2], size=[0.05, 0.6, 0.5]),
+        dict(id=12, label="picture", center=[2.0, 5.9, 1.2], size=[0.6, 0.05, 0.5]),
+        dict(id=20, label="clock", center=[0.1, 4.0, 2.1], size=[0.05, 0.4, 0.4]),
+    ]
+    scene = make_scene("wall-vertical", objs)
+    p = compile_utterance("the picture on the wall under the clock", scene)
+    below = call(p, "find_below")
+    assert below.args["target"] == "picture"
+    assert answer(p, scene) == 11
+
+
 def test_conjunction_of_anchors(room):
     p = compile_utterance("the chair near the desk and the door", room)
     anchors = [s.args.get("anchor") for s in p.steps if isinstance(s, CallStep) and s.tool == "find_near"]
@@ -930,3 +948,148 @@ def test_missing_curtains_and_cushions_name_what_they_belong_to():
         dict(id=2, label="pillow", center=[0, 0, 0.9], size=[0.4, 0.4, 0.2]),
     ])
     assert answer(compile_utterance("the cushion", with_pillow), with_pillow) == 2
+
+
+@pytest.mark.parametrize("rear, back", [
+    ("the desk against the rear wall", "the desk against the back wall"),
+    ("the box in the rear left corner", "the box in the back left corner"),
+    ("the chair at the rear", "the chair at the back"),
+])
+def test_rear_is_back(room, rear, back):
+    a, b = compile_utterance(rear, room), compile_utterance(back, room)
+    def plain(p: Program) -> list[dict]:
+        return [{k: v for k, v in s.model_dump().items() if k != "why"} for s in p.steps]
+    assert plain(a) == plain(b)
+    assert "rear" not in a.ignored_words
+
+
+def _kitchen():
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=2, label="table", center=[3.0, 0.0, 0.4], size=[1.0, 1.0, 0.8]),
+        dict(id=10, label="cup", center=[3.1, 0.1, 0.85], size=[0.1, 0.1, 0.1]),
+        dict(id=11, label="cup", center=[2.9, -0.1, 0.85], size=[0.1, 0.1, 0.1]),
+        dict(id=20, label="kitchen counter", center=[0.0, 3.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=21, label="kitchen counter", center=[3.0, 3.0, 0.45], size=[2.0, 0.6, 0.9]),
+        dict(id=30, label="microwave", center=[0.2, 3.0, 1.05], size=[0.5, 0.4, 0.3]),
+    ]
+    return make_scene("kitchen-test", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the table that has several cups on top of it", 2),
+    ("the table near many cups", 2),
+    ("it is a table. it has several cups on it.", 2),
+])
+def test_quantifier_opens_an_anchor(text, expected):
+    scene = _kitchen()
+    p = compile_utterance(text, scene)
+    assert "cups" not in p.ignored_words
+    assert answer(p, scene) == expected
+
+
+def test_appliance_names_the_scenes_appliances():
+    scene = _kitchen()
+    p = compile_utterance("the kitchen counter with appliances on top of it", scene)
+    assert "appliances" not in p.ignored_words
+    assert answer(p, scene) == 20
+
+
+def test_a_written_part_after_with_describes_the_object():
+    # "frame" resolves to the picture class, but "with a silver frame" is the picture's own part: no anchor
+    objs = [
+        dict(id=1, label="picture", center=[0.0, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=2, label="picture", center=[3.0, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=3, label="picture", center=[3.8, 0.05, 1.5], size=[0.6, 0.05, 0.5]),
+        dict(id=10, label="door", center=[0.0, 0.05, 1.0], size=[0.9, 0.1, 0.9]),
+    ]
+    scene = make_scene("frame-part", objs)
+    p = compile_utterance("the picture with a silver frame above the door", scene)
+    assert "find_near" not in tools(p)
+    assert answer(p, scene) == 1
+
+
+def test_an_anchor_relation_that_holds_for_all_of_its_class_keeps_them_all():
+    # every mirror hangs on a wall: "the mirror on the wall" does not single one out, so the sink is below
+    # any mirror (the sink under mirror 21), not below whichever mirror ranks first on the wall
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=20, label="mirror", center=[0.08, 1.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=21, label="mirror", center=[0.1, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=10, label="sink", center=[0.3, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=11, label="sink", center=[2.5, 1.0, 0.8], size=[0.5, 0.5, 0.2]),
+    ]
+    scene = make_scene("any-anchor", objs)
+    p = compile_utterance("the sink is white. it is underneath the mirror on the wall.", scene)
+    assert answer(p, scene) == 10
+
+
+def test_an_anchor_relation_that_holds_for_several_keeps_those():
+    # two of three mirrors hang on the wall: the sink is below either of them (10), not below the one
+    # that ranks first on the wall (20), and never below the free-standing mirror (22)
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=20, label="mirror", center=[0.08, 1.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=21, label="mirror", center=[0.1, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=22, label="mirror", center=[4.0, 4.0, 1.6], size=[0.05, 0.6, 0.8]),
+        dict(id=10, label="sink", center=[0.3, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=11, label="sink", center=[2.5, 1.0, 0.8], size=[0.5, 0.5, 0.2]),
+        dict(id=12, label="sink", center=[4.0, 4.0, 0.8], size=[0.5, 0.5, 0.2]),
+    ]
+    scene = make_scene("any-anchor-some", objs)
+    p = compile_utterance("the sink underneath the mirror on the wall", scene)
+    assert answer(p, scene) == 10
+
+
+@pytest.mark.parametrize("text", ["the bin on the corner of the room", "a bin. placed on the corner of the bathroom.",
+                                  "an orange bin. on the corner of the wall.", "the bin on the corner"])
+def test_on_the_corner_is_a_room_corner_not_on_top(text):
+    # the "on" of "on the corner (of the room)" names no support: no top-most ordering
+    objs = [
+        dict(id=1, label="trash can", center=[0.3, 0.3, 0.3], size=[0.3, 0.3, 0.5]),
+        dict(id=2, label="trash can", center=[2.5, 2.0, 0.9], size=[0.3, 0.3, 0.5]),
+        dict(id=3, label="wall", center=[0.0, 2.5, 1.3], size=[0.1, 5.0, 2.6]),
+        dict(id=4, label="wall", center=[2.5, 0.0, 1.3], size=[5.0, 0.1, 2.6]),
+        dict(id=5, label="table", center=[4.5, 4.5, 0.4], size=[1.0, 1.0, 0.8]),
+    ]
+    scene = make_scene("corner-on", objs)
+    p = compile_utterance(text, scene)
+    assert "order_bottom_to_top" not in tools(p)
+    assert answer(p, scene) == 1
+
+
+@pytest.mark.parametrize("text", ["the ottoman in the middle", "this ottoman is in the center of the room."])
+def test_the_middle_of_two_is_the_one_nearer_the_room_centre(text):
+    objs = [
+        dict(id=1, label="ottoman", center=[0.5, 0.6, 0.2], size=[0.5, 0.5, 0.4]),
+        dict(id=2, label="ottoman", center=[3.1, 2.9, 0.2], size=[0.5, 0.5, 0.4]),
+        dict(id=3, label="wall", center=[0.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=4, label="wall", center=[6.0, 3.0, 1.3], size=[0.1, 6.0, 2.6]),
+        dict(id=5, label="wall", center=[3.0, 0.0, 1.3], size=[6.0, 0.1, 2.6]),
+        dict(id=6, label="wall", center=[3.0, 6.0, 1.3], size=[6.0, 0.1, 2.6]),
+    ]
+    scene = make_scene("middle-of-two", objs)
+    p = compile_utterance(text, scene)
+    assert answer(p, scene) == 2
+
+
+@pytest.mark.parametrize("text, kind", [("this chair is dark. it is facing viewer.",
+                                         "this chair is dark. it is facing the viewer."),
+                                        ("the chair. the back of it is facing the door.",
+                                         "the chair. its back is facing the door.")])
+def test_facing_phrases_without_determiner(room, text, kind):
+    a, b = compile_utterance(text, room), compile_utterance(kind, room)
+    assert tools(a) == tools(b)
+    assert "viewer" not in a.ignored_words
+
+
+def test_middle_of_the_room_after_an_anchor_locates_the_anchor(room):
+    from sort3d.language.compiler import compile_debug
+
+    p, parse, _ = compile_debug("the leftmost chair by the desk in the middle of the room", room)
+    assert parse.target is not None
+    assert [m.kind for m in parse.target.mods] == ["near"]
+    assert [m.kind for m in parse.target.mods[0].anchors[0].mods] == ["middle"]
+    assert "rank_within_group" not in tools(p)  # no "middle" ordering of the chairs
+    p2, parse2, _ = compile_debug("the chair in the middle of the room", room)
+    assert parse2.target is not None and [m.kind for m in parse2.target.mods] == ["middle"]

@@ -32,7 +32,7 @@ from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -122,6 +122,12 @@ def _relates_to_own_class(plan: ConstraintPlan, m: Mention) -> bool:
     """Is the noun phrase related to another member of its own class ("the door next to the other door")?"""
     return any(isinstance(it, RelationConstraint) and any(a.head == m.head for a in it.mod.anchors)
                for it in plan.items)
+
+
+# parts named as written that the noun index maps to an object class ("with a silver frame" is not a picture,
+# "with black handles", "with a lid", "on wheels"): after "with" / "has" they describe the object
+_WRITTEN_PARTS = {"frame", "frames", "handle", "handles", "knob", "knobs", "lid", "lids", "wheel", "wheels", "trim",
+                  "rim", "border", "legs"}
 
 
 def _half(n: int | None) -> int | None:
@@ -407,6 +413,13 @@ class _Compiler:
             return VarRef(var=var, take=h if h else None)
         if index != 0 and ids:
             return [_index_into(ids, index)]
+        if not (m.attrs or m.neg_attrs) and plan.items and not any(it.is_ordering for it in plan.items):
+            h = self.b.holds(var)
+            if h and h > 1:
+                # "underneath the mirror on the wall" with every mirror on a wall: a relation (no ordering)
+                # says which objects qualify, not which one is meant, so any that qualify is the anchor (not
+                # the first of them in the relation's ranking)
+                return VarRef(var=var, take=h)
         return VarRef(var=var, take=1)
 
     # -------------------------------------------------------------- noun phrases
@@ -834,7 +847,8 @@ class _Compiler:
             return (out, _ord_index(rc.ordinal, 0)) if out else None
         anchors = list(rc.mod.anchors)
         if kind in {"with", "has_on", "contains"} and anchors and all(
-                a.head and a.head.split()[-1] in PART_WORDS for a in anchors):
+                a.head and a.head.split()[-1] in PART_WORDS
+                or kind == "with" and a.words and a.words[-1] in _WRITTEN_PARTS for a in anchors):
             # "the chair has a cream colored seat", "with a black back": a part of the target describes it
             self.notes.append(f"relation {rc.why!r} names a part of the object; not an anchor")
             self.understood.update(w for a in anchors for w in a.words)
@@ -1032,6 +1046,15 @@ class _Compiler:
             return (out, 0) if out else None
         ordinal = rc.ordinal
         of_room = room_only or any(w in ROOM_WORDS for w in rc.mod.words)  # "in the middle of the room"
+        ids2 = self.b.ids_of(target) if idx == "middle" and not ordinal and not self.view_kwargs() else None
+        if ids2 is not None and len(ids2) == 2:
+            # "the ottoman in the middle", "the coffee table in the center of the room" with two of them: two
+            # objects have no middle one, so the middle is the room's (the one nearer the room centre)
+            rows = self.scene.indices(ids2)
+            d = np.hypot(*(self.scene.centers[rows, :2] - room_centre(self.scene)[None, :]).T)
+            order = [ids2[k] for k in np.argsort(d, kind="stable")]
+            out = self.b.call("intersect", {"target": order, "other": target}, rc.why + " (of the room: nearer its centre)")
+            return (out, 0) if out else None
         if idx == "middle" and not ordinal and not of_room and not self.view_kwargs():
             # "the bed in the middle" (of its group, not of the room) with no viewpoint: the member with
             # others on both sides along the group's main axis

@@ -37,11 +37,11 @@ PART_WORDS = {"headboard", "foot", "foot board", "footboard", "head", "side", "e
 _POSITION_ADJ: dict[str, tuple[str, int | str]] = {
     "top": ("bottom", -1), "bottom": ("bottom", 0), "left": ("left", 0), "right": ("left", -1),
     "middle": ("left", "middle"), "center": ("left", "middle"), "centre": ("left", "middle"),
-    "front": ("front", 0), "back": ("front", -1), "far": ("front", -1),
+    "front": ("front", 0), "back": ("front", -1), "rear": ("front", -1), "far": ("front", -1),
 }
 _POSITION_TOKENS = set(_POSITION_ADJ) | {"side", "hand", "most"}
 _POSITION_KIND = {"top": "top", "bottom": "bottom", "left": "left", "right": "right", "middle": "middle",
-                  "center": "middle", "centre": "middle", "front": "front", "back": "behind"}
+                  "center": "middle", "centre": "middle", "front": "front", "back": "behind", "rear": "behind"}
 # group nouns: "a roll of", "a stack of", "a pile of", "a row of", "a set of" name their members
 GROUP_WORDS = {"roll", "stack", "pile", "row", "set", "bunch", "group", "pair", "collection", "cluster", "heap",
                "line", "column", "series", "bundle", "ream"}
@@ -56,6 +56,7 @@ _NP_START = {K.DET, K.ATTR, K.NOUN, K.PRON, K.NUM, K.SUP, K.ORD}
 _BETWEEN_KINDS = {"between", "middle"}
 _SIDE_WORDS = {"side", "half"}  # "on the far side", "on this half of the room"
 _PRENOUN_FILLERS = {"single", "only", "same", "whole", "entire", "own", "several", "many", "few"}
+_QUANTIFIERS = {"several", "many", "few", "lots", "multiple"}  # may open an anchor noun phrase (plural)
 _ONTO_WORDS = {"on", "at", "along", "against", "by", "near"}  # "on the right wall": a position word before the noun
 _PART_FILLERS = {"side", "part", "portion", "section", "half", "end", "corner", "edge"}
 _PART_SHAPES = {"short", "long", "narrow", "wide"}  # "the short side of the table": the side's, not the table's
@@ -78,6 +79,9 @@ _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame"
 _ENTER_LEAD = {"through", "by", "from", "at", "via", "into", "in"}
 _ORDINAL_GAP = {"from", "to", "on", "of", "the", "one", "in", "at", "your", "my", "counting", "starting"}
 _STRUCTURES = {"wall", "floor", "ceiling"}
+# a wall spans floor to ceiling: "on the wall under a picture", "on a wall over the couch" say where the
+# target is on it, so a vertical relation after a structure anchor constrains the target, not the wall
+_VERTICAL_KINDS = {"above", "below"}
 _SIDE_OPENERS = {"keeping", "keep", "having", "put", "putting", "place", "placing"}  # "keeping the door on your left"
 _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 # "below it is a copier": the object named after "it is" stands in the relation to the target, so the target
@@ -298,7 +302,7 @@ class _Parser:
                 m.ordinal = _int(ch.value)
                 seen_any = True
             elif k == K.FILL and ch.word in _PRENOUN_FILLERS and self._noun_follows(j + 1):
-                pass  # "the 2 single armchairs", "the only chair": no content, the noun follows
+                m.plural = m.plural or ch.word in _QUANTIFIERS  # "the 2 single armchairs", "the only chair": no content, the noun follows
             elif k in {K.UNK, K.FILL} and seen_any and ch.word in _STYLE_WORDS and self.kind_at(j + 1) == K.PRON:
                 pass  # "the large sized one": a style word between the modifiers and "one"
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
@@ -473,7 +477,9 @@ class _Parser:
             self.mark(self.i)
             self.i += 1
         nxt = self.peek()
-        if nxt is None or nxt.kind not in _NP_START | {K.UNK}:
+        if nxt is None or nxt.kind not in _NP_START | {K.UNK} and not (
+                nxt.kind == K.FILL and nxt.word in _QUANTIFIERS and self._noun_follows(self.i + 1)):
+            # ("has several appliances on top", "near many chairs": a quantifier opens the anchor)
             self.i = save
             return None
         j = self.i
@@ -596,13 +602,19 @@ class _Parser:
             mod.kind = "near"  # "on the end of the table", "at the foot of the bed": by that part of it
         if mod.kind == "near" and anchors and anchors[0].part in _PART_KINDS:
             mod.kind = _PART_KINDS[anchors[0].part]  # "on the end of the table", "at the long side of the desk"
-        if kind == "corner" and ch.toks[-1] == "of" and anchors and anchors[0].head \
-                and not self._room_mention(anchors[0]):
-            mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+        if kind == "corner":
             prev = self._rel_mod
-            if prev is not None and prev[1].kind == "on" and not prev[1].anchors \
-                    and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx)):
-                mod.kind = "on"  # "on the corner of the desk": on the desk
+            bare_on = prev is not None and prev[1].kind == "on" and not prev[1].anchors \
+                and all(self.c[q].kind == K.DET for q in range(prev[0] + 1, rel_idx))
+            if ch.toks[-1] == "of" and anchors and anchors[0].head and not self._room_mention(anchors[0]) \
+                    and anchors[0].head not in _STRUCTURES:
+                mod.kind = "near"  # "at the corner of the table": by that part of the table, not a room corner
+                if bare_on:
+                    mod.kind = "on"  # "on the corner of the desk": on the desk
+            elif ch.toks[-1] == "of" and anchors and anchors[0].head in _STRUCTURES:
+                anchors.clear()  # "on the corner of the wall": a corner of the room
+            if bare_on and prev is not None:
+                # the "on" of "on the corner (of the room / desk)" is part of the phrase, no "on top" ordering
                 for mods in (self.p.target.mods if self.p.target is not None else [], self.pending):
                     if prev[1] in mods:
                         mods.remove(prev[1])
@@ -934,7 +946,8 @@ class _Parser:
             prev = self._anchor_before
             if prev is not None and prev.head and prev is not t and (
                     mod.kind in _DESCRIBING_KINDS or prev is self._loose
-                    or prev.view_index is None and self._class_count(prev.head) > 1):
+                    or prev.view_index is None and self._class_count(prev.head) > 1
+                    and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):
                 host = prev
         host.mods.append(mod)
 
@@ -1065,10 +1078,17 @@ class _Parser:
         if role == "center" and ch.word in {"in", "at"} and not self._view_follows():
             # "the chair in the middle of the room" (a location, not where the observer stands); plain "in
             # the room" says nothing
+            after = self.last_anchor if self.last_anchor is not None and self.last_anchor_end == self.i else None
             self.mark(self.i)
             self.i += 1
             if set(ch.toks) & {"middle", "center", "centre"}:
-                self.attach(Mod(kind="middle", words=list(ch.toks), pos=self.next_pos()), False)
+                mod = Mod(kind="middle", words=list(ch.toks), pos=self.next_pos())
+                if after is not None and after is not self.p.target and after.head and after.view_index is None:
+                    # "the chair around the table in the middle of the room": the room's middle locates the
+                    # table (the chairs stand around it); with one table it says nothing more
+                    after.mods.append(mod)
+                else:
+                    self.attach(mod, False)
             return
         if role == "back_to" and ch.word == "facing" and not self.clause_start():
             self.c[self.i] = replace(ch, kind=K.REL, value="back_to")  # "the chair facing away from the desk"
