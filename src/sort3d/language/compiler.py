@@ -623,6 +623,18 @@ class _Compiler:
         ids_all = self.b.ids_of(cur)
         if not ids_all or len(ids_all) < 2:
             return None
+        results, attr_var = self._constraint_results(plan, cur, m, plan.items)
+        if len(results) < 2:
+            return results[-1] if results else None
+        order = self._joint_order(results, ids_all, attr_var)
+        out = self.b.call("intersect", {"target": order, "other": cur},
+                          f"all {len(results)} constraints together (joint score)")
+        return (out, 0) if out else None
+
+    def _constraint_results(self, plan: ConstraintPlan, cur: Any, m: Mention, items: tuple[Constraint, ...]
+                            ) -> tuple[list[tuple[str, int | str]], str | None]:
+        """Each constraint run on the candidates ``cur``: the attribute filter first (its variable is also
+        returned, for the tie-aware rank credit), then ``items``; constraints that give nothing are left out."""
         results: list[tuple[str, int | str]] = []
         attr_var = None
         if plan.attrs:
@@ -631,16 +643,11 @@ class _Compiler:
             if out is not None:
                 results.append((out, 0))
                 attr_var = out
-        for it in plan.items:
+        for it in items:
             got = self.constraint_step(it, cur, m)
             if got is not None:
                 results.append(got)
-        if len(results) < 2:
-            return results[-1] if results else None
-        order = self._joint_order(results, ids_all, attr_var)
-        out = self.b.call("intersect", {"target": order, "other": cur},
-                          f"all {len(results)} constraints together (joint score)")
-        return (out, 0) if out else None
+        return results, attr_var
 
     def _joint_scores(self, results: list[tuple[str, int | str]], ids_all: list[int],
                       attr_var: str | None = None) -> tuple[dict[int, float], dict[int, int]]:
@@ -692,19 +699,8 @@ class _Compiler:
         ids_all = self.b.ids_of(cur)
         if not ids_all or len(ids_all) <= size:
             return cur
-        results: list[tuple[str, int | str]] = []
-        attr_var = None
-        if plan.attrs:
-            out = self.b.call("filter_attributes", {"target": cur, "attributes": list(plan.attrs)},
-                              " ".join(plan.attrs))
-            if out is not None:
-                results.append((out, 0))
-                attr_var = out
         items = plan.soft if items is None else items
-        for it in items:
-            got = self.constraint_step(it, cur, m)
-            if got is not None:
-                results.append(got)
+        results, attr_var = self._constraint_results(plan, cur, m, items)
         score, nheld = self._joint_scores(results, ids_all, attr_var)
         order = sorted(ids_all, key=lambda i: -score[i])
         best = max(nheld.values())
