@@ -328,6 +328,7 @@ def test_two_relations(room):
         ("the tallest chair", "order_smallest_to_largest", -1),
         ("the highest box", "order_bottom_to_top", -1),
         ("the lowest box", "order_bottom_to_top", 0),
+        ("the elevated box", "order_bottom_to_top", -1),  # raised above its peers = the highest
         ("the third closest chair to the door", "order_by_distance", 2),
         ("the chair that is second closest to the door", "order_by_distance", 1),
         ("the last chair on the left", "order_left_to_right", -1),  # the far end (issue 8)
@@ -342,6 +343,7 @@ def test_ordinals_and_superlatives(room, text, tool, index):
 def test_superlative_answers(room):
     assert answer(compile_utterance("the largest box", room), room) == 92
     assert answer(compile_utterance("the box at the very top", room), room) == 91
+    assert answer(compile_utterance("the elevated box", room), room) == 91
     assert answer(compile_utterance("the second closest chair to the door", room), room) == 2
     assert answer(compile_utterance("the furthest chair from the door", room), room) == 1
 

@@ -80,7 +80,7 @@ SUPERLATIVES: dict[str, tuple[str, int]] = {
     "skinnier": ("footprint", 0), "skinniest": ("footprint", 0),
     "highest": ("bottom", -1), "higher": ("bottom", -1), "upper": ("bottom", -1), "uppermost": ("bottom", -1),
     "topmost": ("bottom", -1), "lowest": ("bottom", 0), "lower": ("bottom", 0), "lowermost": ("bottom", 0),
-    "bottommost": ("bottom", 0),
+    "bottommost": ("bottom", 0), "elevated": ("bottom", -1),
     "leftmost": ("left", 0), "rightmost": ("left", -1), "left most": ("left", 0), "right most": ("left", -1),
     "frontmost": ("front", 0), "backmost": ("front", -1), "rearmost": ("front", -1),
 }
