@@ -796,3 +796,18 @@ def test_a_member_of_the_class_related_to_it_is_another_one(room):
     of it), not a second mention of the target."""
     p = parse_of("this is a lamp. there is a lamp to the left of it.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["lamp"])]
+
+
+def test_the_size_of_flat_panels_is_their_face_not_their_depth():
+    # an open door's box is deep, a closed one thin: "the smallest of the doors" compares the door leaves
+    sc = make_scene("doors", [
+        dict(id=1, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.08, 1.95]),
+        dict(id=2, label="door", center=[3.0, 0.0, 1.0], size=[0.22, 0.55, 1.9]),
+        dict(id=3, label="door", center=[6.0, 0.0, 1.0], size=[0.9, 0.08, 2.0]),
+        dict(id=4, label="box", center=[0.0, 2.0, 0.2], size=[0.3, 0.3, 0.3]),
+        dict(id=5, label="box", center=[1.0, 2.0, 0.2], size=[0.5, 0.3, 0.3]),
+    ])
+    assert answer("the smallest of the doors", sc) == 2
+    assert answer("the largest door", sc) == 3
+    # solid objects keep their volume
+    assert answer("the smallest box", sc) == 4

@@ -68,6 +68,7 @@ JOINT_RANK_WEIGHT = 0.5  # joint scoring: a constraint's rank counts up to half 
 # the one object of the speaker's class keeps this prior: a label variant replaces it only when it holds for
 # strictly more of the description's relations
 VARIANT_PRIOR = 0.5
+FLAT_DEPTH = 0.3  # metres: a candidate thinner than this (and than half its next side) is a flat panel
 
 _SIZE_METRIC = {"volume": "volume", "height": "height", "length": "length", "footprint": "footprint",
                 "largest_face": "largest_face"}
@@ -810,9 +811,21 @@ class _Compiler:
             return self.order_step("left", it.index, target, f"ordinal {it.k}")
         return None
 
+    def _mostly_flat(self, target: Any) -> bool:
+        """Most candidates are flat panels (doors, pictures, windows, boards: the thinnest side under FLAT_DEPTH
+        and under half the next one): "the smallest of the doors" compares their faces, since a flat scan's
+        depth (an open door's swing, a frame's thickness) says nothing of its size."""
+        ids = self.b.ids_of(target)
+        if not ids or len(ids) < 2:
+            return False
+        sz = np.sort(self.scene.aabb_size[self.scene.indices(ids)], axis=1)
+        flat = (sz[:, 0] < FLAT_DEPTH) & (sz[:, 0] < 0.5 * sz[:, 1])
+        return bool(2 * int(flat.sum()) > len(ids))
+
     def order_step(self, key: str, idx: int | str, target: Any, why: str) -> Step | None:
         if key in _SIZE_METRIC:
-            out = self.b.call("order_smallest_to_largest", {"target": target, "metric": _SIZE_METRIC[key]}, why)
+            metric = "largest_face" if key == "volume" and self._mostly_flat(target) else _SIZE_METRIC[key]
+            out = self.b.call("order_smallest_to_largest", {"target": target, "metric": metric}, why)
         elif key == "bottom":
             out = self.b.call("order_bottom_to_top", {"target": target}, why)
         elif key in {"left", "front"}:
