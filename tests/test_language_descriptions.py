@@ -811,3 +811,27 @@ def test_the_size_of_flat_panels_is_their_face_not_their_depth():
     assert answer("the largest door", sc) == 3
     # solid objects keep their volume
     assert answer("the smallest box", sc) == 4
+
+
+def test_with_an_object_in_front_of_it_or_behind_it_is_beside_the_target():
+    # "the table with the chair in front of it": the chair is at the table (its own front, which the scene
+    # does not record), not the viewer's front-most chair nor a relation of the chair
+    sc = make_scene("with-front", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="chair", center=[4.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[-2.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="door", center=[5.5, -1.2, 1.0], size=[0.9, 0.06, 2.0]),
+        dict(id=6, label="door", center=[-6.0, -3.0, 1.0], size=[0.9, 0.06, 2.0]),
+        dict(id=7, label="plant", center=[-1.0, 0.0, 0.4], size=[0.4, 0.4, 0.8]),
+    ])
+    assert answer("the table with the chair in front of it", sc) == 2
+    assert answer("the table with a plant behind it", sc) == 1
+    assert answer("the door has a chair in front of it", sc) == 5
+    for text in ("the table with the chair in front of it", "the door has a chair in front of it",
+                 "the table with a plant behind it"):
+        p = parse_of(text, sc)
+        assert [m.kind for m in p.target.mods] == ["near"], text
+        assert p.target.mods[0].anchors[0].mods == [], text  # the chair is not ranked front to back
+        steps = compile_utterance(text, sc).steps
+        assert [s.tool for s in steps if s.op == "call"] == ["find_near"], text

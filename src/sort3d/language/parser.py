@@ -858,10 +858,13 @@ class _Parser:
         """"on its left", "to its right", "to it's front": the side word (consumed), else None."""
         j = self.i
         ch = self.c[j] if j < len(self.c) else None
-        if ch is not None and ch.kind == K.REL and ch.value in {"left", "right", "front", "behind"} \
-                and ch.toks[0] in {"to", "on"} and len(ch.toks) > 2:
-            # "with a desk to the left of it", "has a pillow to the right"
-            if ch.toks[-1] == "of":
+        if ch is not None and ch.kind == K.REL and (
+                (ch.value in {"left", "right", "front", "behind"} and ch.toks[0] in {"to", "on"} and len(ch.toks) > 2)
+                or (ch.value == "front" and ch.toks == ("in", "front", "of"))
+                or (ch.value == "behind" and ch.toks == ("behind",))):
+            # "with a desk to the left of it", "has a pillow to the right", "with a chair in front of it", "with a
+            # plant behind it" (these two only with "it": "in front of the desk" names another anchor)
+            if ch.toks[-1] in {"of", "behind"}:
                 if self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "its"}:
                     return None
                 j += 1
