@@ -835,3 +835,21 @@ def test_with_an_object_in_front_of_it_or_behind_it_is_beside_the_target():
         assert p.target.mods[0].anchors[0].mods == [], text  # the chair is not ranked front to back
         steps = compile_utterance(text, sc).steps
         assert [s.tool for s in steps if s.op == "call"] == ["find_near"], text
+
+
+def test_with_an_object_under_or_above_it_puts_the_target_on_the_other_side():
+    # "the table with a box under it": the table is above the box (not the lowest box, then near it)
+    sc = make_scene("with-under", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="box", center=[4.0, 0.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=4, label="box", center=[-2.0, 3.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=5, label="picture", center=[0.0, 0.4, 1.6], size=[0.6, 0.05, 0.5]),
+        dict(id=6, label="picture", center=[-6.0, 0.4, 1.6], size=[0.6, 0.05, 0.5]),
+    ])
+    assert answer("the table with a box under it", sc) == 2
+    assert answer("the table with a picture above it", sc) == 1
+    tools_of = [s.tool for s in compile_utterance("the table with the box beneath it", sc).steps if s.op == "call"]
+    assert tools_of == ["find_above"]
+    tools_of = [s.tool for s in compile_utterance("the table with a box next to it", sc).steps if s.op == "call"]
+    assert tools_of == ["find_near"]

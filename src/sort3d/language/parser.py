@@ -582,7 +582,8 @@ class _Parser:
                 # frame); another of its own class there ranks the target to the other side ("it has another
                 # chair on its right": the target is left of it)
                 t = self.p.target
-                if t is not None and anchors[0].head == t.head and side in _INVERSE_KIND:
+                if side in {"above", "below"} or (t is not None and anchors[0].head == t.head and side in _INVERSE_KIND):
+                    # ("the table with a box under it": the target is above the box)
                     mod.kind = _INVERSE_KIND[side]
                 else:
                     mod.kind = "near"
@@ -861,10 +862,12 @@ class _Parser:
         if ch is not None and ch.kind == K.REL and (
                 (ch.value in {"left", "right", "front", "behind"} and ch.toks[0] in {"to", "on"} and len(ch.toks) > 2)
                 or (ch.value == "front" and ch.toks == ("in", "front", "of"))
-                or (ch.value == "behind" and ch.toks == ("behind",))):
+                or (ch.value == "behind" and ch.toks == ("behind",))
+                or (ch.value in {"above", "below", "near"} and self.kind_at(j + 1) == K.PRON)):
             # "with a desk to the left of it", "has a pillow to the right", "with a chair in front of it", "with a
-            # plant behind it" (these two only with "it": "in front of the desk" names another anchor)
-            if ch.toks[-1] in {"of", "behind"}:
+            # plant behind it", "with a box under it", "with a lamp next to it" (all but the first two only with
+            # "it": "in front of the desk" names another anchor)
+            if ch.toks[-1] in {"of", "behind"} or ch.value in {"above", "below", "near"}:
                 if self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "its"}:
                     return None
                 j += 1
