@@ -796,3 +796,60 @@ def test_a_member_of_the_class_related_to_it_is_another_one(room):
     of it), not a second mention of the target."""
     p = parse_of("this is a lamp. there is a lamp to the left of it.", room)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("right", ["lamp"])]
+
+
+def test_the_size_of_flat_panels_is_their_face_not_their_depth():
+    # an open door's box is deep, a closed one thin: "the smallest of the doors" compares the door leaves
+    sc = make_scene("doors", [
+        dict(id=1, label="door", center=[0.0, 0.0, 1.0], size=[0.9, 0.08, 1.95]),
+        dict(id=2, label="door", center=[3.0, 0.0, 1.0], size=[0.22, 0.55, 1.9]),
+        dict(id=3, label="door", center=[6.0, 0.0, 1.0], size=[0.9, 0.08, 2.0]),
+        dict(id=4, label="box", center=[0.0, 2.0, 0.2], size=[0.3, 0.3, 0.3]),
+        dict(id=5, label="box", center=[1.0, 2.0, 0.2], size=[0.5, 0.3, 0.3]),
+    ])
+    assert answer("the smallest of the doors", sc) == 2
+    assert answer("the largest door", sc) == 3
+    # solid objects keep their volume
+    assert answer("the smallest box", sc) == 4
+
+
+def test_with_an_object_in_front_of_it_or_behind_it_is_beside_the_target():
+    # "the table with the chair in front of it": the chair is at the table (its own front, which the scene
+    # does not record), not the viewer's front-most chair nor a relation of the chair
+    sc = make_scene("with-front", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="chair", center=[4.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[-2.0, 3.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="door", center=[5.5, -1.2, 1.0], size=[0.9, 0.06, 2.0]),
+        dict(id=6, label="door", center=[-6.0, -3.0, 1.0], size=[0.9, 0.06, 2.0]),
+        dict(id=7, label="plant", center=[-1.0, 0.0, 0.4], size=[0.4, 0.4, 0.8]),
+    ])
+    assert answer("the table with the chair in front of it", sc) == 2
+    assert answer("the table with a plant behind it", sc) == 1
+    assert answer("the door has a chair in front of it", sc) == 5
+    for text in ("the table with the chair in front of it", "the door has a chair in front of it",
+                 "the table with a plant behind it"):
+        p = parse_of(text, sc)
+        assert [m.kind for m in p.target.mods] == ["near"], text
+        assert p.target.mods[0].anchors[0].mods == [], text  # the chair is not ranked front to back
+        steps = compile_utterance(text, sc).steps
+        assert [s.tool for s in steps if s.op == "call"] == ["find_near"], text
+
+
+def test_with_an_object_under_or_above_it_puts_the_target_on_the_other_side():
+    # "the table with a box under it": the table is above the box (not the lowest box, then near it)
+    sc = make_scene("with-under", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="box", center=[4.0, 0.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=4, label="box", center=[-2.0, 3.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=5, label="picture", center=[0.0, 0.4, 1.6], size=[0.6, 0.05, 0.5]),
+        dict(id=6, label="picture", center=[-6.0, 0.4, 1.6], size=[0.6, 0.05, 0.5]),
+    ])
+    assert answer("the table with a box under it", sc) == 2
+    assert answer("the table with a picture above it", sc) == 1
+    tools_of = [s.tool for s in compile_utterance("the table with the box beneath it", sc).steps if s.op == "call"]
+    assert tools_of == ["find_above"]
+    tools_of = [s.tool for s in compile_utterance("the table with a box next to it", sc).steps if s.op == "call"]
+    assert tools_of == ["find_near"]
