@@ -336,7 +336,8 @@ def test_odd_documents_still_draw(page, tmp_path):
 
 def test_between_answer_highlights_both_anchors(page, tmp_path):
     scene = load_demo_scene()
-    r = ground(scene, "the chair between the bed and the desk").to_dict()
+    # "the white table": the demo has two tables, so a bare "the desk" leaves the anchor pair open
+    r = ground(scene, "the chair between the bed and the white table").to_dict()
     step = next(t for t in r["trace"] if t["op"] == "call" and t["tool"] == "find_between")
     pair = step["evidence"][0]["anchor_ids"]
     f = write_standalone(tmp_path / "b.html", scene_to_dict(scene), [r])

@@ -51,7 +51,21 @@ def hex_rgb(v: int) -> tuple[int, int, int]:
 
 
 def pixels_near(page: Any, xy: tuple[float, float], radius: int = 4) -> list[tuple[int, int, int]]:
-    """RGB pixels of a real screenshot in a (2r+1)^2 window around a client point."""
+    """RGB pixels of a real screenshot in a (2r+1)^2 window around a client point.
+
+    The canvas clears to #f4f5f7, never pure white: a window that is all (255, 255, 255) is the page
+    behind a canvas the compositor has not painted yet (seen on a loaded machine with SwiftShader), so
+    the screenshot is taken again, up to 2 s, before the pixels are returned."""
+    out: list[tuple[int, int, int]] = []
+    for _ in range(10):
+        out = _screenshot_pixels(page, xy, radius)
+        if any(p != (255, 255, 255) for p in out):
+            break
+        page.wait_for_timeout(200)
+    return out
+
+
+def _screenshot_pixels(page: Any, xy: tuple[float, float], radius: int) -> list[tuple[int, int, int]]:
     from PIL import Image
 
     page.evaluate("sort3dView.renderNow()")  # draw the current state right before the screenshot
