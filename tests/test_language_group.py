@@ -199,3 +199,24 @@ def test_the_others_count_is_not_the_group():
     p, parse, _ = compile_debug("the monitor in the middle of the other two", s)
     assert parse.target.number is None
     assert execute(p, s).target_id == 12
+
+
+def _two_tables_scene():
+    objs = [
+        # a floor 6 x 6 m centred at the origin; table 1 by the wall, table 2 in the middle of the room
+        dict(id=30, label="floor", center=[0.0, 0.0, 0.0], size=[6.0, 6.0, 0.05]),
+        dict(id=1, label="table", center=[2.4, 2.4, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=2, label="table", center=[0.1, 0.0, 0.4], size=[1.0, 0.8, 0.8]),
+    ]
+    return make_scene("two-tables", objs)
+
+
+@pytest.mark.parametrize("text, want", [
+    ("there is a wooden table. placed in the middle of the room.", 2),
+    ("the table is placed in the center of the room.", 2),
+])
+def test_verb_in_before_the_middle_of_the_room_is_a_location(text, want):
+    # the "in" of "placed in" opens the room-middle phrase (the table nearer the room centre), not a
+    # containment relation with no anchor
+    got, _prog = _answer(text, _two_tables_scene())
+    assert got == want

@@ -204,6 +204,15 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             out.append(ch)
             i += len(ch.toks)
             continue
+        if ch is not None and ch.kind == K.REL and len(ch.toks) >= 2 and ch.toks[-1] in {"in", "at"}:
+            # "placed in the middle of the room", "set at the center of the room": the verb's "in" opens the
+            # room-middle location (read by the parser as a place), not a containment relation with no anchor
+            j = i + len(ch.toks) - 1
+            lv = _longest(toks, j, VIEW_PHRASES, MAX_VIEW_LEN, 2)
+            if lv > 1 and VIEW_PHRASES[tuple(toks[j:j + lv])] == "center":
+                out.append(Chunk(K.FILL, tuple(toks[i:j]), None, i))
+                i = j
+                continue
         if ch is not None:
             out.append(ch)
             i += len(ch.toks)
