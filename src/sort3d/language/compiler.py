@@ -30,6 +30,7 @@ import numpy as np
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident
+from ..scene.geometry import pairwise_center_distance
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
 from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
@@ -720,8 +721,8 @@ class _Compiler:
         """The ``size`` members of ``pool`` standing closest together: each member with its ``size - 1``
         nearest (centre distance on the floor), the group with the smallest sum of pairwise distances
         (then the best joint score). Returned in ``pool`` order."""
-        xy = self.scene.centers[self.scene.indices(pool)][:, :2]
-        d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+        rows = self.scene.indices(pool)
+        d = pairwise_center_distance(self.scene, rows, rows, dims=2)
         best_key: tuple[float, float] | None = None
         best: list[int] = pool[:size]
         for k in range(len(pool)):

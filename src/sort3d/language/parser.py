@@ -192,6 +192,12 @@ class _Parser:
         prev = self.c[self.i - 1] if self.i else None
         return prev is not None and prev.kind in {K.DET, K.ATTR}
 
+    def _past_dets(self, j: int) -> int:
+        """The first chunk index at or after ``j`` that is not a determiner."""
+        while self.kind_at(j) == K.DET:
+            j += 1
+        return j
+
     def skip_fill(self) -> None:
         while self.i < len(self.c) and self.c[self.i].kind == K.FILL and self.c[self.i].word not in VIEW_OPENERS:
             self.mark(self.i)
@@ -482,9 +488,7 @@ class _Parser:
             # ("has several appliances on top", "near many chairs": a quantifier opens the anchor)
             self.i = save
             return None
-        j = self.i
-        while self.kind_at(j) == K.DET:
-            j += 1
+        j = self._past_dets(self.i)
         if self.kind_at(j) == K.PRON and self.c[j].word in {"one", "ones"} and not self._noun_follows(j + 1):
             self.i = save
             return None  # "the middle one": not an anchor ("on one wall" is)
@@ -641,15 +645,12 @@ class _Parser:
     def _to_the_corner(self, mod: Mod) -> bool:
         """"the one closest to the corner", "further from the corner (of the room)": ranked by the distance to
         the nearest room corner (a ``corner`` relation; "farther" reads it from its far end)."""
-        j = self.i
-        while self.kind_at(j) == K.DET:
-            j += 1
+        j = self._past_dets(self.i)
         if self.kind_at(j) != K.REL or self.c[j].value != "corner" or j == self.i:
             return False
         k = j + 1
         if self.c[j].toks[-1] == "of":  # "the corner of the room" (a corner of an object is no room corner)
-            while self.kind_at(k) == K.DET:
-                k += 1
+            k = self._past_dets(k)
             if self.kind_at(k) != K.NOUN or self.c[k].word.split()[-1] not in lx.ROOM_WORDS:
                 return False
             k += 1

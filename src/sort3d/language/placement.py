@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..scene.geometry import to_box_local_xy
 from ..scene.model import Scene
 
 __all__ = ["MIN_ELONGATION", "NEAR_GAP", "TUCKED_DEPTH", "end_order", "tucked_order"]
@@ -32,19 +33,22 @@ TUCKED_DEPTH = 0.2  # metres: a tucked-in object's centre is at most this far ou
 MIN_ELONGATION = 1.25  # length / width below which a footprint has no ends
 
 
+def _long_short(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T, A) signed offsets of the targets' centres along each anchor's long axis and across it, in the
+    anchor's box frame."""
+    x, y = to_box_local_xy(scene.centers[t_rows, 0][:, None], scene.centers[t_rows, 1][:, None],
+                           scene.obb_center[a_rows, :2][None], scene.obb_heading[a_rows][None])
+    long_x = (scene.obb_size[a_rows, 0] >= scene.obb_size[a_rows, 1])[None]
+    return np.where(long_x, x, y), np.where(long_x, y, x)
+
+
 def _local(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Targets in each anchor's box frame: (T, A) |offset along the long axis|, |offset across it|,
     the half length and half width (A,), and (T, A) footprint gaps along and across (negative inside)."""
-    c = scene.centers[t_rows, :2][:, None, :] - scene.obb_center[a_rows, :2][None]  # (T, A, 2)
-    h = scene.obb_heading[a_rows]
-    cos, sin = np.cos(h)[None], np.sin(h)[None]
-    x = c[..., 0] * cos + c[..., 1] * sin
-    y = -c[..., 0] * sin + c[..., 1] * cos
+    along, across = _long_short(scene, t_rows, a_rows)
+    u, v = np.abs(along), np.abs(across)
     sx, sy = scene.obb_size[a_rows, 0] / 2.0, scene.obb_size[a_rows, 1] / 2.0
-    long_x = sx >= sy
-    u = np.abs(np.where(long_x[None], x, y))
-    v = np.abs(np.where(long_x[None], y, x))
     hl, hw = np.maximum(sx, sy), np.minimum(sx, sy)
     # the target's own half extents shrink the gaps (a chair's centre is half a chair away from its edge)
     t_half = np.minimum(scene.obb_size[t_rows, 0], scene.obb_size[t_rows, 1])[:, None] / 2.0
@@ -95,12 +99,7 @@ def end_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], side: 
 
 def _end_sign(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> np.ndarray:
     """(T, A) +1 / -1: on which half of each anchor's long axis each target's centre lies."""
-    c = scene.centers[t_rows, :2][:, None, :] - scene.obb_center[a_rows, :2][None]
-    h = scene.obb_heading[a_rows]
-    sx, sy = scene.obb_size[a_rows, 0], scene.obb_size[a_rows, 1]
-    x = c[..., 0] * np.cos(h)[None] + c[..., 1] * np.sin(h)[None]
-    y = -c[..., 0] * np.sin(h)[None] + c[..., 1] * np.cos(h)[None]
-    return np.where(np.where((sx >= sy)[None], x, y) >= 0, 1.0, -1.0)
+    return np.where(_long_short(scene, t_rows, a_rows)[0] >= 0, 1.0, -1.0)
 
 
 def tucked_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], out: bool = False

@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...scene import observer as vp
-from ...scene.geometry import safe_div
+from ...scene.geometry import pairwise_aabb_distance, safe_div
 from ...scene.model import Scene
 from ...scene.observer import ViewerFrame
 from ..registry import ObjRef, ToolError, ToolResult, register, resolve_ref
@@ -131,14 +131,6 @@ def _side_evidence(scene: Scene, anchor: int, targets: np.ndarray, toward: np.nd
     }
 
 
-def _footprint_gap(scene: Scene, rows: np.ndarray, anchor: int) -> np.ndarray:
-    """(K,) xy gap (m) between each target's axis-aligned footprint and the anchor's (0 when they overlap)."""
-    lo = np.maximum(scene.aabb_min[rows, :2], scene.aabb_min[anchor, :2])
-    hi = np.minimum(scene.aabb_max[rows, :2], scene.aabb_max[anchor, :2])
-    d = np.clip(lo - hi, 0.0, None)
-    return np.asarray(np.hypot(d[:, 0], d[:, 1]))
-
-
 _PHRASE = {"left": "left of", "right": "right of", "front": "in front of", "back": "behind"}
 
 
@@ -210,7 +202,7 @@ def _find_side(scene: Scene, side: str, tool: str, target: ObjRef, anchor: ObjRe
         ev = _side_evidence(scene, int(a), t_rows, toward, eff_side, max_front,
                             projection=fr in ("viewer", "flat") and side in ("left", "right"))
         ev["anchor"] = np.full(len(t_rows), int(a))
-        ev["gap"] = _footprint_gap(scene, t_rows, int(a))
+        ev["gap"] = pairwise_aabb_distance(scene, t_rows, [int(a)], dims=slice(0, 2))[:, 0]  # footprint gap
         ev["frame"] = np.array([fr] * len(t_rows), dtype=object)
         if fr == "intrinsic":
             notes.setdefault("intrinsic_fronts", {})[int(scene.ids[a])] = [round(float(x), 3) for x in toward]
