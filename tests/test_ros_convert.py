@@ -277,7 +277,14 @@ def test_bench_queries_are_deterministic_and_use_scene_classes():
     assert sum(s.startswith("go to") for s in q) == 20
     labels = set(scene.labels) - STRUCTURE
     assert all(any(lab in s for lab in labels) for s in q)
-    assert not any(f"the {w} " in s + " " for s in q for w in ("wall", "floor", "ceiling"))
+    # no structure is asked for; a class whose name starts with one ("floor lamp" in the demo scene) is fine
+    longest_first = sorted(labels, key=len, reverse=True)
+
+    def without_classes(s: str) -> str:
+        for lab in longest_first:
+            s = s.replace(f"the {lab}", "the X")
+        return s + " "
+    assert not any(f"the {w} " in without_classes(s) for s in q for w in ("wall", "floor", "ceiling"))
     tiny = Scene(scene_id="t", ids=np.array([1]), labels=["chair"], aabb_min=np.zeros((1, 3)), aabb_max=np.ones((1, 3)),
                  obb_center=np.full((1, 3), 0.5), obb_size=np.ones((1, 3)), obb_heading=np.zeros(1),
                  has_obb=np.zeros(1, bool), colors=np.full((1, 3), np.nan), fronts=np.full((1, 2), np.nan))
