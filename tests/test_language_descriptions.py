@@ -214,6 +214,24 @@ def test_a_comparison_among_one_takes_in_label_variants():
     assert answer("the cabinet next to the kitchen cabinets", sc) == 1
 
 
+def test_a_size_word_on_one_object_picks_by_size_among_its_variants():
+    """"The small table" with one table and an end table: the size sets the object apart from its kind.
+    A broader class counts when no label shares the head word ("the big printer" and a copier)."""
+    objs = [dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.6, 0.9, 0.8]),
+            dict(id=2, label="end table", center=[2.0, 0.0, 0.3], size=[0.5, 0.5, 0.6]),
+            dict(id=3, label="printer", center=[0.0, 3.0, 0.9], size=[0.4, 0.4, 0.3]),
+            dict(id=4, label="copier", center=[2.0, 3.0, 0.6], size=[0.7, 0.6, 1.2]),
+            dict(id=5, label="sofa", center=[4.0, 0.0, 0.4], size=[2.0, 0.9, 0.8])]
+    sc = make_scene("sizes", objs)
+    assert answer("the small table", sc) == 2
+    assert answer("the big table", sc) == 1
+    assert answer("the table", sc) == 1  # no size word: the class as said
+    assert answer("there is a large white printer.", sc) == 4
+    assert answer("the small printer", sc) == 3
+    assert answer("the printer", sc) == 3
+    assert answer("the big sofa", sc) == 5  # no variants: the one sofa
+
+
 # ------------------------------------------------------------------ noun phrases across commas, generic cues
 def test_attributes_joined_by_a_comma_stay_one_noun_phrase(room):
     p = parse_of("a tall, metallic jar next to the curtain", room)

@@ -29,8 +29,8 @@ from typing import Any, Literal
 import numpy as np
 
 from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
-from ..scene.attributes import attribute_evident
-from ..scene.geometry import pairwise_center_distance
+from ..scene.attributes import attribute_evident, parse_attribute
+from ..scene.geometry import pairwise_center_distance, size_metric
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
 from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
@@ -118,6 +118,16 @@ def _index_into(ids: list[int], index: int | str) -> int:
 def _compares(plan: ConstraintPlan) -> bool:
     """Does the noun phrase compare its class's members ("the lower cabinet", "the second chair")?"""
     return any(isinstance(it, (SuperlativeConstraint, OrdinalConstraint)) for it in plan.items)
+
+
+_SIZE_ATOMS = frozenset({"big", "small"})
+
+
+def _size_word(plan: ConstraintPlan) -> str | None:
+    """The size the phrase gives its object ("the big printer", "a small table": "big" / "small"), None for
+    none or both. A size word on a class with one object sets it apart from its kind: the label variants."""
+    got = {x for a in plan.attrs for x in (parse_attribute(a) or ()) if x in _SIZE_ATOMS}
+    return got.pop() if len(got) == 1 else None
 
 
 def _relates_to_own_class(plan: ConstraintPlan, m: Mention) -> bool:
@@ -447,7 +457,7 @@ class _Compiler:
         base = self._candidates(m, r, final)
         why_np = " ".join(m.words) if m.words else (m.head or "")
         plan = self._plan(m)
-        if final and self.b.count(base) == 1 and (_compares(plan) or _relates_to_own_class(plan, m)
+        if final and self.b.count(base) == 1 and (_compares(plan) or _size_word(plan) is not None or _relates_to_own_class(plan, m)
                                                    and not self._other_spelling_anchor(m)):
             base = self._with_variants(m, r, base)
         elif final and self.b.count(base) == 1 and plan.items:
@@ -545,8 +555,21 @@ class _Compiler:
             return base
         labs = self.index.norm_labels
         rows = [k for k in range(self.scene.n) if labs[k].split()[-1:] and labs[k].split()[-1] in heads]
+        size = _size_word(self._plan(m))
+        if len(rows) <= r.n and size:
+            # no label shares the head word: a size word then takes in the broader class ("the big printer"
+            # and a copier)
+            rows += [self.scene.index_of(i) for i in sorted(set(self._variant_ids(m, r)) - {
+                int(self.scene.ids[k]) for k in rows})]
         if len(rows) <= r.n:
             return base
+        if size and not _compares(self._plan(m)):
+            # the size word is what sets the object apart from its kind: the largest / smallest of them
+            metric = size_metric(self.scene, np.asarray(rows), self.scene.conv.size_metric)
+            k = rows[int(np.argmax(metric) if size == "big" else np.argmin(metric))]
+            self.notes.append(f"one {m.head} called {size}: the {'biggest' if size == 'big' else 'smallest'} of "
+                              "its label variants")
+            return [int(self.scene.ids[k])]
         self.notes.append(f"a comparison among one {m.head}: its label variants are candidates too")
         return [int(self.scene.ids[k]) for k in rows]
 

@@ -264,6 +264,7 @@ BROADER: dict[str, set[str]] = {
     "clothes": {"clothes", "clothing", "shirt", "jacket", "coat"},
     "sink": {"sink", "kitchen sink", "bathroom sink"},
     "plant": {"plant", "potted plant", "flower", "flowers", "plant pot"},
+    "printer": {"printer", "copier"},  # a copier is the large office printer
 }
 
 _BROADER_NORM: dict[str, frozenset[str]] = {}
