@@ -853,3 +853,78 @@ def test_with_an_object_under_or_above_it_puts_the_target_on_the_other_side():
     assert tools_of == ["find_above"]
     tools_of = [s.tool for s in compile_utterance("the table with a box next to it", sc).steps if s.op == "call"]
     assert tools_of == ["find_near"]
+
+
+# ------------------------------------------------------------------ sides and middles of an anchor
+@pytest.fixture(scope="module")
+def meeting_table():
+    """A 3.0 m x 1.0 m table along x; three chairs on its north side, two on its south side, one at its east
+    end; a podium north of it, a window south-west of it, a door east of it; two cups on its top."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[3.0, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[-1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north
+        dict(id=3, label="chair", center=[0.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north, middle
+        dict(id=4, label="chair", center=[1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north
+        dict(id=5, label="chair", center=[-1.0, -0.75, 0.45], size=[0.5, 0.5, 0.9]),  # south
+        dict(id=6, label="chair", center=[0.1, -0.75, 0.45], size=[0.5, 0.5, 0.9]),  # south, middle
+        dict(id=7, label="chair", center=[1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=8, label="podium", center=[0.0, 2.5, 0.6], size=[0.6, 0.6, 1.2]),
+        dict(id=9, label="window", center=[-1.0, -3.0, 1.2], size=[1.2, 0.1, 1.2]),
+        dict(id=10, label="door", center=[4.0, 0.0, 1.0], size=[0.1, 0.9, 2.0]),
+        dict(id=11, label="cup", center=[1.2, 0.3, 0.8], size=[0.1, 0.1, 0.1]),
+        dict(id=12, label="cup", center=[0.1, 0.1, 0.8], size=[0.1, 0.1, 0.1]),
+    ]
+    return make_scene("meeting_table", objs)
+
+
+@pytest.mark.parametrize("text, face", [
+    ("the chair on the same side of the table as the podium", "same"),
+    ("the chair on the side of the table by the window", "same"),
+    ("the chair on the side of the table facing the window", "same"),
+    ("the chair on the side of the table closest to the podium", "same"),
+    ("the chair on the far side of the table from the podium", "opposite"),
+    ("the chair on the far side of the table", "viewer_far"),
+    ("the chair on the near side of the table", "viewer_near"),
+])
+def test_a_side_of_an_anchor_named_by_another_object_parses(meeting_table, text, face):
+    p = parse_of(text, meeting_table)
+    assert [(m.kind, [a.head for a in m.anchors], m.side_face) for m in p.target.mods] == [("side_of", ["table"], face)]
+    assert compile_utterance(text, meeting_table).ignored_words == []
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair on the same side of the table as the podium, closest to the door", 4),
+    ("the chair on the side of the table by the window, closest to the door", 6),
+    ("the chair on the side of the table facing the podium, farthest from the door", 2),
+    ("the chair on the far side of the table from the podium, closest to the door", 6),
+    ("the chair closest to the door", 7),  # (without a side: the end chair)
+])
+def test_a_side_of_an_anchor_named_by_another_object(meeting_table, text, expected):
+    assert answer(text, meeting_table) == expected, text
+
+
+def test_the_middle_of_an_elongated_anchor(meeting_table):
+    """"in the middle of the table": by the middle third of its length (a chair at the middle of a long side, a
+    cup at the centre of its top); "in between the table" stays near it."""
+    p = parse_of("the chair in the middle of the table", meeting_table)
+    assert [m.kind for m in p.target.mods] == ["middle_of"]
+    assert answer("the chair in the middle of the table closest to the window", meeting_table) == 6
+    assert answer("the chair in the center of the table", meeting_table) == 3
+    assert answer("the cup in the middle of the table", meeting_table) == 12
+    assert [m.kind for m in parse_of("the chair in between the table", meeting_table).target.mods] == ["near"]
+
+
+def test_side_and_middle_orders_in_the_anchor_frame(meeting_table):
+    import numpy as np
+
+    from sort3d.language.placement import middle_order, side_order
+    chairs = [2, 3, 4, 5, 6, 7]
+    order, held = side_order(meeting_table, chairs, [1], np.array([[0.0, 2.5]]))
+    assert held == 3 and set(order[:3]) == {2, 3, 4}
+    order, held = side_order(meeting_table, chairs, [1], np.array([[0.0, 2.5]]), opposite=True)
+    assert held == 2 and set(order[:2]) == {5, 6}
+    order, held = side_order(meeting_table, chairs, [1], np.array([[5.0, 0.2]]))  # off its east end
+    assert (order[0], held) == (7, 1)
+    order, held = middle_order(meeting_table, chairs, [1])
+    assert held == 2 and order[:2] == [3, 6]
+    assert middle_order(meeting_table, [11, 12], [8]) is None  # a square footprint has no middle axis

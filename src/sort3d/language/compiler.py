@@ -33,7 +33,7 @@ from ..scene.attributes import attribute_evident
 from ..scene.geometry import pairwise_center_distance
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, default_viewer, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -55,7 +55,7 @@ from .orientation import (
     viewer_facing_order,
 )
 from .parser import PART_WORDS, parse_chunks
-from .placement import end_order, tucked_order
+from .placement import end_order, middle_order, side_order, tucked_order
 from .regions import region_key, region_marker_ids
 from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
@@ -79,7 +79,7 @@ _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
     "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered", "tucked": "clustered", "untucked": "clustered",
-    "against": "clustered",
+    "against": "clustered", "side_of": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
@@ -909,6 +909,11 @@ class _Compiler:
             if got is not None:
                 return got
             kind, spec = "near", RELATION_KINDS["near"]  # an anchor with no ends: by it
+        if refs and rc.kind in {"side_of", "middle_of"}:
+            got = self.side_step(rc, target, refs, host)
+            if got is not None:
+                return got
+            kind, spec = "near", RELATION_KINDS["near"]  # no side / middle can be told: by it
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
@@ -964,6 +969,38 @@ class _Compiler:
         order, held = got
         how = {"end_of": "by its short ends", "long_side": "by its long sides", "tucked": "pushed in under it",
                "untucked": "at it, pulled out"}[kind]
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def side_step(self, rc: RelationConstraint, target: Any, refs: list[Any], host: Mention) -> Step | None:
+        """"on the side of the table by the window", "on the same side of the table as the podium", "the far side
+        of the desk" (``side_of``): the candidates beside the face of the anchor that the named object (the
+        default viewer) lies off, or the face across; "in the middle of the table" (``middle_of``): the
+        candidates at it nearest the middle of its long axis. An explicit order of those that hold, best first;
+        None (the plain "near" reading) when no side or middle can be told."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        if rc.kind == "middle_of":
+            got, how = middle_order(self.scene, ids, anchor_ids), "by the middle of its long axis"
+        else:
+            face, side_ref = rc.mod.side_face, rc.mod.side_ref
+            if side_ref is not None:
+                ref = self.anchor_ref(side_ref, host)
+                ref_ids = sorted(set(self.b.ids_of(ref) or []) - set(ids) - set(anchor_ids)) if ref is not None else []
+                if not ref_ids:
+                    return None
+                pts = self.scene.centers[self.scene.indices(ref_ids), :2]
+                how = f"the side {'across from' if face == 'opposite' else 'toward'} {side_ref.head}"
+            else:
+                viewer = default_viewer(self.scene, self.scene.indices(ids), self.scene.indices(anchor_ids))
+                pts = viewer.position[None]
+                how = f"the side {'away from' if face == 'viewer_far' else 'toward'} the viewer"
+            got = side_order(self.scene, ids, anchor_ids, pts, opposite=face in {"opposite", "viewer_far"})
+        if got is None or got[1] == 0:
+            return None
+        order, held = got
         out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 

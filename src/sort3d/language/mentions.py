@@ -59,6 +59,11 @@ class Mod:
     ordinal: int | None = None  # "second closest", "third from the left"
     words: list[str] = field(default_factory=list)
     pos: int = 0  # order in the sentence
+    # "on the side of the table by the window" (kind ``side_of``): the object that names the anchor's side, and
+    # which face it names: "same" (the face it lies off), "opposite" ("the far side of the table from the
+    # door"), "viewer_near" / "viewer_far" (no object: the viewer's side of the anchor, or the side across)
+    side_ref: Mention | None = None
+    side_face: str | None = None
 
     def __repr__(self) -> str:
         return f"{'NOT ' if self.neg else ''}{self.kind}{self.anchors}{f'#{self.ordinal}' if self.ordinal else ''}"

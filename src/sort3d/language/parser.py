@@ -65,6 +65,11 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+_MIDDLE_WORDS = {"middle", "center", "centre"}
+# what names the side of an anchor after it: "the side of the table by / near / facing / closest to the window"
+_SIDE_REF_KINDS = {"near", "closest", "facing"}
+_VIEWER_SIDE = {"far": "viewer_far", "other": "viewer_far", "near": "viewer_near", "close": "viewer_near",
+                "closer": "viewer_near", "nearer": "viewer_near"}
 # part words the chunker reads as (anchorless) relations: "a black back", "a curved top"
 _PART_RELS = {"back", "top", "bottom", "front", "side"}
 # "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
@@ -624,7 +629,10 @@ class _Parser:
                     if prev[1] in mods:
                         mods.remove(prev[1])
         if kind == "between" and len(anchors) == 1 and not anchors[0].plural:
-            mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
+            # "in the middle of the table": by the middle of its long axis (placement.middle_order); "in between
+            # the table" -> near it
+            mod.kind = "middle_of" if _MIDDLE_WORDS & set(ch.toks) else "near"
+        self._named_side(mod, ch, anchors)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "middle_of"
         if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
@@ -691,6 +699,7 @@ class _Parser:
                 self.i = j + 2
                 return True
             mod.kind, mod.anchors = "near", [a]
+            self._named_side(mod, self.c[j], [a], sided=True)  # "on the same side of the table as the podium"
             self.last_anchor, self.last_anchor_end = a, self.i
             self._rel_mod = (self.i, mod)
             self.attach(mod, False)
@@ -699,6 +708,39 @@ class _Parser:
             self.mark_range(self.i, j + 1)
             self.i = j + 1  # "on this side", "on either side": no constraint we can read
         return True
+
+    def _named_side(self, mod: Mod, ch: Chunk, anchors: list[Mention], sided: bool = False) -> None:
+        """"on the side of the table by the window", "on the same side of the table as the podium", "the side of
+        the desk facing the door", "on the far / near side of the table (from the door)": a side of the anchor
+        named by another object or the viewer (kind ``side_of``, placement.side_order), not plain nearness
+        (nor, for "the far side of", distance from the anchor)."""
+        if len(anchors) != 1 or not anchors[0].head or anchors[0].pronoun or self._room_mention(anchors[0]) \
+                or anchors[0].head in _STRUCTURES or mod.kind not in {"near", "farthest", "far"}:
+            return
+        toks = list(ch.toks)
+        if not (sided or anchors[0].part == "side" or ("side" in toks and toks[-1] == "of")):
+            return
+        k = toks.index("side") if "side" in toks else 0
+        face = _VIEWER_SIDE.get(toks[k - 1]) if k > 0 else None  # "the far side of", "on the near side of"
+        if face == "viewer_far" and mod.kind == "near" or face == "viewer_near" and mod.kind != "near":
+            return
+        nxt = self.peek()
+        ref = None
+        if nxt is not None and len(nxt.toks) == 1 and nxt.kind == K.FILL and nxt.word in {"as", "from"} \
+                or nxt is not None and (nxt.kind == K.REL and str(nxt.value) in _SIDE_REF_KINDS
+                                        or nxt.kind == K.VIEW and tuple(nxt.toks) == ("from",)
+                                        or nxt.kind == K.VIEW and str(nxt.value) == "facing" and nxt.toks[0] == "facing"):
+            save = self.i
+            self.mark(self.i)
+            self.i += 1
+            ref = self.parse_anchor()
+            if ref is None or not ref.head or ref.pronoun or self._room_mention(ref) or ref.head in _STRUCTURES:
+                self.i, ref = save, None
+        if ref is None and face is None:
+            return
+        mod.kind = "side_of"
+        mod.side_ref = ref
+        mod.side_face = face if ref is None else "opposite" if face == "viewer_far" else "same"
 
     def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
         """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":

@@ -15,6 +15,14 @@ scene has one, its long axis as the length):
 - *pulled out* ("pulled out from", "pushed away from", "pulled back from"): among the objects within
   ``NEAR_GAP`` of the anchor, the ones whose centres are farthest out.
 
+- *a side named by another object* ("on the side of the table by the window", "on the same side of the table
+  as the podium", "the side of the desk facing the door"; "the far / near side of the table" from the
+  viewer): the object is beside the face of the anchor's box that the other object lies off (the face is
+  the one whose half extent the offset exceeds the most, in units of that half extent), within ``NEAR_GAP``;
+- *middle* ("in the middle / center of the table", of an elongated anchor): the objects within ``NEAR_GAP``
+  of it whose centre lies in the middle third of its length (``MIDDLE_SHARE``), nearest the middle of its
+  long axis first (a chair at the middle of a long side, a cup at the centre of the top).
+
 An anchor whose footprint is about square (``MIN_ELONGATION``) has no ends: the compiler then keeps the plain
 "near" reading. Every function returns the candidates best first and how many of them hold.
 """
@@ -26,11 +34,12 @@ import numpy as np
 from ..scene.geometry import to_box_local_xy
 from ..scene.model import Scene
 
-__all__ = ["MIN_ELONGATION", "NEAR_GAP", "TUCKED_DEPTH", "end_order", "tucked_order"]
+__all__ = ["MIN_ELONGATION", "NEAR_GAP", "MIDDLE_SHARE", "TUCKED_DEPTH", "end_order", "middle_order", "side_order", "tucked_order"]
 
 NEAR_GAP = 0.8  # metres between an object's footprint and the anchor's for "at the end of" to hold
 TUCKED_DEPTH = 0.2  # metres: a tucked-in object's centre is at most this far outside the anchor's footprint
 MIN_ELONGATION = 1.25  # length / width below which a footprint has no ends
+MIDDLE_SHARE = 1.0 / 3.0  # "in the middle of the table": within the middle third of its length
 
 
 def _long_short(scene: Scene, t_rows: np.ndarray, a_rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,3 +132,66 @@ def tucked_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], out
         order = np.argsort(key, kind="stable")
         held = int((near & (depth > TUCKED_DEPTH)).sum())
     return [int(target_ids[k]) for k in order], held
+
+
+def _faces(x: np.ndarray, y: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
+    """Which face of each box a point lies off, from its box-frame offsets (x, y) and the box's half extents:
+    0 / 1 = the +x / -x face, 2 / 3 = the +y / -y face; the axis whose half extent the offset exceeds the most
+    (relative to it) names the face."""
+    nx, ny = np.abs(x) / np.maximum(hx, 1e-6), np.abs(y) / np.maximum(hy, 1e-6)
+    return np.where(nx >= ny, np.where(x >= 0, 0, 1), np.where(y >= 0, 2, 3))
+
+
+def side_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], ref_xy: np.ndarray,
+               opposite: bool = False) -> tuple[list[int], int] | None:
+    """Candidates beside the face of their nearest anchor that the reference point nearest that anchor lies off
+    (``opposite``: the face across from it — "the far side of the table" from the viewer), best first, and how
+    many hold; None when there is nothing to compare."""
+    t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
+    ref = np.asarray(ref_xy, dtype=float).reshape(-1, 2)
+    if not len(t_rows) or not len(a_rows) or not len(ref):
+        return None
+    ac, ah = scene.obb_center[a_rows, :2], scene.obb_heading[a_rows]
+    hx, hy = scene.obb_size[a_rows, 0] / 2.0, scene.obb_size[a_rows, 1] / 2.0
+    x, y = to_box_local_xy(scene.centers[t_rows, 0][:, None], scene.centers[t_rows, 1][:, None], ac[None], ah[None])
+    t_half = np.minimum(scene.obb_size[t_rows, 0], scene.obb_size[t_rows, 1])[:, None] / 2.0
+    gap = np.hypot(np.maximum(np.abs(x) - hx[None] - t_half, 0.0), np.maximum(np.abs(y) - hy[None] - t_half, 0.0))
+    rx, ry = to_box_local_xy(ref[:, 0][:, None], ref[:, 1][:, None], ac[None], ah[None])  # (R, A)
+    inside = (np.abs(rx) <= hx[None]) & (np.abs(ry) <= hy[None])
+    rd = np.where(inside, np.inf, np.hypot(rx, ry))
+    if not np.isfinite(rd).any():
+        return None
+    ri = rd.argmin(axis=0)  # per anchor: the reference point nearest it
+    cols = np.arange(len(a_rows))
+    face = _faces(rx[ri, cols], ry[ri, cols], hx, hy)  # (A,)
+    if opposite:
+        face = face ^ 1  # +x <-> -x, +y <-> -y
+    ai = gap.argmin(axis=1)  # per target: its nearest anchor
+    rows = np.arange(len(t_rows))
+    tg = gap[rows, ai]
+    ok = (tg <= NEAR_GAP) & (_faces(x[rows, ai], y[rows, ai], hx[ai], hy[ai]) == face[ai]) & np.isfinite(rd[ri[ai], ai])
+    order = np.lexsort((tg, ~ok))
+    return [int(target_ids[k]) for k in order], int(ok.sum())
+
+
+def middle_order(scene: Scene, target_ids: list[int], anchor_ids: list[int]) -> tuple[list[int], int] | None:
+    """Candidates within ``NEAR_GAP`` of their nearest elongated anchor, nearest the middle of its long axis first
+    (then across it, for objects on top), and how many lie in its middle third; None when no anchor is
+    elongated."""
+    t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
+    if not len(t_rows) or not len(a_rows):
+        return None
+    u, v, hl, hw, along, across = _local(scene, t_rows, a_rows)
+    elongated = hl >= MIN_ELONGATION * np.maximum(hw, 1e-6)
+    if not elongated.any():
+        return None
+    gap = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
+    gap = np.where(elongated[None], gap, np.inf)
+    ai = gap.argmin(axis=1)
+    rows = np.arange(len(t_rows))
+    near = gap[rows, ai] <= NEAR_GAP
+    share = u[rows, ai] / hl[ai]
+    key = share + 0.5 * np.minimum(v[rows, ai] / np.maximum(hw[ai], 1e-6), 1.0)
+    ok = near & (share <= MIDDLE_SHARE)
+    order = np.lexsort((np.where(near, key, gap[rows, ai]), ~near, ~ok))
+    return [int(target_ids[k]) for k in order], int(ok.sum())

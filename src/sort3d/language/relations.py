@@ -55,6 +55,9 @@ RELATION_KINDS: dict[str, KindSpec] = {
     # "against the wall", "touching the desk": in contact, a gap of at most CONTACT_GAP
     "against": KindSpec("find_near"),
     "long_side": KindSpec("find_near"),
+    # "on the side of the table by the window", "the far side of the desk": the side another object (the viewer)
+    # names (placement.side_order); "near" when no side can be told
+    "side_of": KindSpec("find_near"),
     # "by itself", "the lone chair": ranked against the other members of the target's own class
     "alone": KindSpec(None, n_anchors=0, bare=("rank_within_group", "isolated")),
     # the object's own front against the viewer: "it is facing the viewer", "this chair is facing away"
