@@ -928,3 +928,18 @@ def test_side_and_middle_orders_in_the_anchor_frame(meeting_table):
     order, held = middle_order(meeting_table, chairs, [1])
     assert held == 2 and order[:2] == [3, 6]
     assert middle_order(meeting_table, [11, 12], [8]) is None  # a square footprint has no middle axis
+
+
+def test_a_constraint_holding_for_one_candidate_keeps_its_rank_credit():
+    """Joint scoring: "at the end of the table" holds for one chair only (an explicit list of one); that chair is
+    also the first of that constraint's order, so it gets the rank credit a ranked constraint ("near the lamp",
+    holding for another chair) gives its best candidate: a weak second constraint does not outvote it."""
+    sc = make_scene("end-and-near", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[2.4, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[1.55, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=3, label="chair", center=[-0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.4, -2.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="lamp", center=[0.3, 1.35, 0.8], size=[0.3, 0.3, 1.6]),
+    ])
+    assert answer("the chair at the end of the table, near the lamp", sc) == 2

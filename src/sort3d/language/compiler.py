@@ -673,6 +673,8 @@ class _Compiler:
                     nheld[i] += 1
                 if len(rank) > 1:
                     score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
+                elif informative:
+                    score[i] += JOINT_RANK_WEIGHT  # the one it holds for is also the first of its order
         return score, nheld
 
     def _joint_order(self, results: list[tuple[str, int | str]], ids_all: list[int],
