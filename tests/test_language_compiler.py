@@ -806,10 +806,12 @@ def test_standing_at_the_foot_of_an_object_is_facing_it():
         dict(id=2, label="pillow", center=[0.8, 0.5, 0.7], size=[0.3, 0.5, 0.2]),
         dict(id=3, label="pillow", center=[0.8, -0.5, 0.7], size=[0.3, 0.5, 0.2]),
     ])
-    p = compile_utterance("the pillow on the left side of the bed, if you are standing at the foot of the bed", scene)
-    st = call(p, "find_left")
+    st = call(compile_utterance("the pillow left of the bed, if you are standing at the foot of the bed", scene),
+              "find_left")
     assert st.args.get("facing") == "bed" and "standing_at" not in st.args
-    # at the foot (-x) looking +x, left = +y
+    # at the foot (-x) looking +x, left = +y: the bed's face (its half) on the viewer's left
+    p = compile_utterance("the pillow on the left side of the bed, if you are standing at the foot of the bed", scene)
+    assert "viewer's left" in call(p, "intersect").why
     assert answer(p, scene) == 2
 
 

@@ -872,7 +872,7 @@ def meeting_table():
         dict(id=9, label="window", center=[-1.0, -3.0, 1.2], size=[1.2, 0.1, 1.2]),
         dict(id=10, label="door", center=[4.0, 0.0, 1.0], size=[0.1, 0.9, 2.0]),
         dict(id=11, label="cup", center=[1.2, 0.3, 0.8], size=[0.1, 0.1, 0.1]),
-        dict(id=12, label="cup", center=[0.1, 0.1, 0.8], size=[0.1, 0.1, 0.1]),
+        dict(id=12, label="cup", center=[0.1, -0.2, 0.8], size=[0.1, 0.1, 0.1]),
     ]
     return make_scene("meeting_table", objs)
 
@@ -943,3 +943,38 @@ def test_a_constraint_holding_for_one_candidate_keeps_its_rank_credit():
         dict(id=6, label="lamp", center=[0.3, 1.35, 0.8], size=[0.3, 0.3, 1.6]),
     ])
     assert answer("the chair at the end of the table, near the lamp", sc) == 2
+
+
+def test_the_left_side_of_an_object_is_its_face_on_the_viewers_left():
+    """"on the left / right side of the bed": beside the bed's face on the viewer's left, or on that half of it
+    (a pillow on the bed), not anywhere left of the bed (the pillow on the floor 3 m away)."""
+    sc = make_scene("bed-sides", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="pillow", center=[0.7, 0.4, 0.65], size=[0.4, 0.6, 0.15]),
+        dict(id=3, label="pillow", center=[0.7, -0.4, 0.65], size=[0.4, 0.6, 0.15]),
+        dict(id=4, label="pillow", center=[-3.0, 2.0, 0.3], size=[0.4, 0.6, 0.15]),
+        dict(id=5, label="nightstand", center=[1.0, 1.2, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=6, label="nightstand", center=[1.0, -1.2, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=7, label="lamp", center=[3.0, 0.0, 0.5], size=[0.3, 0.3, 1.0]),
+    ])
+    p = parse_of("the pillow on the left side of the bed", sc)
+    assert [(m.kind, m.side_face, m.side_kind) for m in p.target.mods] == [("side_of", "viewer_left", "left")]
+    assert answer("facing the lamp, the pillow on the left side of the bed", sc) == 2
+    assert answer("facing the lamp, the pillow on the right side of the bed", sc) == 3
+    assert answer("facing the lamp, the nightstand on the right side of the bed", sc) == 6
+    # "the far left side of the table" stays an ordering at it
+    assert parse_of("the pillow on the far left side of the bed", sc).target.sup == ("left", 0)
+
+
+def test_a_face_named_by_a_direction(meeting_table):
+    import numpy as np
+
+    from sort3d.language.placement import side_order
+    chairs = [2, 3, 4, 5, 6, 7]
+    order, held = side_order(meeting_table, chairs, [1], direction=np.array([0.0, 1.0]))  # north
+    assert held == 3 and set(order[:3]) == {2, 3, 4}
+    order, held = side_order(meeting_table, chairs, [1], direction=np.array([1.0, 0.2]))  # east: the end
+    assert (order[0], held) == (7, 1)
+    order, held = side_order(meeting_table, [11, 12], [1], direction=np.array([0.0, -1.0]))  # on its top: the half
+    assert (order[0], held) == (12, 1)
+    assert side_order(meeting_table, chairs, [1]) is None  # neither a point nor a direction

@@ -33,7 +33,7 @@ from ..scene.attributes import attribute_evident
 from ..scene.geometry import pairwise_center_distance
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, default_viewer, room_centre, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, ViewerFrame, default_viewer, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -915,7 +915,9 @@ class _Compiler:
             got = self.side_step(rc, target, refs, host)
             if got is not None:
                 return got
-            kind, spec = "near", RELATION_KINDS["near"]  # no side / middle can be told: by it
+            # no side / middle can be told: the relation as it stands ("on the left side of": left of it), else by it
+            kind = rc.mod.side_kind if rc.kind == "side_of" and rc.mod.side_kind in RELATION_KINDS else "near"
+            spec = RELATION_KINDS[kind]
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
@@ -995,16 +997,32 @@ class _Compiler:
                     return None
                 pts = self.scene.centers[self.scene.indices(ref_ids), :2]
                 how = f"the side {'across from' if face == 'opposite' else 'toward'} {side_ref.head}"
+                got = side_order(self.scene, ids, anchor_ids, pts, opposite=face == "opposite")
             else:
-                viewer = default_viewer(self.scene, self.scene.indices(ids), self.scene.indices(anchor_ids))
-                pts = viewer.position[None]
-                how = f"the side {'away from' if face == 'viewer_far' else 'toward'} the viewer"
-            got = side_order(self.scene, ids, anchor_ids, pts, opposite=face in {"opposite", "viewer_far"})
+                viewer = self._relation_viewer(ids, anchor_ids)
+                if face in {"viewer_left", "viewer_right"}:
+                    how = f"its side on the viewer's {face[7:]}"
+                    got = side_order(self.scene, ids, anchor_ids,
+                                     direction=viewer.left if face == "viewer_left" else viewer.right)
+                else:
+                    how = f"the side {'away from' if face == 'viewer_far' else 'toward'} the viewer"
+                    got = side_order(self.scene, ids, anchor_ids, viewer.position[None], opposite=face == "viewer_far")
         if got is None or got[1] == 0:
             return None
         order, held = got
         out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def _relation_viewer(self, ids: list[int], anchor_ids: list[int]) -> ViewerFrame:
+        """The observer a view relation of these candidates to these anchors is read from: the sentence's
+        viewpoint when it gives one, else the default observer of both (as the view tools choose it)."""
+        t_rows, a_rows = self.scene.indices(ids), self.scene.indices(anchor_ids)
+        kw = self.view_kwargs()
+        f_ids = self.b.ids_of(kw["facing"]) if "facing" in kw else None
+        s_ids = self.b.ids_of(kw["standing_at"]) if "standing_at" in kw else None
+        viewer = viewer_from_refs(self.scene, None if not f_ids else self.scene.indices(f_ids),
+                                  None if not s_ids else self.scene.indices(s_ids), a_rows)
+        return viewer if viewer is not None else default_viewer(self.scene, np.concatenate([a_rows, t_rows]), a_rows)
 
     def viewer_facing_step(self, kind: str, rc: RelationConstraint, target: Any) -> Step | None:
         """"it is facing the viewer", "this chair is facing away": the candidates ranked by how well their

@@ -64,6 +64,7 @@ class Mod:
     # door"), "viewer_near" / "viewer_far" (no object: the viewer's side of the anchor, or the side across)
     side_ref: Mention | None = None
     side_face: str | None = None
+    side_kind: str | None = None  # the relation's own kind, read when no side can be told ("left", "farthest")
 
     def __repr__(self) -> str:
         return f"{'NOT ' if self.neg else ''}{self.kind}{self.anchors}{f'#{self.ordinal}' if self.ordinal else ''}"

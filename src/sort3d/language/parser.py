@@ -68,6 +68,7 @@ _ON_PARTS = {"top", "surface", "seat"}
 _MIDDLE_WORDS = {"middle", "center", "centre"}
 # what names the side of an anchor after it: "the side of the table by / near / facing / closest to the window"
 _SIDE_REF_KINDS = {"near", "closest", "facing"}
+_VIEW_FACES = {"left": "viewer_left", "right": "viewer_right", "behind": "viewer_far", "front": "viewer_near"}
 _VIEWER_SIDE = {"far": "viewer_far", "other": "viewer_far", "near": "viewer_near", "close": "viewer_near",
                 "closer": "viewer_near", "nearer": "viewer_near"}
 # part words the chunker reads as (anchorless) relations: "a black back", "a curved top"
@@ -715,12 +716,19 @@ class _Parser:
         named by another object or the viewer (kind ``side_of``, placement.side_order), not plain nearness
         (nor, for "the far side of", distance from the anchor)."""
         if len(anchors) != 1 or not anchors[0].head or anchors[0].pronoun or self._room_mention(anchors[0]) \
-                or anchors[0].head in _STRUCTURES or mod.kind not in {"near", "farthest", "far"}:
+                or anchors[0].head in _STRUCTURES or mod.kind not in {"near", "farthest", "far"} | set(_VIEW_FACES):
             return
         toks = list(ch.toks)
         if not (sided or anchors[0].part == "side" or ("side" in toks and toks[-1] == "of")):
             return
         k = toks.index("side") if "side" in toks else 0
+        if mod.kind in _VIEW_FACES:
+            # "on the left side of the table", "the back side of the desk": the anchor's face on the viewer's
+            # left / away from the viewer ("the far left side of the table" is an ordering at the table)
+            if "side" not in toks or k + 1 != len(toks) - 1 or "far" in toks or "most" in toks:
+                return
+            mod.kind, mod.side_face, mod.side_kind = "side_of", _VIEW_FACES[mod.kind], mod.kind
+            return
         face = _VIEWER_SIDE.get(toks[k - 1]) if k > 0 else None  # "the far side of", "on the near side of"
         if face == "viewer_far" and mod.kind == "near" or face == "viewer_near" and mod.kind != "near":
             return
@@ -738,7 +746,7 @@ class _Parser:
                 self.i, ref = save, None
         if ref is None and face is None:
             return
-        mod.kind = "side_of"
+        mod.kind, mod.side_kind = "side_of", mod.kind
         mod.side_ref = ref
         mod.side_face = face if ref is None else "opposite" if face == "viewer_far" else "same"
 

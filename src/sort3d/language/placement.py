@@ -142,34 +142,49 @@ def _faces(x: np.ndarray, y: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.n
     return np.where(nx >= ny, np.where(x >= 0, 0, 1), np.where(y >= 0, 2, 3))
 
 
-def side_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], ref_xy: np.ndarray,
-               opposite: bool = False) -> tuple[list[int], int] | None:
-    """Candidates beside the face of their nearest anchor that the reference point nearest that anchor lies off
-    (``opposite``: the face across from it — "the far side of the table" from the viewer), best first, and how
-    many hold; None when there is nothing to compare."""
+def side_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], ref_xy: np.ndarray | None = None,
+               opposite: bool = False, direction: np.ndarray | None = None) -> tuple[list[int], int] | None:
+    """Candidates beside one face of their nearest anchor, best first, and how many hold; None when there is
+    nothing to compare. The face is the one the reference point nearest that anchor lies off (``ref_xy``,
+    (R, 2)), else the one whose outward normal is nearest ``direction`` (a world xy vector: the viewer's left
+    for "the left side of the table"); ``opposite``: the face across from it ("the far side of the table from
+    the door"). A candidate inside the anchor's footprint (a pillow on the bed) holds on that face's half."""
     t_rows, a_rows = scene.indices(target_ids), scene.indices(anchor_ids)
-    ref = np.asarray(ref_xy, dtype=float).reshape(-1, 2)
-    if not len(t_rows) or not len(a_rows) or not len(ref):
+    if not len(t_rows) or not len(a_rows) or (ref_xy is None) == (direction is None):
         return None
     ac, ah = scene.obb_center[a_rows, :2], scene.obb_heading[a_rows]
     hx, hy = scene.obb_size[a_rows, 0] / 2.0, scene.obb_size[a_rows, 1] / 2.0
     x, y = to_box_local_xy(scene.centers[t_rows, 0][:, None], scene.centers[t_rows, 1][:, None], ac[None], ah[None])
     t_half = np.minimum(scene.obb_size[t_rows, 0], scene.obb_size[t_rows, 1])[:, None] / 2.0
     gap = np.hypot(np.maximum(np.abs(x) - hx[None] - t_half, 0.0), np.maximum(np.abs(y) - hy[None] - t_half, 0.0))
-    rx, ry = to_box_local_xy(ref[:, 0][:, None], ref[:, 1][:, None], ac[None], ah[None])  # (R, A)
-    inside = (np.abs(rx) <= hx[None]) & (np.abs(ry) <= hy[None])
-    rd = np.where(inside, np.inf, np.hypot(rx, ry))
-    if not np.isfinite(rd).any():
-        return None
-    ri = rd.argmin(axis=0)  # per anchor: the reference point nearest it
-    cols = np.arange(len(a_rows))
-    face = _faces(rx[ri, cols], ry[ri, cols], hx, hy)  # (A,)
+    if direction is not None:
+        d = np.asarray(direction, dtype=float).reshape(2)
+        dx, dy = to_box_local_xy(d[0], d[1], np.zeros(2), ah)  # (A,) the direction in each anchor's frame
+        face = np.where(np.abs(dx) >= np.abs(dy), np.where(dx >= 0, 0, 1), np.where(dy >= 0, 2, 3))
+        valid = np.ones(len(a_rows), dtype=bool)
+    else:
+        ref = np.asarray(ref_xy, dtype=float).reshape(-1, 2)
+        if not len(ref):
+            return None
+        rx, ry = to_box_local_xy(ref[:, 0][:, None], ref[:, 1][:, None], ac[None], ah[None])  # (R, A)
+        r_in = (np.abs(rx) <= hx[None]) & (np.abs(ry) <= hy[None])
+        rd = np.where(r_in, np.inf, np.hypot(rx, ry))
+        ri = rd.argmin(axis=0)  # per anchor: the reference point nearest it (one outside its footprint)
+        cols = np.arange(len(a_rows))
+        face = _faces(rx[ri, cols], ry[ri, cols], hx, hy)  # (A,)
+        valid = np.isfinite(rd[ri, cols])
+        if not valid.any():
+            return None
     if opposite:
         face = face ^ 1  # +x <-> -x, +y <-> -y
     ai = gap.argmin(axis=1)  # per target: its nearest anchor
     rows = np.arange(len(t_rows))
+    tx, ty, f = x[rows, ai], y[rows, ai], face[ai]
+    inside = (np.abs(tx) <= hx[ai]) & (np.abs(ty) <= hy[ai])
+    off = np.where(f < 2, tx, ty) * np.where(f % 2 == 0, 1.0, -1.0)  # along the face's outward normal
+    on_face = np.where(inside, off > 0, _faces(tx, ty, hx[ai], hy[ai]) == f)
     tg = gap[rows, ai]
-    ok = (tg <= NEAR_GAP) & (_faces(x[rows, ai], y[rows, ai], hx[ai], hy[ai]) == face[ai]) & np.isfinite(rd[ri[ai], ai])
+    ok = (tg <= NEAR_GAP) & on_face & valid[ai]
     order = np.lexsort((tg, ~ok))
     return [int(target_ids[k]) for k in order], int(ok.sum())
 

@@ -1,7 +1,8 @@
 """Stage 1: text -> tokens (lower-case words and sentence punctuation).
 
 Hyphens, slashes and underscores split words; contractions are expanded ("isn't" -> "is not",
-"it's" -> "it is", a clause-initial "its" -> "it is"); possessive "'s" is dropped.
+"it's" -> "it is", a clause-initial "its" -> "it is"); possessive "'s" is dropped; a function word typed twice
+("at the the end") is one.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ _ITS_IS_BEFORE = frozenset({"the", "a", "an", "on", "in", "to", "next", "near", 
 
 
 _PREPOSITIONS = frozenset({"to", "on", "in", "at", "by", "of", "from", "behind", "under", "above", "near"})
+# a function word typed twice ("at the the end of the table", "next to to the desk") is one
+_DOUBLED = frozenset({"the", "a", "an", "to", "of", "on", "in", "at", "is", "it"})
 _VERBS_AFTER_SUBJECT = frozenset({"is", "are", "was", "were", "has", "have", "looks", "seems", "faces", "points"})
 
 
@@ -52,7 +55,7 @@ def tokenize(text: str) -> list[str]:
     words = _WORD_RE.findall(t)
     for k, raw in enumerate(words):
         w = raw.strip("'")
-        if not w:
+        if not w or w in _DOUBLED and out and out[-1] == w:
             continue
         nxt = words[k + 1] if k + 1 < len(words) else ""
         nxt2 = words[k + 2] if k + 2 < len(words) else ""
