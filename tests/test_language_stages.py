@@ -59,6 +59,10 @@ def parse_of(text, scene):
     ("night-stand / trash_can", ["night", "stand", "trash", "can"]),
     ("It\u2019s they're", ["it", "is", "they", "are"]),
     ("", []),
+    # a function word typed twice is one; other repeated words stay
+    ("at the the end of the table", ["at", "the", "end", "of", "the", "table"]),
+    ("next to to the desk", ["next", "to", "the", "desk"]),
+    ("very very big", ["very", "very", "big"]),
 ])
 def test_tokenize(text, toks):
     assert tokenize(text) == toks
