@@ -978,3 +978,17 @@ def test_a_face_named_by_a_direction(meeting_table):
     order, held = side_order(meeting_table, [11, 12], [1], direction=np.array([0.0, -1.0]))  # on its top: the half
     assert (order[0], held) == (12, 1)
     assert side_order(meeting_table, chairs, [1]) is None  # neither a point nor a direction
+
+
+def test_a_side_named_by_a_long_object_is_where_it_is_nearest():
+    """"the side of the table by the wall": the wall's footprint point nearest the table names the face (off the
+    table's east end here), not the wall's centre (which lies off its north side)."""
+    sc = make_scene("side-by-wall", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[3.0, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[-1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=5, label="chair", center=[-1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # west end
+        dict(id=6, label="wall", center=[4.0, 3.0, 1.5], size=[0.1, 8.0, 3.0]),
+    ])
+    assert answer("the chair on the side of the table by the wall", sc) == 4

@@ -55,7 +55,7 @@ from .orientation import (
     viewer_facing_order,
 )
 from .parser import PART_WORDS, parse_chunks
-from .placement import end_order, middle_order, side_order, tucked_order
+from .placement import end_order, middle_order, nearest_footprint_points, side_order, tucked_order
 from .regions import region_key, region_marker_ids
 from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
@@ -995,7 +995,7 @@ class _Compiler:
                 ref_ids = sorted(set(self.b.ids_of(ref) or []) - set(ids) - set(anchor_ids)) if ref is not None else []
                 if not ref_ids:
                     return None
-                pts = self.scene.centers[self.scene.indices(ref_ids), :2]
+                pts = nearest_footprint_points(self.scene, ref_ids, anchor_ids)
                 how = f"the side {'across from' if face == 'opposite' else 'toward'} {side_ref.head}"
                 got = side_order(self.scene, ids, anchor_ids, pts, opposite=face == "opposite")
             else:

@@ -742,7 +742,8 @@ class _Parser:
             self.mark(self.i)
             self.i += 1
             ref = self.parse_anchor()
-            if ref is None or not ref.head or ref.pronoun or self._room_mention(ref) or ref.head in _STRUCTURES:
+            if ref is None or not ref.head or ref.pronoun or ref.head in {"floor", "ceiling"} \
+                    or self._room_mention(ref) and ref.head not in _STRUCTURES:  # (a wall names a side)
                 self.i, ref = save, None
         if ref is None and face is None:
             return

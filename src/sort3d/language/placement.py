@@ -31,10 +31,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene.geometry import to_box_local_xy
+from ..scene.geometry import to_box_local_xy, to_world
 from ..scene.model import Scene
 
-__all__ = ["MIN_ELONGATION", "NEAR_GAP", "MIDDLE_SHARE", "TUCKED_DEPTH", "end_order", "middle_order", "side_order", "tucked_order"]
+__all__ = ["MIN_ELONGATION", "NEAR_GAP", "MIDDLE_SHARE", "TUCKED_DEPTH", "end_order", "middle_order", "nearest_footprint_points", "side_order", "tucked_order"]
 
 NEAR_GAP = 0.8  # metres between an object's footprint and the anchor's for "at the end of" to hold
 TUCKED_DEPTH = 0.2  # metres: a tucked-in object's centre is at most this far outside the anchor's footprint
@@ -210,3 +210,15 @@ def middle_order(scene: Scene, target_ids: list[int], anchor_ids: list[int]) -> 
     ok = near & (share <= MIDDLE_SHARE)
     order = np.lexsort((np.where(near, key, gap[rows, ai]), ~near, ~ok))
     return [int(target_ids[k]) for k in order], int(ok.sum())
+
+
+def nearest_footprint_points(scene: Scene, ref_ids: list[int], anchor_ids: list[int]) -> np.ndarray:
+    """(R * A, 2) xy: for each reference object and anchor, the point of the reference's footprint (its oriented
+    box) nearest the anchor's centre — where a long wall or counter is as seen from the anchor."""
+    r_rows, a_rows = scene.indices(ref_ids), scene.indices(anchor_ids)
+    rc, rh = scene.obb_center[r_rows, :2], scene.obb_heading[r_rows]
+    half = scene.obb_size[r_rows, :2] / 2.0
+    ac = scene.obb_center[a_rows, :2]
+    lx, ly = to_box_local_xy(ac[None, :, 0], ac[None, :, 1], rc[:, None], rh[:, None])  # (R, A)
+    local = np.stack([np.clip(lx, -half[:, None, 0], half[:, None, 0]), np.clip(ly, -half[:, None, 1], half[:, None, 1])], -1)
+    return to_world(local, rc[:, None], rh[:, None]).reshape(-1, 2)
