@@ -927,7 +927,21 @@ def test_side_and_middle_orders_in_the_anchor_frame(meeting_table):
     assert (order[0], held) == (7, 1)
     order, held = middle_order(meeting_table, chairs, [1])
     assert held == 2 and order[:2] == [3, 6]
-    assert middle_order(meeting_table, [11, 12], [8]) is None  # a square footprint has no middle axis
+    assert middle_order(meeting_table, [11, 12], [8]) is None  # nothing on the (square) podium
+
+
+def test_the_middle_of_a_square_anchor_is_for_what_stands_on_it():
+    sc = make_scene("coffee-table", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.2], size=[1.0, 1.0, 0.4]),
+        dict(id=2, label="cup", center=[0.35, 0.3, 0.45], size=[0.1, 0.1, 0.1]),
+        dict(id=3, label="cup", center=[0.05, -0.05, 0.45], size=[0.1, 0.1, 0.1]),
+        dict(id=4, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    assert answer("the cup in the middle of the table", sc) == 3
+    from sort3d.language.placement import middle_order
+    assert middle_order(sc, [2, 3], [1]) == ([3, 2], 1)  # on it: the one nearest its centre
+    assert middle_order(sc, [4, 5], [1]) is None  # chairs around a square table have no middle
 
 
 def test_a_constraint_holding_for_one_candidate_keeps_its_rank_credit():

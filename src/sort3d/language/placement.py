@@ -198,16 +198,20 @@ def middle_order(scene: Scene, target_ids: list[int], anchor_ids: list[int]) -> 
         return None
     u, v, hl, hw, along, across = _local(scene, t_rows, a_rows)
     elongated = hl >= MIN_ELONGATION * np.maximum(hw, 1e-6)
-    if not elongated.any():
-        return None
     gap = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
-    gap = np.where(elongated[None], gap, np.inf)
     ai = gap.argmin(axis=1)
     rows = np.arange(len(t_rows))
     near = gap[rows, ai] <= NEAR_GAP
     share = u[rows, ai] / hl[ai]
-    key = share + 0.5 * np.minimum(v[rows, ai] / np.maximum(hw[ai], 1e-6), 1.0)
-    ok = near & (share <= MIDDLE_SHARE)
+    cross = v[rows, ai] / np.maximum(hw[ai], 1e-6)
+    el = elongated[ai]
+    # about square: only what stands on it has a middle ("the cup in the middle of the coffee table")
+    inside = (share <= 1.0) & (cross <= 1.0)
+    key = np.where(el, share + 0.5 * np.minimum(cross, 1.0), np.hypot(share, cross))
+    near &= el | inside
+    if not near.any():
+        return None
+    ok = near & np.where(el, share <= MIDDLE_SHARE, np.hypot(share, cross) <= 0.5)
     order = np.lexsort((np.where(near, key, gap[rows, ai]), ~near, ~ok))
     return [int(target_ids[k]) for k in order], int(ok.sum())
 
