@@ -883,6 +883,7 @@ def meeting_table():
     ("the chair on the side of the table facing the window", "same"),
     ("the chair on the side of the table closest to the podium", "same"),
     ("the chair on the far side of the table from the podium", "opposite"),
+    ("the chair on the opposite side of the table from the podium", "opposite"),
     ("the chair on the far side of the table", "viewer_far"),
     ("the chair on the near side of the table", "viewer_near"),
 ])

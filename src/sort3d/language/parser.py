@@ -745,11 +745,12 @@ class _Parser:
             if ref is None or not ref.head or ref.pronoun or ref.head in {"floor", "ceiling"} \
                     or self._room_mention(ref) and ref.head not in _STRUCTURES:  # (a wall names a side)
                 self.i, ref = save, None
-        if ref is None and face is None:
+        across = k > 0 and toks[k - 1] == "opposite"  # "on the opposite side of the table from the door"
+        if ref is None and (face is None or across):
             return
         mod.kind, mod.side_kind = "side_of", mod.kind
         mod.side_ref = ref
-        mod.side_face = face if ref is None else "opposite" if face == "viewer_far" else "same"
+        mod.side_face = face if ref is None else "opposite" if face == "viewer_far" or across else "same"
 
     def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
         """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":
