@@ -1007,3 +1007,21 @@ def test_a_side_named_by_a_long_object_is_where_it_is_nearest():
         dict(id=6, label="wall", center=[4.0, 3.0, 1.5], size=[0.1, 8.0, 3.0]),
     ])
     assert answer("the chair on the side of the table by the wall", sc) == 4
+
+
+@pytest.mark.parametrize("text, expected", [("the box at the headboard", 2), ("the box near the head board", 2),
+                                            ("the box by the footboard", 3)])
+def test_a_part_that_ends_its_owner_is_that_end(text, expected):
+    """"at the headboard" (no headboard object in the scan) is at the head of the bed: its end at the room's
+    boundary; "by the footboard" the other end."""
+    sc = make_scene("bed-ends", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="box", center=[-1.3, 0.3, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=3, label="box", center=[1.3, 0.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=4, label="wall", center=[-1.6, 0.0, 1.5], size=[0.1, 5.0, 3.0]),
+        dict(id=5, label="door", center=[4.0, 0.0, 1.0], size=[0.1, 0.9, 2.0]),
+    ])
+    p = parse_of(text, sc)
+    assert [(m.kind, [(a.head, a.part) for a in m.anchors]) for m in p.target.mods][0][1][0][0] == "bed"
+    assert answer(text, sc) == expected
+    assert compile_utterance(text, sc).ignored_words == []

@@ -66,6 +66,8 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
 _MIDDLE_WORDS = {"middle", "center", "centre"}
+# parts that end their owner: "at the headboard" is at the head of the bed
+_END_PARTS = {"headboard": "head", "head board": "head", "footboard": "foot", "foot board": "foot"}
 # what names the side of an anchor after it: "the side of the table by / near / facing / closest to the window"
 _SIDE_REF_KINDS = {"near", "closest", "facing"}
 _VIEW_FACES = {"left": "viewer_left", "right": "viewer_right", "behind": "viewer_far", "front": "viewer_near"}
@@ -607,6 +609,7 @@ class _Parser:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
         self._room_side_anchor(mod, anchors)
+        self._end_part_anchor(anchors)
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS \
                 and not (len(ch.toks) > 1 and anchors[0].part in _RIM_PARTS):
@@ -751,6 +754,17 @@ class _Parser:
         mod.kind, mod.side_kind = "side_of", mod.kind
         mod.side_ref = ref
         mod.side_face = face if ref is None else "opposite" if face == "viewer_far" or across else "same"
+
+    def _end_part_anchor(self, anchors: list[Mention]) -> None:
+        """"at the headboard", "near the footboard": a part that ends its owner (a bed's head or foot), which the
+        scene does not hold as an object, is that end of the owner ("at the head of the bed")."""
+        if len(anchors) != 1 or anchors[0].head not in _END_PARTS or anchors[0].part \
+                or self.index.resolve(anchors[0].head) is not None:
+            return
+        part = _END_PARTS[anchors[0].head]
+        owner = next((o for o in lx.PART_OWNERS.get(anchors[0].head, ()) if self.index.resolve(o) is not None), None)
+        if owner is not None:
+            anchors[0].head, anchors[0].part = owner, part
 
     def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
         """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":
