@@ -889,7 +889,10 @@ def meeting_table():
 ])
 def test_a_side_of_an_anchor_named_by_another_object_parses(meeting_table, text, face):
     p = parse_of(text, meeting_table)
-    assert [(m.kind, [a.head for a in m.anchors], m.side_face) for m in p.target.mods] == [("side_of", ["table"], face)]
+    mods = [(m.kind, [a.head for a in m.anchors], m.side_face) for m in p.target.mods]
+    assert mods[0] == ("side_of", ["table"], face)
+    # "by / closest to the window" also places the chair itself; "as", "from", "facing" only name the side
+    assert [m[0] for m in mods[1:]] == (["near"] if " by " in text else ["closest"] if "closest" in text else [])
     assert compile_utterance(text, meeting_table).ignored_words == []
 
 

@@ -70,6 +70,7 @@ _MIDDLE_WORDS = {"middle", "center", "centre"}
 _END_PARTS = {"headboard": "head", "head board": "head", "footboard": "foot", "foot board": "foot"}
 # what names the side of an anchor after it: "the side of the table by / near / facing / closest to the window"
 _SIDE_REF_KINDS = {"near", "closest", "facing"}
+_SIDE_REF_KEPT = {"near", "closest"}  # side references that are also relations of the target
 _VIEW_FACES = {"left": "viewer_left", "right": "viewer_right", "behind": "viewer_far", "front": "viewer_near"}
 _VIEWER_SIDE = {"far": "viewer_far", "other": "viewer_far", "near": "viewer_near", "close": "viewer_near",
                 "closer": "viewer_near", "nearer": "viewer_near"}
@@ -748,6 +749,8 @@ class _Parser:
             if ref is None or not ref.head or ref.pronoun or ref.head in {"floor", "ceiling"} \
                     or self._room_mention(ref) and ref.head not in _STRUCTURES:  # (a wall names a side)
                 self.i, ref = save, None
+            elif nxt.kind == K.REL and str(nxt.value) in _SIDE_REF_KEPT:
+                self.i = save  # "by / closest to the window" also places the target itself: read it again
         across = k > 0 and toks[k - 1] == "opposite"  # "on the opposite side of the table from the door"
         if ref is None and (face is None or across):
             return
