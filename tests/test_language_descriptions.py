@@ -871,3 +871,178 @@ def test_with_an_object_under_or_above_it_puts_the_target_on_the_other_side():
     assert tools_of == ["find_above"]
     tools_of = [s.tool for s in compile_utterance("the table with a box next to it", sc).steps if s.op == "call"]
     assert tools_of == ["find_near"]
+
+
+# ------------------------------------------------------------------ sides and middles of an anchor
+@pytest.fixture(scope="module")
+def meeting_table():
+    """A 3.0 m x 1.0 m table along x; three chairs on its north side, two on its south side, one at its east
+    end; a podium north of it, a window south-west of it, a door east of it; two cups on its top."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[3.0, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[-1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north
+        dict(id=3, label="chair", center=[0.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north, middle
+        dict(id=4, label="chair", center=[1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),  # north
+        dict(id=5, label="chair", center=[-1.0, -0.75, 0.45], size=[0.5, 0.5, 0.9]),  # south
+        dict(id=6, label="chair", center=[0.1, -0.75, 0.45], size=[0.5, 0.5, 0.9]),  # south, middle
+        dict(id=7, label="chair", center=[1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=8, label="podium", center=[0.0, 2.5, 0.6], size=[0.6, 0.6, 1.2]),
+        dict(id=9, label="window", center=[-1.0, -3.0, 1.2], size=[1.2, 0.1, 1.2]),
+        dict(id=10, label="door", center=[4.0, 0.0, 1.0], size=[0.1, 0.9, 2.0]),
+        dict(id=11, label="cup", center=[1.2, 0.3, 0.8], size=[0.1, 0.1, 0.1]),
+        dict(id=12, label="cup", center=[0.1, -0.2, 0.8], size=[0.1, 0.1, 0.1]),
+    ]
+    return make_scene("meeting_table", objs)
+
+
+@pytest.mark.parametrize("text, face", [
+    ("the chair on the same side of the table as the podium", "same"),
+    ("the chair on the side of the table by the window", "same"),
+    ("the chair on the side of the table facing the window", "same"),
+    ("the chair on the side of the table closest to the podium", "same"),
+    ("the chair on the far side of the table from the podium", "opposite"),
+    ("the chair on the opposite side of the table from the podium", "opposite"),
+    ("the chair on the far side of the table", "viewer_far"),
+    ("the chair on the near side of the table", "viewer_near"),
+])
+def test_a_side_of_an_anchor_named_by_another_object_parses(meeting_table, text, face):
+    p = parse_of(text, meeting_table)
+    mods = [(m.kind, [a.head for a in m.anchors], m.side_face) for m in p.target.mods]
+    assert mods[0] == ("side_of", ["table"], face)
+    # "by / closest to the window" also places the chair itself; "as", "from", "facing" only name the side
+    assert [m[0] for m in mods[1:]] == (["near"] if " by " in text else ["closest"] if "closest" in text else [])
+    assert compile_utterance(text, meeting_table).ignored_words == []
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the chair on the same side of the table as the podium, closest to the door", 4),
+    ("the chair on the side of the table by the window, closest to the door", 6),
+    ("the chair on the side of the table facing the podium, farthest from the door", 2),
+    ("the chair on the far side of the table from the podium, closest to the door", 6),
+    ("the chair closest to the door", 7),  # (without a side: the end chair)
+])
+def test_a_side_of_an_anchor_named_by_another_object(meeting_table, text, expected):
+    assert answer(text, meeting_table) == expected, text
+
+
+def test_the_middle_of_an_elongated_anchor(meeting_table):
+    """"in the middle of the table": by the middle third of its length (a chair at the middle of a long side, a
+    cup at the centre of its top); "in between the table" stays near it."""
+    p = parse_of("the chair in the middle of the table", meeting_table)
+    assert [m.kind for m in p.target.mods] == ["middle_of"]
+    assert answer("the chair in the middle of the table closest to the window", meeting_table) == 6
+    assert answer("the chair in the center of the table", meeting_table) == 3
+    assert answer("the cup in the middle of the table", meeting_table) == 12
+    assert [m.kind for m in parse_of("the chair in between the table", meeting_table).target.mods] == ["near"]
+
+
+def test_side_and_middle_orders_in_the_anchor_frame(meeting_table):
+    import numpy as np
+
+    from sort3d.language.placement import middle_order, side_order
+    chairs = [2, 3, 4, 5, 6, 7]
+    order, held = side_order(meeting_table, chairs, [1], np.array([[0.0, 2.5]]))
+    assert held == 3 and set(order[:3]) == {2, 3, 4}
+    order, held = side_order(meeting_table, chairs, [1], np.array([[0.0, 2.5]]), opposite=True)
+    assert held == 2 and set(order[:2]) == {5, 6}
+    order, held = side_order(meeting_table, chairs, [1], np.array([[5.0, 0.2]]))  # off its east end
+    assert (order[0], held) == (7, 1)
+    order, held = middle_order(meeting_table, chairs, [1])
+    assert held == 2 and order[:2] == [3, 6]
+    assert middle_order(meeting_table, [11, 12], [8]) is None  # nothing on the (square) podium
+
+
+def test_the_middle_of_a_square_anchor_is_for_what_stands_on_it():
+    sc = make_scene("coffee-table", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.2], size=[1.0, 1.0, 0.4]),
+        dict(id=2, label="cup", center=[0.35, 0.3, 0.45], size=[0.1, 0.1, 0.1]),
+        dict(id=3, label="cup", center=[0.05, -0.05, 0.45], size=[0.1, 0.1, 0.1]),
+        dict(id=4, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.8, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    assert answer("the cup in the middle of the table", sc) == 3
+    from sort3d.language.placement import middle_order
+    assert middle_order(sc, [2, 3], [1]) == ([3, 2], 1)  # on it: the one nearest its centre
+    assert middle_order(sc, [4, 5], [1]) is None  # chairs around a square table have no middle
+
+
+def test_a_constraint_holding_for_one_candidate_keeps_its_rank_credit():
+    """Joint scoring: "at the end of the table" holds for one chair only (an explicit list of one); that chair is
+    also the first of that constraint's order, so it gets the rank credit a ranked constraint ("near the lamp",
+    holding for another chair) gives its best candidate: a weak second constraint does not outvote it."""
+    sc = make_scene("end-and-near", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[2.4, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[1.55, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=3, label="chair", center=[-0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[0.4, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="chair", center=[0.4, -2.5, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="lamp", center=[0.3, 1.35, 0.8], size=[0.3, 0.3, 1.6]),
+    ])
+    assert answer("the chair at the end of the table, near the lamp", sc) == 2
+
+
+def test_the_left_side_of_an_object_is_its_face_on_the_viewers_left():
+    """"on the left / right side of the bed": beside the bed's face on the viewer's left, or on that half of it
+    (a pillow on the bed), not anywhere left of the bed (the pillow on the floor 3 m away)."""
+    sc = make_scene("bed-sides", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="pillow", center=[0.7, 0.4, 0.65], size=[0.4, 0.6, 0.15]),
+        dict(id=3, label="pillow", center=[0.7, -0.4, 0.65], size=[0.4, 0.6, 0.15]),
+        dict(id=4, label="pillow", center=[-3.0, 2.0, 0.3], size=[0.4, 0.6, 0.15]),
+        dict(id=5, label="nightstand", center=[1.0, 1.2, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=6, label="nightstand", center=[1.0, -1.2, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=7, label="lamp", center=[3.0, 0.0, 0.5], size=[0.3, 0.3, 1.0]),
+    ])
+    p = parse_of("the pillow on the left side of the bed", sc)
+    assert [(m.kind, m.side_face, m.side_kind) for m in p.target.mods] == [("side_of", "viewer_left", "left")]
+    assert answer("facing the lamp, the pillow on the left side of the bed", sc) == 2
+    assert answer("facing the lamp, the pillow on the right side of the bed", sc) == 3
+    assert answer("facing the lamp, the nightstand on the right side of the bed", sc) == 6
+    # "the far left side of the table" stays an ordering at it
+    assert parse_of("the pillow on the far left side of the bed", sc).target.sup == ("left", 0)
+
+
+def test_a_face_named_by_a_direction(meeting_table):
+    import numpy as np
+
+    from sort3d.language.placement import side_order
+    chairs = [2, 3, 4, 5, 6, 7]
+    order, held = side_order(meeting_table, chairs, [1], direction=np.array([0.0, 1.0]))  # north
+    assert held == 3 and set(order[:3]) == {2, 3, 4}
+    order, held = side_order(meeting_table, chairs, [1], direction=np.array([1.0, 0.2]))  # east: the end
+    assert (order[0], held) == (7, 1)
+    order, held = side_order(meeting_table, [11, 12], [1], direction=np.array([0.0, -1.0]))  # on its top: the half
+    assert (order[0], held) == (12, 1)
+    assert side_order(meeting_table, chairs, [1]) is None  # neither a point nor a direction
+
+
+def test_a_side_named_by_a_long_object_is_where_it_is_nearest():
+    """"the side of the table by the wall": the wall's footprint point nearest the table names the face (off the
+    table's east end here), not the wall's centre (which lies off its north side)."""
+    sc = make_scene("side-by-wall", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.38], size=[3.0, 1.0, 0.76]),
+        dict(id=2, label="chair", center=[-1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="chair", center=[1.0, 0.75, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # east end
+        dict(id=5, label="chair", center=[-1.85, 0.0, 0.45], size=[0.5, 0.5, 0.9]),  # west end
+        dict(id=6, label="wall", center=[4.0, 3.0, 1.5], size=[0.1, 8.0, 3.0]),
+    ])
+    assert answer("the chair on the side of the table by the wall", sc) == 4
+
+
+@pytest.mark.parametrize("text, expected", [("the box at the headboard", 2), ("the box near the head board", 2),
+                                            ("the box by the footboard", 3)])
+def test_a_part_that_ends_its_owner_is_that_end(text, expected):
+    """"at the headboard" (no headboard object in the scan) is at the head of the bed: its end at the room's
+    boundary; "by the footboard" the other end."""
+    sc = make_scene("bed-ends", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="box", center=[-1.3, 0.3, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=3, label="box", center=[1.3, 0.0, 0.15], size=[0.3, 0.3, 0.3]),
+        dict(id=4, label="wall", center=[-1.6, 0.0, 1.5], size=[0.1, 5.0, 3.0]),
+        dict(id=5, label="door", center=[4.0, 0.0, 1.0], size=[0.1, 0.9, 2.0]),
+    ])
+    p = parse_of(text, sc)
+    assert [(m.kind, [(a.head, a.part) for a in m.anchors]) for m in p.target.mods][0][1][0][0] == "bed"
+    assert answer(text, sc) == expected
+    assert compile_utterance(text, sc).ignored_words == []

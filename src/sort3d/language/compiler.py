@@ -33,7 +33,7 @@ from ..scene.attributes import attribute_evident, parse_attribute
 from ..scene.geometry import pairwise_center_distance, size_metric
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, ViewerFrame, default_viewer, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -55,7 +55,7 @@ from .orientation import (
     viewer_facing_order,
 )
 from .parser import PART_WORDS, parse_chunks
-from .placement import end_order, tucked_order
+from .placement import end_order, middle_order, nearest_footprint_points, side_order, tucked_order
 from .regions import region_key, region_marker_ids
 from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
@@ -79,7 +79,7 @@ _GROUP_RELATION: dict[str, str] = {
     "near": "clustered", "with": "clustered", "closest": "clustered",
     "farthest": "isolated", "far": "isolated",
     "between": "middle", "middle": "middle", "end_of": "clustered", "long_side": "clustered", "tucked": "clustered", "untucked": "clustered",
-    "against": "clustered",
+    "against": "clustered", "side_of": "clustered",
 }
 # same-class relations read as an ordering of the class (tool, pick index)
 _SAME_CLASS: dict[str, tuple[str, int | str]] = {
@@ -696,6 +696,8 @@ class _Compiler:
                     nheld[i] += 1
                 if len(rank) > 1:
                     score[i] += JOINT_RANK_WEIGHT * (1 - k / (len(rank) - 1))
+                elif informative:
+                    score[i] += JOINT_RANK_WEIGHT  # the one it holds for is also the first of its order
         return score, nheld
 
     def _joint_order(self, results: list[tuple[str, int | str]], ids_all: list[int],
@@ -932,6 +934,13 @@ class _Compiler:
             if got is not None:
                 return got
             kind, spec = "near", RELATION_KINDS["near"]  # an anchor with no ends: by it
+        if refs and rc.kind in {"side_of", "middle_of"}:
+            got = self.side_step(rc, target, refs, host)
+            if got is not None:
+                return got
+            # no side / middle can be told: the relation as it stands ("on the left side of": left of it), else by it
+            kind = rc.mod.side_kind if rc.kind == "side_of" and rc.mod.side_kind in RELATION_KINDS else "near"
+            spec = RELATION_KINDS[kind]
         if refs and spec.tool is not None:
             return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
@@ -989,6 +998,54 @@ class _Compiler:
                "untucked": "at it, pulled out"}[kind]
         out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def side_step(self, rc: RelationConstraint, target: Any, refs: list[Any], host: Mention) -> Step | None:
+        """"on the side of the table by the window", "on the same side of the table as the podium", "the far side
+        of the desk" (``side_of``): the candidates beside the face of the anchor that the named object (the
+        default viewer) lies off, or the face across; "in the middle of the table" (``middle_of``): the
+        candidates at it nearest the middle of its long axis. An explicit order of those that hold, best first;
+        None (the plain "near" reading) when no side or middle can be told."""
+        ids = self.b.ids_of(target)
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        if rc.kind == "middle_of":
+            got, how = middle_order(self.scene, ids, anchor_ids), "by the middle of its long axis"
+        else:
+            face, side_ref = rc.mod.side_face, rc.mod.side_ref
+            if side_ref is not None:
+                ref = self.anchor_ref(side_ref, host)
+                ref_ids = sorted(set(self.b.ids_of(ref) or []) - set(ids) - set(anchor_ids)) if ref is not None else []
+                if not ref_ids:
+                    return None
+                pts = nearest_footprint_points(self.scene, ref_ids, anchor_ids)
+                how = f"the side {'across from' if face == 'opposite' else 'toward'} {side_ref.head}"
+                got = side_order(self.scene, ids, anchor_ids, pts, opposite=face == "opposite")
+            else:
+                viewer = self._relation_viewer(ids, anchor_ids)
+                if face in {"viewer_left", "viewer_right"}:
+                    how = f"its side on the viewer's {face[7:]}"
+                    got = side_order(self.scene, ids, anchor_ids,
+                                     direction=viewer.left if face == "viewer_left" else viewer.right)
+                else:
+                    how = f"the side {'away from' if face == 'viewer_far' else 'toward'} the viewer"
+                    got = side_order(self.scene, ids, anchor_ids, viewer.position[None], opposite=face == "viewer_far")
+        if got is None or got[1] == 0:
+            return None
+        order, held = got
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def _relation_viewer(self, ids: list[int], anchor_ids: list[int]) -> ViewerFrame:
+        """The observer a view relation of these candidates to these anchors is read from: the sentence's
+        viewpoint when it gives one, else the default observer of both (as the view tools choose it)."""
+        t_rows, a_rows = self.scene.indices(ids), self.scene.indices(anchor_ids)
+        kw = self.view_kwargs()
+        f_ids = self.b.ids_of(kw["facing"]) if "facing" in kw else None
+        s_ids = self.b.ids_of(kw["standing_at"]) if "standing_at" in kw else None
+        viewer = viewer_from_refs(self.scene, None if not f_ids else self.scene.indices(f_ids),
+                                  None if not s_ids else self.scene.indices(s_ids), a_rows)
+        return viewer if viewer is not None else default_viewer(self.scene, np.concatenate([a_rows, t_rows]), a_rows)
 
     def viewer_facing_step(self, kind: str, rc: RelationConstraint, target: Any) -> Step | None:
         """"it is facing the viewer", "this chair is facing away": the candidates ranked by how well their

@@ -65,6 +65,15 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+_MIDDLE_WORDS = {"middle", "center", "centre"}
+# parts that end their owner: "at the headboard" is at the head of the bed
+_END_PARTS = {"headboard": "head", "head board": "head", "footboard": "foot", "foot board": "foot"}
+# what names the side of an anchor after it: "the side of the table by / near / facing / closest to the window"
+_SIDE_REF_KINDS = {"near", "closest", "facing"}
+_SIDE_REF_KEPT = {"near", "closest"}  # side references that are also relations of the target
+_VIEW_FACES = {"left": "viewer_left", "right": "viewer_right", "behind": "viewer_far", "front": "viewer_near"}
+_VIEWER_SIDE = {"far": "viewer_far", "other": "viewer_far", "near": "viewer_near", "close": "viewer_near",
+                "closer": "viewer_near", "nearer": "viewer_near"}
 # part words the chunker reads as (anchorless) relations: "a black back", "a curved top"
 _PART_RELS = {"back", "top", "bottom", "front", "side"}
 # "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
@@ -601,6 +610,7 @@ class _Parser:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
         self._room_side_anchor(mod, anchors)
+        self._end_part_anchor(anchors)
         mod.anchors = anchors
         if kind == "on" and anchors and anchors[0].part and anchors[0].part not in _ON_PARTS \
                 and not (len(ch.toks) > 1 and anchors[0].part in _RIM_PARTS):
@@ -624,7 +634,10 @@ class _Parser:
                     if prev[1] in mods:
                         mods.remove(prev[1])
         if kind == "between" and len(anchors) == 1 and not anchors[0].plural:
-            mod.kind = "near"  # "in the middle of the table" -> near it (on it, roughly)
+            # "in the middle of the table": by the middle of its long axis (placement.middle_order); "in between
+            # the table" -> near it
+            mod.kind = "middle_of" if _MIDDLE_WORDS & set(ch.toks) else "near"
+        self._named_side(mod, ch, anchors)
         if kind == "middle" and len(anchors) == 1 and not anchors[0].plural:
             mod.kind = "middle_of"
         if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
@@ -691,6 +704,7 @@ class _Parser:
                 self.i = j + 2
                 return True
             mod.kind, mod.anchors = "near", [a]
+            self._named_side(mod, self.c[j], [a], sided=True)  # "on the same side of the table as the podium"
             self.last_anchor, self.last_anchor_end = a, self.i
             self._rel_mod = (self.i, mod)
             self.attach(mod, False)
@@ -699,6 +713,61 @@ class _Parser:
             self.mark_range(self.i, j + 1)
             self.i = j + 1  # "on this side", "on either side": no constraint we can read
         return True
+
+    def _named_side(self, mod: Mod, ch: Chunk, anchors: list[Mention], sided: bool = False) -> None:
+        """"on the side of the table by the window", "on the same side of the table as the podium", "the side of
+        the desk facing the door", "on the far / near side of the table (from the door)": a side of the anchor
+        named by another object or the viewer (kind ``side_of``, placement.side_order), not plain nearness
+        (nor, for "the far side of", distance from the anchor)."""
+        if len(anchors) != 1 or not anchors[0].head or anchors[0].pronoun or self._room_mention(anchors[0]) \
+                or anchors[0].head in _STRUCTURES or mod.kind not in {"near", "farthest", "far"} | set(_VIEW_FACES):
+            return
+        toks = list(ch.toks)
+        if not (sided or anchors[0].part == "side" or ("side" in toks and toks[-1] == "of")):
+            return
+        k = toks.index("side") if "side" in toks else 0
+        if mod.kind in _VIEW_FACES:
+            # "on the left side of the table", "the back side of the desk": the anchor's face on the viewer's
+            # left / away from the viewer ("the far left side of the table" is an ordering at the table)
+            if "side" not in toks or k + 1 != len(toks) - 1 or "far" in toks or "most" in toks:
+                return
+            mod.kind, mod.side_face, mod.side_kind = "side_of", _VIEW_FACES[mod.kind], mod.kind
+            return
+        face = _VIEWER_SIDE.get(toks[k - 1]) if k > 0 else None  # "the far side of", "on the near side of"
+        if face == "viewer_far" and mod.kind == "near" or face == "viewer_near" and mod.kind != "near":
+            return
+        nxt = self.peek()
+        ref = None
+        if nxt is not None and len(nxt.toks) == 1 and nxt.kind == K.FILL and nxt.word in {"as", "from"} \
+                or nxt is not None and (nxt.kind == K.REL and str(nxt.value) in _SIDE_REF_KINDS
+                                        or nxt.kind == K.VIEW and tuple(nxt.toks) == ("from",)
+                                        or nxt.kind == K.VIEW and str(nxt.value) == "facing" and nxt.toks[0] == "facing"):
+            save = self.i
+            self.mark(self.i)
+            self.i += 1
+            ref = self.parse_anchor()
+            if ref is None or not ref.head or ref.pronoun or ref.head in {"floor", "ceiling"} \
+                    or self._room_mention(ref) and ref.head not in _STRUCTURES:  # (a wall names a side)
+                self.i, ref = save, None
+            elif nxt.kind == K.REL and str(nxt.value) in _SIDE_REF_KEPT:
+                self.i = save  # "by / closest to the window" also places the target itself: read it again
+        across = k > 0 and toks[k - 1] == "opposite"  # "on the opposite side of the table from the door"
+        if ref is None and (face is None or across):
+            return
+        mod.kind, mod.side_kind = "side_of", mod.kind
+        mod.side_ref = ref
+        mod.side_face = face if ref is None else "opposite" if face == "viewer_far" or across else "same"
+
+    def _end_part_anchor(self, anchors: list[Mention]) -> None:
+        """"at the headboard", "near the footboard": a part that ends its owner (a bed's head or foot), which the
+        scene does not hold as an object, is that end of the owner ("at the head of the bed")."""
+        if len(anchors) != 1 or anchors[0].head not in _END_PARTS or anchors[0].part \
+                or self.index.resolve(anchors[0].head) is not None:
+            return
+        part = _END_PARTS[anchors[0].head]
+        owner = next((o for o in lx.PART_OWNERS.get(anchors[0].head, ()) if self.index.resolve(o) is not None), None)
+        if owner is not None:
+            anchors[0].head, anchors[0].part = owner, part
 
     def _room_side_anchor(self, mod: Mod, anchors: list[Mention]) -> None:
         """"on the opposite side of the room from the whiteboard", "on the same side of the room as the bed":
