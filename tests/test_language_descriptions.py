@@ -853,3 +853,61 @@ def test_with_an_object_under_or_above_it_puts_the_target_on_the_other_side():
     assert tools_of == ["find_above"]
     tools_of = [s.tool for s in compile_utterance("the table with a box next to it", sc).steps if s.op == "call"]
     assert tools_of == ["find_near"]
+
+
+# ------------------------------------------------------------------ branch `inverse`
+@pytest.fixture(scope="module")
+def two_tables():
+    return make_scene("inverse", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="lamp", center=[4.0, 0.0, 1.0], size=[0.3, 0.3, 0.4]),  # on table 2
+        dict(id=4, label="lamp", center=[-3.0, 3.0, 0.2], size=[0.3, 0.3, 0.4]),  # on the floor, far away
+        dict(id=5, label="towel", center=[0.0, 0.0, 0.25], size=[0.4, 0.1, 0.3]),  # hanging under table 1
+        dict(id=6, label="towel", center=[-3.0, -3.0, 0.25], size=[0.4, 0.1, 0.3]),
+    ])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the table with a lamp sitting on top of it", 2),
+    ("the table has a lamp placed on it", 2),
+    ("the table that has a lamp resting on it", 2),
+    ("the table has towels hanging below it", 1),
+    ("the table with a towel hanging under it", 1),
+])
+def test_a_placement_participle_before_the_relation_to_it_keeps_the_inverse(two_tables, text, expected):
+    """"has towels hanging below it", "with a lamp sitting on top of it": a participle between the possessed
+    object and its relation back to the host; the host stands in the inverse relation (not on / below the
+    object itself, and the participle is understood)."""
+    p = parse_of(text, two_tables)
+    assert p.target.head == "table"
+    kinds = [m.kind for m in p.target.mods]
+    assert kinds == (["has_on"] if expected == 2 else ["above"]), text
+    assert not p.ignored
+    assert answer(text, two_tables) == expected
+
+
+@pytest.fixture(scope="module")
+def pillows():
+    return make_scene("inverse-pillows", [
+        dict(id=1, label="pillow", center=[0.0, 0.0, 0.5], size=[0.5, 0.5, 0.2], color=[240, 240, 240]),
+        dict(id=2, label="pillow", center=[0.0, 0.0, 0.7], size=[0.5, 0.5, 0.2], color=[230, 210, 30]),
+        dict(id=3, label="pillow", center=[2.0, 0.0, 0.5], size=[0.5, 0.5, 0.2], color=[240, 240, 240]),
+        dict(id=4, label="pillow", center=[2.0, 0.0, 0.7], size=[0.5, 0.5, 0.2], color=[40, 40, 200]),
+        dict(id=5, label="couch", center=[1.0, 0.0, 0.2], size=[3.0, 0.9, 0.4]),
+    ])
+
+
+def test_an_indefinite_member_after_a_relation_to_the_target_is_another_one(pillows):
+    """"... . on top of the pillow is a yellow pillow": the yellow pillow is another member of the class; the
+    target is under it (the yellow is not the target's colour)."""
+    text = "this white pillow is on the couch. on top of the pillow is a yellow pillow."
+    p = parse_of(text, pillows)
+    assert p.target.attrs == ["white"]
+    inv = p.target.mods[-1]
+    assert inv.kind == "has_on" and inv.anchors[0].head == "pillow" and inv.anchors[0].attrs == ["yellow"]
+    assert answer(text, pillows) == 1
+    assert answer("this white pillow is on the couch. on top of the pillow is a blue pillow.", pillows) == 3
+    # the definite subject is still the target again
+    p = parse_of("this is a white pillow. on top of the couch is the pillow.", pillows)
+    assert p.target.attrs == ["white"] and p.target.mods[-1].kind == "on"

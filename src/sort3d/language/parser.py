@@ -89,6 +89,12 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
+# "has a lamp placed on it", "with towels hanging below it": the relation of a possessed object to its host
+_PLACED_TAIL_KINDS = {"on", "top", "inside", "above", "below", "near", "against", "left", "right", "front", "behind"}
+_SUPPORT_SIDES = {"on", "top", "inside"}  # ... that the host holds it ("has_on")
+_PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting", "placed", "kept", "stored",
+                "standing", "stacked", "piled", "set", "mounted", "attached", "leaning", "displayed", "located",
+                "positioned", "put", "left", "lined", "arranged", "seated", "perched", "draped", "scattered"}
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _FIXED_PARTICIPLES = {"mounted", "hung", "attached", "fixed", "bolted", "affixed"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
@@ -585,7 +591,9 @@ class _Parser:
                 self._conjoined_anchors(anchors)
             side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
                 and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
-            if side is None and kind in {"with", "contains"} and self._support_tail():
+            if side is None and kind in {"with", "contains"}:
+                side = self._placed_tail()  # "has towels hanging below it", "with a lamp sitting on it"
+            if side in _SUPPORT_SIDES or side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
             elif side is not None:
                 # "it has a table on its left", "with a desk to its front": beside it (the target's own
@@ -905,6 +913,31 @@ class _Parser:
         self.i = j
         return side
 
+    def _placed_tail(self) -> str | None:
+        """"has towels hanging below it", "with a lamp sitting on top of it", "has a microwave placed on it": a
+        placement participle (its own word, or the start of the relation phrase) between the possessed object
+        and a relation back to the host ("it" / "them"). Returns the relation's kind (consumed), else None: the
+        object stands in that relation to the host, so the host stands in the inverse one."""
+        j = self.i
+        while j < self.i + 2 and self.kind_at(j) in {K.UNK, K.FILL} and len(self.c[j].toks) == 1 \
+                and _is_participle(self.c[j].word):
+            j += 1
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is None or self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "them"}:
+            return None
+        if ch.kind == K.VIEW:
+            ch = self._view_as_relation(ch, str(ch.value)) or ch
+        if ch.kind != K.REL or ch.value not in _PLACED_TAIL_KINDS:
+            return None
+        if j == self.i and not _is_participle(ch.toks[0]):
+            return None  # no participle: the plain tails are read by _own_side_tail / _support_tail
+        nxt = self.kind_at(j + 2)
+        if nxt is not None and nxt in _NP_START | {K.UNK, K.REL}:
+            return None
+        self.mark_range(self.i, j + 2)
+        self.i = j + 2
+        return str(ch.value)
+
     def _support_tail(self) -> bool:
         """"with a lamp on top of it": the anchor is on the target. Consumes the tail when present."""
         for tail in SUPPORT_TAILS:
@@ -1223,9 +1256,12 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
-        if m.head is not None and not m.bare_pronoun and m.start > t.start and self._names_others(m) \
+        if m.head is not None and not m.bare_pronoun and m.start > t.start \
+                and (self._names_others(m) or self._indefinite(m)) \
                 and (m.head == t.head or self._target_again(m, t, plural_ok=True)) and self._inverted_relation(m):
-            return  # "above it is another white pillow": the target is below that other pillow
+            # "above it is another white pillow", "on top of the pillow is a yellow pillow", "to the right of the
+            # black chair is a yellow office chair": the target is below / left of that other member of its class
+            return
         if m.head is not None and not m.bare_pronoun and self._others_of_the_class(m, t):
             # "... . there are two chairs to the right", "there's other chairs to the left": other members of
             # the target's class, placed relative to it; not the target
@@ -1367,7 +1403,7 @@ class _Parser:
             a = mod.anchors[0]
             if a is not self.last_anchor:
                 return False
-            if not self._refers_to_target(a):
+            if not self._refers_to_target(a) and not (m.head == t.head and self._names_target_again(a)):
                 if not (a.head and not a.unknown and m.head and not m.unknown and rel_idx > 0
                         and self.c[rel_idx - 1].word in _SENTENCE_END):
                     return False
@@ -1445,6 +1481,23 @@ class _Parser:
             return True
         a, b = self.index.resolve(m.head), self.index.resolve(t.head)
         return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
+
+    def _indefinite(self, m: Mention) -> bool:
+        """"a yellow pillow", "two chairs": an indefinite noun phrase (a new object, not one named before)."""
+        det = self.c[m.start]
+        return det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)
+
+    def _names_target_again(self, a: Mention) -> bool:
+        """"the black chair" after "the black, wheeled office chair": a definite singular anchor named by the
+        target's head word (or a variant the scene gives the same objects) with no other mention of that class
+        in between: the target again."""
+        t = self.p.target
+        if t is None or not (a.head and t.head) or a.unknown or a.plural or a.number \
+                or self.c[a.start].word not in {"the", "this", "that"}:
+            return False
+        if a.head.split()[-1] != t.head.split()[-1] and a.head not in t.alt_heads:
+            return False
+        return not any(e.head == a.head and e is not t and e is not a for e in self.mentions)
 
     def _refers_to_target(self, a: Mention) -> bool:
         """"it", "this", "the desk" (the target's own noun) as an anchor."""
@@ -1680,6 +1733,11 @@ class _Parser:
 _SENTENCE_END = {".", ";", "!", "?"}
 _DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
 _SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
+
+
+def _is_participle(word: str) -> bool:
+    """A placement participle ("hanging", "placed", "sitting") linking a possessed object to its relation."""
+    return word in _PARTICIPLES
 
 
 def _merge_into(t: Mention, m: Mention) -> None:
