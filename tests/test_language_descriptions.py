@@ -911,3 +911,55 @@ def test_an_indefinite_member_after_a_relation_to_the_target_is_another_one(pill
     # the definite subject is still the target again
     p = parse_of("this is a white pillow. on top of the couch is the pillow.", pillows)
     assert p.target.attrs == ["white"] and p.target.mods[-1].kind == "on"
+
+
+@pytest.fixture(scope="module")
+def desks():
+    return make_scene("inverse-desks", [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=2, label="desk", center=[3.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=3, label="desk", center=[6.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=4, label="monitor", center=[3.0, 0.1, 0.95], size=[0.5, 0.1, 0.4], color=[20, 20, 20]),
+        dict(id=5, label="keyboard", center=[3.0, -0.2, 0.76], size=[0.4, 0.15, 0.03], color=[20, 20, 20]),
+        dict(id=6, label="monitor", center=[6.0, 0.1, 0.95], size=[0.5, 0.1, 0.4], color=[235, 235, 235]),
+        dict(id=7, label="book", center=[0.2, 0.0, 0.78], size=[0.2, 0.3, 0.05], color=[200, 30, 30]),
+        dict(id=8, label="box", center=[-3.0, 3.0, 0.2], size=[0.4, 0.4, 0.4], color=[30, 30, 200]),
+        dict(id=9, label="door", center=[8.0, 2.0, 1.0], size=[0.9, 0.06, 2.0]),
+    ])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the desk with a red item on it", 1),
+    ("the desk that has a red object on it", 1),
+    ("the desk has a black item on it", 2),
+])
+def test_a_generic_anchor_is_any_object_its_attributes_fit(desks, text, expected):
+    """"has a pink item on it", "it has objects on it": a generic noun as an anchor names some object of any
+    class (not the antecedent of a pronoun), picked by its attributes."""
+    p = parse_of(text, desks)
+    a = p.target.mods[0].anchors[0]
+    assert p.target.mods[0].kind == "has_on" and a.classless and not a.pronoun
+    assert answer(text, desks) == expected
+
+
+def test_a_generic_anchor_no_object_fits_is_dropped(desks):
+    # nothing in the scene reads green: the relation is dropped (not "any object at all")
+    prog = compile_utterance("the desk with green objects on it", desks)
+    assert [s.tool for s in prog.steps if s.op == "call"] == ["select"]
+    assert "green" in prog.ignored_words
+
+
+def test_attributes_joined_by_and_stay_one_noun_phrase(desks):
+    p = parse_of("the desk has a red and white item on it", desks)
+    assert p.target.attrs == []
+    assert p.target.mods[0].anchors[0].attrs == ["red", "white"]
+
+
+def test_subjects_conjoined_after_an_inverted_opening_relation_are_anchors_too(desks):
+    """"on it is a monitor and a keyboard", "on it, there is one monitor, one keyboard, and one mouse"."""
+    for text in ("this is a desk. on it is a monitor and a keyboard.",
+                 "this is a desk. on it, there is one monitor, one keyboard, and one mouse."):
+        p = parse_of(text, desks)
+        mod = p.target.mods[-1]
+        assert mod.kind == "has_on" and [a.head for a in mod.anchors] == ["monitor", "keyboard"], text
+        assert answer(text, desks) == 2

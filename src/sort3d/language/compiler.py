@@ -337,6 +337,8 @@ class _Compiler:
     # -------------------------------------------------------------- anchors
     def anchor_ref(self, m: Mention, host: Mention | None = None) -> Any:
         """A reference to the anchor object(s): label phrase, VarRef (take 1) or explicit ids; None if unknown."""
+        if m.classless and not m.head:
+            return self._any_anchor(m, host)
         if m.bare_pronoun:
             own = self._own_class_one(m, host)
             return own if own is not None else self._pronoun_ref(m, host)
@@ -355,6 +357,36 @@ class _Compiler:
                 self.last_anchor_ref = own
                 return own
         ref: Any = r.ref if not has_constraints or r.n == 1 else self._constrained_anchor(m, r)
+        self.last_anchor_ref = ref
+        return ref
+
+    def _any_anchor(self, m: Mention, host: Mention | None) -> Any:
+        """"has a pink item on it", "it has objects on it": some object of any class but the room's structures
+        and the host's own class — those its attributes fit when they fit some (all of them otherwise)."""
+        own: set[int] = set()
+        r = self.index.resolve(host.head) if host is not None and host.head else None
+        if r is not None:
+            own = set(r.rows.tolist())
+        labs = self.index.norm_labels
+        ids = [int(self.scene.ids[k]) for k in range(self.scene.n) if labs[k] not in _ROOM_STRUCTURES and k not in own]
+        if not ids:
+            return None
+        ref: Any = ids
+        attrs = self._evident(m.attrs)
+        self.ignored.extend(a for a in m.attrs if a not in attrs)
+        if attrs:
+            out = self.b.call("filter_attributes", {"target": ids, "attributes": list(attrs)}, " ".join(m.words))
+            h = self.b.holds(out) if out is not None else None
+            if out is not None and h == 0:
+                # "the desk with blue objects on it" and nothing reads blue: no such object here (the probe
+                # step is not kept)
+                if self.b.steps and getattr(self.b.steps[-1], "out", None) == out:
+                    self.b.steps.pop()
+                self.ignored.extend(m.words)
+                return None
+            if out is not None and h and h < len(ids):
+                ref = VarRef(var=out, take=h)
+        self.notes.append("a generic anchor ('item', 'objects'): any object it fits")
         self.last_anchor_ref = ref
         return ref
 

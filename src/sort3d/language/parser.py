@@ -95,6 +95,9 @@ _SUPPORT_SIDES = {"on", "top", "inside"}  # ... that the host holds it ("has_on"
 _PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting", "placed", "kept", "stored",
                 "standing", "stacked", "piled", "set", "mounted", "attached", "leaning", "displayed", "located",
                 "positioned", "put", "left", "lined", "arranged", "seated", "perched", "draped", "scattered"}
+# generic nouns that, as an anchor with a determiner or attributes, name some object of any class
+_GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
+_GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _FIXED_PARTICIPLES = {"mounted", "hung", "attached", "fixed", "bolted", "affixed"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
@@ -128,6 +131,8 @@ class _Parser:
         # the subject of the current sentence when it is another object ("this table is in the corner.",
         # "there is a couch in the room."): the sentence's relations describe it, not the target
         self._subject: Mention | None = None
+        # the relation an opening "on it is a lamp" was just inverted onto: (chunk index after its subject, Mod)
+        self._inverted: tuple[int, Mod] | None = None
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -320,6 +325,9 @@ class _Parser:
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
+            elif k == K.AND and ch.word == "and" and j > start and self.c[j - 1].kind == K.ATTR \
+                    and self._attrs_then_head(j + 1):
+                pass  # "a blue and grey item", "the black and white chair": one noun phrase
             elif self._is_style_word(j) and j > start and self.c[j - 1].kind == K.ATTR and self._noun_follows(j + 1):
                 pass  # "an oval shaped gray couch", "an l shaped desk": the shape word links to the noun
             elif not self._is_partitive_of(ch, j, start):
@@ -403,6 +411,14 @@ class _Parser:
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _attrs_then_head(self, j: int) -> bool:
+        """Attribute words at ``j`` (at least one) and then a noun or a "one" / "item" head."""
+        if self.kind_at(j) != K.ATTR:
+            return False
+        while self.kind_at(j) == K.ATTR:
+            j += 1
+        return self.kind_at(j) == K.NOUN or self.kind_at(j) == K.PRON and self.c[j].word in _GENERIC_ANCHORS | {"one"}
 
     def _attrs_then_noun(self, j: int) -> bool:
         """Attribute words at ``j`` directly followed by a known noun that is no structure ("paper dispenser")."""
@@ -505,7 +521,21 @@ class _Parser:
         if m is None:
             self.i = save
             return None
+        self._generic_anchor(m)
         return self._part_of(m)
+
+    def _generic_anchor(self, m: Mention) -> None:
+        """"has a pink item on it", "it has objects on it", "with some stuff on it": a generic noun (item,
+        object, thing, stuff) with a determiner, attributes or a plural names *some* object, not an earlier
+        one: any object of the scene that its attributes fit (``classless``), not a pronoun's antecedent."""
+        last = self.c[self.i - 1] if self.i else None
+        if not m.bare_pronoun or m.one or last is None or last.kind != K.PRON or last.word not in _GENERIC_ANCHORS:
+            return
+        if not (self.i - 1 > m.start or last.word in _GENERIC_PLURALS):
+            return  # a bare "it" / "this" stays a pronoun
+        m.pronoun, m.classless, m.antecedent = False, True, None
+        m.plural = m.plural or last.word in _GENERIC_PLURALS
+        m.words = [c.word for c in self.c[m.start:self.i] if c.kind in {K.ATTR, K.PRON}]
 
     def _filler_part_of(self, j: int) -> Mention | None:
         """"on the side of the tub", "the short side of the desk": a part word the chunker reads as a filler,
@@ -583,7 +613,7 @@ class _Parser:
             return  # "a chair with a black back": a part of the object, which describes it
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
-        if a is not None and (a.head is not None or a.pronoun):
+        if a is not None and (a.head is not None or a.pronoun or a.classless):
             anchors.append(a)
             if kind in _BETWEEN_KINDS:
                 self._second_between_anchor(anchors)
@@ -1281,7 +1311,7 @@ class _Parser:
             if m.number and not t.number:
                 t.number = m.number
             return
-        if self._inverted_relation(m):
+        if self._inverted_relation(m) or self._more_inverted_subjects(m):
             return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
@@ -1409,7 +1439,7 @@ class _Parser:
                     return False
                 about = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
                               and e.start < rel_idx), a)
-            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET and c.word != ","]
         else:
             # "... . in front, there is a black chair", "to the left is a lamp": the relation is to the target
             gap = [c.word for c in self.c[rel_idx + 1:m.start] if c.kind != K.DET and c.word != ","]
@@ -1427,6 +1457,7 @@ class _Parser:
         mod.kind = "near" if frame else _INVERSE_KIND[mod.kind]  # "behind it is a bed": the target's own frame
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
+        self._inverted = (self.i, mod)
         if about is None and mod.kind in {"left", "right"} and m.head != t.head:
             t.mods.remove(mod)  # "to the left of it is a table": as across sentences, another class's side is not read
         if about is not None:
@@ -1434,6 +1465,24 @@ class _Parser:
             t.mods.remove(mod)
             if about is not a:
                 about.mods.append(mod)
+        return True
+
+    def _more_inverted_subjects(self, m: Mention) -> bool:
+        """"on it is a monitor and a keyboard", "on it, there is one monitor, one keyboard and one mouse": the
+        subjects conjoined to the one an opening relation was inverted onto are anchors of that relation too."""
+        if self._inverted is None or not m.head or m.unknown:
+            return False
+        end, mod = self._inverted
+        between = self.c[end:m.start]
+        if not between or not all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between) \
+                or not any(c.kind in {K.AND, K.PUNCT} for c in between):
+            return False
+        t = self.p.target
+        if t is None or m.head == t.head or mod.kind not in _MULTI_ANCHOR_KINDS | {"has_on"}:
+            return False
+        mod.anchors.append(m)
+        self._inverted = (self.i, mod)
+        self.last_anchor, self.last_anchor_end = m, self.i
         return True
 
     def _opens_sentence(self, start: int) -> bool:
@@ -1695,7 +1744,7 @@ class _Parser:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             if k == K.PUNCT and ch.word in _SENTENCE_END:
-                self._subject = None
+                self._subject = self._inverted = None
                 self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
 
