@@ -963,3 +963,40 @@ def test_subjects_conjoined_after_an_inverted_opening_relation_are_anchors_too(d
         mod = p.target.mods[-1]
         assert mod.kind == "has_on" and [a.head for a in mod.anchors] == ["monitor", "keyboard"], text
         assert answer(text, desks) == 2
+
+
+def test_what_can_be_seen_keeps_its_own_with_phrase():
+    """"a table with chairs can be seen in front of the bed": the table (with its chairs) is seen from the
+    target; with no target yet, the target is the bed, behind the table."""
+    sc = make_scene("inverse-seen", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="bed", center=[0.0, 6.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=3, label="table", center=[0.0, 2.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=4, label="table", center=[5.0, 6.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=5, label="chair", center=[0.6, 2.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    text = "a table with a chair can be seen in front of the bed."
+    p = parse_of(text, sc)
+    assert p.target.head == "bed"
+    seen = p.target.mods[0].anchors[0]
+    assert seen.head == "table" and [(m.kind, m.anchors[0].head) for m in seen.mods] == [("with", "chair")]
+    assert answer(text, sc) == 1
+
+
+def test_a_later_subject_related_to_an_earlier_anchor_describes_that_anchor(desks):
+    """"the chair is at a desk. there is a monitor on the desk.": the desk the chair is at has the monitor
+    on it (the sentence about the monitor says something about that desk)."""
+    sc = make_scene("inverse-anchor", [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=2, label="desk", center=[4.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=3, label="chair", center=[0.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[4.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="monitor", center=[4.0, 0.1, 0.95], size=[0.5, 0.1, 0.4]),
+    ])
+    for text in ("the chair is at a desk. there is a monitor on the desk.",
+                 "the chair is at a desk. a monitor is kept on the desk."):
+        p = parse_of(text, sc)
+        desk = p.target.mods[0].anchors[0]
+        assert desk.head == "desk" and [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor")]
+        assert "monitor" not in p.ignored
+        assert answer(text, sc) == 4

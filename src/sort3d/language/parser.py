@@ -1005,6 +1005,7 @@ class _Parser:
                 t.mods.append(mod)
                 return
             subj.mods.append(mod)
+            self._describe_earlier_anchor(subj, mod)
             return
         if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
                 and self._anchor_before is self._loose and self._anchor_before is not t \
@@ -1020,6 +1021,28 @@ class _Parser:
                     and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):
                 host = prev
         host.mods.append(mod)
+
+    def _describe_earlier_anchor(self, subj: Mention, mod: Mod) -> None:
+        """"a chair at a table. there is a lamp on the table.", "... . a box is kept on the table.": a later
+        sentence about another object, related to an anchor named before ("the table"), says something about
+        that anchor too: it stands in the inverse relation to the subject (it has the lamp on it)."""
+        t = self.p.target
+        if t is None or len(mod.anchors) != 1 or mod.kind not in _INVERSE_KIND or mod.kind in {"left", "right"} \
+                or mod.neg:
+            return
+        a = mod.anchors[0]
+        if not a.head or a.unknown or a.plural or a.number or a.head == t.head or a.head == subj.head \
+                or a.head in _STRUCTURES or self.c[a.start].word not in {"the", "that", "this"}:
+            return
+        earlier = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
+                        and e.start < subj.start and not e.plural and e.view_index is None), None)
+        if earlier is None:
+            return
+        kind = "near" if mod.kind in _DIRECTIONAL else _INVERSE_KIND[mod.kind]
+        earlier.mods.append(Mod(kind=kind, anchors=[subj], words=list(mod.words), pos=mod.pos))
+        for w in subj.words:  # (listed as ignored when it was read as a loose noun phrase)
+            if w in self.p.ignored:
+                self.p.ignored.remove(w)
 
     def _adjectival_superlative(self) -> bool:
         """"the furthest door from the bed", "the closest chair to the window": superlative before the noun."""
@@ -1339,12 +1362,25 @@ class _Parser:
     def _seen_phrase(self, m: Mention) -> bool:
         """"a sink can be seen in front of it", "a table can also be seen ...": what "can be seen" is said of is
         something seen from the target, never the target itself."""
-        j = self.i
+        j = with_at = self.i
+        if self.kind_at(j) == K.REL and self.c[j].toks == ("with",):
+            # "a table with chairs can be seen in front of the bed": the seen object's own "with" phrase
+            j += 1
+            while self.kind_at(j) in {K.DET, K.ATTR, K.NUM}:
+                j += 1
+            j += 1 if self.kind_at(j) == K.NOUN else len(self.c)
+        start = j
         while self.kind_at(j) == K.FILL and self.c[j].word in _SEEN_LEAD:
             j += 1
-        lead = {self.c[q].word for q in range(self.i, j)}
+        lead = {self.c[q].word for q in range(start, j)}
         if not lead & {"can", "could"} or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
             return False  # "can (also) be seen"; "the bathtub is seen from the top" is said of the target
+        if start > with_at:
+            self.mark(with_at)
+            self.i = with_at + 1
+            a = self.parse_anchor()
+            if a is not None and a.head:
+                m.mods.append(Mod(kind="with", anchors=[a], words=["with", *a.words], pos=self.next_pos()))
         self.mark_range(self.i, j + 1)
         self.i = j + 1
         self.p.ignored.extend(m.words)
