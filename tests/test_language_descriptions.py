@@ -1000,3 +1000,34 @@ def test_a_later_subject_related_to_an_earlier_anchor_describes_that_anchor(desk
         assert desk.head == "desk" and [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor")]
         assert "monitor" not in p.ignored
         assert answer(text, sc) == 4
+
+
+def test_and_after_a_possessed_object_with_its_tail_is_another_possessed_object(desks):
+    """"it has a monitor on top and a keyboard in front of it", "the desk has a monitor on it and a window
+    behind it": the second object after "and" is the host's too (not a loose noun phrase, not the first
+    object's)."""
+    p = parse_of("this is a desk. it has a monitor on top and a keyboard in front of it.", desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["monitor"]),
+                                                                              ("near", ["keyboard"])]
+    assert "keyboard" not in p.ignored
+    p = parse_of("the door near the desk with a monitor on it and a keyboard on it", desks)
+    desk = p.target.mods[0].anchors[0]
+    assert [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor"), ("has_on", "keyboard")]
+    # a new subject after "on it and": not a second anchor of "on"
+    p = parse_of("this is a desk. there is a monitor on it and a keyboard in front of the monitor.", desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["monitor"])]
+
+
+@pytest.mark.parametrize("text", ["the desk with books stacked on top of it", "the desk has a box placed on top of it"])
+def test_placement_verbs_before_on_top_of(desks, text):
+    p = parse_of(text, desks)
+    assert [m.kind for m in p.target.mods] == ["has_on"] and not p.ignored
+
+
+@pytest.mark.parametrize("text", ["the desk that the keyboard is on", "the desk the keyboard sits on",
+                                  "the desk which the keyboard is lying on."])
+def test_a_relative_clause_with_the_target_as_stranded_object(desks, text):
+    """"the desk (that) the keyboard is on": the clause's subject is another object; the target has it on."""
+    p = parse_of(text, desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["keyboard"])]
+    assert answer(text, desks) == 2

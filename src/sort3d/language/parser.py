@@ -14,7 +14,7 @@ The chunk sequence given to the parser is never changed: a viewpoint phrase re-r
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 from ..scene import labels as L
@@ -98,6 +98,8 @@ _PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting
 # generic nouns that, as an anchor with a determiner or attributes, name some object of any class
 _GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
 _GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
+_POSTURE_WORDS = {"flat", "upright", "down", "up", "open", "sideways", "vertically", "horizontally", "loosely"}
+_VERB_FORMS = {"sits", "sit", "rests", "lies", "lays", "stands", "hangs", "is", "are"}  # "the desk the lamp sits on"
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _FIXED_PARTICIPLES = {"mounted", "hung", "attached", "fixed", "bolted", "affixed"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
@@ -133,6 +135,10 @@ class _Parser:
         self._subject: Mention | None = None
         # the relation an opening "on it is a lamp" was just inverted onto: (chunk index after its subject, Mod)
         self._inverted: tuple[int, Mod] | None = None
+        # an "and" read as another "has" ("it has a monitor on top and a keyboard in front of it"): (index, first)
+        self._possessed_and: tuple[int, Mod] | None = None
+        self._target_end = -1  # chunk index after the target's own noun phrase
+        self._loose_end = -1  # ... after the last loose noun phrase
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -621,6 +627,9 @@ class _Parser:
                 self._conjoined_anchors(anchors)
             side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
                 and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
+            if side is None and kind in {"with", "contains"} and anchors[0].head \
+                    and self.index.resolve(anchors[0].head) is not None:
+                side = self._participle_then(self._own_side_tail)  # "a pillow laying flat on its left"
             if side is None and kind in {"with", "contains"}:
                 side = self._placed_tail()  # "has towels hanging below it", "with a lamp sitting on it"
             if side in _SUPPORT_SIDES or side is None and kind in {"with", "contains"} and self._support_tail():
@@ -635,6 +644,8 @@ class _Parser:
                     mod.kind = _INVERSE_KIND[side]
                 else:
                     mod.kind = "near"
+            if kind in {"with", "contains"} and mod.kind != kind:
+                self._next_possessed(mod)
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
@@ -667,6 +678,8 @@ class _Parser:
             mod.kind = "middle_of"
         if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
             return
+        if not anchors and self._object_gap_clause(mod, rel_idx):
+            return
         if self._against_it is not None and len(anchors) == 1 and anchors[0].bare_pronoun \
                 and self.p.target is not None and mod.kind in _INVERSE_KIND:
             # (see _described_against_it) the target stands in the inverse relation to that object
@@ -678,6 +691,14 @@ class _Parser:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
+        if self._possessed_and is not None and self._possessed_and[0] == rel_idx:
+            # (see _next_possessed) the host of the first possessed object has this one too
+            first = self._possessed_and[1]
+            self._possessed_and = None
+            host = next((x for x in [self.p.target, *self.mentions] if x is not None and first in x.mods), None)
+            if host is not None:
+                host.mods.append(mod)
+                return
         self.attach(mod, prev_is_anchor)
 
     def _to_the_corner(self, mod: Mod) -> bool:
@@ -847,6 +868,8 @@ class _Parser:
             nxt, nxt2 = self.peek(), self.peek(1)
             if nxt is None or nxt.kind != K.AND or nxt2 is None or nxt2.kind not in {K.DET, K.NOUN, K.ATTR}:
                 return
+            if anchors[-1].bare_pronoun and nxt2.word in {"a", "an"}:
+                return  # "there is a monitor on it and a keyboard in front of ...": a new subject, not an anchor
             save = self.i
             self.i += 1
             b = self.parse_anchor()
@@ -943,15 +966,83 @@ class _Parser:
         self.i = j
         return side
 
+    def _object_gap_clause(self, mod: Mod, rel_idx: int) -> bool:
+        """"the desk (that) the monitor is on", "the table the lamp sits on", "the chair that the backpack is
+        lying on": a relative clause whose subject is another object and whose stranded relation's object is
+        the target; the target stands in the inverse relation to that object."""
+        t, m = self.p.target, self._loose
+        if t is None or m is None or not m.head or m.unknown or m.head == t.head or mod.kind not in _INVERSE_KIND \
+                or mod.kind in _DIRECTIONAL or self.kind_at(self.i) not in {None, K.PUNCT, K.AND, K.THEN}:
+            return False
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind == K.FILL and self.c[j].word in {"that", "which", "where"}:
+            j -= 1
+        if j + 1 != self._target_end or m is self.last_anchor and self.last_anchor_end != self._loose_end:
+            return False
+        verbs = self.c[self._loose_end:rel_idx]
+        lead = self.c[rel_idx].toks[0]
+        if not (verbs or lead in _PLACED_VERBS or lead in _VERB_FORMS or _is_participle(lead)) or not all(c.kind in {K.FILL, K.UNK} and (c.word in _PLACED_VERBS or _is_participle(c.word))
+                                for c in verbs):
+            return False
+        self.mark_range(self._loose_end, rel_idx)
+        t.mods.append(Mod(kind=_INVERSE_KIND[mod.kind], anchors=[m], neg=mod.neg, words=list(mod.words),
+                          pos=mod.pos))
+        for w in m.words:  # (listed as ignored when it was read as a loose noun phrase)
+            if w in self.p.ignored:
+                self.p.ignored.remove(w)
+        return True
+
+    def _skip_participles(self, j: int, limit: int = 3) -> int:
+        """The index after placement participles at ``j`` ("hanging", "laying flat", "sitting upright")."""
+        k = j
+        while k < j + limit and self.kind_at(k) in {K.UNK, K.FILL} and len(self.c[k].toks) == 1 \
+                and _is_participle(self.c[k].word):
+            k += 1
+            while k < j + limit and self.kind_at(k) in {K.ATTR, K.UNK} and self.c[k].word in _POSTURE_WORDS:
+                k += 1
+        return k
+
+    def _participle_then(self, tail: Callable[[], str | None]) -> str | None:
+        """``tail`` read after placement participles (consumed with it), else None (nothing consumed)."""
+        k = self._skip_participles(self.i)
+        if k == self.i:
+            return None
+        save = self.i
+        self.i = k
+        got = tail()
+        if got is None:
+            self.i = save
+        else:
+            self.mark_range(save, k)
+        return got
+
+    def _next_possessed(self, first: Mod) -> None:
+        """"it has a monitor on top and a keyboard in front of it": after a possessed object and its relation
+        to the host, "and" + another object + its own relation back to the host ("it" / "its", or "on top") is
+        a second possessed object: the "and" is read as another "has"."""
+        j = self.i
+        if self.kind_at(j) != K.AND or self.c[j].word != "and":
+            return
+        k = j + 1
+        while self.kind_at(k) in {K.DET, K.ATTR, K.NUM}:
+            k += 1
+        if self.kind_at(k) != K.NOUN:
+            return
+        k = self._skip_participles(k + 1)
+        if self.kind_at(k) not in {K.REL, K.VIEW}:
+            return
+        tail = [w for c in self.c[k:k + 3] for w in c.toks]
+        if not (tuple(tail[:2]) == ("on", "top") or any(w in {"it", "its", "them"} for w in tail[:6])):
+            return
+        self.c[j] = replace(self.c[j], kind=K.REL, value="with")
+        self._possessed_and = (j, first)
+
     def _placed_tail(self) -> str | None:
         """"has towels hanging below it", "with a lamp sitting on top of it", "has a microwave placed on it": a
         placement participle (its own word, or the start of the relation phrase) between the possessed object
         and a relation back to the host ("it" / "them"). Returns the relation's kind (consumed), else None: the
         object stands in that relation to the host, so the host stands in the inverse one."""
-        j = self.i
-        while j < self.i + 2 and self.kind_at(j) in {K.UNK, K.FILL} and len(self.c[j].toks) == 1 \
-                and _is_participle(self.c[j].word):
-            j += 1
+        j = self._skip_participles(self.i)
         ch = self.c[j] if j < len(self.c) else None
         if ch is None or self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "them"}:
             return None
@@ -1346,7 +1437,7 @@ class _Parser:
         # another object of the description ("there is a nightstand on the right side"): relations right
         # after it are about it, not the target
         self.p.ignored.extend(m.words)
-        self._loose = m
+        self._loose, self._loose_end = m, self.i
         self.last_anchor, self.last_anchor_end = m, self.i
         if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
             self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
@@ -1616,6 +1707,7 @@ class _Parser:
             self.last_anchor, self.last_anchor_end = m, self.i
             return
         self.p.target = m
+        self._target_end = self.i
         if pron is not None:
             m.attrs = pron.attrs + m.attrs
             m.sup = m.sup or pron.sup
