@@ -1031,3 +1031,34 @@ def test_a_relative_clause_with_the_target_as_stranded_object(desks, text):
     p = parse_of(text, desks)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["keyboard"])]
     assert answer(text, desks) == 2
+
+
+def test_participles_before_a_side_of_its_own(pillows):
+    """"it has another pillow on its right and a pillow laying flat on its left": the second pillow is on the
+    target's left (the target is right of it), read through the participle and "flat"."""
+    p = parse_of("this is a white pillow. it has a pillow on its right and a pillow laying flat on its left.",
+                 pillows)
+    assert [(m.kind, m.anchors[0].head) for m in p.target.mods] == [("left", "pillow"), ("right", "pillow")]
+    assert p.target.attrs == ["white"]
+
+
+@pytest.mark.parametrize("text, kind, anchor", [
+    ("this is a desk. there is a monitor on top.", "has_on", "monitor"),
+    ("this is a desk. a monitor sits on top.", "has_on", "monitor"),
+    ("this is a desk. a box is underneath.", "above", "box"),
+])
+def test_another_objects_anchorless_vertical_relation_is_to_the_target(desks, text, kind, anchor):
+    """"... . there is a monitor on top.": on top of the target (the monitor needs something to be on)."""
+    p = parse_of(text, desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [(kind, [anchor])]
+
+
+@pytest.mark.parametrize("text, anchors", [
+    ("this is a desk. a monitor and a keyboard are on it.", ["monitor", "keyboard"]),
+    ("this is a desk. there is a monitor, a box and a keyboard on top of it.", ["monitor", "box", "keyboard"]),
+])
+def test_conjoined_subjects_related_to_the_target_are_all_anchors(desks, text, anchors):
+    p = parse_of(text, desks)
+    mod = p.target.mods[-1]
+    assert mod.kind == "has_on" and [a.head for a in mod.anchors] == anchors
+    assert answer(text, desks) == 2

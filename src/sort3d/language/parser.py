@@ -98,6 +98,8 @@ _PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting
 # generic nouns that, as an anchor with a determiner or attributes, name some object of any class
 _GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
 _GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
+# anchorless relations of another object that need an object to hold: "there is a lamp on top" (of the target)
+_IMPLICIT_TARGET_KINDS = {"on", "top", "above", "below", "inside"}
 _POSTURE_WORDS = {"flat", "upright", "down", "up", "open", "sideways", "vertically", "horizontally", "loosely"}
 _VERB_FORMS = {"sits", "sit", "rests", "lies", "lays", "stands", "hangs", "is", "are"}  # "the desk the lamp sits on"
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
@@ -138,6 +140,8 @@ class _Parser:
         # an "and" read as another "has" ("it has a monitor on top and a keyboard in front of it"): (index, first)
         self._possessed_and: tuple[int, Mod] | None = None
         self._target_end = -1  # chunk index after the target's own noun phrase
+        self._subject_end = -1  # ... after the current sentence's other-object subject
+        self._subject_group: list[Mention] = []  # that subject and the ones conjoined before it
         self._loose_end = -1  # ... after the last loose noun phrase
 
     # -------------------------------------------------------------- helpers
@@ -1092,8 +1096,16 @@ class _Parser:
                 # only nearness is read; left / right of another class is dropped, other members of the target's
                 # class are ranked: "there is another chair to the left of it")
                 frame = mod.kind in _DIRECTIONAL and subj.head != t.head
-                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], [subj]
+                group = list(self._subject_group) if subj in self._subject_group else [subj]
+                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], group
                 t.mods.append(mod)
+                return
+            if not mod.anchors and mod.kind in _IMPLICIT_TARGET_KINDS and subj.head != t.head and not mod.neg:
+                # "... . there is a monitor on top.", "a chair is underneath.": on top of / under the target
+                # (the sentence's other object needs something to be on; the target is what is described)
+                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                if not any(x.kind == mod.kind and x.anchors == [subj] for x in t.mods):  # ("sits on" + "top")
+                    t.mods.append(mod)
                 return
             subj.mods.append(mod)
             self._describe_earlier_anchor(subj, mod)
@@ -1440,7 +1452,14 @@ class _Parser:
         self._loose, self._loose_end = m, self.i
         self.last_anchor, self.last_anchor_end = m, self.i
         if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
-            self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            prev, prev_end = self._subject, self._subject_end
+            self._subject, self._subject_end = m, self.i  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            between = self.c[prev_end:m.start] if prev is not None and prev is not t and prev_end >= 0 else []
+            if between and all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between) \
+                    and prev in self._subject_group:
+                self._subject_group = [*self._subject_group, m]  # "a monitor and a keyboard are on it"
+            else:
+                self._subject_group = [m]
             if self._opens_sentence(m.start) and m.head and not m.unknown and not (m.plural or m.number):
                 # "a chair at a table. the table is in the corner.": the anchor named again; the sentence
                 # constrains that anchor
