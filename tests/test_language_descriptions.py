@@ -1062,3 +1062,18 @@ def test_conjoined_subjects_related_to_the_target_are_all_anchors(desks, text, a
     mod = p.target.mods[-1]
     assert mod.kind == "has_on" and [a.head for a in mod.anchors] == anchors
     assert answer(text, desks) == 2
+
+
+def test_conjoined_seen_objects_each_relate_to_the_target():
+    """"a table and a lamp can be seen next to it": one inverse relation per seen object."""
+    sc = make_scene("inverse-seen-two", [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[5.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="table", center=[5.8, 0.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=4, label="table", center=[0.8, 0.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=5, label="lamp", center=[5.0, 0.8, 0.5], size=[0.3, 0.3, 1.0]),
+    ])
+    text = "this is a chair. a table and a lamp can be seen next to it."
+    p = parse_of(text, sc)
+    assert [(m.kind, m.anchors[0].head) for m in p.target.mods] == [("near", "table"), ("near", "lamp")]
+    assert answer(text, sc) == 2

@@ -132,6 +132,7 @@ class _Parser:
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
         self._seen: tuple[int, Mention] | None = None  # "a sink can be seen ...": (chunk index after it, the phrase)
+        self._seen_group: list[Mention] = []  # ... with the objects conjoined before it ("a table and a chair")
         # the subject of the current sentence when it is another object ("this table is in the corner.",
         # "there is a couch in the room."): the sentence's relations describe it, not the target
         self._subject: Mention | None = None
@@ -1502,6 +1503,12 @@ class _Parser:
             self._loose = m
             self.last_anchor, self.last_anchor_end = m, self.i
             return True
+        prev, t = self._loose, self.p.target
+        between = self.c[self._loose_end:m.start] if prev is not None and self._loose_end >= 0 else []
+        self._seen_group = [m]
+        if prev is not None and prev is not t and prev.head and between \
+                and all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between):
+            self._seen_group = [prev, m]  # "a round table and chair can be seen beside this chair"
         self._seen = (self.i, m)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
@@ -1518,10 +1525,13 @@ class _Parser:
         a, t = mod.anchors[0], self.p.target
         inv = Mod(kind=_INVERSE_KIND[mod.kind], anchors=[seen], neg=mod.neg, words=list(mod.words), pos=mod.pos)
         if a.bare_pronoun or (t is not None and a.head == t.head):
+            # one relation per object seen there ("a table and a chair can be seen beside it")
+            invs = [Mod(kind=inv.kind, anchors=[x], neg=inv.neg, words=list(inv.words), pos=inv.pos)
+                    for x in self._seen_group if x is not seen] + [inv]
             if t is None:
-                self.pending.append(inv)
+                self.pending.extend(invs)
             else:
-                t.mods.append(inv)
+                t.mods.extend(invs)
             return True
         if t is None and a.head and not a.unknown and a.head not in _STRUCTURES \
                 and a.head.split()[-1] not in lx.ROOM_WORDS:
