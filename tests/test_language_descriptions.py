@@ -1013,6 +1013,8 @@ def test_and_after_a_possessed_object_with_its_tail_is_another_possessed_object(
     p = parse_of("the door near the desk with a monitor on it and a keyboard on it", desks)
     desk = p.target.mods[0].anchors[0]
     assert [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor"), ("has_on", "keyboard")]
+    p = parse_of("the desk that has a monitor on it, and a keyboard in front of it", desks)
+    assert [m.kind for m in p.target.mods] == ["has_on", "near"]
     # a new subject after "on it and": not a second anchor of "on"
     p = parse_of("this is a desk. there is a monitor on it and a keyboard in front of the monitor.", desks)
     assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["monitor"])]
@@ -1077,3 +1079,32 @@ def test_conjoined_seen_objects_each_relate_to_the_target():
     p = parse_of(text, sc)
     assert [(m.kind, m.anchors[0].head) for m in p.target.mods] == [("near", "table"), ("near", "lamp")]
     assert answer(text, sc) == 2
+
+
+def _desks_with_things(things):
+    objs = [dict(id=k + 1, label="desk", center=[3.0 * k, 0.0, 0.37], size=[1.2, 0.7, 0.74]) for k in range(3)]
+    for n, (label, desk) in enumerate(things):
+        objs.append(dict(id=10 + n, label=label, center=[3.0 * (desk - 1) + 0.3 * n - 0.3, 0.1, 0.8],
+                         size=[0.15, 0.1, 0.12]))
+    objs.append(dict(id=20, label="door", center=[8.0, 1.0, 1.0], size=[0.9, 0.06, 2.0]))
+    return make_scene("inverse-nothing", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the desk with nothing on it", 1),
+    ("the desk that does not have anything on it", 1),
+    ("the desk that has something on it and is closest to the door", 3),
+])
+def test_indefinite_pronouns_as_held_objects(text, expected):
+    """"with nothing on it", "does not have anything on it", "has something on it": some object of any class
+    (negated for "nothing")."""
+    sc = _desks_with_things([("cup", 2), ("monitor", 3)])
+    assert answer(text, sc) == expected
+
+
+def test_anything_besides_leaves_out_a_class():
+    """"without anything on it besides a monitor": objects other than monitors."""
+    sc = _desks_with_things([("monitor", 1), ("cup", 1), ("cup", 2), ("monitor", 3)])
+    text = "the desk without anything on it besides a monitor"
+    assert parse_of(text, sc).target.mods[0].anchors[0].but == ["monitor"]
+    assert answer(text, sc) == 3

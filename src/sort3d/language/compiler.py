@@ -367,6 +367,10 @@ class _Compiler:
         r = self.index.resolve(host.head) if host is not None and host.head else None
         if r is not None:
             own = set(r.rows.tolist())
+        for head in m.but:  # "anything besides pillows"
+            rb = self.index.resolve(head)
+            if rb is not None:
+                own.update(rb.rows.tolist())
         labs = self.index.norm_labels
         ids = [int(self.scene.ids[k]) for k in range(self.scene.n) if labs[k] not in _ROOM_STRUCTURES and k not in own]
         if not ids:

@@ -97,6 +97,7 @@ _PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting
                 "positioned", "put", "left", "lined", "arranged", "seated", "perched", "draped", "scattered"}
 # generic nouns that, as an anchor with a determiner or attributes, name some object of any class
 _GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
+_INDEFINITE_PRONOUNS = {"anything", "something", "nothing"}
 _GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
 # anchorless relations of another object that need an object to hold: "there is a lamp on top" (of the target)
 _IMPLICIT_TARGET_KINDS = {"on", "top", "above", "below", "inside"}
@@ -540,6 +541,12 @@ class _Parser:
         object, thing, stuff) with a determiner, attributes or a plural names *some* object, not an earlier
         one: any object of the scene that its attributes fit (``classless``), not a pronoun's antecedent."""
         last = self.c[self.i - 1] if self.i else None
+        if m.unknown and m.words and m.words[-1] in _INDEFINITE_PRONOUNS and len(m.words) == 1:
+            # "with nothing on it", "does not have anything on it", "has something on it": some object
+            m.head, m.unknown, m.classless, m.antecedent = None, False, True, None
+            m.pronoun = False
+            self.mark(self.i - 1)
+            return
         if not m.bare_pronoun or m.one or last is None or last.kind != K.PRON or last.word not in _GENERIC_ANCHORS:
             return
         if not (self.i - 1 > m.start or last.word in _GENERIC_PLURALS):
@@ -624,6 +631,8 @@ class _Parser:
             return  # "a chair with a black back": a part of the object, which describes it
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
+        if a is not None and a.classless and a.words == ["nothing"]:
+            mod.neg = not mod.neg  # "with nothing on it": not with anything on it
         if a is not None and (a.head is not None or a.pronoun or a.classless):
             anchors.append(a)
             if kind in _BETWEEN_KINDS:
@@ -650,7 +659,12 @@ class _Parser:
                 else:
                     mod.kind = "near"
             if kind in {"with", "contains"} and mod.kind != kind:
+                if anchors[0].classless:
+                    self._anchor_exception(anchors[0])  # "without anything on it besides pillows"
                 self._next_possessed(mod)
+            if kind in {"with", "contains"} and mod.kind == kind and anchors[0].classless:
+                self.neg = False
+                return  # "the desk with nothing", "with some stuff": no relation to read
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
@@ -1021,11 +1035,37 @@ class _Parser:
             self.mark_range(save, k)
         return got
 
+    def _anchor_exception(self, a: Mention) -> None:
+        """"without anything on it besides pillows", "with nothing on it except a cup", "other than the lamp":
+        the classes a generic anchor leaves out (consumed)."""
+        j = self.i
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is None:
+            return
+        if ch.toks in {("besides",), ("except",)} or ch.word in {"except", "besides"}:
+            j += 1
+            if self.kind_at(j) == K.FILL and self.c[j].word == "for":
+                j += 1
+        elif ch.word == "other" and self.kind_at(j + 1) == K.FILL and self.c[j + 1].word == "than":
+            j += 2
+        else:
+            return
+        save = self.i
+        self.i = j
+        m = self.parse_anchor()
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            return
+        self.mark_range(save, j)
+        a.but.append(m.head)
+
     def _next_possessed(self, first: Mod) -> None:
         """"it has a monitor on top and a keyboard in front of it": after a possessed object and its relation
         to the host, "and" + another object + its own relation back to the host ("it" / "its", or "on top") is
         a second possessed object: the "and" is read as another "has"."""
         j = self.i
+        if self.kind_at(j) == K.PUNCT and self.c[j].word == "," and self.kind_at(j + 1) == K.AND:
+            j += 1  # "has two chairs at it, and three blue chairs behind it"
         if self.kind_at(j) != K.AND or self.c[j].word != "and":
             return
         k = j + 1
