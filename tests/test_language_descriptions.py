@@ -1108,3 +1108,19 @@ def test_anything_besides_leaves_out_a_class():
     text = "the desk without anything on it besides a monitor"
     assert parse_of(text, sc).target.mods[0].anchors[0].but == ["monitor"]
     assert answer(text, sc) == 3
+
+
+@pytest.mark.parametrize("text", ["the bed with nightstands on both sides", "the bed with a nightstand on either side of it",
+                                  "the bed has a nightstand to the left and to the right of it"])
+def test_possessed_objects_on_two_opposite_sides_put_the_host_between_them(text):
+    """"with nightstands on both sides", "has a pillow to the right and left": the host is between them."""
+    sc = make_scene("inverse-both", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="bed", center=[0.0, 5.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=3, label="nightstand", center=[-1.3, 5.0, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=4, label="nightstand", center=[1.3, 5.0, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=5, label="nightstand", center=[1.3, 0.0, 0.3], size=[0.5, 0.5, 0.6]),
+    ])
+    p = parse_of(text, sc)
+    assert [m.kind for m in p.target.mods] == ["between"] and not p.ignored
+    assert answer(text, sc) == 2

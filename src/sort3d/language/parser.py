@@ -14,6 +14,7 @@ The chunk sequence given to the parser is never changed: a viewpoint phrase re-r
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -97,6 +98,14 @@ _PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting
                 "positioned", "put", "left", "lined", "arranged", "seated", "perched", "draped", "scattered"}
 # generic nouns that, as an anchor with a determiner or attributes, name some object of any class
 _GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
+_SIDE_OF = {"left": "left", "right": "right", "above": "above", "over": "above", "below": "below",
+            "under": "below", "beneath": "below", "underneath": "below", "front": "front", "behind": "behind"}
+_OPPOSITE_SIDES = [{"left", "right"}, {"above", "below"}, {"front", "behind"}]
+_BOTH_SIDES = re.compile(
+    r"^(?:(?:on|to|at) )?(?:the |its )?(?P<a>left|right|above|over|below|under|beneath|underneath)(?: hand)?(?: side)?"
+    r" (?:and|&) (?:(?:on|to|at) )?(?:the |its )?(?P<b>left|right|above|over|below|under|beneath|underneath)"
+    r"(?: hand)?(?: side)?(?: of (?:it|them)| it| them)?(?= |$)"
+    r"|^(?:on|at) (?:both|either|each|the two) sides?(?: of (?:it|them))?(?= |$)")
 _INDEFINITE_PRONOUNS = {"anything", "something", "nothing"}
 _GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
 # anchorless relations of another object that need an object to hold: "there is a lamp on top" (of the target)
@@ -639,14 +648,21 @@ class _Parser:
                 self._second_between_anchor(anchors)
             elif kind in _MULTI_ANCHOR_KINDS:
                 self._conjoined_anchors(anchors)
-            side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
+            if kind in {"with", "contains"} and anchors[0].head and self._both_sides_tail():
+                # "it has a white pillow to the right and left", "the bed with nightstands on both sides": the
+                # host is between them (of its own class: the middle one)
+                mod.kind = "between"
+                anchors[0].plural = True
+            side = None if mod.kind == "between" else self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
                 and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
-            if side is None and kind in {"with", "contains"} and anchors[0].head \
+            if side is None and kind in {"with", "contains"} and anchors[0].head and mod.kind != "between" \
                     and self.index.resolve(anchors[0].head) is not None:
                 side = self._participle_then(self._own_side_tail)  # "a pillow laying flat on its left"
-            if side is None and kind in {"with", "contains"}:
+            if side is None and kind in {"with", "contains"} and mod.kind != "between":
                 side = self._placed_tail()  # "has towels hanging below it", "with a lamp sitting on it"
-            if side in _SUPPORT_SIDES or side is None and kind in {"with", "contains"} and self._support_tail():
+            if mod.kind == "between":
+                pass
+            elif side in _SUPPORT_SIDES or side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
             elif side is not None:
                 # "it has a table on its left", "with a desk to its front": beside it (the target's own
@@ -1034,6 +1050,31 @@ class _Parser:
         else:
             self.mark_range(save, k)
         return got
+
+    def _both_sides_tail(self) -> bool:
+        """"to the right and left (of it)", "to its left and right", "above and below it", "on both sides",
+        "on either side of it": the possessed objects stand on two opposite sides of the host (consumed)."""
+        words: list[str] = []
+        ends: list[int] = []  # the word count at the end of each chunk
+        j = self.i
+        while j < len(self.c) and j < self.i + 8 and self.c[j].kind != K.PUNCT:
+            words.extend(self.c[j].toks)
+            ends.append(len(words))
+            j += 1
+        text = " ".join(words)
+        got = _BOTH_SIDES.match(text)
+        if got is None:
+            return False
+        a, b = got.group("a"), got.group("b")
+        if a is not None and b is not None and {_SIDE_OF[a], _SIDE_OF[b]} not in _OPPOSITE_SIDES:
+            return False
+        n = len(got.group(0).split())
+        if n not in ends:
+            return False
+        k = self.i + ends.index(n) + 1
+        self.mark_range(self.i, k)
+        self.i = k
+        return True
 
     def _anchor_exception(self, a: Mention) -> None:
         """"without anything on it besides pillows", "with nothing on it except a cup", "other than the lamp":
