@@ -434,12 +434,18 @@ class _Parser:
         return m
 
     def _attrs_then_head(self, j: int) -> bool:
-        """Attribute words at ``j`` (at least one) and then a noun or a "one" / "item" head."""
+        """Attribute words at ``j`` (at least one) and then a singular noun or a "one" / "item" head (a plural may
+        be two groups: "between the brown and white chairs")."""
         if self.kind_at(j) != K.ATTR:
             return False
         while self.kind_at(j) == K.ATTR:
             j += 1
-        return self.kind_at(j) == K.NOUN or self.kind_at(j) == K.PRON and self.c[j].word in _GENERIC_ANCHORS | {"one"}
+        if self.kind_at(j) == K.PRON:
+            return self.c[j].word in {"item", "object", "thing", "one"}
+        if self.kind_at(j) != K.NOUN:
+            return False
+        raw, head = self.c[j].toks[-1], str(self.c[j].value).split()[-1]
+        return not (raw.endswith("s") and not raw.endswith("ss") and raw != head)
 
     def _attrs_then_noun(self, j: int) -> bool:
         """Attribute words at ``j`` directly followed by a known noun that is no structure ("paper dispenser")."""
