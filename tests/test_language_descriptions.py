@@ -1046,3 +1046,272 @@ def test_a_part_that_ends_its_owner_is_that_end(text, expected):
     assert [(m.kind, [(a.head, a.part) for a in m.anchors]) for m in p.target.mods][0][1][0][0] == "bed"
     assert answer(text, sc) == expected
     assert compile_utterance(text, sc).ignored_words == []
+# ------------------------------------------------------------------ branch `inverse`
+@pytest.fixture(scope="module")
+def two_tables():
+    return make_scene("inverse", [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=2, label="table", center=[4.0, 0.0, 0.4], size=[1.2, 0.8, 0.8]),
+        dict(id=3, label="lamp", center=[4.0, 0.0, 1.0], size=[0.3, 0.3, 0.4]),  # on table 2
+        dict(id=4, label="lamp", center=[-3.0, 3.0, 0.2], size=[0.3, 0.3, 0.4]),  # on the floor, far away
+        dict(id=5, label="towel", center=[0.0, 0.0, 0.25], size=[0.4, 0.1, 0.3]),  # hanging under table 1
+        dict(id=6, label="towel", center=[-3.0, -3.0, 0.25], size=[0.4, 0.1, 0.3]),
+    ])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the table with a lamp sitting on top of it", 2),
+    ("the table has a lamp placed on it", 2),
+    ("the table that has a lamp resting on it", 2),
+    ("the table has towels hanging below it", 1),
+    ("the table with a towel hanging under it", 1),
+])
+def test_a_placement_participle_before_the_relation_to_it_keeps_the_inverse(two_tables, text, expected):
+    """"has towels hanging below it", "with a lamp sitting on top of it": a participle between the possessed
+    object and its relation back to the host; the host stands in the inverse relation (not on / below the
+    object itself, and the participle is understood)."""
+    p = parse_of(text, two_tables)
+    assert p.target.head == "table"
+    kinds = [m.kind for m in p.target.mods]
+    assert kinds == (["has_on"] if expected == 2 else ["above"]), text
+    assert not p.ignored
+    assert answer(text, two_tables) == expected
+
+
+@pytest.fixture(scope="module")
+def pillows():
+    return make_scene("inverse-pillows", [
+        dict(id=1, label="pillow", center=[0.0, 0.0, 0.5], size=[0.5, 0.5, 0.2], color=[240, 240, 240]),
+        dict(id=2, label="pillow", center=[0.0, 0.0, 0.7], size=[0.5, 0.5, 0.2], color=[230, 210, 30]),
+        dict(id=3, label="pillow", center=[2.0, 0.0, 0.5], size=[0.5, 0.5, 0.2], color=[240, 240, 240]),
+        dict(id=4, label="pillow", center=[2.0, 0.0, 0.7], size=[0.5, 0.5, 0.2], color=[40, 40, 200]),
+        dict(id=5, label="couch", center=[1.0, 0.0, 0.2], size=[3.0, 0.9, 0.4]),
+    ])
+
+
+def test_an_indefinite_member_after_a_relation_to_the_target_is_another_one(pillows):
+    """"... . on top of the pillow is a yellow pillow": the yellow pillow is another member of the class; the
+    target is under it (the yellow is not the target's colour)."""
+    text = "this white pillow is on the couch. on top of the pillow is a yellow pillow."
+    p = parse_of(text, pillows)
+    assert p.target.attrs == ["white"]
+    inv = p.target.mods[-1]
+    assert inv.kind == "has_on" and inv.anchors[0].head == "pillow" and inv.anchors[0].attrs == ["yellow"]
+    assert answer(text, pillows) == 1
+    assert answer("this white pillow is on the couch. on top of the pillow is a blue pillow.", pillows) == 3
+    # the definite subject is still the target again
+    p = parse_of("this is a white pillow. on top of the couch is the pillow.", pillows)
+    assert p.target.attrs == ["white"] and p.target.mods[-1].kind == "on"
+
+
+@pytest.fixture(scope="module")
+def desks():
+    return make_scene("inverse-desks", [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=2, label="desk", center=[3.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=3, label="desk", center=[6.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=4, label="monitor", center=[3.0, 0.1, 0.95], size=[0.5, 0.1, 0.4], color=[20, 20, 20]),
+        dict(id=5, label="keyboard", center=[3.0, -0.2, 0.76], size=[0.4, 0.15, 0.03], color=[20, 20, 20]),
+        dict(id=6, label="monitor", center=[6.0, 0.1, 0.95], size=[0.5, 0.1, 0.4], color=[235, 235, 235]),
+        dict(id=7, label="book", center=[0.2, 0.0, 0.78], size=[0.2, 0.3, 0.05], color=[200, 30, 30]),
+        dict(id=8, label="box", center=[-3.0, 3.0, 0.2], size=[0.4, 0.4, 0.4], color=[30, 30, 200]),
+        dict(id=9, label="door", center=[8.0, 2.0, 1.0], size=[0.9, 0.06, 2.0]),
+    ])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the desk with a red item on it", 1),
+    ("the desk that has a red object on it", 1),
+    ("the desk has a black item on it", 2),
+])
+def test_a_generic_anchor_is_any_object_its_attributes_fit(desks, text, expected):
+    """"has a pink item on it", "it has objects on it": a generic noun as an anchor names some object of any
+    class (not the antecedent of a pronoun), picked by its attributes."""
+    p = parse_of(text, desks)
+    a = p.target.mods[0].anchors[0]
+    assert p.target.mods[0].kind == "has_on" and a.classless and not a.pronoun
+    assert answer(text, desks) == expected
+
+
+def test_a_generic_anchor_no_object_fits_is_dropped(desks):
+    # nothing in the scene reads green: the relation is dropped (not "any object at all")
+    prog = compile_utterance("the desk with green objects on it", desks)
+    assert [s.tool for s in prog.steps if s.op == "call"] == ["select"]
+    assert "green" in prog.ignored_words
+
+
+def test_attributes_joined_by_and_stay_one_noun_phrase(desks):
+    p = parse_of("the desk has a red and white item on it", desks)
+    assert p.target.attrs == []
+    assert p.target.mods[0].anchors[0].attrs == ["red", "white"]
+
+
+def test_subjects_conjoined_after_an_inverted_opening_relation_are_anchors_too(desks):
+    """"on it is a monitor and a keyboard", "on it, there is one monitor, one keyboard, and one mouse"."""
+    for text in ("this is a desk. on it is a monitor and a keyboard.",
+                 "this is a desk. on it, there is one monitor, one keyboard, and one mouse."):
+        p = parse_of(text, desks)
+        mod = p.target.mods[-1]
+        assert mod.kind == "has_on" and [a.head for a in mod.anchors] == ["monitor", "keyboard"], text
+        assert answer(text, desks) == 2
+
+
+def test_what_can_be_seen_keeps_its_own_with_phrase():
+    """"a table with chairs can be seen in front of the bed": the table (with its chairs) is seen from the
+    target; with no target yet, the target is the bed, behind the table."""
+    sc = make_scene("inverse-seen", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="bed", center=[0.0, 6.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=3, label="table", center=[0.0, 2.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=4, label="table", center=[5.0, 6.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=5, label="chair", center=[0.6, 2.0, 0.45], size=[0.5, 0.5, 0.9]),
+    ])
+    text = "a table with a chair can be seen in front of the bed."
+    p = parse_of(text, sc)
+    assert p.target.head == "bed"
+    seen = p.target.mods[0].anchors[0]
+    assert seen.head == "table" and [(m.kind, m.anchors[0].head) for m in seen.mods] == [("with", "chair")]
+    assert answer(text, sc) == 1
+
+
+def test_a_later_subject_related_to_an_earlier_anchor_describes_that_anchor(desks):
+    """"the chair is at a desk. there is a monitor on the desk.": the desk the chair is at has the monitor
+    on it (the sentence about the monitor says something about that desk)."""
+    sc = make_scene("inverse-anchor", [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=2, label="desk", center=[4.0, 0.0, 0.37], size=[1.2, 0.7, 0.74]),
+        dict(id=3, label="chair", center=[0.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="chair", center=[4.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=5, label="monitor", center=[4.0, 0.1, 0.95], size=[0.5, 0.1, 0.4]),
+    ])
+    for text in ("the chair is at a desk. there is a monitor on the desk.",
+                 "the chair is at a desk. a monitor is kept on the desk."):
+        p = parse_of(text, sc)
+        desk = p.target.mods[0].anchors[0]
+        assert desk.head == "desk" and [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor")]
+        assert "monitor" not in p.ignored
+        assert answer(text, sc) == 4
+
+
+def test_and_after_a_possessed_object_with_its_tail_is_another_possessed_object(desks):
+    """"it has a monitor on top and a keyboard in front of it", "the desk has a monitor on it and a window
+    behind it": the second object after "and" is the host's too (not a loose noun phrase, not the first
+    object's)."""
+    p = parse_of("this is a desk. it has a monitor on top and a keyboard in front of it.", desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["monitor"]),
+                                                                              ("near", ["keyboard"])]
+    assert "keyboard" not in p.ignored
+    p = parse_of("the door near the desk with a monitor on it and a keyboard on it", desks)
+    desk = p.target.mods[0].anchors[0]
+    assert [(m.kind, m.anchors[0].head) for m in desk.mods] == [("has_on", "monitor"), ("has_on", "keyboard")]
+    p = parse_of("the desk that has a monitor on it, and a keyboard in front of it", desks)
+    assert [m.kind for m in p.target.mods] == ["has_on", "near"]
+    # a new subject after "on it and": not a second anchor of "on"
+    p = parse_of("this is a desk. there is a monitor on it and a keyboard in front of the monitor.", desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["monitor"])]
+
+
+@pytest.mark.parametrize("text", ["the desk with books stacked on top of it", "the desk has a box placed on top of it"])
+def test_placement_verbs_before_on_top_of(desks, text):
+    p = parse_of(text, desks)
+    assert [m.kind for m in p.target.mods] == ["has_on"] and not p.ignored
+
+
+@pytest.mark.parametrize("text", ["the desk that the keyboard is on", "the desk the keyboard sits on",
+                                  "the desk which the keyboard is lying on."])
+def test_a_relative_clause_with_the_target_as_stranded_object(desks, text):
+    """"the desk (that) the keyboard is on": the clause's subject is another object; the target has it on."""
+    p = parse_of(text, desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [("has_on", ["keyboard"])]
+    assert answer(text, desks) == 2
+
+
+def test_participles_before_a_side_of_its_own(pillows):
+    """"it has another pillow on its right and a pillow laying flat on its left": the second pillow is on the
+    target's left (the target is right of it), read through the participle and "flat"."""
+    p = parse_of("this is a white pillow. it has a pillow on its right and a pillow laying flat on its left.",
+                 pillows)
+    assert [(m.kind, m.anchors[0].head) for m in p.target.mods] == [("left", "pillow"), ("right", "pillow")]
+    assert p.target.attrs == ["white"]
+
+
+@pytest.mark.parametrize("text, kind, anchor", [
+    ("this is a desk. there is a monitor on top.", "has_on", "monitor"),
+    ("this is a desk. a monitor sits on top.", "has_on", "monitor"),
+    ("this is a desk. a box is underneath.", "above", "box"),
+])
+def test_another_objects_anchorless_vertical_relation_is_to_the_target(desks, text, kind, anchor):
+    """"... . there is a monitor on top.": on top of the target (the monitor needs something to be on)."""
+    p = parse_of(text, desks)
+    assert [(m.kind, [a.head for a in m.anchors]) for m in p.target.mods] == [(kind, [anchor])]
+
+
+@pytest.mark.parametrize("text, anchors", [
+    ("this is a desk. a monitor and a keyboard are on it.", ["monitor", "keyboard"]),
+    ("this is a desk. there is a monitor, a box and a keyboard on top of it.", ["monitor", "box", "keyboard"]),
+])
+def test_conjoined_subjects_related_to_the_target_are_all_anchors(desks, text, anchors):
+    p = parse_of(text, desks)
+    mod = p.target.mods[-1]
+    assert mod.kind == "has_on" and [a.head for a in mod.anchors] == anchors
+    assert answer(text, desks) == 2
+
+
+def test_conjoined_seen_objects_each_relate_to_the_target():
+    """"a table and a lamp can be seen next to it": one inverse relation per seen object."""
+    sc = make_scene("inverse-seen-two", [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[5.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="table", center=[5.8, 0.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=4, label="table", center=[0.8, 0.0, 0.4], size=[1.0, 0.8, 0.8]),
+        dict(id=5, label="lamp", center=[5.0, 0.8, 0.5], size=[0.3, 0.3, 1.0]),
+    ])
+    text = "this is a chair. a table and a lamp can be seen next to it."
+    p = parse_of(text, sc)
+    assert [(m.kind, m.anchors[0].head) for m in p.target.mods] == [("near", "table"), ("near", "lamp")]
+    assert answer(text, sc) == 2
+
+
+def _desks_with_things(things):
+    objs = [dict(id=k + 1, label="desk", center=[3.0 * k, 0.0, 0.37], size=[1.2, 0.7, 0.74]) for k in range(3)]
+    for n, (label, desk) in enumerate(things):
+        objs.append(dict(id=10 + n, label=label, center=[3.0 * (desk - 1) + 0.3 * n - 0.3, 0.1, 0.8],
+                         size=[0.15, 0.1, 0.12]))
+    objs.append(dict(id=20, label="door", center=[8.0, 1.0, 1.0], size=[0.9, 0.06, 2.0]))
+    return make_scene("inverse-nothing", objs)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the desk with nothing on it", 1),
+    ("the desk that does not have anything on it", 1),
+    ("the desk that has something on it and is closest to the door", 3),
+])
+def test_indefinite_pronouns_as_held_objects(text, expected):
+    """"with nothing on it", "does not have anything on it", "has something on it": some object of any class
+    (negated for "nothing")."""
+    sc = _desks_with_things([("cup", 2), ("monitor", 3)])
+    assert answer(text, sc) == expected
+
+
+def test_anything_besides_leaves_out_a_class():
+    """"without anything on it besides a monitor": objects other than monitors."""
+    sc = _desks_with_things([("monitor", 1), ("cup", 1), ("cup", 2), ("monitor", 3)])
+    text = "the desk without anything on it besides a monitor"
+    assert parse_of(text, sc).target.mods[0].anchors[0].but == ["monitor"]
+    assert answer(text, sc) == 3
+
+
+@pytest.mark.parametrize("text", ["the bed with nightstands on both sides", "the bed with a nightstand on either side of it",
+                                  "the bed has a nightstand to the left and to the right of it"])
+def test_possessed_objects_on_two_opposite_sides_put_the_host_between_them(text):
+    """"with nightstands on both sides", "has a pillow to the right and left": the host is between them."""
+    sc = make_scene("inverse-both", [
+        dict(id=1, label="bed", center=[0.0, 0.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=2, label="bed", center=[0.0, 5.0, 0.3], size=[2.0, 1.6, 0.6]),
+        dict(id=3, label="nightstand", center=[-1.3, 5.0, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=4, label="nightstand", center=[1.3, 5.0, 0.3], size=[0.5, 0.5, 0.6]),
+        dict(id=5, label="nightstand", center=[1.3, 0.0, 0.3], size=[0.5, 0.5, 0.6]),
+    ])
+    p = parse_of(text, sc)
+    assert [m.kind for m in p.target.mods] == ["between"] and not p.ignored
+    assert answer(text, sc) == 2

@@ -14,7 +14,8 @@ The chunk sequence given to the parser is never changed: a viewpoint phrase re-r
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import re
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 from ..scene import labels as L
@@ -98,6 +99,28 @@ _SIDE_LINKS = {"is", "are", "be", "to", "'s"}  # "when the bed is to your left"
 _INVERSE_KIND = {"above": "below", "below": "above", "on": "has_on", "top": "has_on", "has_on": "on",
                  "supporting": "on", "left": "right", "right": "left", "front": "behind", "behind": "front",
                  "near": "near", "against": "against", "across": "across", "inside": "contains", "contains": "inside"}
+# "has a lamp placed on it", "with towels hanging below it": the relation of a possessed object to its host
+_PLACED_TAIL_KINDS = {"on", "top", "inside", "above", "below", "near", "against", "left", "right", "front", "behind"}
+_SUPPORT_SIDES = {"on", "top", "inside"}  # ... that the host holds it ("has_on")
+_PARTICIPLES = {"hanging", "hung", "sitting", "sat", "lying", "laying", "resting", "placed", "kept", "stored",
+                "standing", "stacked", "piled", "set", "mounted", "attached", "leaning", "displayed", "located",
+                "positioned", "put", "left", "lined", "arranged", "seated", "perched", "draped", "scattered"}
+# generic nouns that, as an anchor with a determiner or attributes, name some object of any class
+_GENERIC_ANCHORS = {"item", "items", "object", "objects", "thing", "things", "stuff"}
+_SIDE_OF = {"left": "left", "right": "right", "above": "above", "over": "above", "below": "below",
+            "under": "below", "beneath": "below", "underneath": "below", "front": "front", "behind": "behind"}
+_OPPOSITE_SIDES = [{"left", "right"}, {"above", "below"}, {"front", "behind"}]
+_BOTH_SIDES = re.compile(
+    r"^(?:(?:on|to|at) )?(?:the |its )?(?P<a>left|right|above|over|below|under|beneath|underneath)(?: hand)?(?: side)?"
+    r" (?:and|&) (?:(?:on|to|at) )?(?:the |its )?(?P<b>left|right|above|over|below|under|beneath|underneath)"
+    r"(?: hand)?(?: side)?(?: of (?:it|them)| it| them)?(?= |$)"
+    r"|^(?:on|at) (?:both|either|each|the two) sides?(?: of (?:it|them))?(?= |$)")
+_INDEFINITE_PRONOUNS = {"anything", "something", "nothing"}
+_GENERIC_PLURALS = {"items", "objects", "things", "stuff"}
+# anchorless relations of another object that need an object to hold: "there is a lamp on top" (of the target)
+_IMPLICIT_TARGET_KINDS = {"on", "top", "above", "below", "inside"}
+_POSTURE_WORDS = {"flat", "upright", "down", "up", "open", "sideways", "vertically", "horizontally", "loosely"}
+_VERB_FORMS = {"sits", "sit", "rests", "lies", "lays", "stands", "hangs", "is", "are"}  # "the desk the lamp sits on"
 _SEEN_LEAD = {"can", "could", "also", "be", "clearly", "easily"}
 _FIXED_PARTICIPLES = {"mounted", "hung", "attached", "fixed", "bolted", "affixed"}
 _PLACED_VERBS = {"is", "are", "sits", "sit", "stands", "stand", "hangs", "hang", "lies", "lie", "rests"}
@@ -128,9 +151,18 @@ class _Parser:
         self._loose: Mention | None = None  # the last noun phrase that is neither target nor anchor
         self._rel_mod: tuple[int, Mod] | None = None  # the last relation read: (chunk index, its Mod)
         self._seen: tuple[int, Mention] | None = None  # "a sink can be seen ...": (chunk index after it, the phrase)
+        self._seen_group: list[Mention] = []  # ... with the objects conjoined before it ("a table and a chair")
         # the subject of the current sentence when it is another object ("this table is in the corner.",
         # "there is a couch in the room."): the sentence's relations describe it, not the target
         self._subject: Mention | None = None
+        # the relation an opening "on it is a lamp" was just inverted onto: (chunk index after its subject, Mod)
+        self._inverted: tuple[int, Mod] | None = None
+        # an "and" read as another "has" ("it has a monitor on top and a keyboard in front of it"): (index, first)
+        self._possessed_and: tuple[int, Mod] | None = None
+        self._target_end = -1  # chunk index after the target's own noun phrase
+        self._subject_end = -1  # ... after the current sentence's other-object subject
+        self._subject_group: list[Mention] = []  # that subject and the ones conjoined before it
+        self._loose_end = -1  # ... after the last loose noun phrase
 
     # -------------------------------------------------------------- helpers
     def peek(self, k: int = 0) -> Chunk | None:
@@ -323,6 +355,9 @@ class _Parser:
             elif k == K.PUNCT and ch.word == "," and j > start and self.c[j - 1].kind == K.ATTR \
                     and (self.kind_at(j + 1) == K.ATTR or self._noun_follows(j + 1)):
                 pass  # "a brown, metallic jug", "the black, wheeled office chair": one noun phrase
+            elif k == K.AND and ch.word == "and" and j > start and self.c[j - 1].kind == K.ATTR \
+                    and self._attrs_then_head(j + 1):
+                pass  # "a blue and grey item", "the black and white chair": one noun phrase
             elif self._is_style_word(j) and j > start and self.c[j - 1].kind == K.ATTR and self._noun_follows(j + 1):
                 pass  # "an oval shaped gray couch", "an l shaped desk": the shape word links to the noun
             elif not self._is_partitive_of(ch, j, start):
@@ -406,6 +441,20 @@ class _Parser:
             self.mark(self.i)
             self.i += 1
         return m
+
+    def _attrs_then_head(self, j: int) -> bool:
+        """Attribute words at ``j`` (at least one) and then a singular noun or a "one" / "item" head (a plural may
+        be two groups: "between the brown and white chairs")."""
+        if self.kind_at(j) != K.ATTR:
+            return False
+        while self.kind_at(j) == K.ATTR:
+            j += 1
+        if self.kind_at(j) == K.PRON:
+            return self.c[j].word in {"item", "object", "thing", "one"}
+        if self.kind_at(j) != K.NOUN:
+            return False
+        raw, head = self.c[j].toks[-1], str(self.c[j].value).split()[-1]
+        return not (raw.endswith("s") and not raw.endswith("ss") and raw != head)
 
     def _attrs_then_noun(self, j: int) -> bool:
         """Attribute words at ``j`` directly followed by a known noun that is no structure ("paper dispenser")."""
@@ -508,7 +557,27 @@ class _Parser:
         if m is None:
             self.i = save
             return None
+        self._generic_anchor(m)
         return self._part_of(m)
+
+    def _generic_anchor(self, m: Mention) -> None:
+        """"has a pink item on it", "it has objects on it", "with some stuff on it": a generic noun (item,
+        object, thing, stuff) with a determiner, attributes or a plural names *some* object, not an earlier
+        one: any object of the scene that its attributes fit (``classless``), not a pronoun's antecedent."""
+        last = self.c[self.i - 1] if self.i else None
+        if m.unknown and m.words and m.words[-1] in _INDEFINITE_PRONOUNS and len(m.words) == 1:
+            # "with nothing on it", "does not have anything on it", "has something on it": some object
+            m.head, m.unknown, m.classless, m.antecedent = None, False, True, None
+            m.pronoun = False
+            self.mark(self.i - 1)
+            return
+        if not m.bare_pronoun or m.one or last is None or last.kind != K.PRON or last.word not in _GENERIC_ANCHORS:
+            return
+        if not (self.i - 1 > m.start or last.word in _GENERIC_PLURALS):
+            return  # a bare "it" / "this" stays a pronoun
+        m.pronoun, m.classless, m.antecedent = False, True, None
+        m.plural = m.plural or last.word in _GENERIC_PLURALS
+        m.words = [c.word for c in self.c[m.start:self.i] if c.kind in {K.ATTR, K.PRON}]
 
     def _filler_part_of(self, j: int) -> Mention | None:
         """"on the side of the tub", "the short side of the desk": a part word the chunker reads as a filler,
@@ -586,15 +655,29 @@ class _Parser:
             return  # "a chair with a black back": a part of the object, which describes it
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
-        if a is not None and (a.head is not None or a.pronoun):
+        if a is not None and a.classless and a.words == ["nothing"]:
+            mod.neg = not mod.neg  # "with nothing on it": not with anything on it
+        if a is not None and (a.head is not None or a.pronoun or a.classless):
             anchors.append(a)
             if kind in _BETWEEN_KINDS:
                 self._second_between_anchor(anchors)
             elif kind in _MULTI_ANCHOR_KINDS:
                 self._conjoined_anchors(anchors)
-            side = self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
+            if kind in {"with", "contains"} and anchors[0].head and self._both_sides_tail():
+                # "it has a white pillow to the right and left", "the bed with nightstands on both sides": the
+                # host is between them (of its own class: the middle one)
+                mod.kind = "between"
+                anchors[0].plural = True
+            side = None if mod.kind == "between" else self._own_side_tail() if kind in {"with", "contains"} and anchors[0].head \
                 and self.index.resolve(anchors[0].head) is not None else None  # (not a part: "the knob on the right")
-            if side is None and kind in {"with", "contains"} and self._support_tail():
+            if side is None and kind in {"with", "contains"} and anchors[0].head and mod.kind != "between" \
+                    and self.index.resolve(anchors[0].head) is not None:
+                side = self._participle_then(self._own_side_tail)  # "a pillow laying flat on its left"
+            if side is None and kind in {"with", "contains"} and mod.kind != "between":
+                side = self._placed_tail()  # "has towels hanging below it", "with a lamp sitting on it"
+            if mod.kind == "between":
+                pass
+            elif side in _SUPPORT_SIDES or side is None and kind in {"with", "contains"} and self._support_tail():
                 mod.kind = "has_on"
             elif side is not None:
                 # "it has a table on its left", "with a desk to its front": beside it (the target's own
@@ -606,6 +689,13 @@ class _Parser:
                     mod.kind = _INVERSE_KIND[side]
                 else:
                     mod.kind = "near"
+            if kind in {"with", "contains"} and mod.kind != kind:
+                if anchors[0].classless:
+                    self._anchor_exception(anchors[0])  # "without anything on it besides pillows"
+                self._next_possessed(mod)
+            if kind in {"with", "contains"} and mod.kind == kind and anchors[0].classless:
+                self.neg = False
+                return  # "the desk with nothing", "with some stuff": no relation to read
         elif kind in {"with", "contains"}:
             self.i = rel_idx + 1
             return  # a bare "with": nothing to use
@@ -642,6 +732,8 @@ class _Parser:
             mod.kind = "middle_of"
         if anchors and (self._seen_relation(mod, rel_idx) or self._existential_demonstrative(mod)):
             return
+        if not anchors and self._object_gap_clause(mod, rel_idx):
+            return
         if self._against_it is not None and len(anchors) == 1 and anchors[0].bare_pronoun \
                 and self.p.target is not None and mod.kind in _INVERSE_KIND:
             # (see _described_against_it) the target stands in the inverse relation to that object
@@ -653,6 +745,14 @@ class _Parser:
             self.last_anchor = anchors[-1]
             self.last_anchor_end = self.i
         self._rel_mod = (rel_idx, mod)
+        if self._possessed_and is not None and self._possessed_and[0] == rel_idx:
+            # (see _next_possessed) the host of the first possessed object has this one too
+            first = self._possessed_and[1]
+            self._possessed_and = None
+            host = next((x for x in [self.p.target, *self.mentions] if x is not None and first in x.mods), None)
+            if host is not None:
+                host.mods.append(mod)
+                return
         self.attach(mod, prev_is_anchor)
 
     def _to_the_corner(self, mod: Mod) -> bool:
@@ -878,6 +978,8 @@ class _Parser:
             nxt, nxt2 = self.peek(), self.peek(1)
             if nxt is None or nxt.kind != K.AND or nxt2 is None or nxt2.kind not in {K.DET, K.NOUN, K.ATTR}:
                 return
+            if anchors[-1].bare_pronoun and nxt2.word in {"a", "an"}:
+                return  # "there is a monitor on it and a keyboard in front of ...": a new subject, not an anchor
             save = self.i
             self.i += 1
             b = self.parse_anchor()
@@ -974,6 +1076,150 @@ class _Parser:
         self.i = j
         return side
 
+    def _object_gap_clause(self, mod: Mod, rel_idx: int) -> bool:
+        """"the desk (that) the monitor is on", "the table the lamp sits on", "the chair that the backpack is
+        lying on": a relative clause whose subject is another object and whose stranded relation's object is
+        the target; the target stands in the inverse relation to that object."""
+        t, m = self.p.target, self._loose
+        if t is None or m is None or not m.head or m.unknown or m.head == t.head or mod.kind not in _INVERSE_KIND \
+                or mod.kind in _DIRECTIONAL or self.kind_at(self.i) not in {None, K.PUNCT, K.AND, K.THEN}:
+            return False
+        j = m.start - 1
+        while j >= 0 and self.c[j].kind == K.FILL and self.c[j].word in {"that", "which", "where"}:
+            j -= 1
+        if j + 1 != self._target_end or m is self.last_anchor and self.last_anchor_end != self._loose_end:
+            return False
+        verbs = self.c[self._loose_end:rel_idx]
+        lead = self.c[rel_idx].toks[0]
+        if not (verbs or lead in _PLACED_VERBS or lead in _VERB_FORMS or _is_participle(lead)) or not all(c.kind in {K.FILL, K.UNK} and (c.word in _PLACED_VERBS or _is_participle(c.word))
+                                for c in verbs):
+            return False
+        self.mark_range(self._loose_end, rel_idx)
+        t.mods.append(Mod(kind=_INVERSE_KIND[mod.kind], anchors=[m], neg=mod.neg, words=list(mod.words),
+                          pos=mod.pos))
+        for w in m.words:  # (listed as ignored when it was read as a loose noun phrase)
+            if w in self.p.ignored:
+                self.p.ignored.remove(w)
+        return True
+
+    def _skip_participles(self, j: int, limit: int = 3) -> int:
+        """The index after placement participles at ``j`` ("hanging", "laying flat", "sitting upright")."""
+        k = j
+        while k < j + limit and self.kind_at(k) in {K.UNK, K.FILL} and len(self.c[k].toks) == 1 \
+                and _is_participle(self.c[k].word):
+            k += 1
+            while k < j + limit and self.kind_at(k) in {K.ATTR, K.UNK} and self.c[k].word in _POSTURE_WORDS:
+                k += 1
+        return k
+
+    def _participle_then(self, tail: Callable[[], str | None]) -> str | None:
+        """``tail`` read after placement participles (consumed with it), else None (nothing consumed)."""
+        k = self._skip_participles(self.i)
+        if k == self.i:
+            return None
+        save = self.i
+        self.i = k
+        got = tail()
+        if got is None:
+            self.i = save
+        else:
+            self.mark_range(save, k)
+        return got
+
+    def _both_sides_tail(self) -> bool:
+        """"to the right and left (of it)", "to its left and right", "above and below it", "on both sides",
+        "on either side of it": the possessed objects stand on two opposite sides of the host (consumed)."""
+        words: list[str] = []
+        ends: list[int] = []  # the word count at the end of each chunk
+        j = self.i
+        while j < len(self.c) and j < self.i + 8 and self.c[j].kind != K.PUNCT:
+            words.extend(self.c[j].toks)
+            ends.append(len(words))
+            j += 1
+        text = " ".join(words)
+        got = _BOTH_SIDES.match(text)
+        if got is None:
+            return False
+        a, b = got.group("a"), got.group("b")
+        if a is not None and b is not None and {_SIDE_OF[a], _SIDE_OF[b]} not in _OPPOSITE_SIDES:
+            return False
+        n = len(got.group(0).split())
+        if n not in ends:
+            return False
+        k = self.i + ends.index(n) + 1
+        self.mark_range(self.i, k)
+        self.i = k
+        return True
+
+    def _anchor_exception(self, a: Mention) -> None:
+        """"without anything on it besides pillows", "with nothing on it except a cup", "other than the lamp":
+        the classes a generic anchor leaves out (consumed)."""
+        j = self.i
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is None:
+            return
+        if ch.toks in {("besides",), ("except",)} or ch.word in {"except", "besides"}:
+            j += 1
+            if self.kind_at(j) == K.FILL and self.c[j].word == "for":
+                j += 1
+        elif ch.word == "other" and self.kind_at(j + 1) == K.FILL and self.c[j + 1].word == "than":
+            j += 2
+        else:
+            return
+        save = self.i
+        self.i = j
+        m = self.parse_anchor()
+        if m is None or not m.head or m.unknown:
+            self.i = save
+            return
+        self.mark_range(save, j)
+        a.but.append(m.head)
+
+    def _next_possessed(self, first: Mod) -> None:
+        """"it has a monitor on top and a keyboard in front of it": after a possessed object and its relation
+        to the host, "and" + another object + its own relation back to the host ("it" / "its", or "on top") is
+        a second possessed object: the "and" is read as another "has"."""
+        j = self.i
+        if self.kind_at(j) == K.PUNCT and self.c[j].word == "," and self.kind_at(j + 1) == K.AND:
+            j += 1  # "has two chairs at it, and three blue chairs behind it"
+        if self.kind_at(j) != K.AND or self.c[j].word != "and":
+            return
+        k = j + 1
+        while self.kind_at(k) in {K.DET, K.ATTR, K.NUM}:
+            k += 1
+        if self.kind_at(k) != K.NOUN:
+            return
+        k = self._skip_participles(k + 1)
+        if self.kind_at(k) not in {K.REL, K.VIEW}:
+            return
+        tail = [w for c in self.c[k:k + 3] for w in c.toks]
+        if not (tuple(tail[:2]) == ("on", "top") or any(w in {"it", "its", "them"} for w in tail[:6])):
+            return
+        self.c[j] = replace(self.c[j], kind=K.REL, value="with")
+        self._possessed_and = (j, first)
+
+    def _placed_tail(self) -> str | None:
+        """"has towels hanging below it", "with a lamp sitting on top of it", "has a microwave placed on it": a
+        placement participle (its own word, or the start of the relation phrase) between the possessed object
+        and a relation back to the host ("it" / "them"). Returns the relation's kind (consumed), else None: the
+        object stands in that relation to the host, so the host stands in the inverse one."""
+        j = self._skip_participles(self.i)
+        ch = self.c[j] if j < len(self.c) else None
+        if ch is None or self.kind_at(j + 1) != K.PRON or self.c[j + 1].word not in {"it", "them"}:
+            return None
+        if ch.kind == K.VIEW:
+            ch = self._view_as_relation(ch, str(ch.value)) or ch
+        if ch.kind != K.REL or ch.value not in _PLACED_TAIL_KINDS:
+            return None
+        if j == self.i and not _is_participle(ch.toks[0]):
+            return None  # no participle: the plain tails are read by _own_side_tail / _support_tail
+        nxt = self.kind_at(j + 2)
+        if nxt is not None and nxt in _NP_START | {K.UNK, K.REL}:
+            return None
+        self.mark_range(self.i, j + 2)
+        self.i = j + 2
+        return str(ch.value)
+
     def _support_tail(self) -> bool:
         """"with a lamp on top of it": the anchor is on the target. Consumes the tail when present."""
         for tail in SUPPORT_TAILS:
@@ -1007,10 +1253,19 @@ class _Parser:
                 # only nearness is read; left / right of another class is dropped, other members of the target's
                 # class are ranked: "there is another chair to the left of it")
                 frame = mod.kind in _DIRECTIONAL and subj.head != t.head
-                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], [subj]
+                group = list(self._subject_group) if subj in self._subject_group else [subj]
+                mod.kind, mod.anchors = "near" if frame else _INVERSE_KIND[mod.kind], group
                 t.mods.append(mod)
                 return
+            if not mod.anchors and mod.kind in _IMPLICIT_TARGET_KINDS and subj.head != t.head and not mod.neg:
+                # "... . there is a monitor on top.", "a chair is underneath.": on top of / under the target
+                # (the sentence's other object needs something to be on; the target is what is described)
+                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                if not any(x.kind == mod.kind and x.anchors == [subj] for x in t.mods):  # ("sits on" + "top")
+                    t.mods.append(mod)
+                return
             subj.mods.append(mod)
+            self._describe_earlier_anchor(subj, mod)
             return
         if prev_is_anchor and not mod.anchors and self._anchor_before is not None \
                 and self._anchor_before is self._loose and self._anchor_before is not t \
@@ -1026,6 +1281,28 @@ class _Parser:
                     and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):
                 host = prev
         host.mods.append(mod)
+
+    def _describe_earlier_anchor(self, subj: Mention, mod: Mod) -> None:
+        """"a chair at a table. there is a lamp on the table.", "... . a box is kept on the table.": a later
+        sentence about another object, related to an anchor named before ("the table"), says something about
+        that anchor too: it stands in the inverse relation to the subject (it has the lamp on it)."""
+        t = self.p.target
+        if t is None or len(mod.anchors) != 1 or mod.kind not in _INVERSE_KIND or mod.kind in {"left", "right"} \
+                or mod.neg:
+            return
+        a = mod.anchors[0]
+        if not a.head or a.unknown or a.plural or a.number or a.head == t.head or a.head == subj.head \
+                or a.head in _STRUCTURES or self.c[a.start].word not in {"the", "that", "this"}:
+            return
+        earlier = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
+                        and e.start < subj.start and not e.plural and e.view_index is None), None)
+        if earlier is None:
+            return
+        kind = "near" if mod.kind in _DIRECTIONAL else _INVERSE_KIND[mod.kind]
+        earlier.mods.append(Mod(kind=kind, anchors=[subj], words=list(mod.words), pos=mod.pos))
+        for w in subj.words:  # (listed as ignored when it was read as a loose noun phrase)
+            if w in self.p.ignored:
+                self.p.ignored.remove(w)
 
     def _adjectival_superlative(self) -> bool:
         """"the furthest door from the bed", "the closest chair to the window": superlative before the noun."""
@@ -1292,9 +1569,12 @@ class _Parser:
             # "the object is a table", "the highlighted object is the shelf ...": the specific noun
             t.head, t.words, t.alt_heads, t.unknown = m.head, list(m.words), list(m.alt_heads), False
             t.plural = t.plural or m.plural
-        if m.head is not None and not m.bare_pronoun and m.start > t.start and self._names_others(m) \
+        if m.head is not None and not m.bare_pronoun and m.start > t.start \
+                and (self._names_others(m) or self._indefinite(m)) \
                 and (m.head == t.head or self._target_again(m, t, plural_ok=True)) and self._inverted_relation(m):
-            return  # "above it is another white pillow": the target is below that other pillow
+            # "above it is another white pillow", "on top of the pillow is a yellow pillow", "to the right of the
+            # black chair is a yellow office chair": the target is below / left of that other member of its class
+            return
         if m.head is not None and not m.bare_pronoun and self._others_of_the_class(m, t):
             # "... . there are two chairs to the right", "there's other chairs to the left": other members of
             # the target's class, placed relative to it; not the target
@@ -1314,7 +1594,7 @@ class _Parser:
             if m.number and not t.number:
                 t.number = m.number
             return
-        if self._inverted_relation(m):
+        if self._inverted_relation(m) or self._more_inverted_subjects(m):
             return
         # a loose noun phrase that is neither target nor anchor. After a selection cue in a later clause
         # ("There is a bookshelf between two doors. It is the door on the left") it is the real target.
@@ -1326,10 +1606,17 @@ class _Parser:
         # another object of the description ("there is a nightstand on the right side"): relations right
         # after it are about it, not the target
         self.p.ignored.extend(m.words)
-        self._loose = m
+        self._loose, self._loose_end = m, self.i
         self.last_anchor, self.last_anchor_end = m, self.i
         if self._opens_sentence(m.start) or self._subject is not None and self._subject is not t:
-            self._subject = m  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            prev, prev_end = self._subject, self._subject_end
+            self._subject, self._subject_end = m, self.i  # (also "there is a pc under the desk and a chair ...": the newest of them)
+            between = self.c[prev_end:m.start] if prev is not None and prev is not t and prev_end >= 0 else []
+            if between and all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between) \
+                    and prev in self._subject_group:
+                self._subject_group = [*self._subject_group, m]  # "a monitor and a keyboard are on it"
+            else:
+                self._subject_group = [m]
             if self._opens_sentence(m.start) and m.head and not m.unknown and not (m.plural or m.number):
                 # "a chair at a table. the table is in the corner.": the anchor named again; the sentence
                 # constrains that anchor
@@ -1342,12 +1629,25 @@ class _Parser:
     def _seen_phrase(self, m: Mention) -> bool:
         """"a sink can be seen in front of it", "a table can also be seen ...": what "can be seen" is said of is
         something seen from the target, never the target itself."""
-        j = self.i
+        j = with_at = self.i
+        if self.kind_at(j) == K.REL and self.c[j].toks == ("with",):
+            # "a table with chairs can be seen in front of the bed": the seen object's own "with" phrase
+            j += 1
+            while self.kind_at(j) in {K.DET, K.ATTR, K.NUM}:
+                j += 1
+            j += 1 if self.kind_at(j) == K.NOUN else len(self.c)
+        start = j
         while self.kind_at(j) == K.FILL and self.c[j].word in _SEEN_LEAD:
             j += 1
-        lead = {self.c[q].word for q in range(self.i, j)}
+        lead = {self.c[q].word for q in range(start, j)}
         if not lead & {"can", "could"} or j >= len(self.c) or self.c[j].word != "seen" or not m.head or m.unknown:
             return False  # "can (also) be seen"; "the bathtub is seen from the top" is said of the target
+        if start > with_at:
+            self.mark(with_at)
+            self.i = with_at + 1
+            a = self.parse_anchor()
+            if a is not None and a.head:
+                m.mods.append(Mod(kind="with", anchors=[a], words=["with", *a.words], pos=self.next_pos()))
         self.mark_range(self.i, j + 1)
         self.i = j + 1
         self.p.ignored.extend(m.words)
@@ -1359,6 +1659,12 @@ class _Parser:
             self._loose = m
             self.last_anchor, self.last_anchor_end = m, self.i
             return True
+        prev, t = self._loose, self.p.target
+        between = self.c[self._loose_end:m.start] if prev is not None and self._loose_end >= 0 else []
+        self._seen_group = [m]
+        if prev is not None and prev is not t and prev.head and between \
+                and all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between):
+            self._seen_group = [prev, m]  # "a round table and chair can be seen beside this chair"
         self._seen = (self.i, m)
         self._loose = m
         self.last_anchor, self.last_anchor_end = m, self.i
@@ -1375,10 +1681,13 @@ class _Parser:
         a, t = mod.anchors[0], self.p.target
         inv = Mod(kind=_INVERSE_KIND[mod.kind], anchors=[seen], neg=mod.neg, words=list(mod.words), pos=mod.pos)
         if a.bare_pronoun or (t is not None and a.head == t.head):
+            # one relation per object seen there ("a table and a chair can be seen beside it")
+            invs = [Mod(kind=inv.kind, anchors=[x], neg=inv.neg, words=list(inv.words), pos=inv.pos)
+                    for x in self._seen_group if x is not seen] + [inv]
             if t is None:
-                self.pending.append(inv)
+                self.pending.extend(invs)
             else:
-                t.mods.append(inv)
+                t.mods.extend(invs)
             return True
         if t is None and a.head and not a.unknown and a.head not in _STRUCTURES \
                 and a.head.split()[-1] not in lx.ROOM_WORDS:
@@ -1436,13 +1745,13 @@ class _Parser:
             a = mod.anchors[0]
             if a is not self.last_anchor:
                 return False
-            if not self._refers_to_target(a):
+            if not self._refers_to_target(a) and not (m.head == t.head and self._names_target_again(a)):
                 if not (a.head and not a.unknown and m.head and not m.unknown and rel_idx > 0
                         and self.c[rel_idx - 1].word in _SENTENCE_END):
                     return False
                 about = next((e for e in reversed(self.mentions) if e.head == a.head and e is not a and e is not t
                               and e.start < rel_idx), a)
-            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET]
+            gap = [c.word for c in self.c[self.last_anchor_end:m.start] if c.kind != K.DET and c.word != ","]
         else:
             # "... . in front, there is a black chair", "to the left is a lamp": the relation is to the target
             gap = [c.word for c in self.c[rel_idx + 1:m.start] if c.kind != K.DET and c.word != ","]
@@ -1460,6 +1769,7 @@ class _Parser:
         mod.kind = "near" if frame else _INVERSE_KIND[mod.kind]  # "behind it is a bed": the target's own frame
         mod.anchors = [m]
         self.last_anchor, self.last_anchor_end = m, self.i
+        self._inverted = (self.i, mod)
         if about is None and mod.kind in {"left", "right"} and m.head != t.head:
             t.mods.remove(mod)  # "to the left of it is a table": as across sentences, another class's side is not read
         if about is not None:
@@ -1467,6 +1777,24 @@ class _Parser:
             t.mods.remove(mod)
             if about is not a:
                 about.mods.append(mod)
+        return True
+
+    def _more_inverted_subjects(self, m: Mention) -> bool:
+        """"on it is a monitor and a keyboard", "on it, there is one monitor, one keyboard and one mouse": the
+        subjects conjoined to the one an opening relation was inverted onto are anchors of that relation too."""
+        if self._inverted is None or not m.head or m.unknown:
+            return False
+        end, mod = self._inverted
+        between = self.c[end:m.start]
+        if not between or not all(c.kind in {K.AND, K.DET} or c.kind == K.PUNCT and c.word == "," for c in between) \
+                or not any(c.kind in {K.AND, K.PUNCT} for c in between):
+            return False
+        t = self.p.target
+        if t is None or m.head == t.head or mod.kind not in _MULTI_ANCHOR_KINDS | {"has_on"}:
+            return False
+        mod.anchors.append(m)
+        self._inverted = (self.i, mod)
+        self.last_anchor, self.last_anchor_end = m, self.i
         return True
 
     def _opens_sentence(self, start: int) -> bool:
@@ -1515,6 +1843,23 @@ class _Parser:
         a, b = self.index.resolve(m.head), self.index.resolve(t.head)
         return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
 
+    def _indefinite(self, m: Mention) -> bool:
+        """"a yellow pillow", "two chairs": an indefinite noun phrase (a new object, not one named before)."""
+        det = self.c[m.start]
+        return det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)
+
+    def _names_target_again(self, a: Mention) -> bool:
+        """"the black chair" after "the black, wheeled office chair": a definite singular anchor named by the
+        target's head word (or a variant the scene gives the same objects) with no other mention of that class
+        in between: the target again."""
+        t = self.p.target
+        if t is None or not (a.head and t.head) or a.unknown or a.plural or a.number \
+                or self.c[a.start].word not in {"the", "this", "that"}:
+            return False
+        if a.head.split()[-1] != t.head.split()[-1] and a.head not in t.alt_heads:
+            return False
+        return not any(e.head == a.head and e is not t and e is not a for e in self.mentions)
+
     def _refers_to_target(self, a: Mention) -> bool:
         """"it", "this", "the desk" (the target's own noun) as an anchor."""
         t = self.p.target
@@ -1547,6 +1892,7 @@ class _Parser:
             self.last_anchor, self.last_anchor_end = m, self.i
             return
         self.p.target = m
+        self._target_end = self.i
         if pron is not None:
             m.attrs = pron.attrs + m.attrs
             m.sup = m.sup or pron.sup
@@ -1711,7 +2057,7 @@ class _Parser:
             if k in {K.NAV, K.FILL, K.DET, K.AND, K.PUNCT, K.THEN}:
                 self.mark(self.i)
             if k == K.PUNCT and ch.word in _SENTENCE_END:
-                self._subject = None
+                self._subject = self._inverted = None
                 self.neg = False  # a negation never reaches into the next sentence ("a chair with no arms. closest to ...")
             self.i += 1
 
@@ -1749,6 +2095,11 @@ class _Parser:
 _SENTENCE_END = {".", ";", "!", "?"}
 _DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
 _SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
+
+
+def _is_participle(word: str) -> bool:
+    """A placement participle ("hanging", "placed", "sitting") linking a possessed object to its relation."""
+    return word in _PARTICIPLES
 
 
 def _merge_into(t: Mention, m: Mention) -> None:
