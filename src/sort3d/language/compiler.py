@@ -44,6 +44,7 @@ from .constraints import (
     SuperlativeConstraint,
     plan_constraints,
 )
+from .counts import between_order, near_count_order, side_count_order, stack_order
 from .lexicon import ANCHOR_PROXIES, PART_LABEL_WORDS, PART_OWNERS, ROOM_WORDS
 from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
@@ -92,6 +93,13 @@ _SAME_CLASS: dict[str, tuple[str, int | str]] = {
 }
 # a structure missing from the scene read as a height: index into the bottom-to-top order
 _LEVEL_OF: dict[str, int] = {"ceiling": -1, "floor": 0, "ground": 0}
+# counted / other members of the class (counts.py): vertical kinds -> the others are below the target
+_STACK_KINDS: dict[str, bool] = {"on": True, "above": True, "top": True, "below": False, "bottom": False}
+# "N others to its left": the view ordering and the side (+1: the others lie later in it)
+_COUNT_SIDES: dict[str, tuple[str, int]] = {
+    "left": ("order_left_to_right", 1), "right": ("order_left_to_right", -1),
+    "front": ("order_front_to_back", 1), "behind": ("order_front_to_back", -1),
+}
 _VIEW_ORDERINGS = {"order_left_to_right", "order_front_to_back"}
 _ROOM_STRUCTURES = {"wall", "floor", "ceiling"}
 _FACING_PARTS = {"foot", "front", "end"}  # standing at these parts of X is looking at X
@@ -868,6 +876,9 @@ class _Compiler:
         for a in anchors:
             if self._is_room(a):
                 continue
+            if a.other and a.number and a.mods and a.head == host.head and _GROUP_RELATION.get(kind) == "middle":
+                # "between two other monitors on a desk": the counted group is those two and the target
+                a = replace(a, number=a.number + 1)
             ref = self.anchor_ref(a, host)
             if ref is None:
                 continue
@@ -875,13 +886,19 @@ class _Compiler:
                     and not self._same_class(target, ref):
                 # "the one in the middle of the three chairs by the wall": the middle member of the counted group
                 return self.same_class_step(kind, rc, ref, ref)
+            if a.other and not a.pronoun and not self._same_class(target, ref):
+                # "to the left of another gray trash can", "the similar lamp": the anchor is another member of
+                # the target's own class (never the candidate itself), not the one its words fit best
+                r_cls = self.index.resolve(a.head) if a.head else None
+                if r_cls is not None and self._same_class(target, r_cls.ref):
+                    ref = r_cls.ref
             if self._same_class(target, ref):
                 if kind in {"with", "has_on", "contains"} and (a.number or a.plural) and not a.pronoun:
                     # "the shelf has 3 shelves", "the cabinet with 5 drawers": its own parts, not others
                     self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
                     self.understood.update(a.words)
                     return None
-                return self.same_class_step(kind, rc, target, ref)
+                return self.same_class_step(kind, rc, target, ref, a)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:
             level = _LEVEL_OF.get((anchors[0].head or "").split()[-1] if anchors[0].head else "")
@@ -991,10 +1008,15 @@ class _Compiler:
         tids, aids = self.b.ids_of(target), self.b.ids_of(ref)
         return bool(tids and aids and set(tids) <= set(aids))
 
-    def same_class_step(self, kind: str, rc: RelationConstraint, target: Any, ref: Any) -> Step | None:
+    def same_class_step(self, kind: str, rc: RelationConstraint, target: Any, ref: Any,
+                        anchor: Mention | None = None) -> Step | None:
         """The anchor is the target's own class ("the chair next to the other chair", "the box on top of the
         other box"): rank each candidate against the other members, or read the relation as an ordering."""
         why = rc.why + " (the others of its class)"
+        if anchor is not None and not rc.ordinal:
+            got = self._counted_others(kind, rc, target, ref, anchor)
+            if got is not None:
+                return got
         group = _GROUP_RELATION.get(kind)
         if group is not None:
             out = self.b.call("rank_within_group", {"target": target, "relation": group, "group": ref}, why)
@@ -1006,6 +1028,48 @@ class _Compiler:
         tool, idx = same
         out = self.b.call(tool, {"target": target, **self._ordering_kwargs(tool)}, why)
         return (out, idx) if out else None
+
+    def _counted_others(self, kind: str, rc: RelationConstraint, target: Any, ref: Any,
+                        anchor: Mention) -> Step | None:
+        """A relation to a counted or explicitly other member of the target's own class, read against each
+        candidate's own neighbours (``counts.py``): "two other monitors to the right of it", "behind three
+        other bookshelves", "between two other chairs", "next to the other three pillows", "the picture above
+        another picture". None when the reading does not apply or holds for no candidate (the whole-class
+        reading stays)."""
+        n = anchor.number if anchor.number and anchor.number > 0 else None
+        if not (n or anchor.other):
+            return None
+        cands, members = self.b.ids_of(target), self.b.ids_of(ref)
+        if not cands or not members or len(cands) < 2:
+            return None
+        group = sorted(set(members) | set(cands))
+        how = ""
+        if kind in _STACK_KINDS:
+            order, held = stack_order(self.scene, cands, group, _STACK_KINDS[kind], n)
+            how = "stacked with it"
+        elif kind in _COUNT_SIDES and n:
+            tool, sign = _COUNT_SIDES[kind]
+            out = self.b.call(tool, {"target": group, **self._ordering_kwargs(tool)}, rc.why + " (its class)")
+            b = self.b.interp.bindings.get(out) if out else None
+            if b is None or b.failed or not b.scores:
+                return None
+            coord = {int(i): -float(s) for i, s in zip(b.ids, b.scores, strict=False)}
+            if any(i not in coord for i in group):
+                return None
+            order, held = side_count_order(self.scene, cands, group, coord, n, sign)
+            how = f"its {n} nearest of its class on that side"
+        elif kind == "between" and n == 2 and anchor.other and len(group) > 3:
+            order, held = between_order(self.scene, cands, group)
+            how = "its two nearest of its class on either side"
+        elif _GROUP_RELATION.get(kind) == "clustered" and n and n >= 2:
+            order, held = near_count_order(self.scene, cands, group, n)
+            how = f"its {n} nearest of its class next to it"
+        else:
+            return None
+        if not held:
+            return None
+        out = self.b.call("intersect", {"target": order[:held], "other": target}, f"{rc.why} ({how})")
+        return (out, 0) if out else None
 
     def _anchored_relation(self, kind: str, spec: KindSpec, rc: RelationConstraint, target: Any,
                            refs: list[Any], anchors: list[Mention]) -> Step | None:

@@ -30,6 +30,7 @@ class Mention:
     part: str | None = None  # "the end of the table": the part word ("end") this anchor was named by
     sup_pos: int = -1  # sentence position of a superlative stated after the noun ("the one that is tallest")
     classless: bool = False  # "it is wall mounted. under it a sink ...": no class named; any object
+    other: bool = False  # "another chair", "two other monitors", "a similar lamp": other members of a class
 
     def __repr__(self) -> str:  # compact, for debugging and docs
         bits = [self.head or ("<any>" if self.classless else "<pron>" if self.pronoun else "<none>")]

@@ -73,6 +73,7 @@ _RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
 _MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
+_OTHER_WORDS = {"other", "another", "similar"}  # "another chair", "two other monitors", "a similar lamp"
 _PLURAL_PRONOUNS = {"them", "ones", "these", "those", "their"}
 _ANCHOR_LEAD = {"of", "to", "the", "from", "with", "at", "in", "on", "by"}
 _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame", "exit", "gate"}
@@ -243,6 +244,8 @@ class _Parser:
         if m is not None and m.head:
             m = self._group_member(m)
             self._region_modifier(m)
+        if m is not None:
+            m.other = any(w in _OTHER_WORDS for c in self.c[m.start:self.i] for w in c.toks)
         if m is not None:
             if m.bare_pronoun:
                 # "it", "them": the most recent noun phrase that is not the target
