@@ -578,6 +578,14 @@ class _Parser:
             if t is not None:  # "the table with a black top": its colour is the object's
                 t.attrs.extend(x for x in a.attrs if x not in t.attrs)
             return  # "a chair with a black back": a part of the object, which describes it
+        t = self.p.target
+        if kind in {"with", "contains"} and a is not None and t is not None and a.head and a.head == t.head \
+                and a.attrs and not (a.number or a.plural or a.other or a.mods or a.sup or a.ordinal) \
+                and a.words and t.words and a.words[-1] != t.words[-1] and a.words[-1] not in t.words:
+            # "the monitor with a pink screen", "it has a black screen": a word for the target's own class said
+            # after with / has is its face, not another member; its colour is the object's
+            t.attrs.extend(x for x in a.attrs if x not in t.attrs)
+            return
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and (a.head is not None or a.pronoun):
