@@ -223,11 +223,11 @@ def test_anchor_attribute(room):
         ("the chair closest to the door", "order_by_distance", {3}),
         ("the chair farthest from the door", "order_by_distance", {1}),
         ("the couch far away from the door", "order_by_distance", {40}),
-        ("the box that is on top of the other box", "order_bottom_to_top", {91}),
+        ("the box that is on top of the other box", "intersect", {91}),  # stacked on another (counts.py)
         ("the pillow lying on the couch near the door", "find_on", {51}),
         ("the desk with a lamp on top of it", "select", {10}),
         ("the lamp on the desk", "select", {60}),
-        ("the box under the other box", "order_bottom_to_top", {90}),
+        ("the box under the other box", "intersect", {90}),
         ("the chair below the shelf", "find_below", {1}),
         ("the trash can against the wall", "select", {71}),
         ("the box between the desk and the window", "find_between", {92}),

@@ -733,9 +733,14 @@ class _Compiler:
         d = pairwise_center_distance(self.scene, rows, rows, dims=2)
         best_key: tuple[float, float] | None = None
         best: list[int] = pool[:size]
+        npair = max(1, size * (size - 1))
         for k in range(len(pool)):
             members = np.argsort(d[k], kind="stable")[:size]
-            key = (float(d[np.ix_(members, members)].sum()), -sum(score[pool[j]] for j in members))
+            rest = np.setdiff1d(np.arange(len(pool)), members)
+            spacing = float(d[np.ix_(members, members)].sum()) / npair
+            # a group of exactly ``size``: the nearest member left out should stand apart from it
+            out_gap = float(d[np.ix_(members, rest)].min()) if len(rest) else 0.0
+            key = (spacing - out_gap, -sum(score[pool[j]] for j in members))
             if best_key is None or key < best_key:
                 best_key, best = key, [pool[j] for j in sorted(members)]
         return best
