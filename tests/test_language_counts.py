@@ -142,11 +142,12 @@ def test_another_member_with_the_same_words_is_never_the_candidate_itself():
         dict(id=2, label="pillow", center=[0.0, 0.0, 0.8], size=[0.5, 0.5, 0.2], color=[136, 136, 136]),
         dict(id=3, label="pillow", center=[3.0, 0.0, 0.6], size=[0.5, 0.5, 0.2], color=[200, 60, 60]),
     ])
-    p = compile_utterance("the pillow below the gray pillow", scene)
+    # "another gray pillow" is another member of the class, not the greyest one (the target itself)
+    p = compile_utterance("this is a gray pillow. it is below another gray pillow", scene)
     assert _answer(p, scene) == 1
-    # a target with words of its own is not the anchor's best fit: the red one is not below the gray one
-    p = compile_utterance("the red pillow below the gray pillow", scene)
-    assert "intersect" not in _tools(p) or _answer(p, scene) != 1
+    # without "another" the speaker's words single out a different object: the greyest is the anchor
+    p = compile_utterance("the pillow below the gray pillow", scene)
+    assert _answer(p, scene) != 1
 
 
 def test_a_word_for_the_own_class_after_with_is_its_face():

@@ -932,7 +932,7 @@ class _Compiler:
                 return got
             kind, spec = "near", RELATION_KINDS["near"]  # an anchor with no ends: by it
         if refs and spec.tool is not None:
-            return self._anchored_relation(kind, spec, rc, target, refs, anchors, host)
+            return self._anchored_relation(kind, spec, rc, target, refs, anchors)
         return self.anchorless_step(rc, spec, target, host, room_only)
 
     def region_step(self, kind: str, rc: RelationConstraint, target: Any, anchors: list[Mention]) -> Step | None:
@@ -1077,7 +1077,7 @@ class _Compiler:
         return (out, 0) if out else None
 
     def _anchored_relation(self, kind: str, spec: KindSpec, rc: RelationConstraint, target: Any,
-                           refs: list[Any], anchors: list[Mention], host: Mention | None = None) -> Step | None:
+                           refs: list[Any], anchors: list[Mention]) -> Step | None:
         if spec.n_anchors == 2:
             return self._two_anchor(spec, rc, target, refs)
         if len(refs) > 1:
@@ -1093,62 +1093,7 @@ class _Compiler:
                     if h and n_now and h < n_now:
                         cur = VarRef(var=got[0], take=h)
             return self.anchored(kind, spec, cur, refs[-1], None, rc.why, rc.ordinal)
-        own = None if rc.kind == "middle_of" else self._own_member_anchor(
-            target, refs[0], anchors[0] if len(anchors) == 1 else None, host)
-        if own is not None:
-            got = self._own_member_relation(kind, spec, rc, target, own, anchors[0])
-            if got is not None:
-                return got
         return self.anchored(kind, spec, target, refs[0], anchors[0] if anchors else None, rc.why, rc.ordinal)
-
-    def _own_member_anchor(self, target: Any, ref: Any, a: Mention | None, host: Mention | None
-                           ) -> tuple[int, int] | None:
-        """"this is a gray trash can. it is to the left of another gray trash can", "the table is left of the
-        square table": an anchor of the target's own class, singled out by words that do not tell it from the
-        target (the target says nothing the anchor does not), is the member they fit best *other than the
-        candidate*: (best, next best) when the best one is itself a candidate, else None. A target with words of
-        its own ("the glass door right of the brown door") is not the anchor's best fit."""
-        if a is None or host is None or not isinstance(ref, VarRef) or ref.take != 1 or a.plural or not a.head:
-            return None
-        if not set(host.attrs) <= set(a.attrs):
-            return None
-        cands = self.b.ids_of(target)
-        r = self.index.resolve(a.head)
-        if not cands or len(cands) < 2 or r is None:
-            return None
-        cls = {int(self.scene.ids[k]) for k in r.rows}
-        ranking = [i for i in (self.b.ranking(ref.var) or []) if i in cls]
-        if len(ranking) < 2 or ranking[0] not in cands or not set(cands) <= cls:
-            return None
-        return ranking[0], ranking[1]
-
-    def _own_member_relation(self, kind: str, spec: KindSpec, rc: RelationConstraint, target: Any,
-                             own: tuple[int, int], a: Mention) -> Step | None:
-        """The relation for every candidate against the best-fitting anchor member, and for that member itself
-        against the next best (a candidate is never its own anchor); one explicit order of the two results by
-        the tool's own scores, those that hold first."""
-        best, nxt = own
-        got1 = self.anchored(kind, spec, target, [best], a, rc.why, None)
-        got2 = self.anchored(kind, spec, [best], [nxt], a, rc.why + " (itself: against the next best)", None)
-        if got1 is None or got2 is None or got1[1] != got2[1]:
-            return None
-        rows: list[tuple[int, float, bool]] = []
-        for var, _ in (got1, got2):
-            b = self.b.interp.bindings.get(var)
-            if b is None or b.failed or len(b.scores) != len(b.ids):
-                return None
-            hl = b.holds if b.holds and len(b.holds) == len(b.ids) else [True] * len(b.ids)
-            rows.extend((int(i), float(sc), bool(h)) for i, sc, h in zip(b.ids, b.scores, hl, strict=True))
-        cands = set(self.b.ids_of(target) or [])
-        rows = [x for x in rows if x[0] in cands]
-        sign = -1.0 if got1[1] not in (0, None) else 1.0  # an ordering read from its end
-        rows.sort(key=lambda x: (not x[2], -sign * x[1]))
-        order = [i for i, _, _ in rows]
-        held = sum(1 for x in rows if x[2])
-        keep = order[:held] if 0 < held < len(order) else order
-        out = self.b.call("intersect", {"target": keep, "other": target},
-                          f"{rc.why} (another of its class: the one its words fit best, never the candidate itself)")
-        return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def _two_anchor(self, spec: KindSpec, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
         """"between A and B"; one plural anchor ("between the two beds") gives both."""
