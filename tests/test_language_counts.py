@@ -116,7 +116,7 @@ def test_counted_others_on_a_side_uses_the_view_ordering():
     scene = _two_rows()
     p = compile_utterance("this is a monitor. there are two other monitors to the right of it.", scene)
     assert "order_left_to_right" in _tools(p)
-    assert any(isinstance(st, CallStep) and "2 nearest of its class" in st.why for st in p.steps)
+    assert any(isinstance(st, CallStep) and "2 of its 2 nearest of its class" in st.why for st in p.steps)
     got = _answer(p, scene)
     # the end of a row of three with both neighbours on one side: 1 or 4 from one side, 3 or 6 from the other
     assert got in {1, 3, 4, 6}
@@ -172,3 +172,21 @@ def test_a_counted_group_is_one_that_stands_apart():
     scene = make_scene("rows of chairs", objs)
     p = compile_utterance("the middle one of the three chairs", scene)
     assert _answer(p, scene) == 12
+
+
+def test_counts_on_both_sides_give_the_position_in_the_row():
+    objs = [dict(id=i + 1, label="chair", center=[x, 0.0, 0.45], size=[0.5, 0.5, 0.9])
+            for i, x in enumerate([0.0, 0.6, 1.2, 1.8])]
+    scene = make_scene("row of chairs", objs)
+    ids = [1, 2, 3, 4]
+    coord = {i: float(scene.centers[scene.index_of(i), 0]) for i in ids}
+    # "two chairs to the right, and one chair to the left": two of its three nearest on the right
+    order, held = side_count_order(scene, ids, ids, coord, 2, 1, total=3)
+    assert order[:held] == [2]
+    order, held = side_count_order(scene, ids, ids, coord, 1, -1, total=3)
+    assert order[:held] == [2]
+    t = explain_parse("the chair is in a row of chairs. there are two chairs to the right, and one chair to the left.",
+                      scene).target
+    assert t is not None and t.head == "chair"
+    sides = [(x.kind, x.anchors[0].number) for x in t.mods if x.anchors]
+    assert sides == [("left", 2), ("right", 1)]  # the target is left of two chairs and right of one

@@ -903,7 +903,7 @@ class _Compiler:
                     self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
                     self.understood.update(a.words)
                     return None
-                return self.same_class_step(kind, rc, target, ref, a)
+                return self.same_class_step(kind, rc, target, ref, a, host)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:
             level = _LEVEL_OF.get((anchors[0].head or "").split()[-1] if anchors[0].head else "")
@@ -1014,12 +1014,12 @@ class _Compiler:
         return bool(tids and aids and set(tids) <= set(aids))
 
     def same_class_step(self, kind: str, rc: RelationConstraint, target: Any, ref: Any,
-                        anchor: Mention | None = None) -> Step | None:
+                        anchor: Mention | None = None, host: Mention | None = None) -> Step | None:
         """The anchor is the target's own class ("the chair next to the other chair", "the box on top of the
         other box"): rank each candidate against the other members, or read the relation as an ordering."""
         why = rc.why + " (the others of its class)"
         if anchor is not None and not rc.ordinal:
-            got = self._counted_others(kind, rc, target, ref, anchor)
+            got = self._counted_others(kind, rc, target, ref, anchor, host)
             if got is not None:
                 return got
         group = _GROUP_RELATION.get(kind)
@@ -1035,7 +1035,7 @@ class _Compiler:
         return (out, idx) if out else None
 
     def _counted_others(self, kind: str, rc: RelationConstraint, target: Any, ref: Any,
-                        anchor: Mention) -> Step | None:
+                        anchor: Mention, host: Mention | None = None) -> Step | None:
         """A relation to a counted or explicitly other member of the target's own class, read against each
         candidate's own neighbours (``counts.py``): "two other monitors to the right of it", "behind three
         other bookshelves", "between two other chairs", "next to the other three pillows", "the picture above
@@ -1061,8 +1061,12 @@ class _Compiler:
             coord = {int(i): -float(s) for i, s in zip(b.ids, b.scores, strict=False)}
             if any(i not in coord for i in group):
                 return None
-            order, held = side_count_order(self.scene, cands, group, coord, n, sign)
-            how = f"its {n} nearest of its class on that side"
+            # "two chairs to the right, and one chair to the left": the counts on both ends of that axis add up
+            total = n + sum(a2.number or 0 for x in (host.mods if host is not None else []) if x is not rc.mod
+                            and not x.neg and _COUNT_SIDES.get(x.kind, ("",))[0] == tool
+                            for a2 in x.anchors if a2.head == anchor.head and a2.number)
+            order, held = side_count_order(self.scene, cands, group, coord, n, sign, total)
+            how = f"{n} of its {total} nearest of its class on that side"
         elif kind == "between" and n == 2 and anchor.other and len(group) > 3:
             order, held = between_order(self.scene, cands, group)
             how = "its two nearest of its class on either side"

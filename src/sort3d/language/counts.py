@@ -56,20 +56,23 @@ def _ranked(ids: list[int], holds: np.ndarray, key: np.ndarray) -> tuple[list[in
 
 
 def side_count_order(scene: Scene, cand_ids: list[int], group_ids: list[int], coord: dict[int, float],
-                     n: int, sign: int) -> tuple[list[int], int]:
+                     n: int, sign: int, total: int | None = None) -> tuple[list[int], int]:
     """"N others to its right" (``sign`` +1: the others' ``coord`` is larger) or left (-1): the candidates
-    whose ``n`` nearest other members all lie on that side."""
+    whose ``n`` nearest other members all lie on that side. With counts on both sides ("two chairs to the
+    right, and one to the left") ``total`` is their sum: exactly ``n`` of its ``total`` nearest are on this
+    side."""
+    k = max(n, total or n)
     c_rows, g_rows = scene.indices(cand_ids), scene.indices(group_ids)
-    idx, dist = _nearest(scene, c_rows, g_rows, n)
-    if idx.shape[1] < n:
+    idx, dist = _nearest(scene, c_rows, g_rows, k)
+    if idx.shape[1] < k:
         return cand_ids, 0
     cc = np.array([coord[i] for i in cand_ids])
     gc = np.array([coord[i] for i in group_ids])
     off = sign * (gc[idx] - cc[:, None])  # (C, n) how far each neighbour lies on the said side
     on_side = (off > SIDE_EPS).sum(axis=1)
     holds = (on_side == n) & np.isfinite(dist).all(axis=1)
-    # non-holders: more neighbours on the side first, then the tighter group
-    key = dist.sum(axis=1) + 1e3 * (n - on_side)
+    # non-holders: nearer the said count on the side first, then the tighter group
+    key = dist.sum(axis=1) + 1e3 * np.abs(n - on_side)
     return _ranked(cand_ids, holds, np.where(np.isfinite(key), key, 1e9))
 
 

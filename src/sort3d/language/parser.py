@@ -943,6 +943,14 @@ class _Parser:
             # corner."): its relations describe that object; one to the target ("there is a lamp on it",
             # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
             # subject may be the target itself or a part of it: "the doorknob is on the right".)
+            if not mod.anchors and mod.kind in _BARE_SIDES and subj.head == t.head and subj.number \
+                    and subj.start > t.start:
+                # "... . there are two chairs to the right (, and one chair to the left)": other members on that
+                # side of the target; the target is on the other side of them
+                subj.other = True
+                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                t.mods.append(mod)
+                return
             if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
                     and (mod.kind not in {"left", "right"} or subj.head == t.head):
                 # ("there is a table in front of it", "a bed behind the chair": in the target's own frame, so
@@ -1424,9 +1432,17 @@ class _Parser:
         is another sink to the left", "there are two other monitors to the right of it"). A plain count ("there
         are two monitors on the desk, this is the one on the left") stays the target's group."""
         if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
-                or not self._opens_sentence(m.start) or not self._next_is_rel():
+                or not self._next_is_rel():
+            return False
+        listed = self._subject is not None and self._subject is not t and self._subject.head == m.head \
+            and self.kind_at(m.start - 1) == K.AND  # "there are two chairs to the right, and one chair to the left"
+        if not (self._opens_sentence(m.start) or listed):
             return False
         if self._names_others(m):
+            return True
+        if m.number and self._bare_side_follows():
+            # "... . there are two chairs to the right": a count placed on a side of the target (no anchor after
+            # the side) is other members, unlike "there are two monitors on the desk" (the target's group)
             return True
         # "... . there is a chair to the immediate left of it": a chair related to "it" is another one
         j = self.i
@@ -1436,6 +1452,15 @@ class _Parser:
         return (det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)) and self.kind_at(j) == K.REL \
             and self.c[j].toks[-1] in {"of", "to", "from"} and self.kind_at(j + 1) == K.PRON \
             and self.c[j + 1].word == "it"
+
+    def _bare_side_follows(self) -> bool:
+        """The next relation is a side with no noun phrase after it ("to the right", "on the left.")."""
+        j = self.i
+        while self.kind_at(j) == K.FILL:
+            j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value not in _BARE_SIDES or self.c[j].toks[-1] in {"of", "from"}:
+            return False
+        return self.kind_at(j + 1) in {None, K.PUNCT, K.AND}
 
     def _names_others(self, m: Mention) -> bool:
         """"another lamp", "two other chairs": not the target."""
@@ -1690,6 +1715,7 @@ class _Parser:
 
 _SENTENCE_END = {".", ";", "!", "?"}
 _DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
+_BARE_SIDES = {"left", "right", "front", "behind", "above", "below"}  # "there are two chairs to the right"
 _SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
 
 
