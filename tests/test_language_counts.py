@@ -190,3 +190,19 @@ def test_counts_on_both_sides_give_the_position_in_the_row():
     assert t is not None and t.head == "chair"
     sides = [(x.kind, x.anchors[0].number) for x in t.mods if x.anchors]
     assert sides == [("left", 2), ("right", 1)]  # the target is left of two chairs and right of one
+
+
+def test_the_nth_from_an_object_counts_from_it():
+    scene = make_scene("desks", [
+        dict(id=1, label="desk", center=[0.0, 4.0, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=2, label="desk", center=[0.0, 2.5, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=3, label="desk", center=[0.0, 1.0, 0.4], size=[1.2, 0.6, 0.8]),
+        dict(id=9, label="window", center=[0.0, 4.9, 1.5], size=[1.2, 0.1, 1.0]),
+    ])
+    for text in ("the 2nd desk from the window", "the second desk from the window"):
+        p = compile_utterance(text, scene)
+        assert "order_by_distance" in _tools(p), text
+        assert _answer(p, scene) == 2, text
+    # "the third desk from the window": the farthest of three
+    p = compile_utterance("the third desk from the window", scene)
+    assert _answer(p, scene) == 3

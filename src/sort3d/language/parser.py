@@ -1101,6 +1101,8 @@ class _Parser:
 
     def _on_view(self, ch: Chunk) -> None:
         role = str(ch.value)
+        if ch.toks[0] == "from" and self._ordinal_from(ch):
+            return
         if role == "center" and ch.word in {"in", "at"} and not self._view_follows():
             # "the chair in the middle of the room" (a location, not where the observer stands); plain "in
             # the room" says nothing
@@ -1128,6 +1130,34 @@ class _Parser:
                 self.i += 1
             return
         self.parse_view(role)
+
+    def _ordinal_from(self, ch: Chunk) -> bool:
+        """"the 2nd desk from the window", "the third chair from the door": an ordinal noun phrase followed by
+        "from" and an object counts from that object — the Nth closest to it — not a viewpoint standing at it."""
+        j = self.i - 1
+        while self.kind_at(j) in {K.NOUN, K.PRON, K.ATTR, K.UNK}:
+            j -= 1
+        if self.kind_at(j) != K.ORD or j == self.i - 1:
+            return False  # ("the second from the window" has no noun: "from" reads as before)
+        host = next((m for m in reversed(self.mentions) if m.ordinal and m.start <= j < self.i), None)
+        t = self.p.target
+        if host is None and t is not None and t.ordinal:
+            host = t
+        if host is None:
+            return False
+        save = self.i
+        self.mark(self.i)
+        self.i += 1
+        if len(ch.toks) > 1:
+            head = ch.toks[-1]  # "from the door": the object is inside the phrase
+            a = Mention(head=head, words=[head], start=save) if self.index.resolve(head) is not None else None
+        else:
+            a = self.parse_anchor()
+        if a is None or a.head is None or a.head in _STRUCTURES:
+            self.i = save
+            return False
+        host.mods.append(Mod(kind="closest", anchors=[a], words=["from"] + list(a.words), pos=self.next_pos()))
+        return True
 
     @staticmethod
     def _view_as_relation(ch: Chunk, role: str) -> Chunk | None:
