@@ -206,3 +206,22 @@ def test_the_nth_from_an_object_counts_from_it():
     # "the third desk from the window": the farthest of three
     p = compile_utterance("the third desk from the window", scene)
     assert _answer(p, scene) == 3
+
+
+def test_left_of_another_member_has_its_nearest_member_on_that_side():
+    # a white monitor, a black one, a white one in a row by a wall, and a black one alone at the far end: "left
+    # of another monitor" holds for those whose nearest monitor is on their right (seen from the room side)
+    scene = make_scene("monitors", [
+        dict(id=1, label="monitor", center=[0.0, 0.0, 1.0], size=[0.5, 0.2, 0.4], color=[240, 240, 240]),
+        dict(id=2, label="monitor", center=[0.6, 0.0, 1.0], size=[0.5, 0.2, 0.4], color=[20, 20, 20]),
+        dict(id=3, label="monitor", center=[1.1, 0.0, 1.0], size=[0.5, 0.2, 0.4], color=[240, 240, 240]),
+        dict(id=4, label="monitor", center=[5.0, 0.0, 1.0], size=[0.5, 0.2, 0.4], color=[20, 20, 20]),
+        dict(id=8, label="wall", center=[2.5, 0.5, 1.5], size=[8.0, 0.1, 3.0]),
+        dict(id=9, label="wall", center=[2.5, -4.5, 1.5], size=[8.0, 0.1, 3.0]),
+    ])
+    p = compile_utterance("this is a black monitor. it is to the left of another monitor.", scene)
+    steps = [st for st in p.steps if isinstance(st, CallStep) and "1 of its 1 nearest" in st.why]
+    assert steps, [st.model_dump() for st in p.steps]
+    held = set(steps[0].args["target"])
+    assert held in ({1, 2}, {3, 4})  # which end is "left" depends on the default observer's side
+    assert _answer(p, scene) == (2 if held == {1, 2} else 4)

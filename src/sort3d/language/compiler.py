@@ -1052,7 +1052,9 @@ class _Compiler:
         if kind in _STACK_KINDS:
             order, held = stack_order(self.scene, cands, group, _STACK_KINDS[kind], n)
             how = "stacked with it"
-        elif kind in _COUNT_SIDES and n:
+        elif kind in _COUNT_SIDES and (n or anchor.other):
+            plain = not n
+            n = n or 1
             tool, sign = _COUNT_SIDES[kind]
             out = self.b.call(tool, {"target": group, **self._ordering_kwargs(tool)}, rc.why + " (its class)")
             b = self.b.interp.bindings.get(out) if out else None
@@ -1066,6 +1068,10 @@ class _Compiler:
                             and not x.neg and _COUNT_SIDES.get(x.kind, ("",))[0] == tool
                             for a2 in x.anchors if a2.head == anchor.head and a2.number)
             order, held = side_count_order(self.scene, cands, group, coord, n, sign, total)
+            if plain:
+                # "to the left of another chair": its nearest member on its right; the class's left end first
+                hold_ids = sorted(order[:held], key=lambda i: sign * coord[i])
+                order = hold_ids + order[held:]
             how = f"{n} of its {total} nearest of its class on that side"
         elif kind == "between" and n == 2 and anchor.other and len(group) > 3:
             order, held = between_order(self.scene, cands, group)
