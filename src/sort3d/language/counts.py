@@ -14,8 +14,8 @@ nothing of "two others to its right" when the room holds twenty chairs in four r
   it are more than 90 degrees apart);
 - *near N others* ("next to the other three pillows"): its ``N``-th nearest other member is within
   ``NEAR_GAP`` (box surface distance), ranked by that gap;
-- *vertical* ("above / on top of / under another X", "with two pictures below it"): the members stacked with
-  it — footprints overlapping on the floor — that are lower (higher) than it by ``STACK_FRACTION`` of the
+- *vertical* ("above / on top of / under another X", "above it is another white pillow"): the members stacked
+  with it — footprints overlapping on the floor — that are lower (higher) than it by ``STACK_FRACTION`` of the
   smaller height; with a count exactly that many, without one at least one.
 
 Every function returns the candidates best first and how many of them hold (0: the reading says nothing
