@@ -225,3 +225,16 @@ def test_left_of_another_member_has_its_nearest_member_on_that_side():
     held = set(steps[0].args["target"])
     assert held in ({1, 2}, {3, 4})  # which end is "left" depends on the default observer's side
     assert _answer(p, scene) == (2 if held == {1, 2} else 4)
+
+
+def test_a_predicative_unit_noun_is_the_target():
+    scene = make_scene("rolls", [
+        dict(id=1, label="toilet", center=[0.0, 0.0, 0.4], size=[0.4, 0.7, 0.8]),
+        dict(id=2, label="toilet paper", center=[0.0, 0.25, 0.85], size=[0.12, 0.12, 0.1]),
+        dict(id=3, label="toilet paper", center=[0.0, 0.25, 0.95], size=[0.12, 0.12, 0.1]),
+        dict(id=4, label="toilet paper", center=[1.5, 0.0, 0.05], size=[0.12, 0.12, 0.1]),
+    ])
+    text = "the toilet paper is in a stack on the toilet. it is the highest roll in the pile."
+    t = explain_parse(text, scene).target
+    assert t is not None and t.head == "toilet paper" and t.sup == ("bottom", -1)
+    assert _answer(compile_utterance(text, scene), scene) == 3

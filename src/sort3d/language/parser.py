@@ -1287,7 +1287,11 @@ class _Parser:
                 and self._predicative(m.start) and all(c.kind == K.ATTR for c in self.c[m.start:self.i]):
             _merge_into(subj, m)  # "... . the table is white": the subject's colour, not the target's
             return
-        if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
+        unit = m.unknown and bool(m.head) and L.singular((m.head or "").split()[-1]) in GROUP_WORDS \
+            and self._predicative(m.start)  # "it is the highest roll (in the pile)": a unit of the target's class
+        if unit:
+            self.mark_range(m.start, self.i)
+        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
                 self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
