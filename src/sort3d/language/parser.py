@@ -83,6 +83,7 @@ _RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
 _MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
+_OTHER_WORDS = {"other", "another", "similar", "identical", "twin"}  # "another chair", "two other monitors", "a similar lamp"
 _PLURAL_PRONOUNS = {"them", "ones", "these", "those", "their"}
 _ANCHOR_LEAD = {"of", "to", "the", "from", "with", "at", "in", "on", "by"}
 _DOOR_WORDS = {"door", "doorway", "entrance", "entry", "doorframe", "door frame", "exit", "gate"}
@@ -284,6 +285,8 @@ class _Parser:
         if m is not None and m.head:
             m = self._group_member(m)
             self._region_modifier(m)
+        if m is not None:
+            m.other = any(w in _OTHER_WORDS for c in self.c[m.start:self.i] for w in c.toks)
         if m is not None:
             if m.bare_pronoun:
                 # "it", "them": the most recent noun phrase that is not the target
@@ -653,6 +656,14 @@ class _Parser:
             if t is not None:  # "the table with a black top": its colour is the object's
                 t.attrs.extend(x for x in a.attrs if x not in t.attrs)
             return  # "a chair with a black back": a part of the object, which describes it
+        t = self.p.target
+        if kind in {"with", "contains"} and a is not None and t is not None and a.head and a.head == t.head \
+                and a.attrs and not (a.number or a.plural or a.other or a.mods or a.sup or a.ordinal) \
+                and a.words and t.words and a.words[-1] != t.words[-1] and a.words[-1] not in t.words:
+            # "the monitor with a pink screen", "it has a black screen": a word for the target's own class said
+            # after with / has is its face, not another member; its colour is the object's
+            t.attrs.extend(x for x in a.attrs if x not in t.attrs)
+            return
         if kind == "facing" and a is None and self._skip_direction():
             return  # "it is facing the top left", "facing away": the object's own orientation, not a place
         if a is not None and a.classless and a.words == ["nothing"]:
@@ -1247,6 +1258,14 @@ class _Parser:
             # corner."): its relations describe that object; one to the target ("there is a lamp on it",
             # "there is a pc under the desk") puts the target in the inverse relation to it. (An unknown
             # subject may be the target itself or a part of it: "the doorknob is on the right".)
+            if not mod.anchors and mod.kind in _BARE_SIDES and subj.head == t.head and subj.number \
+                    and subj.start > t.start:
+                # "... . there are two chairs to the right (, and one chair to the left)": other members on that
+                # side of the target; the target is on the other side of them
+                subj.other = True
+                mod.kind, mod.anchors = _INVERSE_KIND[mod.kind], [subj]
+                t.mods.append(mod)
+                return
             if mod.anchors and all(self._refers_to_target(a) for a in mod.anchors) and mod.kind in _INVERSE_KIND \
                     and (mod.kind not in {"left", "right"} or subj.head == t.head):
                 # ("there is a table in front of it", "a bed behind the chair": in the target's own frame, so
@@ -1428,6 +1447,8 @@ class _Parser:
 
     def _on_view(self, ch: Chunk) -> None:
         role = str(ch.value)
+        if ch.toks[0] == "from" and self._ordinal_from(ch):
+            return
         if role == "center" and ch.word in {"in", "at"} and not self._view_follows():
             # "the chair in the middle of the room" (a location, not where the observer stands); plain "in
             # the room" says nothing
@@ -1455,6 +1476,34 @@ class _Parser:
                 self.i += 1
             return
         self.parse_view(role)
+
+    def _ordinal_from(self, ch: Chunk) -> bool:
+        """"the 2nd desk from the window", "the third chair from the door": an ordinal noun phrase followed by
+        "from" and an object counts from that object — the Nth closest to it — not a viewpoint standing at it."""
+        j = self.i - 1
+        while self.kind_at(j) in {K.NOUN, K.PRON, K.ATTR, K.UNK}:
+            j -= 1
+        if self.kind_at(j) != K.ORD or j == self.i - 1:
+            return False  # ("the second from the window" has no noun: "from" reads as before)
+        host = next((m for m in reversed(self.mentions) if m.ordinal and m.start <= j < self.i), None)
+        t = self.p.target
+        if host is None and t is not None and t.ordinal:
+            host = t
+        if host is None:
+            return False
+        save = self.i
+        self.mark(self.i)
+        self.i += 1
+        if len(ch.toks) > 1:
+            head = ch.toks[-1]  # "from the door": the object is inside the phrase
+            a = Mention(head=head, words=[head], start=save) if self.index.resolve(head) is not None else None
+        else:
+            a = self.parse_anchor()
+        if a is None or a.head is None or a.head in _STRUCTURES:
+            self.i = save
+            return False
+        host.mods.append(Mod(kind="closest", anchors=[a], words=["from"] + list(a.words), pos=self.next_pos()))
+        return True
 
     @staticmethod
     def _view_as_relation(ch: Chunk, role: str) -> Chunk | None:
@@ -1587,7 +1636,11 @@ class _Parser:
                 and self._predicative(m.start) and all(c.kind == K.ATTR for c in self.c[m.start:self.i]):
             _merge_into(subj, m)  # "... . the table is white": the subject's colour, not the target's
             return
-        if m.head is None or m.head == t.head or m.bare_pronoun or self._target_again(m, t):
+        unit = m.unknown and bool(m.head) and L.singular((m.head or "").split()[-1]) in GROUP_WORDS \
+            and self._predicative(m.start)  # "it is the highest roll (in the pile)": a unit of the target's class
+        if unit:
+            self.mark_range(m.start, self.i)
+        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
                 self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
@@ -1810,9 +1863,17 @@ class _Parser:
         is another sink to the left", "there are two other monitors to the right of it"). A plain count ("there
         are two monitors on the desk, this is the one on the left") stays the target's group."""
         if m.start <= t.start or m.head != t.head and not self._target_again(m, t, plural_ok=True) \
-                or not self._opens_sentence(m.start) or not self._next_is_rel():
+                or not self._next_is_rel():
+            return False
+        listed = self._subject is not None and self._subject is not t and self._subject.head == m.head \
+            and self.kind_at(m.start - 1) == K.AND  # "there are two chairs to the right, and one chair to the left"
+        if not (self._opens_sentence(m.start) or listed):
             return False
         if self._names_others(m):
+            return True
+        if m.number and self._bare_side_follows():
+            # "... . there are two chairs to the right": a count placed on a side of the target (no anchor after
+            # the side) is other members, unlike "there are two monitors on the desk" (the target's group)
             return True
         # "... . there is a chair to the immediate left of it": a chair related to "it" is another one
         j = self.i
@@ -1822,6 +1883,15 @@ class _Parser:
         return (det.kind == K.DET and det.word in {"a", "an"} or bool(m.number)) and self.kind_at(j) == K.REL \
             and self.c[j].toks[-1] in {"of", "to", "from"} and self.kind_at(j + 1) == K.PRON \
             and self.c[j + 1].word == "it"
+
+    def _bare_side_follows(self) -> bool:
+        """The next relation is a side with no noun phrase after it ("to the right", "on the left.")."""
+        j = self.i
+        while self.kind_at(j) == K.FILL:
+            j += 1
+        if self.kind_at(j) != K.REL or self.c[j].value not in _BARE_SIDES or self.c[j].toks[-1] in {"of", "from"}:
+            return False
+        return self.kind_at(j + 1) in {None, K.PUNCT, K.AND}
 
     def _names_others(self, m: Mention) -> bool:
         """"another lamp", "two other chairs": not the target."""
@@ -2094,6 +2164,7 @@ class _Parser:
 
 _SENTENCE_END = {".", ";", "!", "?"}
 _DIRECTIONAL = {"left", "right", "front", "behind"}  # across sentences: in the frame of the other object
+_BARE_SIDES = {"left", "right", "front", "behind", "above", "below"}  # "there are two chairs to the right"
 _SUBJECT_LEAD = {"there", "is", "are", "'s", "also", "and", "then"}
 
 
