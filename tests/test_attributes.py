@@ -101,6 +101,26 @@ def test_relative_size_within_class():
     assert np.allclose(attribute_score(s, rows, "large"), big)
 
 
+def test_size_of_flat_objects_is_their_face_in_scans():
+    # two windows: the first has the larger face, the second the deeper (sill, curtain) and larger box
+    objs = [
+        {"id": 1, "label": "window", "center": [0, 0, 1.5], "size": [2.4, 0.3, 1.7]},
+        {"id": 2, "label": "window", "center": [4, 0, 1.5], "size": [2.2, 0.8, 1.7]},
+        {"id": 3, "label": "chair", "center": [0, 2, 0.55], "size": [0.5, 0.5, 1.1]},
+        {"id": 4, "label": "chair", "center": [2, 2, 0.35], "size": [0.7, 0.7, 0.7]},
+    ]
+    scan = make_scene("s", objs, dataset="scannet")
+    assert scan.conv.size_metric == "apparent"
+    big = attribute_score(scan, [0, 1], "large")
+    assert big[0] > MATCH > big[1]
+    # a bulky class is still compared on its volume (0.275 vs 0.343 m^3; by its face the first is larger)
+    chairs = attribute_score(scan, [2, 3], "big")
+    assert chairs[1] > MATCH > chairs[0]
+    # native maps keep the volume
+    native = make_scene("s", objs)
+    assert attribute_score(native, [0, 1], "large")[1] > MATCH
+
+
 def test_high_low_use_the_top_height():
     s = make_scene("s", [
         {"id": 1, "label": "shelf", "center": [0, 0, 0.3], "size": [1.0, 0.3, 0.3]},

@@ -12,7 +12,9 @@
   normalised label; within the object's region for IRef-VLA scenes): 0.6 x rank percentile + 0.4 x a
   sigmoid of the log ratio to the class median. An object alone in its class gets an absolute prior
   (volume vs 0.1 m^3, height vs 0.8 m). Size metric: volume, or the largest face area for IRef-VLA
-  scenes (what the IRef-VLA generator ranks by).
+  scenes (what the IRef-VLA generator ranks by); in scans (``apparent``) the volume, but the largest face
+  for a class of flat objects (windows, pictures, doors: its median box is flat), whose scanned depth is
+  mostly noise.
 - **High / low** (higher, lowest, ...): the top of the box above the floor, relative to the same class
   (so a tall floor-standing object is high, and so is a shelf mounted higher on the wall).
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
@@ -377,7 +379,8 @@ def _group_keys(scene: Scene) -> list[tuple[int, str]]:
     ]
 
 
-def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau_abs: float) -> np.ndarray:
+def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float | np.ndarray, tau_abs: float
+              ) -> np.ndarray:
     """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
     one lexsort gives within-group ranks (ties share the mean rank) and group medians."""
     v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)  # rounding: float noise is not a size difference
@@ -400,10 +403,31 @@ def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau
     med = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
     pct = safe_div(avg_rank, gcount - 1)
     rel = 0.6 * pct + 0.4 * _sig(np.log(vs / med) / 0.2)
-    alone = _sig(np.log(vs / ref) / tau_abs)
+    alone = _sig(np.log(vs / (ref[order] if isinstance(ref, np.ndarray) else ref)) / tau_abs)
     out = np.empty(n)
     out[order] = np.where(gcount > 1, rel, alone)
     return out
+
+
+_FLAT = 0.35  # a box whose smallest side is under this share of its largest is flat (a window, a picture)
+_FACE_REF = 0.2  # typical largest face (m^2) of a lone flat object
+
+
+def _apparent_size(size: np.ndarray, dims: np.ndarray, groups: list[tuple[int, str]], ref: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The size "big" / "small" compares in a scan, and the lone-object reference of each row: the box volume,
+    but for a class of flat objects (windows, pictures, doors, boards: the median object of the class is flat)
+    the largest face, the size one sees; the depth of a flat object's scanned box is mostly noise (a window's
+    sill and curtain). Decided per class, so that objects of one class are compared on one measure."""
+    flatness = dims[:, 0] / np.maximum(dims[:, 2], 1e-6)
+    by_group: dict[tuple[int, str], list[float]] = {}
+    for g, x in zip(groups, flatness.tolist(), strict=True):
+        by_group.setdefault(g, []).append(x)
+    flat_group = {g: float(np.median(v)) < _FLAT for g, v in by_group.items()}
+    flat = np.array([flat_group[g] for g in groups], dtype=bool)
+    face = size_measure(size, "largest_face") if len(size) else np.zeros(0)
+    metric = np.where(flat, face, size.prod(axis=1) if len(size) else np.zeros(0))
+    return metric, np.where(flat, _FACE_REF, ref)
 
 
 def _clip01(x: ArrayLike) -> np.ndarray:
@@ -430,13 +454,16 @@ def _features(scene: Scene) -> dict[str, Any]:
         xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
         a, b = xy[:, 1], xy[:, 0]
         dims = np.sort(size, axis=1)
-        metric = size_measure(size, scene.conv.size_metric)
-        metric_ref = scene.conv.size_ref
         groups = _group_keys(scene)
         counts: dict[tuple[int, str], int] = {}
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
         eps = 1e-6
+        if scene.conv.size_metric == "apparent":
+            metric, metric_ref = _apparent_size(size, dims, groups, scene.conv.size_ref)
+        else:
+            metric = size_measure(size, scene.conv.size_metric)
+            metric_ref = np.full(n, scene.conv.size_ref)
         big = _relative(metric, groups, metric_ref, 0.9)
         tall = _relative(height, groups, 0.8, 0.5)
         from .freespace import floor_height

@@ -8,7 +8,9 @@ nothing else looks at the dataset name.
   a minimum-area rectangle of the points (never looser than the AABB); ScanNet / Sr3D / Nr3D take the
   axis-aligned box from the points while the Scan2CAD oriented box is a fitted CAD model.
 - ``size_metric`` / ``size_ref``: what "big" / "small" measure (IRef-VLA: the largest face area,
-  SORT3D's measure; otherwise the box volume) and the typical size of a lone object.
+  SORT3D's measure; ScanNet: ``apparent``, the box volume, but the largest face for a class of flat
+  objects such as windows and pictures, whose scanned depth is noise; native maps: the box volume) and
+  the typical size of a lone object.
 - ``near_rule``: "surface" (gap between box surfaces, adaptive 0.5-1 m threshold) or "centre"
   (IRef-VLA: 3-D centre distance, near below 1 % of the region volume in metres).
 - ``group_by_region``: relative attributes ("the big chair") compare an object with the objects of its
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 BoxKind = Literal["aabb", "obb"]
-SizeMetric = Literal["volume", "largest_face"]
+SizeMetric = Literal["volume", "largest_face", "apparent"]
 NearRule = Literal["surface", "centre"]
 
 
@@ -42,7 +44,7 @@ class Conventions:
     colours_reliable: bool = True
 
 
-SCANNET = Conventions("scannet", box="aabb", size_metric="volume", size_ref=0.1, near_rule="surface",
+SCANNET = Conventions("scannet", box="aabb", size_metric="apparent", size_ref=0.2, near_rule="surface",
                       group_by_region=False, map_complete=False, colours_reliable=False)
 #: native scenes (a robot's map, the demo): ScanNet's geometry rules, but a complete map with real colours
 NATIVE = Conventions("native", box="aabb", size_metric="volume", size_ref=0.1, near_rule="surface",

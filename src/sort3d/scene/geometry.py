@@ -609,7 +609,7 @@ def size_metric(scene: Scene, rows: ArrayLike, metric: str) -> np.ndarray:
 
 def size_measure(s: np.ndarray, metric: str) -> np.ndarray:
     """:func:`size_metric` of (K, 3) box extents."""
-    if metric == "volume":
+    if metric in ("volume", "apparent"):  # "apparent": the volume per object (attributes decide per class)
         return s.prod(axis=1)
     if metric == "footprint":
         return s[:, 0] * s[:, 1]
