@@ -206,6 +206,33 @@ def test_colour_scores_and_light_dark():
     assert attribute_score(g, [0], "dark gray")[0] < MATCH
 
 
+def _pillows_under_blue_light(dataset=None, walls=True):
+    objs = [
+        {"id": 3, "label": "pillow", "center": [0, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [150, 162, 195]},
+        {"id": 4, "label": "pillow", "center": [1, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [175, 172, 165]},
+    ]
+    if walls:  # the walls (white) scanned under a cool, dim light
+        objs += [
+            {"id": 1, "label": "wall", "center": [0, -2, 1.3], "size": [6, 0.1, 2.6], "color": [110, 120, 150]},
+            {"id": 2, "label": "wall", "center": [-3, 0, 1.3], "size": [0.1, 4, 2.6], "color": [110, 120, 150]},
+        ]
+    return make_scene("s", objs, dataset=dataset) if dataset else make_scene("s", objs)
+
+
+def test_scanned_colours_are_seen_against_the_walls():
+    # raw, the bluish pillow is less white than the warm gray one; under the walls' blue cast it is the white one
+    native = _pillows_under_blue_light()
+    assert np.argmax(attribute_score(native, [0, 1], "white")) == 1
+    scan = _pillows_under_blue_light("scannet")
+    white = attribute_score(scan, [0, 1], "white")
+    assert white[0] > white[1]
+    r = call_tool(scan, "filter_attributes", {"target": "pillow", "attributes": ["white"]})
+    assert r.ids[0] == 3
+    # a scan without walls has nothing to judge the light by: the raw reading
+    bare = _pillows_under_blue_light("scannet", walls=False)
+    assert np.allclose(attribute_score(bare, [0, 1], "white"), attribute_score(native, [0, 1], "white"))
+
+
 def test_unknown_colour_is_uncertain():
     s = make_scene("s", [{"id": 1, "label": "x", "center": [0, 0, 0], "size": [1, 1, 1]}])
     assert attribute_score(s, [0], "red")[0] == pytest.approx(0.3)

@@ -4,7 +4,11 @@
   (white, black, gray, brown, beige, red, orange, yellow, green, blue, purple, pink, plus light / dark
   variants and the IRef-VLA buckets maroon, olive, aqua, navy) under the CIE76 Lab distance. A colour
   word's score is ``0.85 exp(-(d_word - d_best) / 6) + 0.15 exp(-d_word / 25)``: >= 0.85 for the best
-  name, and objects with the same name are ordered by closeness to the word's prototypes.
+  name, and objects with the same name are ordered by closeness to the word's prototypes. In scans (colours
+  that are only the mean of scanned points) the score is the mean of that reading and of the colour seen
+  against the walls (colour constancy: each object's colour scaled per linear-RGB channel by half the
+  log-gain that makes its reference white — half the walls' median colour, half its nearest wall's — a
+  white of lightness 90); "light" / "dark" stay on the raw lightness.
   IRef-VLA dominant colour names (``scene.color_names``) take precedence: a named bucket scores 1 (0.9
   for the 2nd / 3rd name), other colours at most 0.35. A caption that names the colour scores 1; a
   caption naming only other colours caps the RGB score at 0.5.
@@ -332,14 +336,18 @@ _NAME_IDX = {n: k for k, n in enumerate(_NAME_LIST)}
 _PROTO_NAME = np.array([_NAME_IDX[n] for n in _PAL_NAMES])
 
 
+_BY_NAME = np.argsort(_PROTO_NAME, kind="stable")  # prototypes grouped by name, names in _NAME_LIST order
+_NAME_STARTS = np.searchsorted(_PROTO_NAME[_BY_NAME], np.arange(len(_NAME_LIST)))
+_PAL_LAB_BY_NAME = _PAL_LAB[_BY_NAME]
+
+
 def _name_distances(lab: np.ndarray) -> np.ndarray:
     """(N, len(_NAME_LIST)) distance to each colour name (min over its prototypes)."""
+    if not len(lab):
+        return np.full((0, len(_NAME_LIST)), np.inf)
     w = np.array([_L_WEIGHT, 1.0, 1.0])
-    d = np.sqrt((((lab[:, None, :] - _PAL_LAB[None, :, :]) * w) ** 2).sum(-1))  # (N, P)
-    out = np.full((len(lab), len(_NAME_LIST)), np.inf)
-    for k in range(len(_NAME_LIST)):
-        out[:, k] = d[:, _PROTO_NAME == k].min(axis=1)
-    return out
+    d = np.sqrt((((lab[:, None, :] - _PAL_LAB_BY_NAME[None, :, :]) * w) ** 2).sum(-1))  # (N, P)
+    return np.minimum.reduceat(d, _NAME_STARTS, axis=1)
 
 
 def _family(word: str) -> list[int]:
@@ -366,6 +374,41 @@ def color_name(rgb: ArrayLike) -> str | None:
 
 
 # -------------------------------------------------------------------------------- feature bundle
+_WALL_WHITE_L = 90.0  # the lightness a white wall is taken to have
+_ADAPT = 0.5  # the share of the walls' cast and dimness discounted (in log gain; 1 = full von Kries)
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    c = np.clip(c, 0.0, 255.0) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(lin: np.ndarray) -> np.ndarray:
+    lin = np.clip(lin, 0.0, 1.0)
+    return 255.0 * np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
+
+
+def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.ndarray | None:
+    """Scanned colours seen against the white of the walls (colour constancy, von Kries in linear RGB): a
+    scan's mean colours are dim and tinted by the room's light, which the walls (white, as a rule) show. Each
+    object's reference white is half the walls' median colour and half the colour of the wall nearest its
+    centre (the light differs across a room); its colour is scaled by ``(white / reference) ** _ADAPT`` per
+    channel, ``white`` a neutral of lightness ``_WALL_WHITE_L``. None when the scene has no wall with a colour."""
+    norm = scene.cache.norm_labels
+    walls = np.array([k for k in range(scene.n) if known[k] and norm[k] == "wall"], dtype=np.int64)
+    if not len(walls):
+        return None
+    lin = _srgb_to_linear(np.where(known[:, None], colors, 0.0))
+    centre = (scene.aabb_min[:, :2] + scene.aabb_max[:, :2]) / 2.0
+    lo, hi = scene.aabb_min[walls, :2], scene.aabb_max[walls, :2]
+    gap = np.linalg.norm(centre[:, None, :] - np.clip(centre[:, None, :], lo[None], hi[None]), axis=-1)  # (n, W)
+    ref = 0.5 * np.median(lin[walls], axis=0)[None, :] + 0.5 * lin[walls][np.argmin(gap, axis=1)]
+    white = ((_WALL_WHITE_L + 16.0) / 116.0) ** 3
+    out = _linear_to_srgb(lin * (white / np.maximum(ref, 1e-4)) ** _ADAPT)
+    out[~known] = np.nan
+    return out
+
+
 def _sig(x: ArrayLike) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.asarray(x, float)))
 
@@ -435,6 +478,7 @@ def _clip01(x: ArrayLike) -> np.ndarray:
 
 
 _FEATURES: Slot[dict[str, Any]] = Slot("attribute features")
+_BALANCED: Slot[np.ndarray | None] = Slot("wall-balanced colour-name distances")
 _SUMMARY: Slot[list[dict[str, Any]]] = Slot("per-object attribute summary")
 
 
@@ -449,6 +493,7 @@ def _features(scene: Scene) -> dict[str, Any]:
         dist = np.full((n, len(_NAME_LIST)), np.nan)
         if known.any():
             dist[known] = _name_distances(lab[known])
+
         size = np.maximum(scene.obb_size, 0.0)
         height = scene.aabb_max[:, 2] - scene.aabb_min[:, 2]
         xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
@@ -513,6 +558,25 @@ def _features(scene: Scene) -> dict[str, Any]:
     return scene.cache.slot(_FEATURES, mk)
 
 
+def _balanced_distances(scene: Scene) -> np.ndarray | None:
+    """Colour-name distances of the wall-balanced colours (:func:`_wall_balanced`; cached per scene, made on
+    the first colour word): None when the colours are the objects' own or the scene has no wall colour."""
+
+    def mk() -> np.ndarray | None:
+        f = _features(scene)
+        known = f["known"]
+        if scene.conv.colours_reliable or not known.any():
+            return None
+        balanced = _wall_balanced(scene, np.asarray(scene.colors, float).reshape(scene.n, 3), known)
+        if balanced is None:
+            return None
+        out = np.full((scene.n, len(_NAME_LIST)), np.nan)
+        out[known] = _name_distances(srgb_to_lab(balanced[known]))
+        return out
+
+    return scene.cache.slot(_BALANCED, mk)
+
+
 def _text_atoms(text: str) -> set[str]:
     """Attribute atoms mentioned in a free text (caption / label)."""
     toks = re.findall(r"[a-z]+", text.lower().replace("-", " "))
@@ -549,15 +613,21 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
     rows = np.asarray(rows, dtype=np.int64)
     if atom in COLOR_WORDS or atom in COLOR_BASES:
         out = np.full(len(rows), UNKNOWN)
-        dist = f["dist"][rows]
         known = f["known"][rows]
         if known.any():
-            d_word = dist[known][:, _family(atom)].min(axis=1)
-            d_best = dist[known].min(axis=1)
-            # mostly "is this the best name", plus a small closeness term that orders equally named objects
-            out[known] = 0.85 * np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU) + 0.15 * np.exp(
-                -d_word / _COLOR_TAU2
-            )
+            fam = _family(atom)
+            wb = _balanced_distances(scene)
+            readings = [f["dist"]] + ([wb] if wb is not None else [])
+            acc = np.zeros(int(known.sum()))
+            for d in readings:  # a scan's colour: the mean of its raw and its wall-balanced reading
+                dist = d[rows][known]
+                d_word = dist[:, fam].min(axis=1)
+                d_best = dist.min(axis=1)
+                # mostly "is this the best name", plus a small closeness term that orders equally named objects
+                acc += 0.85 * np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU) + 0.15 * np.exp(
+                    -d_word / _COLOR_TAU2
+                )
+            out[known] = acc / len(readings)
         buckets = _BUCKETS.get(atom)
         text = f["has_cap"][rows] | (f["has_names"][rows] if buckets else False)
         for j in np.flatnonzero(text).tolist():  # rows without names or caption keep the colour score
