@@ -41,6 +41,7 @@ variant prototype when the palette has it, else colour x lightness.
 from __future__ import annotations
 
 import re
+import statistics
 from typing import Any
 
 import numpy as np
@@ -310,7 +311,11 @@ def vocabulary_summary() -> str:
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     """sRGB 0-255 (..., 3) to CIE Lab (D65). NaN in, NaN out."""
     c = np.asarray(rgb, dtype=float) / 255.0
-    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return _linear_to_lab(np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4))
+
+
+def _linear_to_lab(lin: np.ndarray) -> np.ndarray:
+    """Linear RGB 0-1 (..., 3) to CIE Lab (D65)."""
     m = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750],
                   [0.0193339, 0.1191920, 0.9503041]])
     xyz = lin @ m.T / np.array([0.95047, 1.0, 1.08883])
@@ -383,17 +388,13 @@ def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _linear_to_srgb(lin: np.ndarray) -> np.ndarray:
-    lin = np.clip(lin, 0.0, 1.0)
-    return 255.0 * np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-
-
 def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.ndarray | None:
     """Scanned colours seen against the white of the walls (colour constancy, von Kries in linear RGB): a
     scan's mean colours are dim and tinted by the room's light, which the walls (white, as a rule) show. Each
     object's reference white is half the walls' median colour and half the colour of the wall nearest its
     centre (the light differs across a room); its colour is scaled by ``(white / reference) ** _ADAPT`` per
-    channel, ``white`` a neutral of lightness ``_WALL_WHITE_L``. None when the scene has no wall with a colour."""
+    channel, ``white`` a neutral of lightness ``_WALL_WHITE_L``. Returns linear RGB (0-1, NaN where the colour
+    is unknown), or None when the scene has no wall with a colour."""
     norm = scene.cache.norm_labels
     walls = np.array([k for k in range(scene.n) if known[k] and norm[k] == "wall"], dtype=np.int64)
     if not len(walls):
@@ -404,7 +405,7 @@ def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.nd
     gap = np.linalg.norm(centre[:, None, :] - np.clip(centre[:, None, :], lo[None], hi[None]), axis=-1)  # (n, W)
     ref = 0.5 * np.median(lin[walls], axis=0)[None, :] + 0.5 * lin[walls][np.argmin(gap, axis=1)]
     white = ((_WALL_WHITE_L + 16.0) / 116.0) ** 3
-    out = _linear_to_srgb(lin * (white / np.maximum(ref, 1e-4)) ** _ADAPT)
+    out = np.clip(lin * (white / np.maximum(ref, 1e-4)) ** _ADAPT, 0.0, 1.0)
     out[~known] = np.nan
     return out
 
@@ -466,7 +467,7 @@ def _apparent_size(size: np.ndarray, dims: np.ndarray, groups: list[tuple[int, s
     by_group: dict[tuple[int, str], list[float]] = {}
     for g, x in zip(groups, flatness.tolist(), strict=True):
         by_group.setdefault(g, []).append(x)
-    flat_group = {g: float(np.median(v)) < _FLAT for g, v in by_group.items()}
+    flat_group = {g: statistics.median(v) < _FLAT for g, v in by_group.items()}  # (small lists: no numpy)
     flat = np.array([flat_group[g] for g in groups], dtype=bool)
     face = size_measure(size, "largest_face") if len(size) else np.zeros(0)
     metric = np.where(flat, face, size.prod(axis=1) if len(size) else np.zeros(0))
@@ -571,7 +572,7 @@ def _balanced_distances(scene: Scene) -> np.ndarray | None:
         if balanced is None:
             return None
         out = np.full((scene.n, len(_NAME_LIST)), np.nan)
-        out[known] = _name_distances(srgb_to_lab(balanced[known]))
+        out[known] = _name_distances(_linear_to_lab(balanced[known]))
         return out
 
     return scene.cache.slot(_BALANCED, mk)
