@@ -206,31 +206,36 @@ def test_colour_scores_and_light_dark():
     assert attribute_score(g, [0], "dark gray")[0] < MATCH
 
 
-def _pillows_under_blue_light(dataset=None, walls=True):
+def _pillows_under_warm_light(dataset=None, walls=True):
+    wall = [160, 140, 110]  # white walls scanned under a warm, dim light
     objs = [
-        {"id": 3, "label": "pillow", "center": [0, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [150, 162, 195]},
-        {"id": 4, "label": "pillow", "center": [1, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [175, 172, 165]},
+        {"id": 3, "label": "pillow", "center": [0, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": wall},
+        {"id": 4, "label": "pillow", "center": [1, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [150, 150, 150]},
     ]
-    if walls:  # the walls (white) scanned under a cool, dim light
+    if walls:
         objs += [
-            {"id": 1, "label": "wall", "center": [0, -2, 1.3], "size": [6, 0.1, 2.6], "color": [110, 120, 150]},
-            {"id": 2, "label": "wall", "center": [-3, 0, 1.3], "size": [0.1, 4, 2.6], "color": [110, 120, 150]},
+            {"id": 1, "label": "wall", "center": [0, -2, 1.3], "size": [6, 0.1, 2.6], "color": wall},
+            {"id": 2, "label": "wall", "center": [-3, 0, 1.3], "size": [0.1, 4, 2.6], "color": wall},
         ]
     return make_scene("s", objs, dataset=dataset) if dataset else make_scene("s", objs)
 
 
 def test_scanned_colours_are_seen_against_the_walls():
-    # raw, the bluish pillow is less white than the warm gray one; under the walls' blue cast it is the white one
-    native = _pillows_under_blue_light()
-    assert np.argmax(attribute_score(native, [0, 1], "white")) == 1
-    scan = _pillows_under_blue_light("scannet")
+    # raw, the pillow the colour of the walls reads beige-brown, less white than the gray one; seen against
+    # the walls (white under that light) it is the white one
+    native = _pillows_under_warm_light()
+    raw = attribute_score(native, [0, 1], "white")
+    assert raw[1] > raw[0] and raw[0] < 0.1
+    scan = _pillows_under_warm_light("scannet")
     white = attribute_score(scan, [0, 1], "white")
-    assert white[0] > white[1]
+    assert white[0] > white[1] and white[0] > 0.45
     r = call_tool(scan, "filter_attributes", {"target": "pillow", "attributes": ["white"]})
     assert r.ids[0] == 3
+    # "light" / "dark" stay on the raw lightness
+    assert np.allclose(attribute_score(scan, [0, 1], "dark"), attribute_score(native, [0, 1], "dark"))
     # a scan without walls has nothing to judge the light by: the raw reading
-    bare = _pillows_under_blue_light("scannet", walls=False)
-    assert np.allclose(attribute_score(bare, [0, 1], "white"), attribute_score(native, [0, 1], "white"))
+    bare = _pillows_under_warm_light("scannet", walls=False)
+    assert np.allclose(attribute_score(bare, [0, 1], "white"), raw)
 
 
 def test_unknown_colour_is_uncertain():

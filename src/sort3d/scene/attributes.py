@@ -6,9 +6,9 @@
   word's score is ``0.85 exp(-(d_word - d_best) / 6) + 0.15 exp(-d_word / 25)``: >= 0.85 for the best
   name, and objects with the same name are ordered by closeness to the word's prototypes. In scans (colours
   that are only the mean of scanned points) the score is the mean of that reading and of the colour seen
-  against the walls (colour constancy: each object's colour scaled per linear-RGB channel by half the
-  log-gain that makes its reference white — half the walls' median colour, half its nearest wall's — a
-  white of lightness 90); "light" / "dark" stay on the raw lightness.
+  against the walls (colour constancy, von Kries: each object's colour scaled per linear-RGB channel by the
+  gain that makes its reference white — half the walls' median colour, half its nearest wall's — a white
+  of lightness 90); "light" / "dark" stay on the raw lightness.
   IRef-VLA dominant colour names (``scene.color_names``) take precedence: a named bucket scores 1 (0.9
   for the 2nd / 3rd name), other colours at most 0.35. A caption that names the colour scores 1; a
   caption naming only other colours caps the RGB score at 0.5.
@@ -380,7 +380,6 @@ def color_name(rgb: ArrayLike) -> str | None:
 
 # -------------------------------------------------------------------------------- feature bundle
 _WALL_WHITE_L = 90.0  # the lightness a white wall is taken to have
-_ADAPT = 0.5  # the share of the walls' cast and dimness discounted (in log gain; 1 = full von Kries)
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -392,8 +391,8 @@ def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.nd
     """Scanned colours seen against the white of the walls (colour constancy, von Kries in linear RGB): a
     scan's mean colours are dim and tinted by the room's light, which the walls (white, as a rule) show. Each
     object's reference white is half the walls' median colour and half the colour of the wall nearest its
-    centre (the light differs across a room); its colour is scaled by ``(white / reference) ** _ADAPT`` per
-    channel, ``white`` a neutral of lightness ``_WALL_WHITE_L``. Returns linear RGB (0-1, NaN where the colour
+    centre (the light differs across a room); its colour is scaled by ``white / reference`` per channel,
+    ``white`` a neutral of lightness ``_WALL_WHITE_L``. Returns linear RGB (0-1, NaN where the colour
     is unknown), or None when the scene has no wall with a colour."""
     norm = scene.cache.norm_labels
     walls = np.array([k for k in range(scene.n) if known[k] and norm[k] == "wall"], dtype=np.int64)
@@ -405,7 +404,7 @@ def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.nd
     gap = np.linalg.norm(centre[:, None, :] - np.clip(centre[:, None, :], lo[None], hi[None]), axis=-1)  # (n, W)
     ref = 0.5 * np.median(lin[walls], axis=0)[None, :] + 0.5 * lin[walls][np.argmin(gap, axis=1)]
     white = ((_WALL_WHITE_L + 16.0) / 116.0) ** 3
-    out = np.clip(lin * (white / np.maximum(ref, 1e-4)) ** _ADAPT, 0.0, 1.0)
+    out = np.clip(lin * (white / np.maximum(ref, 1e-4)), 0.0, 1.0)
     out[~known] = np.nan
     return out
 
