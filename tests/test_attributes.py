@@ -101,6 +101,26 @@ def test_relative_size_within_class():
     assert np.allclose(attribute_score(s, rows, "large"), big)
 
 
+def test_size_of_flat_objects_is_their_face_in_scans():
+    # two windows: the first has the larger face, the second the deeper (sill, curtain) and larger box
+    objs = [
+        {"id": 1, "label": "window", "center": [0, 0, 1.5], "size": [2.4, 0.3, 1.7]},
+        {"id": 2, "label": "window", "center": [4, 0, 1.5], "size": [2.2, 0.8, 1.7]},
+        {"id": 3, "label": "chair", "center": [0, 2, 0.55], "size": [0.5, 0.5, 1.1]},
+        {"id": 4, "label": "chair", "center": [2, 2, 0.35], "size": [0.7, 0.7, 0.7]},
+    ]
+    scan = make_scene("s", objs, dataset="scannet")
+    assert scan.conv.size_metric == "apparent"
+    big = attribute_score(scan, [0, 1], "large")
+    assert big[0] > MATCH > big[1]
+    # a bulky class is still compared on its volume (0.275 vs 0.343 m^3; by its face the first is larger)
+    chairs = attribute_score(scan, [2, 3], "big")
+    assert chairs[1] > MATCH > chairs[0]
+    # native maps keep the volume
+    native = make_scene("s", objs)
+    assert attribute_score(native, [0, 1], "large")[1] > MATCH
+
+
 def test_high_low_use_the_top_height():
     s = make_scene("s", [
         {"id": 1, "label": "shelf", "center": [0, 0, 0.3], "size": [1.0, 0.3, 0.3]},
@@ -184,6 +204,38 @@ def test_colour_scores_and_light_dark():
     g = make_scene("g", [{"id": 1, "label": "x", "center": [0, 0, 0], "size": [1, 1, 1], "color": [195, 195, 195]}])
     assert attribute_score(g, [0], "gray")[0] > 0.85 and attribute_score(g, [0], "light gray")[0] > 0.85
     assert attribute_score(g, [0], "dark gray")[0] < MATCH
+
+
+def _pillows_under_warm_light(dataset=None, walls=True):
+    wall = [160, 140, 110]  # white walls scanned under a warm, dim light
+    objs = [
+        {"id": 3, "label": "pillow", "center": [0, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": wall},
+        {"id": 4, "label": "pillow", "center": [1, 0, 0.5], "size": [0.5, 0.2, 0.4], "color": [150, 150, 150]},
+    ]
+    if walls:
+        objs += [
+            {"id": 1, "label": "wall", "center": [0, -2, 1.3], "size": [6, 0.1, 2.6], "color": wall},
+            {"id": 2, "label": "wall", "center": [-3, 0, 1.3], "size": [0.1, 4, 2.6], "color": wall},
+        ]
+    return make_scene("s", objs, dataset=dataset) if dataset else make_scene("s", objs)
+
+
+def test_scanned_colours_are_seen_against_the_walls():
+    # raw, the pillow the colour of the walls reads beige-brown, less white than the gray one; seen against
+    # the walls (white under that light) it is the white one
+    native = _pillows_under_warm_light()
+    raw = attribute_score(native, [0, 1], "white")
+    assert raw[1] > raw[0] and raw[0] < 0.1
+    scan = _pillows_under_warm_light("scannet")
+    white = attribute_score(scan, [0, 1], "white")
+    assert white[0] > white[1] and white[0] > 0.45
+    r = call_tool(scan, "filter_attributes", {"target": "pillow", "attributes": ["white"]})
+    assert r.ids[0] == 3
+    # "light" / "dark" stay on the raw lightness
+    assert np.allclose(attribute_score(scan, [0, 1], "dark"), attribute_score(native, [0, 1], "dark"))
+    # a scan without walls has nothing to judge the light by: the raw reading
+    bare = _pillows_under_warm_light("scannet", walls=False)
+    assert np.allclose(attribute_score(bare, [0, 1], "white"), raw)
 
 
 def test_unknown_colour_is_uncertain():

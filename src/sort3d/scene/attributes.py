@@ -4,7 +4,11 @@
   (white, black, gray, brown, beige, red, orange, yellow, green, blue, purple, pink, plus light / dark
   variants and the IRef-VLA buckets maroon, olive, aqua, navy) under the CIE76 Lab distance. A colour
   word's score is ``0.85 exp(-(d_word - d_best) / 6) + 0.15 exp(-d_word / 25)``: >= 0.85 for the best
-  name, and objects with the same name are ordered by closeness to the word's prototypes.
+  name, and objects with the same name are ordered by closeness to the word's prototypes. In scans (colours
+  that are only the mean of scanned points) the score is the mean of that reading and of the colour seen
+  against the walls (colour constancy, von Kries: each object's colour scaled per linear-RGB channel by the
+  gain that makes its reference white — half the walls' median colour, half its nearest wall's — a white
+  of lightness 90); "light" / "dark" stay on the raw lightness.
   IRef-VLA dominant colour names (``scene.color_names``) take precedence: a named bucket scores 1 (0.9
   for the 2nd / 3rd name), other colours at most 0.35. A caption that names the colour scores 1; a
   caption naming only other colours caps the RGB score at 0.5.
@@ -12,7 +16,9 @@
   normalised label; within the object's region for IRef-VLA scenes): 0.6 x rank percentile + 0.4 x a
   sigmoid of the log ratio to the class median. An object alone in its class gets an absolute prior
   (volume vs 0.1 m^3, height vs 0.8 m). Size metric: volume, or the largest face area for IRef-VLA
-  scenes (what the IRef-VLA generator ranks by).
+  scenes (what the IRef-VLA generator ranks by); in scans (``apparent``) the volume, but the largest face
+  for a class of flat objects (windows, pictures, doors: its median box is flat), whose scanned depth is
+  mostly noise.
 - **High / low** (higher, lowest, ...): the top of the box above the floor, relative to the same class
   (so a tall floor-standing object is high, and so is a shelf mounted higher on the wall).
 - **Shape** from box proportions: long, wide, narrow, thin, flat, square, rectangular, cube, round
@@ -35,6 +41,7 @@ variant prototype when the palette has it, else colour x lightness.
 from __future__ import annotations
 
 import re
+import statistics
 from typing import Any
 
 import numpy as np
@@ -304,7 +311,11 @@ def vocabulary_summary() -> str:
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     """sRGB 0-255 (..., 3) to CIE Lab (D65). NaN in, NaN out."""
     c = np.asarray(rgb, dtype=float) / 255.0
-    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return _linear_to_lab(np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4))
+
+
+def _linear_to_lab(lin: np.ndarray) -> np.ndarray:
+    """Linear RGB 0-1 (..., 3) to CIE Lab (D65)."""
     m = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750],
                   [0.0193339, 0.1191920, 0.9503041]])
     xyz = lin @ m.T / np.array([0.95047, 1.0, 1.08883])
@@ -330,14 +341,18 @@ _NAME_IDX = {n: k for k, n in enumerate(_NAME_LIST)}
 _PROTO_NAME = np.array([_NAME_IDX[n] for n in _PAL_NAMES])
 
 
+_BY_NAME = np.argsort(_PROTO_NAME, kind="stable")  # prototypes grouped by name, names in _NAME_LIST order
+_NAME_STARTS = np.searchsorted(_PROTO_NAME[_BY_NAME], np.arange(len(_NAME_LIST)))
+_PAL_LAB_BY_NAME = _PAL_LAB[_BY_NAME]
+
+
 def _name_distances(lab: np.ndarray) -> np.ndarray:
     """(N, len(_NAME_LIST)) distance to each colour name (min over its prototypes)."""
+    if not len(lab):
+        return np.full((0, len(_NAME_LIST)), np.inf)
     w = np.array([_L_WEIGHT, 1.0, 1.0])
-    d = np.sqrt((((lab[:, None, :] - _PAL_LAB[None, :, :]) * w) ** 2).sum(-1))  # (N, P)
-    out = np.full((len(lab), len(_NAME_LIST)), np.inf)
-    for k in range(len(_NAME_LIST)):
-        out[:, k] = d[:, _PROTO_NAME == k].min(axis=1)
-    return out
+    d = np.sqrt((((lab[:, None, :] - _PAL_LAB_BY_NAME[None, :, :]) * w) ** 2).sum(-1))  # (N, P)
+    return np.minimum.reduceat(d, _NAME_STARTS, axis=1)
 
 
 def _family(word: str) -> list[int]:
@@ -364,6 +379,36 @@ def color_name(rgb: ArrayLike) -> str | None:
 
 
 # -------------------------------------------------------------------------------- feature bundle
+_WALL_WHITE_L = 90.0  # the lightness a white wall is taken to have
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    c = np.clip(c, 0.0, 255.0) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.ndarray | None:
+    """Scanned colours seen against the white of the walls (colour constancy, von Kries in linear RGB): a
+    scan's mean colours are dim and tinted by the room's light, which the walls (white, as a rule) show. Each
+    object's reference white is half the walls' median colour and half the colour of the wall nearest its
+    centre (the light differs across a room); its colour is scaled by ``white / reference`` per channel,
+    ``white`` a neutral of lightness ``_WALL_WHITE_L``. Returns linear RGB (0-1, NaN where the colour
+    is unknown), or None when the scene has no wall with a colour."""
+    norm = scene.cache.norm_labels
+    walls = np.array([k for k in range(scene.n) if known[k] and norm[k] == "wall"], dtype=np.int64)
+    if not len(walls):
+        return None
+    lin = _srgb_to_linear(np.where(known[:, None], colors, 0.0))
+    centre = (scene.aabb_min[:, :2] + scene.aabb_max[:, :2]) / 2.0
+    lo, hi = scene.aabb_min[walls, :2], scene.aabb_max[walls, :2]
+    gap = np.linalg.norm(centre[:, None, :] - np.clip(centre[:, None, :], lo[None], hi[None]), axis=-1)  # (n, W)
+    ref = 0.5 * np.median(lin[walls], axis=0)[None, :] + 0.5 * lin[walls][np.argmin(gap, axis=1)]
+    white = ((_WALL_WHITE_L + 16.0) / 116.0) ** 3
+    out = np.clip(lin * (white / np.maximum(ref, 1e-4)), 0.0, 1.0)
+    out[~known] = np.nan
+    return out
+
+
 def _sig(x: ArrayLike) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-np.asarray(x, float)))
 
@@ -377,7 +422,8 @@ def _group_keys(scene: Scene) -> list[tuple[int, str]]:
     ]
 
 
-def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau_abs: float) -> np.ndarray:
+def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float | np.ndarray, tau_abs: float
+              ) -> np.ndarray:
     """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
     one lexsort gives within-group ranks (ties share the mean rank) and group medians."""
     v = np.maximum(np.round(np.asarray(values, float), 9), 1e-9)  # rounding: float noise is not a size difference
@@ -400,10 +446,31 @@ def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau
     med = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
     pct = safe_div(avg_rank, gcount - 1)
     rel = 0.6 * pct + 0.4 * _sig(np.log(vs / med) / 0.2)
-    alone = _sig(np.log(vs / ref) / tau_abs)
+    alone = _sig(np.log(vs / (ref[order] if isinstance(ref, np.ndarray) else ref)) / tau_abs)
     out = np.empty(n)
     out[order] = np.where(gcount > 1, rel, alone)
     return out
+
+
+_FLAT = 0.35  # a box whose smallest side is under this share of its largest is flat (a window, a picture)
+_FACE_REF = 0.2  # typical largest face (m^2) of a lone flat object
+
+
+def _apparent_size(size: np.ndarray, dims: np.ndarray, groups: list[tuple[int, str]], ref: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The size "big" / "small" compares in a scan, and the lone-object reference of each row: the box volume,
+    but for a class of flat objects (windows, pictures, doors, boards: the median object of the class is flat)
+    the largest face, the size one sees; the depth of a flat object's scanned box is mostly noise (a window's
+    sill and curtain). Decided per class, so that objects of one class are compared on one measure."""
+    flatness = dims[:, 0] / np.maximum(dims[:, 2], 1e-6)
+    by_group: dict[tuple[int, str], list[float]] = {}
+    for g, x in zip(groups, flatness.tolist(), strict=True):
+        by_group.setdefault(g, []).append(x)
+    flat_group = {g: statistics.median(v) < _FLAT for g, v in by_group.items()}  # (small lists: no numpy)
+    flat = np.array([flat_group[g] for g in groups], dtype=bool)
+    face = size_measure(size, "largest_face") if len(size) else np.zeros(0)
+    metric = np.where(flat, face, size.prod(axis=1) if len(size) else np.zeros(0))
+    return metric, np.where(flat, _FACE_REF, ref)
 
 
 def _clip01(x: ArrayLike) -> np.ndarray:
@@ -411,6 +478,7 @@ def _clip01(x: ArrayLike) -> np.ndarray:
 
 
 _FEATURES: Slot[dict[str, Any]] = Slot("attribute features")
+_BALANCED: Slot[np.ndarray | None] = Slot("wall-balanced colour-name distances")
 _SUMMARY: Slot[list[dict[str, Any]]] = Slot("per-object attribute summary")
 
 
@@ -425,18 +493,22 @@ def _features(scene: Scene) -> dict[str, Any]:
         dist = np.full((n, len(_NAME_LIST)), np.nan)
         if known.any():
             dist[known] = _name_distances(lab[known])
+
         size = np.maximum(scene.obb_size, 0.0)
         height = scene.aabb_max[:, 2] - scene.aabb_min[:, 2]
         xy = np.sort(size[:, :2], axis=1)  # (b, a): short, long footprint side
         a, b = xy[:, 1], xy[:, 0]
         dims = np.sort(size, axis=1)
-        metric = size_measure(size, scene.conv.size_metric)
-        metric_ref = scene.conv.size_ref
         groups = _group_keys(scene)
         counts: dict[tuple[int, str], int] = {}
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
         eps = 1e-6
+        if scene.conv.size_metric == "apparent":
+            metric, metric_ref = _apparent_size(size, dims, groups, scene.conv.size_ref)
+        else:
+            metric = size_measure(size, scene.conv.size_metric)
+            metric_ref = np.full(n, scene.conv.size_ref)
         big = _relative(metric, groups, metric_ref, 0.9)
         tall = _relative(height, groups, 0.8, 0.5)
         from .freespace import floor_height
@@ -486,6 +558,25 @@ def _features(scene: Scene) -> dict[str, Any]:
     return scene.cache.slot(_FEATURES, mk)
 
 
+def _balanced_distances(scene: Scene) -> np.ndarray | None:
+    """Colour-name distances of the wall-balanced colours (:func:`_wall_balanced`; cached per scene, made on
+    the first colour word): None when the colours are the objects' own or the scene has no wall colour."""
+
+    def mk() -> np.ndarray | None:
+        f = _features(scene)
+        known = f["known"]
+        if scene.conv.colours_reliable or not known.any():
+            return None
+        balanced = _wall_balanced(scene, np.asarray(scene.colors, float).reshape(scene.n, 3), known)
+        if balanced is None:
+            return None
+        out = np.full((scene.n, len(_NAME_LIST)), np.nan)
+        out[known] = _name_distances(_linear_to_lab(balanced[known]))
+        return out
+
+    return scene.cache.slot(_BALANCED, mk)
+
+
 def _text_atoms(text: str) -> set[str]:
     """Attribute atoms mentioned in a free text (caption / label)."""
     toks = re.findall(r"[a-z]+", text.lower().replace("-", " "))
@@ -522,15 +613,21 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
     rows = np.asarray(rows, dtype=np.int64)
     if atom in COLOR_WORDS or atom in COLOR_BASES:
         out = np.full(len(rows), UNKNOWN)
-        dist = f["dist"][rows]
         known = f["known"][rows]
         if known.any():
-            d_word = dist[known][:, _family(atom)].min(axis=1)
-            d_best = dist[known].min(axis=1)
-            # mostly "is this the best name", plus a small closeness term that orders equally named objects
-            out[known] = 0.85 * np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU) + 0.15 * np.exp(
-                -d_word / _COLOR_TAU2
-            )
+            fam = _family(atom)
+            wb = _balanced_distances(scene)
+            readings = [f["dist"]] + ([wb] if wb is not None else [])
+            acc = np.zeros(int(known.sum()))
+            for d in readings:  # a scan's colour: the mean of its raw and its wall-balanced reading
+                dist = d[rows][known]
+                d_word = dist[:, fam].min(axis=1)
+                d_best = dist.min(axis=1)
+                # mostly "is this the best name", plus a small closeness term that orders equally named objects
+                acc += 0.85 * np.exp(-np.maximum(0.0, d_word - d_best) / _COLOR_TAU) + 0.15 * np.exp(
+                    -d_word / _COLOR_TAU2
+                )
+            out[known] = acc / len(readings)
         buckets = _BUCKETS.get(atom)
         text = f["has_cap"][rows] | (f["has_names"][rows] if buckets else False)
         for j in np.flatnonzero(text).tolist():  # rows without names or caption keep the colour score
