@@ -324,3 +324,44 @@ def test_relative_scores_match_naive_definition(items):
     values = [v for v, _ in items]
     groups = [(0, f"c{g}") for _, g in items]
     assert np.allclose(_relative(values, groups, 0.5, 0.7), _naive_relative(values, groups, 0.5, 0.7))
+
+
+def _doors():
+    """Three doors in a wall along x: two closed (flat in the wall, full height), one swung open (its box deep
+    for its width and, scanned edge-on, shorter); a shelf (does not open) and a door frame."""
+    return make_scene("doors", [
+        {"id": 1, "label": "door", "center": [0, 0, 1.05], "size": [0.9, 0.1, 2.1]},
+        {"id": 2, "label": "door", "center": [2, 0.3, 0.85], "size": [0.6, 0.55, 1.7]},
+        {"id": 3, "label": "door", "center": [4, 0, 1.05], "size": [0.9, 0.12, 2.1]},
+        {"id": 4, "label": "shelf", "center": [6, 0, 1.0], "size": [0.9, 0.3, 2.0]},
+        {"id": 5, "label": "shelf", "center": [8, 0, 1.0], "size": [0.9, 0.6, 2.0]},
+        {"id": 6, "label": "doorframe", "center": [0, 0, 1.05], "size": [1.0, 0.2, 2.2]},
+        {"id": 7, "label": "doorframe", "center": [2, 0, 1.05], "size": [1.0, 0.5, 2.2]},
+    ])
+
+
+def test_open_and_closed_doors():
+    s = _doors()
+    op = attribute_score(s, [0, 1, 2], "open")
+    assert op[1] >= MATCH > max(op[0], op[2])
+    cl = attribute_score(s, [0, 1, 2], "closed")
+    assert min(cl[0], cl[2]) >= MATCH > cl[1]
+    for word in ("ajar", "opened", "wide open", "slightly open"):
+        assert parse_attribute(word) == ["open"], word
+    assert parse_attribute("shut") == ["closed"]
+    # a shelf or a door frame does not open: the word scores them all alike (it does not rank them)
+    for rows in ([3, 4], [5, 6]):
+        sc = attribute_score(s, rows, "open")
+        assert sc[0] == sc[1] == 1.0
+        assert np.all(attribute_score(s, rows, "closed") == 1.0)
+
+
+def test_upright_is_taller_than_the_footprint():
+    """"the upright pillow" stands on its edge; the other one lies flat."""
+    s = make_scene("s", [
+        {"id": 1, "label": "pillow", "center": [0, 0, 0.6], "size": [0.5, 0.2, 0.45]},
+        {"id": 2, "label": "pillow", "center": [1, 0, 0.5], "size": [0.5, 0.45, 0.15]},
+    ])
+    up = attribute_score(s, [0, 1], "upright")
+    assert up[0] >= MATCH > up[1]
+    assert parse_attribute("standing up") == ["upright"]

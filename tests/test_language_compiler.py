@@ -213,6 +213,37 @@ def test_anchor_attribute(room):
     assert answer(p, room) == 2
 
 
+def _doorway_room():
+    objs = [
+        {"id": 1, "label": "door", "center": [0, 0, 1.05], "size": [0.9, 0.1, 2.1]},
+        {"id": 2, "label": "door", "center": [3, 0.3, 0.85], "size": [0.6, 0.55, 1.7]},  # swung open
+        {"id": 3, "label": "door", "center": [6, 0, 1.05], "size": [0.9, 0.12, 2.1]},
+        {"id": 4, "label": "sink", "center": [6, 1.0, 0.8], "size": [0.5, 0.4, 0.2]},
+        {"id": 5, "label": "pillow", "center": [1, 3, 0.6], "size": [0.5, 0.45, 0.15]},  # lying flat
+        {"id": 6, "label": "pillow", "center": [2, 3, 0.7], "size": [0.5, 0.2, 0.45]},  # standing up
+        {"id": 7, "label": "wall", "center": [3, -0.1, 1.2], "size": [8, 0.1, 2.4]},
+    ]
+    return make_scene("doorway", objs)
+
+
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("the open door", 2),
+        ("there is a white door. it is wide open.", 2),
+        ("the door that is slightly ajar", 2),
+        ("the closed door next to the sink", 3),
+        ("the upright pillow", 6),
+    ],
+)
+def test_door_states_and_postures(text, expected):
+    scene = _doorway_room()
+    p = compile_utterance(text, scene)
+    assert "filter_attributes" in tools(p), p.steps
+    assert "wide" not in call(p, "filter_attributes").args["attributes"]
+    assert answer(p, scene) == expected
+
+
 # ------------------------------------------------------------------ relation families
 @pytest.mark.parametrize(
     "text,tool,expected",

@@ -180,6 +180,9 @@ def classify_word(w: str, i: int) -> list[Chunk]:
     return [Chunk(K.UNK, (w,), None, i)]
 
 
+_OPEN_DEGREES = frozenset({"wide", "half", "partly", "partially", "slightly"})
+
+
 def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
     """Tokens -> chunks, left to right, longest match first."""
     out: list[Chunk] = []
@@ -216,6 +219,10 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
         if ch is not None:
             out.append(ch)
             i += len(ch.toks)
+            continue
+        if w in _OPEN_DEGREES and toks[i + 1:i + 2] == ["open"]:
+            out.append(Chunk(K.ATTR, (w, "open"), "open", i))  # "wide open", "half open": how open, not a width
+            i += 2
             continue
         got = classify_word(w, i)
         fixed = index.correct(w) if got[0].kind == K.UNK else None

@@ -114,6 +114,12 @@ COLOR_BASES = frozenset(b for _, b, _ in _PALETTE)
 LIGHTNESS_WORDS = frozenset({"light", "dark"})
 SIZE_WORDS = frozenset({"big", "small", "medium", "tall", "short", "high", "low"})
 SHAPE_WORDS = frozenset({"long", "wide", "narrow", "thin", "flat", "square", "rectangular", "cube", "round"})
+# states and postures the box shows: an open door swings out of its wall (its footprint is deep for its
+# width), a closed one is flat in it; an upright object stands taller than its footprint
+STATE_WORDS = frozenset({"open", "closed", "upright"})
+# the classes (head noun of the label) that open and close by a door or a front swinging out of the box
+# ("open" says nothing of a shelf, a curtain, a window or a door frame: every one of them scores the same)
+_OPENABLE = frozenset({"door", "cabinet", "closet", "wardrobe", "cupboard", "locker"})
 MATERIAL_WORDS = frozenset(
     {
         "wooden", "metal", "plastic", "glass", "leather", "fabric", "marble", "stone", "ceramic", "paper",
@@ -161,6 +167,9 @@ SYNONYMS = _by_canonical({
     "metal": "metallic, steel, iron, aluminum",
     "fabric": "cloth",
     "transparent": "clear",
+    "open": "opened, ajar, wide open, half open, partly open, partially open",
+    "closed": "shut",
+    "upright": "standing up, stood up, propped up",
 })
 _COMPARATIVES = _by_canonical({
     "big": "bigger, biggest, larger, largest, huger, hugest",
@@ -194,7 +203,7 @@ _ISH = _by_canonical({
 _FILLER = {"very", "really", "quite", "slightly", "rather", "somewhat", "the", "a", "an", "and", "colored",
            "coloured", "color", "colour", "shaped", "sized", "size", "looking", "ish", "kind", "of", "sort",
            "in", "most", "more", "extra", "super", "fairly", "pretty"}
-_ATOMS = COLOR_WORDS | COLOR_BASES | LIGHTNESS_WORDS | SIZE_WORDS | SHAPE_WORDS | MATERIAL_WORDS
+_ATOMS = COLOR_WORDS | COLOR_BASES | LIGHTNESS_WORDS | SIZE_WORDS | SHAPE_WORDS | STATE_WORDS | MATERIAL_WORDS
 
 
 def _colour_typos() -> dict[str, str]:
@@ -286,6 +295,7 @@ def attribute_vocabulary() -> dict[str, list[str]]:
         "lightness": sorted(LIGHTNESS_WORDS),
         "size": sorted(SIZE_WORDS),
         "shape": sorted(SHAPE_WORDS),
+        "state / posture": sorted(STATE_WORDS),
         "material (captions/labels only)": sorted(MATERIAL_WORDS),
         "synonyms": sorted(set(SYNONYMS) | set(_COMPARATIVES) | set(_ISH)),
     }
@@ -406,6 +416,14 @@ def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau
     return out
 
 
+def _group_median(values: np.ndarray, groups: list[tuple[int, str]]) -> np.ndarray:
+    """Per object, the median of ``values`` over its group."""
+    codes: dict[tuple[int, str], int] = {}
+    g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
+    med = np.array([np.median(values[g == c]) for c in range(len(codes))]) if len(codes) else np.zeros(0)
+    return med[g] if len(g) else np.zeros(0)
+
+
 def _clip01(x: ArrayLike) -> np.ndarray:
     return np.clip(x, 0.0, 1.0)
 
@@ -464,6 +482,21 @@ def _features(scene: Scene) -> dict[str, Any]:
             "cube": _clip01((dims[:, 0] / np.maximum(dims[:, 2], eps) - 0.6) / 0.3),
             "round": 0.8 * square_fp,
         }
+        # open: the footprint's depth for its width (a door swung out of its wall, a cabinet with its door
+        # out), relative to the same class; only for classes that open (others: the same score, no ranking)
+        openable = np.array([norm.rsplit(" ", 1)[-1] in _OPENABLE for norm in scene.cache.norm_labels], dtype=bool)
+        # a door swung into the room is scanned edge-on and partly hidden: its box is often shorter than
+        # the class's usual height, which counts as depth too ((h_median / h)^2)
+        h_rel = height / np.maximum(_group_median(height, groups), eps)
+        depth = b / np.maximum(a, eps) / np.maximum(h_rel, 0.3) ** 2
+        # half relative to the class, half absolute (a door 0.3 as deep as wide is half open): two closed
+        # doors of three are both closed, not one of them "medium"
+        opened = 0.5 * _relative(depth, groups, 0.3, 0.3) + 0.5 * _sig(np.log(np.maximum(depth, eps) / 0.3) / 0.3)
+        shape["open"] = np.where(openable, opened, 1.0)
+        shape["closed"] = np.where(openable, 1.0 - opened, 1.0)
+        # upright: standing taller than its footprint is long (a pillow standing up vs one lying flat),
+        # relative to the same class
+        shape["upright"] = _relative(height / np.maximum(a, eps), groups, 0.6, 0.3)
         sizes = {"big": big, "small": 1.0 - big, "medium": 1.0 - np.abs(2 * big - 1.0), "tall": tall,
                  "short": 1.0 - tall, "high": high, "low": 1.0 - high}
         # caption and label words
@@ -552,7 +585,7 @@ def _atom_scores(scene: Scene, rows: np.ndarray, atom: str) -> np.ndarray:
         return np.where(np.isnan(L), UNKNOWN, s)
     if atom in SIZE_WORDS:
         base = f["sizes"][atom][rows].copy()
-    elif atom in SHAPE_WORDS:
+    elif atom in SHAPE_WORDS or atom in STATE_WORDS:
         base = f["shape"][atom][rows].copy()
     elif atom in MATERIAL_WORDS:
         base = np.array([UNKNOWN if f["cap"][k] is None else 0.1 for k in rows])
