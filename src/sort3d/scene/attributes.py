@@ -417,11 +417,21 @@ def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float, tau
 
 
 def _group_median(values: np.ndarray, groups: list[tuple[int, str]]) -> np.ndarray:
-    """Per object, the median of ``values`` over its group."""
+    """Per object, the median of ``values`` over its group (one lexsort, as in :func:`_relative`)."""
+    v = np.asarray(values, float)
+    n = len(v)
+    if n == 0:
+        return np.zeros(0)
     codes: dict[tuple[int, str], int] = {}
     g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
-    med = np.array([np.median(values[g == c]) for c in range(len(codes))]) if len(codes) else np.zeros(0)
-    return med[g] if len(g) else np.zeros(0)
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    idx = np.arange(n)
+    gstart = np.maximum.accumulate(np.where(np.r_[True, gs[1:] != gs[:-1]], idx, 0))
+    gcount = np.bincount(gs, minlength=len(codes))[gs]
+    out = np.empty(n)
+    out[order] = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
+    return out
 
 
 def _clip01(x: ArrayLike) -> np.ndarray:
