@@ -132,6 +132,69 @@ def test_facing_and_back_to_use_the_object_front(dining):
     assert p.views == [] and [m.kind for m in p.target.mods] == ["back_to"]
 
 
+def _floor(lo, hi, objs, step=0.1):
+    """Free-space grid over the room [lo, hi]^2, without the points under the objects' footprints."""
+    import numpy as np
+
+    g = np.arange(lo + step / 2, hi, step)
+    pts = np.array([[x, y, 0.0] for x in g for y in g])
+    keep = np.ones(len(pts), bool)
+    for o in objs:
+        c, sz = np.asarray(o["center"][:2]), np.asarray(o["size"][:2])
+        keep &= ~np.all(np.abs(pts[:, :2] - c) <= sz / 2, axis=1)
+    return pts[keep]
+
+
+@pytest.fixture(scope="module")
+def office():
+    """A 6 x 6 m room (x, y in -3..3): cabinets against the west and north walls, a table, a desk in the north-east corner
+    with a monitor on it and a chair south of it, a bed with its head at the south wall."""
+    objs = [
+        dict(id=1, label="cabinet", center=[-2.75, 2.0, 0.5], size=[0.5, 1.0, 1.0]),
+        dict(id=2, label="cabinet", center=[0.5, 2.75, 0.5], size=[1.0, 0.5, 1.0]),
+        dict(id=3, label="desk", center=[2.5, 2.6, 0.37], size=[1.0, 0.8, 0.75]),
+        dict(id=4, label="monitor", center=[2.5, 2.8, 0.95], size=[0.5, 0.15, 0.4]),
+        dict(id=5, label="chair", center=[2.5, 1.8, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=6, label="bed", center=[-1.0, -2.0, 0.3], size=[1.4, 2.0, 0.6]),
+        dict(id=7, label="table", center=[-1.2, 2.0, 0.4], size=[0.8, 0.8, 0.8]),
+    ]
+    floor = [o for o in objs if o["label"] != "monitor"]
+    return make_scene("office", objs, free_space=_floor(-3.0, 3.0, floor))
+
+
+def test_estimated_fronts_face_the_open_floor(office):
+    from sort3d.language.orientation import estimated_fronts
+
+    f = estimated_fronts(office)
+    rows = office.indices([1, 2, 4, 6])
+    # the room centre would give diagonals; the open floor gives the side away from the wall
+    assert f[rows[0]] == pytest.approx([1.0, 0.0], abs=1e-6)  # cabinet at the west wall faces east
+    assert f[rows[1]] == pytest.approx([0.0, -1.0], abs=1e-6)  # cabinet at the north wall faces south
+    assert f[rows[2]] == pytest.approx([0.0, -1.0], abs=1e-6)  # the monitor faces the chair at its desk
+    assert f[rows[3]] == pytest.approx([0.0, 1.0], abs=1e-6)  # the bed faces along its length (its foot)
+
+
+def test_non_seats_facing_a_table_use_their_front(office):
+    """Only seats get their estimated front from a table; a cabinet facing a table is read from its front."""
+    prog = compile_utterance("the cabinet facing the table", office)
+    assert any("by its front" in (getattr(s, "why", "") or "") for s in prog.steps)
+    assert answer("the cabinet facing the table", office) == 1
+    assert answer("the cabinet with its back to the table", office) == 2
+
+
+def test_facing_another_of_its_class():
+    """"The chair facing the other chair": each candidate's front against the others of its class."""
+    objs = [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], front=[0.0, -1.0]),
+        dict(id=2, label="chair", center=[2.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], front=[-1.0, 0.0]),
+        dict(id=3, label="chair", center=[4.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], front=[1.0, 0.0]),
+        dict(id=4, label="lamp", center=[0.0, -2.0, 0.5], size=[0.3, 0.3, 1.0]),
+    ]
+    sc = make_scene("chairs", objs)
+    assert answer("the chair facing another chair", sc) == 2
+    assert answer("the chair facing the other chair", sc) == 2
+
+
 # ------------------------------------------------------------------ viewpoints given by a side
 @pytest.fixture(scope="module")
 def square_room():

@@ -50,6 +50,7 @@ from .nouns import NounIndex, NounRef, noun_index
 from .orientation import (
     facing_order,
     has_known_fronts,
+    is_seat,
     is_table_like,
     side_facing_object,
     viewer_facing_order,
@@ -881,6 +882,11 @@ class _Compiler:
                     self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
                     self.understood.update(a.words)
                     return None
+                if kind in _ORIENTATION_KINDS:
+                    # "a chair facing another chair": each candidate's front against the others of its class
+                    got = self.facing_step(kind, rc, target, [ref], same_class=True)
+                    if got is not None:
+                        return got
                 return self.same_class_step(kind, rc, target, ref)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:
@@ -927,17 +933,18 @@ class _Compiler:
                           f"{rc.why} the {region} (by its {', '.join(sorted({self.scene.label_of(i) for i in markers}))})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
-    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any], same_class: bool = False
+                    ) -> Step | None:
         """"the chair facing the tv", "with its back to the window": the candidates ranked by how well their
         own front (the scene's, else estimated: seats face their table, the rest the room centre) points at
         (away from) the anchor, as an explicit order intersected with the candidates."""
         ids = self.b.ids_of(target)
-        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - (set() if same_class else set(ids or [])))
         if not ids or not anchor_ids or len(ids) < 2:
             return None
         order, held = facing_order(self.scene, ids, anchor_ids, away=kind == "back_to")
         if held == len(ids) or (kind == "facing" and is_table_like(self.scene, anchor_ids)
-                                and not has_known_fronts(self.scene, ids)):
+                                and is_seat(self.scene, ids) and not has_known_fronts(self.scene, ids)):
             # all of them face it, or seats facing a table (their estimated fronts come from that table):
             # the facing says nothing, keep the positional reading
             return None

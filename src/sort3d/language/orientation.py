@@ -5,8 +5,13 @@ not). Otherwise the front is estimated from how rooms are furnished:
 
 - a seat (chair, stool, sofa, bench ...) faces the table-like object it stands at: the direction to
   the nearest point of the closest table / desk / counter footprint within ``SEAT_TABLE_GAP`` metres;
-- every other object, and a seat with no table near it, faces the room centre (furniture stands with
-  its back to the walls).
+- a desk screen (monitor, computer, laptop, keyboard) faces the nearest seat within ``SCREEN_SEAT_GAP``
+  metres (the chair at its desk);
+- every other object faces the side of its box with the most open floor just outside it (free-space
+  points within ``OPEN_SIDE_BAND`` metres, per metre of that side; a cabinet or bookshelf against a wall
+  faces away from it), the room centre breaking near ties; a bed faces along its length (its foot: the
+  short end with more open floor); a seat with no table near it, and any object
+  without free space around it, faces the room centre.
 
 "X facing Y" then scores each candidate X by the cosine between its front and the direction to the
 nearest footprint point of the closest instance of Y (a little less for far ones); "with its back to Y" uses the opposite direction.
@@ -22,10 +27,15 @@ import numpy as np
 from ..scene.model import Scene, Slot
 from ..scene.observer import default_viewer, room_centre
 
-__all__ = ["FACING_HALF_ANGLE_DEG", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
-           "is_table_like", "side_facing_object", "viewer_facing_order"]
+__all__ = ["FACING_HALF_ANGLE_DEG", "OPEN_SIDE_BAND", "SCREEN_SEAT_GAP", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
+           "is_seat", "is_table_like", "side_facing_object", "viewer_facing_order"]
 
 SEAT_TABLE_GAP = 1.2  # metres between a seat's centre and a table's footprint for the seat to face it
+SCREEN_SEAT_GAP = 2.0  # metres between a screen's centre and a seat's centre for the screen to face it
+OPEN_SIDE_BAND = 0.8  # metres outside a box side in which free-space points count as open floor there
+_CENTRE_WEIGHT = 0.25  # weight of the direction to the room centre against the open-floor share
+_SCREEN_WORDS = {"monitor", "computer", "screen", "display", "laptop", "keyboard"}  # used from the seat at hand
+_HEAD_AT_WALL_WORDS = {"bed"}  # long objects whose front is a short end (the head stands at a wall)
 FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
 _DISTANCE_PENALTY = 0.03  # score lost per metre to the anchor (the nearer of two well-faced anchors wins)
 _SEAT_WORDS = {"chair", "stool", "sofa", "couch", "bench", "seat", "armchair", "recliner", "loveseat", "ottoman"}
@@ -41,6 +51,11 @@ def has_known_fronts(scene: Scene, ids: list[int]) -> bool:
     """Does the scene give all these objects a front direction?"""
     f = np.asarray(scene.fronts, float)[scene.indices(ids)]
     return bool(len(ids)) and bool(np.all(np.isfinite(f)))
+
+
+def is_seat(scene: Scene, ids: list[int]) -> bool:
+    """Are these objects seats (whose estimated front is the table they stand at)?"""
+    return bool(ids) and all(_is(scene.label_of(i), _SEAT_WORDS) for i in ids)
 
 
 def is_table_like(scene: Scene, ids: list[int]) -> bool:
@@ -74,11 +89,52 @@ def estimated_fronts(scene: Scene) -> np.ndarray:
             d = nearest[j] - centres[k] if gap[j] > 0.05 else centres[tables[j]] - centres[k]
             if np.hypot(*d) > 1e-6:
                 toward[k] = d
+    seats = np.array([k for k in range(n) if _is(scene.labels[k], _SEAT_WORDS)], dtype=np.int64)
+    for k in range(n):
+        if known[k] or _is(scene.labels[k], _SEAT_WORDS):
+            continue
+        if len(seats) and _is(scene.labels[k], _SCREEN_WORDS):
+            d = centres[seats] - centres[k]
+            dist = np.hypot(d[:, 0], d[:, 1])
+            j = int(np.argmin(dist))
+            if 1e-6 < dist[j] <= SCREEN_SEAT_GAP:
+                toward[k] = d[j]
+                continue
+        side = _open_side(scene, k, toward[k], ends_only=_is(scene.labels[k], _HEAD_AT_WALL_WORDS))
+        if side is not None:
+            toward[k] = side
     norm = np.hypot(toward[:, 0], toward[:, 1])
     est = np.where(norm[:, None] > 1e-6, toward / np.maximum(norm, 1e-9)[:, None], np.array([0.0, 1.0]))
     fronts[~known] = est[~known]
     memo["fronts"] = fronts
     return fronts
+
+
+def _open_side(scene: Scene, k: int, to_centre: np.ndarray, ends_only: bool = False) -> np.ndarray | None:
+    """The outward unit normal of the side of object ``k``'s box (oriented when known) with the most
+    free-space points within ``OPEN_SIDE_BAND`` outside it per metre of side, the direction to the room
+    centre (``to_centre``) weighing in (``ends_only``: of the two short ends); None without free space
+    next to any side."""
+    fs = scene.free_space
+    if fs is None or not len(fs):
+        return None
+    has_obb = scene.obb_size is not None and bool(scene.has_obb[k]) and bool(np.all(np.isfinite(scene.obb_size[k, :2])))
+    h = float(scene.obb_heading[k]) if has_obb and np.isfinite(scene.obb_heading[k]) else 0.0
+    half = (scene.obb_size[k, :2] if has_obb else scene.aabb_max[k, :2] - scene.aabb_min[k, :2]) / 2.0
+    axes = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    local = (np.asarray(fs, float)[:, :2] - scene.centers[k, :2]) @ axes.T  # (M, 2)
+    dirs = np.array([axes[0], -axes[0], axes[1], -axes[1]])
+    along = np.array([0, 0, 1, 1])
+    sign = np.array([1.0, -1.0, 1.0, -1.0])
+    out = sign[None, :] * local[:, along] - half[along][None, :]  # (M, 4) distance outside each side
+    lateral = np.abs(local[:, 1 - along]) <= half[1 - along][None, :]
+    counts = ((out > 0.0) & (out < OPEN_SIDE_BAND) & lateral).sum(axis=0) / np.maximum(2.0 * half[1 - along], 0.2)
+    if ends_only:
+        counts = counts * (half[along] >= half[1 - along])  # the sides across the long axis
+    if counts.max() <= 0:
+        return None
+    c = to_centre / max(float(np.hypot(*to_centre)), 1e-9)
+    return dirs[int(np.argmax(counts / counts.max() + _CENTRE_WEIGHT * (dirs @ c)))]
 
 
 def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], away: bool = False
