@@ -848,6 +848,23 @@ def test_facing_left_or_right_is_the_front_against_the_viewer(text, expected):
     assert answer(p, scene) == expected
 
 
+@pytest.mark.parametrize(("text", "expected"), [("this chair is facing up and right.", 1),
+                                                ("it is facing the top left.", 2),
+                                                ("the chair facing to the right and down", 3),
+                                                ("the chair is facing down and to the left", 4)])
+def test_facing_an_image_diagonal_is_the_front_against_the_viewer(text, expected):
+    """Four chairs in a row with known fronts along the diagonals; the open floor is south, so the default
+    observer looks north: up = +y (away from it), right = +x."""
+    d = 0.5 ** 0.5
+    objs = [dict(id=i, label="chair", center=[x, 0.0, 0.45], size=[0.5, 0.5, 0.9], front=f)
+            for i, x, f in [(1, -1.5, [d, d]), (2, -0.5, [-d, d]), (3, 0.5, [d, -d]), (4, 1.5, [-d, -d])]]
+    free = [[x, -3.0, 0.0] for x in np.linspace(-0.5, 0.5, 5)]
+    scene = make_scene("facing-diagonals", objs, free_space=free)
+    p = compile_utterance(text, scene)
+    assert "intersect" in tools(p), [s.model_dump() for s in p.steps]
+    assert answer(p, scene) == expected
+
+
 def test_facing_the_right_side_of_an_object_is_not_a_direction(room):
     p = compile_utterance("the chair facing the right side of the desk", room)
     assert call(p, "find_right").args["anchor"] == "desk"

@@ -195,6 +195,40 @@ def test_facing_another_of_its_class():
     assert answer("the chair facing the other chair", sc) == 2
 
 
+def test_they_are_facing_is_the_objects_own_facing(dining):
+    """"They are facing X" describes the objects (as "it is facing X"), it is not a viewpoint."""
+    p = parse_of("these are chairs. they are facing the tv.", dining)
+    assert p.views == [] and [m.kind for m in p.target.mods] == ["facing"]
+    assert answer("these are chairs. they are facing the tv.", dining) == 2
+
+
+def test_with_its_back_to_a_wall_is_right_behind_it():
+    """Every chair has its back to one of the room's walls; "with its back to the wall" is the one whose
+    back is at a wall (within a metre or so), not the one best aligned with a far wall."""
+    objs = [
+        dict(id=1, label="wall", center=[0.0, 3.0, 1.2], size=[6.0, 0.1, 2.4]),
+        dict(id=2, label="wall", center=[3.0, 0.0, 1.2], size=[0.1, 6.0, 2.4]),
+        dict(id=10, label="chair", center=[0.0, -1.0, 0.45], size=[0.5, 0.5, 0.9], front=[0.0, -1.0]),  # 4 m
+        dict(id=11, label="chair", center=[2.4, 0.0, 0.45], size=[0.5, 0.5, 0.9], front=[-0.8, 0.6]),  # 0.55 m
+        dict(id=12, label="lamp", center=[-2.0, -2.0, 0.5], size=[0.3, 0.3, 1.0]),
+    ]
+    sc = make_scene("backs", objs)
+    assert answer("the chair with its back to the wall", sc) == 11
+
+
+def test_not_facing_removes_the_ones_that_face_it():
+    """"The chair that is not facing the desk": the negation removes the seats whose front (estimated: the
+    table it stands at) faces the desk, not the ones the viewer sees in front of it."""
+    objs = [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.6, 0.75]),
+        dict(id=2, label="chair", center=[0.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),  # at the desk
+        dict(id=3, label="chair", center=[0.0, 1.2, 0.45], size=[0.5, 0.5, 0.9], front=[0.0, 1.0]),  # turned away
+        dict(id=4, label="lamp", center=[-2.5, 2.5, 0.5], size=[0.3, 0.3, 1.0]),
+    ]
+    sc = make_scene("not-facing", objs)
+    assert answer("the chair that is not facing the desk", sc) == 3
+
+
 # ------------------------------------------------------------------ viewpoints given by a side
 @pytest.fixture(scope="module")
 def square_room():

@@ -58,7 +58,7 @@ from .orientation import (
 from .parser import PART_WORDS, parse_chunks
 from .placement import end_order, tucked_order
 from .regions import region_key, region_marker_ids
-from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
+from .relations import CONTACT_GAP, IMAGE_FACING_KINDS, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -762,7 +762,11 @@ class _Compiler:
 
     def _exclude_relations(self, exclusions: tuple[RelationConstraint, ...], cur: Any, m: Mention) -> Any:
         for x in exclusions:
-            got = self.relation_step(x, cur, m)
+            self._negated = True  # "not facing a desk": facing_step gives the ones that do face it
+            try:
+                got = self.relation_step(x, cur, m)
+            finally:
+                self._negated = False
             if got is None:
                 continue
             var = got[0]
@@ -943,6 +947,14 @@ class _Compiler:
         if not ids or not anchor_ids or len(ids) < 2:
             return None
         order, held = facing_order(self.scene, ids, anchor_ids, away=kind == "back_to")
+        if getattr(self, "_negated", False):
+            # "the chair that is not facing a desk": remove the ones that face it (a seat's estimated front
+            # facing a table says it stands at that table, which is what the negation denies)
+            if held in (0, len(ids)):
+                return None
+            out = self.b.call("intersect", {"target": order[:held], "other": target},
+                              f"{rc.why} (by its front; seats face their table, others the open floor when not known)")
+            return (out, 0) if out else None
         if held == len(ids) or (kind == "facing" and is_table_like(self.scene, anchor_ids)
                                 and is_seat(self.scene, ids) and not has_known_fronts(self.scene, ids)):
             # all of them face it, or seats facing a table (their estimated fronts come from that table):
@@ -981,7 +993,7 @@ class _Compiler:
         ids = self.b.ids_of(target)
         if not ids or len(ids) < 2:
             return None
-        side = {"faces_left": "left", "faces_right": "right"}.get(kind)
+        side = kind.removeprefix("faces_") if kind in {"faces_left", "faces_right"} | IMAGE_FACING_KINDS else None
         order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer", side=side)
         if held in (0, len(ids)):
             return None

@@ -27,7 +27,7 @@ import numpy as np
 from ..scene.model import Scene, Slot
 from ..scene.observer import default_viewer, room_centre
 
-__all__ = ["FACING_HALF_ANGLE_DEG", "OPEN_SIDE_BAND", "SCREEN_SEAT_GAP", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
+__all__ = ["BACK_TO_GAP", "FACING_HALF_ANGLE_DEG", "OPEN_SIDE_BAND", "SCREEN_SEAT_GAP", "SEAT_TABLE_GAP", "estimated_fronts", "facing_order", "has_known_fronts",
            "is_seat", "is_table_like", "side_facing_object", "viewer_facing_order"]
 
 SEAT_TABLE_GAP = 1.2  # metres between a seat's centre and a table's footprint for the seat to face it
@@ -38,6 +38,8 @@ _SCREEN_WORDS = {"monitor", "computer", "screen", "display", "laptop", "keyboard
 _HEAD_AT_WALL_WORDS = {"bed"}  # long objects whose front is a short end (the head stands at a wall)
 FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
 _DISTANCE_PENALTY = 0.03  # score lost per metre to the anchor (the nearer of two well-faced anchors wins)
+BACK_TO_GAP = 1.2  # metres from a centre to the anchor's footprint for "with its back to" it (it stands at it)
+_BACK_DISTANCE_PENALTY = 0.3  # score lost per metre for "with its back to": the anchor is just behind it
 _SEAT_WORDS = {"chair", "stool", "sofa", "couch", "bench", "seat", "armchair", "recliner", "loveseat", "ottoman"}
 _TABLE_WORDS = {"table", "desk", "counter", "island", "bar", "workbench", "nightstand"}
 _FRONTS: Slot[dict[str, np.ndarray]] = Slot("estimated object fronts", uses_free_space=True)
@@ -155,9 +157,13 @@ def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], awa
     d = nearest - c  # (T, A, 2)
     dist = np.hypot(d[..., 0], d[..., 1])
     cos = np.einsum("tad,td->ta", d, f) / np.maximum(dist, 1e-6)
-    score = np.where(dist > 1e-6, cos - _DISTANCE_PENALTY * dist, -np.inf).max(axis=1)
+    penalty = _BACK_DISTANCE_PENALTY if away else _DISTANCE_PENALTY
+    score = np.where(dist > 1e-6, cos - penalty * dist, -np.inf).max(axis=1)
     order = np.argsort(-score, kind="stable")
-    held = int((cos.max(axis=1) >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))).sum())
+    faced = (cos >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))) & (dist > 1e-6)
+    if away:
+        faced &= dist <= BACK_TO_GAP  # "with its back to the wall": the wall is right behind it
+    held = int(faced.any(axis=1).sum())
     return [int(target_ids[k]) for k in order], held
 
 
@@ -165,7 +171,8 @@ def viewer_facing_order(scene: Scene, target_ids: list[int], away: bool = False,
                         ) -> tuple[list[int], int]:
     """"It is facing the viewer" / "this chair is facing away": the candidates ranked by the cosine between
     their front (known or estimated) and the direction to the default observer of the candidates (``away``:
-    from it; ``side``: along the observer's left / right vector), best first, and how many face that way
+    from it; ``side``: along the observer's left / right vector, or a diagonal such as ``"up_right"`` with
+    up = the observer's forward), best first, and how many face that way
     (cosine > 0)."""
     if len(target_ids) < 2:
         return list(target_ids), len(target_ids)
@@ -173,8 +180,12 @@ def viewer_facing_order(scene: Scene, target_ids: list[int], away: bool = False,
     viewer = default_viewer(scene, rows)
     f = estimated_fronts(scene)[rows] * (-1.0 if away else 1.0)
     if side is not None:
-        # "facing left / right": the front along the viewer's left / right vector
-        cos = f @ (viewer.right if side == "right" else viewer.left)
+        # "facing left / right": the front along the viewer's left / right vector; "up and right": along the
+        # diagonal of the viewer's forward (up, away from the viewer) / backward (down) and right / left vectors
+        v = np.zeros(2)
+        for part in side.split("_"):
+            v += {"right": viewer.right, "left": viewer.left, "up": viewer.forward, "down": -viewer.forward}[part]
+        cos = f @ (v / max(float(np.hypot(*v)), 1e-9))
     else:
         d = viewer.position[None, :] - scene.centers[rows, :2]
         cos = np.einsum("td,td->t", d, f) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)

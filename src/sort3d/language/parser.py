@@ -146,6 +146,8 @@ class _Parser:
         j = self.i - 1
         while j >= 0 and (self.c[j].kind == K.FILL and self.c[j].word not in VIEW_OPENERS
                           or self.c[j].word in {"your", "you", "i", "we"}):
+            if self.c[j].word == "they":
+                return False  # "they are facing a table": the described objects' own facing, as "it is facing"
             j -= 1
         if j < 0:
             return True

@@ -62,12 +62,19 @@ RELATION_KINDS: dict[str, KindSpec] = {
     "back_to_viewer": KindSpec(None, n_anchors=0),
     "faces_left": KindSpec(None, n_anchors=0),  # "this chair is facing left": its front to the viewer's left
     "faces_right": KindSpec(None, n_anchors=0),
+    # "facing up and right", "facing the bottom left": the front along the viewer's image diagonals (up = away
+    # from the viewer, down = toward the viewer; ScanRefer's annotators looked down on the scan)
+    "faces_up_left": KindSpec(None, n_anchors=0),
+    "faces_up_right": KindSpec(None, n_anchors=0),
+    "faces_down_left": KindSpec(None, n_anchors=0),
+    "faces_down_right": KindSpec(None, n_anchors=0),
 }
 
 # relation kinds that never take an anchor noun phrase ("the lone chair": chair is the target)
-NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
+IMAGE_FACING_KINDS = {"faces_up_left", "faces_up_right", "faces_down_left", "faces_down_right"}
+NO_ANCHOR_KINDS = {"alone", "faces_viewer", "back_to_viewer", "faces_left", "faces_right"} | IMAGE_FACING_KINDS
 # the object's own front against the viewer
-VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer", "faces_left", "faces_right"}
+VIEWER_FACING_KINDS = {"faces_viewer", "back_to_viewer", "faces_left", "faces_right"} | IMAGE_FACING_KINDS
 
 
 def _p(text: str) -> tuple[str, ...]:
@@ -209,6 +216,23 @@ _RAW: dict[str, list[str]] = {
                        "with its back to you", "with its back to the viewer", "its back to us", "back to us",
                        "its back facing us", "with its back facing us", "facing backwards", "facing backward"],
 }
+
+def _image_diagonal_phrases(vertical: str, side: str) -> list[str]:
+    """"facing up and (to the) right", "facing right and up", "facing (to) the top right" (no plain "facing
+    up": that is often about a lamp or a book)."""
+    ups = ["up", "upward", "upwards"] if vertical == "up" else ["down", "downward", "downwards"]
+    edge = "top" if vertical == "up" else "bottom"
+    out = []
+    for verb in ("facing", "faces", "pointing", "pointed", "turned"):
+        for u in ups:
+            out += [f"{verb} {u} and {side}", f"{verb} {u} and to the {side}", f"{verb} {side} and {u}",
+                    f"{verb} to the {side} and {u}"]
+        out += [f"{verb} the {edge} {side}", f"{verb} to the {edge} {side}", f"{verb} {edge} {side}"]
+    return out
+
+
+for _v, _s in (("up", "left"), ("up", "right"), ("down", "left"), ("down", "right")):
+    _RAW[f"faces_{_v}_{_s}"] = _image_diagonal_phrases(_v, _s)
 
 RELATION_PHRASES: dict[tuple[str, ...], str] = {}
 for _kind, _phrases in _RAW.items():
