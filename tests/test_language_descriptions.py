@@ -202,6 +202,22 @@ def test_they_are_facing_is_the_objects_own_facing(dining):
     assert answer("these are chairs. they are facing the tv.", dining) == 2
 
 
+def test_facing_after_a_table_is_the_targets():
+    """Tables have no front to face with: "a chair at a table facing the tv" is the chair facing the tv
+    (also when the scene has several tables, where a relation after one would describe that table)."""
+    objs = [
+        dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.6, 0.9, 0.8]),
+        dict(id=2, label="chair", center=[0.0, -0.8, 0.45], size=[0.5, 0.5, 0.9]),  # faces north, the tv
+        dict(id=3, label="chair", center=[0.0, 0.8, 0.45], size=[0.5, 0.5, 0.9]),  # faces south
+        dict(id=4, label="tv", center=[0.0, 3.0, 1.2], size=[1.2, 0.1, 0.7]),
+        dict(id=5, label="table", center=[4.0, 0.0, 0.4], size=[0.8, 0.8, 0.8]),
+    ]
+    sc = make_scene("two-tables", objs)
+    p = parse_of("there is a chair. it is at a table facing the tv.", sc)
+    assert [m.kind for m in p.target.mods] == ["near", "facing"]
+    assert answer("there is a chair. it is at a table facing the tv.", sc) == 2
+
+
 def test_with_its_back_to_a_wall_is_right_behind_it():
     """Every chair has its back to one of the room's walls; "with its back to the wall" is the one whose
     back is at a wall (within a metre or so), not the one best aligned with a far wall."""
@@ -227,6 +243,27 @@ def test_not_facing_removes_the_ones_that_face_it():
     ]
     sc = make_scene("not-facing", objs)
     assert answer("the chair that is not facing the desk", sc) == 3
+
+
+def test_in_front_of_an_anchor_without_a_known_front_uses_its_estimated_front():
+    """A desk faces the chair at it (south); the open floor is north, so the default observer looks south
+    and would see the north box "in front of" the desk. With no viewpoint said, the desk's own front is used."""
+    objs = [
+        dict(id=1, label="desk", center=[0.0, 0.0, 0.37], size=[1.2, 0.6, 0.75]),
+        dict(id=2, label="chair", center=[0.0, -0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=10, label="box", center=[1.0, -0.9, 0.2], size=[0.4, 0.4, 0.4]),
+        dict(id=11, label="box", center=[1.0, 0.9, 0.2], size=[0.4, 0.4, 0.4]),
+    ]
+    free = [[x, 3.0, 0.0] for x in (-0.5, 0.0, 0.5)]
+    sc = make_scene("desk-front", objs, free_space=free)
+    from sort3d.language.orientation import estimated_fronts
+
+    assert estimated_fronts(sc)[0] == pytest.approx([0.0, -1.0])  # the desk faces its chair
+    assert answer("the box in front of the desk", sc) == 10
+    assert answer("the box behind the desk", sc) == 11
+    # a viewpoint said keeps the observer's reading
+    p = compile_utterance("facing the desk from the north, the box in front of the desk", sc)
+    assert not any("own front" in (s.why or "") for s in p.steps)
 
 
 # ------------------------------------------------------------------ viewpoints given by a side

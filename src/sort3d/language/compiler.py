@@ -33,7 +33,7 @@ from ..scene.attributes import attribute_evident
 from ..scene.geometry import pairwise_center_distance
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, room_centre, viewer_from_refs
+from ..scene.observer import VIEW_HALF_ANGLE_DEG, flat_front, known_front, room_centre, viewer_from_refs
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -49,6 +49,7 @@ from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import (
     facing_order,
+    front_side_order,
     has_known_fronts,
     is_seat,
     is_table_like,
@@ -914,6 +915,10 @@ class _Compiler:
             got = self.facing_step(kind, rc, target, refs)
             if got is not None:
                 return got
+        if refs and kind in {"front", "behind"} and not self.views.args:
+            got = self.own_front_step(kind, rc, target, refs)
+            if got is not None:
+                return got
         if refs and kind in _END_KINDS:
             got = self.end_step(kind, rc, target, refs)
             if got is not None:
@@ -960,8 +965,27 @@ class _Compiler:
             # all of them face it, or seats facing a table (their estimated fronts come from that table):
             # the facing says nothing, keep the positional reading
             return None
-        why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
+        why = f"{rc.why} (by its front; seats face their table, others the open floor when not known)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def own_front_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"The table in front of the couch" with no viewpoint said, of an anchor with no known front that is
+        not flat: by the anchor's estimated front (seats face their table, desk screens their seat, the rest
+        the open floor), as an explicit order; None (the viewer's reading) when all or none lie there."""
+        ids = self.b.ids_of(target)
+        anchor_ids = [i for i in dict.fromkeys(i for ref in refs for i in (self.b.ids_of(ref) or []))
+                      if i not in set(ids or [])]  # best-ranked anchors first ("a white desk")
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        rows = self.scene.indices(anchor_ids)
+        if any(known_front(self.scene, r) is not None or flat_front(self.scene, r) is not None for r in rows) \
+                or any(self.scene.label_of(i) in {"wall", "walls", "floor", "ceiling"} for i in anchor_ids):
+            return None
+        order, held = front_side_order(self.scene, ids, anchor_ids, behind=kind == "behind")
+        if held in (0, len(ids)):
+            return None
+        out = self.b.call("intersect", {"target": order, "other": target}, f"{rc.why} (by its own front, estimated)")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def end_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
@@ -997,7 +1021,7 @@ class _Compiler:
         order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer", side=side)
         if held in (0, len(ids)):
             return None
-        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the room centre)"
+        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the open floor)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 

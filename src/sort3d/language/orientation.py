@@ -5,7 +5,8 @@ not). Otherwise the front is estimated from how rooms are furnished:
 
 - a seat (chair, stool, sofa, bench ...) faces the table-like object it stands at: the direction to
   the nearest point of the closest table / desk / counter footprint within ``SEAT_TABLE_GAP`` metres;
-- a desk screen (monitor, computer, laptop, keyboard) faces the nearest seat within ``SCREEN_SEAT_GAP``
+- a table / desk / counter faces the nearest seat within ``SEAT_TABLE_GAP`` of its footprint (the side
+  of its box that seat is at), a desk screen (monitor, computer, laptop, keyboard) the nearest seat within ``SCREEN_SEAT_GAP``
   metres (the chair at its desk);
 - every other object faces the side of its box with the most open floor just outside it (free-space
   points within ``OPEN_SIDE_BAND`` metres, per metre of that side; a cabinet or bookshelf against a wall
@@ -38,6 +39,8 @@ _SCREEN_WORDS = {"monitor", "computer", "screen", "display", "laptop", "keyboard
 _HEAD_AT_WALL_WORDS = {"bed"}  # long objects whose front is a short end (the head stands at a wall)
 FACING_HALF_ANGLE_DEG = 45.0  # an object faces an anchor within this angle of its front
 _DISTANCE_PENALTY = 0.03  # score lost per metre to the anchor (the nearer of two well-faced anchors wins)
+_FRONT_DISTANCE_PENALTY = 0.15  # score lost per metre from the anchor for "in front of / behind" its own front
+_ANCHOR_RANK_PENALTY = 0.01  # score lost per place down the anchors' ranking
 BACK_TO_GAP = 1.2  # metres from a centre to the anchor's footprint for "with its back to" it (it stands at it)
 _BACK_DISTANCE_PENALTY = 0.3  # score lost per metre for "with its back to": the anchor is just behind it
 _SEAT_WORDS = {"chair", "stool", "sofa", "couch", "bench", "seat", "armchair", "recliner", "loveseat", "ottoman"}
@@ -95,6 +98,15 @@ def estimated_fronts(scene: Scene) -> np.ndarray:
     for k in range(n):
         if known[k] or _is(scene.labels[k], _SEAT_WORDS):
             continue
+        if len(seats) and _is(scene.labels[k], _TABLE_WORDS):
+            # a desk / table faces the seat at it (its nearest side to the nearest seat within the gap)
+            lo, hi = scene.aabb_min[k, :2], scene.aabb_max[k, :2]
+            d = centres[seats] - np.clip(centres[seats], lo, hi)
+            gap = np.hypot(d[:, 0], d[:, 1])
+            j = int(np.argmin(gap))
+            if 1e-6 < gap[j] <= SEAT_TABLE_GAP:
+                toward[k] = _box_side_toward(scene, k, d[j])
+                continue
         if len(seats) and _is(scene.labels[k], _SCREEN_WORDS):
             d = centres[seats] - centres[k]
             dist = np.hypot(d[:, 0], d[:, 1])
@@ -112,6 +124,21 @@ def estimated_fronts(scene: Scene) -> np.ndarray:
     return fronts
 
 
+def _box_axes(scene: Scene, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Object ``k``'s box axes (2, 2; rows = local x, y; oriented when known) and half extents (2,)."""
+    has_obb = scene.obb_size is not None and bool(scene.has_obb[k]) and bool(np.all(np.isfinite(scene.obb_size[k, :2])))
+    h = float(scene.obb_heading[k]) if has_obb and np.isfinite(scene.obb_heading[k]) else 0.0
+    half = (scene.obb_size[k, :2] if has_obb else scene.aabb_max[k, :2] - scene.aabb_min[k, :2]) / 2.0
+    return np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]]), half
+
+
+def _box_side_toward(scene: Scene, k: int, d: np.ndarray) -> np.ndarray:
+    """The outward normal of object ``k``'s box side that direction ``d`` leaves through."""
+    axes, _ = _box_axes(scene, k)
+    dirs = np.array([axes[0], -axes[0], axes[1], -axes[1]])
+    return dirs[int(np.argmax(dirs @ d))]
+
+
 def _open_side(scene: Scene, k: int, to_centre: np.ndarray, ends_only: bool = False) -> np.ndarray | None:
     """The outward unit normal of the side of object ``k``'s box (oriented when known) with the most
     free-space points within ``OPEN_SIDE_BAND`` outside it per metre of side, the direction to the room
@@ -120,10 +147,7 @@ def _open_side(scene: Scene, k: int, to_centre: np.ndarray, ends_only: bool = Fa
     fs = scene.free_space
     if fs is None or not len(fs):
         return None
-    has_obb = scene.obb_size is not None and bool(scene.has_obb[k]) and bool(np.all(np.isfinite(scene.obb_size[k, :2])))
-    h = float(scene.obb_heading[k]) if has_obb and np.isfinite(scene.obb_heading[k]) else 0.0
-    half = (scene.obb_size[k, :2] if has_obb else scene.aabb_max[k, :2] - scene.aabb_min[k, :2]) / 2.0
-    axes = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    axes, half = _box_axes(scene, k)
     local = (np.asarray(fs, float)[:, :2] - scene.centers[k, :2]) @ axes.T  # (M, 2)
     dirs = np.array([axes[0], -axes[0], axes[1], -axes[1]])
     along = np.array([0, 0, 1, 1])
@@ -164,6 +188,33 @@ def facing_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], awa
     if away:
         faced &= dist <= BACK_TO_GAP  # "with its back to the wall": the wall is right behind it
     held = int(faced.any(axis=1).sum())
+    return [int(target_ids[k]) for k in order], held
+
+
+def front_side_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], behind: bool = False
+                     ) -> tuple[list[int], int]:
+    """"The table in front of the couch", "the cabinet behind the stove": the candidates ranked by the cosine
+    between the anchor's own front (estimated; ``behind``: its back) and the direction from the anchor's
+    nearest footprint point to them, nearer ones and ones at the better-ranked anchors (``anchor_ids`` in
+    ranked order, e.g. by colour) first among equals; best first, and how many lie within
+    ``FACING_HALF_ANGLE_DEG`` of it."""
+    if not target_ids or not anchor_ids:
+        return list(target_ids), 0
+    fronts = estimated_fronts(scene)
+    t_rows = scene.indices(target_ids)
+    a_rows = scene.indices(anchor_ids)
+    f = fronts[a_rows] * (-1.0 if behind else 1.0)  # (A, 2)
+    c = scene.centers[t_rows, :2][:, None, :]
+    nearest = np.clip(c, scene.aabb_min[a_rows, :2][None], scene.aabb_max[a_rows, :2][None])  # (T, A, 2)
+    d = c - nearest
+    dist = np.hypot(d[..., 0], d[..., 1])
+    d = np.where(dist[..., None] < 0.05, c - scene.centers[a_rows, :2][None], d)
+    norm = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-6)
+    cos = np.einsum("tad,ad->ta", d, f) / norm
+    rank = _ANCHOR_RANK_PENALTY * np.arange(len(a_rows))[None, :]  # the anchors in their ranked order
+    score = (cos - _FRONT_DISTANCE_PENALTY * dist - rank).max(axis=1)
+    order = np.argsort(-score, kind="stable")
+    held = int((cos.max(axis=1) >= np.cos(np.deg2rad(FACING_HALF_ANGLE_DEG))).sum())
     return [int(target_ids[k]) for k in order], held
 
 

@@ -70,6 +70,7 @@ _PART_RELS = {"back", "top", "bottom", "front", "side"}
 # "sitting / resting / lying on the side of the bed": a posture verb puts it on that rim of the object, not by it
 _RIM_PARTS = {"side", "edge", "corner", "end"}  # "on the top of X" is on X; "on the end / side / edge of X" is by X
 # relations that describe the noun right before them ("the wall with two pictures", "the desk with a lamp on it")
+_FRONTLESS_WORDS = {"table", "tables", "desk", "desks", "counter", "counters", "island"}  # nothing faces from them
 _DESCRIBING_KINDS = {"with", "has_on", "supporting", "contains"}
 _MULTI_ANCHOR_KINDS = {"near", "against", "closest", "farthest", "with", "on", "above", "below"}
 _PLURAL_DETS = {"these", "those", "both", "all"}
@@ -953,7 +954,11 @@ class _Parser:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
-            if prev is not None and prev.head and prev is not t and (
+            if prev is not None and prev.head and prev is not t and not (
+                    # "a chair on the right side of a table facing another chair": tables have no front to face
+                    # with, the facing is the target's
+                    mod.kind in {"facing", "back_to"} and prev.head.split()[-1] in _FRONTLESS_WORDS
+                    and (t.head or "").split()[-1:] != prev.head.split()[-1:]) and (
                     mod.kind in _DESCRIBING_KINDS or prev is self._loose
                     or prev.view_index is None and self._class_count(prev.head) > 1
                     and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):
