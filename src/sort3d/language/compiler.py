@@ -33,7 +33,15 @@ from ..scene.attributes import attribute_evident, parse_attribute
 from ..scene.geometry import pairwise_center_distance, size_metric
 from ..scene.labels import normalize, phrase_matches_label, singular
 from ..scene.model import Scene
-from ..scene.observer import VIEW_HALF_ANGLE_DEG, ViewerFrame, default_viewer, room_centre, viewer_from_refs
+from ..scene.observer import (
+    VIEW_HALF_ANGLE_DEG,
+    ViewerFrame,
+    default_viewer,
+    flat_front,
+    known_front,
+    room_centre,
+    viewer_from_refs,
+)
 from .builder import ProgramBuilder
 from .chunks import chunk
 from .constraints import (
@@ -50,7 +58,9 @@ from .mentions import Mention, Mod, Parse, View
 from .nouns import NounIndex, NounRef, noun_index
 from .orientation import (
     facing_order,
+    front_side_order,
     has_known_fronts,
+    is_seat,
     is_table_like,
     side_facing_object,
     viewer_facing_order,
@@ -58,7 +68,7 @@ from .orientation import (
 from .parser import PART_WORDS, parse_chunks
 from .placement import end_order, middle_order, nearest_footprint_points, side_order, tucked_order
 from .regions import region_key, region_marker_ids
-from .relations import CONTACT_GAP, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
+from .relations import CONTACT_GAP, IMAGE_FACING_KINDS, RELATION_KINDS, VIEWER_FACING_KINDS, KindSpec
 from .tokens import tokenize
 from .view_phrases import ENTRANCE_LABELS
 
@@ -835,7 +845,11 @@ class _Compiler:
 
     def _exclude_relations(self, exclusions: tuple[RelationConstraint, ...], cur: Any, m: Mention) -> Any:
         for x in exclusions:
-            got = self.relation_step(x, cur, m)
+            self._negated = True  # "not facing a desk": facing_step gives the ones that do face it
+            try:
+                got = self.relation_step(x, cur, m)
+            finally:
+                self._negated = False
             if got is None:
                 continue
             var = got[0]
@@ -964,6 +978,11 @@ class _Compiler:
                     self.notes.append(f"relation {rc.why!r} names parts of the object; not an anchor")
                     self.understood.update(a.words)
                     return None
+                if kind in _ORIENTATION_KINDS:
+                    # "a chair facing another chair": each candidate's front against the others of its class
+                    got = self.facing_step(kind, rc, target, [ref], same_class=True)
+                    if got is not None:
+                        return got
                 return self.same_class_step(kind, rc, target, ref, a, host)
             refs.append(ref)
         if anchors and not refs and kind not in {"far", "farthest"}:
@@ -985,6 +1004,10 @@ class _Compiler:
             return None
         if refs and kind in _ORIENTATION_KINDS:
             got = self.facing_step(kind, rc, target, refs)
+            if got is not None:
+                return got
+        if refs and kind in {"front", "behind"} and not self.views.args:
+            got = self.own_front_step(kind, rc, target, refs)
             if got is not None:
                 return got
         if refs and kind in _END_KINDS:
@@ -1017,22 +1040,50 @@ class _Compiler:
                           f"{rc.why} the {region} (by its {', '.join(sorted({self.scene.label_of(i) for i in markers}))})")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
-    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+    def facing_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any], same_class: bool = False
+                    ) -> Step | None:
         """"the chair facing the tv", "with its back to the window": the candidates ranked by how well their
         own front (the scene's, else estimated: seats face their table, the rest the room centre) points at
         (away from) the anchor, as an explicit order intersected with the candidates."""
         ids = self.b.ids_of(target)
-        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - set(ids or []))
+        anchor_ids = sorted({i for ref in refs for i in (self.b.ids_of(ref) or [])} - (set() if same_class else set(ids or [])))
         if not ids or not anchor_ids or len(ids) < 2:
             return None
         order, held = facing_order(self.scene, ids, anchor_ids, away=kind == "back_to")
+        if getattr(self, "_negated", False):
+            # "the chair that is not facing a desk": remove the ones that face it (a seat's estimated front
+            # facing a table says it stands at that table, which is what the negation denies)
+            if held in (0, len(ids)):
+                return None
+            out = self.b.call("intersect", {"target": order[:held], "other": target},
+                              f"{rc.why} (by its front; seats face their table, others the open floor when not known)")
+            return (out, 0) if out else None
         if held == len(ids) or (kind == "facing" and is_table_like(self.scene, anchor_ids)
-                                and not has_known_fronts(self.scene, ids)):
+                                and is_seat(self.scene, ids) and not has_known_fronts(self.scene, ids)):
             # all of them face it, or seats facing a table (their estimated fronts come from that table):
             # the facing says nothing, keep the positional reading
             return None
-        why = f"{rc.why} (by its front; seats face their table, others the room centre when not known)"
+        why = f"{rc.why} (by its front; seats face their table, others the open floor when not known)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
+        return (out, _ord_index(rc.ordinal, 0)) if out else None
+
+    def own_front_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
+        """"The table in front of the couch" with no viewpoint said, of an anchor with no known front that is
+        not flat: by the anchor's estimated front (seats face their table, desk screens their seat, the rest
+        the open floor), as an explicit order; None (the viewer's reading) when all or none lie there."""
+        ids = self.b.ids_of(target)
+        anchor_ids = [i for i in dict.fromkeys(i for ref in refs for i in (self.b.ids_of(ref) or []))
+                      if i not in set(ids or [])]  # best-ranked anchors first ("a white desk")
+        if not ids or not anchor_ids or len(ids) < 2:
+            return None
+        rows = self.scene.indices(anchor_ids)
+        if any(known_front(self.scene, r) is not None or flat_front(self.scene, r) is not None for r in rows) \
+                or any(self.scene.label_of(i) in {"wall", "walls", "floor", "ceiling"} for i in anchor_ids):
+            return None
+        order, held = front_side_order(self.scene, ids, anchor_ids, behind=kind == "behind")
+        if held in (0, len(ids)):
+            return None
+        out = self.b.call("intersect", {"target": order, "other": target}, f"{rc.why} (by its own front, estimated)")
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
     def end_step(self, kind: str, rc: RelationConstraint, target: Any, refs: list[Any]) -> Step | None:
@@ -1112,11 +1163,11 @@ class _Compiler:
         ids = self.b.ids_of(target)
         if not ids or len(ids) < 2:
             return None
-        side = {"faces_left": "left", "faces_right": "right"}.get(kind)
+        side = kind.removeprefix("faces_") if kind in {"faces_left", "faces_right"} | IMAGE_FACING_KINDS else None
         order, held = viewer_facing_order(self.scene, ids, away=kind == "back_to_viewer", side=side)
         if held in (0, len(ids)):
             return None
-        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the room centre)"
+        why = f"{rc.why} (by its front against the default viewpoint; seats face their table, others the open floor)"
         out = self.b.call("intersect", {"target": order, "other": target}, why)
         return (out, _ord_index(rc.ordinal, 0)) if out else None
 
