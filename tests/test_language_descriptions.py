@@ -348,6 +348,22 @@ def test_a_comparison_among_one_takes_in_label_variants():
     assert answer("the cabinet next to the kitchen cabinets", sc) == 1
 
 
+def test_a_comparison_among_one_is_within_the_variant_with_several_objects():
+    """"The larger table" with one table and two coffee tables: a comparison contrasts members of one kind, the
+    variant with several members; the lone table (larger than both) is not among them."""
+    objs = [dict(id=1, label="table", center=[0.0, 0.0, 0.4], size=[1.8, 0.9, 0.8]),
+            dict(id=2, label="coffee table", center=[3.0, 0.0, 0.25], size=[0.6, 0.6, 0.5]),
+            dict(id=3, label="coffee table", center=[5.0, 0.0, 0.25], size=[1.0, 0.6, 0.5]),
+            dict(id=4, label="end table", center=[7.0, 0.0, 0.3], size=[0.4, 0.4, 0.6])]
+    sc = make_scene("tables", objs)
+    assert answer("the larger table", sc) == 3
+    assert answer("the smaller table", sc) == 2
+    assert answer("the table", sc) == 1  # no comparison: the class as said
+    # no variant with several members: every variant is compared ("the smallest table" is the end table)
+    sc2 = make_scene("tables2", [o for o in objs if o["id"] != 3])
+    assert answer("the smallest table", sc2) == 4
+
+
 def test_a_size_word_on_one_object_picks_by_size_among_its_variants():
     """"The small table" with one table and an end table: the size sets the object apart from its kind.
     A broader class counts when no label shares the head word ("the big printer" and a copier)."""

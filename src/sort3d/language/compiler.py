@@ -610,6 +610,7 @@ class _Compiler:
         labs = self.index.norm_labels
         rows = [k for k in range(self.scene.n) if labs[k].split()[-1:] and labs[k].split()[-1] in heads]
         size = _size_word(self._plan(m))
+        same_head = len(rows)
         if len(rows) <= r.n and size:
             # no label shares the head word: a size word then takes in the broader class ("the big printer"
             # and a copier)
@@ -617,6 +618,18 @@ class _Compiler:
                 int(self.scene.ids[k]) for k in rows})]
         if len(rows) <= r.n:
             return base
+        exact = set(self.b.ids_of(base) or [])
+        kinds: dict[str, list[int]] = {}
+        for k in rows[:same_head]:  # (not the broader class a size word takes in: "the small printer", copiers)
+            if int(self.scene.ids[k]) not in exact:
+                kinds.setdefault(labs[k], []).append(k)
+        several = [g for g in kinds.values() if len(g) >= 2]
+        if len(several) == 1:
+            # a comparison contrasts members of one kind: one variant with several members is that kind ("the
+            # larger table" with one table and two coffee tables, "the lower kitchen cabinet" with one kitchen
+            # cabinet and two kitchen cabinets), the lone exact object is not among them
+            self.notes.append(f"a comparison among one {m.head}: the label variant with several objects")
+            return [int(self.scene.ids[k]) for k in several[0]]
         if size and not _compares(self._plan(m)):
             # the size word is what sets the object apart from its kind: the largest / smallest of them
             metric = size_metric(self.scene, np.asarray(rows), self.scene.conv.size_metric)
