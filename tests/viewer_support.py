@@ -50,16 +50,20 @@ def hex_rgb(v: int) -> tuple[int, int, int]:
     return (v >> 16) & 255, (v >> 8) & 255, v & 255
 
 
+_UNPAINTED = {(255, 255, 255), (233, 235, 239)}  # no canvas drawn there yet: white, or the page's background
+
+
 def pixels_near(page: Any, xy: tuple[float, float], radius: int = 4) -> list[tuple[int, int, int]]:
     """RGB pixels of a real screenshot in a (2r+1)^2 window around a client point.
 
-    The canvas clears to #f4f5f7, never pure white: a window that is all (255, 255, 255) is the page
-    behind a canvas the compositor has not painted yet (seen on a loaded machine with SwiftShader), so
-    the screenshot is taken again, up to 2 s, before the pixels are returned."""
+    The canvas clears to #f4f5f7, never pure white nor the page's #e9ebef: a window that is all
+    (255, 255, 255) or all (233, 235, 239) is the page behind a canvas the compositor has not painted yet
+    (both seen on a loaded machine with SwiftShader), so the screenshot is taken again, up to 2 s, before
+    the pixels are returned."""
     out: list[tuple[int, int, int]] = []
     for _ in range(10):
         out = _screenshot_pixels(page, xy, radius)
-        if any(p != (255, 255, 255) for p in out):
+        if any(p not in _UNPAINTED for p in out):
             break
         page.wait_for_timeout(200)
     return out
