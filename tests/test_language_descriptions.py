@@ -1465,3 +1465,24 @@ def test_possessed_objects_on_two_opposite_sides_put_the_host_between_them(text)
     p = parse_of(text, sc)
     assert [m.kind for m in p.target.mods] == ["between"] and not p.ignored
     assert answer(text, sc) == 2
+
+
+def test_an_ordinal_beyond_the_kept_group_counts_among_more():
+    """"It is on the bed and the fourth from the left, in the middle": "in the middle" keeps three of five
+    pillows, but a fourth one is counted among more of them: the ordering runs again on all of them (before:
+    an out-of-range pick that took the first)."""
+    objs = [dict(id=i, label="pillow", center=[0.5 * i, 0.0, 0.6], size=[0.4, 0.2, 0.3]) for i in range(1, 6)]
+    objs.append(dict(id=9, label="bed", center=[1.5, 0.3, 0.3], size=[3.5, 2.0, 0.5]))
+    sc = make_scene("pillows", objs)
+    text = "there is a pillow. it is on the bed and the fourth from the left, in the middle."
+    prog = compile_utterance(text, sc)
+    res = execute(prog, sc)
+    order = [s for s in prog.steps if s.op == "call" and s.tool == "order_left_to_right"]
+    assert len(order) == 2 and order[-1].args["target"].take is None
+    assert not res.errors
+    # the viewer's left-to-right order of the row, counted among all five
+    full = execute(compile_utterance("the pillow on the bed, fourth from the left", sc), sc).target_id
+    assert res.target_id == full
+    # an ordinal within the kept group stays within it
+    prog2 = compile_utterance("there is a pillow. it is on the bed and the second from the left, in the middle.", sc)
+    assert len([s for s in prog2.steps if s.op == "call" and s.tool == "order_left_to_right"]) == 1

@@ -28,7 +28,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..program.ir import GoBetweenStep, GoNearStep, PickStep, Program, VarRef
+from ..program.ir import CallStep, GoBetweenStep, GoNearStep, PickStep, Program, VarRef
 from ..scene.attributes import attribute_evident, parse_attribute
 from ..scene.geometry import pairwise_center_distance, size_metric
 from ..scene.labels import normalize, phrase_matches_label, singular
@@ -118,6 +118,9 @@ _SIDE_KINDS = {"left", "right", "front", "behind", "top", "bottom"}
 _END_KINDS = {"end_of": "end", "long_side": "long", "tucked": "tucked", "untucked": "untucked"}  # parts of the anchor's footprint (placement.py)
 
 Step = tuple[str, int | str]  # (variable, pick index into its ranking)
+# the toolbox orderings an ordinal counts along ("the third from the left", "the second closest to the door")
+_ORDERING_TOOLS = frozenset({"order_left_to_right", "order_front_to_back", "order_bottom_to_top",
+                             "order_by_distance", "order_smallest_to_largest"})
 
 
 def _ord_index(ordinal: int | None, base: int) -> int:
@@ -194,8 +197,32 @@ class _Compiler:
         res = self.compile_np(parse.target, final=True)
         if res is not None:
             var, index = res
+            if isinstance(index, int):
+                var = self._ordinal_room(var, index)
             pick_index: int | Literal["middle"] = index if isinstance(index, int) else "middle"
             self.b.steps.append(PickStep(source=VarRef(var=var), index=pick_index, why="the answer"))
+
+    def _ordinal_room(self, var: str, index: int) -> str:
+        """"The third pillow from the left" where the constraints kept two pillows: an ordinal larger than the
+        group it counts in says the speaker counts among more of them, so the ordering that made ``var`` is
+        run again on the candidates before that narrowing (the group's source without its ``take``)."""
+        n = self.b.count(VarRef(var=var))
+        if n is None or n > (index if index >= 0 else -index - 1):
+            return var
+        step = next((st for st in reversed(self.b.steps) if isinstance(st, CallStep) and st.out == var), None)
+        if step is None or step.tool not in _ORDERING_TOOLS:
+            return var
+        src = step.args.get("target")
+        if not isinstance(src, VarRef) or src.take is None:
+            return var
+        wider = VarRef(var=src.var)
+        if (self.b.count(wider) or 0) <= (index if index >= 0 else -index - 1):
+            return var
+        out = self.b.call(step.tool, {**step.args, "target": wider}, step.why + " (the ordinal counts among more)")
+        if out is None:
+            return var
+        self.notes.append(f"ordinal {index + 1 if index >= 0 else index} beyond the {n} kept: counted among all")
+        return out
 
     def compile_navigation(self, parse: Parse) -> None:
         for cmd in parse.nav:
