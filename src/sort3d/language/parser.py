@@ -66,6 +66,8 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+# relations to a part of one anchor's footprint: "a table at the head of the table" names that table twice
+_PART_OF_KINDS = {"end_of", "long_side", "side_of", "middle_of", "tucked", "untucked"}
 _MIDDLE_WORDS = {"middle", "center", "centre"}
 # parts that end their owner: "at the headboard" is at the head of the bed
 _END_PARTS = {"headboard": "head", "head board": "head", "footboard": "foot", "foot board": "foot"}
@@ -1294,7 +1296,15 @@ class _Parser:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
-            if prev is not None and prev.head and prev is not t and (
+            if mod.kind not in _DESCRIBING_KINDS and (
+                    any(a.other and a.head == t.head for a in mod.anchors)
+                    or mod.kind in _PART_OF_KINDS and prev is not None and prev.head
+                    and all(a.head == prev.head and not a.other and not a.number for a in mod.anchors)):
+                # "a monitor on the desk to the right of another monitor": the other one is the target's;
+                # "a chair pulled under a table at the head of the table": "the table" is that table again, so
+                # the relation is the target's, not the table's to itself
+                pass
+            elif prev is not None and prev.head and prev is not t and (
                     mod.kind in _DESCRIBING_KINDS or prev is self._loose
                     or prev.view_index is None and self._class_count(prev.head) > 1
                     and not (prev.head in _STRUCTURES and mod.kind in _VERTICAL_KINDS)):

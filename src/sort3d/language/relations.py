@@ -215,6 +215,17 @@ _RAW: dict[str, list[str]] = {
                        "its back facing us", "with its back facing us", "facing backwards", "facing backward"],
 }
 
+# compass directions follow no frame the scene records (docs/language.md, branch `view`): "north of the
+# table", "to the southeast of the couch", "on the southern side of the table" keep their anchor as *near*
+# instead of dropping the whole relation; "on the northern end of the table" is at its end
+_COMPASS = ["north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest", "north east",
+            "north west", "south east", "south west", "northern", "southern", "eastern", "western",
+            "northeastern", "northwestern", "southeastern", "southwestern"]
+for _d in _COMPASS:
+    _RAW["near"] += [f"{_d} of", f"to the {_d} of", f"{_d} from", f"on the {_d} side of", f"{_d} side of",
+                     f"at the {_d} side of", f"on {_d} side of", f"to the {_d} side of"]
+    _RAW["end_of"] += [f"on the {_d} end of", f"at the {_d} end of"]
+
 RELATION_PHRASES: dict[tuple[str, ...], str] = {}
 for _kind, _phrases in _RAW.items():
     for _ph in _phrases:
