@@ -35,7 +35,7 @@ FILLER = {
     "for", "correct", "target", "answer", "object", "item", "thing", "one", "ones", "choose",
     "find", "select", "pick", "locate", "identify", "click", "get", "grab", "show", "spot", "see", "can",
     "could", "would", "should", "will", "shall", "may", "might", "must", "do", "does", "did", "so", "just",
-    "exactly", "directly", "immediately", "very", "really", "quite", "slightly", "somewhat", "more",
+    "exactly", "directly", "immediately", "immediate", "very", "really", "quite", "slightly", "somewhat", "more",
     "most", "much", "also", "too", "only", "single", "alone", "located", "positioned", "placed", "situated",
     "set", "sitting", "standing", "lying", "laying", "resting", "found", "kept", "stored", "put", "is located",
     "of", "as", "than", "to", "at", "in", "on", "with", "by", "from", "and", "or", "but", "then", "if",

@@ -66,6 +66,7 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+_ON_GROUND = {("the", "floor"), ("the", "ground")}  # the last words of "on the floor" / "on the ground"
 # relations to a part of one anchor's footprint: "a table at the head of the table" names that table twice
 _PART_OF_KINDS = {"end_of", "long_side", "side_of", "middle_of", "tucked", "untucked"}
 _MIDDLE_WORDS = {"middle", "center", "centre"}
@@ -1292,6 +1293,10 @@ class _Parser:
                 and self._anchor_before is self._loose and self._anchor_before is not t \
                 and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
             host = self._loose  # "there is a nightstand on the right side": about the nightstand
+        elif prev_is_anchor and not mod.anchors and mod.kind == "bottom" and tuple(mod.words[-2:]) in _ON_GROUND \
+                and self._anchor_before is not None and self._anchor_before is not t and self._anchor_before.head \
+                and not self._anchor_before.unknown and self._anchor_before.view_index is None:
+            host = self._anchor_before  # "it is right next to a cabinet on the floor": where the cabinet stands
         elif prev_is_anchor and mod.anchors:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")

@@ -88,7 +88,7 @@ _RAW: dict[str, list[str]] = {
              "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
-             "covering", "covers", "surrounded by", "straddled by", "flanked by", "on the near side of",
+             "covering", "covers", "surrounded by", "surrounding", "surrounds", "that surrounds", "straddled by", "flanked by", "on the near side of",
              "near side of", "on the close side of"],
     "closest": ["closest to", "closest", "nearest to", "nearest", "the closest to", "closer to", "closer",
                 "nearer to", "nearer", "most near", "the nearest", "closes to", "clostest to", "closet to",

@@ -47,6 +47,11 @@ def _expand(word: str, prev: str | None, nxt: str, nxt2: str = "") -> list[str]:
     return [word]
 
 
+# compass words follow no frame the scene records: "the northwest-most couch" is read as "the couch"
+COMPASS_WORDS = frozenset({"north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest",
+                           "northern", "southern", "eastern", "western"})
+
+
 def tokenize(text: str) -> list[str]:
     """Lower-cased word and punctuation tokens of ``text`` (a new list; the text is not changed)."""
     t = text.lower().replace("\u2019", "'").replace("`", "'").replace("\u2018", "'")
@@ -59,5 +64,10 @@ def tokenize(text: str) -> list[str]:
             continue
         nxt = words[k + 1] if k + 1 < len(words) else ""
         nxt2 = words[k + 2] if k + 2 < len(words) else ""
+        if w in COMPASS_WORDS and nxt in {"most", "ern", "ernmost"} or w == "most" and out \
+                and (out[-1] in COMPASS_WORDS or k > 0 and words[k - 1] in COMPASS_WORDS):
+            continue  # "the northwest-most couch", "the southwest most one": the couch, the one
+        if w == "hand" and out and out[-1] in {"left", "right"} and nxt not in {"side", "sides", "of"}:
+            continue  # "on the left hand corner of the room": the left corner ("left hand side" stays a phrase)
         out.extend(_expand(w, out[-1] if out else None, nxt, nxt2))
     return out
