@@ -191,6 +191,8 @@ def chunk(toks: Sequence[str], index: NounIndex) -> tuple[Chunk, ...]:
             i += 1
             continue
         ext = _longest(toks, i, lx.EXTENT_PHRASES, lx.MAX_EXTENT_LEN, 3) if w in _EXTENT_FIRST else 0
+        if not ext and tuple(toks[i:i + 2]) in lx.POWER_PHRASES:
+            ext = 2
         if ext:
             out.append(Chunk(K.FILL, tuple(toks[i:i + ext]), None, i))
             i += ext

@@ -56,6 +56,9 @@ EXTENT_PHRASES = {tuple(p.split()) for p in (
     "floor to ceiling", "from floor to ceiling", "floor to the ceiling", "from the floor to the ceiling",
     "from floor to the ceiling", "ceiling to floor", "from ceiling to floor", "wall to wall", "from wall to wall")}
 MAX_EXTENT_LEN = max(len(p) for p in EXTENT_PHRASES)
+# a device's power state ("a monitor that is turned on to a white screen", "the lamp that is turned on"): no
+# relation ("on" is no support here) and nothing the scan shows
+POWER_PHRASES = {(v, s) for v in ("turned", "switched", "powered") for s in ("on", "off")}
 ANAPHORA = {"it", "them", "this", "that", "these", "those", "its", "their", "itself", "themselves"}
 
 NEGATIONS = {"not", "no", "never", "n't", "nor", "except", "excluding", "unlike", "instead"}
