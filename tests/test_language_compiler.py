@@ -1097,3 +1097,114 @@ def test_middle_of_the_room_after_an_anchor_locates_the_anchor(room):
     assert "rank_within_group" not in tools(p)  # no "middle" ordering of the chairs
     p2, parse2, _ = compile_debug("the chair in the middle of the room", room)
     assert parse2.target is not None and [m.kind for m in parse2.target.mods] == ["middle"]
+
+
+# ---------------------------------------------------------------- branch srpass (ScanRefer "multiple")
+
+
+def _towels():
+    objs = [
+        dict(id=1, label="towel", center=[4.5, 4.5, 1.0], size=[0.4, 0.1, 0.6]),  # far from the toilet
+        dict(id=2, label="towel", center=[0.9, 0.3, 1.0], size=[0.4, 0.1, 0.6]),  # by the toilet
+        dict(id=3, label="toilet", center=[0.4, 0.4, 0.4], size=[0.5, 0.7, 0.8]),
+        dict(id=4, label="table", center=[2.5, 2.5, 0.4], size=[1.6, 0.8, 0.8]),
+        dict(id=5, label="table", center=[4.5, 1.0, 0.4], size=[0.8, 0.8, 0.8]),
+    ]
+    return make_scene("srpass-towels", objs)
+
+
+@pytest.mark.parametrize("text", ["the towel is south of the toilet.", "the towel is to the northeast of the toilet",
+                                  "the towel on the southern side of the toilet", "the towel north west of the toilet"])
+def test_compass_directions_keep_their_anchor_as_near(text):
+    # compass words follow no recorded frame; the anchor after them still says where the target is
+    scene = _towels()
+    p = compile_utterance(text, scene)
+    assert "toilet" not in p.ignored_words
+    assert answer(p, scene) == 2
+
+
+def test_northwest_most_reads_the_noun_after_it():
+    from sort3d.language.tokens import tokenize
+
+    assert tokenize("the northwest-most couch") == ["the", "couch"]
+    assert tokenize("the southwest most one") == ["the", "one"]
+    assert tokenize("on the left hand corner, the left hand side") == ["on", "the", "left", "corner", ",", "the",
+                                                                       "left", "hand", "side"]
+
+
+def test_a_relation_to_another_of_the_class_stays_the_targets():
+    from sort3d.language.compiler import compile_debug
+
+    objs = [
+        dict(id=1, label="monitor", center=[0.3, 0.3, 1.0], size=[0.5, 0.1, 0.4]),
+        dict(id=2, label="monitor", center=[0.9, 0.3, 1.0], size=[0.5, 0.1, 0.4]),
+        dict(id=3, label="desk", center=[0.6, 0.4, 0.4], size=[1.6, 0.8, 0.8]),
+        dict(id=4, label="desk", center=[3.6, 3.4, 0.4], size=[1.6, 0.8, 0.8]),
+    ]
+    scene = make_scene("srpass-monitors", objs)
+    _, parse, _ = compile_debug("a monitor sits on the desk to the right of another monitor.", scene)
+    assert parse.target is not None
+    assert [m.kind for m in parse.target.mods] == ["on", "right"]  # not the desk right of a monitor
+    assert parse.target.mods[0].anchors[0].mods == []
+
+
+def test_a_part_of_the_anchor_just_named_is_the_targets():
+    from sort3d.language.compiler import compile_debug
+
+    objs = [
+        dict(id=1, label="chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=2, label="chair", center=[1.2, 0.7, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=3, label="table", center=[1.2, 0.0, 0.4], size=[1.8, 0.8, 0.8]),
+        dict(id=4, label="table", center=[4.0, 4.0, 0.4], size=[1.8, 0.8, 0.8]),
+    ]
+    scene = make_scene("srpass-head", objs)
+    _, parse, _ = compile_debug("a chair is pulled up to a table at the head of the table.", scene)
+    assert parse.target is not None
+    assert [m.kind for m in parse.target.mods] == ["tucked", "end_of"]
+    # "the wall opposite the wall with the pictures" is another wall: not a part relation, still nested
+    _, parse2, _ = compile_debug("the chair by a table far from the table", scene)
+    assert parse2.target is not None and [m.kind for m in parse2.target.mods] == ["near"]
+
+
+def test_surrounding_is_near():
+    scene = _towels()
+    p = compile_utterance("the towel surrounding the toilet", scene)
+    assert call(p, "find_near").args["anchor"] == "toilet"
+    assert answer(p, scene) == 2
+
+
+def test_immediate_is_a_filler(room):
+    p = compile_utterance("the chair is to the immediate right from the door", room)
+    assert "immediate" not in p.ignored_words
+
+
+def test_on_the_floor_after_an_anchor_says_where_the_anchor_stands():
+    from sort3d.language.compiler import compile_debug
+
+    objs = [
+        dict(id=1, label="chair", center=[0.5, 0.5, 0.35], size=[0.5, 0.5, 0.7]),  # the lowest chair, far off
+        dict(id=2, label="chair", center=[4.0, 1.0, 0.45], size=[0.5, 0.5, 0.9]),  # by the floor cabinet
+        dict(id=3, label="cabinet", center=[4.0, 1.7, 0.4], size=[0.8, 0.5, 0.8]),
+        dict(id=4, label="cabinet", center=[0.5, 4.0, 1.8], size=[0.8, 0.4, 0.6]),  # a wall cabinet
+    ]
+    scene = make_scene("srpass-floor", objs)
+    p, parse, _ = compile_debug("there is a black chair. it is right next to a cabinet on the floor.", scene)
+    assert parse.target is not None and [m.kind for m in parse.target.mods] == ["near"]
+    assert [m.kind for m in parse.target.mods[0].anchors[0].mods] == ["bottom"]
+    assert answer(p, scene) == 2
+    p2 = compile_utterance("the chair on the floor", scene)  # said of the target: its lowest-first order
+    assert answer(p2, scene) == 1
+
+
+def test_turned_on_is_no_relation():
+    from sort3d.language.compiler import compile_debug
+
+    objs = [
+        dict(id=1, label="monitor", center=[0.3, 0.3, 1.0], size=[0.5, 0.1, 0.4]),
+        dict(id=2, label="monitor", center=[3.3, 3.3, 1.0], size=[0.5, 0.1, 0.4]),
+        dict(id=3, label="desk", center=[3.3, 3.4, 0.4], size=[1.6, 0.8, 0.8]),
+    ]
+    scene = make_scene("srpass-power", objs)
+    p, parse, _ = compile_debug("this is a monitor that is turned on to a white screen. it is on a desk.", scene)
+    assert parse.target is not None and [m.kind for m in parse.target.mods] == ["on"]
+    assert answer(p, scene) == 2
