@@ -69,6 +69,19 @@ def test_room_corner_uses_room_outline_not_transposed_extremes():
     assert r.evidence[0]["corner_xy"] == pytest.approx([6.05, 3.05], abs=0.1)
 
 
+def test_room_corner_ranks_what_stands_in_the_corner():
+    # a long shelf whose end reaches one corner (footprint 0.1 m off, centre 1.5 m away) against a small shelf
+    # standing in another corner (footprint 0.2 m off, centre 0.45 m away): the one *in* a corner ranks first,
+    # and both hold (footprint within 1 m)
+    s = make_scene("in-corner", _walls() + [
+        box(1, "shelf", (1.6, 0.35, 0.8), (2.8, 0.4, 1.6)),
+        box(2, "shelf", (5.55, 5.55, 0.5), (0.5, 0.5, 1.0)),
+    ])
+    r = call_tool(s, "find_objects_near_room_corner", {"target": "shelf"})
+    assert r.ids == [2, 1]
+    assert r.evidence[0]["holds"] and r.evidence[1]["holds"]
+
+
 def test_room_corner_rotated_room():
     theta = np.pi / 6
     R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
