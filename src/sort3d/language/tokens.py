@@ -52,6 +52,10 @@ COMPASS_WORDS = frozenset({"north", "south", "east", "west", "northeast", "north
                            "northern", "southern", "eastern", "western"})
 
 
+# ordinals misspelt as another word, read as ordinals after a determiner
+_ORDINAL_TYPOS = {"forth": "fourth", "fith": "fifth", "thrid": "third"}
+
+
 def tokenize(text: str) -> list[str]:
     """Lower-cased word and punctuation tokens of ``text`` (a new list; the text is not changed)."""
     t = text.lower().replace("\u2019", "'").replace("`", "'").replace("\u2018", "'")
@@ -67,6 +71,8 @@ def tokenize(text: str) -> list[str]:
         if w in COMPASS_WORDS and nxt in {"most", "ern", "ernmost"} or w == "most" and out \
                 and (out[-1] in COMPASS_WORDS or k > 0 and words[k - 1] in COMPASS_WORDS):
             continue  # "the northwest-most couch", "the southwest most one": the couch, the one
+        if w in _ORDINAL_TYPOS and out and out[-1] in {"the", "a", "its"}:
+            w = _ORDINAL_TYPOS[w]  # "the forth black office chair", "the fith shelf" ("back and forth" stays)
         if w == "hand" and out and out[-1] in {"left", "right"} and nxt not in {"side", "sides", "of"}:
             continue  # "on the left hand corner of the room": the left corner ("left hand side" stays a phrase)
         out.extend(_expand(w, out[-1] if out else None, nxt, nxt2))
