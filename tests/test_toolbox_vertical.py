@@ -95,6 +95,20 @@ def test_order_bottom_to_top(scene):
     assert "Highest: lamp 3" in r.message
 
 
+def test_order_bottom_to_top_ranks_by_the_centre():
+    # a tall cabinet from the floor to 2.2 m against a base cabinet whose scan starts 0.1 m up: "the lower
+    # cabinet" is the base one (centre 0.5 m against 1.1 m), though the tall one's bottom is lower; a wall
+    # cabinet is the highest either way
+    s = make_scene("cabinets", [
+        box(1, "cabinet", (0, 0, 1.1), (0.6, 0.6, 2.2)),
+        box(2, "cabinet", (1, 0, 0.5), (0.6, 0.6, 0.8)),
+        box(3, "cabinet", (2, 0, 1.75), (0.6, 0.4, 0.7)),
+    ])
+    r = call_tool(s, "order_bottom_to_top", {"target": "cabinet"})
+    assert r.ids == [2, 1, 3]
+    assert r.evidence[1]["bottom_z_m"] == pytest.approx(0.0)
+
+
 def test_vertical_errors(scene):
     with pytest.raises(ToolError, match="no target candidates left"):
         call_tool(scene, "find_on", {"target": [1], "anchor": [1]})

@@ -308,7 +308,7 @@ class TargetArgs(BaseModel):
 @register(
     "order_bottom_to_top",
     TargetArgs,
-    "Targets ordered from lowest to highest by the height of their bottom (then of their centre). Take "
+    "Targets ordered from lowest to highest by the height of their centre (then of their bottom). Take "
     "the first id for 'lowest / bottom', the last for 'highest / top'. Evidence bottom_z_m, top_z_m.",
     category="order",
 )
@@ -322,12 +322,12 @@ def order_bottom_to_top(scene: Scene, target: ObjRef) -> ToolResult:
         "order_bottom_to_top",
         scene,
         t,
-        scores=-bottom,
+        scores=-centre,
         holds=holds,
         evidence={"bottom_z_m": bottom, "top_z_m": zhi[t]},
         describe=lambda j: f"bottom at {bottom[j]:.2f} m",
         headline="lowest first (holds = at the lowest level)",
-        secondary=centre,
+        secondary=bottom,
     )
     if res.ids:
         top = scene.index_of(res.ids[-1])
