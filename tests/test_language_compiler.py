@@ -1208,3 +1208,23 @@ def test_turned_on_is_no_relation():
     p, parse, _ = compile_debug("this is a monitor that is turned on to a white screen. it is on a desk.", scene)
     assert parse.target is not None and [m.kind for m in parse.target.mods] == ["on"]
     assert answer(p, scene) == 2
+
+
+def test_it_is_the_head_word_again_is_the_target_not_a_switch():
+    # "this is a black office chair. ..., and it is the center chair on that side": "the ... chair" after "it is"
+    # says more about the office chair; a selection-cue switch to a new target "chair" would drop what came before
+    from sort3d.language.compiler import compile_debug
+
+    objs = [
+        dict(id=1, label="office chair", center=[0.0, 0.0, 0.45], size=[0.5, 0.5, 0.9], color=[20, 20, 20]),
+        dict(id=2, label="office chair", center=[3.0, 0.6, 0.45], size=[0.5, 0.5, 0.9], color=[20, 20, 20]),
+        dict(id=3, label="chair", center=[5.0, 4.0, 0.45], size=[0.5, 0.5, 0.9]),
+        dict(id=4, label="desk", center=[3.0, 0.0, 0.4], size=[1.2, 0.6, 0.8]),
+    ]
+    scene = make_scene("srpass-again", objs)
+    p, parse, notes = compile_debug("this is a black office chair. it is next to the desk, and it is the chair on the "
+                                    "left.", scene)
+    assert parse.target is not None and parse.target.head == "office chair"
+    assert [m.kind for m in parse.target.mods] == ["near", "left"]
+    assert not any("switched" in n for n in notes)
+    assert answer(p, scene) == 2

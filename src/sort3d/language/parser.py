@@ -1655,7 +1655,8 @@ class _Parser:
             and self._predicative(m.start)  # "it is the highest roll (in the pile)": a unit of the target's class
         if unit:
             self.mark_range(m.start, self.i)
-        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t):
+        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t) \
+                or self._predicate_of_target(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
                 self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
@@ -1927,6 +1928,19 @@ class _Parser:
             return True
         a, b = self.index.resolve(m.head), self.index.resolve(t.head)
         return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
+
+    def _predicate_of_target(self, m: Mention, t: Mention) -> bool:
+        """"this is a black office chair. it is ... the center chair on that side": the complement of "it is" /
+        "this is" named by the target's head word (or the head word of one of its label variants) says more
+        about the target; it is no new object for a selection cue to switch to."""
+        if not (m.head and t.head) or m.unknown or t.unknown or m.plural or m.number or self._names_others(m):
+            return False
+        j = m.start - 1
+        if not (j >= 1 and self.c[j].word in {"is", "was"} and self.c[j - 1].kind in {K.PRON, K.DET, K.FILL}
+                and self.c[j - 1].word in {"it", "this"}):
+            return False
+        mw, tw = m.head.split(), t.head.split()
+        return mw[-1] == tw[-1] or m.head in t.alt_heads or tw[-1].endswith(mw[-1])
 
     def _indefinite(self, m: Mention) -> bool:
         """"a yellow pillow", "two chairs": an indefinite noun phrase (a new object, not one named before)."""
