@@ -1128,6 +1128,7 @@ def test_northwest_most_reads_the_noun_after_it():
 
     assert tokenize("the northwest-most couch") == ["the", "couch"]
     assert tokenize("the southwest most one") == ["the", "one"]
+    assert tokenize("the forth shelf, back and forth") == ["the", "fourth", "shelf", ",", "back", "and", "forth"]
     assert tokenize("on the left hand corner, the left hand side") == ["on", "the", "left", "corner", ",", "the",
                                                                        "left", "hand", "side"]
 
