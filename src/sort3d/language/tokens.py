@@ -68,8 +68,7 @@ def tokenize(text: str) -> list[str]:
             continue
         nxt = words[k + 1] if k + 1 < len(words) else ""
         nxt2 = words[k + 2] if k + 2 < len(words) else ""
-        if w in COMPASS_WORDS and nxt in {"most", "ern", "ernmost"} or w == "most" and out \
-                and (out[-1] in COMPASS_WORDS or k > 0 and words[k - 1] in COMPASS_WORDS):
+        if w in COMPASS_WORDS and nxt == "most" or w == "most" and k > 0 and words[k - 1] in COMPASS_WORDS:
             continue  # "the northwest-most couch", "the southwest most one": the couch, the one
         if w in _ORDINAL_TYPOS and out and out[-1] in {"the", "a", "its"}:
             w = _ORDINAL_TYPOS[w]  # "the forth black office chair", "the fith shelf" ("back and forth" stays)
