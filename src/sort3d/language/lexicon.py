@@ -35,7 +35,7 @@ FILLER = {
     "for", "correct", "target", "answer", "object", "item", "thing", "one", "ones", "choose",
     "find", "select", "pick", "locate", "identify", "click", "get", "grab", "show", "spot", "see", "can",
     "could", "would", "should", "will", "shall", "may", "might", "must", "do", "does", "did", "so", "just",
-    "exactly", "directly", "immediately", "very", "really", "quite", "slightly", "somewhat", "more",
+    "exactly", "directly", "immediately", "immediate", "very", "really", "quite", "slightly", "somewhat", "more",
     "most", "much", "also", "too", "only", "single", "alone", "located", "positioned", "placed", "situated",
     "set", "sitting", "standing", "lying", "laying", "resting", "found", "kept", "stored", "put", "is located",
     "of", "as", "than", "to", "at", "in", "on", "with", "by", "from", "and", "or", "but", "then", "if",
@@ -56,6 +56,9 @@ EXTENT_PHRASES = {tuple(p.split()) for p in (
     "floor to ceiling", "from floor to ceiling", "floor to the ceiling", "from the floor to the ceiling",
     "from floor to the ceiling", "ceiling to floor", "from ceiling to floor", "wall to wall", "from wall to wall")}
 MAX_EXTENT_LEN = max(len(p) for p in EXTENT_PHRASES)
+# a device's power state ("a monitor that is turned on to a white screen", "the lamp that is turned on"): no
+# relation ("on" is no support here) and nothing the scan shows
+POWER_PHRASES = {(v, s) for v in ("turned", "switched", "powered") for s in ("on", "off")}
 ANAPHORA = {"it", "them", "this", "that", "these", "those", "its", "their", "itself", "themselves"}
 
 NEGATIONS = {"not", "no", "never", "n't", "nor", "except", "excluding", "unlike", "instead"}

@@ -66,6 +66,9 @@ _PART_KINDS = {"end": "end_of", "ends": "end_of", "head": "end_of", "foot": "end
                "short end": "end_of", "narrow side": "end_of", "narrow end": "end_of", "long side": "long_side",
                "wide side": "long_side", "long edge": "long_side"}
 _ON_PARTS = {"top", "surface", "seat"}
+_ON_GROUND = {("the", "floor"), ("the", "ground")}  # the last words of "on the floor" / "on the ground"
+# relations to a part of one anchor's footprint: "a table at the head of the table" names that table twice
+_PART_OF_KINDS = {"end_of", "long_side", "side_of", "middle_of", "tucked", "untucked"}
 _MIDDLE_WORDS = {"middle", "center", "centre"}
 # parts that end their owner: "at the headboard" is at the head of the bed
 _END_PARTS = {"headboard": "head", "head board": "head", "footboard": "foot", "foot board": "foot"}
@@ -1293,11 +1296,23 @@ class _Parser:
                 and self._anchor_before is self._loose and self._anchor_before is not t \
                 and not self._anchor_before.unknown and self.c[self._anchor_before.start].kind in {K.DET, K.NUM}:
             host = self._loose  # "there is a nightstand on the right side": about the nightstand
+        elif prev_is_anchor and not mod.anchors and mod.kind == "bottom" and tuple(mod.words[-2:]) in _ON_GROUND \
+                and self._anchor_before is not None and self._anchor_before is not t and self._anchor_before.head \
+                and not self._anchor_before.unknown and self._anchor_before.view_index is None:
+            host = self._anchor_before  # "it is right next to a cabinet on the floor": where the cabinet stands
         elif prev_is_anchor and mod.anchors:
             # the anchor right before this relation; nest when its class is ambiguous in the scene, or when
             # the relation describes it ("facing the wall with two pictures on it")
             prev = self._anchor_before
-            if prev is not None and prev.head and prev is not t and not (
+            if mod.kind not in _DESCRIBING_KINDS and (
+                    any(a.other and a.head == t.head for a in mod.anchors)
+                    or mod.kind in _PART_OF_KINDS and prev is not None and prev.head
+                    and all(a.head == prev.head and not a.other and not a.number for a in mod.anchors)):
+                # "a monitor on the desk to the right of another monitor": the other one is the target's;
+                # "a chair pulled under a table at the head of the table": "the table" is that table again, so
+                # the relation is the target's, not the table's to itself
+                pass
+            elif prev is not None and prev.head and prev is not t and not (
                     # "a chair on the right side of a table facing another chair": tables have no front to face
                     # with, the facing is the target's
                     mod.kind in {"facing", "back_to"} and prev.head.split()[-1] in _FRONTLESS_WORDS
@@ -1647,7 +1662,8 @@ class _Parser:
             and self._predicative(m.start)  # "it is the highest roll (in the pile)": a unit of the target's class
         if unit:
             self.mark_range(m.start, self.i)
-        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t):
+        if m.head is None or m.head == t.head or m.bare_pronoun or unit or self._target_again(m, t) \
+                or self._predicate_of_target(m, t):
             _merge_into(t, m)  # predicative or appositive: "it is a white chair", "the one on the left"
             if self._opens_sentence(m.start):
                 self._subject = None  # "... . the chair is next to ...", "... . it is ...": the target again
@@ -1919,6 +1935,19 @@ class _Parser:
             return True
         a, b = self.index.resolve(m.head), self.index.resolve(t.head)
         return a is not None and b is not None and bool(set(b.rows.tolist()) & set(a.rows.tolist()))
+
+    def _predicate_of_target(self, m: Mention, t: Mention) -> bool:
+        """"this is a black office chair. it is ... the center chair on that side": the complement of "it is" /
+        "this is" named by the target's head word (or the head word of one of its label variants) says more
+        about the target; it is no new object for a selection cue to switch to."""
+        if not (m.head and t.head) or m.unknown or t.unknown or m.plural or m.number or self._names_others(m):
+            return False
+        j = m.start - 1
+        if not (j >= 1 and self.c[j].word in {"is", "was"} and self.c[j - 1].kind in {K.PRON, K.DET, K.FILL}
+                and self.c[j - 1].word in {"it", "this"}):
+            return False
+        mw, tw = m.head.split(), t.head.split()
+        return mw[-1] == tw[-1] or m.head in t.alt_heads or tw[-1].endswith(mw[-1])
 
     def _indefinite(self, m: Mention) -> bool:
         """"a yellow pillow", "two chairs": an indefinite noun phrase (a new object, not one named before)."""

@@ -95,8 +95,8 @@ _RAW: dict[str, list[str]] = {
              "in the vicinity of", "within reach of", "nestled by", "the nearest to",
              "that is near", "is near", "not far from", "on the same wall as", "same wall as",
              "on the same side as", "same side as", "along the same wall as", "on the same wall with",
-             "covering", "covers", "surrounded by", "straddled by", "flanked by", "on the near side of",
-             "near side of", "on the close side of"],
+             "covering", "covers", "surrounded by", "surrounding", "surrounds", "that surrounds", "straddled by",
+             "flanked by", "on the near side of", "near side of", "on the close side of"],
     "closest": ["closest to", "closest", "nearest to", "nearest", "the closest to", "closer to", "closer",
                 "nearer to", "nearer", "most near", "the nearest", "closes to", "clostest to", "closet to",
                 "closests to", "closest from", "nearest from", "closer from", "closest by", "closest with",
@@ -238,6 +238,16 @@ def _image_diagonal_phrases(vertical: str, side: str) -> list[str]:
 
 for _v, _s in (("up", "left"), ("up", "right"), ("down", "left"), ("down", "right")):
     _RAW[f"faces_{_v}_{_s}"] = _image_diagonal_phrases(_v, _s)
+# compass directions follow no frame the scene records (docs/language.md, branch `view`): "north of the
+# table", "to the southeast of the couch", "on the southern side of the table" keep their anchor as *near*
+# instead of dropping the whole relation; "on the northern end of the table" is at its end
+_COMPASS = ["north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest", "north east",
+            "north west", "south east", "south west", "northern", "southern", "eastern", "western",
+            "northeastern", "northwestern", "southeastern", "southwestern"]
+for _d in _COMPASS:
+    _RAW["near"] += [f"{_d} of", f"to the {_d} of", f"{_d} from", f"on the {_d} side of", f"{_d} side of",
+                     f"at the {_d} side of", f"on {_d} side of", f"to the {_d} side of"]
+    _RAW["end_of"] += [f"on the {_d} end of", f"at the {_d} end of"]
 
 RELATION_PHRASES: dict[tuple[str, ...], str] = {}
 for _kind, _phrases in _RAW.items():
