@@ -432,6 +432,20 @@ def _group_keys(scene: Scene) -> list[tuple[int, str]]:
     ]
 
 
+def _group_sorted(v: np.ndarray, groups: list[tuple[int, str]]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One lexsort of ``v`` (N,) by group, then value: (order, sorted values, where a group starts in that
+    order (bool), each sorted row's group start index, each sorted row's group size)."""
+    codes: dict[tuple[int, str], int] = {}
+    g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    new_group = np.r_[True, gs[1:] != gs[:-1]]
+    gstart = np.maximum.accumulate(np.where(new_group, np.arange(len(v)), 0))
+    gcount = np.bincount(gs, minlength=len(codes))[gs]
+    return order, vs, new_group, gstart, gcount
+
+
 def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float | np.ndarray, tau_abs: float
               ) -> np.ndarray:
     """Per-object 'large' score of a positive metric relative to its group (see module doc). Vectorised:
@@ -440,14 +454,8 @@ def _relative(values: np.ndarray, groups: list[tuple[int, str]], ref: float | np
     n = len(v)
     if n == 0:
         return np.zeros(0)
-    codes: dict[tuple[int, str], int] = {}
-    g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
-    order = np.lexsort((v, g))
-    gs, vs = g[order], v[order]
+    order, vs, new_group, gstart, gcount = _group_sorted(v, groups)
     idx = np.arange(n)
-    new_group = np.r_[True, gs[1:] != gs[:-1]]
-    gstart = np.maximum.accumulate(np.where(new_group, idx, 0))
-    gcount = np.bincount(gs, minlength=len(codes))[gs]
     new_run = new_group | np.r_[True, vs[1:] != vs[:-1]]
     rstart = np.maximum.accumulate(np.where(new_run, idx, 0))
     run_id = np.cumsum(new_run) - 1
@@ -484,18 +492,12 @@ def _apparent_size(size: np.ndarray, dims: np.ndarray, groups: list[tuple[int, s
 
 
 def _group_median(values: np.ndarray, groups: list[tuple[int, str]]) -> np.ndarray:
-    """Per object, the median of ``values`` over its group (one lexsort, as in :func:`_relative`)."""
+    """Per object, the median of ``values`` over its group (:func:`_group_sorted`)."""
     v = np.asarray(values, float)
     n = len(v)
     if n == 0:
         return np.zeros(0)
-    codes: dict[tuple[int, str], int] = {}
-    g = np.array([codes.setdefault(k, len(codes)) for k in groups], dtype=np.int64)
-    order = np.lexsort((v, g))
-    gs, vs = g[order], v[order]
-    idx = np.arange(n)
-    gstart = np.maximum.accumulate(np.where(np.r_[True, gs[1:] != gs[:-1]], idx, 0))
-    gcount = np.bincount(gs, minlength=len(codes))[gs]
+    order, vs, _, gstart, gcount = _group_sorted(v, groups)
     out = np.empty(n)
     out[order] = (vs[gstart + (gcount - 1) // 2] + vs[gstart + gcount // 2]) / 2.0
     return out
