@@ -540,7 +540,7 @@ class _Compiler:
         plan = self._plan(m)
         if final and self.b.count(base) == 1 and (_compares(plan) or _size_word(plan) is not None or _relates_to_own_class(plan, m)
                                                    and not self._other_spelling_anchor(m)):
-            base = self._with_variants(m, r, base)
+            base = self._with_variants(m, r, base, plan)
         elif final and self.b.count(base) == 1 and plan.items:
             base = self._variant_choice(m, r, base, plan)
         if self.b.count(base) == 1 and final:
@@ -625,7 +625,7 @@ class _Compiler:
                 base = own2  # "the kitchen cabinet closer to the kitchen cabinets": two raw labels
         return base
 
-    def _with_variants(self, m: Mention, r: NounRef, base: Any) -> Any:
+    def _with_variants(self, m: Mention, r: NounRef, base: Any, plan: ConstraintPlan) -> Any:
         """"The lower cabinet" with one "cabinet" and two "kitchen cabinets": a comparison needs at least two
         objects, so the speaker's class takes in the scene's labels with the same head word (the word as
         written too: "the lowest bin" is a trash can or a storage bin)."""
@@ -636,7 +636,7 @@ class _Compiler:
             return base
         labs = self.index.norm_labels
         rows = [k for k in range(self.scene.n) if labs[k].split()[-1:] and labs[k].split()[-1] in heads]
-        size = _size_word(self._plan(m))
+        size = _size_word(plan)
         same_head = len(rows)
         if len(rows) <= r.n and size:
             # no label shares the head word: a size word then takes in the broader class ("the big printer"
@@ -657,7 +657,7 @@ class _Compiler:
             # cabinet and two kitchen cabinets), the lone exact object is not among them
             self.notes.append(f"a comparison among one {m.head}: the label variant with several objects")
             return [int(self.scene.ids[k]) for k in several[0]]
-        if size and not _compares(self._plan(m)):
+        if size and not _compares(plan):
             # the size word is what sets the object apart from its kind: the largest / smallest of them
             metric = size_metric(self.scene, np.asarray(rows), self.scene.conv.size_metric)
             k = rows[int(np.argmax(metric) if size == "big" else np.argmin(metric))]

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..scene.geometry import rot2
 from ..scene.model import Scene, Slot
 from ..scene.observer import default_viewer, room_centre
 
@@ -129,7 +130,7 @@ def _box_axes(scene: Scene, k: int) -> tuple[np.ndarray, np.ndarray]:
     has_obb = scene.obb_size is not None and bool(scene.has_obb[k]) and bool(np.all(np.isfinite(scene.obb_size[k, :2])))
     h = float(scene.obb_heading[k]) if has_obb and np.isfinite(scene.obb_heading[k]) else 0.0
     half = (scene.obb_size[k, :2] if has_obb else scene.aabb_max[k, :2] - scene.aabb_min[k, :2]) / 2.0
-    return np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]]), half
+    return rot2(h).T, half
 
 
 def _box_side_toward(scene: Scene, k: int, d: np.ndarray) -> np.ndarray:

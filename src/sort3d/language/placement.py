@@ -160,7 +160,7 @@ def side_order(scene: Scene, target_ids: list[int], anchor_ids: list[int], ref_x
     if direction is not None:
         d = np.asarray(direction, dtype=float).reshape(2)
         dx, dy = to_box_local_xy(d[0], d[1], np.zeros(2), ah)  # (A,) the direction in each anchor's frame
-        face = np.where(np.abs(dx) >= np.abs(dy), np.where(dx >= 0, 0, 1), np.where(dy >= 0, 2, 3))
+        face = _faces(dx, dy, np.ones_like(dx), np.ones_like(dy))
         valid = np.ones(len(a_rows), dtype=bool)
     else:
         ref = np.asarray(ref_xy, dtype=float).reshape(-1, 2)

@@ -318,10 +318,15 @@ def vocabulary_summary() -> str:
 
 
 # ------------------------------------------------------------------------------------ colour space
+def _srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
+    """sRGB 0-255 (..., 3) to linear RGB 0-1 (the sRGB transfer curve undone)."""
+    c = rgb / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     """sRGB 0-255 (..., 3) to CIE Lab (D65). NaN in, NaN out."""
-    c = np.asarray(rgb, dtype=float) / 255.0
-    return _linear_to_lab(np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4))
+    return _linear_to_lab(_srgb_to_linear(np.asarray(rgb, dtype=float)))
 
 
 def _linear_to_lab(lin: np.ndarray) -> np.ndarray:
@@ -392,11 +397,6 @@ def color_name(rgb: ArrayLike) -> str | None:
 _WALL_WHITE_L = 90.0  # the lightness a white wall is taken to have
 
 
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    c = np.clip(c, 0.0, 255.0) / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
 def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.ndarray | None:
     """Scanned colours seen against the white of the walls (colour constancy, von Kries in linear RGB): a
     scan's mean colours are dim and tinted by the room's light, which the walls (white, as a rule) show. Each
@@ -408,7 +408,7 @@ def _wall_balanced(scene: Scene, colors: np.ndarray, known: np.ndarray) -> np.nd
     walls = np.array([k for k in range(scene.n) if known[k] and norm[k] == "wall"], dtype=np.int64)
     if not len(walls):
         return None
-    lin = _srgb_to_linear(np.where(known[:, None], colors, 0.0))
+    lin = _srgb_to_linear(np.clip(np.where(known[:, None], colors, 0.0), 0.0, 255.0))
     centre = (scene.aabb_min[:, :2] + scene.aabb_max[:, :2]) / 2.0
     lo, hi = scene.aabb_min[walls, :2], scene.aabb_max[walls, :2]
     gap = np.linalg.norm(centre[:, None, :] - np.clip(centre[:, None, :], lo[None], hi[None]), axis=-1)  # (n, W)
